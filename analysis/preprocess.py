@@ -1,0 +1,212 @@
+"""Preprocessing shared by the identification methods: validation, offset removal,
+zero-phase filtering, decimation and a white-noise floor estimate.
+
+The whirl modes of the rig sit below about 6 Hz while the accelerometers sample
+at hundreds of Hz and see the 1P/3P rotor lines (33.3 and 100 Hz at 2000 rpm).
+Every method therefore first low-passes (zero phase, so the modal phases and
+the pitch-yaw phase difference are untouched) and decimates: the
+identification then works on a few samples per cycle of the highest mode, with
+the out-of-band noise and the rotor lines removed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Mapping
+
+import numpy as np
+from scipy import signal as _sig
+
+__all__ = [
+    "Prepared",
+    "sample_rate_from_times",
+    "channel_matrix",
+    "validate_band",
+    "lowpass_decimate",
+    "bandpass",
+    "noise_psd_level",
+    "prepare",
+]
+
+
+def sample_rate_from_times(t_s, *, name: str = "t_s", rtol: float = 0.01) -> float:
+    """Sample rate [Hz] of a uniformly sampled time vector, validated.
+
+    Raises
+    ------
+    ValueError
+        If ``t_s`` is not 1-D, has fewer than 16 samples, contains non-finite
+        values, is not strictly increasing, or if a step deviates from the
+        median step by more than ``rtol`` (relative); the message names the
+        first offending index.
+    """
+    t = np.asarray(t_s, dtype=float)
+    if t.ndim != 1:
+        raise ValueError(f"{name} must be a 1-D array of times in seconds, got shape {t.shape}")
+    if t.size < 16:
+        raise ValueError(f"{name} must have at least 16 samples, got {t.size}")
+    if not np.all(np.isfinite(t)):
+        i = int(np.flatnonzero(~np.isfinite(t))[0])
+        raise ValueError(f"{name}[{i}] is not finite ({t[i]!r})")
+    dt = np.diff(t)
+    if np.any(dt <= 0):
+        i = int(np.flatnonzero(dt <= 0)[0]) + 1
+        raise ValueError(f"{name} must be strictly increasing: {name}[{i}] = {t[i]!r} after {t[i - 1]!r}")
+    med = float(np.median(dt))
+    bad = np.abs(dt - med) > rtol * med
+    if np.any(bad):
+        i = int(np.flatnonzero(bad)[0]) + 1
+        raise ValueError(
+            f"{name} must be uniformly sampled (steps within {rtol:.0%} of {med:.6g} s): "
+            f"step {dt[i - 1]:.6g} s before {name}[{i}] = {t[i]!r}"
+        )
+    return 1.0 / med
+
+
+def channel_matrix(signals: Mapping[str, object], n_samples: int | None = None) -> tuple[tuple[str, ...], np.ndarray]:
+    """Names and the ``(n_channels, n_samples)`` float matrix of a ``{name: 1-D array}`` mapping."""
+    if not isinstance(signals, Mapping) or not signals:
+        raise ValueError("signals must be a non-empty mapping {channel name: 1-D array}")
+    names = tuple(str(k) for k in signals)
+    rows = []
+    for name in names:
+        y = np.asarray(signals[name], dtype=float)
+        if y.ndim != 1:
+            raise ValueError(f"signal '{name}' must be 1-D, got shape {y.shape}")
+        if n_samples is not None and y.size != n_samples:
+            raise ValueError(f"signal '{name}' has {y.size} samples, expected {n_samples} (as the time vector)")
+        if not np.all(np.isfinite(y)):
+            i = int(np.flatnonzero(~np.isfinite(y))[0])
+            raise ValueError(f"signal '{name}' sample {i} is not finite ({y[i]!r})")
+        rows.append(y)
+    if len({r.size for r in rows}) != 1:
+        raise ValueError("all signals must have the same length")
+    return names, np.vstack(rows)
+
+
+def validate_band(band_hz, fs_hz: float) -> tuple[float, float]:
+    """``(lo, hi)`` in Hz with ``0 <= lo < hi < fs/2``."""
+    try:
+        lo, hi = (float(x) for x in band_hz)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"band_hz must be two numbers (lo, hi) in Hz, got {band_hz!r}") from err
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 <= lo < hi):
+        raise ValueError(f"band_hz must satisfy 0 <= lo < hi, got {band_hz!r}")
+    if hi >= fs_hz / 2:
+        raise ValueError(f"band_hz upper edge {hi} Hz must be below the Nyquist frequency {fs_hz / 2:g} Hz")
+    return lo, hi
+
+
+def lowpass_decimate(y: np.ndarray, fs_hz: float, f_max_hz: float, *, order: int = 8,
+                     samples_per_cycle: float = 2.5) -> tuple[np.ndarray, float, int]:
+    """Zero-phase low-pass at ``1.25 f_max`` and integer decimation.
+
+    Parameters
+    ----------
+    y : ndarray (n_channels, n)
+    fs_hz : float
+        Sample rate [Hz].
+    f_max_hz : float
+        Highest frequency of interest [Hz] (kept flat to better than 1e-3).
+    order : int
+        Butterworth order of the anti-alias filter (applied forward and
+        backward, so the magnitude is squared and the phase is zero).
+    samples_per_cycle : float
+        The decimated rate is at least ``samples_per_cycle`` times the cut-off.
+
+    Returns
+    -------
+    y_dec : ndarray
+    fs_dec_hz : float
+    factor : int
+    """
+    fc = 1.25 * f_max_hz
+    q = max(1, int(math.floor(fs_hz / (samples_per_cycle * fc))))
+    if fc < 0.45 * fs_hz:
+        sos = _sig.butter(order, fc, btype="low", fs=fs_hz, output="sos")
+        y = _sig.sosfiltfilt(sos, y, axis=-1)
+    return np.ascontiguousarray(y[..., ::q]), fs_hz / q, q
+
+
+def bandpass(y: np.ndarray, fs_hz: float, lo_hz: float, hi_hz: float, *, order: int = 4) -> np.ndarray:
+    """Zero-phase Butterworth band-pass (``lo = 0``: low-pass) along the last axis."""
+    if lo_hz <= 0:
+        sos = _sig.butter(order, hi_hz, btype="low", fs=fs_hz, output="sos")
+    else:
+        sos = _sig.butter(order, [lo_hz, hi_hz], btype="band", fs=fs_hz, output="sos")
+    return _sig.sosfiltfilt(sos, y, axis=-1)
+
+
+def noise_psd_level(y: np.ndarray, fs_hz: float, *, above_hz: float, nperseg: int | None = None) -> np.ndarray | None:
+    """White-noise floor of each channel: median one-sided PSD above ``above_hz`` [unit^2/Hz].
+
+    The median over frequency ignores narrow rotor lines; the estimate assumes
+    the measurement noise is white (accelerometer and quantisation noise).
+    Returns None when there is no usable band above ``above_hz``.
+    """
+    y = np.atleast_2d(y)
+    n = y.shape[-1]
+    nperseg = int(min(n, nperseg or max(256, int(fs_hz * 2))))
+    f, p = _sig.welch(y, fs=fs_hz, nperseg=nperseg, axis=-1)
+    sel = (f > above_hz) & (f < 0.9 * fs_hz / 2)
+    if np.count_nonzero(sel) < 8:
+        return None
+    # the median of a chi2(2 K) periodogram average is slightly below its mean; with
+    # Welch averaging (K >= 8 here) the bias is under 5 %, acceptable for a floor.
+    return np.median(p[:, sel], axis=1)
+
+
+@dataclass(frozen=True, eq=False)
+class Prepared:
+    """Signals ready for identification.
+
+    Attributes
+    ----------
+    t_s : ndarray
+        Times of the decimated samples [s].
+    y : ndarray (n_channels, n)
+        Offset-free, low-passed (and optionally high-passed), decimated signals.
+    fs_hz : float
+        Decimated sample rate [Hz].
+    factor : int
+        Decimation factor.
+    band_hz : (float, float)
+        Band of interest.
+    offsets : ndarray (n_channels,)
+        Removed means.
+    noise_psd : ndarray (n_channels,) or None
+        White-noise PSD level of the raw channels [unit^2/Hz] (None if unknown).
+    fs_raw_hz : float
+        Raw sample rate [Hz].
+    """
+
+    t_s: np.ndarray
+    y: np.ndarray
+    fs_hz: float
+    factor: int
+    band_hz: tuple
+    offsets: np.ndarray
+    noise_psd: np.ndarray | None
+    fs_raw_hz: float
+
+
+def prepare(t_s: np.ndarray, y: np.ndarray, fs_hz: float, band_hz: tuple[float, float], *,
+            highpass: bool = False) -> Prepared:
+    """Remove the mean, low-pass and decimate to the band (optionally high-pass at its lower edge).
+
+    The high-pass is off by default: on a free decay it would add a filter
+    transient at the start of the decay, where the signal is largest. The
+    identification models the residual offset instead (a real pole in ERA, a
+    constant in the least-squares refinement).
+    """
+    lo, hi = band_hz
+    offsets = y.mean(axis=-1)
+    yc = y - offsets[:, None]
+    noise = noise_psd_level(yc, fs_hz, above_hz=1.5 * hi)
+    yd, fsd, q = lowpass_decimate(yc, fs_hz, hi)
+    if highpass and lo > 0:
+        sos = _sig.butter(4, lo, btype="high", fs=fsd, output="sos")
+        yd = _sig.sosfiltfilt(sos, yd, axis=-1)
+    td = t_s[::q][: yd.shape[-1]]
+    return Prepared(td, yd, fsd, q, (lo, hi), offsets, noise, fs_hz)

@@ -1,0 +1,395 @@
+"""Safety interlocks: objects with a trip condition, a reset condition and a readable reason.
+
+In the spirit of Bluesky's suspenders (STYLE.md house rule 6), an interlock is
+installed once on the machine and checked on every tick, in every state; no
+step of the plan has to remember it. Each one has
+
+* a **trip condition** that returns the reason in words ("pylon acceleration
+  peak 18.2 rad/s2 above the limit 15 rad/s2") or ``None``;
+* a **persistence**: the condition must hold this long before it trips
+  (0 for the fast ones; a tunnel gust must not stop a run);
+* a **reset condition** with hysteresis (``cleared``): once tripped, an
+  interlock only counts as clear again below a lower threshold. Every trip
+  sends the rig SAFE (terminal), so the reset matters for PREFLIGHT (a run
+  cannot start while any interlock is tripped) and for the status display.
+
+The bound on trip-to-motor time is ``persistence + tick_s``: the machine
+issues :class:`~whirlrig.procedures.commands.MotorOff` in the very tick the
+interlock trips, first in its command list, and the runner executes commands
+in order before anything else.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Iterable
+
+from ..rig.clock import NS_PER_S
+from .commands import Assessment, Observations, PredictionSummary
+
+__all__ = [
+    "Trip", "InterlockContext", "Interlock", "AccelerationLimit", "Overspeed", "RpmBand", "TachLost",
+    "AccelStale", "DeviceFault", "TunnelOverspeed", "DampingLimit", "VcritMargin", "OperatorInterrupt",
+    "default_interlocks", "WHIRL_MODES",
+]
+
+#: The tracked whirl modes the damping limit applies to.
+WHIRL_MODES = ("backward", "forward")
+
+# states in which the rotor is held at speed (the rpm band and tach loss are armed)
+_AT_SPEED = frozenset({"SET_SPEED", "SETTLE", "EXCITE", "ACQUIRE", "ASSESS", "PAUSED"})
+_TERMINAL = frozenset({"SAFE", "DONE"})
+
+
+@dataclass(frozen=True)
+class Trip:
+    """An interlock tripping: which, why, when the condition began and when it tripped [ns]."""
+
+    interlock: str
+    reason: str
+    t_ns: int
+    since_ns: int
+
+
+@dataclass(frozen=True)
+class InterlockContext:
+    """What an interlock may know besides the observations (given by the machine each tick)."""
+
+    state: str
+    spun_up: bool = False                       # the rotor reached its band once (SPIN_UP done)
+    heartbeat_on: bool = False                  # the runner is sending heartbeats
+    prediction: PredictionSummary | None = None
+    assessment: Assessment | None = None        # newest assessment of the run, None before the first
+
+
+class Interlock:
+    """Base class. Subclasses implement :meth:`condition`, optionally :meth:`cleared` and :meth:`armed`."""
+
+    name: str = "interlock"
+    description: str = ""
+
+    def __init__(self, persistence_s: float = 0.0):
+        if persistence_s < 0:
+            raise ValueError(f"persistence_s must be >= 0, got {persistence_s}")
+        self.persistence_s = float(persistence_s)
+        self.tripped = False
+        self.trip: Trip | None = None
+        self._since_ns: int | None = None
+
+    # -- the three hooks -------------------------------------------------------------------
+    def armed(self, ctx: InterlockContext) -> bool:
+        """Whether the condition applies in this context (default: every non-terminal state)."""
+        return ctx.state not in _TERMINAL
+
+    def condition(self, now_ns: int, obs: Observations, ctx: InterlockContext) -> str | None:
+        """The trip condition: a reason in words when it holds, else ``None``."""
+        raise NotImplementedError
+
+    def cleared(self, now_ns: int, obs: Observations, ctx: InterlockContext) -> bool:
+        """The reset condition (with hysteresis); default: the trip condition no longer holds."""
+        return self.condition(now_ns, obs, ctx) is None
+
+    # -- bookkeeping ---------------------------------------------------------------------
+    def check(self, now_ns: int, obs: Observations, ctx: InterlockContext) -> Trip | None:
+        """Evaluate once; return a :class:`Trip` the tick it trips, else ``None``."""
+        if not self.armed(ctx):
+            self._since_ns = None
+            return None
+        if self.tripped:
+            if self.cleared(now_ns, obs, ctx):
+                self.tripped = False
+                self._since_ns = None
+            return None
+        reason = self.condition(now_ns, obs, ctx)
+        if reason is None:
+            self._since_ns = None
+            return None
+        if self._since_ns is None:
+            self._since_ns = now_ns
+        if now_ns - self._since_ns >= int(round(self.persistence_s * NS_PER_S)):
+            self.tripped = True
+            held = (now_ns - self._since_ns) / NS_PER_S
+            if self.persistence_s > 0:
+                reason = f"{reason} (for {held:.2f} s)"
+            self.trip = Trip(self.name, reason, now_ns, self._since_ns)
+            return self.trip
+        return None
+
+    def is_clear(self, now_ns: int, obs: Observations, ctx: InterlockContext) -> bool:
+        """Clear = not tripped, or tripped and the reset condition holds now."""
+        if self.tripped and self.cleared(now_ns, obs, ctx):
+            self.tripped = False
+        return not self.tripped
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(name={self.name!r}, tripped={self.tripped})"
+
+
+class AccelerationLimit(Interlock):
+    """Pylon angular acceleration (whirl band) above the RMS or peak limit: flutter onset."""
+
+    name = "acceleration"
+    description = "pylon acceleration RMS or peak above the limit (flutter onset)"
+
+    def __init__(self, rms_rad_s2: float, peak_rad_s2: float, reset_fraction: float = 0.7):
+        super().__init__(0.0)
+        self.rms, self.peak, self.reset_fraction = float(rms_rad_s2), float(peak_rad_s2), float(reset_fraction)
+
+    def condition(self, now_ns, obs, ctx):
+        if obs.accel_peak is not None and obs.accel_peak > self.peak:
+            return f"pylon acceleration peak {obs.accel_peak:.2f} rad/s2 above the limit {self.peak:g} rad/s2 (flutter onset)"
+        if obs.accel_rms is not None and obs.accel_rms > self.rms:
+            return f"pylon acceleration RMS {obs.accel_rms:.2f} rad/s2 above the limit {self.rms:g} rad/s2 (flutter onset)"
+        return None
+
+    def cleared(self, now_ns, obs, ctx):
+        f = self.reset_fraction
+        return ((obs.accel_peak is None or obs.accel_peak < f * self.peak)
+                and (obs.accel_rms is None or obs.accel_rms < f * self.rms))
+
+
+class Overspeed(Interlock):
+    """Rotor above the overspeed limit, in every state (no persistence)."""
+
+    name = "overspeed"
+    description = "rotor speed above the overspeed limit"
+
+    def __init__(self, overspeed_rpm: float, reset_rpm: float | None = None):
+        super().__init__(0.0)
+        self.limit = float(overspeed_rpm)
+        self.reset = float(reset_rpm if reset_rpm is not None else 0.95 * overspeed_rpm)
+
+    def condition(self, now_ns, obs, ctx):
+        if obs.rpm is not None and obs.rpm > self.limit:
+            return f"rotor overspeed: {obs.rpm:.0f} rpm above {self.limit:g} rpm"
+        return None
+
+    def cleared(self, now_ns, obs, ctx):
+        return obs.rpm is None or obs.rpm < self.reset
+
+
+class RpmBand(Interlock):
+    """Rotor speed out of the plan's band once spun up (the speed loop lost control)."""
+
+    name = "rpm_band"
+    description = "rotor speed out of the plan's band"
+
+    def __init__(self, low_rpm: float, high_rpm: float, persistence_s: float = 0.5):
+        super().__init__(persistence_s)
+        self.low, self.high = float(low_rpm), float(high_rpm)
+        margin = 0.25 * (self.high - self.low)
+        self.reset_band = (self.low + margin / 2, self.high - margin / 2)
+
+    def armed(self, ctx):
+        return ctx.spun_up and ctx.state in _AT_SPEED
+
+    def condition(self, now_ns, obs, ctx):
+        if obs.rpm is None:
+            return None                     # that is TachLost's business
+        if not self.low <= obs.rpm <= self.high:
+            return f"rotor speed {obs.rpm:.0f} rpm out of the band [{self.low:g}, {self.high:g}] rpm"
+        return None
+
+    def cleared(self, now_ns, obs, ctx):
+        return obs.rpm is not None and self.reset_band[0] <= obs.rpm <= self.reset_band[1]
+
+
+class TachLost(Interlock):
+    """No tachometer reading while the rotor should be turning."""
+
+    name = "tach_lost"
+    description = "tachometer signal lost while spinning"
+
+    def __init__(self, timeout_s: float = 0.5):
+        super().__init__(timeout_s)
+
+    def armed(self, ctx):
+        return ctx.spun_up and ctx.state in _AT_SPEED
+
+    def condition(self, now_ns, obs, ctx):
+        if obs.tach_state != "ok" or obs.rpm is None:
+            return f"tachometer signal lost (state '{obs.tach_state}')"
+        return None
+
+
+class AccelStale(Interlock):
+    """Accelerometer frames stale (no new sample) or lost (counter gaps)."""
+
+    name = "accel_stale"
+    description = "accelerometer frames lost or stale"
+
+    def __init__(self, max_age_s: float = 0.25, max_lost_samples: int = 0):
+        super().__init__(0.0)
+        self.max_age_ns = int(round(max_age_s * NS_PER_S))
+        self.max_lost = int(max_lost_samples)
+
+    def armed(self, ctx):
+        return ctx.state not in _TERMINAL | {"IDLE", "PREFLIGHT"}
+
+    def condition(self, now_ns, obs, ctx):
+        if obs.accel_lost_samples > self.max_lost:
+            return (f"{obs.accel_lost_samples} accelerometer samples lost "
+                    f"(at most {self.max_lost} tolerated)")
+        if obs.accel_last_ns < 0:
+            return "no accelerometer frame received"
+        age = now_ns - obs.accel_last_ns
+        if age > self.max_age_ns:
+            return f"accelerometer frames stale: newest is {age / NS_PER_S:.3f} s old (limit {self.max_age_ns / NS_PER_S:g} s)"
+        return None
+
+    def cleared(self, now_ns, obs, ctx):
+        return False if obs.accel_lost_samples > self.max_lost else self.condition(now_ns, obs, ctx) is None
+
+
+class DeviceFault(Interlock):
+    """A driver error or timeout, a device no longer alive, or the controller's watchdog dropping PWM."""
+
+    name = "device_fault"
+    description = "driver error or timeout"
+
+    def armed(self, ctx):
+        return ctx.state not in _TERMINAL | {"IDLE"}
+
+    def condition(self, now_ns, obs, ctx):
+        if obs.device_errors:
+            return "device error: " + "; ".join(str(e) for e in obs.device_errors)
+        dead = sorted(k for k, alive in obs.devices_alive.items() if not alive)
+        if dead and ctx.state != "PREFLIGHT":
+            return "device not alive: " + ", ".join(dead)
+        if ctx.heartbeat_on and not obs.heartbeat_ok:
+            return "speed controller's heartbeat watchdog dropped the PWM"
+        return None
+
+
+class TunnelOverspeed(Interlock):
+    """Measured tunnel speed above the plan's highest step plus a margin."""
+
+    name = "tunnel_overspeed"
+    description = "tunnel speed above the plan"
+
+    def __init__(self, max_m_s: float, persistence_s: float = 1.0, reset_margin_m_s: float = 0.2):
+        super().__init__(persistence_s)
+        self.limit = float(max_m_s)
+        self.reset = self.limit - float(reset_margin_m_s)
+
+    def condition(self, now_ns, obs, ctx):
+        v = obs.tunnel_speed_m_s
+        if v is not None and v > self.limit:
+            return f"tunnel speed {v:.2f} m/s above the plan's limit {self.limit:.2f} m/s"
+        return None
+
+    def cleared(self, now_ns, obs, ctx):
+        return obs.tunnel_speed_m_s is None or obs.tunnel_speed_m_s < self.reset
+
+
+class DampingLimit(Interlock):
+    """Identified damping ratio of a tracked whirl mode below the plan's minimum.
+
+    Checked on the newest assessment; a mode that was not identified at a step
+    cannot trip it (the acceleration limit still guards that step).
+    """
+
+    name = "damping"
+    description = "damping of a tracked whirl mode below the limit"
+
+    def __init__(self, min_damping_ratio: float, reset_damping_ratio: float | None = None,
+                 modes: Iterable[str] = WHIRL_MODES):
+        super().__init__(0.0)
+        self.limit = float(min_damping_ratio)
+        self.reset = float(reset_damping_ratio if reset_damping_ratio is not None else min_damping_ratio + 0.002)
+        self.modes = tuple(modes)
+
+    def _lowest(self, ctx):
+        a = ctx.assessment
+        if a is None:
+            return None
+        found = [m for m in a.modes if m.name in self.modes and math.isfinite(m.damping_ratio)]
+        return min(found, key=lambda m: m.damping_ratio) if found else None
+
+    def condition(self, now_ns, obs, ctx):
+        m = self._lowest(ctx)
+        if m is not None and m.damping_ratio < self.limit:
+            return (f"{m.name} whirl mode damping ratio {100 * m.damping_ratio:.2f} % below the limit "
+                    f"{100 * self.limit:.2f} % at {ctx.assessment.v_m_s:.2f} m/s")
+        return None
+
+    def cleared(self, now_ns, obs, ctx):
+        m = self._lowest(ctx)
+        return m is None or m.damping_ratio > self.reset
+
+
+class VcritMargin(Interlock):
+    """Margin V_crit - V_tunnel below the plan's limit (``source``: predicted or extrapolated V_crit).
+
+    A negative limit lets the run go that far past V_crit, which is what a
+    demonstrator built to show the onset needs; the acceleration limit then
+    stops it once the oscillation grows.
+    """
+
+    description = "margin to V_crit below the limit"
+
+    def __init__(self, source: str, min_margin_m_s: float, persistence_s: float = 1.0, reset_m_s: float = 0.2):
+        if source not in ("predicted", "extrapolated"):
+            raise ValueError(f"source must be 'predicted' or 'extrapolated', got {source!r}")
+        super().__init__(persistence_s)
+        self.source = source
+        self.name = f"margin_{source}_v_crit"
+        self.limit = float(min_margin_m_s)
+        self.reset = self.limit + float(reset_m_s)
+
+    def _v_crit(self, ctx):
+        if self.source == "predicted":
+            return None if ctx.prediction is None else ctx.prediction.v_crit_m_s
+        return None if ctx.assessment is None else ctx.assessment.v_crit_extrapolated_m_s
+
+    def _margin(self, obs, ctx):
+        vc = self._v_crit(ctx)
+        if vc is None or obs.tunnel_speed_m_s is None or not math.isfinite(vc):
+            return None, vc
+        return vc - obs.tunnel_speed_m_s, vc
+
+    def condition(self, now_ns, obs, ctx):
+        margin, vc = self._margin(obs, ctx)
+        if margin is not None and margin < self.limit:
+            return (f"margin to the {self.source} V_crit {vc:.2f} m/s is {margin:+.2f} m/s at "
+                    f"{obs.tunnel_speed_m_s:.2f} m/s, below the limit {self.limit:+.2f} m/s")
+        return None
+
+    def cleared(self, now_ns, obs, ctx):
+        margin, _ = self._margin(obs, ctx)
+        return margin is None or margin > self.reset
+
+
+class OperatorInterrupt(Interlock):
+    """Ctrl-C (SIGINT) in the runner: the operator wants the rig safe now."""
+
+    name = "interrupt"
+    description = "Ctrl-C"
+
+    def condition(self, now_ns, obs, ctx):
+        return "interrupted by the operator (Ctrl-C)" if obs.interrupted else None
+
+    def cleared(self, now_ns, obs, ctx):
+        return not obs.interrupted
+
+
+def default_interlocks(plan) -> list[Interlock]:
+    """The interlocks every run installs, with the plan's limits (order = priority in a tick)."""
+    lim = plan.limits
+    locks: list[Interlock] = [
+        OperatorInterrupt(),
+        AccelerationLimit(lim.accel_rms_rad_s2, lim.accel_peak_rad_s2, lim.accel_reset_fraction),
+        Overspeed(lim.overspeed_rpm),
+        RpmBand(lim.rpm_band_rpm[0], lim.rpm_band_rpm[1], lim.rpm_persistence_s),
+        TachLost(lim.tach_timeout_s),
+        AccelStale(lim.accel_stale_s, lim.accel_lost_samples_max),
+        DeviceFault(),
+        TunnelOverspeed(plan.max_speed_m_s + lim.tunnel_over_plan_m_s, lim.tunnel_persistence_s),
+        DampingLimit(lim.min_damping_ratio, lim.damping_reset_ratio),
+    ]
+    if lim.margin_predicted_v_crit_m_s is not None:
+        locks.append(VcritMargin("predicted", lim.margin_predicted_v_crit_m_s, lim.tunnel_persistence_s))
+    if lim.margin_extrapolated_v_crit_m_s is not None:
+        locks.append(VcritMargin("extrapolated", lim.margin_extrapolated_v_crit_m_s, lim.tunnel_persistence_s))
+    return locks

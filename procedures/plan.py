@@ -1,0 +1,416 @@
+"""The test plan: a YAML file that *is* the campaign (STYLE.md house rule 5: plans are data).
+
+A plan names the rotor speed, the tunnel-speed steps (a list or a range), how
+to settle, excite and acquire at each step, and the limits the interlocks
+enforce. It never touches hardware: :mod:`whirlrig.procedures.machine` turns
+it into commands and :mod:`whirlrig.procedures.runner` executes them.
+
+The plan is validated with the same declarative schema as the rig file
+(:mod:`whirlrig.rig.schema`), so a mistake is reported as
+``plan.yaml: key 'limits.accel_peak_rad_s2': expected a positive number ..., got -3``.
+
+>>> plan = load_plan("demonstrator")
+>>> [s.v_m_s for s in plan.steps][:3]
+[7.0, 7.5, 8.0]
+
+Command-line overrides use the rig's dotted-key syntax on the plan's keys
+(``limits.min_damping_ratio=0.002``); :func:`load_plan` takes them as a list.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from importlib import resources
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+from ..rig.config import apply_overrides, load_yaml
+from ..rig.errors import ConfigError
+from ..rig.schema import Field, ListOf, Section, validate
+
+__all__ = [
+    "PLAN_SCHEMA",
+    "EXCITATION_KINDS",
+    "Excitation",
+    "Step",
+    "Limits",
+    "Plan",
+    "load_plan",
+    "plan_from_dict",
+    "plan_path",
+]
+
+F, S = Field, Section
+
+#: ``ambient``: no excitation, turbulence only; ``operator_tap``: the operator is prompted to tap
+#: the pylon tip and confirms; ``sim_tap``: an automatic exciter (the digital twin's tap hook, or a
+#: hardware exciter driver that offers ``tap()``).
+EXCITATION_KINDS = ("ambient", "operator_tap", "sim_tap")
+
+_excitation = S({
+    "kind": F("enum", choices=EXCITATION_KINDS, required=False, default="sim_tap"),
+    "taps": F("int", minimum=1, maximum=20, required=False, default=1,
+              doc="number of taps in one acquisition window"),
+    "interval_s": F("float", positive=True, required=False, default=15.0, doc="time between taps in s"),
+    "impulse_N_m_s": F("float", positive=True, required=False, default=0.004,
+                       doc="angular impulse of one automatic tap on the pylon tip in N.m.s"),
+    "axis": F("enum", choices=("pitch", "yaw", "both"), required=False, default="both"),
+    "prompt_timeout_s": F("float", positive=True, required=False, default=120.0,
+                          doc="how long to wait for the operator to confirm a tap"),
+}, required=False, doc="how each step is excited")
+
+_step_override = S({
+    "v_m_s": F("float", positive=True, doc="the step (tunnel speed in m/s) this override applies to"),
+    "dwell_s": F("float", positive=True, required=False, nullable=True),
+    "settle_time_s": F("float", nonneg=True, required=False, nullable=True),
+    # every key optional and None when absent, so only what the step names overrides the plan's
+    "excitation": S({k: Field(f.kind, doc=f.doc, required=False, nullable=True, positive=f.positive,
+                              minimum=f.minimum, maximum=f.maximum, choices=f.choices)
+                     for k, f in _excitation.fields.items()}, required=False, doc="excitation of this step"),
+})
+
+_range = S({
+    "start_m_s": F("float", nonneg=True),
+    "stop_m_s": F("float", positive=True, doc="last step, included"),
+    "step_m_s": F("float", positive=True),
+}, required=False, doc="tunnel speed steps as a range")
+
+PLAN_SCHEMA = S({
+    "name": F("str"),
+    "description": F("str", required=False, default=""),
+    "rotor": S({
+        "speed_rpm": F("float", positive=True, required=False, nullable=True,
+                       doc="rotor speed; null: the rig's operating.rotor_speed_rpm"),
+        "tolerance_rpm": F("float", positive=True, doc="settle band |rpm - target|"),
+        "settle_time_s": F("float", nonneg=True, required=False, default=3.0,
+                           doc="time in band before the rotor counts as settled"),
+        "spin_up_timeout_s": F("float", positive=True, required=False, default=60.0),
+    }),
+    "tunnel": S({
+        "steps": S({
+            "speeds_m_s": F("float_list", required=False, nullable=True, doc="explicit list of steps"),
+            "range": _range,
+        }, doc="the tunnel speed steps: either speeds_m_s (a list) or range"),
+        "tolerance_m_s": F("float", positive=True, doc="settle band |V - V_set|"),
+        "settle_time_s": F("float", nonneg=True, doc="time in band before acquiring"),
+        "settle_timeout_s": F("float", positive=True, required=False, default=120.0,
+                              doc="from the setpoint to settled; beyond it the rig goes SAFE"),
+    }),
+    "acquisition": S({
+        "dwell_s": F("float", positive=True, doc="length of the acquisition window of one step"),
+        "excitation": _excitation,
+        "max_holds": F("int", nonneg=True, maximum=10, required=False, default=1,
+                       doc="repeats of a step whose identification was not good enough"),
+        "max_damping_std": F("float", positive=True, required=False, default=0.01,
+                             doc="hold (repeat the step) when the backward mode's damping-ratio std is above"),
+        "method": F("str", required=False, default="auto", doc="identification method (whirl identify --method)"),
+        "band_hz": F("float_list", required=False, nullable=True, doc="[low, high] identification band in Hz"),
+    }),
+    "steps": ListOf(_step_override, required=False, doc="per-step overrides (dwell, settle, excitation)"),
+    "limits": S({
+        "accel_rms_rad_s2": F("float", positive=True, doc="trip: RMS of the pylon angular acceleration"),
+        "accel_peak_rad_s2": F("float", positive=True, doc="trip: peak of the pylon angular acceleration"),
+        "accel_window_s": F("float", positive=True, required=False, default=1.0, doc="RMS/peak window"),
+        "accel_band_hz": F("float_list", required=False, nullable=True,
+                           doc="[low, high] band the RMS/peak are taken in (whirl band, rotor lines out)"),
+        "accel_reset_fraction": F("float", positive=True, maximum=1.0, required=False, default=0.7,
+                                  doc="hysteresis: clear below this fraction of the trip level"),
+        "rpm_band_rpm": F("float_list", doc="[low, high] allowed rotor speed once spun up"),
+        "overspeed_rpm": F("float", positive=True, doc="trip in every state"),
+        "rpm_persistence_s": F("float", nonneg=True, required=False, default=0.5,
+                               doc="out of band this long before tripping"),
+        "tach_timeout_s": F("float", positive=True, required=False, default=0.5,
+                            doc="tachometer lost this long while spinning trips"),
+        "accel_stale_s": F("float", positive=True, required=False, default=0.25,
+                           doc="no accelerometer frame for this long trips"),
+        "accel_lost_samples_max": F("int", nonneg=True, required=False, default=0,
+                                    doc="lost accelerometer samples tolerated over the run"),
+        "tunnel_over_plan_m_s": F("float", nonneg=True, required=False, default=0.5,
+                                  doc="trip when the measured speed exceeds the highest step by this"),
+        "tunnel_persistence_s": F("float", nonneg=True, required=False, default=1.0),
+        "min_damping_ratio": F("float", minimum=-0.05, maximum=0.2,
+                               doc="trip when a tracked whirl mode's identified damping ratio is below"),
+        "damping_reset_ratio": F("float", minimum=-0.05, maximum=0.2, required=False, nullable=True,
+                                 doc="clear above this (default min_damping_ratio + 0.002)"),
+        "margin_predicted_v_crit_m_s": F("float", required=False, nullable=True,
+                                         doc="trip when V_crit(predicted) - V_tunnel falls below; "
+                                             "negative lets the run go that far past V_crit; null: off"),
+        "margin_extrapolated_v_crit_m_s": F("float", required=False, nullable=True,
+                                            doc="as margin_predicted_v_crit_m_s, for the extrapolated V_crit"),
+    }),
+    "safety": S({
+        "tick_s": F("float", positive=True, maximum=0.5, required=False, default=0.02,
+                    doc="procedure tick period; with the persistence it bounds trip-to-motor time"),
+        "motor_ramp_down_s": F("float", nonneg=True, required=False, default=1.0,
+                               doc="duty ramp to 0 on SAFE and at the end"),
+        "stopped_rpm": F("float", positive=True, required=False, default=150.0,
+                         doc="the rotor counts as stopped below this"),
+        "rest_timeout_s": F("float", positive=True, required=False, default=30.0,
+                            doc="longest wait for the rig to come to rest in SAFE or SPIN_DOWN"),
+        "preflight_timeout_s": F("float", positive=True, required=False, default=5.0),
+        "assess_timeout_s": F("float", positive=True, required=False, default=60.0),
+    }, required=False),
+}, doc="a test plan")
+
+_SAFETY_DEFAULTS = {k: f.default for k, f in PLAN_SCHEMA.fields["safety"].fields.items()}
+
+
+@dataclass(frozen=True)
+class Excitation:
+    """How one step is excited (see :data:`EXCITATION_KINDS`)."""
+
+    kind: str = "sim_tap"
+    taps: int = 1
+    interval_s: float = 15.0
+    impulse_N_m_s: float = 0.004
+    axis: str = "both"
+    prompt_timeout_s: float = 120.0
+
+
+@dataclass(frozen=True)
+class Step:
+    """One tunnel-speed step of the campaign."""
+
+    index: int
+    v_m_s: float
+    dwell_s: float
+    settle_time_s: float
+    excitation: Excitation
+
+
+@dataclass(frozen=True)
+class Limits:
+    """The limits the interlocks enforce (all SI, units in the names)."""
+
+    accel_rms_rad_s2: float
+    accel_peak_rad_s2: float
+    accel_window_s: float
+    accel_band_hz: tuple | None
+    accel_reset_fraction: float
+    rpm_band_rpm: tuple
+    overspeed_rpm: float
+    rpm_persistence_s: float
+    tach_timeout_s: float
+    accel_stale_s: float
+    accel_lost_samples_max: int
+    tunnel_over_plan_m_s: float
+    tunnel_persistence_s: float
+    min_damping_ratio: float
+    damping_reset_ratio: float
+    margin_predicted_v_crit_m_s: float | None
+    margin_extrapolated_v_crit_m_s: float | None
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A validated test plan. ``steps`` is the resolved list (ranges expanded, overrides applied)."""
+
+    name: str
+    description: str
+    rotor_speed_rpm: float
+    rotor_tolerance_rpm: float
+    rotor_settle_time_s: float
+    spin_up_timeout_s: float
+    steps: tuple
+    tunnel_tolerance_m_s: float
+    settle_timeout_s: float
+    max_holds: int
+    max_damping_std: float
+    method: str
+    band_hz: tuple | None
+    limits: Limits
+    tick_s: float = 0.02
+    motor_ramp_down_s: float = 1.0
+    stopped_rpm: float = 150.0
+    rest_timeout_s: float = 30.0
+    preflight_timeout_s: float = 5.0
+    assess_timeout_s: float = 60.0
+    source: str = "<dict>"
+    raw: Mapping = field(default_factory=dict, repr=False, compare=False)
+
+    @property
+    def max_speed_m_s(self) -> float:
+        """Highest planned tunnel speed [m/s]."""
+        return max(s.v_m_s for s in self.steps)
+
+    @property
+    def speeds_m_s(self) -> list[float]:
+        return [s.v_m_s for s in self.steps]
+
+    def to_dict(self) -> dict:
+        """The validated plan as plain data (for the recording's attachments)."""
+        return dict(self.raw)
+
+    def with_changes(self, **kw) -> "Plan":
+        return replace(self, **kw)
+
+
+def plan_path(name: str | Path) -> Path:
+    """Resolve a plan file: an existing path, or a name in the packaged ``procedures/plans``."""
+    p = Path(name)
+    if p.exists():
+        return p
+    pkg = resources.files("whirlrig.procedures") / "plans"
+    for cand in (pkg / str(name), pkg / f"{name}.yaml"):
+        if cand.is_file():
+            return Path(str(cand))
+    raise ConfigError(str(name), "<file>", "an existing plan YAML file or a packaged plan name (demonstrator)",
+                      "not found")
+
+
+def _range_steps(r: Mapping, file: str) -> list[float]:
+    start, stop, step = r["start_m_s"], r["stop_m_s"], r["step_m_s"]
+    if stop < start:
+        raise ConfigError(file, "tunnel.steps.range.stop_m_s", f"a speed >= start_m_s ({start})", stop)
+    n = int(math.floor((stop - start) / step + 1e-9)) + 1
+    if n > 1000:
+        raise ConfigError(file, "tunnel.steps.range.step_m_s", "at most 1000 steps in the range", step)
+    # rounded to 1e-9 m/s so 7 + 12 * 0.5 prints as 13.0, not 12.999999999
+    return [round(start + i * step, 9) for i in range(n)]
+
+
+def _excitation(d: Mapping | None, base: Excitation | None = None) -> Excitation:
+    if not d:
+        return base or Excitation()
+    return Excitation(**{k: d[k] for k in Excitation.__dataclass_fields__ if k in d and d[k] is not None})
+
+
+def plan_from_dict(data: Any, source: str = "<dict>", overrides: Iterable[str] = (), rig=None) -> Plan:
+    """Validate a raw plan mapping and resolve it into a :class:`Plan`.
+
+    Parameters
+    ----------
+    data : mapping
+        Parsed YAML.
+    source : str
+        File name used in error messages.
+    overrides : iterable of str
+        ``KEY=VALUE`` with dotted plan keys (``limits.min_damping_ratio=0.002``).
+    rig : validated rig, optional
+        Fills ``rotor.speed_rpm: null`` from ``operating.rotor_speed_rpm`` and checks the
+        steps against the rig's ``operating.free_stream_min_m_s`` / ``max``.
+    """
+    overrides = list(overrides)
+    if overrides:
+        if not isinstance(data, dict):
+            raise ConfigError(source, "<top level>", "a mapping of keys", data)
+        data = apply_overrides(data, overrides)
+        source = f"{source} (with --set {' '.join('plan.' + o for o in overrides)})"
+    d = validate(PLAN_SCHEMA, data, source)
+    file = source
+
+    # -- tunnel steps: exactly one of a list or a range
+    st = d["tunnel"]["steps"]
+    if (st["speeds_m_s"] is None) == (st["range"] is None):
+        raise ConfigError(file, "tunnel.steps", "exactly one of 'speeds_m_s' (a list) or 'range'",
+                          "both" if st["speeds_m_s"] is not None else "neither")
+    speeds = list(st["speeds_m_s"]) if st["speeds_m_s"] is not None else _range_steps(st["range"], file)
+    if not speeds:
+        raise ConfigError(file, "tunnel.steps.speeds_m_s", "at least one speed", speeds)
+    for i, v in enumerate(speeds):
+        if not v > 0:
+            raise ConfigError(file, f"tunnel.steps.speeds_m_s[{i}]", "a positive speed in m/s", v)
+    if rig is not None:
+        op = rig.operating
+        lo, hi = float(op.free_stream_min_m_s), float(op.free_stream_max_m_s)
+        for i, v in enumerate(speeds):
+            if v > hi + 1e-9:
+                raise ConfigError(file, f"tunnel.steps[{i}]",
+                                  f"a speed within the rig's operating range ({lo}-{hi} m/s, "
+                                  f"{rig.get('_source', 'rig file')}: operating.free_stream_max_m_s)", v)
+
+    # -- rotor speed
+    rotor = d["rotor"]
+    rpm = rotor["speed_rpm"]
+    if rpm is None:
+        if rig is None:
+            raise ConfigError(file, "rotor.speed_rpm", "a rotor speed in rpm (or a rig to take it from)", None)
+        rpm = float(rig.operating.rotor_speed_rpm)
+    lim = dict(d["limits"])
+    band = lim["rpm_band_rpm"]
+    if len(band) != 2 or not band[0] < band[1]:
+        raise ConfigError(file, "limits.rpm_band_rpm", "[low, high] with low < high", band)
+    if not band[0] <= rpm <= band[1]:
+        raise ConfigError(file, "limits.rpm_band_rpm", f"a band containing the rotor speed {rpm} rpm", band)
+    if rotor["tolerance_rpm"] >= min(rpm - band[0], band[1] - rpm):
+        raise ConfigError(file, "rotor.tolerance_rpm",
+                          f"a tolerance inside the rpm band {band} around {rpm} rpm", rotor["tolerance_rpm"])
+    if lim["overspeed_rpm"] <= band[1]:
+        raise ConfigError(file, "limits.overspeed_rpm", f"a speed above the rpm band's top ({band[1]} rpm)",
+                          lim["overspeed_rpm"])
+    if lim["accel_peak_rad_s2"] < lim["accel_rms_rad_s2"]:
+        raise ConfigError(file, "limits.accel_peak_rad_s2",
+                          f"a peak >= accel_rms_rad_s2 ({lim['accel_rms_rad_s2']})", lim["accel_peak_rad_s2"])
+    for key in ("accel_band_hz",):
+        b = lim[key]
+        if b is not None and (len(b) != 2 or not 0 < b[0] < b[1]):
+            raise ConfigError(file, f"limits.{key}", "[low, high] in Hz with 0 < low < high", b)
+    acq = d["acquisition"]
+    if acq["band_hz"] is not None and (len(acq["band_hz"]) != 2 or not 0 < acq["band_hz"][0] < acq["band_hz"][1]):
+        raise ConfigError(file, "acquisition.band_hz", "[low, high] in Hz with 0 < low < high", acq["band_hz"])
+    reset = lim["damping_reset_ratio"]
+    if reset is None:
+        reset = lim["min_damping_ratio"] + 0.002
+    elif reset < lim["min_damping_ratio"]:
+        raise ConfigError(file, "limits.damping_reset_ratio",
+                          f"a ratio >= min_damping_ratio ({lim['min_damping_ratio']})", reset)
+
+    limits = Limits(
+        accel_rms_rad_s2=lim["accel_rms_rad_s2"], accel_peak_rad_s2=lim["accel_peak_rad_s2"],
+        accel_window_s=lim["accel_window_s"],
+        accel_band_hz=tuple(lim["accel_band_hz"]) if lim["accel_band_hz"] else None,
+        accel_reset_fraction=lim["accel_reset_fraction"], rpm_band_rpm=(float(band[0]), float(band[1])),
+        overspeed_rpm=lim["overspeed_rpm"], rpm_persistence_s=lim["rpm_persistence_s"],
+        tach_timeout_s=lim["tach_timeout_s"], accel_stale_s=lim["accel_stale_s"],
+        accel_lost_samples_max=lim["accel_lost_samples_max"], tunnel_over_plan_m_s=lim["tunnel_over_plan_m_s"],
+        tunnel_persistence_s=lim["tunnel_persistence_s"], min_damping_ratio=lim["min_damping_ratio"],
+        damping_reset_ratio=float(reset),
+        margin_predicted_v_crit_m_s=lim["margin_predicted_v_crit_m_s"],
+        margin_extrapolated_v_crit_m_s=lim["margin_extrapolated_v_crit_m_s"],
+    )
+
+    # -- steps with their overrides
+    base_exc = _excitation(acq["excitation"])
+    overrides_by_v: dict[float, dict] = {}
+    for i, o in enumerate(d["steps"] or []):
+        key = round(o["v_m_s"], 6)
+        if key not in {round(v, 6) for v in speeds}:
+            raise ConfigError(file, f"steps[{i}].v_m_s", "one of the tunnel steps " + ", ".join(f"{v:g}" for v in speeds),
+                              o["v_m_s"])
+        overrides_by_v[key] = o
+    steps = []
+    for i, v in enumerate(speeds):
+        o = overrides_by_v.get(round(v, 6), {})
+        exc = base_exc
+        if o.get("excitation"):
+            exc = replace(base_exc, **{k: val for k, val in o["excitation"].items() if val is not None})
+        steps.append(Step(index=i, v_m_s=float(v),
+                          dwell_s=float(o.get("dwell_s") or acq["dwell_s"]),
+                          settle_time_s=float(o["settle_time_s"]) if o.get("settle_time_s") is not None
+                          else float(d["tunnel"]["settle_time_s"]),
+                          excitation=exc))
+    for s in steps:
+        e = s.excitation
+        if e.taps > 1 and (e.taps - 1) * e.interval_s >= s.dwell_s:
+            raise ConfigError(file, "acquisition.excitation.interval_s",
+                              f"taps that fit in the dwell ({e.taps} taps every {e.interval_s} s in {s.dwell_s} s)",
+                              e.interval_s)
+    safety = d["safety"] or dict(_SAFETY_DEFAULTS)
+    return Plan(
+        name=d["name"], description=d["description"], rotor_speed_rpm=float(rpm),
+        rotor_tolerance_rpm=rotor["tolerance_rpm"], rotor_settle_time_s=rotor["settle_time_s"],
+        spin_up_timeout_s=rotor["spin_up_timeout_s"], steps=tuple(steps),
+        tunnel_tolerance_m_s=d["tunnel"]["tolerance_m_s"], settle_timeout_s=d["tunnel"]["settle_timeout_s"],
+        max_holds=acq["max_holds"], max_damping_std=acq["max_damping_std"], method=acq["method"],
+        band_hz=tuple(acq["band_hz"]) if acq["band_hz"] else None, limits=limits,
+        tick_s=safety["tick_s"], motor_ramp_down_s=safety["motor_ramp_down_s"], stopped_rpm=safety["stopped_rpm"],
+        rest_timeout_s=safety["rest_timeout_s"], preflight_timeout_s=safety["preflight_timeout_s"],
+        assess_timeout_s=safety["assess_timeout_s"], source=source, raw=d,
+    )
+
+
+def load_plan(path: str | Path, overrides: Iterable[str] = (), rig=None) -> Plan:
+    """Load, override and validate a plan file (a path or a packaged name such as ``demonstrator``)."""
+    p = plan_path(path)
+    return plan_from_dict(load_yaml(p), str(p), overrides, rig=rig)

@@ -1,0 +1,61 @@
+# The demonstrator's default campaign (thesis Chapter 4-5): APC 15.75x13-3 at 2000 rpm on the
+# flexible PVC pylon, tunnel speed stepped from 7 to 13 m/s. The backward whirl mode is predicted to
+# go unstable near 11.4 m/s (Fig. 4.18): the campaign's purpose is to approach and just pass that onset,
+# so the V_crit margins are negative (the run may go a little past V_crit) and the acceleration limits
+# are what stop the rig when the oscillation starts to grow.
+# SI units; the unit is in every key name. Override a key with `whirl run ... --set plan.KEY=VALUE`.
+name: demonstrator
+description: flexible pylon, 2000 rpm, 7-13 m/s in 0.5 m/s steps, automatic taps
+
+rotor:
+  speed_rpm: 2000                  # Chapter 4 (null: the rig file's operating.rotor_speed_rpm)
+  tolerance_rpm: 10                # +-0.5 %: the speed controller's steady-state band
+  settle_time_s: 3.0
+  spin_up_timeout_s: 60
+
+tunnel:
+  steps:
+    range: {start_m_s: 7.0, stop_m_s: 13.0, step_m_s: 0.5}
+  tolerance_m_s: 0.15
+  settle_time_s: 5.0
+  settle_timeout_s: 120
+
+acquisition:
+  dwell_s: 30.0                    # ~60 cycles of the 2 Hz backward mode
+  excitation:
+    kind: sim_tap                  # ambient | operator_tap | sim_tap (the twin's exciter)
+    taps: 1
+    impulse_N_m_s: 0.004           # ~1 deg pylon-tip amplitude on a 0.0173 kg.m2 tip inertia
+    axis: both
+  max_holds: 1
+  max_damping_std: 0.01
+  method: auto
+  band_hz: [0.8, 6.0]              # both whirl modes (1.7-2.1 and 3.5-3.7 Hz, Fig. 4.20/4.14)
+
+# steps:                           # per-step overrides, e.g. a longer window near V_crit
+#   - {v_m_s: 11.0, dwell_s: 45}
+#   - {v_m_s: 7.0, excitation: {kind: operator_tap}}
+
+limits:
+  accel_rms_rad_s2: 6.0            # whirl-band RMS over accel_window_s: a tap stays well below
+  accel_peak_rad_s2: 15.0
+  accel_window_s: 1.0
+  accel_band_hz: [0.5, 8.0]        # the 1P (33 Hz) and 3P (100 Hz) rotor lines are filtered out
+  rpm_band_rpm: [1950, 2050]
+  overspeed_rpm: 2300
+  rpm_persistence_s: 0.5
+  tach_timeout_s: 0.5
+  accel_stale_s: 0.25
+  accel_lost_samples_max: 0
+  tunnel_over_plan_m_s: 0.5
+  min_damping_ratio: 0.0           # a negatively damped (growing) whirl mode stops the run
+  margin_predicted_v_crit_m_s: -1.5   # may go up to 1.5 m/s past the predicted V_crit
+  margin_extrapolated_v_crit_m_s: -1.0
+
+safety:
+  tick_s: 0.02                     # trip-to-motor-command <= tick_s + persistence of the interlock
+  motor_ramp_down_s: 1.0
+  stopped_rpm: 150
+  rest_timeout_s: 30
+  preflight_timeout_s: 5
+  assess_timeout_s: 60

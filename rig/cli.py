@@ -1,0 +1,91 @@
+"""The operator CLI ``whirl``: thin. Each subcommand parses its arguments,
+loads the rig (and plan), calls one function of a core package and formats
+the result as a table, JSON or plots.
+
+Subcommands live in ``whirlrig.rig.commands.<name>`` and are imported only
+when used, so ``whirl --help`` stays fast and a broken optional dependency of
+one command never breaks another.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from .errors import RigError
+
+__all__ = ["main", "COMMANDS", "add_rig_arguments"]
+
+# name -> (module, one-line help). Each module defines ``configure(parser)`` and ``run(args) -> int``.
+COMMANDS: dict[str, tuple[str, str]] = {
+    "rig": ("rig_show", "show a rig description with its derived figures (whirl rig show CONFIG)"),
+    "propeller": ("propeller", "propeller thrust, torque and power against airspeed (BEMT vs APC data)"),
+    "predict": ("predict", "predict the whirl modes and the flutter speed V_crit over an airspeed range"),
+    "sweep": ("sweep", "flutter speed V_crit against one rig parameter (e.g. pylon length)"),
+    "map": ("map", "stability map over two rig parameters at one airspeed"),
+    "devices": ("devices", "list the rig's devices and stream a few seconds of readings"),
+    "run": ("run", "run a test plan on the rig (or its simulation): the tunnel campaign"),
+    "identify": ("identify", "identify frequency and damping of the whirl modes in a recording or CSV"),
+    "analyze": ("analyze", "post-process a tunnel-run recording: modes per step, V_crit, report"),
+    "calibrate": ("calibrate", "fit pylon stiffness and damping of the rig model to a ground test"),
+    "recover": ("recover", "rewrite an unfinished (crashed) MCAP recording as a complete, indexed file"),
+}
+
+
+def add_rig_arguments(p: argparse.ArgumentParser, positional: bool = True) -> None:
+    """The rig file and ``--set`` overrides, shared by every command that takes a rig."""
+    if positional:
+        p.add_argument("config", metavar="CONFIG",
+                       help="rig description YAML (a path, or a packaged name: flexible_pylon, "
+                            "rigid_pylon_springs, gaudemaris_test_case)")
+    else:
+        p.add_argument("--rig", dest="config", metavar="RIG.yaml", required=True,
+                       help="rig description YAML (a path or a packaged name)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override one rig value with a dotted key, e.g. --set pylon.length_m=0.12 "
+                        "(repeatable; units as in the key name)")
+
+
+def _build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="whirl",
+        description="whirl-rig: predict, run and analyse a whirl-flutter wind-tunnel test.",
+        epilog="Run 'whirl COMMAND --help' for the options of one command.",
+    )
+    from .. import __version__
+
+    parser.add_argument("--version", action="version", version=f"whirl-rig {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, (module, help_text) in COMMANDS.items():
+        sp = sub.add_parser(name, help=help_text, description=help_text[0].upper() + help_text[1:] + ".")
+        if only is None or only == name:
+            mod = importlib.import_module(f"{__package__}.commands.{module}")
+            mod.configure(sp)
+            sp.set_defaults(_run=mod.run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    # import only the chosen command's module (fast help, isolated failures)
+    only = next((a for a in argv if not a.startswith("-")), None)
+    parser = _build_parser(only if only in COMMANDS else None)
+    args = parser.parse_args(argv)
+    if not getattr(args, "command", None):
+        parser.print_help()
+        return 0
+    try:
+        return int(args._run(args) or 0)
+    except RigError as err:
+        print(f"whirl {args.command}: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"whirl {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

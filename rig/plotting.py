@@ -1,0 +1,106 @@
+"""Figures a test engineer looks at (matplotlib, Agg backend, PNG files).
+
+Kept out of the pure cores: ``predictions`` and ``analysis`` return dataclasses,
+this module draws them.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["plot_prediction", "plot_sweep", "figure"]
+
+COLORS = {"backward": "#c0392b", "forward": "#2471a3"}
+
+
+def figure(*args, **kw):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(*args, **kw)
+    return fig, ax
+
+
+def _save(fig, path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=130, bbox_inches="tight")
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+    return path
+
+
+def _mark_vcrit(ax, pred):
+    for m in pred.modes:
+        if m.v_crit_m_s is not None:
+            ax.axvline(m.v_crit_m_s, color=COLORS[m.name], ls="--", lw=1)
+            ax.annotate(f"V_crit = {m.v_crit_m_s:.2f} m/s", (m.v_crit_m_s, 0.97), xycoords=("data", "axes fraction"),
+                        rotation=90, va="top", ha="right", fontsize=8, color=COLORS[m.name])
+
+
+def plot_prediction(pred, outdir, title: str = "") -> list[Path]:
+    """Frequency and damping ratio against airspeed (V_crit marked), real part, and root locus."""
+    out = Path(outdir)
+    files = []
+    fig, axes = figure(3, 1, figsize=(7.5, 9), sharex=True)
+    for m in pred.modes:
+        c = COLORS[m.name]
+        axes[0].plot(m.v_m_s, m.frequency_hz, color=c, label=f"{m.name} whirl")
+        axes[1].plot(m.v_m_s, 100 * m.damping_ratio, color=c)
+        axes[2].plot(m.v_m_s, m.real_part_1_s, color=c)
+    axes[0].set_ylabel("frequency [Hz]")
+    axes[1].set_ylabel("damping ratio [%]")
+    axes[2].set_ylabel("real part sigma [1/s]")
+    axes[1].axhline(0, color="k", lw=0.8)
+    axes[2].axhline(0, color="k", lw=0.8)
+    axes[2].set_xlabel("airspeed V [m/s]")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        _mark_vcrit(ax, pred)
+    axes[0].legend(loc="best")
+    vc = f", V_crit = {pred.v_crit_m_s:.2f} m/s ({pred.critical_mode})" if pred.v_crit_m_s is not None else ", no flutter in range"
+    axes[0].set_title(f"{title}: {pred.model} model, {pred.rotor_speed_rpm:g} rpm{vc}")
+    files.append(_save(fig, out / "whirl_modes_vs_airspeed.png"))
+
+    fig, ax = figure(figsize=(7, 6))
+    lam = pred.all_eigenvalues
+    sel = lam.imag > 0
+    ax.scatter(lam.real[sel], lam.imag[sel] / (2 * np.pi), s=3, color="0.75", label="all modes")
+    for m in pred.modes:
+        sc = ax.scatter(m.real_part_1_s, m.frequency_hz, c=m.v_m_s, cmap="viridis", s=12, marker="o")
+        ax.annotate(m.name, (m.real_part_1_s[-1], m.frequency_hz[-1]), fontsize=9, color=COLORS[m.name])
+    fig.colorbar(sc, ax=ax, label="airspeed V [m/s]")
+    ax.axvline(0, color="k", lw=0.8)
+    fmax = max(float(np.max(m.frequency_hz)) for m in pred.modes)
+    ax.set_ylim(0, 1.6 * fmax)
+    wr = np.concatenate([m.real_part_1_s for m in pred.modes])
+    ax.set_xlim(min(wr.min() * 1.3, -0.1), max(wr.max() * 1.5, 0.1))
+    ax.set_xlabel("real part sigma [1/s]  (right of 0: unstable)")
+    ax.set_ylabel("frequency [Hz]")
+    ax.set_title(f"{title}: root locus over {pred.v_m_s[0]:g}-{pred.v_m_s[-1]:g} m/s")
+    ax.grid(alpha=0.3)
+    files.append(_save(fig, out / "root_locus.png"))
+    return files
+
+
+def plot_sweep(result: dict, outdir, title: str = "") -> list[Path]:
+    """V_crit against the swept parameter (thesis Figure 4.12)."""
+    x = np.array(result["values"])
+    vc = np.array([np.nan if v is None else v for v in result["v_crit_m_s"]], dtype=float)
+    fig, ax = figure(figsize=(7, 4.5))
+    ax.plot(x, vc, "o-", color=COLORS["backward"], label="V_crit")
+    stable = np.isnan(vc) & (np.array(result["backward_max_real_part_1_s"]) < 0)
+    if stable.any():
+        lo, hi = result["v_range_m_s"]
+        ax.scatter(x[stable], np.full(stable.sum(), hi), marker="^", color="0.4",
+                   label=f"stable up to {hi:g} m/s")
+    ax.set_xlabel(result["param"])
+    ax.set_ylabel("flutter speed V_crit [m/s]")
+    ax.set_title(f"{title}: V_crit against {result['param']} ({result['model']}, {result['rotor_speed_rpm']:g} rpm)")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    return [_save(fig, Path(outdir) / "vcrit_sweep.png")]
