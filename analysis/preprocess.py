@@ -26,6 +26,7 @@ __all__ = [
     "lowpass_decimate",
     "bandpass",
     "noise_psd_level",
+    "remove_lines",
     "prepare",
 ]
 
@@ -157,6 +158,57 @@ def noise_psd_level(y: np.ndarray, fs_hz: float, *, above_hz: float, nperseg: in
     return np.median(p[:, sel], axis=1)
 
 
+def remove_lines(y: np.ndarray, fs_hz: float, *, above_hz: float, max_lines: int = 6,
+                 min_prominence_db: float = 15.0) -> tuple[np.ndarray, list[float]]:
+    """Subtract the strongest narrow spectral lines above ``above_hz`` (rotor 1P, 3P, ...).
+
+    A zero-phase low-pass cannot remove a line near the ends of a record: the
+    filter has to "explain" the line's value at the first and last sample, and
+    rings there for a few tenths of a second - right where a free decay is
+    largest. Subtracting the lines first removes that edge transient.
+
+    Steps: peaks of the channel-summed Welch PSD above ``above_hz`` with at
+    least ``min_prominence_db`` prominence; each frequency refined by parabolic
+    interpolation of a Hann-windowed, 4x zero-padded FFT; then one joint
+    least-squares fit of a cosine and a sine per line and channel, subtracted.
+
+    Returns
+    -------
+    y_clean : ndarray
+    line_frequencies_hz : list of float
+    """
+    y = np.atleast_2d(y)
+    L, N = y.shape
+    nper = int(min(N, max(256, 2 * fs_hz)))
+    f, p = _sig.welch(y, fs=fs_hz, nperseg=nper, axis=-1)
+    ps = 10 * np.log10(np.sum(p, axis=0) + 1e-300)
+    sel = np.flatnonzero((f > above_hz) & (f < 0.98 * fs_hz / 2))
+    if sel.size < 5:
+        return y, []
+    pk, props = _sig.find_peaks(ps[sel], prominence=min_prominence_db)
+    if pk.size == 0:
+        return y, []
+    order = np.argsort(props["prominences"])[::-1][:max_lines]
+    nfft = 1 << int(math.ceil(math.log2(4 * N)))
+    spec = np.sum(np.abs(np.fft.rfft(y * np.hanning(N)[None, :], nfft, axis=1)) ** 2, axis=0)
+    df = fs_hz / nfft
+    freqs = []
+    for j in order:
+        f0 = f[sel[pk[j]]]
+        i0 = int(round(f0 / df))
+        w = int(math.ceil((f[1] - f[0]) / df))  # search within one Welch bin
+        lo, hi = max(1, i0 - w), min(spec.size - 2, i0 + w)
+        i = lo + int(np.argmax(spec[lo:hi + 1]))
+        a, b, c = np.log(spec[i - 1:i + 2] + 1e-300)
+        den = a - 2 * b + c
+        d = 0.5 * (a - c) / den if den != 0 else 0.0
+        freqs.append(float((i + d) * df))
+    t = np.arange(N) / fs_hz
+    B = np.column_stack([g(2 * np.pi * fl * t) for fl in freqs for g in (np.cos, np.sin)])
+    coef, *_ = np.linalg.lstsq(B, y.T, rcond=None)
+    return y - (B @ coef).T, freqs
+
+
 @dataclass(frozen=True, eq=False)
 class Prepared:
     """Signals ready for identification.
@@ -179,6 +231,8 @@ class Prepared:
         White-noise PSD level of the raw channels [unit^2/Hz] (None if unknown).
     fs_raw_hz : float
         Raw sample rate [Hz].
+    lines_hz : tuple of float
+        Spectral lines subtracted before the low-pass (:func:`remove_lines`).
     """
 
     t_s: np.ndarray
@@ -189,11 +243,14 @@ class Prepared:
     offsets: np.ndarray
     noise_psd: np.ndarray | None
     fs_raw_hz: float
+    lines_hz: tuple = ()
 
 
 def prepare(t_s: np.ndarray, y: np.ndarray, fs_hz: float, band_hz: tuple[float, float], *,
-            highpass: bool = False) -> Prepared:
-    """Remove the mean, low-pass and decimate to the band (optionally high-pass at its lower edge).
+            highpass: bool = False, strip_lines: bool = True, samples_per_cycle: float = 2.5) -> Prepared:
+    """Remove the mean (and the spectral lines above the band), low-pass and decimate to the band.
+
+    Optionally high-pass at the band's lower edge.
 
     The high-pass is off by default: on a free decay it would add a filter
     transient at the start of the decay, where the signal is largest. The
@@ -204,9 +261,12 @@ def prepare(t_s: np.ndarray, y: np.ndarray, fs_hz: float, band_hz: tuple[float, 
     offsets = y.mean(axis=-1)
     yc = y - offsets[:, None]
     noise = noise_psd_level(yc, fs_hz, above_hz=1.5 * hi)
-    yd, fsd, q = lowpass_decimate(yc, fs_hz, hi)
+    lines: list[float] = []
+    if strip_lines:
+        yc, lines = remove_lines(yc, fs_hz, above_hz=1.5 * hi)
+    yd, fsd, q = lowpass_decimate(yc, fs_hz, hi, samples_per_cycle=samples_per_cycle)
     if highpass and lo > 0:
         sos = _sig.butter(4, lo, btype="high", fs=fsd, output="sos")
         yd = _sig.sosfiltfilt(sos, yd, axis=-1)
     td = t_s[::q][: yd.shape[-1]]
-    return Prepared(td, yd, fsd, q, (lo, hi), offsets, noise, fs_hz)
+    return Prepared(td, yd, fsd, q, (lo, hi), offsets, noise, fs_hz, tuple(lines))

@@ -52,6 +52,7 @@ __all__ = [
     "modal_std_from_covariance",
     "crb_damped_sinusoids",
     "multi_window_std",
+    "bootstrap",
 ]
 
 

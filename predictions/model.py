@@ -88,19 +88,12 @@ def uses_flexible_blades(rig) -> bool:
 
 
 def _inflow_function(rig, rotor, stations):
-    from .bemt import OperatingPoint, solve_bemt
+    from .bemt import operating_point_from_rig, options_from_rig, solve_bemt
 
-    aero = rig.aero
-    air = rig.air
+    options = options_from_rig(rig)
 
     def inflow(v_m_s: float, omega_rad_s: float):
-        op = OperatingPoint(v_m_s=float(v_m_s), omega_rad_s=float(omega_rad_s),
-                            density_kg_m3=air.density_kg_m3, speed_of_sound_m_s=air.speed_of_sound_m_s,
-                            kinematic_viscosity_m2_s=air.kinematic_viscosity_m2_s)
-        res = solve_bemt(rotor, op, stations, tip_loss=aero.tip_loss, hub_loss=aero.hub_loss,
-                         r_min_fraction=aero.bemt_r_min_fraction, r_max_fraction=aero.bemt_r_max_fraction,
-                         induced=aero.induced_velocity == "bemt", compressibility=aero.compressibility)
-        return res.inflow
+        return solve_bemt(rotor, operating_point_from_rig(rig, v_m_s, omega_rad_s), stations, **options).inflow
 
     return inflow
 

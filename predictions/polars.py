@@ -84,6 +84,11 @@ class LinearAirfoil:
         cm = np.full(shape, float(self.moment_coefficient))
         return cl, cd, cm
 
+    def cl_cd(self, alpha_rad, re=None):
+        """(Cl, Cd) only: the BEMT residual's fast path."""
+        cl, cd, _ = self.coefficients(alpha_rad, re)
+        return cl, cd
+
     def lift_slope(self, alpha_rad, re=None):
         shape = np.broadcast(np.asarray(alpha_rad, dtype=float), np.asarray(1.0 if re is None else re)).shape
         return np.full(shape, float(self.lift_slope_1_rad))
@@ -158,15 +163,16 @@ class Polar:
     def _index(self, alpha_rad, re):
         a = np.asarray(alpha_rad, dtype=float)
         r = np.asarray(re, dtype=float)
-        a, r = np.broadcast_arrays(a, r)
+        if a.shape != r.shape:
+            a, r = np.broadcast_arrays(a, r)
         al = self.alpha_rad
-        ac = np.clip(a, al[0], al[-1])
-        ia = np.clip(np.searchsorted(al, ac, side="right") - 1, 0, len(al) - 2)
+        ac = np.minimum(np.maximum(a, al[0]), al[-1])
+        ia = np.minimum(np.searchsorted(al, ac, side="right") - 1, len(al) - 2)
         ta = (ac - al[ia]) / (al[ia + 1] - al[ia])
         lr = self._log_re
         with np.errstate(divide="ignore", invalid="ignore"):
-            lrc = np.clip(np.log(np.maximum(r, 1e-300)), lr[0], lr[-1])
-        ir = np.clip(np.searchsorted(lr, lrc, side="right") - 1, 0, len(lr) - 2)
+            lrc = np.minimum(np.maximum(np.log(np.maximum(r, 1e-300)), lr[0]), lr[-1])
+        ir = np.minimum(np.searchsorted(lr, lrc, side="right") - 1, len(lr) - 2)
         tr = (lrc - lr[ir]) / (lr[ir + 1] - lr[ir])
         return ia, ta, ir, tr
 
@@ -180,6 +186,11 @@ class Polar:
         """(Cl, Cd, Cm) at ``alpha_rad`` [rad] and ``re`` [-] (broadcast; clamped to the table)."""
         idx = self._index(alpha_rad, re)
         return (self._bilinear(self.cl, *idx), self._bilinear(self.cd, *idx), self._bilinear(self.cm, *idx))
+
+    def cl_cd(self, alpha_rad, re):
+        """(Cl, Cd) only: the BEMT residual's fast path."""
+        idx = self._index(alpha_rad, re)
+        return self._bilinear(self.cl, *idx), self._bilinear(self.cd, *idx)
 
     def lift_slope(self, alpha_rad, re):
         """Smoothed local lift-curve slope dCl/dalpha [1/rad] (see class notes)."""

@@ -21,6 +21,7 @@ import yaml
 
 from .errors import ConfigError
 from .schema import Field, Frozen, Section, Variant, freeze, validate
+from ..drivers.config_schema import DEVICES_SCHEMA, SIM_SCHEMA
 
 __all__ = ["RIG_SCHEMA", "load_rig", "load_yaml", "parse_yaml", "apply_overrides", "rig_from_dict", "config_path", "Rig"]
 
@@ -163,6 +164,8 @@ RIG_SCHEMA = S({
     "model": S({
         "shape_functions": _shape_functions,
         "quadrature_points": F("int", minimum=4, maximum=400, required=False, default=48),
+        "prestress": F("bool", required=False, default=True,
+                       doc="centrifugal stiffening of the blades, eq. 3.70 (false: the thesis's 'without prestress' maps)"),
     }),
     "aero": S({
         "enabled": F("bool", required=False, default=True),
@@ -175,8 +178,7 @@ RIG_SCHEMA = S({
         "thrust_stiffness": F("bool", required=False, default=True, doc="K_a^stat of eq. 3.96"),
     }),
     # device backends, calibration and the digital twin are described by drivers/
-    "devices": S({}, required=False, open=True, doc="device backends by URL (drivers/)"),
-    "sim": S({}, required=False, open=True, doc="digital-twin options (drivers/sim)"),
+    "devices": DEVICES_SCHEMA, "sim": SIM_SCHEMA,   # drivers/config_schema.py
 })
 
 Rig = Frozen  # a validated rig description, attribute access: rig.pylon.length_m

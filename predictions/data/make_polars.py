@@ -3,12 +3,23 @@
 Run from the repository root (needs the optional extra ``polars``:
 ``pip install -e '.[polars]'``, i.e. NeuralFoil, which pulls AeroSandbox)::
 
-    python predictions/data/make_polars.py            # writes predictions/data/clarky_polars.csv
-    python predictions/data/make_polars.py --check    # compares with the stored file, writes nothing
+    python predictions/data/make_polars.py            # writes both tables below
+    python predictions/data/make_polars.py --check    # compares with the stored files, writes nothing
+
+Two tables, identical but for the transition criterion n_crit (e^n method):
+
+* ``clarky_polars.csv`` (the rigs' default): n_crit = 7. Mack's correlation
+  n_crit = -8.43 - 2.4 ln(Tu) with the turbulence intensity of the ULiege
+  tunnel, Tu = 0.15 % (thesis Table 5.1), gives 7.2. At the demonstrator's
+  Reynolds numbers (2e4-6e4) the Clark-Y's lift is governed by laminar
+  separation, so this matters: with n_crit 9 the BEMT's static thrust falls
+  29 % short of APC's Table D.2, with n_crit 7 10 % (predictions/data/README.md).
+* ``clarky_polars_ncrit9.csv``: n_crit = 9, the clean-tunnel value of the
+  Airfoil Tools XFOIL polars the thesis used; it is the one compared with
+  ``../shared/reference/clarky_xfoil_re50000.txt`` (same method settings).
 
 Method: NeuralFoil (Sharpe & Hansman, a physics-informed neural network trained
-on XFOIL; pure numpy, ships its weights), model size ``xlarge``, free transition
-with n_crit = 9 (the Airfoil Tools / XFOIL polars the thesis used are n_crit 9),
+on XFOIL; pure numpy, ships its weights), model size ``xlarge``, free transition,
 incompressible. The airfoil is the UIUC Clark-Y of ``clarky_coordinates.txt``;
 alpha is measured from the x axis of those coordinates, i.e. the chord line
 (NeuralFoil rotates its internal normalisation back to the input frame).
@@ -36,7 +47,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 RE_LIST = (1.0e4, 2.0e4, 3.0e4, 5.0e4, 7.5e4, 1.0e5, 1.5e5, 2.0e5, 3.0e5, 5.0e5)
 ALPHA_DEG = np.round(np.arange(-10.0, 16.0 + 1e-9, 0.25), 2)
-N_CRIT = 9.0
+TABLES = {"clarky_polars.csv": 7.0, "clarky_polars_ncrit9.csv": 9.0}   # file -> n_crit
 MODEL_SIZE = "xlarge"
 
 
@@ -44,25 +55,25 @@ def read_coordinates(path: Path = HERE / "clarky_coordinates.txt") -> np.ndarray
     return np.loadtxt(path, comments="#")
 
 
-def compute(coords: np.ndarray):
+def compute(coords: np.ndarray, n_crit: float):
     import aerosandbox as asb
     import neuralfoil as nf
 
     af = asb.Airfoil(name="Clark-Y (UIUC clarky.dat)", coordinates=coords)
     rows, conf = [], {}
     for re in RE_LIST:
-        out = nf.get_aero_from_airfoil(af, ALPHA_DEG, re, n_crit=N_CRIT, model_size=MODEL_SIZE)
+        out = nf.get_aero_from_airfoil(af, ALPHA_DEG, re, n_crit=n_crit, model_size=MODEL_SIZE)
         conf[re] = (float(np.min(out["analysis_confidence"])), float(np.mean(out["analysis_confidence"])))
         for a, cl, cd, cm in zip(ALPHA_DEG, out["CL"], out["CD"], out["CM"]):
             rows.append((re, a, float(cl), float(cd), float(cm)))
     return rows, conf, nf.__version__ if hasattr(nf, "__version__") else "?", asb.__version__
 
 
-def write(rows, conf, nf_version, asb_version, path: Path) -> None:
+def write(rows, conf, nf_version, asb_version, path: Path, n_crit: float) -> None:
     with open(path, "w", encoding="utf-8") as f:
         f.write("# Clark-Y section polars: lift, drag and quarter-chord moment coefficients against the angle of attack\n")
         f.write("# and the Reynolds number. Made by predictions/data/make_polars.py (see its docstring and README.md here).\n")
-        f.write(f"# Method: NeuralFoil {nf_version} (AeroSandbox {asb_version}), model '{MODEL_SIZE}', n_crit {N_CRIT:g},\n")
+        f.write(f"# Method: NeuralFoil {nf_version} (AeroSandbox {asb_version}), model '{MODEL_SIZE}', n_crit {n_crit:g},\n")
         f.write("# free transition, incompressible. Airfoil: UIUC clarky.dat (clarky_coordinates.txt).\n")
         f.write("# alpha_deg is measured from the chord line (the x axis of the coordinates), as in Airfoil Tools' XFOIL polars.\n")
         f.write("# NeuralFoil analysis_confidence (min / mean over alpha) per Reynolds number:\n")
@@ -75,20 +86,24 @@ def write(rows, conf, nf_version, asb_version, path: Path) -> None:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--out", type=Path, default=HERE / "clarky_polars.csv")
-    p.add_argument("--check", action="store_true", help="compare with the stored table instead of writing it")
+    p.add_argument("--dir", type=Path, default=HERE, help="folder to write the tables in")
+    p.add_argument("--check", action="store_true", help="compare with the stored tables instead of writing them")
     args = p.parse_args(argv)
-    rows, conf, nfv, asbv = compute(read_coordinates())
-    if args.check:
-        lines = [ln for ln in args.out.read_text(encoding="utf-8").splitlines() if ln and not ln.startswith("#")]
-        stored = np.array([[float(x) for x in ln.split(",")] for ln in lines[1:]])
-        new = np.array(rows)
-        diff = np.max(np.abs(stored - new), axis=0)
-        print("max |stored - regenerated| per column (re, alpha, cl, cd, cm):", diff)
-        return 0 if np.all(diff[2:] < 1e-4) else 1
-    write(rows, conf, nfv, asbv, args.out)
-    print(f"wrote {args.out} ({len(rows)} rows, {len(RE_LIST)} Reynolds numbers)")
-    return 0
+    coords = read_coordinates()
+    status = 0
+    for name, n_crit in TABLES.items():
+        out = args.dir / name
+        rows, conf, nfv, asbv = compute(coords, n_crit)
+        if args.check:
+            lines = [ln for ln in out.read_text(encoding="utf-8").splitlines() if ln and not ln.startswith("#")]
+            stored = np.array([[float(x) for x in ln.split(",")] for ln in lines[1:]])
+            diff = np.max(np.abs(stored - np.array(rows)), axis=0)
+            print(f"{name}: max |stored - regenerated| (re, alpha, cl, cd, cm) = {diff}")
+            status |= int(not np.all(diff[2:] < 1e-4))
+            continue
+        write(rows, conf, nfv, asbv, out, n_crit)
+        print(f"wrote {out} ({len(rows)} rows, {len(RE_LIST)} Reynolds numbers, n_crit {n_crit:g})")
+    return status
 
 
 if __name__ == "__main__":

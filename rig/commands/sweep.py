@@ -42,7 +42,7 @@ def run(args) -> int:
     key, values = parse_param_range(args.param, "--param")
     path = config_path(args.config)
     raw = load_yaml(path)
-    rig = load_rig(path, args.overrides + [f"{key}={values[0]!r}"])   # validates the key once, clearly
+    rig = load_rig(path, args.overrides + [f"{key}={float(values[0])!r}"])   # validates the key once, clearly
     grid = airspeed_grid(rig, args)
     rpm = rig.operating.rotor_speed_rpm if args.rpm is None else args.rpm
     tasks = [(raw, str(path), list(args.overrides) + [f"{key}={float(v)!r}"], grid, rpm, args.rigid_blades)

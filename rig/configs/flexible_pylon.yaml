@@ -65,3 +65,67 @@ aero:
   bemt_r_max_fraction: 0.98
   compressibility: true
   thrust_stiffness: true
+
+# Devices (drivers/, docs/protocols.md): backends by URL. sim:// runs the digital twin; on the rig use e.g.
+#   pwm: serial:///dev/ttyACM0?baud=115200   tach: serial:///dev/ttyACM1?baud=115200
+#   accel: can://socketcan/can0               tunnel: manual:// (operator) or serial:///dev/ttyUSB0
+devices:
+  pwm:                             # PWM speed controller (Section 5.4.3, Table 5.4)
+    url: sim://
+    supply_V: 24.0                 # 12-48 V systems; the motor takes 12-24 V (Table 5.2)
+    max_duty_percent: 90.0
+    slew_limit_percent_s: 20.0     # driver-side ramp of the duty
+    heartbeat_period_s: 0.2
+    heartbeat_timeout_s: 1.0       # the controller drops the PWM to 0 after 1 s of host silence
+    timeout_s: 0.05
+    retries: 3
+    motor:                         # brushed DC motor (Table 5.2); k_e: 6000 rpm no-load at 24 V
+      back_emf_V_s_rad: 0.0382
+      resistance_ohm: 0.6
+      rotor_inertia_kg_m2: 5.0e-5
+      propeller_inertia_kg_m2: 880.01e-6   # J1, eq. 3.50
+      friction_Nm: 0.005
+      viscous_Nm_s_rad: 1.0e-5
+  tach:                            # magnetic tachometer, three magnets (Section 5.6)
+    url: sim://
+    magnets_per_rev: 3
+    average_revs: 2                # whole revolutions: unequal magnet spacing cancels
+    tolerance_fraction: 0.35
+    loss_periods: 4.0
+    min_rpm: 150.0
+    max_rpm: 9000.0                # sensor limit (Section 5.6)
+    timeout_s: 0.5
+  accel:                           # two 3-axis accelerometers on the motor support (CAN)
+    url: sim://
+    sample_rate_hz: 500.0
+    pitch_axis: z                  # sensor axis along the vertical (pitch motion)
+    yaw_axis: y                    # sensor axis along the lateral (yaw motion)
+    fit: rotation_translation      # least squares a = c + r alpha: removes gravity and tilt
+    gravity_m_s2: 9.81
+    time_frame_every: 100
+    timeout_s: 0.5
+    bitrate: 500000
+    nodes:                         # positions: distance ahead of the pivot along the pylon axis
+      - {node_id: 1, position_m: 0.110, sensitivity_lsb_per_g: 8192.0, offset_lsb: [0.0, 0.0, 0.0], axis_signs: [1, 1, 1]}
+      - {node_id: 2, position_m: 0.220, sensitivity_lsb_per_g: 8192.0, offset_lsb: [0.0, 0.0, 0.0], axis_signs: [1, 1, 1]}
+  tunnel:                          # ULiege wind tunnel, test section 1 (Table 5.1)
+    url: sim://
+    pitot_coefficient: 1.0
+    ambient_pressure_Pa: 101325.0  # with 288.15 K: rho = 1.225 kg/m3 (Table 4.1)
+    ambient_temperature_K: 288.15
+    min_speed_m_s: 2.0             # Table 5.1
+    max_speed_m_s: 40.0            # open loop
+    settle_tolerance_m_s: 0.1
+    settle_hold_s: 3.0
+    settle_timeout_s: 180.0
+
+# Digital twin (drivers/sim): how the simulated rig may differ from the nominal one above.
+sim:
+  seed: 0
+  model: auto                      # predictions.model.build_model, or the 2-DOF stand-in if it cannot be built
+  stiffness_scale: 1.0             # true / nominal pylon stiffness (an unknown truth for the analysis)
+  damping_scale: 1.0               # true / nominal pylon damping
+  tunnel: {time_constant_s: 4.0, turbulence_intensity: 0.0015, turbulence_time_scale_s: 0.05}   # Table 5.1: 0.15 %
+  tach: {spacing_error_deg: [0.0, 1.5, -1.0], jitter_s: 2.0e-5}
+  accel: {noise_m_s2: 0.005, vibration_1p_m_s2: 0.02, vibration_3p_m_s2: 0.01}
+  whirl: {amplitude_limit_rad: 0.05}

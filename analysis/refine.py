@@ -1,0 +1,162 @@
+"""Least-squares (maximum-likelihood) refinement of free-decay poles.
+
+ERA gives the poles in one SVD, close to but not at the Cramer-Rao bound. In
+white noise the maximum-likelihood estimate of the poles is the nonlinear
+least-squares fit of the damped-sinusoid model (see
+:mod:`whirlrig.analysis.uncertainty`) to the record. The amplitudes and offsets
+enter linearly, so they are eliminated (variable projection, Golub & Pereyra
+1973): only ``2 K`` parameters ``(sigma_k, omega_k)`` are iterated, started from
+the ERA poles.
+
+References
+----------
+Golub, G. H. and Pereyra, V. (1973). The differentiation of pseudo-inverses
+and nonlinear least squares problems whose variables separate. SIAM J. Numer.
+Anal. 10(2), 413-432.
+Kay, S. M. (1993). Fundamentals of Statistical Signal Processing: Estimation
+Theory, Ch. 7 (MLE in white Gaussian noise is least squares).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import optimize as _opt
+from scipy import signal as _sig
+
+from .uncertainty import ModalStd, fisher_damped_sinusoids, modal_std_from_covariance
+
+__all__ = ["SinusoidFit", "basis", "fit_damped_sinusoids"]
+
+
+@dataclass(frozen=True, eq=False)
+class SinusoidFit:
+    """Result of :func:`fit_damped_sinusoids`.
+
+    Attributes
+    ----------
+    lambdas : ndarray (K,) complex
+        Poles [1/s].
+    amplitudes : ndarray (K, L) complex
+        Complex amplitude of each mode on each channel at the first sample.
+    offsets : ndarray (L,)
+        Constant per channel.
+    noise_var : ndarray (L,)
+        White-equivalent residual variance per channel on the fit grid
+        (from the residual PSD in ``band_hz``).
+    std : list of ModalStd
+        Asymptotic std of each mode (inverse Fisher information at the fit).
+    energy_snr : ndarray (K,)
+        ``sum_t |mode k|^2 / noise_var`` summed over channels: the detection
+        statistic of each mode (about ``2 L`` for a mode that is only noise,
+        more after the optimiser picks the best noise feature).
+    rss : float
+        Residual sum of squares.
+    success : bool
+    nfev : int
+    """
+
+    lambdas: np.ndarray
+    amplitudes: np.ndarray
+    offsets: np.ndarray
+    noise_var: np.ndarray
+    std: list
+    energy_snr: np.ndarray
+    rss: float
+    success: bool
+    nfev: int
+
+
+def basis(t: np.ndarray, lambdas: np.ndarray, offset: bool = True) -> np.ndarray:
+    """Columns ``Re e^{lambda t}, -Im e^{lambda t}`` per mode (+ a constant)."""
+    E = np.exp(np.outer(t, lambdas))
+    cols = [E.real, -E.imag]
+    B = np.empty((t.size, 2 * lambdas.size + (1 if offset else 0)))
+    B[:, 0:2 * lambdas.size:2] = cols[0]
+    B[:, 1:2 * lambdas.size:2] = cols[1]
+    if offset:
+        B[:, -1] = 1.0
+    return B
+
+
+def _unpack(p):
+    return p[0::2] + 1j * p[1::2]
+
+
+def fit_damped_sinusoids(t_s: np.ndarray, y: np.ndarray, lambdas0, *, offset: bool = True,
+                         band_hz: tuple[float, float] | None = None, max_nfev: int = 200) -> SinusoidFit:
+    """Variable-projection least-squares fit of K damped sinusoids to L channels.
+
+    Parameters
+    ----------
+    t_s : ndarray (N,)
+        Sample times [s]; amplitudes refer to ``t_s[0]``.
+    y : ndarray (L, N)
+        Signals (band-limited free decay).
+    lambdas0 : sequence of complex
+        Starting poles [1/s] (e.g. ERA's), positive imaginary parts.
+    offset : bool
+        Fit a constant per channel.
+    band_hz : (float, float), optional
+        Band over which the residual PSD sets the white-equivalent noise
+        variance (default: the band spanned by the poles, +-50 %).
+    max_nfev : int
+        Cap on residual evaluations.
+
+    Returns
+    -------
+    SinusoidFit
+    """
+    t = np.asarray(t_s, float) - float(t_s[0])
+    y = np.atleast_2d(np.asarray(y, float))
+    L, N = y.shape
+    lam0 = np.asarray(lambdas0, complex).ravel()
+    K = lam0.size
+    if K == 0:
+        raise ValueError("fit_damped_sinusoids needs at least one starting pole")
+    fs = 1.0 / float(np.median(np.diff(t)))
+    p0 = np.empty(2 * K)
+    p0[0::2] = lam0.real
+    p0[1::2] = lam0.imag
+    # keep every pole oscillatory and below Nyquist; sigma within +-(fs/4) 1/s
+    lo = np.empty(2 * K)
+    hi = np.empty(2 * K)
+    lo[0::2], hi[0::2] = -fs / 4, fs / 4
+    lo[1::2], hi[1::2] = 1e-3, np.pi * fs * 0.98
+    p0 = np.clip(p0, lo + 1e-9, hi - 1e-9)
+    Yt = y.T  # (N, L)
+
+    def resid(p):
+        B = basis(t, _unpack(p), offset)
+        coef, *_ = np.linalg.lstsq(B, Yt, rcond=None)
+        return (Yt - B @ coef).ravel()
+
+    sol = _opt.least_squares(resid, p0, bounds=(lo, hi), x_scale="jac", method="trf",
+                             max_nfev=max_nfev, xtol=1e-10, ftol=1e-12)
+    lam = _unpack(sol.x)
+    B = basis(t, lam, offset)
+    coef, *_ = np.linalg.lstsq(B, Yt, rcond=None)
+    r = Yt - B @ coef
+    amps = (coef[0:2 * K:2] + 1j * coef[1:2 * K:2])  # (K, L): Re(a e^{lt}) = alpha Re - beta Im
+    offs = coef[-1] if offset else np.zeros(L)
+    # white-equivalent noise variance from the residual PSD over the modal band
+    if band_hz is None:
+        f = lam.imag / (2 * np.pi)
+        band_hz = (0.5 * f.min(), min(1.5 * f.max(), 0.45 * fs))
+    nper = int(min(N, max(64, 4 * fs / max(band_hz[0], 0.1))))
+    fr, P = _sig.welch(r.T, fs=fs, nperseg=nper, axis=-1)
+    sel = (fr >= band_hz[0]) & (fr <= band_hz[1])
+    if np.count_nonzero(sel) >= 3:
+        noise_var = np.median(P[:, sel], axis=1) * fs / 2
+    else:
+        noise_var = r.var(axis=0)
+    noise_var = np.maximum(noise_var, 1e-300)
+    F = fisher_damped_sinusoids(t, lam, amps, noise_var, offset=offset)
+    cov = np.linalg.pinv(F)[: 2 * K, : 2 * K]
+    std = modal_std_from_covariance(lam, cov)
+    E = np.exp(np.outer(t, lam))
+    energy = np.array([sum(np.sum(np.real(amps[k, c] * E[:, k]) ** 2) / noise_var[c] for c in range(L))
+                       for k in range(K)])
+    return SinusoidFit(lam, amps, np.asarray(offs), noise_var, std, energy, float(np.sum(r**2)),
+                       bool(sol.success), int(sol.nfev))

@@ -1,0 +1,71 @@
+"""Benchmark: a 7-13 m/s prediction sweep at 0.1 m/s with mode tracking, against the cost of the
+eigen-decompositions alone (the same number of left+right decompositions of a state matrix of the
+same size, measured in the same run). Prints one JSON object; the figure of merit is the ratio.
+
+    python benchmarks/predict_sweep.py [--config flexible_pylon] [--repeat 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+import scipy.linalg as sla
+
+
+def best_of(fn, repeat):
+    best = np.inf
+    out = None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t0)
+    return best, out
+
+
+def bench(config: str, flexible: bool | None, repeat: int) -> dict:
+    from whirlrig.predictions.model import build_model, rpm_to_rad_s
+    from whirlrig.predictions.predict import predict
+    from whirlrig.rig.config import load_rig
+
+    rig = load_rig(config)
+    grid = np.round(np.arange(7.0, 13.0 + 1e-9, 0.1), 10)
+    omega = rpm_to_rad_s(rig.operating.rotor_speed_rpm)
+    t_build, model = best_of(lambda: build_model(rig, flexible=flexible), 1)
+    t_sweep, pred = best_of(lambda: predict(model, grid, omega), repeat)
+    n_state = 2 * model.n_dof
+    n_solves = len(pred.tracking_params)
+    A = model.state_space(10.0, omega).A
+
+    def eig_only():
+        for _ in range(n_solves):
+            sla.eig(A, left=True, right=True)
+
+    t_eig, _ = best_of(eig_only, repeat)
+    return {
+        "config": config, "model": pred.model, "n_dof": model.n_dof, "state_size": n_state,
+        "speeds": len(grid), "eigen_solves": n_solves, "refinements": pred.refinements,
+        "build_s": t_build, "sweep_s": t_sweep, "eig_only_s": t_eig, "ratio_sweep_to_eig": t_sweep / t_eig,
+        "v_crit_m_s": pred.v_crit_m_s,
+    }
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--config", default="flexible_pylon")
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--rigid-only", action="store_true")
+    args = ap.parse_args()
+    out = {"rigid": bench(args.config, False, args.repeat)}
+    if not args.rigid_only:
+        try:
+            out["flexible"] = bench(args.config, True, args.repeat)
+        except Exception as err:  # the flexible model may be unavailable in a partial checkout
+            out["flexible"] = {"error": f"{type(err).__name__}: {err}"}
+    print(json.dumps(out, indent=1))
+
+
+if __name__ == "__main__":
+    main()

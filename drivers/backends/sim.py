@@ -1,0 +1,68 @@
+"""``sim://`` backends: the devices of the digital twin, in process.
+
+They implement only the narrow hook of their device kind and go through the
+same firmware objects as the wire emulators, so a request the real controller
+would refuse is refused here too (``sim://`` validates like hardware).
+URL parameters: none.
+"""
+
+from __future__ import annotations
+
+from ..accel import AccelDriver, FrameBlock
+from ..framing import Nak
+from ..pwm import PwmDriver
+from ..tach import TachDriver
+from ..tunnel import TunnelDriver
+
+__all__ = ["SimPwm", "SimTach", "SimAccelerometers", "SimTunnel"]
+
+
+def _check_reply(device: str, fields: tuple, reply: tuple) -> tuple:
+    if reply[0] == "ACK":
+        return tuple(reply[2:])
+    raise Nak(device, fields, reply[1] if len(reply) > 1 else "?", reply[2] if len(reply) > 2 else "")
+
+
+class SimPwm(PwmDriver):
+    def _connect(self) -> None:
+        self._need_twin()
+
+    def _exchange(self, fields: tuple) -> tuple:
+        twin = self._need_twin()
+        with twin.lock:
+            reply = twin.pwm_fw.handle(fields, self.clock.now_ns())
+        self._count("frames_ok")
+        return _check_reply(self.name, fields, reply)
+
+
+class SimTach(TachDriver):
+    def _connect(self) -> None:
+        self._need_twin()
+
+    def _read_pulses(self):
+        return self._need_twin().take_pulses()
+
+
+class SimAccelerometers(AccelDriver):
+    def _connect(self) -> None:
+        twin = self._need_twin()
+        twin.take_accel()            # start with a fresh stream, as after a bus connect
+
+    def _read_frames(self) -> FrameBlock:
+        return self._need_twin().take_accel_frames()
+
+
+class SimTunnel(TunnelDriver):
+    def _open_internal(self) -> None:
+        twin = self._need_twin()
+        twin.take_dp()
+
+    def _send_setpoint(self, v_m_s: float) -> None:
+        twin = self._need_twin()
+        fields = ("SET", f"{v_m_s:.3f}")
+        with twin.lock:
+            reply = twin.tunnel_fw.handle(fields, self.clock.now_ns())
+        _check_reply(self.name, fields, reply)
+
+    def _read_dp(self):
+        return self._need_twin().take_dp()

@@ -1,0 +1,140 @@
+"""Open all the rig's devices from a rig file in one call.
+
+>>> from whirlrig.rig.config import load_rig
+>>> rig = load_rig("flexible_pylon")
+>>> with open_rig_devices(rig, backend="sim", seed=1) as devs:      # doctest: +SKIP
+...     devs.pwm.enable(True); devs.pwm.set_duty(30.0)
+...     devs.clock.sleep(1.0); samples = devs.poll()
+
+Backends:
+
+* ``sim`` - the digital twin in process (every device ``sim://``, whatever the rig
+  file says); a :class:`~whirlrig.rig.clock.SimClock` unless one is given.
+* ``wire`` - the same twin behind the real protocols (pty serial pairs and a
+  python-can virtual channel, ``drivers/sim/wire.py``); the real ``serial://``
+  and ``can://`` drivers are used. SimClock.
+* ``hardware`` - the URLs of the rig file (a ``sim://`` among them still gets a
+  twin); a :class:`~whirlrig.rig.clock.MonotonicClock` unless one is given.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+from ..rig.clock import Clock, MonotonicClock, SimClock
+from ..rig.errors import ConfigError, RigError
+from .config_schema import DEVICE_SCHEMAS, settings
+from .registry import KINDS, open_device
+
+__all__ = ["RigDevices", "open_rig_devices", "BACKENDS"]
+
+BACKENDS = ("sim", "wire", "hardware")
+
+
+@dataclass
+class RigDevices:
+    """The open devices of one rig (close them with :meth:`close` or a ``with`` block).
+
+    ``pwm``, ``tach``, ``accel``, ``tunnel`` satisfy the Protocols of ``drivers/api.py``;
+    ``twin`` is the digital twin (None on hardware), ``wire`` the wire emulators
+    (``backend='wire'`` only), ``urls`` the URL each device was opened with.
+    """
+
+    pwm: Any
+    tach: Any
+    accel: Any
+    tunnel: Any
+    clock: Clock
+    backend: str
+    twin: Any = None
+    wire: Any = None
+    urls: dict = field(default_factory=dict)
+
+    def devices(self) -> dict:
+        return {"pwm": self.pwm, "tach": self.tach, "accel": self.accel, "tunnel": self.tunnel}
+
+    def poll(self) -> list:
+        """Poll every device (PWM first: it keeps the heartbeat); all samples in one list."""
+        out = []
+        for dev in self.devices().values():
+            if dev is not None:
+                out.extend(dev.poll())
+        return out
+
+    def health(self) -> dict:
+        return {k: d.health() for k, d in self.devices().items() if d is not None}
+
+    def close(self) -> None:
+        """Stop the motor, close every device, then the emulators. Safe to call twice."""
+        for dev in (self.pwm, self.tunnel, self.tach, self.accel):
+            if dev is not None:
+                dev.close()
+        if self.wire is not None:
+            self.wire.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def open_rig_devices(rig, backend: str = "sim", clock: Clock | None = None, seed: int | None = None,
+                     prompt: Callable[[str], str] | None = None, model: Any = None) -> RigDevices:
+    """Open the pwm, tach, accel and tunnel devices of ``rig``.
+
+    Parameters
+    ----------
+    rig : validated rig (``load_rig``) with a ``devices:`` section
+    backend : ``sim``, ``wire`` or ``hardware`` (module docstring)
+    clock : the run's clock (default: SimClock for sim/wire, MonotonicClock for hardware)
+    seed : the twin's seed (default ``sim.seed`` of the rig file)
+    prompt : operator prompt for a ``manual://`` tunnel (default :func:`input`)
+    model : whirl model for the twin (default from ``sim.model``)
+    """
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+    src = rig.get("_source", "<rig>")
+    dev_sec = rig.get("devices")
+    if dev_sec is None:
+        raise ConfigError(src, "devices", "a devices: section naming each device's URL "
+                                          "(see rig/configs/flexible_pylon.yaml)", missing=True)
+    cfgs = {}
+    for kind in KINDS:
+        sec = dev_sec.get(kind)
+        if sec is None:
+            if backend == "hardware":
+                raise ConfigError(src, f"devices.{kind}", f"the {kind} device (url and calibration)", missing=True)
+            sec = {"url": "sim://"}
+        cfgs[kind] = settings(DEVICE_SCHEMAS[kind], sec, f"{src}: devices.{kind}")
+    if backend == "hardware":
+        urls = {k: str(c.url) for k, c in cfgs.items()}
+    else:
+        urls = {k: "sim://" for k in KINDS}
+    needs_twin = backend in ("sim", "wire") or any(u.startswith("sim://") for u in urls.values()) or \
+        any((c.get("pitot_url") or "").startswith("sim://") for c in cfgs.values())
+    if clock is None:
+        clock = SimClock() if needs_twin else MonotonicClock()
+    twin = wire = None
+    if needs_twin:
+        from .sim.twin import RigTwin
+
+        twin = RigTwin(rig, clock, seed=seed, model=model)
+    if backend == "wire":
+        from .sim.wire import WireRig
+
+        wire = WireRig(twin)
+        urls = dict(wire.urls)
+    opened: dict = {}
+    try:
+        for kind in ("pwm", "tach", "accel", "tunnel"):
+            opts = {"prompt": prompt} if urls[kind].startswith("manual://") and prompt is not None else {}
+            opened[kind] = open_device(kind, urls[kind], cfgs[kind], clock, twin, name=kind, **opts)
+    except (RigError, OSError):
+        for d in opened.values():
+            d.close()
+        if wire is not None:
+            wire.close()
+        raise
+    return RigDevices(opened["pwm"], opened["tach"], opened["accel"], opened["tunnel"], clock, backend, twin, wire, urls)

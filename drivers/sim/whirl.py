@@ -1,0 +1,248 @@
+"""Pylon whirl dynamics of the digital twin, from the prediction model's state matrix.
+
+The model gives x' = A(V, Omega) x with x = [y'; y] (velocities first, eq. 3.116-3.117
+as written in predictions/eigen.py) and the pylon pitch and yaw at
+``theta_index``/``psi_index`` of y. The twin adds generalised moments u on the
+pitch and yaw coordinates (turbulence, taps):
+
+    x' = A x + B u,    B = [M^-1 e_theta, M^-1 e_psi ; 0]
+
+Integration is exact for a piecewise-constant input (zero-order hold), not Euler:
+
+    x_{k+1} = Phi x_k + Gamma u_k,   [[Phi, Gamma], [0, I]] = expm([[A, B], [0, 0]] dt)
+
+The tunnel speed and rotor speed change slowly, so A is evaluated on a grid of
+(V, rpm) nodes (built lazily, cached); each node's discrete matrices come from one
+matrix exponential and are interpolated bilinearly in between; the result is cached
+per quantised operating point (0.02 m/s, 2 rpm).
+Below ``aero_min_rpm`` a grid node uses the structural matrices only (no
+quasi-steady aerodynamics of a barely turning propeller); a node where the model
+raises falls back the same way.
+
+Amplitude limit (optional): a run above V_crit grows exponentially as the model
+says. ``amplitude_limit_rad`` adds a soft, amplitude-dependent decay
+exp(-rate (a / a_lim)^4 dt) to the pylon state, a = max(|theta|, |psi|), so the
+response saturates near a_lim (growth rate sigma settles at a = a_lim (sigma /
+rate)^(1/4)) and a simulated flutter run stays finite. Below ~0.3 a_lim it is
+negligible (< 1 % of the linear decay rates of the rig).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+from ...rig.errors import ModelError
+
+__all__ = ["WhirlDynamics", "OperatingPointMatrices"]
+
+
+@dataclass(frozen=True)
+class OperatingPointMatrices:
+    """Continuous A (2n x 2n), input B (2n x 2), discrete H = [[Phi, Gamma], [C_A, C_B]]."""
+
+    A: np.ndarray
+    B: np.ndarray
+    H: np.ndarray
+
+
+class WhirlDynamics:
+    """State of the pylon (and blades, if the model has them) stepped at ``dt``.
+
+    Parameters
+    ----------
+    model : object with ``state_space(v_m_s, omega_rad_s[, aero=False])`` returning
+        ``A``, ``n_dof``, ``theta_index``, ``psi_index`` and optionally ``system.M``
+    dt : physics step [s]
+    grid_speed_step_m_s, grid_rpm_step : grid of the state matrices
+    aero_min_rpm : below this a node has no aerodynamics
+    amplitude_limit_rad : soft amplitude limit (None: linear, unbounded)
+    limit_rate_1_s : decay rate of the limiter at a = a_lim [1/s]
+    """
+
+    V_QUANTUM = 0.02
+    RPM_QUANTUM = 2.0
+
+    def __init__(self, model, dt: float, grid_speed_step_m_s: float = 0.5, grid_rpm_step: float = 100.0,
+                 aero_min_rpm: float = 300.0, amplitude_limit_rad: float | None = 0.05, limit_rate_1_s: float = 5.0):
+        self.model = model
+        self.dt = float(dt)
+        self.dv = float(grid_speed_step_m_s)
+        self.drpm = float(grid_rpm_step)
+        self.aero_min_rpm = float(aero_min_rpm)
+        self.a_lim = None if amplitude_limit_rad is None else float(amplitude_limit_rad)
+        self.limit_rate = float(limit_rate_1_s)
+        ss = self._state_space(0.0, 0.0, aero=False)
+        self.n = int(ss.n_dof)
+        self.ti = int(ss.theta_index)
+        self.pi = int(ss.psi_index)
+        self._n2 = 2 * self.n
+        self._ith = self.n + self.ti
+        self._ips = self.n + self.pi
+        self._nodes: dict = {}
+        self._disc: OrderedDict = OrderedDict()
+        self._node_H: dict = {}
+        self._key = None
+        self._H = None
+        self._z = np.zeros(2 * self.n + 2)
+        self.x = self._z[: 2 * self.n]          # the state, a view into the step buffer
+        self.node_fallbacks = 0
+        self.forcing_is_moment = hasattr(ss, "system") and getattr(ss.system, "M", None) is not None
+
+    # -- model access --------------------------------------------------------------------------------
+    def _state_space(self, v: float, omega: float, aero: bool = True):
+        try:
+            if aero:
+                return self.model.state_space(v, omega)
+            return self.model.state_space(v, omega, aero=False)
+        except TypeError:
+            # a model without the aero switch
+            return self.model.state_space(v, omega)
+
+    def _node(self, iv: int, ir: int):
+        key = (iv, ir)
+        got = self._nodes.get(key)
+        if got is not None:
+            return got
+        v, rpm = iv * self.dv, ir * self.drpm
+        omega = rpm * 2.0 * np.pi / 60.0
+        use_aero = rpm >= self.aero_min_rpm
+        try:
+            ss = self._state_space(v, omega, aero=use_aero)
+            A = np.asarray(ss.A, float)
+            if not np.all(np.isfinite(A)):
+                raise ModelError(f"state matrix at V={v} m/s, {rpm} rpm is not finite")
+        except (ModelError, ArithmeticError, ValueError, np.linalg.LinAlgError):
+            if not use_aero:
+                raise
+            self.node_fallbacks += 1
+            ss = self._state_space(v, omega, aero=False)
+            A = np.asarray(ss.A, float)
+        n = self.n
+        B = np.zeros((2 * n, 2))
+        M = getattr(getattr(ss, "system", None), "M", None)
+        if M is not None:
+            Minv = np.linalg.inv(np.asarray(M, float))
+            B[:n, 0] = Minv[:, self.ti]
+            B[:n, 1] = Minv[:, self.pi]
+        else:
+            B[self.ti, 0] = 1.0
+            B[self.pi, 1] = 1.0
+        got = (A, B)
+        self._nodes[key] = got
+        return got
+
+    def matrices(self, v_m_s: float, rpm: float) -> tuple[np.ndarray, np.ndarray]:
+        """A and B at (V, rpm), bilinear between grid nodes."""
+        fv = max(v_m_s, 0.0) / self.dv
+        fr = max(rpm, 0.0) / self.drpm
+        iv, ir = int(fv), int(fr)
+        wv, wr = fv - iv, fr - ir
+        A = np.zeros((2 * self.n, 2 * self.n))
+        B = np.zeros((2 * self.n, 2))
+        for di, a in ((0, 1.0 - wv), (1, wv)):
+            if a == 0.0:
+                continue
+            for dj, b in ((0, 1.0 - wr), (1, wr)):
+                if b == 0.0:
+                    continue
+                An, Bn = self._node(iv + di, ir + dj)
+                A += a * b * An
+                B += a * b * Bn
+        return A, B
+
+    def _node_discrete(self, iv: int, ir: int) -> np.ndarray:
+        """H = [[Phi, Gamma], [C_A, C_B]] at a grid node (one matrix exponential per node)."""
+        key = (iv, ir)
+        got = self._node_H.get(key)
+        if got is not None:
+            return got
+        A, B = self._node(iv, ir)
+        n2 = 2 * self.n
+        aug = np.zeros((n2 + 2, n2 + 2))
+        aug[:n2, :n2] = A * self.dt
+        aug[:n2, n2:] = B * self.dt
+        E = sla.expm(aug)
+        H = np.zeros((n2 + 2, n2 + 2))
+        H[:n2, :] = E[:n2, :]
+        # accelerations theta'', psi'' at the start of the step: rows of the top block of A x + B u
+        H[n2, :n2] = A[self.ti]
+        H[n2 + 1, :n2] = A[self.pi]
+        H[n2:, n2:] = B[[self.ti, self.pi]]
+        self._node_H[key] = H
+        return H
+
+    def discrete(self, v_m_s: float, rpm: float) -> OperatingPointMatrices:
+        """ZOH matrices at (V, rpm): the nodes' exact discrete matrices, bilinear in between.
+
+        Interpolating Phi = expm(A dt) instead of A differs from expm of the
+        interpolated A by O(dt^2 |dA|^2) per step (dA: change of A between nodes),
+        about 1e-7 for the rig against a modal decay of ~1e-4 per step.
+        """
+        fv = max(v_m_s, 0.0) / self.dv
+        fr = max(rpm, 0.0) / self.drpm
+        iv, ir = int(fv), int(fr)
+        wv, wr = fv - iv, fr - ir
+        H = None
+        for di, a in ((0, 1.0 - wv), (1, wv)):
+            if a == 0.0:
+                continue
+            for dj, b in ((0, 1.0 - wr), (1, wr)):
+                if b == 0.0:
+                    continue
+                Hn = self._node_discrete(iv + di, ir + dj)
+                H = a * b * Hn if H is None else H + a * b * Hn
+        A, B = self.matrices(v_m_s, rpm)
+        return OperatingPointMatrices(A, B, H)
+
+    def set_operating_point(self, v_m_s: float, rpm: float) -> None:
+        key = (round(v_m_s / self.V_QUANTUM), round(rpm / self.RPM_QUANTUM))
+        if key != self._key:
+            self._key = key
+            got = self._disc.get(key)
+            if got is None:
+                got = self.discrete(key[0] * self.V_QUANTUM, key[1] * self.RPM_QUANTUM).H
+                self._disc[key] = got
+                if len(self._disc) > 4096:
+                    self._disc.popitem(last=False)
+            self._H = got
+
+    # -- stepping ------------------------------------------------------------------------------------
+    def step(self, u_theta: float, u_psi: float) -> tuple[float, float]:
+        """One step with the input held; returns theta'', psi'' [rad/s2] at the step's start."""
+        z = self._z
+        n2 = self._n2
+        z[n2] = u_theta
+        z[n2 + 1] = u_psi
+        out = self._H.dot(z)
+        z[:n2] = out[:n2]
+        if self.a_lim is not None:
+            th, ps = out[self._ith], out[self._ips]
+            a = (th if th > 0 else -th)
+            b = (ps if ps > 0 else -ps)
+            a = (a if a > b else b) / self.a_lim
+            if a > 0.2:
+                z[:n2] *= math.exp(-self.limit_rate * a**4 * self.dt)
+        return out[n2], out[n2 + 1]
+
+    def impulse(self, pitch: float = 0.0, yaw: float = 0.0) -> None:
+        """A tap: angular impulse on pitch and yaw [N.m.s] (or a velocity step [rad/s] when the
+        model gives no mass matrix): y' += M^-1 [e_theta e_psi] [pitch, yaw]."""
+        A, B = self._nodes.get((0, 0)) or self._node(0, 0)
+        self.x[: self.n] += B[: self.n] @ np.array([pitch, yaw], float)
+
+    def eigenvalues(self, v_m_s: float, rpm: float) -> np.ndarray:
+        """Eigenvalues of the interpolated A at (V, rpm) [1/s] (the twin's truth)."""
+        return np.linalg.eigvals(self.matrices(v_m_s, rpm)[0])
+
+    @property
+    def theta(self) -> float:
+        return float(self.x[self.n + self.ti])
+
+    @property
+    def psi(self) -> float:
+        return float(self.x[self.n + self.pi])

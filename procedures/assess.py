@@ -1,0 +1,234 @@
+"""ASSESS and PREFLIGHT computations: identification of a step's window and the prediction.
+
+These are the runner's handlers of :class:`~whirlrig.procedures.commands.RequestAssessment`
+and :class:`~whirlrig.procedures.commands.ComputePrediction`. They only glue
+the pure cores together: the window comes from the acquisition bus's
+:class:`~whirlrig.rig.acquisition.WindowBuffer`, the identification and the
+flutter-speed extrapolation from :mod:`whirlrig.analysis`, the prediction from
+:mod:`whirlrig.predictions`. Any failure becomes an ``Assessment`` with an
+``error`` text (the machine then holds or goes on; the acceleration limit still
+guards the rig), never an exception in the safety loop.
+"""
+
+from __future__ import annotations
+
+import inspect
+import math
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+
+from ..rig.clock import NS_PER_S
+from ..rig.errors import RigError
+from .commands import (Assessment, ComputePrediction, ModeEstimate, PredictedMode, PredictionSummary,
+                       RequestAssessment)
+
+__all__ = ["StepData", "Assessor", "predict_summary", "prediction_from_result", "window_data"]
+
+
+@dataclass(frozen=True)
+class StepData:
+    """The samples of one step's window, as the identification wants them."""
+
+    t_s: np.ndarray
+    pitch: np.ndarray
+    yaw: np.ndarray
+    v_m_s: float | None            # mean measured tunnel speed
+    rpm: float | None              # mean rotor speed
+
+
+def _find_accel(buffer) -> tuple[str, int, int] | None:
+    for ch in buffer.channels_held():
+        names = buffer.names(ch)
+        ip = next((i for i, n in enumerate(names) if n.startswith("pitch")), None)
+        iy = next((i for i, n in enumerate(names) if n.startswith("yaw")), None)
+        if ip is not None and iy is not None:
+            return ch, ip, iy
+    return None
+
+
+def _mean_of(buffer, channels, col: int, t0: int, t1: int) -> float | None:
+    for ch in channels:
+        t, v = buffer.window(ch, t0, t1)
+        if t.size and v.shape[1] > col:
+            x = v[:, col]
+            x = x[np.isfinite(x)]
+            if x.size:
+                return float(np.mean(x))
+    return None
+
+
+def window_data(buffer, t0_ns: int, t1_ns: int) -> StepData:
+    """Pitch/yaw accelerations and mean V and rpm of the window ``[t0, t1)`` from a WindowBuffer."""
+    found = _find_accel(buffer)
+    if found is None:
+        raise RigError("no accelerometer channel with pitch and yaw values in the acquisition buffer")
+    ch, ip, iy = found
+    t, v = buffer.window(ch, t0_ns, t1_ns)
+    return StepData(t_s=t / NS_PER_S, pitch=v[:, ip], yaw=v[:, iy],
+                    v_m_s=_mean_of(buffer, ("tunnel", "tunnel.speed"), 0, t0_ns, t1_ns),
+                    rpm=_mean_of(buffer, ("tach.rpm",), 0, t0_ns, t1_ns))
+
+
+def _call_with_supported(fn: Callable, *args, **kwargs):
+    """Call ``fn`` with only the keyword arguments its signature accepts."""
+    try:
+        params = inspect.signature(fn).parameters
+    except (TypeError, ValueError):
+        return fn(*args, **kwargs)
+    kwargs = {k: v for k, v in kwargs.items() if v is not None}      # None: the callee's default
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
+        return fn(*args, **kwargs)
+    return fn(*args, **{k: v for k, v in kwargs.items() if k in params})
+
+
+def _get(obj, *names, default=None):
+    for n in names:
+        if isinstance(obj, dict) and n in obj:
+            return obj[n]
+        if hasattr(obj, n):
+            return getattr(obj, n)
+    return default
+
+
+class Assessor:
+    """Identify the modes of a step's window, compare with the prediction, extrapolate V_crit.
+
+    Parameters
+    ----------
+    plan : Plan
+    rotation : str
+        The rig's rotation sense (``operating.rotation``), for the whirl-direction tag.
+    identify : callable, optional
+        ``identify(t_s, signals, method=..., band_hz=..., rotation=...)``; default
+        :func:`whirlrig.analysis.identify`.
+    extrapolate : callable, optional
+        Default :func:`whirlrig.analysis.extrapolate_flutter`.
+    """
+
+    def __init__(self, plan, rotation: str = "ccw_from_front", identify: Callable | None = None,
+                 extrapolate: Callable | None = None):
+        self.plan = plan
+        self.rotation = rotation
+        self._identify = identify
+        self._extrapolate = extrapolate
+        self.history: list[Assessment] = []
+
+    @staticmethod
+    def _analysis(name: str):
+        """``whirlrig.analysis.<name>`` (a function of the package or of a module of that name)."""
+        import importlib
+
+        fn = None
+        try:
+            an = importlib.import_module("whirlrig.analysis")
+            fn = getattr(an, name, None)
+        except ImportError as err:  # pragma: no cover - the package always exists
+            raise RigError(f"analysis unavailable: {err}") from err
+        if not callable(fn):
+            for modname in (name, "identify" if name == "identify" else "extrapolate", "flutter", "compare"):
+                try:
+                    mod = importlib.import_module(f"whirlrig.analysis.{modname}")
+                except ImportError:
+                    continue
+                cand = getattr(mod, name, None)
+                if callable(cand):
+                    fn = cand
+                    break
+        if not callable(fn):
+            raise RigError(f"analysis unavailable: whirlrig.analysis.{name} not found")
+        return fn
+
+    def __call__(self, req: RequestAssessment, buffer, prediction: PredictionSummary | None) -> Assessment:
+        base = dict(request_id=req.request_id, step_index=req.step_index, t0_ns=req.t0_ns, t1_ns=req.t1_ns)
+        try:
+            data = window_data(buffer, req.t0_ns, req.t1_ns)
+        except RigError as err:
+            a = Assessment(v_m_s=req.v_set_m_s, rpm=None, error=str(err), **base)
+            self.history.append(a)
+            return a
+        v = data.v_m_s if data.v_m_s is not None else req.v_set_m_s
+        if data.t_s.size < 16:
+            a = Assessment(v_m_s=v, rpm=data.rpm, error=f"only {data.t_s.size} samples in the window", **base)
+            self.history.append(a)
+            return a
+        try:
+            identify = self._identify or self._analysis("identify")
+            result = _call_with_supported(identify, data.t_s, {"pitch": data.pitch, "yaw": data.yaw},
+                                          method=self.plan.method, band_hz=self.plan.band_hz, rotation=self.rotation)
+        except (RigError, ValueError, np.linalg.LinAlgError, FloatingPointError) as err:
+            a = Assessment(v_m_s=v, rpm=data.rpm, error=f"identification failed: {err}", **base)
+            self.history.append(a)
+            return a
+        modes = []
+        for m in _get(result, "modes", default=()) or ():
+            name = str(_get(m, "whirl", "name", default="unknown"))
+            f = float(_get(m, "frequency_hz"))
+            z = float(_get(m, "damping_ratio"))
+            pf = pz = None
+            if prediction is not None and prediction.mode(name) is not None:
+                pf, pz = prediction.mode(name).at(v)
+            fs = _get(m, "frequency_std_hz")
+            zs = _get(m, "damping_ratio_std")
+            modes.append(ModeEstimate(name, f, z, None if fs is None else float(fs), None if zs is None else float(zs),
+                                      pf, pz))
+        # keep one estimate per whirl direction: the one nearest the prediction, else the least damped
+        best: dict[str, ModeEstimate] = {}
+        for m in modes:
+            cur = best.get(m.name)
+            key = (abs(m.frequency_hz - m.predicted_frequency_hz) if m.predicted_frequency_hz is not None
+                   else m.damping_ratio)
+            if cur is None or key < (abs(cur.frequency_hz - cur.predicted_frequency_hz)
+                                     if cur.predicted_frequency_hz is not None else cur.damping_ratio):
+                best[m.name] = m
+        ordered = tuple(best[k] for k in ("backward", "forward", "unknown") if k in best)
+        a = Assessment(v_m_s=v, rpm=data.rpm, modes=ordered, **base)
+        vc, interval, note = self._extrapolate_with(a, prediction)
+        a = Assessment(v_m_s=v, rpm=data.rpm, modes=ordered, v_crit_extrapolated_m_s=vc,
+                       v_crit_interval_m_s=interval, error=note, **base)
+        self.history.append(a)
+        return a
+
+    def _extrapolate_with(self, current: Assessment, prediction) -> tuple:
+        steps = [h for h in self.history if h.mode("backward") is not None] + (
+            [current] if current.mode("backward") is not None else [])
+        if len(steps) < 2:
+            return None, None, ""
+        try:
+            fn = self._extrapolate or self._analysis("extrapolate_flutter")
+        except RigError:
+            return None, None, ""
+        try:
+            res = _call_with_supported(fn, steps, prediction=prediction, rpm=self.plan.rotor_speed_rpm)
+        except (RigError, ValueError, np.linalg.LinAlgError, FloatingPointError, TypeError) as err:
+            return None, None, ""
+        vc = _get(res, "v_crit_m_s")
+        interval = _get(res, "interval_m_s")
+        if vc is None or not math.isfinite(float(vc)):
+            return None, None, ""
+        return float(vc), (None if interval is None else tuple(float(x) for x in interval)), ""
+
+
+def prediction_from_result(pred: Any, rpm: float) -> PredictionSummary:
+    """A :class:`PredictionSummary` from ``whirlrig.predictions.predict.Prediction``."""
+    modes = []
+    for m in getattr(pred, "modes", ()):
+        modes.append(PredictedMode(str(m.name), np.asarray(m.v_m_s, dtype=float),
+                                   np.asarray(m.frequency_hz, dtype=float), np.asarray(m.damping_ratio, dtype=float)))
+    vc = getattr(pred, "v_crit_m_s", None)
+    return PredictionSummary(rpm=float(rpm), v_crit_m_s=None if vc is None else float(vc),
+                             critical_mode=getattr(pred, "critical_mode", None), modes=tuple(modes),
+                             model=str(getattr(pred, "model", "")))
+
+
+def predict_summary(rig, cmd: ComputePrediction, step_m_s: float = 0.1) -> PredictionSummary:
+    """Predict the whirl modes of ``rig`` over ``cmd.v_m_s`` = (low, high) at ``cmd.rpm``."""
+    from ..predictions.model import build_model, rpm_to_rad_s
+    from ..predictions.predict import predict
+
+    lo, hi = float(cmd.v_m_s[0]), float(cmd.v_m_s[-1])
+    grid = np.arange(lo, hi + 0.5 * step_m_s, step_m_s)
+    model = build_model(rig)
+    pred = predict(model, grid, rpm_to_rad_s(cmd.rpm), rpm=cmd.rpm)
+    return prediction_from_result(pred, cmd.rpm)

@@ -1,0 +1,679 @@
+"""The procedure state machine: deterministic, tick-driven, hardware-free.
+
+``machine.tick(now_ns, observations) -> list[Command]`` is the only entry
+point. The machine keeps no threads, never sleeps and never calls a device;
+a test drives it with hand-made :class:`~whirlrig.procedures.commands.Observations`
+and checks the commands it returns (STYLE.md house rule 5, Bluesky's
+plans-as-messages). The legal transitions are data (:data:`TRANSITIONS`); any
+other transition raises :class:`IllegalTransition`.
+
+The campaign::
+
+    IDLE -> PREFLIGHT -> SPIN_UP -> [ SET_SPEED -> SETTLE -> EXCITE -> ACQUIRE -> ASSESS ]* -> SPIN_DOWN -> DONE
+                                      ^____________________ go (next step) ______________|
+                                                                  hold: ASSESS -> EXCITE (same step)
+    PAUSE / RESUME from the at-speed states (the rig holds its condition), SKIP to the next step,
+    ABORT from any state, and SAFE (terminal) on any interlock trip.
+
+Each tick does, in this order:
+
+1. take the new prediction / assessment from the observations;
+2. check every interlock (in every state); a trip sends the machine SAFE and
+   the :class:`~whirlrig.procedures.commands.MotorOff` command is the first
+   command of that very tick;
+3. apply the operator's words (pause, resume, skip, abort, ack);
+4. run the current state's logic (timers, tolerances, decisions).
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import asdict
+from typing import Callable, Iterable, Mapping
+
+from ..rig.clock import NS_PER_S
+from ..rig.errors import RigError
+from .commands import (Assessment, Command, ComputePrediction, Excite, Finish, MotorOff, Observations,
+                       PredictionSummary, Prompt, RequestAssessment, SetRotorSpeed, SetTunnelSpeed,
+                       StopHeartbeat, TunnelToMinimum)
+from .events import Event, EventKind, EventLog, ExitCode
+from .interlocks import Interlock, InterlockContext, Trip, default_interlocks
+from .plan import Plan, Step
+
+__all__ = ["State", "TRANSITIONS", "RESUME_TARGET", "SKIPPABLE", "OPERATOR_WORDS", "Decision",
+           "IllegalTransition", "check_transition", "ProcedureMachine"]
+
+
+class State(str, enum.Enum):
+    IDLE = "IDLE"
+    PREFLIGHT = "PREFLIGHT"
+    SPIN_UP = "SPIN_UP"
+    SET_SPEED = "SET_SPEED"
+    SETTLE = "SETTLE"
+    EXCITE = "EXCITE"
+    ACQUIRE = "ACQUIRE"
+    ASSESS = "ASSESS"
+    PAUSED = "PAUSED"
+    SPIN_DOWN = "SPIN_DOWN"
+    DONE = "DONE"
+    SAFE = "SAFE"
+
+    def __str__(self) -> str:
+        return self.value
+
+
+S = State
+
+#: The legal transitions, as data. SAFE is reachable from every non-terminal state (trip or abort).
+TRANSITIONS: Mapping[State, frozenset] = {
+    S.IDLE: frozenset({S.PREFLIGHT, S.SAFE}),
+    S.PREFLIGHT: frozenset({S.SPIN_UP, S.SAFE}),
+    S.SPIN_UP: frozenset({S.SET_SPEED, S.PAUSED, S.SAFE}),
+    S.SET_SPEED: frozenset({S.SETTLE, S.SET_SPEED, S.PAUSED, S.SPIN_DOWN, S.SAFE}),   # SET_SPEED->SET_SPEED: skip
+    S.SETTLE: frozenset({S.EXCITE, S.SET_SPEED, S.PAUSED, S.SPIN_DOWN, S.SAFE}),
+    S.EXCITE: frozenset({S.ACQUIRE, S.SET_SPEED, S.PAUSED, S.SPIN_DOWN, S.SAFE}),
+    S.ACQUIRE: frozenset({S.ASSESS, S.SET_SPEED, S.PAUSED, S.SPIN_DOWN, S.SAFE}),
+    S.ASSESS: frozenset({S.SET_SPEED, S.EXCITE, S.SPIN_DOWN, S.PAUSED, S.SAFE}),
+    S.PAUSED: frozenset({S.SPIN_UP, S.SET_SPEED, S.SETTLE, S.ASSESS, S.SPIN_DOWN, S.SAFE}),
+    S.SPIN_DOWN: frozenset({S.DONE, S.SAFE}),
+    S.DONE: frozenset(),
+    S.SAFE: frozenset(),
+}
+
+#: Where RESUME goes, by the state PAUSE interrupted. A step interrupted while settling, exciting or
+#: acquiring starts again from SETTLE: its window must not straddle the pause.
+RESUME_TARGET: Mapping[State, State] = {
+    S.SPIN_UP: S.SPIN_UP,
+    S.SET_SPEED: S.SET_SPEED,
+    S.SETTLE: S.SETTLE,
+    S.EXCITE: S.SETTLE,
+    S.ACQUIRE: S.SETTLE,
+    S.ASSESS: S.ASSESS,
+}
+
+#: States SKIP (go to the next step) is accepted in.
+SKIPPABLE = frozenset({S.SET_SPEED, S.SETTLE, S.EXCITE, S.ACQUIRE, S.ASSESS, S.PAUSED})
+
+#: The operator's words. ``ack`` answers a prompt (tap done, tunnel set).
+OPERATOR_WORDS = ("pause", "resume", "skip", "abort", "ack")
+_ALIASES = {"p": "pause", "r": "resume", "s": "skip", "a": "abort", "ok": "ack", "tap": "ack",
+            "tapped": "ack", "y": "ack", "yes": "ack", "continue": "resume", "stop": "abort", "q": "abort"}
+
+_TERMINAL = frozenset({S.DONE, S.SAFE})
+
+
+class IllegalTransition(RigError):
+    """A transition not in :data:`TRANSITIONS` was attempted (a programming error, never an operator's)."""
+
+    def __init__(self, source: State, target: State):
+        self.source, self.target = State(source), State(target)
+        legal = ", ".join(sorted(s.value for s in TRANSITIONS[self.source])) or "none (terminal)"
+        super().__init__(f"illegal transition {self.source.value} -> {self.target.value} (legal from "
+                         f"{self.source.value}: {legal})")
+
+
+def check_transition(source: State | str, target: State | str) -> None:
+    """Raise :class:`IllegalTransition` unless ``source -> target`` is in :data:`TRANSITIONS`."""
+    source, target = State(source), State(target)
+    if target not in TRANSITIONS[source]:
+        raise IllegalTransition(source, target)
+
+
+class Decision(str, enum.Enum):
+    GO = "go"        # next step
+    HOLD = "hold"    # excite and acquire again at this step
+    STOP = "stop"    # end the campaign normally (SPIN_DOWN)
+
+
+def _s(ns: int) -> float:
+    return ns / NS_PER_S
+
+
+def _ns(seconds: float) -> int:
+    return int(round(seconds * NS_PER_S))
+
+
+class ProcedureMachine:
+    """The campaign of one :class:`~whirlrig.procedures.plan.Plan` as a tick-driven state machine.
+
+    Parameters
+    ----------
+    plan : Plan
+    interlocks : list of Interlock, optional
+        Default :func:`~whirlrig.procedures.interlocks.default_interlocks` of the plan.
+    events : EventLog, optional
+        Where events go (a new log by default); subscribe sinks to it.
+    manual_tunnel : bool
+        The tunnel is set by the operator: SET_SPEED and SAFE also prompt.
+    decide : callable, optional
+        ``decide(machine, assessment) -> (Decision, reason)`` replaces the default go/hold/stop rule.
+    """
+
+    def __init__(self, plan: Plan, interlocks: Iterable[Interlock] | None = None, events: EventLog | None = None,
+                 *, manual_tunnel: bool = False,
+                 decide: Callable[["ProcedureMachine", Assessment], tuple] | None = None):
+        self.plan = plan
+        self.interlocks: list[Interlock] = list(default_interlocks(plan) if interlocks is None else interlocks)
+        names = [lk.name for lk in self.interlocks]
+        if len(set(names)) != len(names):
+            raise ValueError(f"interlock names must be unique, got {names}")
+        self.events = events if events is not None else EventLog()
+        self.manual_tunnel = bool(manual_tunnel)
+        self._decide = decide or ProcedureMachine.default_decision
+        self.state = S.IDLE
+        self.step_index = -1
+        self.holds = 0
+        self.prediction: PredictionSummary | None = None
+        self.assessments: list[Assessment] = []           # one per ASSESS, in order
+        self.last_assessment: Assessment | None = None
+        self.spun_up = False
+        self.heartbeat_on = True
+        self.finished = False
+        self.exit_code: int | None = None
+        self.outcome = ""
+        self.reason = ""
+        self.trip: Trip | None = None
+        self.safe_since_ns: int | None = None
+        self._now = 0
+        self._obs = Observations()
+        self._entered_ns = 0
+        self._step_started_ns = 0
+        self._band_since_ns: int | None = None
+        self._in_band = False
+        self._paused_from: State | None = None
+        self._resuming = False
+        self._phase_ns = 0
+        self._acked = False
+        self._window_t0_ns = 0
+        self._taps_done = 0
+        self._request_id = 0
+        self._pending_request: RequestAssessment | None = None
+        self._spin_down_phase = 0
+        self._heartbeat_stop_ns: int | None = None
+        self._exit_on_safe = ExitCode.TRIPPED
+        self._out: list[Command] = []
+
+    # ------------------------------------------------------------------ public API
+    @property
+    def step(self) -> Step | None:
+        if 0 <= self.step_index < len(self.plan.steps):
+            return self.plan.steps[self.step_index]
+        return None
+
+    def can(self, target: State | str) -> bool:
+        return State(target) in TRANSITIONS[self.state]
+
+    def context(self) -> InterlockContext:
+        return InterlockContext(state=self.state.value, spun_up=self.spun_up, heartbeat_on=self.heartbeat_on,
+                                prediction=self.prediction, assessment=self.last_assessment)
+
+    def tick(self, now_ns: int, obs: Observations) -> list[Command]:
+        """Advance the machine to ``now_ns`` given ``obs``; return the commands to execute, in order."""
+        if now_ns < self._now:
+            raise ValueError(f"time went backwards: tick at {now_ns} ns after {self._now} ns")
+        self._now = int(now_ns)
+        self._obs = obs
+        self._out = []
+        if self.finished:
+            return []
+        # 1. new results
+        if obs.prediction is not None and self.prediction is None:
+            self.prediction = obs.prediction
+            vc = obs.prediction.v_crit_m_s
+            self._event(EventKind.INFO, "prediction: V_crit " + (f"{vc:.2f} m/s ({obs.prediction.critical_mode} mode)"
+                                                                 if vc is not None else "none in range"),
+                        obs.prediction.to_json() | {"modes": None})
+        a = obs.assessment
+        if (a is not None and self._pending_request is not None and a.request_id == self._pending_request.request_id
+                and (self.last_assessment is None or self.last_assessment.request_id != a.request_id)):
+            self._record_assessment(a)
+        # 2. interlocks, every tick in every non-terminal state
+        if self.state not in _TERMINAL:
+            ctx = self.context()
+            trips = [t for t in (lk.check(self._now, obs, ctx) for lk in self.interlocks) if t is not None]
+            for t in trips:
+                self._event(EventKind.INTERLOCK, f"interlock '{t.interlock}' tripped: {t.reason}",
+                            {"interlock": t.interlock, "tripped": True, "reason": t.reason,
+                             "since_ns": t.since_ns})
+            if trips:
+                first = trips[0]
+                code = ExitCode.INTERRUPTED if first.interlock == "interrupt" else ExitCode.TRIPPED
+                self._go_safe(f"interlock '{first.interlock}': {first.reason}", code, first)
+        # 3. operator
+        for word in obs.operator:
+            self._operator(str(word))
+        # 4. the state's own logic
+        handler = getattr(self, f"_tick_{self.state.value.lower()}")
+        handler()
+        return self._out
+
+    def external_trip(self, now_ns: int, name: str, reason: str) -> list[Command]:
+        """Trip from outside the tick (e.g. a run watchdog); returns the SAFE commands to execute."""
+        if self.state in _TERMINAL:
+            return []
+        self._now = max(self._now, int(now_ns))
+        self._out = []
+        self._fail(name, reason)
+        return self._out
+
+    # ------------------------------------------------------------------ helpers
+    def _event(self, kind: EventKind, message: str, data: dict | None = None) -> Event:
+        return self.events.append(Event(self._now, kind, self.state.value, self.step_index, message, data or {}))
+
+    def _emit(self, cmd: Command) -> None:
+        self._out.append(cmd)
+        data = {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(cmd).items()}
+        self._event(EventKind.COMMAND, f"{cmd.name} " + ", ".join(f"{k}={v}" for k, v in data.items()),
+                    {"command": cmd.name, **data})
+
+    def _go(self, target: State, reason: str) -> None:
+        check_transition(self.state, target)
+        source = self.state
+        self.state = target
+        self._entered_ns = self._now
+        self._event(EventKind.TRANSITION, f"{source.value} -> {target.value}: {reason}",
+                    {"from": source.value, "to": target.value, "reason": reason})
+        try:
+            getattr(self, f"_enter_{target.value.lower()}")()
+        finally:
+            self._resuming = False
+
+    def _elapsed(self, since_ns: int) -> float:
+        return _s(self._now - since_ns)
+
+    def _rpm_ok(self) -> bool:
+        rpm = self._obs.rpm
+        return rpm is not None and abs(rpm - self.plan.rotor_speed_rpm) <= self.plan.rotor_tolerance_rpm
+
+    def _tunnel_ok(self) -> bool:
+        v, st = self._obs.tunnel_speed_m_s, self.step
+        return v is not None and st is not None and abs(v - st.v_m_s) <= self.plan.tunnel_tolerance_m_s
+
+    def _at_rest(self) -> bool:
+        rpm = self._obs.rpm
+        return (rpm is None or rpm < self.plan.stopped_rpm) and self._obs.duty_percent <= 0.5
+
+    def _go_safe(self, reason: str, exit_code: ExitCode, trip: Trip | None = None) -> None:
+        if self.state in _TERMINAL:
+            return
+        self.trip = trip
+        self.reason = reason
+        self._exit_on_safe = exit_code
+        self._go(S.SAFE, reason)
+
+    def _fail(self, name: str, reason: str) -> None:
+        """A procedural failure (timeout, preflight) trips like an interlock named ``name``."""
+        trip = Trip(name, reason, self._now, self._now)
+        self._event(EventKind.INTERLOCK, f"'{name}' tripped: {reason}",
+                    {"interlock": name, "tripped": True, "reason": reason, "since_ns": self._now})
+        self._go_safe(f"{name}: {reason}", ExitCode.TRIPPED, trip)
+
+    def _next_step_or_spin_down(self, reason: str) -> None:
+        if self.step_index + 1 < len(self.plan.steps):
+            self.step_index += 1
+            self.holds = 0
+            self._go(S.SET_SPEED, reason)
+        else:
+            self._go(S.SPIN_DOWN, reason + "; that was the last step")
+
+    # ------------------------------------------------------------------ operator
+    def _operator(self, raw: str) -> None:
+        word = _ALIASES.get(raw.strip().lower(), raw.strip().lower())
+
+        def reject(why: str) -> None:
+            self._event(EventKind.OPERATOR, f"operator '{raw}' rejected: {why}",
+                        {"word": word, "accepted": False, "why": why})
+
+        def accept(what: str) -> None:
+            self._event(EventKind.OPERATOR, f"operator '{word}': {what}", {"word": word, "accepted": True})
+
+        if word not in OPERATOR_WORDS:
+            return reject("unknown command; use one of " + ", ".join(OPERATOR_WORDS))
+        if self.state in _TERMINAL:
+            return reject(f"the run is over ({self.state.value})")
+        if word == "abort":
+            accept("abort: rig to SAFE")
+            return self._go_safe("operator abort", ExitCode.ABORTED)
+        if word == "pause":
+            if self.state not in RESUME_TARGET:
+                return reject(f"cannot pause in {self.state.value}")
+            accept(f"pause in {self.state.value}: the rig holds its condition")
+            self._paused_from = self.state
+            return self._go(S.PAUSED, "operator pause")
+        if word == "resume":
+            if self.state is not S.PAUSED:
+                return reject(f"not paused ({self.state.value})")
+            target = RESUME_TARGET[self._paused_from]
+            accept(f"resume to {target.value}")
+            self._resuming = True
+            paused_in, self._paused_from = self._paused_from, None
+            return self._go(target, f"operator resume (paused in {paused_in.value})")
+        if word == "skip":
+            if self.state not in SKIPPABLE:
+                return reject(f"no step to skip in {self.state.value}")
+            accept(f"skip step {self.step_index} ({self.step.v_m_s:g} m/s)")
+            self._pending_request = None
+            self._paused_from = None
+            return self._next_step_or_spin_down(f"operator skipped step {self.step_index}")
+        if word == "ack":
+            if (self.state is S.EXCITE and self.step.excitation.kind == "operator_tap") or self.state is S.SET_SPEED:
+                self._acked = True
+                return accept(f"confirmed in {self.state.value}")
+            return reject(f"nothing to confirm in {self.state.value}")
+
+    # ------------------------------------------------------------------ state entry and tick
+    # IDLE
+    def _enter_idle(self) -> None:  # pragma: no cover - IDLE is only the initial state
+        pass
+
+    def _tick_idle(self) -> None:
+        self._go(S.PREFLIGHT, "run started")
+
+    # PREFLIGHT
+    def _enter_preflight(self) -> None:
+        lo = min(s.v_m_s for s in self.plan.steps)
+        self._emit(ComputePrediction(v_m_s=(max(0.5, lo - 1.0), self.plan.max_speed_m_s + 1.0),
+                                     rpm=self.plan.rotor_speed_rpm))
+
+    def preflight_problems(self) -> list[str]:
+        """Why the run cannot start yet (empty when every check passes)."""
+        o, p = self._obs, []
+        if not o.devices_alive:
+            p.append("no device reported alive")
+        p += [f"device '{name}' not alive" for name, ok in sorted(o.devices_alive.items()) if not ok]
+        if not o.recording_open:
+            p.append("recording not open")
+        if self.prediction is None:
+            p.append("prediction not computed" + (f" ({o.prediction_error})" if o.prediction_error else ""))
+        if o.rpm is not None and o.rpm >= self.plan.stopped_rpm:
+            p.append(f"rotor already turning at {o.rpm:.0f} rpm")
+        if o.duty_percent > 0.5:
+            p.append(f"PWM duty {o.duty_percent:.1f} %, expected 0 before spin-up")
+        if not o.heartbeat_ok:
+            p.append("speed controller reports its heartbeat watchdog tripped")
+        v = o.tunnel_speed_m_s
+        if v is None or not math.isfinite(v):
+            p.append("no tunnel speed reading")
+        elif v < -0.5 or v > self.plan.max_speed_m_s + self.plan.limits.tunnel_over_plan_m_s:
+            p.append(f"tunnel speed reading {v:.2f} m/s implausible before the run")
+        if o.accel_last_ns < 0:
+            p.append("no accelerometer frames")
+        elif _s(self._now - o.accel_last_ns) > self.plan.limits.accel_stale_s:
+            p.append(f"accelerometer frames stale ({_s(self._now - o.accel_last_ns):.2f} s old)")
+        if o.accel_lost_samples > self.plan.limits.accel_lost_samples_max:
+            p.append(f"{o.accel_lost_samples} accelerometer samples already lost")
+        ctx = self.context()
+        p += [f"interlock '{lk.name}' not clear" for lk in self.interlocks if not lk.is_clear(self._now, o, ctx)]
+        return p
+
+    def _tick_preflight(self) -> None:
+        if self._obs.prediction_error and self.prediction is None:
+            return self._fail("preflight", f"prediction failed: {self._obs.prediction_error}")
+        problems = self.preflight_problems()
+        if not problems:
+            return self._go(S.SPIN_UP, "preflight passed: devices alive, recording open, prediction computed")
+        if self._elapsed(self._entered_ns) > self.plan.preflight_timeout_s:
+            self._fail("preflight", "; ".join(problems))
+
+    # SPIN_UP
+    def _enter_spin_up(self) -> None:
+        self._band_since_ns = None
+        self._emit(SetRotorSpeed(self.plan.rotor_speed_rpm))
+
+    def _tick_spin_up(self) -> None:
+        if self._rpm_ok():
+            if self._band_since_ns is None:
+                self._band_since_ns = self._now
+            if self._elapsed(self._band_since_ns) >= self.plan.rotor_settle_time_s:
+                self.spun_up = True
+                self.step_index = 0
+                self.holds = 0
+                return self._go(S.SET_SPEED, f"rotor at {self._obs.rpm:.0f} rpm for {self.plan.rotor_settle_time_s:g} s")
+        else:
+            self._band_since_ns = None
+        if self._elapsed(self._entered_ns) > self.plan.spin_up_timeout_s:
+            rpm = "no reading" if self._obs.rpm is None else f"{self._obs.rpm:.0f} rpm"
+            self._fail("spin_up_timeout", f"rotor did not reach {self.plan.rotor_speed_rpm:g} +- "
+                                          f"{self.plan.rotor_tolerance_rpm:g} rpm within "
+                                          f"{self.plan.spin_up_timeout_s:g} s ({rpm})")
+
+    # SET_SPEED
+    def _enter_set_speed(self) -> None:
+        self._step_started_ns = self._now
+        self._acked = False
+        self._emit(SetTunnelSpeed(self.step.v_m_s))
+        if self.manual_tunnel:
+            self._emit(Prompt(f"Set the tunnel to {self.step.v_m_s:.2f} m/s (step {self.step_index + 1}/"
+                              f"{len(self.plan.steps)}); the run goes on once the pitot reads it"))
+
+    def _tick_set_speed(self) -> None:
+        if self._tunnel_ok():
+            return self._go(S.SETTLE, f"tunnel at {self._obs.tunnel_speed_m_s:.2f} m/s, within "
+                                      f"{self.plan.tunnel_tolerance_m_s:g} m/s of {self.step.v_m_s:g} m/s")
+        self._check_settle_timeout()
+
+    def _check_settle_timeout(self) -> None:
+        if self._elapsed(self._step_started_ns) > self.plan.settle_timeout_s:
+            v = self._obs.tunnel_speed_m_s
+            self._fail("settle_timeout", f"tunnel did not settle at {self.step.v_m_s:g} m/s within "
+                                         f"{self.plan.settle_timeout_s:g} s (reads "
+                                         + ("nothing" if v is None else f"{v:.2f} m/s") + ")")
+
+    # SETTLE
+    def _enter_settle(self) -> None:
+        self._band_since_ns = self._now if (self._tunnel_ok() and self._rpm_ok()) else None
+        self._in_band = self._band_since_ns is not None
+        if self._resuming:
+            self._step_started_ns = self._now        # resumed: the settle timeout starts again
+
+    def _tick_settle(self) -> None:
+        ok = self._tunnel_ok() and self._rpm_ok()
+        if ok and self._band_since_ns is None:
+            self._band_since_ns = self._now
+        if not ok:
+            if self._in_band:
+                v, rpm = self._obs.tunnel_speed_m_s, self._obs.rpm
+                self._event(EventKind.INFO, "settle restarted: " + ("tunnel" if not self._tunnel_ok() else "rotor")
+                            + f" left its band (V {v if v is None else round(v, 3)} m/s, rpm "
+                            f"{rpm if rpm is None else round(rpm, 1)})")
+            self._band_since_ns = None
+        self._in_band = ok
+        if ok and self._elapsed(self._band_since_ns) >= self.step.settle_time_s:
+            return self._go(S.EXCITE, f"settled for {self.step.settle_time_s:g} s")
+        self._check_settle_timeout()
+
+    # EXCITE
+    def _enter_excite(self) -> None:
+        self._acked = False
+        self._window_t0_ns = self._now
+        self._taps_done = 0
+        exc = self.step.excitation
+        if exc.kind == "sim_tap":
+            self._emit(Excite(exc.impulse_N_m_s, exc.axis))
+            self._taps_done = 1
+        elif exc.kind == "operator_tap":
+            self._emit(Prompt(f"Tap the pylon tip now (step {self.step_index + 1}, {self.step.v_m_s:g} m/s), "
+                              f"then type 'ack'", expects="ack"))
+
+    def _tick_excite(self) -> None:
+        exc = self.step.excitation
+        if exc.kind != "operator_tap":
+            return self._go(S.ACQUIRE, f"excitation '{exc.kind}' done")
+        if self._acked:
+            self._taps_done = 1
+            return self._go(S.ACQUIRE, "operator confirmed the tap")
+        if self._elapsed(self._entered_ns) > exc.prompt_timeout_s:
+            self._event(EventKind.INFO, f"no tap confirmed within {exc.prompt_timeout_s:g} s: acquiring ambient data")
+            self._go(S.ACQUIRE, "tap prompt timed out")
+
+    # ACQUIRE
+    def _enter_acquire(self) -> None:
+        pass
+
+    def _tick_acquire(self) -> None:
+        exc = self.step.excitation
+        if exc.kind in ("sim_tap", "operator_tap") and 0 < self._taps_done < exc.taps:
+            due = self._window_t0_ns + _ns(self._taps_done * exc.interval_s)
+            if self._now >= due:
+                if exc.kind == "sim_tap":
+                    self._emit(Excite(exc.impulse_N_m_s, exc.axis))
+                else:
+                    self._emit(Prompt(f"Tap the pylon tip again (tap {self._taps_done + 1}/{exc.taps})"))
+                self._taps_done += 1
+        if self._elapsed(self._window_t0_ns) >= self.step.dwell_s:
+            self._go(S.ASSESS, f"acquired {self.step.dwell_s:g} s")
+
+    # ASSESS
+    def _enter_assess(self) -> None:
+        if self._resuming and self._pending_request is not None:
+            return                      # resumed: the request stands (its result may have arrived while paused)
+        self._request_id += 1
+        req = RequestAssessment(self._request_id, self.step_index, self.step.v_m_s, self._window_t0_ns, self._now)
+        self._pending_request = req
+        self._emit(req)
+
+    def _record_assessment(self, a: Assessment) -> None:
+        self.last_assessment = a
+        self.assessments.append(a)
+        parts = []
+        for m in a.modes:
+            s = f"{m.name} {m.frequency_hz:.3f} Hz {100 * m.damping_ratio:.2f} %"
+            if m.predicted_damping_ratio is not None:
+                s += f" (pred {m.predicted_frequency_hz:.3f} Hz {100 * m.predicted_damping_ratio:.2f} %)"
+            parts.append(s)
+        if a.v_crit_extrapolated_m_s is not None:
+            parts.append(f"V_crit extrapolated {a.v_crit_extrapolated_m_s:.2f} m/s")
+        msg = f"step {a.step_index} at {a.v_m_s:.2f} m/s: " + ("; ".join(parts) if parts else "no mode identified")
+        if a.error:
+            msg += f" ({a.error})"
+        self._event(EventKind.ASSESSMENT, msg, a.to_json())
+
+    def _tick_assess(self) -> None:
+        req = self._pending_request
+        a = self.last_assessment
+        if req is None:                                  # pragma: no cover - defensive
+            return self._next_step_or_spin_down("no assessment pending")
+        if a is None or a.request_id != req.request_id:
+            if self._elapsed(self._entered_ns) > self.plan.assess_timeout_s:
+                a = Assessment(req.request_id, req.step_index, self.step.v_m_s, None, req.t0_ns, req.t1_ns,
+                               error=f"no assessment within {self.plan.assess_timeout_s:g} s")
+                self._record_assessment(a)
+            else:
+                return
+        self._pending_request = None
+        decision, why = self._decide(self, a)
+        decision = Decision(decision)
+        self._event(EventKind.DECISION, f"{decision.value}: {why}", {"decision": decision.value, "reason": why})
+        if decision is Decision.HOLD:
+            self.holds += 1
+            return self._go(S.EXCITE, f"hold {self.holds}/{self.plan.max_holds}: {why}")
+        if decision is Decision.STOP:
+            return self._go(S.SPIN_DOWN, f"stop: {why}")
+        self._next_step_or_spin_down(f"go: {why}")
+
+    @staticmethod
+    def default_decision(machine: "ProcedureMachine", a: Assessment) -> tuple:
+        """Go / hold / stop after a step.
+
+        * hold (repeat the step, at most ``max_holds`` times) when the backward mode was not
+          identified or its damping-ratio standard deviation exceeds ``max_damping_std``;
+        * stop (normal SPIN_DOWN) when the next step would violate a V_crit margin;
+        * otherwise go to the next step (or SPIN_DOWN after the last).
+        """
+        plan = machine.plan
+        bw = a.mode("backward")
+        weak = a.error or bw is None or (bw.damping_ratio_std is not None and bw.damping_ratio_std > plan.max_damping_std)
+        if weak:
+            why = a.error or ("backward mode not identified" if bw is None else
+                              f"backward damping std {100 * bw.damping_ratio_std:.2f} % above "
+                              f"{100 * plan.max_damping_std:.2f} %")
+            if machine.holds < plan.max_holds:
+                return Decision.HOLD, why
+            return Decision.GO, f"{why}; going on after {machine.holds} hold(s) (acceleration limit still armed)"
+        nxt = machine.plan.steps[machine.step_index + 1] if machine.step_index + 1 < len(plan.steps) else None
+        if nxt is None:
+            return Decision.GO, "last step assessed"
+        for source, vc, limit in (("predicted", machine.prediction.v_crit_m_s if machine.prediction else None,
+                                   plan.limits.margin_predicted_v_crit_m_s),
+                                  ("extrapolated", a.v_crit_extrapolated_m_s, plan.limits.margin_extrapolated_v_crit_m_s)):
+            if vc is not None and limit is not None and vc - nxt.v_m_s < limit:
+                return Decision.STOP, (f"the next step {nxt.v_m_s:g} m/s would leave a margin of "
+                                       f"{vc - nxt.v_m_s:+.2f} m/s to the {source} V_crit {vc:.2f} m/s "
+                                       f"(limit {limit:+.2f} m/s)")
+        return Decision.GO, f"backward mode {100 * bw.damping_ratio:.2f} % damped at {a.v_m_s:.2f} m/s"
+
+    # PAUSED
+    def _enter_paused(self) -> None:
+        pass
+
+    def _tick_paused(self) -> None:
+        pass
+
+    # SPIN_DOWN
+    def _enter_spin_down(self) -> None:
+        self._spin_down_phase = 1
+        self._emit(TunnelToMinimum("end of the campaign"))
+        if self.manual_tunnel:
+            self._emit(Prompt("Bring the tunnel down to its minimum speed"))
+
+    def _tick_spin_down(self) -> None:
+        o = self._obs
+        if self._spin_down_phase == 1:
+            v = o.tunnel_speed_m_s
+            down = v is None or v <= o.tunnel_minimum_m_s + self.plan.tunnel_tolerance_m_s + 0.2
+            if down or self._elapsed(self._entered_ns) > self.plan.rest_timeout_s:
+                if not down:
+                    self._event(EventKind.INFO, f"tunnel still at {v:.2f} m/s after {self.plan.rest_timeout_s:g} s; "
+                                                "stopping the rotor anyway")
+                self._spin_down_phase = 2
+                self._phase_ns = self._now
+                self._emit(MotorOff("end of the campaign", self.plan.motor_ramp_down_s))
+            return
+        if self._at_rest():
+            return self._go(S.DONE, "rotor stopped")
+        if self._elapsed(self._phase_ns) > self.plan.rest_timeout_s:
+            self._fail("spin_down_timeout", f"rotor still at {o.rpm:.0f} rpm {self.plan.rest_timeout_s:g} s after "
+                                            "the motor was switched off")
+
+    # DONE
+    def _enter_done(self) -> None:
+        self.heartbeat_on = False
+        self._emit(StopHeartbeat("run complete"))
+        self.outcome = "done"
+        self.reason = self.reason or "campaign complete"
+        self.exit_code = int(ExitCode.DONE)
+        self._emit(Finish(self.exit_code, self.outcome, self.reason))
+        self.finished = True
+
+    def _tick_done(self) -> None:
+        pass
+
+    # SAFE
+    def _enter_safe(self) -> None:
+        self.safe_since_ns = self._now
+        # the motor first: nothing may come between a trip and the motor command
+        self._emit(MotorOff(self.reason, self.plan.motor_ramp_down_s))
+        self._emit(TunnelToMinimum(self.reason))
+        if self.manual_tunnel:
+            self._emit(Prompt(f"SAFE: bring the tunnel down to its minimum now ({self.reason})"))
+        # second line: once the ramp is over, stop the heartbeat so the controller's watchdog drops the PWM
+        self._heartbeat_stop_ns = self._now + _ns(self.plan.motor_ramp_down_s)
+        self.outcome = {ExitCode.ABORTED: "aborted", ExitCode.INTERRUPTED: "interrupted"}.get(self._exit_on_safe, "safe")
+
+    def _tick_safe(self) -> None:
+        if self.heartbeat_on and self._heartbeat_stop_ns is not None and self._now >= self._heartbeat_stop_ns:
+            self.heartbeat_on = False
+            self._emit(StopHeartbeat(self.reason))
+        if self.finished or self.heartbeat_on:
+            return
+        rest = self._at_rest()
+        if rest or self._elapsed(self.safe_since_ns) > self.plan.rest_timeout_s:
+            if not rest:
+                rpm = self._obs.rpm
+                self._event(EventKind.INFO, f"rig not confirmed at rest {self.plan.rest_timeout_s:g} s after SAFE "
+                                            f"(rotor {'?' if rpm is None else f'{rpm:.0f}'} rpm, duty "
+                                            f"{self._obs.duty_percent:.1f} %)")
+            self.exit_code = int(self._exit_on_safe)
+            self._emit(Finish(self.exit_code, self.outcome, self.reason))
+            self.finished = True

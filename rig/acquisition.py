@@ -1,0 +1,346 @@
+"""The acquisition bus: one fan-out of typed samples to every consumer.
+
+Drivers create :class:`~whirlrig.rig.samples.Sample` and
+:class:`~whirlrig.rig.samples.SampleBatch`; the runner publishes them on one
+:class:`AcquisitionBus`; the recorder, the live view, the procedure's
+:class:`SignalMonitor` (interlock figures) and the :class:`WindowBuffer`
+(the analysis windows of ASSESS) subscribe. Nothing else moves samples around.
+
+The fan-out is synchronous and in publication order: a sample is handed to
+every consumer before ``publish`` returns, so nothing can be dropped between
+the drivers and the file (the benchmark ``benchmarks/acquisition.py`` measures
+the sustained rate). A consumer marked ``critical=False`` (the live view) that
+raises is counted and, after ``max_errors``, detached, so a dead viewer can
+never stop the safety loop; a critical consumer's error propagates.
+
+Sample-counter gaps are counted per channel (``BusStats.gaps``): they are
+samples lost upstream (on the wire or in the driver), reported by the
+``accel_stale`` interlock and by the benchmark.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Callable, Iterable
+
+import numpy as np
+
+from .clock import NS_PER_S
+from .samples import Sample, SampleBatch
+
+__all__ = ["AcquisitionBus", "Subscription", "BusStats", "WindowBuffer", "SignalMonitor", "item_count"]
+
+Item = Sample | SampleBatch
+
+
+def item_count(item: Item) -> int:
+    """Number of samples in an item (1 for a Sample)."""
+    return len(item) if isinstance(item, SampleBatch) else 1
+
+
+@dataclass
+class Subscription:
+    name: str
+    consumer: Callable[[Item], object]
+    channels: frozenset | None = None          # None: every channel
+    prefixes: tuple = ()                       # channel prefixes ("accel" matches "accel.raw")
+    critical: bool = True
+    max_errors: int = 10
+    delivered: int = 0                         # samples handed over
+    errors: int = 0
+    last_error: str = ""
+    detached: bool = False
+
+    def wants(self, channel: str) -> bool:
+        if self.channels is None and not self.prefixes:
+            return True
+        if self.channels is not None and channel in self.channels:
+            return True
+        return any(channel == p or channel.startswith(p + ".") for p in self.prefixes)
+
+
+@dataclass
+class BusStats:
+    """Counters of one bus (plain data, JSON-able with ``vars``)."""
+
+    published: dict = field(default_factory=dict)      # channel -> samples published
+    gaps: dict = field(default_factory=dict)           # channel -> samples missing by the sequence counter
+    consumers: dict = field(default_factory=dict)      # name -> {delivered, errors, detached, last_error}
+
+    @property
+    def total_published(self) -> int:
+        return int(sum(self.published.values()))
+
+    @property
+    def total_lost(self) -> int:
+        return int(sum(self.gaps.values()))
+
+
+class AcquisitionBus:
+    """Synchronous fan-out of samples to subscribed consumers.
+
+    Examples
+    --------
+    >>> bus = AcquisitionBus()
+    >>> got = []
+    >>> _ = bus.subscribe(got.append, name="test")
+    >>> bus.publish(Sample("tach.rpm", 0, (2000.0,), 1))
+    >>> len(got)
+    1
+    """
+
+    def __init__(self) -> None:
+        self._subs: list[Subscription] = []
+        self._fields: dict[str, tuple] = {}
+        self._contiguous: dict[str, bool] = {}
+        self._last_seq: dict[str, int] = {}
+        self._published: dict[str, int] = {}
+        self._gaps: dict[str, int] = {}
+
+    # -- consumers ---------------------------------------------------------------------
+    def subscribe(self, consumer: Callable[[Item], object], *, name: str, channels: Iterable[str] | None = None,
+                  prefixes: Iterable[str] = (), critical: bool = True, max_errors: int = 10) -> Subscription:
+        """Hand every published item (of ``channels`` / ``prefixes`` if given) to ``consumer``."""
+        if any(s.name == name for s in self._subs):
+            raise ValueError(f"a consumer named {name!r} is already subscribed")
+        sub = Subscription(name, consumer, None if channels is None else frozenset(channels), tuple(prefixes),
+                           critical, max_errors)
+        self._subs.append(sub)
+        return sub
+
+    def unsubscribe(self, sub: Subscription) -> None:
+        if sub in self._subs:
+            self._subs.remove(sub)
+
+    # -- channel descriptions ------------------------------------------------------------
+    def describe(self, channel: str, names: Iterable[str], *, contiguous: bool | None = None) -> None:
+        """Name the values of a :class:`Sample` channel (``("rpm",)``) and say whether its ``seq``
+        must count up by one (loss detection). Batches carry their own names."""
+        self._fields[channel] = tuple(names)
+        if contiguous is not None:
+            self._contiguous[channel] = bool(contiguous)
+
+    def fields(self, channel: str, n: int) -> tuple:
+        """Value names of ``channel`` (``value_0..`` when not described)."""
+        names = self._fields.get(channel)
+        if names is not None and len(names) == n:
+            return names
+        return ("value",) if n == 1 else tuple(f"value_{i}" for i in range(n))
+
+    # -- publishing ----------------------------------------------------------------------
+    def _check_seq(self, item: Item) -> None:
+        ch = item.channel
+        contiguous = self._contiguous.get(ch, isinstance(item, SampleBatch))
+        if not contiguous:
+            return
+        if isinstance(item, SampleBatch):
+            if len(item) == 0:
+                return
+            seq = np.asarray(item.seq, dtype=np.int64)
+            first, last = int(seq[0]), int(seq[-1])
+            inner = int(np.sum(np.maximum(np.diff(seq) - 1, 0))) if seq.size > 1 else 0
+        else:
+            first = last = int(item.seq)
+            inner = 0
+        prev = self._last_seq.get(ch)
+        gap = inner + (max(first - prev - 1, 0) if prev is not None else 0)
+        if gap:
+            self._gaps[ch] = self._gaps.get(ch, 0) + gap
+        self._last_seq[ch] = last
+
+    def publish(self, item: Item) -> None:
+        """Hand ``item`` to every consumer that wants its channel, in subscription order."""
+        n = item_count(item)
+        ch = item.channel
+        self._published[ch] = self._published.get(ch, 0) + n
+        self._check_seq(item)
+        for sub in self._subs:
+            if sub.detached or not sub.wants(ch):
+                continue
+            if sub.critical:
+                sub.consumer(item)
+                sub.delivered += n
+                continue
+            try:
+                sub.consumer(item)
+            except Exception as err:  # noqa: BLE001 - a non-critical consumer (viewer) must not stop the run
+                sub.errors += 1
+                sub.last_error = f"{type(err).__name__}: {err}"
+                if sub.errors >= sub.max_errors:
+                    sub.detached = True
+            else:
+                sub.delivered += n
+
+    def publish_many(self, items: Iterable[Item]) -> None:
+        for it in items:
+            self.publish(it)
+
+    def stats(self) -> BusStats:
+        return BusStats(dict(self._published), dict(self._gaps),
+                        {s.name: {"delivered": s.delivered, "errors": s.errors, "detached": s.detached,
+                                  "last_error": s.last_error} for s in self._subs})
+
+    def lost(self, channel_prefix: str = "") -> int:
+        """Samples missing by the sequence counters, over channels starting with ``channel_prefix``."""
+        return int(sum(v for k, v in self._gaps.items() if k.startswith(channel_prefix)))
+
+
+class WindowBuffer:
+    """The last ``horizon_s`` seconds of chosen channels, for the analysis windows of ASSESS.
+
+    Subscribe it to the bus; ``window(channel, t0_ns, t1_ns)`` returns the
+    samples with ``t0 <= t < t1``.
+    """
+
+    def __init__(self, horizon_s: float = 120.0, channels: Iterable[str] | None = None):
+        if not horizon_s > 0:
+            raise ValueError(f"horizon_s must be positive, got {horizon_s}")
+        self.horizon_ns = int(round(horizon_s * NS_PER_S))
+        self.channels = None if channels is None else frozenset(channels)
+        self._chunks: dict[str, deque] = {}
+        self._names: dict[str, tuple] = {}
+
+    def __call__(self, item: Item) -> None:
+        ch = item.channel
+        if self.channels is not None and ch not in self.channels:
+            return
+        if isinstance(item, SampleBatch):
+            if len(item) == 0:
+                return
+            t = np.asarray(item.t_ns, dtype=np.int64)
+            v = np.asarray(item.values, dtype=float).reshape(len(t), -1)
+            self._names[ch] = tuple(item.names)
+        else:
+            t = np.array([item.t_ns], dtype=np.int64)
+            v = np.asarray(item.values, dtype=float).reshape(1, -1)
+        dq = self._chunks.setdefault(ch, deque())
+        dq.append((t, v))
+        cutoff = int(t[-1]) - self.horizon_ns
+        while dq and int(dq[0][0][-1]) < cutoff:
+            dq.popleft()
+
+    def names(self, channel: str) -> tuple:
+        return self._names.get(channel, ())
+
+    def channels_held(self) -> list[str]:
+        return sorted(self._chunks)
+
+    def window(self, channel: str, t0_ns: int, t1_ns: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(t_ns (n,), values (n, k))`` of ``channel`` in ``[t0_ns, t1_ns)`` (empty arrays if none)."""
+        dq = self._chunks.get(channel)
+        if not dq:
+            return np.zeros(0, dtype=np.int64), np.zeros((0, 0))
+        parts = [(t, v) for t, v in dq if int(t[-1]) >= t0_ns and int(t[0]) < t1_ns]
+        if not parts:
+            return np.zeros(0, dtype=np.int64), np.zeros((0, dq[0][1].shape[1]))
+        t = np.concatenate([p[0] for p in parts])
+        v = np.concatenate([p[1] for p in parts])
+        m = (t >= t0_ns) & (t < t1_ns)
+        return t[m], v[m]
+
+
+def _default_accel_columns(channel: str, names: tuple) -> list[int]:
+    """Pylon angular accelerations: columns named ``*_rad_s2`` of any batch channel."""
+    return [i for i, n in enumerate(names) if str(n).endswith("rad_s2")]
+
+
+class SignalMonitor:
+    """The figures the interlocks need, computed as samples arrive (a bus consumer).
+
+    * ``accel_rms`` / ``accel_peak``: over the last ``window_s`` (chunk granular), of the
+      pylon angular accelerations band-passed to ``band_hz`` (a causal 2nd-order Butterworth,
+      so the 1P/3P rotor lines do not trip the flutter-onset limit), the largest over channels
+      (broadband: the RMS about the window mean, the peak of the raw values);
+    * ``accel_last_ns``: device time of the newest accelerometer sample;
+    * lost samples come from the bus's counter-gap count (``bus.lost("accel")``).
+
+    Parameters
+    ----------
+    window_s : float
+        RMS/peak window [s].
+    band_hz : (low, high) or None
+        Pass band [Hz]; None: broadband (only the mean of the window is removed).
+    select : callable, optional
+        ``select(channel, names) -> column indices`` of the accelerations to watch;
+        default: columns whose name ends in ``rad_s2``.
+    """
+
+    def __init__(self, window_s: float = 1.0, band_hz: tuple | None = (0.5, 8.0),
+                 select: Callable[[str, tuple], list[int]] | None = None):
+        if not window_s > 0:
+            raise ValueError(f"window_s must be positive, got {window_s}")
+        if band_hz is not None and not (0 < band_hz[0] < band_hz[1]):
+            raise ValueError(f"band_hz must be (low, high) with 0 < low < high, got {band_hz}")
+        self.window_ns = int(round(window_s * NS_PER_S))
+        self.band_hz = None if band_hz is None else (float(band_hz[0]), float(band_hz[1]))
+        self.select = select or _default_accel_columns
+        self.accel_last_ns = -1
+        self._cols: dict[str, list[int]] = {}
+        self._filters: dict[str, tuple] = {}               # channel -> (sos, zi)
+        self._chunks: dict[str, deque] = {}                 # channel -> (t_end_ns, n, sumsq (k,), peak (k,), sum (k,))
+        self.samples_seen = 0
+        self._sosfilt = None
+
+    def _filter(self, channel: str, t: np.ndarray, v: np.ndarray) -> np.ndarray:
+        if self.band_hz is None:
+            return v
+        st = self._filters.get(channel)
+        if st is None:
+            if t.size < 2:
+                return v - v.mean(axis=0)
+            from scipy.signal import butter, sosfilt_zi
+
+            fs = NS_PER_S / float(np.median(np.diff(t)))
+            hi = min(self.band_hz[1], 0.45 * fs)
+            sos = butter(2, [self.band_hz[0], hi], btype="bandpass", fs=fs, output="sos")
+            zi = sosfilt_zi(sos)[:, :, None] * v[0][None, None, :]       # start at rest on the first value
+            st = (sos, zi)
+        if self._sosfilt is None:
+            from scipy.signal import sosfilt
+
+            self._sosfilt = sosfilt
+        y, zi = self._sosfilt(st[0], v, axis=0, zi=st[1])
+        self._filters[channel] = (st[0], zi)
+        return y
+
+    def __call__(self, item: Item) -> None:
+        if not isinstance(item, SampleBatch) or len(item) == 0:
+            return
+        ch = item.channel
+        cols = self._cols.get(ch)
+        if cols is None:
+            cols = self._cols[ch] = list(self.select(ch, tuple(item.names)))
+        if not cols:
+            return
+        t = np.asarray(item.t_ns, dtype=np.int64)
+        v = np.asarray(item.values, dtype=float).reshape(len(t), -1)[:, cols]
+        y = self._filter(ch, t, v)
+        self.samples_seen += len(t)
+        self.accel_last_ns = max(self.accel_last_ns, int(t[-1]))
+        dq = self._chunks.setdefault(ch, deque())
+        dq.append((int(t[-1]), len(t), np.sum(y * y, axis=0), np.max(np.abs(y), axis=0), np.sum(y, axis=0)))
+        cutoff = int(t[-1]) - self.window_ns
+        while dq and dq[0][0] <= cutoff:
+            dq.popleft()
+
+    def figures(self) -> tuple[float | None, float | None]:
+        """``(rms, peak)`` [rad/s2] over the window, the largest over channels; ``(None, None)`` before data."""
+        rms = peak = None
+        for dq in self._chunks.values():
+            if not dq:
+                continue
+            n = sum(c[1] for c in dq)
+            ssq = sum(c[2] for c in dq)
+            s = sum(c[4] for c in dq)
+            mean = s / n
+            # broadband: remove the window mean (the offset), band-passed: mean is ~0 anyway
+            var = np.maximum(ssq / n - (mean * mean if self.band_hz is None else 0.0), 0.0)
+            r = float(np.max(np.sqrt(var)))
+            pk = float(np.max(np.maximum.reduce([c[3] for c in dq])))     # broadband: of |value| as it is
+            rms = r if rms is None else max(rms, r)
+            peak = pk if peak is None else max(peak, pk)
+        if rms is not None and not math.isfinite(rms):
+            rms = float("inf")
+        return rms, peak
