@@ -13,12 +13,14 @@ Algorithm
    at its largest envelope and then decays (a release at t = 0, or a record
    cut at the tap) counts as a tap at its first sample.
 4. The decay window runs from the envelope peak after the tap plus
-   ``settle_s`` (from ``start_skip_s`` for a record that starts decaying) (the tap's impulse and the filter's smearing of it) to the
-   earliest of: the envelope falling below ``stop_snr`` times the floor, the
+   ``settle_s`` (the tap's impulse and the filter's smearing of it; from
+   ``start_skip_s`` for a record that starts decaying) to the earliest of: the envelope falling below ``stop_snr`` times the floor, the
    next tap, the end of the record.
-5. A window is kept only if it decays: the mean envelope over its first
-   tenth is at least ``min_decay_factor`` times that over its last tenth, or
-   it ends on the noise floor. A stationary (ambient) record gives no window.
+5. A window is kept only if it decays, and exponentially: the mean envelope
+   over its first tenth is at least ``min_decay_factor`` times that over its
+   last tenth (or it ends on the noise floor), and the log of the smoothed
+   envelope fits a falling straight line with ``R^2 >= min_r2``. A
+   stationary (ambient) record gives no window.
 """
 
 from __future__ import annotations
@@ -71,7 +73,7 @@ def envelope(y: np.ndarray, fs_hz: float, band_hz: tuple[float, float], *, smoot
     lo, hi = band_hz
     yb = bandpass(y - y.mean(axis=1, keepdims=True), fs_hz, lo, hi, order=4)
     env = np.sqrt(np.sum(np.abs(_sig.hilbert(yb, axis=-1)) ** 2, axis=0))
-    n = max(1, int(round(smooth_s * fs_hz)))
+    n = min(max(1, int(round(smooth_s * fs_hz))), env.size)
     if n > 1:
         env = np.convolve(env, np.ones(n) / n, mode="same")
     return env
@@ -81,7 +83,7 @@ def find_decays(t_s: np.ndarray, y: np.ndarray, fs_hz: float, band_hz: tuple[flo
                 rise_factor: float = 4.0, rise_time_s: float = 0.5, min_snr: float = 10.0,
                 stop_snr: float = 3.0, settle_s: float = 0.3, min_duration_s: float = 2.0,
                 min_decay_factor: float = 2.0, tap_over_median: float = 3.0,
-                start_skip_s: float = 0.05) -> list[DecayWindow]:
+                start_skip_s: float = 0.0, min_r2: float = 0.8) -> list[DecayWindow]:
     """Free decays in a record (see the module docstring for the steps).
 
     Parameters
@@ -108,7 +110,12 @@ def find_decays(t_s: np.ndarray, y: np.ndarray, fs_hz: float, band_hz: tuple[flo
         Minimum drop of the mean envelope from the first to the last tenth of
         the window (unless the window ends on the noise floor).
     start_skip_s : float
-        Skipped at the start of a record that starts decaying [s] (filter edge).
+        Skipped at the start of a record that starts decaying [s] (the identification
+        itself drops the filtered edge samples).
+    min_r2 : float
+        Minimum coefficient of determination of a straight-line fit to the log
+        of the (2 s smoothed) envelope over the window: a free decay is an
+        exponential, an ambient response is not.
     tap_over_median : float
         A tap must also exceed this multiple of the record's median envelope
         (so that fades of an ambient response are not taken for taps).
@@ -182,6 +189,24 @@ def find_decays(t_s: np.ndarray, y: np.ndarray, fs_hz: float, band_hz: tuple[flo
         decay = float(env[start_i:start_i + m].mean() / max(env[stop_i - m:stop_i].mean(), 1e-300))
         if not (decay >= min_decay_factor or below.size > 0):
             continue
+        # ... and decaying like an exponential: the log of the envelope, smoothed over the beats of
+        # neighbouring modes, follows a straight line (an ambient response's envelope wanders
+        # randomly and can drop by 2 between two stretches by chance; it does not follow a line)
+        seg_env = env[start_i:stop_i]
+        ns = max(1, int(min(2.0, 0.125 * (stop_i - start_i) / fs_hz) * fs_hz))
+        sm = np.convolve(seg_env, np.ones(ns) / ns, mode="valid")
+        if sm.size >= 8:
+            x = np.arange(sm.size, dtype=float)
+            ly = np.log(np.maximum(sm, 1e-300))
+            if below.size:  # stop the straight-line test where the envelope reaches the noise floor
+                keep = sm > 2 * stop_snr * floor
+                if keep.sum() >= 8:
+                    x, ly = x[keep], ly[keep]
+            cf = np.polyfit(x, ly, 1)
+            res = ly - np.polyval(cf, x)
+            r2 = 1.0 - float(np.var(res) / max(np.var(ly), 1e-300))
+            if not (cf[0] < 0 and r2 >= min_r2):
+                continue
         windows.append(DecayWindow(
             tap_s=float(t_s[tap_i]), peak_s=float(t_s[peak_i]), start_s=float(t_s[start_i]),
             stop_s=float(t_s[stop_i]), peak_snr=float(env[peak_i] / floor), decay_factor=decay,

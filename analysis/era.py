@@ -10,7 +10,7 @@ Algorithm (Juang & Pappa 1985), for the orders ``n`` of a stabilization diagram
 ------------------------------------------------------------------------------
 1. Block Hankel matrices ``H(0)`` and ``H(1)`` with ``r`` block rows and ``s``
    block columns: ``H(k)[i, j] = Y_{i + j + k}``.
-2. One SVD ``H(0) = U S V^T`` for all orders.
+2. One (truncated) SVD ``H(0) = U S V^T`` for all orders.
 3. For each order ``n``: ``A = S_n^{-1/2} U_n^T H(1) V_n S_n^{-1/2}``,
    ``C`` the first block row of ``U_n S_n^{1/2}``, ``B`` the first block
    column of ``S_n^{1/2} V_n^T``.
@@ -38,7 +38,7 @@ import numpy as np
 
 from .stabilization import PoleSet, poles_from_state_space
 
-__all__ = ["block_hankel", "era", "correlation_functions", "next_era"]
+__all__ = ["block_hankel", "truncated_svd", "era", "correlation_functions", "next_era"]
 
 
 def block_hankel(y: np.ndarray, n_rows: int, n_cols: int, shift: int = 0) -> np.ndarray:
@@ -54,6 +54,37 @@ def block_hankel(y: np.ndarray, n_rows: int, n_cols: int, shift: int = 0) -> np.
     idx = np.arange(n_rows)[:, None] + np.arange(n_cols)[None, :] + shift
     h = y[idx]  # (r, s, l, m)
     return h.transpose(0, 2, 1, 3).reshape(n_rows * l, n_cols * m)
+
+
+def truncated_svd(H: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The ``k`` largest singular triplets of ``H`` (``U (m, k), s (k,), Vt (k, n)``).
+
+    For a tall Hankel matrix only a few dozen of its hundreds of singular
+    values are needed: they are taken from the symmetric eigenproblem of the
+    smaller Gram matrix (``H H^T`` or ``H^T H``), several times faster than a
+    full SVD. Squaring the condition number only costs accuracy on singular
+    values near ``1e-8`` of the largest, far below the noise floor of any
+    record.
+    """
+    from scipy.linalg import eigh
+
+    m, n = H.shape
+    k = int(min(k, m, n))
+    if k >= min(m, n) // 2:
+        U, s, Vt = np.linalg.svd(H, full_matrices=False)
+        return U[:, :k], s[:k], Vt[:k]
+    if m <= n:
+        w, U = eigh(H @ H.T, subset_by_index=(m - k, m - 1))
+        w, U = w[::-1], U[:, ::-1]
+        s = np.sqrt(np.clip(w, 0, None))
+        Vt = (U.T @ H) / np.where(s > 0, s, 1.0)[:, None]
+    else:
+        w, V = eigh(H.T @ H, subset_by_index=(n - k, n - 1))
+        w, V = w[::-1], V[:, ::-1]
+        s = np.sqrt(np.clip(w, 0, None))
+        U = (H @ V) / np.where(s > 0, s, 1.0)[None, :]
+        Vt = V.T
+    return U, s, Vt
 
 
 def _as_markov(y: np.ndarray) -> np.ndarray:
@@ -106,11 +137,8 @@ def era(y: np.ndarray, fs_hz: float, orders: Sequence[int], *, n_rows: int | Non
         raise ValueError(f"not enough samples ({N}) for {n_rows} block rows and {n_cols} columns")
     H0 = block_hankel(Y, n_rows, n_cols, 0)
     H1 = block_hankel(Y, n_rows, n_cols, 1)
-    U, s, Vt = np.linalg.svd(H0, full_matrices=False)
-    nmax = min(max(orders), s.size)
-    U = U[:, :nmax]
-    s = s[:nmax]
-    Vt = Vt[:nmax]
+    U, s, Vt = truncated_svd(H0, max(orders))
+    nmax = s.size
     core = U.T @ H1 @ Vt.T
     out = []
     for n in orders:

@@ -43,8 +43,10 @@ Uncertainty
   damping-ratio std over the Cramer-Rao bound computed independently from the
   raw record's white-noise floor (above the band).
 * Ambient (SSI, NExT-ERA, RDT): the spread of the estimates over
-  ``n_windows`` disjoint windows divided by ``sqrt(n_windows)``; the CRB of a
-  deterministic signal does not apply (``crb_ratio = None``).
+  ``n_windows`` disjoint windows divided by ``sqrt(n_windows)``, pooled with
+  the statistical limit of a white-noise driven mode
+  (``std(zeta) ~ sqrt(zeta / (|lambda| T))``); the CRB of a deterministic
+  signal does not apply (``crb_ratio = None``).
 
 References
 ----------
@@ -56,6 +58,7 @@ analysis. Full entries in the modules of each method.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import types
 from dataclasses import dataclass, field
@@ -66,7 +69,7 @@ import numpy as np
 from .decay_detect import DecayWindow, find_decays
 from .era import era, next_era
 from .logdec import logdec, spectral_peaks
-from .preprocess import channel_matrix, lowpass_decimate, noise_psd_level, prepare, sample_rate_from_times, validate_band
+from .preprocess import channel_matrix, noise_psd_level, prepare, sample_rate_from_times, validate_band
 from .rdt import random_decrement
 from .refine import fit_damped_sinusoids
 from .ssi import ssi_cov
@@ -331,6 +334,11 @@ def identify(
         if np.count_nonzero(sel) < 64:
             raise ValueError(f"window_s {window_s!r} holds {np.count_nonzero(sel)} samples (need >= 64)")
         t, Y = t[sel], Y[:, sel]
+    duration = float(t[-1] - t[0])
+    need = max(2.0, 1.0 / lo if lo > 0 else 2.0)
+    if duration < need:
+        raise ValueError(f"the record (or window) lasts {duration:.3g} s; identification in the band "
+                         f"{lo:g}-{hi:g} Hz needs at least {need:.3g} s")
     diag: dict = {"fs_hz": fs, "channels": list(names), "band_hz": list(band)}
 
     # --- free decay or ambient?
@@ -360,11 +368,14 @@ def identify(
         tw, Yw = t[sel], Y[:, sel]
         noise_psd = noise_psd_level(Yw - Yw.mean(axis=1, keepdims=True), fs, above_hz=1.5 * hi)
         diag["noise_psd"] = None if noise_psd is None else [float(x) for x in noise_psd]
+        # the filters run on the whole record and the window is cut afterwards: a zero-phase filter
+        # distorts the first and last samples it sees, and the start of a decay matters most
         if method == "logdec":
-            modes, order = _free_logdec(tw, Yw, fs, band, names, rotation, noise_psd, damping_limits, diag)
+            modes, order = _free_logdec(t, Y, (t0, t1), fs, band, names, rotation, noise_psd, damping_limits,
+                                        diag)
         elif method == "era":
-            modes, order = _free_era(tw, Yw, fs, band, names, rotation, noise_psd, max_order or 40, refine,
-                                     min_energy_snr, damping_limits, diag)
+            modes, order = _free_era(t, Y, (t0, t1), fs, band, names, rotation, noise_psd, max_order or 40,
+                                     refine, min_energy_snr, damping_limits, diag)
         else:  # ssi on a free decay
             modes, order = _ambient(tw, Yw, fs, band, names, rotation, "ssi", max_order or 24, n_windows,
                                     damping_limits, diag)
@@ -381,8 +392,17 @@ def identify(
 # free decay: ERA + least-squares polish
 
 
-def _free_era(t, Y, fs, band, names, rotation, noise_psd, max_order, refine, min_energy_snr, zlim, diag):
+def _crop(t_dec, y_dec, window):
+    """Decimated samples inside ``window``, never the first or last sample of the record (filter edge)."""
+    m = (t_dec >= window[0]) & (t_dec <= window[1])
+    m[0] = m[-1] = False
+    return t_dec[m], y_dec[:, m]
+
+
+def _free_era(t, Y, window, fs, band, names, rotation, noise_psd, max_order, refine, min_energy_snr, zlim, diag):
     p = prepare(t, Y, fs, band)
+    td, yd = _crop(p.t_s, p.y, window)
+    p = dataclasses.replace(p, t_s=td, y=yd)
     orders = list(range(2, max_order + 1, 2))
     pole_sets = era(p.y, p.fs_hz, orders)
     clusters = cluster_poles(pole_sets, band_hz=band, damping_limits=zlim)
@@ -492,11 +512,10 @@ def _free_era(t, Y, fs, band, names, rotation, noise_psd, max_order, refine, min
 # free decay: log decrement
 
 
-def _free_logdec(t, Y, fs, band, names, rotation, noise_psd, zlim, diag):
-    lo, hi = band
-    Yc = Y - Y.mean(axis=1, keepdims=True)
-    yd, fsd, q = lowpass_decimate(Yc, fs, hi, samples_per_cycle=8.0)
-    td = t[::q][: yd.shape[1]]
+def _free_logdec(t, Y, window, fs, band, names, rotation, noise_psd, zlim, diag):
+    p = prepare(t, Y, fs, band, samples_per_cycle=8.0)
+    td, yd = _crop(p.t_s, p.y, window)
+    fsd = p.fs_hz
     diag["fs_dec_hz"] = fsd
     peaks = spectral_peaks(yd, fsd, band)
     diag["spectral_peaks_hz"] = peaks
@@ -542,7 +561,11 @@ def _ambient_clusters(y, fs, band, method, orders, zlim):
     else:  # rdt
         rd = random_decrement(y, fs, length_s=min(3.0, y.shape[1] / fs / 8))
         ps = era(rd.signature, fs, orders)
-    return ps, cluster_poles(ps, band_hz=band, damping_limits=(lo_z, zlim[1]))
+    # ambient estimates wander more from order to order than free-decay ones: looser damping
+    # tolerance, and a cluster needs 30 % of the orders (tuned on the synthetic ambient records:
+    # no missed and no spurious mode in 80 whirl modes)
+    return ps, cluster_poles(ps, band_hz=band, damping_limits=(lo_z, zlim[1]), tol_damping=0.2,
+                             min_fraction=0.3)
 
 
 def _ambient(t, Y, fs, band, names, rotation, method, max_order, n_windows, zlim, diag):
@@ -567,11 +590,24 @@ def _ambient(t, Y, fs, band, names, rotation, method, max_order, n_windows, zlim
     stds = multi_window_std([(c.frequency_hz, c.damping_ratio) for c in clusters], win_est)
     diag["n_windows"] = n_windows
     label = {"ssi": "ssi", "era": "next-era", "rdt": "rdt"}[method]
+    duration = N / p.fs_hz
     modes = []
-    for c, (fstd, zstd, n) in zip(clusters, stds):
-        if not math.isfinite(zstd):  # fewer than two windows found it: fall back on the order spread
-            fstd = c.frequency_spread_hz
-            zstd = c.damping_spread
+    for c, (fstd_w, zstd_w, n) in zip(clusters, stds):
+        # Statistical limit of a lightly damped mode driven by white noise over T seconds (the
+        # modal coordinate is a complex Ornstein-Uhlenbeck process: var(sigma) = |sigma| / T, the
+        # same for omega): std(zeta) = sqrt(zeta / (|lambda| T)), std(f) = sqrt(|sigma| / T) / 2 pi;
+        # SSI-cov scatters about 1.2 times that on the synthetic records. Four windows alone give a
+        # std with 3 degrees of freedom, so the two are pooled (the limit counted as 4 dof).
+        lam = c.lam
+        sig = max(abs(lam.real), 1e-6)
+        zs_lim = 1.2 * math.sqrt(max(abs(c.damping_ratio), 1e-4) / (abs(lam) * duration))
+        fs_lim = 1.2 * math.sqrt(sig / duration) / (2 * math.pi)
+        k0 = 4.0
+        if math.isfinite(zstd_w) and n >= 2:
+            zstd = math.sqrt((k0 * zs_lim**2 + (n - 1) * zstd_w**2) / (k0 + n - 1))
+            fstd = math.sqrt((k0 * fs_lim**2 + (n - 1) * fstd_w**2) / (k0 + n - 1))
+        else:
+            zstd, fstd = zs_lim, fs_lim
         whirl, ph, rr = _whirl_fields(c.shape, names, rotation)
         modes.append(Mode(c.frequency_hz, c.damping_ratio, tuple(complex(x) for x in c.shape), tuple(names), whirl,
                           label, float(fstd), float(zstd), None, ph, rr))

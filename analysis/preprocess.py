@@ -49,18 +49,18 @@ def sample_rate_from_times(t_s, *, name: str = "t_s", rtol: float = 0.01) -> flo
         raise ValueError(f"{name} must have at least 16 samples, got {t.size}")
     if not np.all(np.isfinite(t)):
         i = int(np.flatnonzero(~np.isfinite(t))[0])
-        raise ValueError(f"{name}[{i}] is not finite ({t[i]!r})")
+        raise ValueError(f"{name}[{i}] is not finite ({float(t[i])!r})")
     dt = np.diff(t)
     if np.any(dt <= 0):
         i = int(np.flatnonzero(dt <= 0)[0]) + 1
-        raise ValueError(f"{name} must be strictly increasing: {name}[{i}] = {t[i]!r} after {t[i - 1]!r}")
+        raise ValueError(f"{name} must be strictly increasing: {name}[{i}] = {t[i]:.9g} after {t[i - 1]:.9g}")
     med = float(np.median(dt))
     bad = np.abs(dt - med) > rtol * med
     if np.any(bad):
         i = int(np.flatnonzero(bad)[0]) + 1
         raise ValueError(
             f"{name} must be uniformly sampled (steps within {rtol:.0%} of {med:.6g} s): "
-            f"step {dt[i - 1]:.6g} s before {name}[{i}] = {t[i]!r}"
+            f"step {dt[i - 1]:.6g} s before {name}[{i}] = {t[i]:.9g}"
         )
     return 1.0 / med
 
@@ -79,7 +79,7 @@ def channel_matrix(signals: Mapping[str, object], n_samples: int | None = None) 
             raise ValueError(f"signal '{name}' has {y.size} samples, expected {n_samples} (as the time vector)")
         if not np.all(np.isfinite(y)):
             i = int(np.flatnonzero(~np.isfinite(y))[0])
-            raise ValueError(f"signal '{name}' sample {i} is not finite ({y[i]!r})")
+            raise ValueError(f"signal '{name}' sample {i} is not finite ({float(y[i])!r})")
         rows.append(y)
     if len({r.size for r in rows}) != 1:
         raise ValueError("all signals must have the same length")

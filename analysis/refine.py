@@ -25,7 +25,7 @@ import numpy as np
 from scipy import optimize as _opt
 from scipy import signal as _sig
 
-from .uncertainty import ModalStd, fisher_damped_sinusoids, modal_std_from_covariance
+from .uncertainty import fisher_damped_sinusoids, modal_std_from_covariance
 
 __all__ = ["SinusoidFit", "basis", "fit_damped_sinusoids"]
 

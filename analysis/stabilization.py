@@ -361,37 +361,45 @@ def cluster_poles(pole_sets: Sequence[PoleSet], *, band_hz: tuple[float, float],
 
 
 def plot_stabilization(pole_sets: Sequence[PoleSet], path: str, *, band_hz: tuple[float, float],
-                       clusters: Sequence[Cluster] = (), title: str = "Stabilization diagram") -> str:
-    """Write a stabilization diagram PNG (model order against frequency) and return its path."""
+                       modes: Sequence[object] = (), title: str = "Stabilization diagram") -> str:
+    """Write a stabilization diagram PNG (model order against frequency) and return its path.
+
+    ``modes``: the reported modes (objects or mappings with ``frequency_hz``
+    and ``damping_ratio``, e.g. ``IdentificationResult.modes`` or clusters),
+    drawn as vertical lines with their frequency and damping.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    def get(m, k):
+        return m[k] if isinstance(m, dict) else getattr(m, k)
+
     diagram = stabilization_diagram(pole_sets, band_hz=band_hz)
-    fig, ax = plt.subplots(figsize=(8, 5))
-    for kind, color, marker, label in (("unstable", "0.7", "x", "new / unstable pole"),
-                                       ("freq", "tab:orange", "o", "stable frequency"),
-                                       ("all", "tab:green", "s", "stable frequency, damping, shape")):
-        if kind == "unstable":
-            pts = [p for p in diagram if not p.stable_frequency]
-        elif kind == "freq":
-            pts = [p for p in diagram if p.stable_frequency and not p.stable]
-        else:
-            pts = [p for p in diagram if p.stable]
+    fig, ax = plt.subplots(figsize=(9, 5.5))
+    groups = (
+        ([p for p in diagram if not p.stable_frequency], "0.65", "x", "new / unstable pole"),
+        ([p for p in diagram if p.stable_frequency and not p.stable], "tab:orange", "o", "stable frequency"),
+        ([p for p in diagram if p.stable], "tab:green", "s", "stable frequency, damping and shape (MAC)"),
+    )
+    for pts, color, marker, label in groups:
         if pts:
-            ax.scatter([p.frequency_hz for p in pts], [p.order for p in pts], s=18, c=color,
-                       marker=marker, label=label)
-    for c in clusters:
-        ax.axvline(c.frequency_hz, color="tab:blue", lw=1, alpha=0.6)
-        ax.text(c.frequency_hz, ax.get_ylim()[1], f" {c.frequency_hz:.3f} Hz\n {100 * c.damping_ratio:.2f} %",
-                va="top", fontsize=8, color="tab:blue")
+            ax.scatter([p.frequency_hz for p in pts], [p.order for p in pts], s=16, c=color, marker=marker,
+                       label=label)
+    top = max((ps.order for ps in pole_sets), default=1)
+    for i, m in enumerate(sorted(modes, key=lambda m: get(m, "frequency_hz"))):
+        f, z = get(m, "frequency_hz"), get(m, "damping_ratio")
+        ax.axvline(f, color="tab:blue", lw=1.2, alpha=0.7)
+        ax.annotate(f"{f:.3f} Hz\n{100 * z:.2f} %", (f, top * (1.04 + 0.09 * (i % 2))), ha="center", va="bottom",
+                    fontsize=8, color="tab:blue", annotation_clip=False)
     ax.set_xlim(*band_hz)
+    ax.set_ylim(0, top * 1.25)
     ax.set_xlabel("frequency [Hz]")
     ax.set_ylabel("model order")
     ax.set_title(title)
     ax.grid(alpha=0.3)
-    ax.legend(loc="lower right", fontsize=8)
+    ax.legend(loc="lower right", fontsize=8, framealpha=0.9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

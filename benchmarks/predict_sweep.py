@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 
 import numpy as np
@@ -52,6 +53,41 @@ def bench(config: str, flexible: bool | None, repeat: int) -> dict:
     }
 
 
+def flexible_breakdown(config: str, repeat: int) -> dict:
+    """Per-speed cost of the flexible model, split into its steps (mean over the 61 speeds, best of
+    ``repeat``): BEMT inflow, blade aerodynamic matrices + MBC + state matrix, and one left+right
+    eigen-decomposition. The structural matrices are built once per rig and cached per rotor speed."""
+    from whirlrig.predictions.model import build_model, rpm_to_rad_s
+    from whirlrig.rig.config import load_rig
+
+    rig = load_rig(config)
+    omega = rpm_to_rad_s(rig.operating.rotor_speed_rpm)
+    grid = np.round(np.arange(7.0, 13.0 + 1e-9, 0.1), 10)
+    t_build, model = best_of(lambda: build_model(rig, flexible=True), 1)
+    core = model.core
+    t_struct, _ = best_of(lambda: (core._cache.clear(), core.structural(omega)), repeat)
+    inflows = [core.inflow_fn(v, omega) for v in grid]
+    t_bemt, _ = best_of(lambda: [core.inflow_fn(v, omega) for v in grid], repeat)
+    t_aero, _ = best_of(lambda: [core.aero(v, omega, inf) for v, inf in zip(grid, inflows)], repeat)
+    from whirlrig.predictions.eigen import SecondOrder, state_matrix
+
+    M, C, K = core.structural(omega)
+
+    def assemble():
+        for v, inf in zip(grid, inflows):
+            Ca, Ka, _ = core.aero(v, omega, inf)
+            state_matrix(SecondOrder(M, C, K, Ca, Ka))
+
+    t_assemble, _ = best_of(assemble, repeat)
+    A = model.state_space(10.0, omega).A
+    t_eig, _ = best_of(lambda: [sla.eig(A, left=True, right=True) for _ in grid], repeat)
+    n = len(grid)
+    return {"build_once_s": t_build, "structural_per_rotor_speed_s": t_struct,
+            "per_speed_ms": {"bemt": 1e3 * t_bemt / n, "aero_matrices_and_mbc": 1e3 * t_aero / n,
+                             "aero_mbc_and_state_matrix": 1e3 * t_assemble / n, "eig_left_right": 1e3 * t_eig / n},
+            "blas_threads_env": {k: os.environ.get(k) for k in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")}}
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--config", default="flexible_pylon")
@@ -62,6 +98,7 @@ def main():
     if not args.rigid_only:
         try:
             out["flexible"] = bench(args.config, True, args.repeat)
+            out["flexible"]["breakdown"] = flexible_breakdown(args.config, args.repeat)
         except Exception as err:  # the flexible model may be unavailable in a partial checkout
             out["flexible"] = {"error": f"{type(err).__name__}: {err}"}
     print(json.dumps(out, indent=1))

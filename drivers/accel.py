@@ -243,6 +243,44 @@ class AccelAssembler:
         for name in STATUS_BITS.values():
             self.counts[name] = 0
         self._emitted_to = -1
+        self._gain = np.array([np.asarray(n.axis_signs, float) * (G0 / n.sensitivity_lsb_per_g) for n in self.nodes])
+        self._offset = np.array([np.asarray(n.offset_lsb, float) for n in self.nodes])
+
+    def feed_rows(self, idx: np.ndarray, t_us_raw: np.ndarray, raw: np.ndarray, status: np.ndarray,
+                  host_now_ns: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Rows already aligned across nodes (the in-process simulator): index (n,), the first
+        node's 32-bit microsecond time of each row (n,), counts (n, k, 3), status (n, k).
+        Same counting and calibration as the frame path; returns what :meth:`emit` returns."""
+        k = len(self.nodes)
+        n = int(idx.shape[0])
+        if n == 0:
+            return np.zeros(0, np.int64), np.zeros(0), np.zeros((0, k, 3))
+        st0 = self.state[0]
+        prev = st0.last_idx if st0.synced else int(idx[0]) - 1
+        gaps = np.diff(np.concatenate([[prev], idx])) - 1
+        self.counts["lost_samples"] += int(np.sum(gaps[gaps > 0])) * k
+        self.counts["frames_ok"] += n * k
+        if status.any():
+            for bit, name in STATUS_BITS.items():
+                self.counts[name] += int(np.count_nonzero(status & bit))
+        # device time, unwrapped (32-bit us wraps every 71.6 min)
+        t = np.asarray(t_us_raw, np.int64)
+        last = st0.t_last_raw if st0.t_last_raw is not None else int(t[0])
+        steps = np.diff(np.concatenate([[last], t]))
+        wraps = np.cumsum(steps < -(1 << 31)) * (1 << 32)
+        t_unw = t + st0.t_wrap + wraps
+        st0.t_wrap += int(wraps[-1])
+        st0.t_last_raw = int(t[-1])
+        for st in self.state:
+            st.synced = True
+            st.last_idx = int(idx[-1])
+            st.last_counter = int(idx[-1]) & 0xFF
+            if host_now_ns is not None:
+                st.last_heard_ns = host_now_ns
+                st.silent = False
+        acc = (raw - self._offset) * self._gain
+        self._emitted_to = int(idx[-1])
+        return idx, t_unw.astype(float), acc
 
     def _t_unwrap(self, st: _NodeState, raw: int) -> int:
         if st.t_last_raw is not None and raw < st.t_last_raw and st.t_last_raw - raw > (1 << 31):
@@ -424,6 +462,11 @@ class AccelDriver(DriverBase):
         (``error_frames``) and raise ``DeviceIOError`` on bus-off or a dead interface."""
         raise NotImplementedError
 
+    def _read_rows(self):
+        """Optional fast path for the in-process simulator: rows already aligned across nodes,
+        ``(index, t_us, counts (n, k, 3), status (n, k))``, or None to use :meth:`_read_frames`."""
+        return None
+
     # -- logic -------------------------------------------------------------------------------------
     def _open_internal(self) -> None:
         self._connect()
@@ -444,10 +487,13 @@ class AccelDriver(DriverBase):
 
     def _poll(self) -> list:
         now = self.clock.now_ns()
-        block = self._read_frames()
         asm = self.assembler
-        asm.feed(block, now)
-        idx, t_us, acc = asm.emit()
+        rows = self._read_rows()
+        if rows is None:
+            asm.feed(self._read_frames(), now)
+            idx, t_us, acc = asm.emit()
+        else:
+            idx, t_us, acc = asm.feed_rows(*rows, host_now_ns=now)
         self._sync_counts()
         silent = [self.nodes[j].node_id for j, st in enumerate(asm.state)
                   if st.last_heard_ns is not None and now - st.last_heard_ns > self.timeout_s * 1e9 and not st.silent]

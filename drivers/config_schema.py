@@ -80,7 +80,7 @@ PWM_SCHEMA = S({
 TACH_SCHEMA = S({
     "url": F("str", check=_url_check("tach")),
     "magnets_per_rev": F("int", minimum=1, maximum=12, required=False, default=3, doc="Section 5.6: three magnets"),
-    "average_revs": F("int", minimum=1, maximum=50, required=False, default=2, doc="whole revolutions averaged"),
+    "average_revs": F("int", minimum=1, maximum=50, required=False, default=4, doc="whole revolutions averaged"),
     "tolerance_fraction": F("float", positive=True, maximum=0.9, required=False, default=0.35,
                             doc="accepted pulse interval (1 +- tol) x expected"),
     "loss_periods": F("float", minimum=1.5, required=False, default=4.0),
@@ -150,7 +150,8 @@ SIM_SCHEMA = S({
         "time_constant_s": F("float", positive=True, required=False, default=4.0),
         "turbulence_intensity": F("float", nonneg=True, maximum=0.2, required=False, default=0.0015, doc="Table 5.1"),
         "turbulence_time_scale_s": F("float", positive=True, required=False, default=0.05),
-        "gust_moment_coefficient": F("float", nonneg=True, required=False, default=0.5),
+        "gust_scale": F("float", nonneg=True, required=False, default=1.0,
+                        doc="gust moments / (model aerodynamic stiffness x gust angle)"),
         "dp_noise_Pa": F("float", nonneg=True, required=False, default=0.05),
         "dp_rate_hz": F("float", positive=True, required=False, default=20.0),
     }, required=False),

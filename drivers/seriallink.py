@@ -24,6 +24,13 @@ from .framing import Frame, FrameParser, Nak, encode_frame
 
 __all__ = ["SerialLink", "LineClient", "Nak", "BAUD_RATES"]
 
+try:  # POSIX: pyserial lets termios.error (not an OSError) through, e.g. tcdrain on a dead pty
+    import termios
+
+    _IO_ERRORS: tuple = (SerialException, OSError, termios.error)
+except ImportError:  # pragma: no cover - Windows
+    _IO_ERRORS = (SerialException, OSError)
+
 BAUD_RATES = (9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600)
 
 
@@ -60,12 +67,12 @@ class SerialLink:
         try:
             self._ser = serial.serial_for_url(self.port, baudrate=self.baud, timeout=self.timeout_s,
                                               write_timeout=max(self.timeout_s, 0.2))
-        except (SerialException, OSError, ValueError) as err:
+        except _IO_ERRORS + (ValueError,) as err:
             self._ser = None
             raise DeviceInitError(self.device, f"cannot open serial port {self.port}: {err}") from err
         try:
             self._ser.reset_input_buffer()
-        except (SerialException, OSError):
+        except _IO_ERRORS:
             pass
 
     def close(self) -> None:
@@ -73,7 +80,7 @@ class SerialLink:
         if ser is not None:
             try:
                 ser.close()
-            except (SerialException, OSError):
+            except _IO_ERRORS:
                 pass
 
     def reconnect(self) -> None:
@@ -92,7 +99,7 @@ class SerialLink:
         try:
             ser.write(data)
             ser.flush()
-        except (SerialException, OSError) as err:
+        except _IO_ERRORS as err:
             raise DeviceIOError(self.device, f"write to {self.port} failed: {err}") from err
 
     def read_available(self) -> bytes:
@@ -101,7 +108,7 @@ class SerialLink:
         try:
             n = ser.in_waiting
             return ser.read(n) if n else b""
-        except (SerialException, OSError) as err:
+        except _IO_ERRORS as err:
             raise DeviceIOError(self.device, f"read from {self.port} failed: {err}") from err
 
     def read_some(self, timeout: Timeout) -> bytes:
@@ -115,7 +122,7 @@ class SerialLink:
                 if n:
                     data += ser.read(n)
             return data
-        except (SerialException, OSError) as err:
+        except _IO_ERRORS as err:
             raise DeviceIOError(self.device, f"read from {self.port} failed: {err}") from err
 
 

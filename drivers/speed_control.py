@@ -17,7 +17,8 @@ Control law (one labelled step each):
 States: ``idle`` -> ``starting`` (open loop at u_ff, or ``startup_duty_percent``, until
 the tachometer reads ``ok``) -> ``running`` (closed loop). ``tach_lost``: the
 tachometer went ``lost`` while running, or never came up within
-``startup_timeout_s``. The loop does **not** hold the last duty (a blind motor
+``startup_timeout_s``; a ``starting`` state (the revolution window refilling after
+a gap) longer than ``refill_grace_s`` counts as a loss. The loop does **not** hold the last duty (a blind motor
 may race or stall): it ramps the duty down at ``loss_ramp_percent_s`` to 0,
 disables the output and stays in ``tach_lost`` until :meth:`start` is called
 again; ``status().state`` reports it so the procedure's interlock trips.
@@ -83,12 +84,15 @@ class RotorSpeedControl:
     startup_duty_percent : open-loop duty until the tachometer reads (without feed-forward)
     startup_timeout_s : tachometer must read ``ok`` within this time after start
     loss_ramp_percent_s : duty ramp-down rate after a tachometer loss
+    refill_grace_s : while running, a tachometer ``starting`` (window refilling after a gap)
+        holds the duty this long before it counts as a loss
     """
 
-    def __init__(self, pwm, tach, clock: Clock, *, kp_percent_per_rpm: float = 0.02, ki_percent_per_rpm_s: float = 0.08,
+    def __init__(self, pwm, tach, clock: Clock, *, kp_percent_per_rpm: float = 0.04, ki_percent_per_rpm_s: float = 0.15,
                  duty_min_percent: float = 0.0, duty_max_percent: float | None = None,
                  feedforward: Callable[[float], float] | None = None, tracking_time_s: float = 0.5,
-                 startup_duty_percent: float = 15.0, startup_timeout_s: float = 8.0, loss_ramp_percent_s: float = 20.0):
+                 startup_duty_percent: float = 15.0, startup_timeout_s: float = 8.0, loss_ramp_percent_s: float = 20.0,
+                 refill_grace_s: float = 0.3):
         self.pwm, self.tach, self.clock = pwm, tach, clock
         self.kp = float(kp_percent_per_rpm)
         self.ki = float(ki_percent_per_rpm_s)
@@ -102,6 +106,8 @@ class RotorSpeedControl:
         self.startup_duty = float(startup_duty_percent)
         self.startup_timeout_s = float(startup_timeout_s)
         self.loss_ramp = float(loss_ramp_percent_s)
+        self.refill_grace_s = float(refill_grace_s)
+        self._t_ok = 0
         self.state = "idle"
         self.target = 0.0
         self.integral = 0.0
@@ -150,6 +156,7 @@ class RotorSpeedControl:
             if rpm is not None:
                 # bumpless transfer: the integral takes over the duty applied now
                 self.state = "running"
+                self._t_ok = now
                 applied = self._commanded()
                 self.integral = applied - (u_ff or 0.0) - self.kp * err
             elif (now - self._t_start) / 1e9 > self.startup_timeout_s:
@@ -158,8 +165,12 @@ class RotorSpeedControl:
                 self.pwm.set_duty(min(u_ff if u_ff is not None else self.startup_duty, self.duty_max))
         if self.state == "running":
             if rpm is None:
-                self.state = "tach_lost"
+                # "starting" = pulses arrive but the revolution window refills (a gap, a resync):
+                # hold the duty for a short grace; "lost" (or a long refill) trips at once
+                if rd.state != "starting" or (now - self._t_ok) / 1e9 > self.refill_grace_s:
+                    self.state = "tach_lost"
             else:
+                self._t_ok = now
                 u = (u_ff or 0.0) + self.kp * err + self.integral
                 u_sat = min(max(u, self.duty_min), self.duty_max)
                 self.pwm.set_duty(u_sat)

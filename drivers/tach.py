@@ -18,7 +18,10 @@ Rotor speed (:class:`TachEstimator`)
    Timing jitter sigma on each pulse gives an rpm error of sqrt(2) sigma / (R T_rev).
 2. **Glitch rejection.** A pulse earlier than ``(1 - tolerance)`` times the
    expected interval (the mean interval of the last revolution) is a glitch:
-   rejected and counted; the history is kept.
+   rejected and counted; the history is kept. Real glitches are isolated; if
+   ``magnets_per_rev`` of the last ``2 magnets_per_rev`` pulses were rejected, the
+   estimate has locked onto a fraction of the true pulse rate (every other pulse,
+   after a fast spin-up): the window restarts from the newest pulse (``resyncs``).
 3. **Gaps.** A pulse later than ``(1 + tolerance)`` expected intervals means
    missed pulses or a jump in speed: the history restarts from it (state
    ``starting``), because a window with a missing pulse is not a whole number
@@ -61,7 +64,7 @@ class TachEstimator:
         expected interval is known [rpm] (the sensor reads up to 9000 rpm, Section 5.6)
     """
 
-    def __init__(self, magnets_per_rev: int = 3, average_revs: int = 2, tolerance: float = 0.35,
+    def __init__(self, magnets_per_rev: int = 3, average_revs: int = 4, tolerance: float = 0.35,
                  loss_periods: float = 4.0, min_rpm: float = 150.0, max_rpm: float = 9000.0):
         if magnets_per_rev < 1 or average_revs < 1:
             raise ValueError("magnets_per_rev and average_revs must be >= 1")
@@ -76,6 +79,8 @@ class TachEstimator:
         self.max_interval_us = 60e6 / (min_rpm * self.m)
         self.min_interval_us = 60e6 / (max_rpm * self.m)
         self._h: deque = deque(maxlen=self.m * self.revs + 1)
+        self._rejects: deque = deque(maxlen=2 * self.m)
+        self.resyncs = 0
         self.state = "starting"
         self.rpm: float | None = None
         self.last_pulse_us: int | None = None
@@ -114,7 +119,16 @@ class TachEstimator:
             lo, hi = (1.0 - self.tol) * te, (1.0 + self.tol) * te
         if dt < lo:
             self.glitches += 1
+            self._rejects.append(True)
+            if sum(self._rejects) >= self.m:
+                # locked onto a fraction of the pulse rate: restart from this pulse
+                self.resyncs += 1
+                self._rejects.clear()
+                h.clear()
+                h.append(t_us)
+                self._accepted(t_us, restart=True)
             return None
+        self._rejects.append(False)
         if dt > hi:
             self.gaps += 1
             h.clear()
@@ -178,7 +192,7 @@ class TachDriver(DriverBase):
         super().__init__(name, url, cfg, clock, twin)
         self.estimator = TachEstimator(
             magnets_per_rev=int(cfg_get(cfg, "magnets_per_rev", 3)),
-            average_revs=int(cfg_get(cfg, "average_revs", 2)),
+            average_revs=int(cfg_get(cfg, "average_revs", 4)),
             tolerance=float(cfg_get(cfg, "tolerance_fraction", 0.35)),
             loss_periods=float(cfg_get(cfg, "loss_periods", 4.0)),
             min_rpm=float(cfg_get(cfg, "min_rpm", 150.0)),

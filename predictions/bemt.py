@@ -195,7 +195,8 @@ class _Stations:
 
     def __init__(self, r, chord, gamma, n_blades, R, r_hub, V, omega, airfoil, tip, hub):
         self.r, self.c, self.g = r, chord, gamma
-        self.sig = n_blades * chord / (2.0 * np.pi * r)      # local solidity sigma'
+        with np.errstate(divide="ignore"):
+            self.sig = n_blades * chord / (2.0 * np.pi * r)  # local solidity sigma' (r = 0 never solved)
         self.N, self.R, self.rh = n_blades, R, r_hub
         self.V, self.om = V, omega
         self.af = airfoil
@@ -322,8 +323,10 @@ def _chandrupatla(f, idx, a, b, fa, fb, xtol=_XTOL, maxiter=80):
 def _accept(st, idx_rows, x, conv):
     """Reject poles: a true root has a small residual compared with the terms of eq. (1)."""
     fr = st.residual(x, idx_rows)
-    wr = st.om * st.r[idx_rows]
-    scale = 1.0 / max(abs(st.V), 1e-3) + 1.0 / np.maximum(wr, 1e-3)
+    if st.static:
+        scale = 1.0                      # R_0 is dimensionless
+    else:
+        scale = 1.0 / abs(st.V) + 1.0 / np.maximum(st.om * st.r[idx_rows], 1e-3)
     return conv & np.isfinite(fr) & (np.abs(fr) <= 1e-6 * scale)
 
 
@@ -446,29 +449,23 @@ def solve_bemt(rotor: Rotor, op: OperatingPoint, r_m=None, tip_loss: bool = Fals
     if induced and om > 0:
         idx = np.nonzero(solve_mask)[0]
         st = _Stations(r_all, chord, gamma, N, R, r0, V, om, rotor.airfoil, tip_loss, hub_loss)
-        # pass 1: Re and Mach without induction (CCBlade); pass 2: from the solved u_0
-        w0 = np.hypot(V, om * r_all)
-        phi = ok = None
-        for p in range(2):
-            if p == 0:
-                u0 = w0
-            else:
-                u0 = np.where(ok_s, np.hypot(V + Va_s, om * r_all - Vt_s), w0)
+        # pass 1: Re and Mach without induction (as CCBlade); pass 2: from the solved u_0 (eq. A.4)
+        u0 = np.hypot(V, om * r_all)
+        guess = None
+        for _ in range(2):
             st.re = u0 * chord / nu
             st.cc = compressibility_factor(u0 / a_snd, compressibility)
-            phi_s, ok = _solve_phi(st, idx, None if p == 0 else np.where(ok, phi_s, np.nan))
-            full_phi = np.zeros_like(r_all)
-            full_phi[idx] = np.where(ok, phi_s, 0.5)
-            _, va_i, vt_i = st.induction(full_phi[idx], idx)
-            Va_s = np.zeros_like(r_all)
-            Vt_s = np.zeros_like(r_all)
-            Va_s[idx] = np.where(ok, va_i, 0.0)
-            Vt_s[idx] = np.where(ok, vt_i, 0.0)
-            ok_s = np.zeros(r_all.shape, dtype=bool)
-            ok_s[idx] = ok
+            phi_s, ok = _solve_phi(st, idx, guess)
+            _, va_i, vt_i = st.induction(np.where(ok, phi_s, 0.5), idx)
+            Va = np.zeros_like(r_all)
+            Vt = np.zeros_like(r_all)
+            Va[idx] = np.where(ok, va_i, 0.0)
+            Vt[idx] = np.where(ok, vt_i, 0.0)
+            u0 = u0.copy()
+            u0[idx] = np.where(ok, np.hypot(V + Va[idx], om * r_all[idx] - Vt[idx]), u0[idx])
+            guess = np.where(ok, phi_s, np.nan)
         ok_all = np.ones(r_all.shape, dtype=bool)
         ok_all[idx] = ok
-        Va, Vt = Va_s, Vt_s
         if not ok.all():
             bad_r = r_all[idx][~ok]
             failed = tuple(float(x) for x in bad_r)
@@ -533,7 +530,7 @@ def _sections(rotor, r, chord, gamma, V, om, Va, Vt, op, compressibility) -> dic
     alpha_eff = cl / a0s                                      # Cl/a0-consistent angle from zero lift
     c3d = finite_blade_correction(rotor.aspect_ratio, mach) if rotor.c3d is None else np.full(r.shape, rotor.c3d)
     return dict(phi=phi, u0=u0, re=re, mach=mach, alpha=alpha, cl=cl * cc, cd=cd, cm=cm * cc,
-                a_l=a0 * c3d * cc, alpha_eff=alpha_eff)
+                a_l=a0s * c3d * cc, alpha_eff=alpha_eff)
 
 
 def _clamp_warnings(airfoil, r, sec, warnings) -> None:

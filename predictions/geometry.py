@@ -56,7 +56,7 @@ import numpy as np
 from scipy.interpolate import PchipInterpolator
 
 from ..rig.errors import ConfigError
-from .polars import Airfoil, LinearAirfoil, load_polar
+from .polars import LinearAirfoil, load_polar
 from .sections import BladeSections
 
 __all__ = [

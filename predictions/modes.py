@@ -43,11 +43,11 @@ def pylon_energy_fraction(sol: EigenSolution, M: np.ndarray, pylon_idx: tuple[in
     """Share of each mode's kinetic-energy norm q^H M q carried by the pylon coordinates."""
     n = M.shape[0]
     Q = sol.right[n:, :]
-    total = np.real(np.einsum("im,ij,jm->m", Q.conj(), M, Q))
+    total = np.real(np.sum(Q.conj() * (M @ Q), axis=0))     # q^H M q per column (a matmul, not a 3-operand einsum)
     idx = list(pylon_idx)
     Qp = Q[idx, :]
     Mp = M[np.ix_(idx, idx)]
-    part = np.real(np.einsum("im,ij,jm->m", Qp.conj(), Mp, Qp))
+    part = np.real(np.sum(Qp.conj() * (Mp @ Qp), axis=0))
     return np.where(total > 0, part / np.where(total > 0, total, 1.0), 0.0)
 
 

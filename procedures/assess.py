@@ -104,13 +104,18 @@ class Assessor:
         ``identify(t_s, signals, method=..., band_hz=..., rotation=...)``; default
         :func:`whirlrig.analysis.identify`.
     extrapolate : callable, optional
-        Default :func:`whirlrig.analysis.extrapolate_flutter`.
+        ``extrapolate(assessments, air_density_kg_m3=...)``; default
+        :func:`whirlrig.analysis.extrapolate.extrapolate_flutter` on ``StepModes`` built from
+        the assessments that identified the backward mode.
+    air_density_kg_m3 : float, optional
+        For the dynamic pressure of the flutter-margin fit (the rig's ``air.density_kg_m3``).
     """
 
     def __init__(self, plan, rotation: str = "ccw_from_front", identify: Callable | None = None,
-                 extrapolate: Callable | None = None):
+                 extrapolate: Callable | None = None, air_density_kg_m3: float | None = None):
         self.plan = plan
         self.rotation = rotation
+        self.air_density_kg_m3 = air_density_kg_m3
         self._identify = identify
         self._extrapolate = extrapolate
         self.history: list[Assessment] = []
@@ -191,6 +196,7 @@ class Assessor:
         return a
 
     def _extrapolate_with(self, current: Assessment, prediction) -> tuple:
+        """V_crit extrapolated from every step so far that identified the backward mode."""
         steps = [h for h in self.history if h.mode("backward") is not None] + (
             [current] if current.mode("backward") is not None else [])
         if len(steps) < 2:
@@ -200,14 +206,25 @@ class Assessor:
         except RigError:
             return None, None, ""
         try:
-            res = _call_with_supported(fn, steps, prediction=prediction, rpm=self.plan.rotor_speed_rpm)
-        except (RigError, ValueError, np.linalg.LinAlgError, FloatingPointError, TypeError) as err:
-            return None, None, ""
+            if self._extrapolate is None:
+                from ..analysis.extrapolate import StepModes
+
+                args = [StepModes(a.v_m_s, a.rpm if a.rpm is not None else self.plan.rotor_speed_rpm,
+                                  a.mode("backward"), a.mode("forward")) for a in steps]
+            else:
+                args = steps
+            res = _call_with_supported(fn, args, air_density_kg_m3=self.air_density_kg_m3)
+        except (RigError, ValueError, ImportError, np.linalg.LinAlgError, FloatingPointError) as err:
+            return None, None, f"extrapolation failed: {err}"
         vc = _get(res, "v_crit_m_s")
         interval = _get(res, "interval_m_s")
         if vc is None or not math.isfinite(float(vc)):
             return None, None, ""
-        return float(vc), (None if interval is None else tuple(float(x) for x in interval)), ""
+        if interval is not None:
+            interval = tuple(float(x) for x in interval)
+            if not all(math.isfinite(x) for x in interval):
+                interval = tuple(x if math.isfinite(x) else None for x in interval)
+        return float(vc), interval, ""
 
 
 def prediction_from_result(pred: Any, rpm: float) -> PredictionSummary:
@@ -222,7 +239,7 @@ def prediction_from_result(pred: Any, rpm: float) -> PredictionSummary:
                              model=str(getattr(pred, "model", "")))
 
 
-def predict_summary(rig, cmd: ComputePrediction, step_m_s: float = 0.1) -> PredictionSummary:
+def predict_summary(rig, cmd: ComputePrediction, step_m_s: float = 0.25) -> PredictionSummary:
     """Predict the whirl modes of ``rig`` over ``cmd.v_m_s`` = (low, high) at ``cmd.rpm``."""
     from ..predictions.model import build_model, rpm_to_rad_s
     from ..predictions.predict import predict

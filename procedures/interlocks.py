@@ -287,24 +287,32 @@ class DampingLimit(Interlock):
     """Identified damping ratio of a tracked whirl mode below the plan's minimum.
 
     Checked on the newest assessment; a mode that was not identified at a step
-    cannot trip it (the acceleration limit still guards that step).
+    cannot trip it (the acceleration limit still guards that step), nor can an
+    estimate whose reported standard deviation exceeds ``max_std`` (the plan's
+    ``max_damping_std``: ASSESS repeats such a step instead).
     """
 
     name = "damping"
     description = "damping of a tracked whirl mode below the limit"
 
     def __init__(self, min_damping_ratio: float, reset_damping_ratio: float | None = None,
-                 modes: Iterable[str] = WHIRL_MODES):
+                 modes: Iterable[str] = WHIRL_MODES, max_std: float | None = None):
         super().__init__(0.0)
         self.limit = float(min_damping_ratio)
         self.reset = float(reset_damping_ratio if reset_damping_ratio is not None else min_damping_ratio + 0.002)
         self.modes = tuple(modes)
+        self.max_std = max_std
+
+    def _credible(self, m) -> bool:
+        """An estimate counts unless its reported std exceeds ``max_std`` (then ASSESS holds the step)."""
+        return (math.isfinite(m.damping_ratio) and
+                (self.max_std is None or m.damping_ratio_std is None or m.damping_ratio_std <= self.max_std))
 
     def _lowest(self, ctx):
         a = ctx.assessment
         if a is None:
             return None
-        found = [m for m in a.modes if m.name in self.modes and math.isfinite(m.damping_ratio)]
+        found = [m for m in a.modes if m.name in self.modes and self._credible(m)]
         return min(found, key=lambda m: m.damping_ratio) if found else None
 
     def condition(self, now_ns, obs, ctx):
@@ -386,7 +394,7 @@ def default_interlocks(plan) -> list[Interlock]:
         AccelStale(lim.accel_stale_s, lim.accel_lost_samples_max),
         DeviceFault(),
         TunnelOverspeed(plan.max_speed_m_s + lim.tunnel_over_plan_m_s, lim.tunnel_persistence_s),
-        DampingLimit(lim.min_damping_ratio, lim.damping_reset_ratio),
+        DampingLimit(lim.min_damping_ratio, lim.damping_reset_ratio, max_std=plan.max_damping_std),
     ]
     if lim.margin_predicted_v_crit_m_s is not None:
         locks.append(VcritMargin("predicted", lim.margin_predicted_v_crit_m_s, lim.tunnel_persistence_s))

@@ -413,7 +413,10 @@ class ProcedureMachine:
         problems = self.preflight_problems()
         if not problems:
             return self._go(S.SPIN_UP, "preflight passed: devices alive, recording open, prediction computed")
-        if self._elapsed(self._entered_ns) > self.plan.preflight_timeout_s:
+        # waiting for the prediction alone (it may take a while on the flexible-blade model) has its own limit
+        only_prediction = all(p.startswith("prediction not computed") for p in problems)
+        limit = self.plan.prediction_timeout_s if only_prediction else self.plan.preflight_timeout_s
+        if self._elapsed(self._entered_ns) > limit:
             self._fail("preflight", "; ".join(problems))
 
     # SPIN_UP

@@ -148,7 +148,10 @@ PLAN_SCHEMA = S({
                          doc="the rotor counts as stopped below this"),
         "rest_timeout_s": F("float", positive=True, required=False, default=30.0,
                             doc="longest wait for the rig to come to rest in SAFE or SPIN_DOWN"),
-        "preflight_timeout_s": F("float", positive=True, required=False, default=5.0),
+        "preflight_timeout_s": F("float", positive=True, required=False, default=5.0,
+                                 doc="devices alive and plausible, recording open within this time"),
+        "prediction_timeout_s": F("float", positive=True, required=False, default=300.0,
+                                  doc="longest wait for the prediction in PREFLIGHT"),
         "assess_timeout_s": F("float", positive=True, required=False, default=60.0),
     }, required=False),
 }, doc="a test plan")
@@ -225,6 +228,7 @@ class Plan:
     stopped_rpm: float = 150.0
     rest_timeout_s: float = 30.0
     preflight_timeout_s: float = 5.0
+    prediction_timeout_s: float = 300.0
     assess_timeout_s: float = 60.0
     source: str = "<dict>"
     raw: Mapping = field(default_factory=dict, repr=False, compare=False)
@@ -406,6 +410,7 @@ def plan_from_dict(data: Any, source: str = "<dict>", overrides: Iterable[str] =
         band_hz=tuple(acq["band_hz"]) if acq["band_hz"] else None, limits=limits,
         tick_s=safety["tick_s"], motor_ramp_down_s=safety["motor_ramp_down_s"], stopped_rpm=safety["stopped_rpm"],
         rest_timeout_s=safety["rest_timeout_s"], preflight_timeout_s=safety["preflight_timeout_s"],
+        prediction_timeout_s=safety["prediction_timeout_s"],
         assess_timeout_s=safety["assess_timeout_s"], source=source, raw=d,
     )
 

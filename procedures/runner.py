@@ -35,11 +35,12 @@ Safety paths
 from __future__ import annotations
 
 import math
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any, Callable, Protocol
 
 from ..rig.acquisition import AcquisitionBus, BusStats, SignalMonitor, WindowBuffer
-from ..rig.clock import NS_PER_S, Clock, MonotonicClock
+from ..rig.clock import NS_PER_S, Clock, MonotonicClock, SimClock
 from ..rig.errors import DeviceError, RigError
 from ..rig.recording import PROCEDURE_TOPICS
 from ..rig.samples import Sample
@@ -134,6 +135,10 @@ class Runner:
         With a SimClock, also sleep on this (real) clock so simulated time runs at wall speed.
     max_duration_s : float, optional
         Safety net for tests: trip to SAFE ("watchdog") after this much run time.
+    background : bool, optional
+        Run the prediction and the identifications in a worker thread so the loop keeps
+        ticking (heartbeat, interlocks) while they compute. Default: yes with a real clock,
+        no with a SimClock (simulated time stands still while they compute: deterministic).
     """
 
     def __init__(self, machine: ProcedureMachine, devices: Any, *, clock: Clock, speed_loop: SpeedLoop,
@@ -141,7 +146,7 @@ class Runner:
                  assessor: Callable | None = None, predictor: Callable | None = None,
                  operator: Operator | None = None, display: StatusDisplay | None = None,
                  pace: Clock | None = None, wall: Clock | None = None, max_duration_s: float | None = None,
-                 window_horizon_s: float | None = None):
+                 window_horizon_s: float | None = None, background: bool | None = None):
         self.machine = machine
         self.plan = machine.plan
         self.devices = devices
@@ -185,7 +190,14 @@ class Runner:
         self._seq = 0
         self.messages: list[str] = []
         self._t_start_ns = 0
+        self._pace0_ns = 0
         self._ticks = 0
+        # prediction and identification off the loop in real time; inline (deterministic) in simulated time
+        if background is None:
+            background = not isinstance(clock, SimClock)
+        self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="whirl-assess") if background else None
+        self._pending_prediction = None
+        self._pending_assessment = None
 
     # ------------------------------------------------------------------ setup
     def _describe_channels(self) -> None:
@@ -199,14 +211,20 @@ class Runner:
                 if ch:
                     self.bus.describe(ch, names)
         self.bus.describe("pwm.command", ("duty_percent", "target_rpm", "loop_engaged"))
+        # the accelerometers' seq is the device sample counter: a gap is a lost sample
+        self.bus.describe(getattr(self.accel, "CHANNEL", "accel"), contiguous=True)
 
     def _wire(self) -> None:
         self._describe_channels()
         if self.recorder is not None:
+            if hasattr(self.recorder, "set_fields"):
+                self.recorder.set_fields(self.bus.fields)
             self.bus.subscribe(self.recorder, name="recorder")
         self.bus.subscribe(self.windows, name="windows")
         self.bus.subscribe(self.monitor, name="monitor")
         if self.live is not None:
+            if hasattr(self.live, "set_fields"):
+                self.live.set_fields(self.bus.fields)
             self.bus.subscribe(self.live, name="live", critical=False)
             self.machine.events.subscribe(self._live_event)
         self.machine.events.subscribe(self._record_event)
@@ -330,7 +348,11 @@ class Runner:
             self._loop_engaged = len(self._new_errors) == n
         elif isinstance(cmd, StopHeartbeat):
             if self._pwm_talk:
+                n = len(self._new_errors)
                 self._guard("pwm.stop", self.pwm.stop)
+                if len(self._new_errors) == n:         # stopped: the duty is 0 now, whatever the last status said
+                    self._duty_cmd = 0.0
+                    self._pwm_status = None
             self._pwm_talk = False
         elif isinstance(cmd, SetTunnelSpeed):
             self._guard("tunnel.set_speed", self.tunnel.set_speed, float(cmd.v_m_s))
@@ -362,21 +384,27 @@ class Runner:
         except (RigError, TypeError, ValueError) as err:
             self._event(EventKind.DEVICE, f"exciter tap failed: {err}", {})
 
+    # -- PREFLIGHT's prediction and ASSESS's identification: inline in simulated time (deterministic),
+    # -- in a worker thread in real time (the loop keeps ticking: heartbeat, interlocks, recording)
     def _compute_prediction(self, cmd: ComputePrediction, now: int) -> None:
         if self.predictor is None:
             self._prediction_error = "no predictor configured"
             return
+        if self._executor is not None:
+            self._pending_prediction = self._executor.submit(self.predictor, cmd)
+            return
         try:
-            self._prediction = self.predictor(cmd)
+            self._prediction_done(self.predictor(cmd), now)
         except (RigError, ValueError, ArithmeticError, ImportError) as err:
             self._prediction_error = f"{type(err).__name__}: {err}"
-            return
+
+    def _prediction_done(self, prediction: PredictionSummary, now: int) -> None:
+        self._prediction = prediction
         if self.recorder is not None and self.recorder.is_open:
-            self.recorder.add_attachment("prediction.json", _json_bytes(self._prediction.to_json()),
-                                         "application/json", now)
+            self.recorder.add_attachment("prediction.json", _json_bytes(prediction.to_json()), "application/json", now)
         if self.live is not None:
             try:
-                self.live.set_prediction(self._prediction)
+                self.live.set_prediction(prediction)
             except Exception as err:  # noqa: BLE001 - the viewer must never stop the safety loop
                 self.messages.append(f"live view: {type(err).__name__}: {err}")
 
@@ -386,15 +414,24 @@ class Runner:
                                      {"request_id": req.request_id, "step_index": req.step_index,
                                       "v_set_m_s": req.v_set_m_s, "t0_ns": req.t0_ns, "t1_ns": req.t1_ns})
         if self.assessor is None:
-            a = Assessment(req.request_id, req.step_index, req.v_set_m_s, None, req.t0_ns, req.t1_ns,
-                           error="no assessor configured")
-        else:
-            try:
-                a = self.assessor(req, self.windows, self._prediction)
-            except Exception as err:  # noqa: BLE001 - an analysis bug must not kill the safety loop
-                a = Assessment(req.request_id, req.step_index, req.v_set_m_s, None, req.t0_ns, req.t1_ns,
-                               error=f"assessment failed: {type(err).__name__}: {err}")
-                self._event(EventKind.INFO, a.error, {})
+            return self._assessment_done(Assessment(req.request_id, req.step_index, req.v_set_m_s, None, req.t0_ns,
+                                                    req.t1_ns, error="no assessor configured"), now)
+        if self._executor is not None:
+            window = self.windows.snapshot(req.t0_ns, req.t1_ns)      # the worker gets its own copy
+            self._pending_assessment = (req, self._executor.submit(self._safe_assess, req, window, self._prediction))
+            return
+        self._assessment_done(self._safe_assess(req, self.windows, self._prediction), now)
+
+    def _safe_assess(self, req: RequestAssessment, window, prediction) -> Assessment:
+        try:
+            return self.assessor(req, window, prediction)
+        except Exception as err:  # noqa: BLE001 - an analysis bug must not kill the safety loop
+            return Assessment(req.request_id, req.step_index, req.v_set_m_s, None, req.t0_ns, req.t1_ns,
+                              error=f"assessment failed: {type(err).__name__}: {err}")
+
+    def _assessment_done(self, a: Assessment, now: int) -> None:
+        if a.error.startswith("assessment failed"):
+            self._event(EventKind.INFO, a.error, {})
         self._assessment = a
         if self.recorder is not None and self.recorder.is_open:
             self.recorder.write_json(PROCEDURE_TOPICS["assessment"], now, a.to_json())
@@ -404,9 +441,24 @@ class Runner:
             except Exception as err:  # noqa: BLE001 - the viewer must never stop the safety loop
                 self.messages.append(f"live view: {type(err).__name__}: {err}")
 
+    def _collect_background(self, now: int) -> None:
+        f = self._pending_prediction
+        if f is not None and f.done():
+            self._pending_prediction = None
+            try:
+                self._prediction_done(f.result(), now)
+            except (RigError, ValueError, ArithmeticError, ImportError) as err:
+                self._prediction_error = f"{type(err).__name__}: {err}"
+        if self._pending_assessment is not None and self._pending_assessment[1].done():
+            _, fut = self._pending_assessment
+            self._pending_assessment = None
+            self._assessment_done(fut.result(), now)
+
     # ------------------------------------------------------------------ the loop
     def _tick(self) -> None:
         now = self.clock.now_ns()
+        if self._executor is not None:
+            self._collect_background(now)
         self._poll_devices()
         obs = self._observations(now)
         t_wall = self.wall.now_ns()
@@ -445,12 +497,24 @@ class Runner:
                                             "(Ctrl-C again to stop waiting for the rig to come to rest)",
                         {"word": "interrupt", "accepted": True})
 
-    def _sleep(self, deadline_ns: int) -> None:
+    def _sleep(self, deadline_ns: int) -> int:
+        """Sleep to the next tick deadline; returns the deadline actually used.
+
+        A tick that overran by more than a whole period (a slow disk, a busy computer) does not
+        make the loop race to catch up: the schedule restarts from now.
+        """
+        tick_ns = int(round(self.plan.tick_s * NS_PER_S))
         now = self.clock.now_ns()
+        if now > deadline_ns + tick_ns:
+            deadline_ns = now
         if deadline_ns > now:
             self.clock.sleep((deadline_ns - now) / NS_PER_S)
-            if self.pace is not None:
-                self.pace.sleep((deadline_ns - now) / NS_PER_S)
+        if self.pace is not None:                  # simulated time at wall-clock speed
+            target = self._pace0_ns + (deadline_ns - self._t_start_ns)
+            w = self.pace.now_ns()
+            if target > w:
+                self.pace.sleep((target - w) / NS_PER_S)
+        return deadline_ns
 
     def run(self) -> RunResult:
         """Run the plan to its end (DONE or SAFE) and return how it ended."""
@@ -461,6 +525,7 @@ class Runner:
         mn = self._guard("tunnel.minimum_speed_m_s", self.tunnel.minimum_speed_m_s)
         self._tunnel_min = float(mn) if mn is not None else 0.0
         self._t_start_ns = self.clock.now_ns()
+        self._pace0_ns = self.pace.now_ns() if self.pace is not None else 0
         tick_ns = int(round(self.plan.tick_s * NS_PER_S))
         deadline = self._t_start_ns
         clean = False
@@ -474,8 +539,7 @@ class Runner:
                         for c in self.machine.external_trip(self.clock.now_ns(), "run_watchdog",
                                                             f"run longer than {self.max_duration_s:g} s"):
                             self._execute(c, self.clock.now_ns())
-                    deadline += tick_ns
-                    self._sleep(deadline)
+                    deadline = self._sleep(deadline + tick_ns)
                 except KeyboardInterrupt:
                     if self._interrupts >= 1 and self.machine.state.value == "SAFE":
                         self._on_interrupt()
@@ -509,6 +573,8 @@ class Runner:
             except Exception as err:  # noqa: BLE001 - closing the viewer must not hide the run's result
                 self.messages.append(f"live view close: {type(err).__name__}: {err}")
         self.operator.close()
+        if self._executor is not None:
+            self._executor.shutdown(wait=False, cancel_futures=True)
 
     def _trip_to_motor(self) -> float | None:
         t = self.machine.trip

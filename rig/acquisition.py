@@ -13,9 +13,11 @@ the sustained rate). A consumer marked ``critical=False`` (the live view) that
 raises is counted and, after ``max_errors``, detached, so a dead viewer can
 never stop the safety loop; a critical consumer's error propagates.
 
-Sample-counter gaps are counted per channel (``BusStats.gaps``): they are
-samples lost upstream (on the wire or in the driver), reported by the
-``accel_stale`` interlock and by the benchmark.
+Sample-counter gaps are counted per channel described ``contiguous`` (the
+accelerometers: their ``seq`` is the device sample counter; a tachometer's
+``seq`` counts pulses and may skip): they are samples lost upstream (on the
+wire or in the driver), reported by the ``accel_stale`` interlock and by the
+benchmark.
 """
 
 from __future__ import annotations
@@ -115,10 +117,11 @@ class AcquisitionBus:
             self._subs.remove(sub)
 
     # -- channel descriptions ------------------------------------------------------------
-    def describe(self, channel: str, names: Iterable[str], *, contiguous: bool | None = None) -> None:
+    def describe(self, channel: str, names: Iterable[str] | None = None, *, contiguous: bool | None = None) -> None:
         """Name the values of a :class:`Sample` channel (``("rpm",)``) and say whether its ``seq``
-        must count up by one (loss detection). Batches carry their own names."""
-        self._fields[channel] = tuple(names)
+        must count up by one (loss detection; default no). Batches carry their own names."""
+        if names is not None:
+            self._fields[channel] = tuple(names)
         if contiguous is not None:
             self._contiguous[channel] = bool(contiguous)
 
@@ -132,8 +135,7 @@ class AcquisitionBus:
     # -- publishing ----------------------------------------------------------------------
     def _check_seq(self, item: Item) -> None:
         ch = item.channel
-        contiguous = self._contiguous.get(ch, isinstance(item, SampleBatch))
-        if not contiguous:
+        if not self._contiguous.get(ch, False):
             return
         if isinstance(item, SampleBatch):
             if len(item) == 0:
@@ -224,6 +226,16 @@ class WindowBuffer:
     def names(self, channel: str) -> tuple:
         return self._names.get(channel, ())
 
+    def snapshot(self, t0_ns: int, t1_ns: int) -> "WindowBuffer":
+        """A new buffer holding only ``[t0, t1)`` of every channel (a copy a worker thread can read)."""
+        out = WindowBuffer(max(self.horizon_ns / NS_PER_S, 1e-9), self.channels)
+        for ch in self._chunks:
+            t, v = self.window(ch, t0_ns, t1_ns)
+            if t.size:
+                out._chunks[ch] = deque([(t.copy(), v.copy())])
+                out._names[ch] = self._names.get(ch, ())
+        return out
+
     def channels_held(self) -> list[str]:
         return sorted(self._chunks)
 
@@ -282,6 +294,12 @@ class SignalMonitor:
         self._chunks: dict[str, deque] = {}                 # channel -> (t_end_ns, n, sumsq (k,), peak (k,), sum (k,))
         self.samples_seen = 0
         self._sosfilt = None
+        if self.band_hz is not None:
+            # imported here, not at the first batch: scipy.signal takes seconds to import, which
+            # must not stall the safety loop once samples flow
+            from scipy.signal import butter, sosfilt, sosfilt_zi
+
+            self._sosfilt, self._butter, self._sosfilt_zi = sosfilt, butter, sosfilt_zi
 
     def _filter(self, channel: str, t: np.ndarray, v: np.ndarray) -> np.ndarray:
         if self.band_hz is None:
@@ -290,17 +308,11 @@ class SignalMonitor:
         if st is None:
             if t.size < 2:
                 return v - v.mean(axis=0)
-            from scipy.signal import butter, sosfilt_zi
-
             fs = NS_PER_S / float(np.median(np.diff(t)))
             hi = min(self.band_hz[1], 0.45 * fs)
-            sos = butter(2, [self.band_hz[0], hi], btype="bandpass", fs=fs, output="sos")
-            zi = sosfilt_zi(sos)[:, :, None] * v[0][None, None, :]       # start at rest on the first value
+            sos = self._butter(2, [self.band_hz[0], hi], btype="bandpass", fs=fs, output="sos")
+            zi = self._sosfilt_zi(sos)[:, :, None] * v[0][None, None, :]       # start at rest on the first value
             st = (sos, zi)
-        if self._sosfilt is None:
-            from scipy.signal import sosfilt
-
-            self._sosfilt = sosfilt
         y, zi = self._sosfilt(st[0], v, axis=0, zi=st[1])
         self._filters[channel] = (st[0], zi)
         return y

@@ -11,7 +11,13 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
+
+# The models' matrices are small (<= a few hundred rows): one BLAS thread is faster than
+# several fighting over two cores. Set before numpy is first imported; a user's setting wins.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
 from .errors import RigError
 

@@ -51,8 +51,10 @@ def blueprint():
     series = rrb.Vertical(
         rrb.TimeSeriesView(origin="/timeseries/accel", name="Pylon accelerations [rad/s2]"),
         rrb.TimeSeriesView(origin="/timeseries/tach", name="Rotor speed [rpm]"),
-        rrb.TimeSeriesView(origin="/timeseries/tunnel", name="Tunnel speed measured / set [m/s]"),
-        rrb.TimeSeriesView(origin="/timeseries/pwm", name="PWM duty [%]"),
+        rrb.TimeSeriesView(origin="/timeseries/tunnel", name="Tunnel speed measured / set [m/s]",
+                           contents=["$origin/speed_m_s", "$origin/setpoint_m_s", "$origin/speed/**"]),
+        rrb.TimeSeriesView(origin="/timeseries/pwm", name="PWM duty [%]",
+                           contents=["$origin/status/duty_percent", "$origin/command/duty_percent"]),
         rrb.StateTimelineView(origin="/procedure/state", name="Procedure state"),
         row_shares=[3, 2, 2, 2, 1],
     )
@@ -144,6 +146,11 @@ class LiveView:
         self._closed = False
         self._make_charts(y_damping=(-1.0, 4.0), y_freq=(0.0, 5.0))
         rec.send_blueprint(blueprint())
+
+    def set_fields(self, fields) -> None:
+        """Set ``fields(channel, n) -> names`` for Sample channels (unless one was given)."""
+        if self._fields is None:
+            self._fields = fields
 
     # -- construction ----------------------------------------------------------------------
     @classmethod
@@ -269,7 +276,9 @@ class LiveView:
             names = tuple(item.names) or tuple(f"value_{i}" for i in range(v.shape[1]))
             base = "timeseries/" + _path(item.channel)
             for j, name in enumerate(names):
-                self.rec.send_columns(f"{base}/{name}", indexes=[rr.TimeColumn(TIMELINE, duration=t)],
+                # the pylon's angular accelerations in the main view; raw sensor axes (m/s2) beside it
+                path = f"{base}/{name}" if not str(name).endswith("_m_s2") else f"{base}_raw/{name}"
+                self.rec.send_columns(path, indexes=[rr.TimeColumn(TIMELINE, duration=t)],
                                       columns=rr.Scalars.columns(scalars=v[:, j]))
             self.batches += 1
             self.samples += n

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["plot_prediction", "plot_sweep", "figure"]
+__all__ = ["plot_prediction", "plot_sweep", "plot_blade_deformation", "figure"]
 
 COLORS = {"backward": "#c0392b", "forward": "#2471a3"}
 
@@ -105,3 +105,51 @@ def plot_sweep(result: dict, outdir, title: str = "") -> list[Path]:
     ax.grid(alpha=0.3)
     ax.legend()
     return [_save(fig, Path(outdir) / "vcrit_sweep.png")]
+
+
+def plot_blade_deformation(deformation, path, title: str = "", exaggeration: float | None = None) -> Path:
+    """Deformed blades of a mode in the three planes of R2 and the torsion along the blade
+    (thesis Figure 4.23; arrays from ``predictions.deformation.blade_deformation``).
+
+    The deformation is drawn exaggerated (largest |h|, |w|, |v| = 15 % of the tip radius unless
+    ``exaggeration`` is given); the torsion panel is in degrees of the chosen normalisation.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    d = deformation
+    r = d.r_m
+    R = float(r[-1])
+    peak = max(float(np.max(np.abs(d.h_m))), float(np.max(np.abs(d.w_m))), float(np.max(np.abs(d.v_m)))) or 1.0
+    k = exaggeration if exaggeration is not None else 0.15 * R / peak
+    ca, sa = np.cos(d.alpha_rad)[:, None], np.sin(d.alpha_rad)[:, None]
+    x2 = -k * d.v_m
+    y2 = -k * d.h_m * ca + (r[None, :] + k * d.w_m) * sa
+    z2 = k * d.h_m * sa + (r[None, :] + k * d.w_m) * ca
+    y0, z0 = r[None, :] * sa, r[None, :] * ca
+    fig, axs = plt.subplots(2, 2, figsize=(9, 8))
+    planes = [(axs[0, 0], (x2, z2), (0 * z0, z0), ("x2 [m]", "z2 [m]")),
+              (axs[0, 1], (y2, z2), (y0, z0), ("y2 [m]", "z2 [m]")),
+              (axs[1, 0], (x2, y2), (0 * y0, y0), ("x2 [m]", "y2 [m]"))]
+    colors = ["#c0392b", "#2471a3", "#27ae60", "#8e44ad", "#d35400", "#16a085"]
+    for ax, (a, b), (a0, b0), (la, lb) in planes:
+        for n in range(a.shape[0]):
+            c = colors[n % len(colors)]
+            ax.plot(a0[n], b0[n], color="0.6", lw=1, ls="--")
+            ax.plot(a[n], b[n], color=c, lw=2, label=f"blade {n + 1}")
+        ax.set_xlabel(la)
+        ax.set_ylabel(lb)
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(alpha=0.3)
+    axs[0, 0].legend(fontsize=8)
+    ax = axs[1, 1]
+    for n in range(d.theta_t_rad.shape[0]):
+        ax.plot(r, np.degrees(d.theta_t_rad[n]), color=colors[n % len(colors)], lw=2, label=f"blade {n + 1}")
+    ax.set_xlabel("r [m]")
+    ax.set_ylabel("torsion theta_t [deg]")
+    ax.grid(alpha=0.3)
+    fig.suptitle((title + ": " if title else "") + f"blade deformation at t = {d.t_s:g} s "
+                 f"(deflections x{k:.3g}, dashed: undeformed)", fontsize=10)
+    return _save(fig, Path(path))

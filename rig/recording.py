@@ -158,6 +158,11 @@ class Recorder:
         self.flushes = 0
         self._file.flush()
 
+    def set_fields(self, fields) -> None:
+        """Set ``fields(channel, n) -> names`` for Sample channels (unless one was given)."""
+        if self._fields is None:
+            self._fields = fields
+
     # -- context manager / lifecycle ---------------------------------------------------
     def __enter__(self) -> "Recorder":
         return self

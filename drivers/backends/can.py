@@ -77,9 +77,9 @@ class CanAccelerometers(AccelDriver):
 
     # -- bus lifecycle ---------------------------------------------------------------------------
     def _connect(self) -> None:
-        filters = [{"can_id": DATA_ID_BASE, "can_mask": 0x780, "extended": False},   # 0x100-0x17F
-                   {"can_id": TIME_ID_BASE, "can_mask": 0x7C0, "extended": False}]   # 0x180-0x1BF
-        kwargs = {"interface": self.interface, "channel": self.channel, "can_filters": filters}
+        # no acceptance filters: python-can applies them to error frames too (they would be
+        # dropped); other identifiers are counted as foreign frames and skipped here
+        kwargs = {"interface": self.interface, "channel": self.channel}
         if self.interface != "virtual":
             kwargs["bitrate"] = self.bitrate
         try:

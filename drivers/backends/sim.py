@@ -44,12 +44,25 @@ class SimTach(TachDriver):
 
 
 class SimAccelerometers(AccelDriver):
+    """URL parameter ``frames=1``: go through the CAN frame encoding and decoding (as on the
+    bus) instead of the aligned-rows fast path; the samples are the same."""
+
+    URL_PARAMS = frozenset({"frames"})
+
     def _connect(self) -> None:
         twin = self._need_twin()
         twin.take_accel()            # start with a fresh stream, as after a bus connect
+        self._frames = self.url.get_bool("frames", False)
 
     def _read_frames(self) -> FrameBlock:
         return self._need_twin().take_accel_frames()
+
+    def _read_rows(self):
+        if self._frames:
+            return None
+        twin = self._need_twin()
+        idx, raw, status = twin.take_accel()
+        return idx, twin.accel_time_us(idx), raw, status
 
 
 class SimTunnel(TunnelDriver):

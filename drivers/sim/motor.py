@@ -121,3 +121,14 @@ class DcMotor:
         self.angle += 0.5 * (w + w_new) * dt
         self.omega = w_new
         self.current_A = i
+
+    def run_block(self, n: int, dt: float, voltage_V: float, v_air_m_s) -> tuple[list, list]:
+        """n steps at a constant voltage with the airspeed per step; returns the rotor angle
+        and speed at the n + 1 step boundaries."""
+        angles = [self.angle]
+        omegas = [self.omega]
+        for k in range(n):
+            self.step(dt, voltage_V, float(v_air_m_s[k]))
+            angles.append(self.angle)
+            omegas.append(self.omega)
+        return angles, omegas

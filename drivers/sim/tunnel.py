@@ -7,10 +7,10 @@
    w' vertical) with standard deviation I V (I = 0.15 %, Table 5.1) and time scale
    T (``turbulence_time_scale_s``), discretised exactly:
    g_{k+1} = a g_k + sqrt(1 - a^2) sigma n_k, a = exp(-dt / T).
-3. Gust moments on the pylon: a lateral or vertical gust tilts the inflow by v'/V,
-   which loads the propeller like a pitch or yaw angle of the same size; the twin
-   uses M = c_g q pi R^2 R (w'/V, v'/V), q = rho V^2 / 2, with an order-one coefficient
-   c_g (``gust_moment_coefficient``). This is an excitation model, not a prediction.
+3. Gust angles: a vertical or lateral gust tilts the inflow by w'/V or v'/V, which
+   loads the propeller like a pitch or yaw angle of the same size; the twin turns
+   these angles into moments with the model's aerodynamic stiffness
+   (``whirl.WhirlDynamics.gust_matrix``).
 4. Pitot: dp = C rho (V + u')^2 / 2 plus white sensor noise (``dp_noise_Pa``).
 """
 
@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.signal import lfilter
 
 __all__ = ["TunnelPhysics"]
 
@@ -26,8 +27,7 @@ __all__ = ["TunnelPhysics"]
 class TunnelPhysics:
     def __init__(self, rng: np.random.Generator, *, time_constant_s: float = 4.0, turbulence_intensity: float = 0.0015,
                  turbulence_time_scale_s: float = 0.05, min_speed_m_s: float = 2.0, max_speed_m_s: float = 40.0,
-                 density_kg_m3: float = 1.225, pitot_coefficient: float = 1.0, dp_noise_Pa: float = 0.05,
-                 gust_moment_coefficient: float = 0.5, rotor_radius_m: float = 0.2):
+                 density_kg_m3: float = 1.225, pitot_coefficient: float = 1.0, dp_noise_Pa: float = 0.05):
         self.rng = rng
         self.tau = float(time_constant_s)
         self.intensity = float(turbulence_intensity)
@@ -37,46 +37,44 @@ class TunnelPhysics:
         self.rho = float(density_kg_m3)
         self.C = float(pitot_coefficient)
         self.dp_noise = float(dp_noise_Pa)
-        self.c_g = float(gust_moment_coefficient)
-        self.R = float(rotor_radius_m)
         self.setpoint = 0.0
         self.v_mean = 0.0
-        self.gust = [0.0, 0.0, 0.0]      # u', v', w' normalised (unit variance)
-        self._buf: list = []
+        self.gust = np.zeros(3)          # u', v', w' normalised (unit variance)
+        self._buf = np.zeros((0, 3))
         self._k = 0
-        self._dt = None
 
-    def _coefficients(self, dt: float) -> None:
-        self._dt = dt
-        self._lag = 1.0 - math.exp(-dt / self.tau)
-        self._a = math.exp(-dt / self.T)
-        self._b = math.sqrt(1.0 - self._a * self._a)
+    def _noise(self, n: int) -> np.ndarray:
+        """The next n rows of unit normal noise; the stream does not depend on the block sizes."""
+        out = np.empty((n, 3))
+        got = 0
+        while got < n:
+            if self._k >= self._buf.shape[0]:
+                self._buf = self.rng.standard_normal((4096, 3))
+                self._k = 0
+            m = min(n - got, self._buf.shape[0] - self._k)
+            out[got:got + m] = self._buf[self._k:self._k + m]
+            self._k += m
+            got += m
+        return out
 
-    def step(self, dt: float) -> None:
-        if dt != self._dt:
-            self._coefficients(dt)
-        target = (self.setpoint if self.setpoint < self.max_speed else self.max_speed) if self.setpoint > 0 else 0.0
-        self.v_mean += (target - self.v_mean) * self._lag
-        k = self._k
-        if k + 3 > len(self._buf):
-            self._buf = self.rng.standard_normal(3 * 4096).tolist()
-            k = 0
-        a, b, g, n = self._a, self._b, self.gust, self._buf
-        g[0] = a * g[0] + b * n[k]
-        g[1] = a * g[1] + b * n[k + 1]
-        g[2] = a * g[2] + b * n[k + 2]
-        self._k = k + 3
+    def run_block(self, n: int, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Advance n steps of dt (steps 1-3); returns the mean speed (n,), the speed at the
+        pitot V + u' (n,) [m/s] and the gust angles (w'/V, v'/V) (n, 2) [rad]."""
+        target = min(self.setpoint, self.max_speed) if self.setpoint > 0 else 0.0
+        keep = math.exp(-dt / self.tau) ** np.arange(1, n + 1)
+        v = target + (self.v_mean - target) * keep
+        self.v_mean = float(v[-1])
+        a = math.exp(-dt / self.T)
+        b = math.sqrt(1.0 - a * a)
+        g, _ = lfilter([b], [1.0, -a], self._noise(n), axis=0, zi=(a * self.gust)[None, :])
+        self.gust = g[-1].copy()
+        speed = v * (1.0 + self.intensity * g[:, 0])
+        return v, speed, self.intensity * g[:, [2, 1]]
 
     @property
     def speed(self) -> float:
         """Instantaneous speed at the pitot, V + u' [m/s]."""
-        return self.v_mean * (1.0 + self.intensity * self.gust[0])
-
-    def gust_moments(self) -> tuple[float, float]:
-        """Generalised moments on pitch and yaw from the vertical and lateral gusts [N.m] (step 3)."""
-        v = self.v_mean
-        m = self.c_g * 0.5 * self.rho * v * v * math.pi * self.R**3 * self.intensity
-        return m * self.gust[2], m * self.gust[1]
+        return self.v_mean * (1.0 + self.intensity * float(self.gust[0]))
 
     def measured_dp(self) -> float:
         v = self.speed

@@ -10,7 +10,7 @@ Each physics step (dt = 1 / accelerometer sample rate, 2 ms by default), in orde
    sensor, the crossing time interpolated in the step, plus jitter; the device
    counter is a free-running 32-bit microsecond clock with a random start.
 5. Whirl: exact ZOH step of the model's state matrix at the current (V, rpm), forced
-   by the gust moments (``whirl.WhirlDynamics``); taps are impulses.
+   by the gust moments (gust angles times the model's aerodynamic stiffness); taps are impulses.
 6. Accelerometers: theta'', psi'' at the step's start to specific force at each
    sensor (a_z = g + r theta'', a_y = -r psi''), plus 1P and 3P rotor vibration
    (amplitudes scale with rpm^2) and white noise, to raw int16 counts with the rig
@@ -24,6 +24,7 @@ threads (``drivers/sim/wire.py``).
 
 from __future__ import annotations
 
+import bisect
 import math
 import threading
 from typing import Any
@@ -32,7 +33,7 @@ import numpy as np
 
 from ...rig.clock import SimClock
 from ...rig.errors import ConfigError, ModelError, RigError
-from ..accel import DATA_ID_BASE, ST_OVERRANGE, TIME_ID_BASE, FrameBlock, NodeCalibration, nodes_from_cfg
+from ..accel import DATA_ID_BASE, G0, ST_OVERRANGE, TIME_ID_BASE, FrameBlock, NodeCalibration, nodes_from_cfg
 from ..config_schema import ACCEL_SCHEMA, PWM_SCHEMA, SIM_SCHEMA, TACH_SCHEMA, TUNNEL_SCHEMA, settings
 from ..tunnel import air_density
 from .firmware import PwmFirmware, TunnelFirmware
@@ -53,7 +54,14 @@ def true_rig(rig, sim) -> Any:
     from ...predictions.pylon import pylon_figures
     from ...rig.config import rig_from_dict
 
-    d = rig.to_dict()
+    def strip(x):                      # optional sections left out come back as None: drop them
+        if isinstance(x, dict):
+            return {k: strip(v) for k, v in x.items() if v is not None}
+        if isinstance(x, list):
+            return [strip(v) for v in x]
+        return x
+
+    d = strip(rig.to_dict())
     src = d.pop("_source", "<rig>")
     d.pop("_dir", None)
     py = pylon_figures(rig.pylon)
@@ -134,8 +142,8 @@ class RigTwin:
             rng_tunnel, time_constant_s=sim.tunnel.time_constant_s, turbulence_intensity=sim.tunnel.turbulence_intensity,
             turbulence_time_scale_s=sim.tunnel.turbulence_time_scale_s, min_speed_m_s=tc.min_speed_m_s,
             max_speed_m_s=tc.max_speed_m_s, density_kg_m3=self.air_density, pitot_coefficient=tc.pitot_coefficient,
-            dp_noise_Pa=sim.tunnel.dp_noise_Pa, gust_moment_coefficient=sim.tunnel.gust_moment_coefficient,
-            rotor_radius_m=float(rig.propeller.radius_m))
+            dp_noise_Pa=sim.tunnel.dp_noise_Pa)
+        self.gust_scale = float(sim.tunnel.gust_scale)
         self._rng_dp = rng_dp
         self._last_dp = 0.0
         self.tunnel_fw = TunnelFirmware(self.tunnel, dp_source=lambda: self._last_dp)
@@ -178,7 +186,12 @@ class RigTwin:
         self.accel_t0_us = int(rng_misc.integers(0, U32))
         self.time_frame_every = int(self.accel_cfg.time_frame_every)
         self._axes = self._axis_map()
-        self._acc_rows: list = []           # per step: k, theta'', psi'', rotor angle, omega
+        self._positions = np.array([nd.position_m for nd in self.nodes])[None, :]
+        self._cal_gain = np.array([np.asarray(nd.axis_signs, float) * nd.sensitivity_lsb_per_g / G0
+                                   for nd in self.nodes])[None, :, :]
+        self._cal_offset = np.array([np.asarray(nd.offset_lsb, float) for nd in self.nodes])[None, :, :]
+        self._acc_blocks: list = []         # per block: k, (theta'', psi''), rotor angle, omega
+        self._acc_count = 0
         self._acc_cap = int(30 * fs)
         self.accel_dropped = 0
         self._dp: list[tuple[int, float]] = []
@@ -198,69 +211,89 @@ class RigTwin:
         self._listeners.append(fn)
 
     # -- time ------------------------------------------------------------------------------------
+    MAX_BLOCK = 50
+
     def _on_advance(self, now_ns: int) -> None:
         with self.lock:
-            while self.t0_ns + (self._k + 1) * self.dt_ns <= now_ns:
-                self._step()
+            due = (now_ns - self.t0_ns) // self.dt_ns - self._k
+            while due > 0:
+                n = self._until_watchdog(min(due, self.MAX_BLOCK))
+                self._block(n)
+                due -= n
         for fn in self._listeners:
             fn(now_ns)
+
+    def _until_watchdog(self, n: int) -> int:
+        """Shorten a block so that the watchdog trips on the step where it would."""
+        fw = self.pwm_fw
+        if fw.enabled and fw.last_rx_ns is not None:
+            trip = fw.last_rx_ns + fw.watchdog_ns        # trips at the first step after this time
+            t_start = self.t0_ns + self._k * self.dt_ns
+            if trip >= t_start:
+                steps = (trip - t_start) // self.dt_ns + 1
+                if steps < n:
+                    return max(int(steps), 1)
+        return n
 
     @property
     def t_ns(self) -> int:
         """Time of the next physics step."""
         return self.t0_ns + self._k * self.dt_ns
 
-    # -- one physics step --------------------------------------------------------------------------
-    def _step(self) -> None:
-        k = self._k
-        t_ns = self.t0_ns + k * self.dt_ns
+    # -- n physics steps ------------------------------------------------------------------------------
+    def _block(self, n: int) -> None:
+        """n steps. Host commands only arrive between clock advances, so the PWM voltage and
+        the tunnel setpoint are constant over a block; the whirl operating point is taken at
+        the block's start (at most 0.1 s, 50 steps)."""
+        k0 = self._k
+        t_start = self.t0_ns + k0 * self.dt_ns
         dt = self.dt
         # 1 PWM controller
         fw = self.pwm_fw
-        fw.tick(t_ns)
+        fw.tick(t_start)
         volt = fw.output_voltage()
         # 2 tunnel
-        tun = self.tunnel
-        tun.step(dt)
-        v_air = tun.v_mean
+        v_mean, v_pitot, gust_angles = self.tunnel.run_block(n, dt)
         # 3 motor
-        mot = self.motor
-        a0 = mot.angle
-        mot.step(dt, volt, tun.speed)
-        fw.motor_current_A = mot.current_A
-        a1 = mot.angle
-        # 4 tachometer pulses in (a0, a1]
-        if a1 > a0:
-            while self._next_angle <= a1:
-                frac = (self._next_angle - a0) / (a1 - a0)
-                t_p = t_ns + frac * self.dt_ns
-                if self.tach_jitter_s > 0:
-                    t_p += self._rng_tach.normal(0.0, self.tach_jitter_s * 1e9)
-                if self.tach_signal:
-                    self._pulses.append(int(round(t_p / 1000.0)))
-                self._next_magnet += 1
-                mag = len(self.magnet_angles)
-                rev, j = divmod(self._next_magnet, mag)
-                self._next_angle = 2 * math.pi * rev + float(self.magnet_angles[j])
-        if self.tach_glitch_rate > 0 and self.tach_signal and self._rng_tach.random() < self.tach_glitch_rate * dt:
-            self._pulses.append(int(round((t_ns + self._rng_tach.random() * self.dt_ns) / 1000.0)))
+        angles, omegas = self.motor.run_block(n, dt, volt, v_pitot)
+        fw.motor_current_A = self.motor.current_A
+        # 4 tachometer pulses: a magnet crossing in step j, angle interpolated in the step
+        a_end = angles[-1]
+        while self._next_angle <= a_end:
+            j = bisect.bisect_left(angles, self._next_angle) - 1
+            j = min(max(j, 0), n - 1)
+            span = angles[j + 1] - angles[j]
+            frac = (self._next_angle - angles[j]) / span if span > 0 else 1.0
+            t_p = t_start + (j + frac) * self.dt_ns
+            if self.tach_jitter_s > 0:
+                t_p += self._rng_tach.normal(0.0, self.tach_jitter_s * 1e9)
+            if self.tach_signal:
+                self._pulses.append(int(round(t_p / 1000.0)))
+            self._next_magnet += 1
+            rev, m = divmod(self._next_magnet, len(self.magnet_angles))
+            self._next_angle = 2 * math.pi * rev + float(self.magnet_angles[m])
+        if self.tach_glitch_rate > 0 and self.tach_signal:
+            for _ in range(int(self._rng_tach.poisson(self.tach_glitch_rate * dt * n))):
+                self._pulses.append(int(round((t_start + self._rng_tach.random() * n * self.dt_ns) / 1000.0)))
             self._pulses.sort()
         # 5 whirl
-        rpm = mot.omega * 30.0 / math.pi
-        self.whirl.set_operating_point(v_air, rpm)
-        u_th, u_ps = tun.gust_moments()
-        th_dd, ps_dd = self.whirl.step(u_th, u_ps)
-        # 6 accelerometers (converted lazily)
-        rows = self._acc_rows
-        rows.append((k, th_dd, ps_dd, a0, mot.omega))
-        if len(rows) > self._acc_cap:
-            del rows[: len(rows) - self._acc_cap]
+        self.whirl.set_operating_point(float(v_mean[0]), omegas[0] * 30.0 / math.pi)
+        u_gust = gust_angles @ (self.gust_scale * self.whirl.gust_matrix()).T
+        acc = self.whirl.run_block(u_gust)
+        # 6 accelerometers (converted to counts when drained)
+        self._acc_blocks.append((np.arange(k0, k0 + n), acc, np.asarray(angles[:-1]), np.asarray(omegas[:-1])))
+        self._acc_count += n
+        while self._acc_count > self._acc_cap and len(self._acc_blocks) > 1:
+            self._acc_count -= len(self._acc_blocks.pop(0)[0])
             self.accel_dropped += 1
-        # tunnel pitot samples
-        if k % self._dp_every == 0:
-            self._last_dp = self._measured_dp()
-            self._dp.append((t_ns, self._last_dp))
-        self._k = k + 1
+        # pitot samples
+        first = (-k0) % self._dp_every
+        for j in range(first, n, self._dp_every):
+            v = float(v_pitot[j])
+            self._last_dp = 0.5 * self.tunnel.C * self.tunnel.rho * v * abs(v) + \
+                self.tunnel.dp_noise * float(self._rng_dp.standard_normal())
+            self._dp.append((t_start + j * self.dt_ns, self._last_dp))
+        self._k = k0 + n
 
     def _measured_dp(self) -> float:
         v = self.tunnel.speed
@@ -286,31 +319,35 @@ class RigTwin:
     def take_accel(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Samples since the last call: index (n,), raw counts (n, nodes, 3) int16, status (n, nodes)."""
         with self.lock:
-            rows, self._acc_rows = self._acc_rows, []
-        if not rows:
-            return np.zeros(0, np.int64), np.zeros((0, len(self.nodes), 3), np.int16), np.zeros((0, len(self.nodes)), np.int64)
-        arr = np.asarray(rows, float)
-        idx = arr[:, 0].astype(np.int64)
-        th_dd, ps_dd, ang, om = arr[:, 1], arr[:, 2], arr[:, 3], arr[:, 4]
-        n, k = arr.shape[0], len(self.nodes)
-        scale = (om / (2000.0 * math.pi / 30.0)) ** 2
+            blocks, self._acc_blocks = self._acc_blocks, []
+            self._acc_count = 0
+        k = len(self.nodes)
+        if not blocks:
+            return np.zeros(0, np.int64), np.zeros((0, k, 3), np.int16), np.zeros((0, k), np.int64)
+        if len(blocks) == 1:
+            idx, acc, ang, om = blocks[0]
+        else:
+            idx = np.concatenate([b[0] for b in blocks])
+            acc = np.concatenate([b[1] for b in blocks])
+            ang = np.concatenate([b[2] for b in blocks])
+            om = np.concatenate([b[3] for b in blocks])
+        n = idx.shape[0]
+        # rig-frame specific force at each sensor (n, k, 3): a_z = g + r theta'', a_y = -r psi''
+        scale = (om * (30.0 / (2000.0 * math.pi))) ** 2
         v1y = self.vib_1p * scale * np.sin(ang)
         v1z = self.vib_1p * scale * np.cos(ang)
         v3 = self.vib_3p * scale * np.cos(3.0 * ang + 0.7)
+        r = self._positions
         ix, iy, iz = self._axes
-        raw = np.empty((n, k, 3), np.int16)
-        status = np.zeros((n, k), np.int64)
-        noise = self._rng_accel.standard_normal((n, k, 3)) * self.accel_noise
-        for j, node in enumerate(self.nodes):
-            r = node.position_m
-            a = np.empty((n, 3))
-            a[:, ix] = v3 * 0.5
-            a[:, iy] = -r * ps_dd + v1y + 0.3 * v3
-            a[:, iz] = self.gravity + r * th_dd + v1z + 0.3 * v3
-            a += noise[:, j, :]
-            counts, over = node.to_raw(a)
-            raw[:, j, :] = counts
-            status[:, j] = np.where(over, ST_OVERRANGE, 0)
+        a = self._rng_accel.standard_normal((n, k, 3)) * self.accel_noise
+        a[:, :, ix] += (0.5 * v3)[:, None]
+        a[:, :, iy] += -acc[:, 1:2] * r + (v1y + 0.3 * v3)[:, None]
+        a[:, :, iz] += self.gravity + acc[:, 0:1] * r + (v1z + 0.3 * v3)[:, None]
+        # to counts with each node's calibration (inverse of NodeCalibration.to_m_s2)
+        counts = np.rint(a * self._cal_gain + self._cal_offset)
+        over = np.any((counts > 32767) | (counts < -32768), axis=2)
+        raw = np.clip(counts, -32768, 32767).astype(np.int16)
+        status = np.where(over, ST_OVERRANGE, 0).astype(np.int64)
         return idx, raw, status
 
     def accel_time_us(self, idx: np.ndarray) -> np.ndarray:

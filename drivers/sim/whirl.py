@@ -20,11 +20,11 @@ quasi-steady aerodynamics of a barely turning propeller); a node where the model
 raises falls back the same way.
 
 Amplitude limit (optional): a run above V_crit grows exponentially as the model
-says. ``amplitude_limit_rad`` adds a soft, amplitude-dependent decay
-exp(-rate (a / a_lim)^4 dt) to the pylon state, a = max(|theta|, |psi|), so the
-response saturates near a_lim (growth rate sigma settles at a = a_lim (sigma /
-rate)^(1/4)) and a simulated flutter run stays finite. Below ~0.3 a_lim it is
-negligible (< 1 % of the linear decay rates of the rig).
+says. ``amplitude_limit_rad`` a_lim adds an amplitude-dependent decay of the whole
+state, rate(a) = ``limit_rate_1_s`` x ((a - 0.5) / 0.5)^2 for a = max(|theta|, |psi|) /
+a_lim above 0.5 and none below: the dynamics stay exactly linear up to half the
+limit, and a mode growing at sigma [1/s] settles near a = 0.5 + 0.5 sqrt(sigma / rate),
+so a simulated flutter run stays finite and below a_lim.
 """
 
 from __future__ import annotations
@@ -34,11 +34,10 @@ from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg as sla
 
 from ...rig.errors import ModelError
 
-__all__ = ["WhirlDynamics", "OperatingPointMatrices"]
+__all__ = ["WhirlDynamics", "OperatingPointMatrices", "CachedModel", "expm"]
 
 
 @dataclass(frozen=True)
@@ -48,6 +47,59 @@ class OperatingPointMatrices:
     A: np.ndarray
     B: np.ndarray
     H: np.ndarray
+
+
+_PADE6 = (1.0, 1.0 / 2, 5.0 / 44, 1.0 / 66, 1.0 / 792, 1.0 / 15840, 1.0 / 665280)
+
+
+def expm(M: np.ndarray) -> np.ndarray:
+    """Matrix exponential by scaling and squaring with the [6/6] Pade approximant.
+
+    numpy only: scipy.linalg's LAPACK threads stall for milliseconds per call on a busy
+    machine, and the twin computes one exponential per grid node. With ||M / 2^s||_1 <= 0.5
+    the Pade truncation error is below 1e-16 relative (Higham 2005, Table 2.1).
+    """
+    M = np.asarray(M, float)
+    norm = np.max(np.sum(np.abs(M), axis=0)) if M.size else 0.0
+    s = max(0, int(math.ceil(math.log2(norm / 0.5)))) if norm > 0.5 else 0
+    X = M / (2.0**s)
+    n = M.shape[0]
+    P = np.eye(n)
+    N = np.eye(n) * _PADE6[0]
+    D = np.eye(n) * _PADE6[0]
+    for k in range(1, 7):
+        P = P @ X
+        N = N + _PADE6[k] * P
+        D = D + ((-1) ** k) * _PADE6[k] * P
+    R = np.linalg.solve(D, N)
+    for _ in range(s):
+        R = R @ R
+    return R
+
+
+class CachedModel:
+    """Memoises ``state_space(v, omega, aero)`` of a whirl model, so that many twins of one rig
+    (a test suite, repeated rehearsals) evaluate each grid node once. Holds the cache itself."""
+
+    def __init__(self, model):
+        self.model = model
+        self._cache: dict = {}
+        for name in ("n_dof", "theta_index", "psi_index", "name", "dof_names"):
+            if hasattr(model, name):
+                setattr(self, name, getattr(model, name))
+
+    def state_space(self, v_m_s: float, omega_rad_s: float, aero: bool = True):
+        key = (float(v_m_s), float(omega_rad_s), bool(aero))
+        got = self._cache.get(key)
+        if got is None:
+            try:
+                got = self.model.state_space(v_m_s, omega_rad_s, aero=aero)
+            except TypeError:
+                if not aero:
+                    raise
+                got = self.model.state_space(v_m_s, omega_rad_s)
+            self._cache[key] = got
+        return got
 
 
 class WhirlDynamics:
@@ -86,6 +138,9 @@ class WhirlDynamics:
         self._nodes: dict = {}
         self._disc: OrderedDict = OrderedDict()
         self._node_H: dict = {}
+        self._gust_nodes: dict = {}
+        self._gust_cache: dict = {}
+        self._blocks: dict = {}
         self._key = None
         self._H = None
         self._z = np.zeros(2 * self.n + 2)
@@ -132,8 +187,17 @@ class WhirlDynamics:
         else:
             B[self.ti, 0] = 1.0
             B[self.pi, 1] = 1.0
-        got = (A, B)
-        self._nodes[key] = got
+        # gust: an inflow angle acts like a pylon angle of the same size on the aerodynamics,
+        # moment = -Ka alpha (Ka on the left-hand side, eq. 3.87); without Ka, an estimate
+        sysm = getattr(ss, "system", None)
+        Ka = getattr(sysm, "Ka", None)
+        if Ka is not None and use_aero:
+            Ka = np.asarray(Ka, float)
+            G = -Ka[np.ix_([self.ti, self.pi], [self.ti, self.pi])]
+        else:
+            G = np.zeros((2, 2))
+        self._nodes[key] = got = (A, B)
+        self._gust_nodes[key] = G
         return got
 
     def matrices(self, v_m_s: float, rpm: float) -> tuple[np.ndarray, np.ndarray]:
@@ -166,7 +230,7 @@ class WhirlDynamics:
         aug = np.zeros((n2 + 2, n2 + 2))
         aug[:n2, :n2] = A * self.dt
         aug[:n2, n2:] = B * self.dt
-        E = sla.expm(aug)
+        E = expm(aug)
         H = np.zeros((n2 + 2, n2 + 2))
         H[:n2, :] = E[:n2, :]
         # accelerations theta'', psi'' at the start of the step: rows of the top block of A x + B u
@@ -199,6 +263,27 @@ class WhirlDynamics:
         A, B = self.matrices(v_m_s, rpm)
         return OperatingPointMatrices(A, B, H)
 
+    def gust_matrix(self) -> np.ndarray:
+        """Moments on (pitch, yaw) [N.m] per gust angle (w'/V, v'/V) [rad] at the current operating
+        point: minus the pitch-yaw block of the aerodynamic stiffness, bilinear between nodes."""
+        got = self._gust_cache.get(self._key)
+        if got is not None:
+            return got
+        v, rpm = self._key[0] * self.V_QUANTUM, self._key[1] * self.RPM_QUANTUM
+        fv, fr = max(v, 0.0) / self.dv, max(rpm, 0.0) / self.drpm
+        iv, ir = int(fv), int(fr)
+        wv, wr = fv - iv, fr - ir
+        G = np.zeros((2, 2))
+        for di, a in ((0, 1.0 - wv), (1, wv)):
+            for dj, b in ((0, 1.0 - wr), (1, wr)):
+                if a * b:
+                    self._node(iv + di, ir + dj)
+                    G += a * b * self._gust_nodes[(iv + di, ir + dj)]
+        if len(self._gust_cache) > 4096:
+            self._gust_cache.clear()
+        self._gust_cache[self._key] = G
+        return G
+
     def set_operating_point(self, v_m_s: float, rpm: float) -> None:
         key = (round(v_m_s / self.V_QUANTUM), round(rpm / self.RPM_QUANTUM))
         if key != self._key:
@@ -225,9 +310,58 @@ class WhirlDynamics:
             a = (th if th > 0 else -th)
             b = (ps if ps > 0 else -ps)
             a = (a if a > b else b) / self.a_lim
-            if a > 0.2:
-                z[:n2] *= math.exp(-self.limit_rate * a**4 * self.dt)
+            if a > 0.5:
+                z[:n2] *= math.exp(-self.limit_rate * (2.0 * a - 1.0) ** 2 * self.dt)
         return out[n2], out[n2 + 1]
+
+    def _block_matrix(self, N: int) -> np.ndarray:
+        """[[O, T], [Phi^N, R]] for N steps at the current operating point (cached).
+
+        With u_j held over step j: acc_k = C_A Phi^k x_0 + sum_{j<k} C_A Phi^(k-1-j) Gamma u_j + C_B u_k
+        and x_N = Phi^N x_0 + sum_j Phi^(N-1-j) Gamma u_j, exactly the N single steps.
+        """
+        cache = self._blocks.get(self._key)
+        if cache is None:
+            cache = self._blocks[self._key] = {}
+            if len(self._blocks) > 1024:
+                self._blocks.pop(next(iter(self._blocks)))
+        M = cache.get(N)
+        if M is not None:
+            return M
+        H, n2 = self._H, self._n2
+        Phi, Gam, CA, CB = H[:n2, :n2], H[:n2, n2:], H[n2:, :n2], H[n2:, n2:]
+        M = np.zeros((2 * N + n2, n2 + 2 * N))
+        P = np.eye(n2)                       # Phi^k
+        markov = [CB]
+        for k in range(N):
+            M[2 * k:2 * k + 2, :n2] = CA @ P
+            if k < N - 1:
+                markov.append(CA @ P @ Gam)
+            P = Phi @ P
+        for k in range(N):
+            for j in range(k + 1):
+                M[2 * k:2 * k + 2, n2 + 2 * j:n2 + 2 * j + 2] = markov[k - j]
+        M[2 * N:, :n2] = P
+        Q = Gam
+        for j in range(N - 1, -1, -1):
+            M[2 * N:, n2 + 2 * j:n2 + 2 * j + 2] = Q
+            Q = Phi @ Q
+        cache[N] = M
+        return M
+
+    def run_block(self, u: np.ndarray) -> np.ndarray:
+        """N steps with the inputs u (N, 2) [N.m] held over each step; returns theta'', psi''
+        (N, 2) [rad/s2] at the steps' starts. The soft amplitude limit acts once per block."""
+        N = int(u.shape[0])
+        M = self._block_matrix(N)
+        n2 = self._n2
+        out = M.dot(np.concatenate([self.x, u.reshape(-1)]))
+        self.x[:] = out[2 * N:]
+        if self.a_lim is not None:
+            a = max(abs(self.x[self._ith]), abs(self.x[self._ips])) / self.a_lim
+            if a > 0.5:
+                self.x *= math.exp(-self.limit_rate * (2.0 * a - 1.0) ** 2 * self.dt * N)
+        return out[: 2 * N].reshape(N, 2)
 
     def impulse(self, pitch: float = 0.0, yaw: float = 0.0) -> None:
         """A tap: angular impulse on pitch and yaw [N.m.s] (or a velocity step [rad/s] when the

@@ -279,13 +279,13 @@ class SerialEmulatorThread(threading.Thread):
     def __init__(self, devices: list[LineDeviceEmulator]):
         super().__init__(name="whirl-serial-emulators", daemon=True)
         self.devices = list(devices)
-        self._stop = threading.Event()
+        self._halt = threading.Event()
         self._wake_r, self._wake_w = os.pipe()
         self.error: BaseException | None = None
 
     def run(self) -> None:
         try:
-            while not self._stop.is_set():
+            while not self._halt.is_set():
                 fds = {d.port.master: d for d in self.devices if not d.port.closed}
                 ready, _, _ = select.select(list(fds) + [self._wake_r], [], [], 0.5)
                 for fd in ready:
@@ -294,11 +294,11 @@ class SerialEmulatorThread(threading.Thread):
                         continue
                     fds[fd].service()
         except (OSError, ValueError) as err:        # a closed descriptor at shutdown
-            if not self._stop.is_set():
+            if not self._halt.is_set():
                 self.error = err
 
     def stop(self) -> None:
-        self._stop.set()
+        self._halt.set()
         os.write(self._wake_w, b"x")
         self.join(timeout=2.0)
         for fd in (self._wake_r, self._wake_w):

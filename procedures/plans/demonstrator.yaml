@@ -1,8 +1,13 @@
 # The demonstrator's default campaign (thesis Chapter 4-5): APC 15.75x13-3 at 2000 rpm on the
 # flexible PVC pylon, tunnel speed stepped from 7 to 13 m/s. The backward whirl mode is predicted to
-# go unstable near 11.4 m/s (Fig. 4.18): the campaign's purpose is to approach and just pass that onset,
-# so the V_crit margins are negative (the run may go a little past V_crit) and the acceleration limits
-# are what stop the rig when the oscillation starts to grow.
+# go unstable near 11.4 m/s (Fig. 4.18). The campaign's purpose is to reach that onset, so:
+# - the damping limit is just above zero: the first step whose backward mode is identified at or
+#   below 0.2 % sends the rig SAFE (just past the onset, where the growth is still slow);
+# - the V_crit margins are negative: the run may go up to 0.5 m/s past the predicted / extrapolated
+#   V_crit; ASSESS stops the campaign before a step beyond that, and an interlock trips if the
+#   tunnel gets there anyway;
+# - the acceleration limits catch a fast-growing oscillation within one tick (well above a tap's
+#   response, about 1.5 rad/s2 RMS).
 # SI units; the unit is in every key name. Override a key with `whirl run ... --set plan.KEY=VALUE`.
 name: demonstrator
 description: flexible pylon, 2000 rpm, 7-13 m/s in 0.5 m/s steps, automatic taps
@@ -37,8 +42,8 @@ acquisition:
 #   - {v_m_s: 7.0, excitation: {kind: operator_tap}}
 
 limits:
-  accel_rms_rad_s2: 6.0            # whirl-band RMS over accel_window_s: a tap stays well below
-  accel_peak_rad_s2: 15.0
+  accel_rms_rad_s2: 4.0            # whirl-band RMS over accel_window_s: a tap stays well below
+  accel_peak_rad_s2: 10.0
   accel_window_s: 1.0
   accel_band_hz: [0.5, 8.0]        # the 1P (33 Hz) and 3P (100 Hz) rotor lines are filtered out
   rpm_band_rpm: [1950, 2050]
@@ -48,14 +53,15 @@ limits:
   accel_stale_s: 0.25
   accel_lost_samples_max: 0
   tunnel_over_plan_m_s: 0.5
-  min_damping_ratio: 0.0           # a negatively damped (growing) whirl mode stops the run
-  margin_predicted_v_crit_m_s: -1.5   # may go up to 1.5 m/s past the predicted V_crit
-  margin_extrapolated_v_crit_m_s: -1.0
+  min_damping_ratio: 0.002         # 0.2 %: at the onset (see the header)
+  margin_predicted_v_crit_m_s: -0.5   # may go up to 0.5 m/s past the predicted V_crit
+  margin_extrapolated_v_crit_m_s: -0.5
 
 safety:
   tick_s: 0.02                     # trip-to-motor-command <= tick_s + persistence of the interlock
   motor_ramp_down_s: 1.0
-  stopped_rpm: 150
+  stopped_rpm: 300                 # a windmilling propeller below this counts as at rest
   rest_timeout_s: 30
   preflight_timeout_s: 5
+  prediction_timeout_s: 300        # the flexible-blade prediction takes a few seconds
   assess_timeout_s: 60

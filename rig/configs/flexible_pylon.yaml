@@ -89,7 +89,7 @@ devices:
   tach:                            # magnetic tachometer, three magnets (Section 5.6)
     url: sim://
     magnets_per_rev: 3
-    average_revs: 2                # whole revolutions: unequal magnet spacing cancels
+    average_revs: 4                # whole revolutions (120 ms at 2000 rpm): unequal magnet spacing cancels
     tolerance_fraction: 0.35
     loss_periods: 4.0
     min_rpm: 150.0
@@ -125,7 +125,7 @@ sim:
   model: auto                      # predictions.model.build_model, or the 2-DOF stand-in if it cannot be built
   stiffness_scale: 1.0             # true / nominal pylon stiffness (an unknown truth for the analysis)
   damping_scale: 1.0               # true / nominal pylon damping
-  tunnel: {time_constant_s: 4.0, turbulence_intensity: 0.0015, turbulence_time_scale_s: 0.05}   # Table 5.1: 0.15 %
+  tunnel: {time_constant_s: 4.0, turbulence_intensity: 0.0015, turbulence_time_scale_s: 0.05, gust_scale: 1.0}   # Table 5.1: 0.15 %
   tach: {spacing_error_deg: [0.0, 1.5, -1.0], jitter_s: 2.0e-5}
   accel: {noise_m_s2: 0.005, vibration_1p_m_s2: 0.02, vibration_3p_m_s2: 0.01}
   whirl: {amplitude_limit_rad: 0.05}

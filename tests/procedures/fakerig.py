@@ -66,8 +66,8 @@ class ToyTwin:
         dv = impulse_N_m_s / TIP_INERTIA           # rad/s
         fb, _ = self.backward(self.v)
         ff, _ = self.forward(self.v)
-        self.qb += dv / (2 * math.pi * fb) * (-1j)
-        self.qf += dv / (2 * math.pi * ff) * (-1j)
+        self.qb += 0.5 * dv / (2 * math.pi * fb) * (-1j)          # half the kick in each whirl mode
+        self.qf += 0.5 * dv / (2 * math.pi * ff) * (-1j)
 
     def _advance(self, now_ns: int) -> None:
         while self.t_ns + self.dt_ns <= now_ns:
@@ -111,6 +111,7 @@ class Faults:
     tach_rpm_offset: float = 0.0
     accel_stall: bool = False       # no new frames
     accel_drop_every: int = 0       # drop one sample in N (counter gaps)
+    accel_drop_next: int = 0        # drop the next N samples (a burst of lost CAN frames)
     accel_timeout: bool = False     # poll raises DeviceTimeout
     interrupt_at_ns: int | None = None   # accel.poll raises KeyboardInterrupt once at this time
 
@@ -147,6 +148,7 @@ class FakePwm(_Dev):
         self.watchdog_tripped = False
         self._t = twin.clock.now_ns()
         self.seq = 0
+        twin.clock.on_advance(lambda now: self._service())      # the controller runs on its own
 
     def _rx(self, what, *args):
         now = self.twin.clock.now_ns()
@@ -267,6 +269,10 @@ class FakeAccel(_Dev):
         if f.accel_drop_every:
             keep = (seq % f.accel_drop_every) != 0
             a, seq = a[keep], seq[keep]
+        if f.accel_drop_next and len(a) > 1:
+            n = min(f.accel_drop_next, len(a) - 1)      # keep the last one, so the gap shows at once
+            f.accel_drop_next -= n
+            a, seq = a[n:], seq[n:]
         return [SampleBatch("accel", a[:, 0].astype(np.int64), a[:, 1:3], seq, self.NAMES)]
 
 

@@ -1,0 +1,288 @@
+"""Model calibration: fit pylon stiffness and damping to ground-test modes.
+
+A ground test (tunnel off; rotor still, then a rotor-speed sweep at zero wind)
+gives the pitch and yaw modes (rotor still) and the backward and forward
+whirl modes (rotor spinning) of the real rig. :func:`calibrate_pylon` adjusts
+the model parameters (typically ``K_theta``, ``K_psi``, ``C_theta``,
+``C_psi``) so that the model's modes match them in the least-squares sense.
+
+The model is a callback ``model_fn(params, rpm) -> modes`` so that this module
+stays independent of the predictions package (and testable against any
+model): the caller wraps the rig model, e.g.
+``lambda p, rpm: predict_modes(rig.with_pylon(**p), v=0, rpm=rpm)``.
+
+Residuals
+---------
+For every measured mode, paired with a predicted mode (by tag where both
+carry one - ``backward``/``forward``, or ``pitch``/``yaw`` from the amplitude
+ratio of a non-whirling mode, so that the rotor-still test tells ``K_theta``
+from ``K_psi`` - else by an optimal assignment on frequency)::
+
+    r_f = (f_model - f_meas) / max(std_f, frequency_floor_rel * f_meas)
+    r_z = (zeta_model - zeta_meas) / max(std_zeta, damping_floor)
+
+A measured mode without a model counterpart contributes a fixed penalty.
+Positive parameters are fitted in log space (a stiffness cannot go negative
+and the parameters differ by orders of magnitude); the std of each parameter
+comes from the Jacobian at the solution, scaled by the reduced chi-square
+when the fit is worse than the measurement std say.
+
+References
+----------
+Friswell, M. I. and Mottershead, J. E. (1995). Finite Element Model Updating
+in Structural Dynamics. Kluwer (sensitivity-based updating, Ch. 7).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable, Mapping, Sequence
+
+import numpy as np
+from scipy.optimize import least_squares, linear_sum_assignment
+
+__all__ = ["GroundTestPoint", "CalibrationResult", "calibrate_pylon"]
+
+_PENALTY = 30.0
+
+
+def _get(m, name, default=None):
+    if isinstance(m, Mapping):
+        return m.get(name, default)
+    return getattr(m, name, default)
+
+
+def _tag(m):
+    """``backward``/``forward`` (whirl tag), or ``pitch``/``yaw`` for a mode that lives on one axis.
+
+    A non-whirling mode (rotor still) is tagged by its amplitude ratio
+    ``R = |psi| / (|theta| + |psi|)`` (eq. 3.142): below 0.2 pitch, above 0.8
+    yaw; the tag may also be given as ``whirl`` or ``name``.
+    """
+    t = _get(m, "whirl") or _get(m, "name")
+    if t in ("backward", "forward", "pitch", "yaw"):
+        return t
+    r = _get(m, "amplitude_ratio")
+    if r is not None and math.isfinite(float(r)):
+        if float(r) < 0.2:
+            return "pitch"
+        if float(r) > 0.8:
+            return "yaw"
+    return None
+
+
+@dataclass(frozen=True)
+class GroundTestPoint:
+    """The modes identified at one rotor speed of the ground test.
+
+    Attributes
+    ----------
+    rpm : float
+        Rotor speed [rpm] (0: rotor still).
+    modes : tuple of mode-like
+        ``frequency_hz``, ``damping_ratio`` and optionally their std and a
+        ``whirl`` tag (e.g. :class:`whirlrig.analysis.identify.Mode`).
+    """
+
+    rpm: float
+    modes: tuple
+
+
+@dataclass(frozen=True)
+class CalibrationResult:
+    """Result of :func:`calibrate_pylon`.
+
+    Attributes
+    ----------
+    params : dict
+        Fitted parameters (and the fixed ones), in the units of ``x0``.
+    params_std : dict
+        One-sigma std of the fitted parameters (0 for fixed ones).
+    success : bool
+        The optimiser converged.
+    cost : float
+        ``0.5 * sum(residual^2)``.
+    reduced_chi2 : float
+        ``sum(residual^2) / (n_residuals - n_fitted)`` (nan without dof).
+    residuals : tuple of float
+        Normalised residuals at the solution.
+    predicted : tuple of tuple
+        Model modes at each ground-test point at the solution.
+    message : str
+    nfev : int
+    """
+
+    params: dict
+    params_std: dict
+    success: bool
+    cost: float
+    reduced_chi2: float
+    residuals: tuple
+    predicted: tuple
+    message: str
+    nfev: int
+
+
+def _pairs(meas: Sequence[object], pred: Sequence[object]) -> list[tuple[int, int | None]]:
+    """Pair measured with predicted modes: by tag, then by relative frequency assignment."""
+    out: list[tuple[int, int | None]] = []
+    used_p: set[int] = set()
+    rest_m = []
+    for i, m in enumerate(meas):
+        t = _tag(m)
+        j = next((j for j, p in enumerate(pred) if j not in used_p and t is not None and _tag(p) == t), None)
+        if j is not None:
+            out.append((i, j))
+            used_p.add(j)
+        else:
+            rest_m.append(i)
+    rest_p = [j for j in range(len(pred)) if j not in used_p]
+    if rest_m and rest_p:
+        fm = np.array([float(_get(meas[i], "frequency_hz")) for i in rest_m])
+        fp = np.array([float(_get(pred[j], "frequency_hz")) for j in rest_p])
+        cost = np.abs(fm[:, None] - fp[None, :]) / fm[:, None]
+        r, c = linear_sum_assignment(cost)
+        got = {rest_m[a]: rest_p[b] for a, b in zip(r, c)}
+    else:
+        got = {}
+    out += [(i, got.get(i)) for i in rest_m]
+    return sorted(out)
+
+
+def calibrate_pylon(
+    ground_modes: Sequence[GroundTestPoint],
+    model_fn: Callable[[Mapping[str, float], float], Sequence[object]],
+    x0: Mapping[str, float],
+    *,
+    fit: Sequence[str] | None = None,
+    bounds: Mapping[str, tuple[float, float]] | None = None,
+    fit_damping: bool = True,
+    frequency_floor_rel: float = 1e-3,
+    damping_floor: float = 2e-4,
+    max_nfev: int = 200,
+) -> CalibrationResult:
+    """Least-squares fit of model parameters to ground-test modes.
+
+    Parameters
+    ----------
+    ground_modes : sequence of GroundTestPoint
+        Identified modes per rotor speed.
+    model_fn : callable ``(params: dict, rpm: float) -> sequence of mode-like``
+        The model's modes (``frequency_hz``, ``damping_ratio``, optional
+        ``whirl``) for a parameter set at a rotor speed (zero wind).
+    x0 : mapping name -> float
+        Starting values of all parameters (SI units, e.g. ``K_theta_Nm_rad``).
+    fit : sequence of str, optional
+        Names of the parameters to fit (default all of ``x0``); the others are
+        held at ``x0``.
+    bounds : mapping name -> (lo, hi), optional
+        Bounds of fitted parameters (default ``(0, inf)``: positive, fitted in
+        log space). A parameter with a negative lower bound is fitted linearly.
+    fit_damping : bool
+        Include the damping-ratio residuals (default True).
+    frequency_floor_rel, damping_floor : float
+        Lower limits of the std used to normalise the residuals.
+    max_nfev : int
+        Cap on model evaluations per parameter.
+
+    Returns
+    -------
+    CalibrationResult
+    """
+    points = list(ground_modes)
+    if not points:
+        raise ValueError("ground_modes must hold at least one GroundTestPoint")
+    for i, p in enumerate(points):
+        if not isinstance(p, GroundTestPoint):
+            raise ValueError(f"ground_modes[{i}] must be a GroundTestPoint, got {type(p).__name__}")
+        if not p.modes:
+            raise ValueError(f"ground_modes[{i}] (rpm {p.rpm}) has no modes")
+    if not callable(model_fn):
+        raise ValueError("model_fn must be callable (params, rpm) -> modes")
+    if not isinstance(x0, Mapping) or not x0:
+        raise ValueError("x0 must be a non-empty mapping {parameter name: starting value}")
+    names = list(fit) if fit is not None else list(x0)
+    unknown = [n for n in names if n not in x0]
+    if unknown:
+        raise ValueError(f"fit names {unknown} are not in x0 ({list(x0)})")
+    bounds = dict(bounds or {})
+    bad = [n for n in bounds if n not in names]
+    if bad:
+        raise ValueError(f"bounds given for parameters that are not fitted: {bad}")
+    log_of = {}
+    lo_u, hi_u, u0 = [], [], []
+    for n in names:
+        lo, hi = bounds.get(n, (0.0, math.inf))
+        v = float(x0[n])
+        if not (lo < hi):
+            raise ValueError(f"bounds[{n!r}] must satisfy lo < hi, got {(lo, hi)}")
+        if not (lo <= v <= hi):
+            raise ValueError(f"x0[{n!r}] = {v} is outside its bounds {(lo, hi)}")
+        log_of[n] = lo >= 0
+        if log_of[n]:
+            if v <= 0:
+                raise ValueError(f"x0[{n!r}] must be positive (fitted in log space), got {v}")
+            lo_u.append(math.log(lo) if lo > 0 else -np.inf)
+            hi_u.append(math.log(hi) if math.isfinite(hi) else np.inf)
+            u0.append(math.log(v))
+        else:
+            lo_u.append(lo)
+            hi_u.append(hi)
+            u0.append(v)
+    u0 = np.array(u0)
+
+    def params_of(u):
+        p = {k: float(v) for k, v in x0.items()}
+        for k, n in enumerate(names):
+            p[n] = float(math.exp(u[k])) if log_of[n] else float(u[k])
+        return p
+
+    meas_vals = []
+    for p in points:
+        vals = []
+        for m in p.modes:
+            f = float(_get(m, "frequency_hz"))
+            z = float(_get(m, "damping_ratio"))
+            fs = _get(m, "frequency_std_hz")
+            zs = _get(m, "damping_ratio_std")
+            fs = float(fs) if fs is not None and math.isfinite(float(fs)) else 0.0
+            zs = float(zs) if zs is not None and math.isfinite(float(zs)) else 0.0
+            vals.append((f, z, max(fs, frequency_floor_rel * f), max(zs, damping_floor)))
+        meas_vals.append(vals)
+
+    def residuals(u):
+        prm = params_of(u)
+        r = []
+        for p, vals in zip(points, meas_vals):
+            pred = list(model_fn(prm, p.rpm))
+            for i, j in _pairs(p.modes, pred):
+                f, z, sf, sz = vals[i]
+                if j is None:
+                    r.append(_PENALTY)
+                    if fit_damping:
+                        r.append(_PENALTY)
+                    continue
+                r.append((float(_get(pred[j], "frequency_hz")) - f) / sf)
+                if fit_damping:
+                    r.append((float(_get(pred[j], "damping_ratio")) - z) / sz)
+        return np.array(r)
+
+    sol = least_squares(residuals, u0, bounds=(lo_u, hi_u), method="trf", x_scale="jac",
+                        max_nfev=max_nfev * max(1, len(names)))
+    prm = params_of(sol.x)
+    r = sol.fun
+    dof = r.size - len(names)
+    chi2 = float(np.sum(r**2) / dof) if dof > 0 else float("nan")
+    J = sol.jac
+    try:
+        cov_u = np.linalg.pinv(J.T @ J) * (max(chi2, 1.0) if math.isfinite(chi2) else 1.0)
+        su = np.sqrt(np.clip(np.diag(cov_u), 0, None))
+    except np.linalg.LinAlgError:
+        su = np.full(len(names), np.nan)
+    std = {k: 0.0 for k in x0}
+    for k, n in enumerate(names):
+        std[n] = float(prm[n] * su[k]) if log_of[n] else float(su[k])
+    predicted = tuple(tuple(model_fn(prm, p.rpm)) for p in points)
+    return CalibrationResult(prm, std, bool(sol.success), float(sol.cost), chi2, tuple(float(x) for x in r),
+                             predicted, str(sol.message), int(sol.nfev))

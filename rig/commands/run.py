@@ -1,0 +1,262 @@
+"""``whirl run PLAN.yaml --rig RIG.yaml``: run a test plan on the rig or its digital twin.
+
+Thin: it loads the rig and the plan, opens the devices, the recording and the
+live view, and hands everything to :class:`whirlrig.procedures.runner.Runner`.
+
+``--set KEY=VALUE`` overrides a rig key (``pylon.length_m=0.12``); a key
+starting with ``plan.`` overrides a plan key (``plan.limits.min_damping_ratio=0.003``).
+``--backend sim --fast`` runs the campaign in simulated time (a rehearsal);
+``--backend sim`` without ``--fast`` paces the twin at wall-clock speed.
+
+Exit codes: 0 done, 2 configuration error, 3 an interlock tripped (SAFE),
+4 operator abort (SAFE), 130 Ctrl-C (SAFE).
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import sys
+from datetime import datetime
+from pathlib import Path
+
+import yaml
+
+from ..cli import add_rig_arguments
+from ..config import load_rig, rig_from_dict
+from ..errors import ConfigError
+
+__all__ = ["configure", "run", "split_overrides", "default_recording_path"]
+
+
+def configure(p):
+    p.description = ("Run a test plan on the rig or on its digital twin: preflight, spin-up, then for each "
+                     "tunnel speed settle, excite, acquire and assess (identified damping against the "
+                     "prediction, extrapolated V_crit), with the safety interlocks armed throughout; "
+                     "everything is recorded to one MCAP file. Operator commands on stdin: pause, resume, "
+                     "skip, abort, ack; Ctrl-C sends the rig SAFE.")
+    p.add_argument("plan", metavar="PLAN.yaml", help="test plan (a path, or a packaged name: demonstrator)")
+    add_rig_arguments(p, positional=False)
+    for action in p._actions:
+        if action.dest == "overrides":
+            action.help = ("override a rig value (--set pylon.length_m=0.12) or, with the prefix 'plan.', a plan "
+                           "value (--set plan.limits.min_damping_ratio=0.003); repeatable, units as in the key name")
+    p.add_argument("--backend", choices=("sim", "wire", "hardware"), default="sim",
+                   help="sim: the digital twin in process (default); wire: the twin behind the real protocols; "
+                        "hardware: the device URLs of the rig file")
+    p.add_argument("--record", metavar="FILE.mcap",
+                   help="recording file (default recordings/<plan>-<timestamp>.mcap)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--viewer", dest="viewer", action="store_true", default=None,
+                   help="stream to a rerun viewer (default on hardware)")
+    g.add_argument("--no-viewer", dest="viewer", action="store_false", help="no live viewer (default with sim)")
+    p.add_argument("--rrd", metavar="FILE.rrd", help="save the live-view stream to FILE.rrd instead (headless)")
+    p.add_argument("--fast", action="store_true",
+                   help="with --backend sim: run in simulated time, as fast as the computer goes (rehearsal)")
+    p.add_argument("--seed", type=int, default=None, help="seed of the digital twin (default: the rig file's sim.seed)")
+    p.add_argument("--status-every", type=float, default=None, metavar="S",
+                   help="status line period in run time (default 1 s, 10 s with --fast; 0: none)")
+    p.add_argument("--operator", choices=("auto", "stdin", "none"), default=None,
+                   help="operator input: stdin (default in real time), auto (--fast default: prompts are "
+                        "answered by themselves after 3 s) or none")
+    p.add_argument("--script", action="append", default=[], metavar="T:WORD",
+                   help="operator word at run time T s, e.g. 120:pause 150:resume (repeatable; rehearsals)")
+    p.add_argument("--max-duration", type=float, default=None, metavar="S",
+                   help="trip to SAFE after this much run time (a safety net for unattended rehearsals)")
+    p.add_argument("--json", action="store_true", help="print the run's summary as one JSON object at the end")
+    p.add_argument("-v", "--verbose", action="store_true", help="also print every command and info event")
+
+
+def split_overrides(overrides) -> tuple[list[str], list[str]]:
+    """``--set`` values: (rig overrides, plan overrides without their ``plan.`` prefix)."""
+    rig, plan = [], []
+    for o in overrides:
+        if o.strip().startswith("plan."):
+            plan.append(o.strip()[len("plan."):])
+        else:
+            rig.append(o)
+    return rig, plan
+
+
+def default_recording_path(plan_name: str, folder: str | Path = "recordings") -> Path:
+    """``recordings/<plan>-<YYYYmmdd-HHMMSS>.mcap`` (the date only names the file; no timing uses it)."""
+    stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
+    return Path(folder) / f"{plan_name}-{stamp}.mcap"
+
+
+def _with_sim_devices(rig):
+    """A rig without a ``devices:`` section gets ``sim://`` devices (sim and wire backends only)."""
+    if rig.get("devices") is not None:
+        return rig
+    d = rig.to_dict()
+    src = d.pop("_source", "<rig>")
+    d.pop("_dir", None)
+    d["devices"] = {k: {"url": "sim://"} for k in ("pwm", "tach", "accel", "tunnel")}
+    return rig_from_dict(d, src.split(" (with")[0])
+
+
+def _parse_script(items) -> list[tuple[float, str]]:
+    out = []
+    for it in items:
+        t, sep, word = it.partition(":")
+        try:
+            out.append((float(t), word.strip()))
+        except ValueError:
+            raise ConfigError("--script", it, "T:WORD with T in seconds, e.g. 120:pause", it) from None
+        if not sep or not word.strip():
+            raise ConfigError("--script", it, "T:WORD with T in seconds, e.g. 120:pause", it)
+    return out
+
+
+def _speed_loop(devs):
+    from ...drivers.speed_control import RotorSpeedControl, duty_map_from_motor
+
+    ff = None
+    twin = devs.twin
+    if twin is not None and hasattr(twin, "motor_constants"):
+        ff = duty_map_from_motor(twin.motor_constants, float(twin.pwm_cfg.supply_V))
+    return RotorSpeedControl(devs.pwm, devs.tach, devs.clock, feedforward=ff)
+
+
+def _print_steps(result, out) -> None:
+    if not result.assessments:
+        return
+    print(f"\n{'step':>4} {'V m/s':>6}  {'backward f Hz':>13} {'zeta %':>7} {'(pred)':>7}  "
+          f"{'forward f Hz':>12} {'zeta %':>7} {'(pred)':>7}  {'V_crit extrap':>13}", file=out)
+    for a in result.assessments:
+        row = f"{a.step_index + 1:4d} {a.v_m_s:6.2f}"
+        for name in ("backward", "forward"):
+            m = a.mode(name)
+            if m is None:
+                row += f"  {'--':>13} {'--':>7} {'':>7}"
+            else:
+                pz = "" if m.predicted_damping_ratio is None else f"{100 * m.predicted_damping_ratio:.2f}"
+                row += f"  {m.frequency_hz:13.3f} {100 * m.damping_ratio:7.2f} {pz:>7}"
+        row += f"  {'' if a.v_crit_extrapolated_m_s is None else format(a.v_crit_extrapolated_m_s, '.2f'):>13}"
+        if a.error:
+            row += f"  ({a.error})"
+        print(row, file=out)
+
+
+def run(args) -> int:
+    from ... import __version__
+    from ...drivers.rigset import open_rig_devices
+    from ...procedures.assess import Assessor, predict_summary
+    from ...procedures.display import StatusDisplay
+    from ...procedures.machine import ProcedureMachine
+    from ...procedures.operator import NullOperator, ScriptedOperator, StdinOperator
+    from ...procedures.plan import load_plan, plan_path
+    from ...procedures.runner import Runner
+    from ..clock import MonotonicClock, SimClock
+    from ..recording import Recorder
+
+    rig_over, plan_over = split_overrides(args.overrides)
+    rig = load_rig(args.config, rig_over)
+    plan = load_plan(args.plan, plan_over, rig=rig)
+    if args.fast and args.backend == "hardware":
+        raise ConfigError("--fast", "backend", "--backend sim or wire (hardware runs in real time)", args.backend)
+    if args.backend in ("sim", "wire"):
+        rig = _with_sim_devices(rig)
+    script = _parse_script(args.script)
+
+    real_time = args.backend == "hardware" or not args.fast
+    clock = MonotonicClock() if args.backend == "hardware" else SimClock()
+    pace = MonotonicClock() if (args.backend != "hardware" and not args.fast) else None
+    record = Path(args.record) if args.record else default_recording_path(plan.name)
+    viewer = args.viewer if args.viewer is not None else (args.backend == "hardware")
+
+    # a manual:// tunnel prompts through the operator channel and must never block the safety loop
+    # on input(): its prompt prints and returns at once (the pitot tells the loop when the speed is set)
+    holder: dict = {}
+
+    def _prompt(text: str) -> str:
+        op = holder.get("operator")
+        if op is not None:
+            op.prompt(text)
+        else:
+            print(text, file=sys.stderr, flush=True)
+        return ""
+
+    devs = open_rig_devices(rig, args.backend, clock=clock, seed=args.seed, prompt=_prompt)
+    recorder = live = None
+    out = sys.stdout
+    try:
+        recorder = Recorder(record)
+        recorder.add_metadata("run", {
+            "software": f"whirl-rig {__version__}", "plan": plan.name, "plan_file": plan.source,
+            "rig": rig.name, "rig_file": str(rig.get("_source", "")), "backend": args.backend,
+            "fast": str(bool(args.fast)).lower(), "seed": "" if args.seed is None else str(args.seed),
+            "command": " ".join(sys.argv), "started": datetime.now().isoformat(timespec="seconds"),
+            "clock": type(clock).__name__, "tick_s": str(plan.tick_s)})
+        recorder.add_attachment("rig.yaml", yaml.safe_dump(rig.to_dict(), sort_keys=False), "application/yaml")
+        recorder.add_attachment("plan.yaml", yaml.safe_dump(plan.to_dict(), sort_keys=False), "application/yaml")
+        try:
+            recorder.add_attachment("plan_source.yaml", plan_path(args.plan).read_text(encoding="utf-8"),
+                                    "application/yaml")
+        except (OSError, ConfigError):
+            pass
+        if args.rrd:
+            from ..live import LiveView
+
+            live = LiveView.to_rrd(args.rrd, v_range_m_s=(min(plan.speeds_m_s) - 1, plan.max_speed_m_s + 1))
+        elif viewer:
+            from ..live import LiveView
+
+            live = LiveView.spawn(v_range_m_s=(min(plan.speeds_m_s) - 1, plan.max_speed_m_s + 1))
+
+        op_kind = args.operator or ("stdin" if (real_time and sys.stdin is not None and sys.stdin.isatty()) else "auto")
+        if op_kind == "stdin":
+            operator = StdinOperator()
+        elif op_kind == "auto":
+            operator = ScriptedOperator(clock, script, auto_ack_s=3.0)
+        else:
+            operator = ScriptedOperator(clock, script) if script else NullOperator()
+        holder["operator"] = operator
+        every = args.status_every if args.status_every is not None else (1.0 if real_time else 10.0)
+        display = StatusDisplay(out, every_s=every, verbose=args.verbose)
+        manual = str(devs.urls.get("tunnel", "")).startswith("manual://")
+        machine = ProcedureMachine(plan, manual_tunnel=manual)
+        runner = Runner(machine, devs, clock=clock, speed_loop=_speed_loop(devs), recorder=recorder, live=live,
+                        assessor=Assessor(plan, rotation=rig.operating.rotation,
+                                          air_density_kg_m3=rig.air.density_kg_m3),
+                        predictor=lambda cmd: predict_summary(rig, cmd), operator=operator, display=display,
+                        pace=pace, max_duration_s=args.max_duration)
+        display.message(f"whirl run: plan {plan.name} ({len(plan.steps)} steps, {plan.speeds_m_s[0]:g}-"
+                        f"{plan.max_speed_m_s:g} m/s at {plan.rotor_speed_rpm:g} rpm) on rig {rig.name}, "
+                        f"backend {args.backend}{' (fast, simulated time)' if args.fast else ''}; "
+                        f"recording {record}")
+        previous = signal.getsignal(signal.SIGTERM)
+
+        def _sigterm(signum, frame):          # a `kill` goes SAFE like Ctrl-C
+            raise KeyboardInterrupt
+
+        try:
+            signal.signal(signal.SIGTERM, _sigterm)
+        except ValueError:                    # not the main thread (tests): no handler
+            previous = None
+        try:
+            result = runner.run()
+        finally:
+            if previous is not None:
+                signal.signal(signal.SIGTERM, previous)
+    finally:
+        if recorder is not None and recorder.is_open:
+            recorder.close()
+        if live is not None:
+            live.close()
+        devs.close()
+
+    _print_steps(result, out)
+    s = result.summary()
+    print(f"\nwhirl run: {result.outcome.upper()} after {result.duration_s:.1f} s of run time "
+          f"({result.wall_s:.1f} s wall, x{result.sim_speedup:.1f}); {len(result.assessments)} steps assessed; "
+          f"{s['samples']} samples recorded, {s['lost']} lost; recording {record}", file=out)
+    if args.rrd:
+        print(f"live-view stream saved to {args.rrd} (open with: rerun {args.rrd})", file=out)
+    if result.exit_code != 0:
+        where = "" if result.trip is None else f" (trip-to-motor-command {1000 * (result.trip_to_motor_s or 0):.0f} ms)"
+        print(f"whirl run: rig SAFE: {result.reason}{where}. Bring the tunnel to its minimum if it is not "
+              f"already; the recording is closed and complete.", file=sys.stderr)
+    if args.json:
+        print(json.dumps(s | {"steps": [a.to_json() for a in result.assessments]}, default=str))
+    return int(result.exit_code)

@@ -1,0 +1,417 @@
+"""The procedure state machine on its own: no devices, no threads, no sleeps."""
+
+from __future__ import annotations
+
+import pytest
+from fakerig import fake_prediction
+from world import World, drive, small_plan, transitions
+
+from whirlrig.procedures.commands import (ComputePrediction, Excite, Finish, MotorOff, Observations, Prompt,
+                                          RequestAssessment, SetRotorSpeed, SetTunnelSpeed, StopHeartbeat,
+                                          TunnelToMinimum)
+from whirlrig.procedures.events import EventKind, ExitCode
+from whirlrig.procedures.machine import (RESUME_TARGET, SKIPPABLE, TRANSITIONS, IllegalTransition,
+                                         ProcedureMachine, State, check_transition)
+from whirlrig.rig.clock import NS_PER_S
+
+S = State
+SEEN: set = set()          # transitions observed across this module's scenarios (checked at the end)
+
+
+def run_machine(plan=None, world=None, until_s=600.0, **mkw):
+    plan = plan or small_plan()
+    m = ProcedureMachine(plan, **mkw)
+    w = world or World(plan)
+    cmds = drive(m, w, until_s)
+    SEEN.update(transitions(m))
+    return m, w, cmds
+
+
+def all_commands(cmds):
+    return [c for _, cs in cmds for c in cs]
+
+
+# ---------------------------------------------------------------------------------------- the table
+
+def test_transition_table_is_data_and_consistent():
+    assert set(TRANSITIONS) == set(State)
+    for s, targets in TRANSITIONS.items():
+        assert all(isinstance(t, State) for t in targets)
+        if s not in (S.DONE, S.SAFE):
+            assert S.SAFE in targets, f"{s} must reach SAFE (trip or abort from any state)"
+    assert TRANSITIONS[S.DONE] == frozenset() and TRANSITIONS[S.SAFE] == frozenset()
+    assert set(RESUME_TARGET.values()) <= TRANSITIONS[S.PAUSED]
+    for s in RESUME_TARGET:
+        assert S.PAUSED in TRANSITIONS[s]
+    for s in SKIPPABLE:
+        assert S.SET_SPEED in TRANSITIONS[s] and S.SPIN_DOWN in TRANSITIONS[s]
+
+
+@pytest.mark.parametrize("source,target", [(S.IDLE, S.ACQUIRE), (S.DONE, S.IDLE), (S.SAFE, S.SPIN_UP),
+                                           (S.PREFLIGHT, S.SET_SPEED), (S.SPIN_DOWN, S.SET_SPEED)])
+def test_illegal_transition_raises_named_error(source, target):
+    with pytest.raises(IllegalTransition) as err:
+        check_transition(source, target)
+    assert f"{source.value} -> {target.value}" in str(err.value)
+    assert err.value.source is source and err.value.target is target
+
+
+def test_machine_refuses_an_illegal_transition_internally():
+    m = ProcedureMachine(small_plan())
+    with pytest.raises(IllegalTransition):
+        m._go(S.ACQUIRE, "test")
+    assert m.state is S.IDLE
+
+
+def test_time_must_not_go_backwards():
+    m = ProcedureMachine(small_plan())
+    m.tick(10, Observations())
+    with pytest.raises(ValueError, match="backwards"):
+        m.tick(5, Observations())
+
+
+# ---------------------------------------------------------------------------------------- the campaign
+
+def test_first_ticks_are_messages_like_a_bluesky_plan():
+    plan = small_plan()
+    m = ProcedureMachine(plan)
+    w = World(plan)
+    first = m.tick(0, w.obs(0))
+    assert first == [ComputePrediction(v_m_s=(8.0, 11.0), rpm=2000.0)]
+    w.apply(0, first)
+    second = m.tick(20_000_000, w.obs(20_000_000))
+    assert second == [SetRotorSpeed(2000.0)]
+    assert m.state is S.SPIN_UP
+
+
+def test_full_campaign_runs_every_step_and_ends_done():
+    plan = small_plan()
+    m, w, cmds = run_machine(plan)
+    assert m.state is S.DONE and m.exit_code == ExitCode.DONE and m.outcome == "done"
+    c = all_commands(cmds)
+    assert [x.v_m_s for x in c if isinstance(x, SetTunnelSpeed)] == [9.0, 9.5, 10.0]
+    assert sum(isinstance(x, Excite) for x in c) == 3
+    reqs = [x for x in c if isinstance(x, RequestAssessment)]
+    assert [r.step_index for r in reqs] == [0, 1, 2]
+    for r in reqs:                                   # each window is the dwell, from the tap on
+        assert (r.t1_ns - r.t0_ns) / NS_PER_S == pytest.approx(plan.steps[0].dwell_s, abs=0.03)
+    assert isinstance(c[-1], Finish) and c[-1].exit_code == 0
+    order = [type(x) for x in c[-4:]]
+    assert order == [TunnelToMinimum, MotorOff, StopHeartbeat, Finish] or MotorOff in order
+    seq = [s for _, s in transitions(m)]
+    assert seq[:3] == ["PREFLIGHT", "SPIN_UP", "SET_SPEED"] and seq[-2:] == ["SPIN_DOWN", "DONE"]
+    assert seq.count("ASSESS") == 3
+    assert len(m.assessments) == 3
+
+
+def test_settle_needs_the_settle_time_in_band_and_restarts_when_the_tunnel_leaves_it():
+    plan = small_plan("tunnel.settle_time_s=2")
+    m = ProcedureMachine(plan)
+    w = World(plan)
+    # a gust: 9.5 m/s measured for 0.3 s while settling at 9.0
+    drive(m, w, 600, stop=lambda mm: mm.state is S.SETTLE)
+    t_settle = m._now / NS_PER_S
+    w.overrides["tunnel_speed_m_s"] = (t_settle + 1.0, 9.5)
+    drive_from = m._now
+    k = 0
+    while m.state is S.SETTLE:
+        k += 1
+        now = drive_from + k * 20_000_000
+        if now / NS_PER_S > t_settle + 1.3:
+            w.overrides.pop("tunnel_speed_m_s", None)
+        w.apply(now, m.tick(now, w.obs(now)))
+    t_excite = m._now / NS_PER_S
+    assert t_excite - (t_settle + 1.3) == pytest.approx(2.0, abs=0.05)    # restarted after the gust
+    assert any("settle restarted" in e.message for e in m.events)
+
+
+def test_hold_repeats_a_step_whose_damping_is_uncertain_then_goes_on():
+    plan = small_plan("acquisition.max_holds=1")
+    m, w, cmds = run_machine(plan, World(plan, zeta_std=0.05))
+    reqs = [x for x in all_commands(cmds) if isinstance(x, RequestAssessment)]
+    assert [r.step_index for r in reqs] == [0, 0, 1, 1, 2, 2]
+    decisions = [e.data["decision"] for e in m.events if e.kind is EventKind.DECISION]
+    assert decisions == ["hold", "go"] * 3
+    assert (S.ASSESS.value, S.EXCITE.value) in transitions(m)
+    assert m.state is S.DONE
+
+
+def test_stop_decision_when_the_next_step_passes_the_v_crit_margin():
+    # predicted V_crit 9.8 m/s, margin -0.5: 9.5 is allowed, 10.0 is not (9.8 - 10.0 = -0.2 > -0.5 ... allowed);
+    # with margin +0.0 the step 10.0 leaves -0.2 < 0: stop before it
+    plan = small_plan("limits.margin_predicted_v_crit_m_s=0.0", "limits.margin_extrapolated_v_crit_m_s=null")
+    m, w, cmds = run_machine(plan, World(plan, prediction=fake_prediction(9.8)))
+    assert m.state is S.DONE and m.exit_code == 0
+    assert [x.v_m_s for x in all_commands(cmds) if isinstance(x, SetTunnelSpeed)] == [9.0, 9.5]
+    stop = [e for e in m.events if e.kind is EventKind.DECISION and e.data["decision"] == "stop"]
+    assert len(stop) == 1 and "predicted V_crit 9.80" in stop[0].message
+
+
+def test_operator_tap_prompts_and_waits_for_ack():
+    plan = small_plan("acquisition.excitation.kind=operator_tap")
+    w = World(plan)
+    m = ProcedureMachine(plan)
+    drive(m, w, 600, stop=lambda mm: mm.state is S.EXCITE)
+    prompts = [c for _, c in w.commands if isinstance(c, Prompt)]
+    assert len(prompts) == 1 and "Tap the pylon" in prompts[0].text
+    t = m._now / NS_PER_S
+    for k in range(1, 100):                       # nobody answers for 2 s: still exciting
+        now = m._now + 20_000_000
+        w.apply(now, m.tick(now, w.obs(now)))
+    assert m.state is S.EXCITE
+    w.operator.append((t + 2.5, "tapped"))        # an alias of ack
+    drive(m, w, 600, stop=lambda mm: mm.state is S.ACQUIRE)
+    assert m.state is S.ACQUIRE
+    SEEN.update(transitions(m))
+
+
+def test_operator_tap_prompt_times_out_to_ambient():
+    plan = small_plan("acquisition.excitation.kind=operator_tap", "acquisition.excitation.prompt_timeout_s=3")
+    m, w, _ = run_machine(plan)
+    assert m.state is S.DONE
+    assert sum("acquiring ambient" in e.message for e in m.events) == 3
+
+
+def test_manual_tunnel_prompts_at_every_step_and_on_safe():
+    plan = small_plan()
+    w = World(plan)
+    w.operator.append((12.0, "abort"))
+    m, w, cmds = run_machine(plan, w, manual_tunnel=True)
+    texts = [c.text for c in all_commands(cmds) if isinstance(c, Prompt)]
+    assert any("Set the tunnel to 9.00 m/s" in t for t in texts)
+    assert any(t.startswith("SAFE: bring the tunnel down") for t in texts)
+
+
+# ---------------------------------------------------------------------------------------- operator
+
+@pytest.mark.parametrize("state", [S.SPIN_UP, S.SET_SPEED, S.SETTLE, S.EXCITE, S.ACQUIRE, S.ASSESS])
+def test_pause_holds_the_rig_and_resume_returns_per_the_table(state):
+    plan = small_plan()
+    m = ProcedureMachine(plan)
+    w = World(plan, assess_delay_ticks=5)
+    drive(m, w, 600, stop=lambda mm: mm.state is state)
+    t = m._now / NS_PER_S
+    w.operator += [(t + 0.001, "pause"), (t + 5.0, "resume")]
+    n_before = len(w.commands)
+    drive_until = m._now
+    for k in range(1, 200):          # 4 s paused
+        now = drive_until + k * 20_000_000
+        w.apply(now, m.tick(now, w.obs(now)))
+    assert m.state is S.PAUSED
+    new = [c for _, c in w.commands[n_before:]]
+    assert not any(isinstance(c, (SetTunnelSpeed, SetRotorSpeed, MotorOff, TunnelToMinimum, Excite)) for c in new), \
+        "the rig holds its condition while paused"
+    drive(m, w, 600, stop=lambda mm: mm.state is not S.PAUSED)
+    assert (S.PAUSED.value, RESUME_TARGET[state].value) in transitions(m)
+    drive(m, w, 600)
+    assert m.state is S.DONE
+    SEEN.update(transitions(m))
+    ops = [e for e in m.events if e.kind is EventKind.OPERATOR]
+    assert [e.data["word"] for e in ops] == ["pause", "resume"] and all(e.data["accepted"] for e in ops)
+
+
+def test_resume_after_pause_in_acquire_takes_a_new_window():
+    plan = small_plan()
+    m = ProcedureMachine(plan)
+    w = World(plan)
+    drive(m, w, 600, stop=lambda mm: mm.state is S.ACQUIRE)
+    t = m._now / NS_PER_S
+    w.operator += [(t + 1.0, "pause"), (t + 3.0, "resume")]
+    drive(m, w, 600)
+    req0 = [c for _, c in w.commands if isinstance(c, RequestAssessment) and c.step_index == 0]
+    assert len(req0) == 1 and req0[0].t0_ns / NS_PER_S > t + 3.0     # the window starts after the resume
+
+
+@pytest.mark.parametrize("state", sorted(SKIPPABLE - {S.PAUSED}, key=lambda s: s.value))
+def test_skip_goes_to_the_next_step(state):
+    plan = small_plan()
+    m = ProcedureMachine(plan)
+    w = World(plan, assess_delay_ticks=3)
+    drive(m, w, 600, stop=lambda mm: mm.state is state and mm.step_index == 0)
+    w.operator.append((m._now / NS_PER_S, "skip"))
+    drive(m, w, 600, stop=lambda mm: mm.step_index == 1)
+    assert (state.value, S.SET_SPEED.value) in transitions(m) and m.step_index == 1
+    drive(m, w, 600)
+    SEEN.update(transitions(m))
+    reqs = [c.step_index for _, c in w.commands if isinstance(c, RequestAssessment)]
+    assert reqs.count(0) == (1 if state is S.ASSESS else 0) and reqs.count(1) == 1
+
+
+@pytest.mark.parametrize("state", sorted(SKIPPABLE - {S.PAUSED}, key=lambda s: s.value))
+def test_skip_of_the_last_step_spins_down(state):
+    plan = small_plan()
+    m = ProcedureMachine(plan)
+    w = World(plan, assess_delay_ticks=3)
+    drive(m, w, 600, stop=lambda mm: mm.state is state and mm.step_index == 2)
+    w.operator.append((m._now / NS_PER_S, "skip"))
+    drive(m, w, 600)
+    SEEN.update(transitions(m))
+    assert (state.value, S.SPIN_DOWN.value) in transitions(m) or state is S.ASSESS
+    assert m.state is S.DONE
+
+
+def test_skip_the_last_step_and_skip_while_paused():
+    plan = small_plan()
+    m = ProcedureMachine(plan)
+    w = World(plan)
+    drive(m, w, 600, stop=lambda mm: mm.state is S.SETTLE and mm.step_index == 2)
+    t = m._now / NS_PER_S
+    w.operator += [(t, "pause"), (t + 1, "skip")]
+    drive(m, w, 600)
+    assert (S.PAUSED.value, S.SPIN_DOWN.value) in transitions(m)
+    assert m.state is S.DONE
+    SEEN.update(transitions(m))
+    # skipping while paused at step 0 goes to step 1
+    m = ProcedureMachine(plan)
+    w = World(plan)
+    drive(m, w, 600, stop=lambda mm: mm.state is S.ACQUIRE)
+    t = m._now / NS_PER_S
+    w.operator += [(t, "pause"), (t + 1, "skip")]
+    drive(m, w, 600, stop=lambda mm: mm.step_index == 1)
+    assert (S.PAUSED.value, S.SET_SPEED.value) in transitions(m)
+    drive(m, w, 600)
+    SEEN.update(transitions(m))
+
+
+@pytest.mark.parametrize("state", [S.IDLE, S.PREFLIGHT, S.SPIN_UP, S.SET_SPEED, S.SETTLE, S.EXCITE, S.ACQUIRE,
+                                   S.ASSESS, S.PAUSED, S.SPIN_DOWN])
+def test_abort_from_any_state_goes_safe_motor_first(state):
+    plan = small_plan()
+    m = ProcedureMachine(plan)
+    w = World(plan, assess_delay_ticks=3, lag_s=1.0)
+    if state is S.IDLE:
+        w.operator.append((0.0, "abort"))
+    elif state is S.PAUSED:
+        drive(m, w, 600, stop=lambda mm: mm.state is S.SETTLE)
+        w.operator.append((m._now / NS_PER_S, "pause"))
+        drive(m, w, 600, stop=lambda mm: mm.state is S.PAUSED)
+        w.operator.append((m._now / NS_PER_S + 0.5, "abort"))
+    else:
+        drive(m, w, 600, stop=lambda mm: mm.state is state)
+        w.operator.append((m._now / NS_PER_S, "abort"))
+    cmds = drive(m, w, 600)
+    SEEN.update(transitions(m))
+    assert m.state is S.SAFE and m.exit_code == ExitCode.ABORTED and m.outcome == "aborted"
+    assert m.reason == "operator abort"
+    safe_tick = next(cs for _, cs in cmds if any(isinstance(c, MotorOff) for c in cs))
+    assert isinstance(safe_tick[0], MotorOff)
+    assert any(isinstance(c, TunnelToMinimum) for c in safe_tick)
+    assert isinstance(all_commands(cmds)[-1], Finish)
+
+
+def test_operator_words_rejected_where_they_do_not_apply():
+    plan = small_plan()
+    m = ProcedureMachine(plan)
+    w = World(plan)
+    w.operator += [(0.0, "pause"), (0.0, "resume"), (0.0, "launch"), (0.0, "skip"), (0.0, "ack")]
+    drive(m, w, 0.1)
+    rej = [e for e in m.events if e.kind is EventKind.OPERATOR and not e.data["accepted"]]
+    assert len(rej) == 5
+    assert "unknown command" in rej[2].message
+
+
+# ---------------------------------------------------------------------------------------- failures
+
+def test_preflight_waits_then_trips_with_every_problem_named():
+    plan = small_plan()
+    w = World(plan)
+    w.recording_open = False
+    w.overrides["devices_alive"] = (0.0, {"pwm": True, "tach": False, "accel": True, "tunnel": True})
+    m, w, cmds = run_machine(plan, w)
+    assert m.state is S.SAFE and m.trip.interlock == "preflight"
+    assert "recording not open" in m.reason and "device 'tach' not alive" in m.reason
+    t_trip = m.trip.t_ns / NS_PER_S
+    assert t_trip == pytest.approx(plan.preflight_timeout_s, abs=0.05)
+    assert not any(isinstance(c, SetRotorSpeed) for c in all_commands(cmds))
+
+
+def test_preflight_fails_when_the_prediction_fails():
+    plan = small_plan()
+    w = World(plan)
+    w.prediction_obj = None
+    w.overrides["prediction_error"] = (0.0, "ModelError: flexible model not available")
+    m, _, _ = run_machine(plan, w)
+    assert m.state is S.SAFE and "prediction failed" in m.reason
+
+
+def test_spin_up_timeout_trips():
+    plan = small_plan("rotor.spin_up_timeout_s=5")
+    w = World(plan, lag_s=100.0)                 # the rotor never gets there
+    m, _, _ = run_machine(plan, w)
+    assert m.trip.interlock == "spin_up_timeout" and "did not reach 2000" in m.reason
+
+
+def test_settle_timeout_trips():
+    plan = small_plan("tunnel.settle_timeout_s=10")
+    w = World(plan)
+    w.overrides["tunnel_speed_m_s"] = (0.0, 3.0)     # the tunnel is stuck at 3 m/s
+    m, _, _ = run_machine(plan, w)
+    assert m.trip.interlock == "settle_timeout" and "did not settle at 9 m/s" in m.reason
+
+
+def test_spin_down_timeout_trips():
+    plan = small_plan("safety.rest_timeout_s=5")
+    w = World(plan)
+    m = ProcedureMachine(plan)
+    drive(m, w, 600, stop=lambda mm: mm.state is S.SPIN_DOWN)
+    w.overrides["rpm"] = (m._now / NS_PER_S, 1500.0)     # windmilling, never stops
+    w.overrides["tach_state"] = (m._now / NS_PER_S, "ok")
+    drive(m, w, 600)
+    SEEN.update(transitions(m))
+    assert m.state is S.SAFE and m.trip.interlock == "spin_down_timeout"
+
+
+def test_assessment_timeout_counts_as_a_failed_identification():
+    plan = small_plan("safety.assess_timeout_s=2", "acquisition.max_holds=0")
+    w = World(plan, assess_delay_ticks=10 ** 9)      # the analysis never answers
+    m, _, _ = run_machine(plan, w)
+    assert m.state is S.DONE
+    assert all("no assessment within 2 s" in a.error for a in m.assessments) and len(m.assessments) == 3
+
+
+def test_safe_waits_for_rest_then_finishes_with_heartbeat_stopped_after_the_ramp():
+    plan = small_plan()
+    w = World(plan)
+    w.operator.append((20.0, "abort"))
+    m, w, cmds = run_machine(plan, w)
+    t_off = next(t for t, cs in cmds if any(isinstance(c, MotorOff) for c in cs))
+    t_hb = next(t for t, cs in cmds if any(isinstance(c, StopHeartbeat) for c in cs))
+    assert (t_hb - t_off) / NS_PER_S == pytest.approx(plan.motor_ramp_down_s, abs=0.03)
+    t_fin = next(t for t, cs in cmds if any(isinstance(c, Finish) for c in cs))
+    assert t_fin >= t_hb
+
+
+def test_runs_are_deterministic():
+    def once():
+        plan = small_plan()
+        w = World(plan)
+        w.operator += [(15.0, "pause"), (17.0, "resume")]
+        m, _, _ = run_machine(plan, w)
+        return [(e.t_ns, e.kind, e.message) for e in m.events]
+
+    assert once() == once()
+
+
+def test_every_event_has_time_kind_and_reason():
+    plan = small_plan()
+    w = World(plan)
+    w.operator.append((12.0, "abort"))
+    m, _, _ = run_machine(plan, w)
+    kinds = {e.kind for e in m.events}
+    assert {EventKind.TRANSITION, EventKind.COMMAND, EventKind.OPERATOR, EventKind.ASSESSMENT,
+            EventKind.DECISION, EventKind.INTERLOCK} - kinds == {EventKind.INTERLOCK}
+    for e in m.events:
+        assert e.t_ns >= 0 and e.message
+        if e.kind is EventKind.TRANSITION:
+            assert e.data["reason"]
+    ts = [e.t_ns for e in m.events]
+    assert ts == sorted(ts)
+
+
+def test_zz_every_transition_of_the_table_was_exercised():
+    """Runs last in this module: the scenarios above together took every legal transition."""
+    # the trips (every state -> SAFE by an interlock) are covered in test_interlocks.py; the
+    # remaining ones must have been seen here
+    legal = {(a.value, b.value) for a, bs in TRANSITIONS.items() for b in bs}
+    missing = legal - SEEN
+    assert not missing, f"transitions never taken: {sorted(missing)}"

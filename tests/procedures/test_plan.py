@@ -1,0 +1,98 @@
+"""The test plan: schema, loading, ranges and lists, per-step overrides, clear errors."""
+
+from __future__ import annotations
+
+import copy
+
+import pytest
+
+from whirlrig.procedures.plan import load_plan, plan_from_dict
+from whirlrig.rig.config import load_rig, load_yaml
+from whirlrig.rig.errors import ConfigError
+from whirlrig.procedures.plan import plan_path
+
+
+@pytest.fixture(scope="module")
+def raw():
+    return load_yaml(plan_path("demonstrator"))
+
+
+def test_demonstrator_plan_is_the_thesis_campaign():
+    plan = load_plan("demonstrator")
+    assert plan.rotor_speed_rpm == 2000.0                                     # Chapter 4
+    assert plan.speeds_m_s == [7.0 + 0.5 * i for i in range(13)]              # 7 to 13 m/s (Section 4.3)
+    assert plan.max_speed_m_s == 13.0
+    assert all(s.excitation.kind == "sim_tap" and s.dwell_s == 30.0 for s in plan.steps)
+    assert plan.limits.rpm_band_rpm == (1950.0, 2050.0) and plan.limits.overspeed_rpm == 2300.0
+    assert plan.limits.margin_predicted_v_crit_m_s == -0.5
+    assert plan.limits.damping_reset_ratio == pytest.approx(0.004)           # default: min + 0.2 %
+    assert plan.tick_s == 0.02
+    assert plan.to_dict()["name"] == "demonstrator"
+
+
+def test_rotor_speed_from_the_rig_when_null(raw):
+    d = copy.deepcopy(raw)
+    d["rotor"]["speed_rpm"] = None
+    rig = load_rig("flexible_pylon", ["operating.rotor_speed_rpm=2010"])
+    assert plan_from_dict(d, "p.yaml", rig=rig).rotor_speed_rpm == 2010.0
+    with pytest.raises(ConfigError, match="rotor.speed_rpm"):
+        plan_from_dict(d, "p.yaml")
+
+
+def test_steps_as_a_list_with_per_step_overrides(raw):
+    d = copy.deepcopy(raw)
+    d["tunnel"]["steps"] = {"speeds_m_s": [8.0, 10.0, 11.0]}
+    d["steps"] = [{"v_m_s": 11.0, "dwell_s": 60.0, "excitation": {"kind": "operator_tap", "taps": 2,
+                                                                  "interval_s": 20.0}},
+                  {"v_m_s": 8.0, "settle_time_s": 1.0}]
+    plan = plan_from_dict(d, "p.yaml")
+    s8, s10, s11 = plan.steps
+    assert (s8.v_m_s, s8.settle_time_s, s8.dwell_s) == (8.0, 1.0, 30.0)
+    assert s10.excitation.kind == "sim_tap" and s10.settle_time_s == 5.0
+    assert (s11.dwell_s, s11.excitation.kind, s11.excitation.taps, s11.excitation.interval_s) == (60.0, "operator_tap", 2, 20.0)
+    assert s11.excitation.impulse_N_m_s == s10.excitation.impulse_N_m_s          # not named: the plan's
+
+
+def test_command_line_overrides_name_the_plan_keys():
+    plan = load_plan("demonstrator", ["limits.min_damping_ratio=0.003", "tunnel.steps.range.step_m_s=1.0"])
+    assert plan.limits.min_damping_ratio == 0.003 and plan.speeds_m_s == [7.0, 8.0, 9.0, 10.0, 11.0, 12.0, 13.0]
+    with pytest.raises(ConfigError) as err:
+        load_plan("demonstrator", ["limits.accel_peak_rad_s2=-3"])
+    msg = str(err.value)
+    assert "limits.accel_peak_rad_s2" in msg and "positive" in msg and "-3" in msg and "plan.limits" in msg
+
+
+@pytest.mark.parametrize("edit,key,words", [
+    (lambda d: d["tunnel"]["steps"].update(speeds_m_s=[7.0]), "tunnel.steps", "exactly one of"),
+    (lambda d: d["tunnel"]["steps"].pop("range"), "tunnel.steps", "exactly one of"),
+    (lambda d: d["limits"].update(rpm_band_rpm=[2100, 2200]), "limits.rpm_band_rpm", "containing the rotor speed"),
+    (lambda d: d["limits"].update(overspeed_rpm=2040), "limits.overspeed_rpm", "above the rpm band"),
+    (lambda d: d["limits"].update(accel_peak_rad_s2=1.0), "limits.accel_peak_rad_s2", "a peak >= accel_rms"),
+    (lambda d: d["rotor"].update(tolerance_rpm=80), "rotor.tolerance_rpm", "inside the rpm band"),
+    (lambda d: d["acquisition"]["excitation"].update(kind="hammer"), "acquisition.excitation.kind", "one of"),
+    (lambda d: d["limits"].update(accel_rms_rad_s=4), "limits.accel_rms_rad_s", "did you mean 'accel_rms_rad_s2'"),
+    (lambda d: d.update(steps=[{"v_m_s": 7.25}]), "steps[0].v_m_s", "one of the tunnel steps"),
+    (lambda d: d["tunnel"]["steps"]["range"].update(stop_m_s=5.0), "tunnel.steps.range.stop_m_s", "start_m_s"),
+    (lambda d: d["acquisition"]["excitation"].update(taps=3, interval_s=15.0), "acquisition.excitation.interval_s",
+     "fit in the dwell"),
+    (lambda d: d["limits"].update(min_damping_ratio=0.5), "limits.min_damping_ratio", "in [-0.05, 0.2]"),
+])
+def test_bad_plans_name_file_key_and_expectation(raw, edit, key, words):
+    d = copy.deepcopy(raw)
+    edit(d)
+    with pytest.raises(ConfigError) as err:
+        plan_from_dict(d, "my_plan.yaml")
+    assert err.value.file.startswith("my_plan.yaml") and err.value.key == key
+    assert words in str(err.value)
+
+
+def test_steps_beyond_the_rigs_operating_range_are_refused(raw):
+    rig = load_rig("flexible_pylon", ["operating.free_stream_max_m_s=12.0"])
+    with pytest.raises(ConfigError) as err:
+        plan_from_dict(copy.deepcopy(raw), "p.yaml", rig=rig)
+    assert err.value.key == "tunnel.steps[11]" and "operating range" in str(err.value)
+
+
+def test_unknown_plan_file():
+    with pytest.raises(ConfigError, match="packaged plan name"):
+        load_plan("no_such_plan")

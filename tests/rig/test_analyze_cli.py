@@ -1,0 +1,317 @@
+"""``whirl analyze`` on recordings of the simulated rig (the digital twin), finished and crashed.
+
+The recordings are made here with the simulated devices (``open_rig_devices(backend="sim")``),
+the project's :class:`Recorder`, the PI speed loop and the procedure's own assessor, scripted step
+by step (tunnel speed, settle, tap, acquisition window), so the test does not depend on the plan
+format: the files hold what ``whirl run --record`` writes (sample channels, ``/procedure/windows``,
+``/procedure/state``, ``/procedure/assessment``, the rig and plan as attachments).
+
+The twin's truth is its own state matrix: the identified modes are checked against the twin's
+eigenvalues at the measured speed and rpm, the extrapolated V_crit against the flutter speed of the
+twin's model (the rigid-blade model of the rig, ``sim.flexible_blades: false``).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import shutil
+from contextlib import redirect_stdout
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import yaml
+
+from whirlrig.rig.cli import main
+
+V_STEPS = (7.0, 8.0, 9.0, 10.0)
+RPM = 2000.0
+TAP_N_M_S = 0.01          # a firm tap: ~2.5 deg pylon-tip amplitude (the demonstrator plan uses 0.004)
+PLAN = {"name": "analyze-test", "acquisition": {"method": "auto", "band_hz": [0.8, 6.0]}}
+
+
+def _clean(x):
+    if isinstance(x, dict):
+        return {k: _clean(v) for k, v in x.items() if v is not None and not str(k).startswith("_")}
+    if isinstance(x, list):
+        return [_clean(v) for v in x]
+    return x
+
+
+def scripted_run(path, rig, steps, *, tap=TAP_N_M_S, settle_s=20.0, dwell_s=20.0, plan=None, assess=False,
+                 crash=None, seed=3):
+    """Run ``steps`` [(V m/s, rpm)] on the twin and record them like ``whirl run --record``.
+
+    ``crash=(step, seconds, path)``: copy the file as it is on disk ``seconds`` into that step's
+    acquisition (no close, no flush: what a killed process leaves) plus a torn partial record.
+    Returns the twin (its truth) and the resolved rig.
+    """
+    from whirlrig.drivers.rigset import open_rig_devices
+    from whirlrig.drivers.speed_control import RotorSpeedControl, duty_map_from_motor
+    from whirlrig.procedures.assess import Assessor
+    from whirlrig.procedures.commands import RequestAssessment
+    from whirlrig.rig.acquisition import AcquisitionBus, WindowBuffer
+    from whirlrig.rig.recording import PROCEDURE_TOPICS, Recorder
+
+    devs = open_rig_devices(rig, "sim", seed=seed)
+    bus = AcquisitionBus()
+    bus.describe("tach.rpm", devs.tach.NAMES)
+    bus.describe("tunnel", devs.tunnel.NAMES)
+    bus.describe("pwm.status", devs.pwm.STATUS_NAMES)
+    rec = Recorder(path, fields=bus.fields)
+    bus.subscribe(rec, name="recorder")
+    buf = WindowBuffer(dwell_s + 10.0)
+    bus.subscribe(buf, name="windows")
+    rec.add_attachment("rig.yaml", yaml.safe_dump(_clean(rig.to_dict()), sort_keys=False), "application/yaml")
+    if plan is not None:
+        rec.add_attachment("plan.yaml", yaml.safe_dump(plan), "application/yaml")
+    assessor = Assessor(SimpleNamespace(method="auto", band_hz=(plan or PLAN)["acquisition"]["band_hz"],
+                                        rotor_speed_rpm=RPM), str(rig.operating.rotation)) if assess else None
+    for d in (devs.pwm, devs.tach, devs.accel, devs.tunnel):
+        d.open()
+    clk = devs.clock
+    loop = RotorSpeedControl(devs.pwm, devs.tach, clk, feedforward=duty_map_from_motor(devs.twin.motor_constants, 24.0))
+    spinning = False
+
+    def run_for(seconds, crash_at=None):
+        for k in range(int(round(seconds / 0.02))):
+            clk.sleep(0.02)
+            bus.publish_many(devs.poll())
+            if spinning:
+                loop.update()
+            rec.tick(clk.now_ns())
+            if crash_at is not None and k == int(round(crash_at[1] / 0.02)):
+                data = Path(path).read_bytes()
+                Path(crash_at[2]).write_bytes(data + b"\x05\x40\x00\x00\x00\x00\x00\x00\x00\x01\x02")
+
+    run_for(1.0)
+    for i, (v, rpm) in enumerate(steps):
+        if rpm > 0:
+            if not spinning:
+                loop.start(rpm)
+                spinning = True
+            else:
+                loop.set_target(rpm)
+        if v > 0:
+            devs.tunnel.set_speed(v)
+        run_for(settle_s if (v > 0 or rpm > 0) else 2.0)
+        rec.write_json(PROCEDURE_TOPICS["state"], clk.now_ns(), {"state": "ACQUIRE", "from": "EXCITE", "step": i})
+        devs.twin.tap(tap, tap)
+        t0 = clk.now_ns()
+        run_for(dwell_s, crash if (crash is not None and crash[0] == i) else None)
+        t1 = clk.now_ns()
+        rec.write_json(PROCEDURE_TOPICS["windows"], t1, {"request_id": i + 1, "step_index": i, "v_set_m_s": v,
+                                                          "t0_ns": t0, "t1_ns": t1})
+        rec.write_json(PROCEDURE_TOPICS["state"], t1, {"state": "ASSESS", "from": "ACQUIRE", "step": i})
+        if assessor is not None:
+            a = assessor(RequestAssessment(i + 1, i, v, t0, t1), buf, None)
+            rec.write_json(PROCEDURE_TOPICS["assessment"], t1, a.to_json())
+    rec.add_metadata("outcome", {"outcome": "done", "reason": "scripted test run", "final_state": "DONE"})
+    rec.close()
+    devs.close()
+    return devs.twin
+
+
+def cli(*argv) -> tuple[int, str]:
+    out = io.StringIO()
+    with redirect_stdout(out):
+        code = main([str(a) for a in argv])
+    return code, out.getvalue()
+
+
+@pytest.fixture(scope="module")
+def tunnel_run(tmp_path_factory):
+    from whirlrig.rig.config import load_rig
+
+    d = tmp_path_factory.mktemp("analyze")
+    rig = load_rig("flexible_pylon", ["sim.seed=11"])
+    twin = scripted_run(d / "tunnel.mcap", rig, [(v, RPM) for v in V_STEPS], plan=PLAN, assess=True,
+                        crash=(3, 12.0, d / "crashed.mcap"))
+    return SimpleNamespace(dir=d, path=d / "tunnel.mcap", crashed=d / "crashed.mcap", twin=twin, rig=rig)
+
+
+@pytest.fixture(scope="module")
+def analyzed(tunnel_run):
+    """One CLI run with --json and --report (the two outputs are checked by separate tests)."""
+    rep = tunnel_run.dir / "report"
+    code, out = cli("analyze", tunnel_run.path, "--rigid-blades", "--json", "--report", rep, "--html")
+    assert code == 0
+    return json.loads(out), rep
+
+
+def twin_v_crit(rig) -> float:
+    """Flutter speed of the twin's model (the rigid-blade model of the rig, nominal pylon)."""
+    from whirlrig.predictions.model import build_model, rpm_to_rad_s
+    from whirlrig.predictions.predict import predict
+
+    p = predict(build_model(rig, flexible=False), np.arange(9.0, 14.01, 0.25), rpm_to_rad_s(RPM), rpm=RPM)
+    return p.v_crit_m_s
+
+
+def test_modes_per_step_match_the_twin(tunnel_run, analyzed):
+    out, _ = analyzed
+    assert out["complete"] is True
+    assert [s["step"] for s in out["steps"]] == [0, 1, 2, 3]
+    for s, v_set in zip(out["steps"], V_STEPS):
+        assert s["v_m_s"] == pytest.approx(v_set, abs=0.1)          # measured mean, tunnel settled
+        assert s["rpm"] == pytest.approx(RPM, abs=5.0)
+        ev = tunnel_run.twin.whirl.eigenvalues(s["v_m_s"], s["rpm"])
+        ev = ev[ev.imag > 0]
+        truth = sorted((e.imag / (2 * math.pi), -e.real / abs(e)) for e in ev)     # backward (low) first
+        for tag, (f_true, z_true) in zip(("backward", "forward"), truth):
+            m = s["selected"][tag]
+            assert m is not None, (s["step"], tag, s["modes"])
+            assert m["frequency_hz"] == pytest.approx(f_true, rel=5e-3)
+            # turbulence on top of the tap biases a free-decay estimate; 25 % (or 0.25 % points)
+            assert abs(m["damping_ratio"] - z_true) < max(0.25 * z_true, 0.0025), (s["step"], tag, m, z_true)
+            p = s["predicted"][tag]
+            # the prediction is the twin's own model at the measured point: nearly its truth
+            assert p["frequency_hz"] == pytest.approx(f_true, rel=2e-3)
+            assert p["damping_ratio"] == pytest.approx(z_true, abs=5e-4)
+        # the run's own (online) result is shown next to the re-identification
+        assert s["run"] is not None and s["run"]["step_index"] == s["step"]
+        assert any(m["name"] == "backward" for m in s["run"]["modes"])
+
+
+def test_v_crit_extrapolated_and_predicted(tunnel_run, analyzed):
+    out, _ = analyzed
+    vc = out["v_crit"]
+    truth = twin_v_crit(tunnel_run.rig)
+    assert 11.0 < truth < 13.0
+    assert vc["predicted_m_s"] == pytest.approx(truth, abs=0.02)
+    assert vc["extrapolated_m_s"] is not None
+    assert abs(vc["extrapolated_m_s"] - truth) < 0.6, (vc, truth)
+    lo, hi = vc["interval_m_s"]
+    assert lo < vc["extrapolated_m_s"] < (math.inf if hi is None else hi)
+    assert vc["steps_used"] == [1, 2, 3, 4]
+    assert vc["decay_rate"]["v_crit_m_s"] is not None
+    assert vc["zimmerman_weissenburger"]["v_crit_m_s"] is not None
+    assert vc["run_extrapolated_m_s"] is not None           # the run's last assessment extrapolated too
+    assert out["band_hz"] == [0.8, 6.0]                     # the plan's band from the recording
+
+
+def test_report_files(analyzed):
+    out, rep = analyzed
+    names = {"modes_vs_speed.png", "spectrogram.png", "whirl_orbits.png", "run_overview.png", "report.md",
+             "report.html"}
+    assert names <= {p.name for p in rep.iterdir()}
+    for n in names:
+        if n.endswith(".png"):
+            data = (rep / n).read_bytes()
+            assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000, n
+    md = (rep / "report.md").read_text()
+    for n in ("modes_vs_speed.png", "spectrogram.png", "whirl_orbits.png", "run_overview.png"):
+        assert f"]({n})" in md
+    assert "extrapolated (re-identified" in md and "predicted (rigid-blade, 2000 rpm)" in md
+    assert md.count("\n| 0 |") == 1 and "| backward |" in md
+    html = (rep / "report.html").read_text()
+    assert html.count("<img ") == 4 and "<table>" in html
+
+
+def test_orbit_sense_agrees_with_whirl_tags(tunnel_run):
+    """The orbit figure's sense of motion (from the band-passed signals) against the tags."""
+    from whirlrig.rig.commands.analyze import load_recording, step_records
+    from whirlrig.rig.report import _band_angle, orbit_sense
+
+    rec = step_records(load_recording(tunnel_run.path))[0]
+    k = slice(200, 200 + 3 * 500)                              # 3 s after the tap
+    back = orbit_sense(_band_angle(rec.t_s, rec.yaw, 2.21)[k], _band_angle(rec.t_s, rec.pitch, 2.21)[k])
+    fwd = orbit_sense(_band_angle(rec.t_s, rec.yaw, 3.94)[k], _band_angle(rec.t_s, rec.pitch, 3.94)[k])
+    # ccw propeller (seen from the front): backward whirl turns clockwise (whirl_direction.py)
+    assert (back, fwd) == ("clockwise", "counter-clockwise")
+
+
+def test_unfinished_recording(tunnel_run, analyzed):
+    """A recording that was never closed: same results for the finished steps, the step being
+    acquired at the crash as an 'unfinished' window."""
+    from whirlrig.rig.recording import RecordingReader
+
+    r = RecordingReader(tunnel_run.crashed)
+    assert not r.complete
+    code, text = cli("analyze", tunnel_run.crashed, "--rigid-blades", "--json")
+    assert code == 0
+    out = json.loads(text)
+    full, _ = analyzed
+    assert out["complete"] is False and out["recovery"]["truncated_bytes"] > 0
+    steps = out["steps"]
+    assert [s["source"] for s in steps] == ["window", "window", "window", "unfinished"]
+    for a, b in zip(steps[:3], full["steps"][:3]):
+        assert a["v_m_s"] == pytest.approx(b["v_m_s"], abs=1e-9)
+        assert a["selected"]["backward"]["damping_ratio"] == pytest.approx(b["selected"]["backward"]["damping_ratio"],
+                                                                             rel=1e-9)
+    last = steps[3]
+    assert last["v_m_s"] == pytest.approx(10.0, abs=0.1)
+    assert 9.0 < last["t1_s"] - last["t0_s"] < 12.5         # about the 12 s acquired before the crash
+    assert last["selected"]["backward"] is not None
+    assert out["v_crit"]["extrapolated_m_s"] is not None
+    assert any("not finished" in n for n in out["notes"])
+
+
+# ---------------------------------------------------------------------------- small synthetic recordings
+
+def synthetic_recording(path, *, v_m_s=9.0, rpm=2000.0, rig_yaml=None, windows=True, seconds=30.0):
+    """A hand-made recording: a 2-mode whirl free decay on pitch/yaw, constant tunnel and rpm."""
+    from whirlrig.analysis.signals import SyntheticMode, free_decay
+    from whirlrig.rig.recording import PROCEDURE_TOPICS, Recorder
+    from whirlrig.rig.samples import Sample, SampleBatch
+
+    sig = free_decay([SyntheticMode(2.2, 0.012, "backward"), SyntheticMode(3.9, 0.035, "forward", 0.6)],
+                     duration_s=seconds, taps_s=(1.0,), seed=4)
+    t_ns = (np.asarray(sig.t_s) * 1e9).astype(np.int64) + 1_000_000_000
+    with Recorder(path) as rec:
+        if rig_yaml is not None:
+            rec.add_attachment("rig.yaml", rig_yaml)
+        for k in range(0, t_ns.size, 50):
+            sl = slice(k, k + 50)
+            rec.write_item(SampleBatch("accel", t_ns[sl], np.stack([sig.signals["pitch"][sl], sig.signals["yaw"][sl]], 1),
+                                       np.arange(k, k + t_ns[sl].size), ("pitch_acc_rad_s2", "yaw_acc_rad_s2")))
+            rec.write_item(SampleBatch("tunnel", t_ns[sl][:1], np.array([[v_m_s, v_m_s, 50.0, 1.225]]),
+                                       np.array([k]), ("speed_m_s", "setpoint_m_s", "dp_Pa", "density_kg_m3")))
+            rec.write_item(SampleBatch("tach.rpm", t_ns[sl][:1], np.array([[rpm]]), np.array([k]), ("rotor_speed_rpm",)))
+        if windows:
+            rec.write_json(PROCEDURE_TOPICS["windows"], int(t_ns[-1]), {"request_id": 1, "step_index": 0,
+                                                                       "v_set_m_s": v_m_s, "t0_ns": int(t_ns[0]),
+                                                                       "t1_ns": int(t_ns[-1]) + 1})
+    return path
+
+
+def test_no_rig_in_recording_then_rig_option(tmp_path):
+    p = synthetic_recording(tmp_path / "bare.mcap")
+    code, text = cli("analyze", p, "--json")
+    assert code == 0
+    out = json.loads(text)
+    assert out["v_crit"]["predicted_m_s"] is None
+    assert any("no prediction" in n and "--rig" in n for n in out["notes"])
+    s = out["steps"][0]
+    assert s["selected"]["backward"]["frequency_hz"] == pytest.approx(2.2, rel=2e-3)
+    assert s["selected"]["backward"]["damping_ratio"] == pytest.approx(0.012, rel=0.1)
+    assert out["v_crit"]["extrapolated_m_s"] is None        # one speed only
+    code, text = cli("analyze", p, "--json", "--rig", "flexible_pylon", "--rigid-blades")
+    out = json.loads(text)
+    assert code == 0 and out["rig"] == "flexible_pylon"
+    assert out["steps"][0]["predicted"]["backward"]["frequency_hz"] == pytest.approx(2.19, abs=0.05)
+
+
+def test_plateaus_without_windows_and_table_output(tmp_path):
+    p = synthetic_recording(tmp_path / "nowin.mcap", windows=False, seconds=40.0)
+    code, text = cli("analyze", p, "--no-prediction")
+    assert code == 0
+    assert "plateau" in text
+    row = next(ln for ln in text.splitlines() if "backward" in ln)
+    assert float(row.split("|")[1].split()[1]) == pytest.approx(2.2, rel=2e-3)     # f [Hz]
+    assert float(row.split("|")[1].split()[3]) == pytest.approx(1.2, rel=0.15)     # zeta [%]
+
+
+def test_bad_input_files(tmp_path, capsys):
+    assert main(["analyze", str(tmp_path / "missing.mcap")]) == 2
+    assert "cannot read" in capsys.readouterr().err
+    bad = tmp_path / "not.mcap"
+    bad.write_text("time_s,pitch\n0,1\n")
+    assert main(["analyze", str(bad)]) == 2
+    assert "not an MCAP file" in capsys.readouterr().err
+    p = synthetic_recording(tmp_path / "x.mcap")
+    assert main(["analyze", str(p), "--band", "5", "1"]) == 2
+    assert "--band" in capsys.readouterr().err

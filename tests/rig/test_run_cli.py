@@ -1,0 +1,89 @@
+"""``whirl run`` end to end on the digital twin in simulated time, and its argument handling."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from whirlrig.rig.cli import main as whirl
+from whirlrig.rig.commands.run import default_recording_path, split_overrides
+from whirlrig.rig.recording import RecordingReader, read_channels
+
+ONSET_TRIPS = {"damping", "acceleration", "margin_predicted_v_crit", "margin_extrapolated_v_crit"}
+
+# the default plan from 11 m/s with shorter windows and a 50 ms tick, so the test stays under ~40 s
+SHORT = ["--set", "plan.tunnel.steps.range.start_m_s=11.0", "--set", "plan.acquisition.dwell_s=20",
+         "--set", "plan.safety.tick_s=0.05", "--set", "plan.tunnel.settle_time_s=3"]
+
+
+def _check_dry_run(tmp_path, rc, out, rec, rrd=None):
+    assert rc == 3, out                          # SAFE by an interlock, never DONE past V_crit
+    summary = json.loads(out.strip().splitlines()[-1])
+    assert summary["outcome"] == "safe" and summary["trip"] in ONSET_TRIPS, summary
+    rd = RecordingReader(rec)
+    assert rd.complete and rd.report.truncated_bytes == 0
+    pred = json.loads(rd.attachments["prediction.json"][1])
+    vc = pred["v_crit_m_s"]
+    assert vc is not None and 10.5 < vc < 13.0
+    trip_v = summary["last_v_m_s"]
+    # the rig is stopped at the step just past (or at) the backward mode's onset
+    assert abs(trip_v - vc) <= 0.6, (trip_v, vc)
+    # never a runaway: the pylon's acceleration stayed bounded and the rotor came down
+    t, cols = rd.batch("/accel")
+    assert t.size > 0 and np.all(np.diff(cols["seq"]) == 1) and summary["lost"] == 0
+    assert np.max(np.abs(cols["pitch_acc_rad_s2"])) < 30.0
+    tr, rpm = rd.batch("/tach/rpm")
+    assert rpm["rotor_speed_rpm"][-1] < 2000 * 0.5
+    states = [m["state"] for m in rd.messages("/procedure/state")]
+    assert states[:3] == ["PREFLIGHT", "SPIN_UP", "SET_SPEED"] and states[-1] == "SAFE"
+    assert {"rig.yaml", "plan.yaml", "prediction.json"} <= set(rd.attachments)
+    assert rd.metadata["run"]["software"].startswith("whirl-rig") and rd.metadata["outcome"]["outcome"] == "safe"
+    # the analysis windows read back for every assessed step
+    for w in rd.steps():
+        ts, ch = read_channels(rd, ["pitch", "yaw"], step=w.step_index)
+        assert ts.size > 1000
+    assert len(rd.assessments()) == summary["steps_assessed"] >= 1
+    if rrd is not None:
+        assert rrd.read_bytes()[:4] == b"RRF2" and rrd.stat().st_size > 100_000
+
+
+def test_whirl_run_dry_run_stops_just_past_the_onset(tmp_path, capsys):
+    rec, rrd = tmp_path / "dry.mcap", tmp_path / "dry.rrd"
+    rc = whirl(["run", "demonstrator", "--rig", "flexible_pylon", "--backend", "sim", "--fast", "--seed", "1",
+                "--record", str(rec), "--rrd", str(rrd), "--status-every", "30", "--json", *SHORT])
+    out = capsys.readouterr()
+    assert "rig SAFE" in out.err and "interlock" in out.err
+    assert "[ACQUIRE" in out.out and "V_crit pred" in out.out
+    _check_dry_run(tmp_path, rc, out.out, rec, rrd)
+
+
+@pytest.mark.slow
+def test_whirl_run_full_default_plan_dry_run(tmp_path, capsys):
+    rec = tmp_path / "full.mcap"
+    rc = whirl(["run", "demonstrator", "--rig", "flexible_pylon", "--backend", "sim", "--fast", "--seed", "1",
+                "--record", str(rec), "--no-viewer", "--status-every", "0", "--json"])
+    _check_dry_run(tmp_path, rc, capsys.readouterr().out, rec)
+
+
+def test_bad_plan_override_is_a_clear_error(capsys):
+    rc = whirl(["run", "demonstrator", "--rig", "flexible_pylon", "--fast", "--set", "plan.limits.accel_peak_rad_s2=-1"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "limits.accel_peak_rad_s2" in err and "positive" in err
+
+
+def test_fast_needs_a_simulated_backend(capsys):
+    rc = whirl(["run", "demonstrator", "--rig", "flexible_pylon", "--fast", "--backend", "hardware"])
+    assert rc == 2 and "--backend sim" in capsys.readouterr().err
+
+
+def test_overrides_are_split_between_rig_and_plan():
+    rig, plan = split_overrides(["pylon.length_m=0.12", "plan.limits.min_damping_ratio=0.003"])
+    assert rig == ["pylon.length_m=0.12"] and plan == ["limits.min_damping_ratio=0.003"]
+
+
+def test_default_recording_path_names_plan_and_time():
+    p = default_recording_path("demonstrator")
+    assert p.parent.name == "recordings" and p.name.startswith("demonstrator-") and p.suffix == ".mcap"
+    assert len(p.stem.split("-", 1)[1]) == len("20260101-120000")
