@@ -135,7 +135,7 @@ def whirl_mode_deformation(model, v_m_s: float, omega_rad_s: float, which: str =
     the kinetic-energy norm; backward has the larger phase Delta, Section 3.5).
     """
     from .eigen import eigen
-    from .modes import pylon_energy_fraction, pylon_shape
+    from .modes import select_whirl_modes
 
     if which not in ("backward", "forward"):
         raise ValueError(f"which must be 'backward' or 'forward', got {which!r}")
@@ -144,10 +144,6 @@ def whirl_mode_deformation(model, v_m_s: float, omega_rad_s: float, which: str =
         raise ValueError("blade deformation needs the flexible-blade model (shape functions > 0)")
     ss = model.state_space(v_m_s, omega_rad_s)
     sol = eigen(ss.A)
-    n = ss.n_dof
-    share = pylon_energy_fraction(sol, ss.system.M, (model.theta_index, model.psi_index))
-    positive = np.flatnonzero(sol.eigenvalues.imag > 1e-9)
-    cand = positive[np.argsort(share[positive])[::-1][:2]]
-    phase = {int(j): pylon_shape(sol, int(j), n, model.theta_index, model.psi_index).phase_deg for j in cand}
-    j = (max if which == "backward" else min)(cand, key=lambda k: phase[int(k)])
+    b, f = select_whirl_modes(sol, ss.system.M, ss.n_dof, model.theta_index, model.psi_index)
+    j = b if which == "backward" else f
     return blade_deformation(core, sol.eigenvalues[j], sol.right[:, j], omega_rad_s, t_s, r_m, normalise)

@@ -18,7 +18,7 @@ import numpy as np
 from ..analysis.whirl_direction import amplitude_ratio, whirl_phase_deg
 from .eigen import EigenSolution, SecondOrder
 
-__all__ = ["ModeShape", "pylon_shape", "amplitude_ratio", "pylon_energy_fraction", "aero_work_per_cycle",
+__all__ = ["ModeShape", "pylon_shape", "select_whirl_modes", "amplitude_ratio", "pylon_energy_fraction", "aero_work_per_cycle",
            "whirl_phase_deg"]
 
 
@@ -77,3 +77,22 @@ def aero_work_per_cycle(lam: complex, shape: np.ndarray, sys: SecondOrder, theta
     p = np.einsum("it,it->t", yd, F)
     W = float(np.trapezoid(p, t))
     return W, W / T
+
+
+def select_whirl_modes(sol: EigenSolution, M: np.ndarray, n_dof: int, theta_index: int,
+                       psi_index: int) -> tuple[int, int]:
+    """Indices (backward, forward) of the two whirl modes in ``sol`` (Section 3.5).
+
+    The whirl modes are the two oscillatory modes with the largest pylon share of the
+    kinetic-energy norm; the backward one has the larger phase Delta (+90 deg for a circular
+    backward whirl of the thesis's counter-clockwise propeller).
+    """
+    share = pylon_energy_fraction(sol, M, (theta_index, psi_index))
+    positive = np.flatnonzero(sol.eigenvalues.imag > 1e-9)
+    if positive.size < 2:
+        raise ValueError("fewer than two oscillatory modes: no whirl modes to follow")
+    cand = positive[np.argsort(share[positive])[::-1][:2]]
+    phase = {int(j): pylon_shape(sol, int(j), n_dof, theta_index, psi_index).phase_deg for j in cand}
+    backward = int(max(cand, key=lambda j: phase[int(j)]))
+    forward = int(min(cand, key=lambda j: phase[int(j)]))
+    return backward, forward

@@ -16,7 +16,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from .eigen import EigenSolution, eigen
-from .modes import aero_work_per_cycle, pylon_energy_fraction, pylon_shape
+from .modes import aero_work_per_cycle, pylon_energy_fraction, pylon_shape, select_whirl_modes
 from .tracking import match_modes, track_modes
 
 __all__ = ["TrackedMode", "Prediction", "predict", "find_crossing"]
@@ -112,14 +112,7 @@ def predict(model, v_grid, omega_rad_s: float, *, rpm: float | None = None) -> P
 
     ss0, sol0 = solve_full(float(v_grid[0]))
     n = ss0.n_dof
-    share = pylon_energy_fraction(sol0, ss0.system.M, (model.theta_index, model.psi_index))
-    positive = np.flatnonzero(sol0.eigenvalues.imag > 1e-9)
-    if positive.size < 2:
-        raise ValueError("fewer than two oscillatory modes: no whirl modes to follow")
-    cand = positive[np.argsort(share[positive])[::-1][:2]]
-    phases = {int(j): pylon_shape(sol0, int(j), n, model.theta_index, model.psi_index).phase_deg for j in cand}
-    backward = max(cand, key=lambda j: phases[int(j)])
-    forward = min(cand, key=lambda j: phases[int(j)])
+    backward, forward = select_whirl_modes(sol0, ss0.system.M, n, model.theta_index, model.psi_index)
     tr = track_modes(solve, v_grid, monitor=[int(backward), int(forward)])
     grid_idx = np.flatnonzero(tr.on_grid)
     modes = []

@@ -19,6 +19,7 @@ Command-line overrides use the rig's dotted-key syntax on the plan's keys
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass, field, replace
 from importlib import resources
@@ -301,6 +302,12 @@ def plan_from_dict(data: Any, source: str = "<dict>", overrides: Iterable[str] =
             raise ConfigError(source, "<top level>", "a mapping of keys", data)
         data = apply_overrides(data, overrides)
         source = f"{source} (with --set {' '.join('plan.' + o for o in overrides)})"
+    try:                      # "range: null" (e.g. --set plan.tunnel.steps.range=null) means no range
+        if data["tunnel"]["steps"].get("range", "") is None:
+            data = copy.deepcopy(data)
+            del data["tunnel"]["steps"]["range"]
+    except (KeyError, TypeError, AttributeError):
+        pass                  # validation names what is missing
     d = validate(PLAN_SCHEMA, data, source)
     file = source
 

@@ -85,7 +85,83 @@ def plot_prediction(pred, outdir, title: str = "") -> list[Path]:
     ax.set_title(f"{title}: root locus over {pred.v_m_s[0]:g}-{pred.v_m_s[-1]:g} m/s")
     ax.grid(alpha=0.3)
     files.append(_save(fig, out / "root_locus.png"))
+    files.append(_plot_whirl_nature(pred, out / "phase_and_amplitude_ratio.png", title))
+    files.append(_plot_work(pred, out / "aero_work_and_power.png", title))
+    files.append(_plot_orbits(pred, out / "pylon_tip_orbits.png", title))
     return files
+
+
+def _plot_whirl_nature(pred, path, title):
+    """Phase Delta and amplitude ratio R against V (thesis Figures 4.16, 4.21)."""
+    fig, axes = figure(2, 1, figsize=(7.5, 6), sharex=True)
+    for m in pred.modes:
+        axes[0].plot(m.v_m_s, m.phase_deg, color=COLORS[m.name], label=f"{m.name} whirl")
+        axes[1].plot(m.v_m_s, m.amplitude_ratio, color=COLORS[m.name])
+    axes[0].set_ylabel("phase Delta = lag of yaw behind pitch [deg]")
+    axes[0].set_ylim(-180, 180)
+    axes[0].set_yticks([-180, -90, 0, 90, 180])
+    axes[1].set_ylabel("amplitude ratio R = |psi| / (|theta| + |psi|)")
+    axes[1].set_ylim(0, 1)
+    axes[1].set_xlabel("airspeed V [m/s]")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    axes[0].legend()
+    axes[0].set_title(f"{title}: whirl nature (+90 deg backward, -90 deg forward; R = 0.5 circular)")
+    return _save(fig, path)
+
+
+def _plot_work(pred, path, title):
+    """Aerodynamic work and mean power per cycle (eq. 3.144-3.146; thesis Figures 4.15, 4.19)."""
+    fig, axes = figure(2, 1, figsize=(7.5, 6), sharex=True)
+    for m in pred.modes:
+        axes[0].plot(m.v_m_s, m.aero_work_J, color=COLORS[m.name], label=f"{m.name} whirl")
+        axes[1].plot(m.v_m_s, m.aero_power_W, color=COLORS[m.name])
+    axes[0].set_ylabel("work per cycle W_a [J / rad^2]")
+    axes[1].set_ylabel("mean power P_a [W / rad^2]")
+    axes[1].set_xlabel("airspeed V [m/s]")
+    for ax in axes:
+        ax.axhline(0, color="k", lw=0.8)
+        ax.grid(alpha=0.3)
+        _mark_vcrit(ax, pred)
+    axes[0].legend()
+    axes[0].set_title(f"{title}: aerodynamic work on the whirl modes (> 0: the flow feeds the mode)")
+    return _save(fig, path)
+
+
+def _plot_orbits(pred, path, title, cycles: int = 20):
+    """Pylon-tip orbit of each whirl mode at the highest airspeed, seen from the front (Figures 4.17, 4.22).
+
+    The tip position seen from the front (screen right, up) is (L psi, L theta); the mode is drawn
+    from its eigenvalue, phase and amplitude ratio, normalised to a unit pitch amplitude at t = 0.
+    """
+    fig, axes = figure(1, len(pred.modes), figsize=(5.2 * len(pred.modes), 5.2))
+    for ax, m in zip(np.atleast_1d(axes), pred.modes):
+        lam = m.eigenvalue[-1]
+        w, s = lam.imag, lam.real
+        R = m.amplitude_ratio[-1]
+        dl = np.radians(m.phase_deg[-1])
+        t = np.linspace(0, cycles * 2 * np.pi / w, 4000)
+        env = np.exp(s * t)
+        th = env * np.cos(w * t)
+        ps = env * (R / (1 - R)) * np.cos(w * t - dl)
+        ax.plot(ps, th, color=COLORS[m.name], lw=0.9)
+        ax.plot(ps[0], th[0], "ko", ms=4)
+        k = max(3, len(t) // (cycles * 10))
+        ax.annotate("", xy=(ps[k], th[k]), xytext=(ps[0], th[0]),
+                    arrowprops=dict(arrowstyle="->", color="k", lw=1.5))
+        lim = 1.05 * max(np.abs(ps).max(), np.abs(th).max())
+        ax.set_xlim(-lim, lim)
+        ax.set_ylim(-lim, lim)
+        ax.set_aspect("equal")
+        ax.axhline(0, color="0.7", lw=0.6)
+        ax.axvline(0, color="0.7", lw=0.6)
+        state = "growing" if s > 0 else "decaying"
+        ax.set_title(f"{m.name} whirl at {m.v_m_s[-1]:g} m/s: {m.frequency_hz[-1]:.2f} Hz, {state}\n"
+                     f"({cycles} cycles; propeller turns counter-clockwise)", fontsize=9)
+        ax.set_xlabel("yaw  L psi  [normalised]  (tip to the right seen from the front)")
+        ax.set_ylabel("pitch  L theta  [normalised]  (tip up)")
+    fig.suptitle(f"{title}: pylon-tip orbits seen from the front")
+    return _save(fig, path)
 
 
 def plot_sweep(result: dict, outdir, title: str = "") -> list[Path]:

@@ -27,6 +27,7 @@ def configure(p):
 
 
 def prediction_for(rig, args):
+    """(model, prediction) for the command-line options."""
     from ...predictions.model import build_model, rpm_to_rad_s
     from ...predictions.predict import predict
 
@@ -34,16 +35,26 @@ def prediction_for(rig, args):
     model = build_model(rig, flexible=flexible, aero=False if args.no_aero else None)
     rpm = rig.operating.rotor_speed_rpm if args.rpm is None else args.rpm
     grid = airspeed_grid(rig, args)
-    return predict(model, grid, rpm_to_rad_s(rpm), rpm=rpm)
+    return model, predict(model, grid, rpm_to_rad_s(rpm), rpm=rpm)
 
 
 def run(args) -> int:
     rig = load_rig(args.config, args.overrides)
-    pred = prediction_for(rig, args)
+    model, pred = prediction_for(rig, args)
     if args.plot:
-        from ..plotting import plot_prediction
+        from pathlib import Path
+
+        from ..plotting import plot_blade_deformation, plot_prediction
 
         files = plot_prediction(pred, args.plot, title=rig.name)
+        if hasattr(model.core, "blade"):  # flexible blades: Figure 4.23 at the highest airspeed
+            from ...predictions.deformation import whirl_mode_deformation
+            from ...predictions.model import rpm_to_rad_s
+
+            v = float(pred.v_m_s[-1])
+            d = whirl_mode_deformation(model, v, rpm_to_rad_s(pred.rotor_speed_rpm), "backward")
+            files.append(plot_blade_deformation(d, Path(args.plot) / "blade_deformation_backward.png",
+                                                title=f"{rig.name}: backward whirl mode at {v:g} m/s"))
     if args.json:
         print(json.dumps(pred.to_json(), indent=1))
         return 0

@@ -202,7 +202,11 @@ def run(args) -> int:
         elif viewer:
             from ..live import LiveView
 
-            live = LiveView.spawn(v_range_m_s=(min(plan.speeds_m_s) - 1, plan.max_speed_m_s + 1))
+            try:
+                live = LiveView.spawn(v_range_m_s=(min(plan.speeds_m_s) - 1, plan.max_speed_m_s + 1))
+            except (RuntimeError, OSError) as err:       # no display, no viewer binary: run without it
+                print(f"whirl run: warning: no live viewer ({err}); use --rrd FILE to save the stream",
+                      file=sys.stderr)
 
         op_kind = args.operator or ("stdin" if (real_time and sys.stdin is not None and sys.stdin.isatty()) else "auto")
         if op_kind == "stdin":

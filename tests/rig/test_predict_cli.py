@@ -52,7 +52,8 @@ def test_predict_table_and_plots(capsys, tmp_path):
     out = capsys.readouterr().out
     assert "V_crit" in out and "backward" in out
     pngs = sorted(p.name for p in tmp_path.glob("*.png"))
-    assert pngs == ["root_locus.png", "whirl_modes_vs_airspeed.png"]
+    assert pngs == ["aero_work_and_power.png", "phase_and_amplitude_ratio.png", "pylon_tip_orbits.png",
+                    "root_locus.png", "whirl_modes_vs_airspeed.png"]
     assert all((tmp_path / p).stat().st_size > 10_000 for p in pngs)
 
 
