@@ -43,7 +43,7 @@ the support; ``fit: rotation`` (1+ sensors) assumes a fixed pivot and removes
 from __future__ import annotations
 
 import struct
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -516,7 +516,3 @@ class AccelDriver(DriverBase):
             self._state = "timeout"
             raise DeviceTimeout(self.name, f"no frames from node(s) {silent} for {self.timeout_s} s on {self.url.text}")
         return out
-
-    def health(self):
-        h = super().health()
-        return replace(h, counters=dict(h.counters))

@@ -12,7 +12,8 @@ from typing import Any, Mapping
 
 from ..rig.schema import Field, Frozen, ListOf, Section, freeze, validate
 
-__all__ = ["DEVICES_SCHEMA", "SIM_SCHEMA", "DEVICE_SCHEMAS", "settings", "KNOWN_SCHEMES"]
+__all__ = ["DEVICES_SCHEMA", "SIM_SCHEMA", "DEVICE_SCHEMAS", "settings", "device_settings", "default_nodes",
+           "KNOWN_SCHEMES"]
 
 F, S = Field, Section
 
@@ -108,7 +109,8 @@ ACCEL_SCHEMA = S({
     "time_frame_every": F("int", minimum=1, maximum=65535, required=False, default=100),
     "timeout_s": F("float", positive=True, required=False, default=0.5),
     "bitrate": F("int", positive=True, required=False, default=500000),
-    "nodes": ListOf(_node, min_items=1, doc="accelerometer nodes on the motor support"),
+    "nodes": ListOf(_node, min_items=1, required=False,
+                    doc="accelerometer nodes on the motor support; default: two at 0.8 L and L + L_motor"),
 }, required=False, doc="accelerometers on the motor support (CAN)")
 
 TUNNEL_SCHEMA = S({
@@ -201,3 +203,24 @@ def _plain(x: Any) -> Any:
 def settings(schema: Section, value: Any, where: str = "<defaults>") -> Frozen:
     """``value`` (a validated section, a mapping or None) with every default filled in."""
     return freeze(validate(schema, _prefill(schema, _plain(value)), where))
+
+
+def default_nodes(rig) -> list[dict]:
+    """Two sensors on the motor support when the rig file names none: one over the pylon's
+    end (0.8 L) and one at the motor's front (L + L_motor), distances from the pivot [m]."""
+    L = float(rig.pylon.length_m)
+    Lm = float(rig.motor.length_m) if rig.get("motor") is not None else 0.0
+    return [{"node_id": 1, "position_m": round(0.8 * L, 6)},
+            {"node_id": 2, "position_m": round(L + max(Lm, 0.2 * L), 6)}]
+
+
+def device_settings(rig, kind: str) -> Frozen:
+    """The rig's ``devices.<kind>`` with every default filled in (a missing device: ``sim://``;
+    missing accelerometer nodes: :func:`default_nodes`)."""
+    src = rig.get("_source", "<rig>")
+    dev = rig.get("devices")
+    sec = dev.get(kind) if dev is not None else None
+    data = _plain(sec) if sec is not None else {"url": "sim://"}
+    if kind == "accel" and not data.get("nodes"):
+        data = dict(data, nodes=default_nodes(rig))
+    return settings(DEVICE_SCHEMAS[kind], data, f"{src}: devices.{kind}")

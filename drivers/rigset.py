@@ -24,7 +24,7 @@ from typing import Any, Callable
 
 from ..rig.clock import Clock, MonotonicClock, SimClock
 from ..rig.errors import ConfigError, RigError
-from .config_schema import DEVICE_SCHEMAS, settings
+from .config_schema import device_settings
 from .registry import KINDS, open_device
 
 __all__ = ["RigDevices", "open_rig_devices", "BACKENDS"]
@@ -102,12 +102,9 @@ def open_rig_devices(rig, backend: str = "sim", clock: Clock | None = None, seed
                                           "(see rig/configs/flexible_pylon.yaml)", missing=True)
     cfgs = {}
     for kind in KINDS:
-        sec = dev_sec.get(kind)
-        if sec is None:
-            if backend == "hardware":
-                raise ConfigError(src, f"devices.{kind}", f"the {kind} device (url and calibration)", missing=True)
-            sec = {"url": "sim://"}
-        cfgs[kind] = settings(DEVICE_SCHEMAS[kind], sec, f"{src}: devices.{kind}")
+        if dev_sec.get(kind) is None and backend == "hardware":
+            raise ConfigError(src, f"devices.{kind}", f"the {kind} device (url and calibration)", missing=True)
+        cfgs[kind] = device_settings(rig, kind)
     if backend == "hardware":
         urls = {k: str(c.url) for k, c in cfgs.items()}
     else:
@@ -116,6 +113,10 @@ def open_rig_devices(rig, backend: str = "sim", clock: Clock | None = None, seed
         any((c.get("pitot_url") or "").startswith("sim://") for c in cfgs.values())
     if clock is None:
         clock = SimClock() if needs_twin else MonotonicClock()
+    if needs_twin and not hasattr(clock, "on_advance"):
+        raise ConfigError(src, "devices", "sim:// devices only with a simulated clock: the digital twin runs "
+                                          "on simulated time, so do not mix sim:// with real devices",
+                          {k: u for k, u in urls.items()})
     twin = wire = None
     if needs_twin:
         from .sim.twin import RigTwin

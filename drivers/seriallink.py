@@ -169,8 +169,12 @@ class LineClient:
         for attempt in range(self.retries + 1):
             if attempt:
                 self._count("retries", 1)
-            # drop whatever is left from earlier exchanges (late replies, noise)
-            self._feed(self.link.read_available(), seq, fields)
+            # whatever is left from earlier exchanges: a late ACK of this very request ends it,
+            # anything else is stale or noise
+            late = self._feed(self.link.read_available(), seq, fields)
+            if late is not None and late.fields[0] == "ACK":
+                self._count("frames_ok", 1)
+                return late.fields[2:]
             self.link.write(frame)
             t = Timeout(tmo)
             while not t.expired():

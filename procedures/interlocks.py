@@ -138,9 +138,11 @@ class AccelerationLimit(Interlock):
 
     def condition(self, now_ns, obs, ctx):
         if obs.accel_peak is not None and obs.accel_peak > self.peak:
-            return f"pylon acceleration peak {obs.accel_peak:.2f} rad/s2 above the limit {self.peak:g} rad/s2 (flutter onset)"
+            return (f"pylon acceleration peak {obs.accel_peak:.2f} rad/s2 above the limit {self.peak:g} rad/s2 "
+                    "(flutter onset)")
         if obs.accel_rms is not None and obs.accel_rms > self.rms:
-            return f"pylon acceleration RMS {obs.accel_rms:.2f} rad/s2 above the limit {self.rms:g} rad/s2 (flutter onset)"
+            return (f"pylon acceleration RMS {obs.accel_rms:.2f} rad/s2 above the limit {self.rms:g} rad/s2 "
+                    "(flutter onset)")
         return None
 
     def cleared(self, now_ns, obs, ctx):
@@ -235,7 +237,8 @@ class AccelStale(Interlock):
             return "no accelerometer frame received"
         age = now_ns - obs.accel_last_ns
         if age > self.max_age_ns:
-            return f"accelerometer frames stale: newest is {age / NS_PER_S:.3f} s old (limit {self.max_age_ns / NS_PER_S:g} s)"
+            return (f"accelerometer frames stale: newest is {age / NS_PER_S:.3f} s old "
+                    f"(limit {self.max_age_ns / NS_PER_S:g} s)")
         return None
 
     def cleared(self, now_ns, obs, ctx):

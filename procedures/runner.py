@@ -55,6 +55,9 @@ from .operator import NullOperator, Operator
 
 __all__ = ["SpeedLoop", "Runner", "RunResult"]
 
+#: Read-back period of the speed controller's status (duty applied, enabled, watchdog) [ns].
+_PWM_STATUS_PERIOD_NS = 100_000_000
+
 
 class SpeedLoop(Protocol):
     """Closed-loop rotor speed (PI on the tachometer) that commands the PWM itself, e.g.
@@ -184,6 +187,7 @@ class Runner:
         self._tach_reading = None
         self._tunnel_reading = None
         self._pwm_status = None
+        self._pwm_status_ns = -(1 << 62)
         self._duty_cmd = 0.0
         self._tunnel_min = 0.0
         self._max_abs_accel: float | None = None
@@ -272,11 +276,13 @@ class Runner:
             items = self._guard(f"{getattr(dev, 'name', 'device')}.poll", dev.poll)
             if items:
                 self.bus.publish_many(items)
-        r = self._guard("tach.reading", self.tach.reading)
-        self._tach_reading = r if r is not None else self._tach_reading
-        r = self._guard("tunnel.reading", self.tunnel.reading)
-        self._tunnel_reading = r if r is not None else self._tunnel_reading
-        if self._pwm_talk:
+        # a reading that failed is no reading (never a stale one); the device error trips device_fault
+        self._tach_reading = self._guard("tach.reading", self.tach.reading)
+        self._tunnel_reading = self._guard("tunnel.reading", self.tunnel.reading)
+        now = self.clock.now_ns()
+        if self._pwm_talk and now - self._pwm_status_ns >= _PWM_STATUS_PERIOD_NS:
+            # STAT is a request/reply on the controller's serial line: not every tick
+            self._pwm_status_ns = now
             r = self._guard("pwm.status", self.pwm.status)
             self._pwm_status = r if r is not None else self._pwm_status
 

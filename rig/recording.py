@@ -244,7 +244,8 @@ class Recorder:
         if isinstance(item, SampleBatch):
             if len(item) == 0:
                 return
-            names = tuple(item.names) or tuple(f"value_{i}" for i in range(np.asarray(item.values).reshape(len(item), -1).shape[1]))
+            k = np.asarray(item.values).reshape(len(item), -1).shape[1]
+            names = tuple(item.names) or tuple(f"value_{i}" for i in range(k))
             cid = self._channel(topic, _batch_schema(item.channel, names), {"kind": "batch", "fields": ",".join(names)})
             t = np.asarray(item.t_ns, dtype=np.int64)
             v = np.asarray(item.values, dtype=float).reshape(len(t), -1)

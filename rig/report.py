@@ -483,10 +483,11 @@ def _pct(x, spec=".2f") -> str:
 
 
 def _pm(x, s, spec=".3f", scale=1.0) -> str:
+    """``x +- s`` with the std to two significant digits."""
     if not _finite(x):
         return "-"
     v = format(scale * float(x), spec)
-    return v + (f" +- {format(scale * float(s), spec)}" if _finite(s) else "")
+    return v + (f" +- {scale * float(s):.2g}" if _finite(s) else "")
 
 
 _METHOD_NAMES = {"combined": "combined", "decay_rate": "decay-rate", "zimmerman_weissenburger": "Zimmerman-Weissenburger",
@@ -567,7 +568,8 @@ def analysis_blocks(res, figures: dict) -> list[tuple]:
                              "predicted zeta [%]", "(zeta - pred) / std", "run's own f [Hz] / zeta [%]"], rows))
     blocks.append(("p", "Uncertainties are one standard deviation of the identification. 'other' rows are "
                         "further poles the identification stands behind that were not taken as the step's "
-                        "backward or forward estimate (nearest to the predicted frequency)."))
+                        "backward or forward estimate (on a free decay the strongest pole of each whirl "
+                        "direction near the predicted frequency; on ambient data the nearest)."))
     # --- figures
     captions = {
         "modes_vs_speed": "Frequency, damping ratio and decay rate of the whirl modes against the tunnel speed: "

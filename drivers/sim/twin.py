@@ -34,7 +34,7 @@ import numpy as np
 from ...rig.clock import SimClock
 from ...rig.errors import ConfigError, ModelError, RigError
 from ..accel import DATA_ID_BASE, G0, ST_OVERRANGE, TIME_ID_BASE, FrameBlock, NodeCalibration, nodes_from_cfg
-from ..config_schema import ACCEL_SCHEMA, PWM_SCHEMA, SIM_SCHEMA, TACH_SCHEMA, TUNNEL_SCHEMA, settings
+from ..config_schema import SIM_SCHEMA, device_settings, settings
 from ..tunnel import air_density
 from .firmware import PwmFirmware, TunnelFirmware
 from .motor import DcMotor, MotorConstants
@@ -114,13 +114,10 @@ class RigTwin:
         self.rig = rig
         self.clock = clock
         self.sim = sim = settings(SIM_SCHEMA, rig.get("sim"), f"{rig.get('_source', '<rig>')}: sim")
-        dev = rig.devices
-        self.pwm_cfg = settings(PWM_SCHEMA, dev.get("pwm") or {"url": "sim://"})
-        self.tach_cfg = settings(TACH_SCHEMA, dev.get("tach") or {"url": "sim://"})
-        self.tunnel_cfg = settings(TUNNEL_SCHEMA, dev.get("tunnel") or {"url": "sim://"})
-        if dev.get("accel") is None:
-            raise ConfigError(rig.get("_source", "<rig>"), "devices.accel", "the accelerometer nodes", missing=True)
-        self.accel_cfg = settings(ACCEL_SCHEMA, dev.accel)
+        self.pwm_cfg = device_settings(rig, "pwm")
+        self.tach_cfg = device_settings(rig, "tach")
+        self.tunnel_cfg = device_settings(rig, "tunnel")
+        self.accel_cfg = device_settings(rig, "accel")
         self.seed = int(sim.seed if seed is None else seed)
         streams = [np.random.default_rng(s) for s in np.random.SeedSequence(self.seed).spawn(6)]
         rng_misc, rng_tunnel, rng_tach, rng_accel, rng_dp, _ = streams

@@ -271,13 +271,15 @@ def step_records(data: RecordingData, min_window_s: float = MIN_WINDOW_S) -> lis
     wins = [(w.step_index, w.request_id, w.v_set_m_s, w.t0_s, w.t1_s, "window") for w in data.reader.steps()]
     t_end = float(data.accel_t_s[-1]) if data.accel_t_s.size else 0.0
     states = _state_entries(data.reader)
-    if states:
-        t_acq, st = states[-1]
-        if st.get("state") == "ACQUIRE" and not any(w[3] >= t_acq - 1e-6 for w in wins):
-            if t_end - t_acq >= min_window_s:
-                step = int(st.get("step", -1) if st.get("step") is not None else -1)
-                v_set = next((w[2] for w in wins if w[0] == step), float("nan"))
-                wins.append((step, -1, v_set, t_acq, t_end + 1e-9, "unfinished"))
+    if states and states[-1][1].get("state") == "ACQUIRE":
+        # the machine's window starts when EXCITE is entered (before the tap), ACQUIRE follows
+        t_start, st = states[-1]
+        if len(states) > 1 and states[-2][1].get("state") == "EXCITE" and states[-2][1].get("step") == st.get("step"):
+            t_start = states[-2][0]
+        if not any(w[3] >= t_start - 1e-6 for w in wins) and t_end - t_start >= min_window_s:
+            step = int(st.get("step") if st.get("step") is not None else -1)
+            v_set = next((w[2] for w in wins if w[0] == step), float("nan"))
+            wins.append((step, -1, v_set, t_start, t_end + 1e-9, "unfinished"))
     if not wins:
         for i, (a, b, v) in enumerate(_plateaus(data)):
             wins.append((i, i, round(v, 2), a, b, "plateau"))
@@ -314,6 +316,15 @@ def _drop_none(x):
     return x
 
 
+def _parse_errors() -> tuple:
+    import yaml
+
+    return (ValueError, yaml.YAMLError)
+
+
+_PARSE_ERRORS = _parse_errors()
+
+
 def _parse_text(name: str, text: str):
     from ..config import parse_yaml
 
@@ -337,11 +348,8 @@ def rig_dict_from_recording(reader: RecordingReader) -> tuple[dict | None, str]:
     for n in order:
         try:
             d = _parse_text(n.lower(), reader.attachment_text(n))
-        except ValueError as err:
-            problems.append(f"attachment {n}: {err}")
-            continue
-        except Exception as err:  # noqa: BLE001 - a YAML error of any kind: try the next source
-            problems.append(f"attachment {n}: {type(err).__name__}")
+        except _PARSE_ERRORS as err:
+            problems.append(f"attachment {n}: {type(err).__name__}: {err}")
             continue
         if isinstance(d, dict):
             return d, f"attachment {n}"
@@ -351,8 +359,8 @@ def rig_dict_from_recording(reader: RecordingReader) -> tuple[dict | None, str]:
             if k in md:
                 try:
                     d = _parse_text("." + k, md[k])
-                except Exception as err:  # noqa: BLE001 - as above
-                    problems.append(f"metadata rig.{k}: {type(err).__name__}")
+                except _PARSE_ERRORS as err:
+                    problems.append(f"metadata rig.{k}: {type(err).__name__}: {err}")
                     continue
                 if isinstance(d, dict):
                     return d, f"metadata rig.{k}"
@@ -396,7 +404,7 @@ def plan_from_recording(reader: RecordingReader) -> dict | None:
         if "plan" in n.lower() and n.lower().endswith((".yaml", ".yml", ".json")):
             try:
                 d = _parse_text(n.lower(), reader.attachment_text(n))
-            except Exception:  # noqa: BLE001 - a plan we cannot parse is simply not used
+            except _PARSE_ERRORS:       # a plan we cannot parse is simply not used
                 continue
             if isinstance(d, dict):
                 return d
@@ -406,7 +414,7 @@ def plan_from_recording(reader: RecordingReader) -> dict | None:
             if k in md:
                 try:
                     d = _parse_text("." + k, md[k])
-                except Exception:  # noqa: BLE001
+                except _PARSE_ERRORS:
                     continue
                 if isinstance(d, dict):
                     return d
@@ -878,7 +886,7 @@ def print_table(res: RecordingAnalysis) -> None:
             chosen = s.selected.get(m.whirl) is m
             p = s.predicted_mode(m.whirl) if chosen else None
             rm = run_modes.get(m.whirl) if chosen else None
-            print(f"{head} | {m.whirl if chosen else 'other':>8} {m.frequency_hz:7.3f} {_fmt(m.frequency_std_hz, '6.3f'):>6} "
+            print(f"{head} | {m.whirl if chosen else 'other':>8} {m.frequency_hz:7.3f} {_fmt(m.frequency_std_hz, '6.4f'):>6} "
                   f"{100 * m.damping_ratio:7.3f} {_fmt(None if m.damping_ratio_std is None else 100 * m.damping_ratio_std, '6.3f'):>6} |"
                   f" {_fmt(None if p is None else p.frequency_hz, '7.3f'):>7} "
                   f"{_fmt(None if p is None else 100 * p.damping_ratio, '7.3f'):>7} |"

@@ -155,3 +155,27 @@ def test_sim_accelerometers_see_the_tap(sim_rig):
     assert np.std(quiet) < 0.1                          # noise: sqrt(2) 0.005 / 0.11 = 0.064 rad/s2
     assert np.max(np.abs(tapped)) > 1.0                 # 0.003 N.m.s / J ~ 0.14 rad/s at ~14 rad/s
     assert np.mean(v[:, 4]) == pytest.approx(9.81, abs=0.01)    # node 1 z: gravity
+
+
+def test_rotor_vibration_at_1p_and_3p(sim_rig, rig_with, rig):
+    """The twin's accelerometers carry the 1P (imbalance) and 3P (blade passage) lines."""
+    r = rig_with(rig, sim={"accel": {"noise_m_s2": 0.001, "vibration_1p_m_s2": 0.02, "vibration_3p_m_s2": 0.01}})
+    devs = sim_rig(r, seed=8)
+    devs.pwm.enable(True)
+    devs.pwm.set_duty(45.0)
+    for _ in range(300):
+        devs.clock.sleep(0.02)
+        devs.poll()
+    vals = []
+    for _ in range(200):                               # 4 s at steady speed
+        devs.clock.sleep(0.02)
+        vals += [b.values for b in devs.poll() if b.channel == "accel"]
+    z = np.concatenate(vals)[:, 4]                     # node 1, z
+    f = np.fft.rfftfreq(len(z), 1 / 500.0)
+    spec = np.abs(np.fft.rfft((z - z.mean()) * np.hanning(len(z))))
+    f_rot = devs.twin.rpm / 60.0
+    peak = f[np.argmax(spec * (f > 10))]
+    assert abs(peak - f_rot) < 0.5                     # 1P dominates (~33 Hz at 2000 rpm)
+    i3 = np.argmin(np.abs(f - 3 * f_rot))
+    floor = np.median(spec[(f > 150) & (f < 240)])
+    assert spec[i3 - 2:i3 + 3].max() > 20 * floor      # and a 3P line

@@ -62,7 +62,8 @@ def test_wait_settled_and_timeout(sim_rig):
     t0 = devs.clock.now_s()
     rd = devs.tunnel.wait_settled(tolerance_m_s=0.05, hold_s=2.0, timeout_s=60.0)
     assert rd.settled and abs(rd.speed_m_s - 8.0) < 0.1
-    assert 5.0 < devs.clock.now_s() - t0 + 5.0 < 40.0
+    # first order, tau = 4 s: within 0.05 m/s of 8 m/s after ~5 tau, the 2 s window included
+    assert 5.0 < devs.clock.now_s() - t0 + 5.0 < 5.0 + 4.0 * 5.0
 
 
 def test_manual_tunnel_prompts_and_waits_with_a_pitot(sim_rig, rig_with, rig):

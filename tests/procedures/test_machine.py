@@ -412,6 +412,8 @@ def test_zz_every_transition_of_the_table_was_exercised():
     """Runs last in this module: the scenarios above together took every legal transition."""
     # the trips (every state -> SAFE by an interlock) are covered in test_interlocks.py; the
     # remaining ones must have been seen here
+    if len(SEEN) < 10:
+        pytest.skip("needs the other scenarios of this module to have run (run the whole file)")
     legal = {(a.value, b.value) for a, bs in TRANSITIONS.items() for b in bs}
     missing = legal - SEEN
     assert not missing, f"transitions never taken: {sorted(missing)}"

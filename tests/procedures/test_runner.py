@@ -249,13 +249,6 @@ def test_runs_on_the_same_seed_are_identical():
     assert once() == once()
 
 
-def test_zz_report_measured_bounds(capsys):
-    with capsys.disabled():
-        print("\ntrip-to-motor-command (simulated time, fault -> duty 0 at the driver):",
-              {k: (None if v is None else round(v, 3)) for k, v in sorted(MEASURED.items())})
-    assert MEASURED
-
-
 def test_background_assessment_keeps_the_loop_ticking():
     """In real time the identification runs in a worker thread; the machine waits in ASSESS meanwhile."""
     import threading
@@ -294,3 +287,12 @@ def test_background_assessment_keeps_the_loop_ticking():
     assess_in = [e for e in res.events if e.kind is EventKind.TRANSITION and e.data["to"] == "ASSESS"]
     # the loop kept ticking (>= 25 ticks = 0.5 s of run time) while the analysis ran
     assert all((b.t_ns - a.t_ns) / NS_PER_S >= 0.5 for a, b in zip(assess_in, steps))
+
+
+def test_zz_report_measured_bounds(capsys):
+    if not MEASURED:
+        pytest.skip("needs the trip tests of this module to have run")
+    with capsys.disabled():
+        print("\ntrip-to-motor-command (simulated time, fault -> duty 0 at the driver):",
+              {k: (None if v is None else round(v, 3)) for k, v in sorted(MEASURED.items())})
+    assert MEASURED

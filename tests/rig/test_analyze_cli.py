@@ -16,7 +16,6 @@ from __future__ import annotations
 import io
 import json
 import math
-import shutil
 from contextlib import redirect_stdout
 from pathlib import Path
 from types import SimpleNamespace
@@ -98,10 +97,12 @@ def scripted_run(path, rig, steps, *, tap=TAP_N_M_S, settle_s=20.0, dwell_s=20.0
         if v > 0:
             devs.tunnel.set_speed(v)
         run_for(settle_s if (v > 0 or rpm > 0) else 2.0)
-        rec.write_json(PROCEDURE_TOPICS["state"], clk.now_ns(), {"state": "ACQUIRE", "from": "EXCITE", "step": i})
+        t0 = clk.now_ns()                     # the machine's window starts at EXCITE, before the tap
+        rec.write_json(PROCEDURE_TOPICS["state"], t0, {"state": "EXCITE", "from": "SETTLE", "step": i})
         devs.twin.tap(tap, tap)
-        t0 = clk.now_ns()
-        run_for(dwell_s, crash if (crash is not None and crash[0] == i) else None)
+        run_for(0.02)
+        rec.write_json(PROCEDURE_TOPICS["state"], clk.now_ns(), {"state": "ACQUIRE", "from": "EXCITE", "step": i})
+        run_for(dwell_s - 0.02, crash if (crash is not None and crash[0] == i) else None)
         t1 = clk.now_ns()
         rec.write_json(PROCEDURE_TOPICS["windows"], t1, {"request_id": i + 1, "step_index": i, "v_set_m_s": v,
                                                           "t0_ns": t0, "t1_ns": t1})
@@ -250,13 +251,42 @@ def test_unfinished_recording(tunnel_run, analyzed):
     assert any("not finished" in n for n in out["notes"])
 
 
+def test_recording_of_whirl_run(tmp_path):
+    """End to end: a short campaign with ``whirl run --backend sim --fast --record`` (rigid blades),
+    then ``whirl analyze`` on its file: the re-identification reproduces the run's own results."""
+    rec = tmp_path / "run.mcap"
+    rigid = [f"model.shape_functions.{k}=0" for k in ("in_plane_h", "traction_w", "out_of_plane_v", "torsion_t")]
+    sets = rigid + ["plan.tunnel.steps.range.start_m_s=8.0", "plan.tunnel.steps.range.stop_m_s=10.0",
+                    "plan.tunnel.steps.range.step_m_s=1.0", "plan.acquisition.dwell_s=20.0"]
+    argv = ["run", "demonstrator", "--rig", "flexible_pylon", "--backend", "sim", "--fast", "--seed", "5",
+            "--record", rec, "--status-every", "0"]
+    for s in sets:
+        argv += ["--set", s]
+    code, _ = cli(*argv)
+    assert code == 0 and rec.exists()
+    code, text = cli("analyze", rec, "--json")          # the rig in the recording has rigid blades already
+    assert code == 0
+    out = json.loads(text)
+    assert out["complete"] and out["model"] == "rigid-blade"
+    assert [round(s["v_m_s"]) for s in out["steps"]] == [8, 9, 10]
+    for s in out["steps"]:
+        assert s["run"] is not None
+        run_b = next(m for m in s["run"]["modes"] if m["name"] == "backward")
+        mine = s["selected"]["backward"]
+        assert mine["frequency_hz"] == pytest.approx(run_b["frequency_hz"], rel=1e-3)
+        assert mine["damping_ratio"] == pytest.approx(run_b["damping_ratio"], abs=3e-4)
+    vc = out["v_crit"]
+    assert vc["extrapolated_m_s"] == pytest.approx(vc["run_extrapolated_m_s"], abs=0.3)
+    assert abs(vc["extrapolated_m_s"] - vc["predicted_m_s"]) < 1.0
+
+
 # ---------------------------------------------------------------------------- small synthetic recordings
 
 def synthetic_recording(path, *, v_m_s=9.0, rpm=2000.0, rig_yaml=None, windows=True, seconds=30.0):
     """A hand-made recording: a 2-mode whirl free decay on pitch/yaw, constant tunnel and rpm."""
     from whirlrig.analysis.signals import SyntheticMode, free_decay
     from whirlrig.rig.recording import PROCEDURE_TOPICS, Recorder
-    from whirlrig.rig.samples import Sample, SampleBatch
+    from whirlrig.rig.samples import SampleBatch
 
     sig = free_decay([SyntheticMode(2.2, 0.012, "backward"), SyntheticMode(3.9, 0.035, "forward", 0.6)],
                      duration_s=seconds, taps_s=(1.0,), seed=4)

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import io
 import json
-import math
 from contextlib import redirect_stdout
 from pathlib import Path
 from types import SimpleNamespace
