@@ -25,7 +25,7 @@ from typing import Mapping, Sequence
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-__all__ = ["ModeComparison", "Comparison", "compare_with_prediction"]
+__all__ = ["ModeComparison", "Comparison", "compare_with_prediction", "pick_mode"]
 
 
 def _get(m, name, default=None):
@@ -192,3 +192,39 @@ def compare_with_prediction(step_modes, prediction_at_v: Sequence[object], *,
         left_p = [p for i, p in enumerate(left_p) if i not in used_p]
     pairs.sort(key=lambda p: p.measured_frequency_hz)
     return Comparison(tuple(pairs), tuple(left_m), tuple(left_p))
+
+
+def _strength(m) -> float:
+    """Amplitude of a mode in its window (norm of its complex shape over the channels)."""
+    try:
+        return float(np.linalg.norm(np.abs(np.asarray(m.shape, dtype=complex))))
+    except (TypeError, ValueError):
+        return 0.0
+
+
+def _rel_std(m) -> float:
+    s = m.damping_ratio_std
+    return s / max(abs(m.damping_ratio), 1e-6) if s is not None and math.isfinite(s) else math.inf
+
+
+def pick_mode(cands: Sequence, f_expected_hz: float | None = None, free_decay: bool = True,
+              window_rel: float = 0.3):
+    """The estimate of one mode among several identified poles (None if there is none).
+
+    Poles further than ``window_rel`` (relative) from the expected (predicted) frequency are left
+    out when others are nearer. On a free decay the strongest pole wins (the largest amplitude:
+    a tap excites the physical modes, the spurious poles of the identification are weak); on
+    ambient data the pole nearest the expected frequency, or without one the best-determined (the
+    smallest relative damping std).
+    """
+    cands = list(cands)
+    if not cands:
+        return None
+    if f_expected_hz is not None:
+        near = [m for m in cands if abs(m.frequency_hz - f_expected_hz) <= window_rel * f_expected_hz]
+        cands = near or cands
+    if free_decay:
+        return max(cands, key=lambda m: (_strength(m), -_rel_std(m)))
+    if f_expected_hz is not None:
+        return min(cands, key=lambda m: abs(m.frequency_hz - f_expected_hz))
+    return min(cands, key=_rel_std)

@@ -166,27 +166,27 @@ class Assessor:
             a = Assessment(v_m_s=v, rpm=data.rpm, error=f"identification failed: {err}", **base)
             self.history.append(a)
             return a
-        modes = []
-        for m in _get(result, "modes", default=()) or ():
-            name = str(_get(m, "whirl", "name", default="unknown"))
-            f = float(_get(m, "frequency_hz"))
-            z = float(_get(m, "damping_ratio"))
+        from ..analysis.compare import pick_mode
+
+        free = _get(result, "excitation", default="free_decay") == "free_decay"
+        raw = list(_get(result, "modes", default=()) or ())
+        best: dict[str, ModeEstimate] = {}
+        for name in ("backward", "forward", "unknown"):
+            pf0 = None
+            if prediction is not None and prediction.mode(name) is not None:
+                pf0 = prediction.mode(name).at(v)[0]
+            # one estimate per whirl direction, chosen as whirl analyze does: the strongest pole
+            # near the prediction on a free decay (spurious poles are weak), else the nearest
+            m = pick_mode([x for x in raw if str(_get(x, "whirl", "name", default="unknown")) == name], pf0, free)
+            if m is None:
+                continue
             pf = pz = None
             if prediction is not None and prediction.mode(name) is not None:
                 pf, pz = prediction.mode(name).at(v)
             fs = _get(m, "frequency_std_hz")
             zs = _get(m, "damping_ratio_std")
-            modes.append(ModeEstimate(name, f, z, None if fs is None else float(fs), None if zs is None else float(zs),
-                                      pf, pz))
-        # keep one estimate per whirl direction: the one nearest the prediction, else the least damped
-        best: dict[str, ModeEstimate] = {}
-        for m in modes:
-            cur = best.get(m.name)
-            key = (abs(m.frequency_hz - m.predicted_frequency_hz) if m.predicted_frequency_hz is not None
-                   else m.damping_ratio)
-            if cur is None or key < (abs(cur.frequency_hz - cur.predicted_frequency_hz)
-                                     if cur.predicted_frequency_hz is not None else cur.damping_ratio):
-                best[m.name] = m
+            best[name] = ModeEstimate(name, float(_get(m, "frequency_hz")), float(_get(m, "damping_ratio")),
+                                      None if fs is None else float(fs), None if zs is None else float(zs), pf, pz)
         ordered = tuple(best[k] for k in ("backward", "forward", "unknown") if k in best)
         a = Assessment(v_m_s=v, rpm=data.rpm, modes=ordered, **base)
         vc, interval, note = self._extrapolate_with(a, prediction)

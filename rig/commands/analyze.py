@@ -34,6 +34,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from ...analysis.compare import pick_mode
 from ..clock import NS_PER_S
 from ..errors import ConfigError, ModelError, RigError
 from ..recording import PROCEDURE_TOPICS, RecordingError, RecordingReader
@@ -623,42 +624,6 @@ def identify_step(rec: StepRecord, *, method: str = "auto", band_hz: tuple | Non
         return identify(rec.t_s, {"pitch": rec.pitch, "yaw": rec.yaw}, **kw), ""
     except (ValueError, RigError, np.linalg.LinAlgError, FloatingPointError, ArithmeticError) as err:
         return None, f"identification failed: {err}"
-
-
-def _strength(m) -> float:
-    """Amplitude of a mode in its window (norm of its complex shape over the channels)."""
-    try:
-        return float(np.linalg.norm(np.abs(np.asarray(m.shape, dtype=complex))))
-    except (TypeError, ValueError):
-        return 0.0
-
-
-def _rel_std(m) -> float:
-    s = m.damping_ratio_std
-    return s / max(abs(m.damping_ratio), 1e-6) if s is not None and math.isfinite(s) else math.inf
-
-
-def pick_mode(cands: Sequence, f_expected_hz: float | None = None, free_decay: bool = True,
-              window_rel: float = 0.3):
-    """The estimate of one mode among several identified poles (None if there is none).
-
-    Poles further than ``window_rel`` (relative) from the expected (predicted) frequency are left
-    out when others are nearer. On a free decay the strongest pole wins (the largest amplitude:
-    a tap excites the physical modes, the spurious poles of the identification are weak); on
-    ambient data the pole nearest the expected frequency, or without one the best-determined (the
-    smallest relative damping std).
-    """
-    cands = list(cands)
-    if not cands:
-        return None
-    if f_expected_hz is not None:
-        near = [m for m in cands if abs(m.frequency_hz - f_expected_hz) <= window_rel * f_expected_hz]
-        cands = near or cands
-    if free_decay:
-        return max(cands, key=lambda m: (_strength(m), -_rel_std(m)))
-    if f_expected_hz is not None:
-        return min(cands, key=lambda m: abs(m.frequency_hz - f_expected_hz))
-    return min(cands, key=_rel_std)
 
 
 def _select(ident, predicted: Sequence[PredictedPoint], rpm: float) -> dict:

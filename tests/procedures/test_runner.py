@@ -259,6 +259,8 @@ def test_background_assessment_keeps_the_loop_ticking():
     truth = TruthAssessor(rig.twin)
     ticks_while_waiting = []
 
+    released = set()
+
     def slow_assessor(req, window, prediction):
         assert window is not r.windows                       # the worker reads its own copy
         gate.wait(timeout=10)
@@ -277,12 +279,15 @@ def test_background_assessment_keeps_the_loop_ticking():
 
     def tick():
         orig_tick()
-        if m.state.value == "ASSESS" and ticks_while_waiting and r._ticks - ticks_while_waiting[-1] >= 25:
-            gate.set()                                        # release the analysis after 25 loop ticks
+        n = len(ticks_while_waiting)
+        if (m.state.value == "ASSESS" and n and n not in released
+                and r._ticks - ticks_while_waiting[-1] >= 25):
+            released.add(n)                                   # release each analysis once,
+            gate.set()                                        # after 25 loop ticks
 
     r._tick = tick
     res = r.run()
-    assert res.outcome == "done" and len(res.assessments) == 3
+    assert res.outcome == "done" and len(res.assessments) == 3, res
     steps = [e for e in res.events if e.kind is EventKind.TRANSITION and e.data["from"] == "ASSESS"]
     assess_in = [e for e in res.events if e.kind is EventKind.TRANSITION and e.data["to"] == "ASSESS"]
     # the loop kept ticking (>= 25 ticks = 0.5 s of run time) while the analysis ran
