@@ -22,11 +22,10 @@ from __future__ import annotations
 import copy
 import math
 from dataclasses import dataclass, field, replace
-from importlib import resources
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
-from ..rig.config import apply_overrides, load_yaml
+from ..rig.config import apply_overrides, load_yaml, packaged_file
 from ..rig.errors import ConfigError
 from ..rig.schema import Field, ListOf, Section, validate
 
@@ -253,15 +252,7 @@ class Plan:
 
 def plan_path(name: str | Path) -> Path:
     """Resolve a plan file: an existing path, or a name in the packaged ``procedures/plans``."""
-    p = Path(name)
-    if p.exists():
-        return p
-    pkg = resources.files("whirlrig.procedures") / "plans"
-    for cand in (pkg / str(name), pkg / f"{name}.yaml"):
-        if cand.is_file():
-            return Path(str(cand))
-    raise ConfigError(str(name), "<file>", "an existing plan YAML file or a packaged plan name (demonstrator)",
-                      "not found")
+    return packaged_file(name, "whirlrig.procedures", "plans", "test plan")
 
 
 def _range_steps(r: Mapping, file: str) -> list[float]:

@@ -184,17 +184,23 @@ RIG_SCHEMA = S({
 Rig = Frozen  # a validated rig description, attribute access: rig.pylon.length_m
 
 
-def config_path(name: str | Path) -> Path:
-    """Resolve a rig file: an existing path, or a name in the packaged ``rig/configs``."""
+def packaged_file(name: str | Path, package: str, folder: str, what: str) -> Path:
+    """Resolve ``name``: an existing path, or ``name`` / ``name.yaml`` in a packaged data folder."""
     p = Path(name)
     if p.exists():
         return p
-    pkg = resources.files("whirlrig.rig") / "configs"
+    pkg = resources.files(package) / folder
     for cand in (pkg / str(name), pkg / f"{name}.yaml"):
         if cand.is_file():
             return Path(str(cand))
-    raise ConfigError(str(name), "<file>", "an existing YAML file or a packaged config name "
-                      "(flexible_pylon, rigid_pylon_springs, gaudemaris_test_case)", "not found")
+    names = sorted(x.name[:-5] for x in pkg.iterdir() if x.name.endswith(".yaml"))
+    raise ConfigError(str(name), "<file>", f"an existing {what} YAML file or a packaged name ({', '.join(names)})",
+                      "not found")
+
+
+def config_path(name: str | Path) -> Path:
+    """Resolve a rig file: an existing path, or a name in the packaged ``rig/configs``."""
+    return packaged_file(name, "whirlrig.rig", "configs", "rig description")
 
 
 class _Loader(yaml.SafeLoader):

@@ -27,38 +27,7 @@ import numpy as np
 
 __all__ = ["StandInWhirlModel", "standin_from_rig"]
 
-try:  # the prediction package's dataclasses, so the twin sees one type
-    from ...predictions.eigen import SecondOrder, StateSpace, state_matrix
-except ImportError:  # pragma: no cover - predictions/eigen.py is part of the repository
-    @dataclass(frozen=True)
-    class SecondOrder:  # type: ignore[no-redef]
-        M: np.ndarray
-        C: np.ndarray
-        K: np.ndarray
-        Ca: np.ndarray
-        Ka: np.ndarray
-
-        @property
-        def n_dof(self) -> int:
-            return int(self.M.shape[0])
-
-    @dataclass(frozen=True)
-    class StateSpace:  # type: ignore[no-redef]
-        A: np.ndarray
-        n_dof: int
-        theta_index: int
-        psi_index: int
-        v_m_s: float
-        omega_rad_s: float
-        system: SecondOrder
-
-    def state_matrix(sys):  # type: ignore[no-redef]
-        n = sys.n_dof
-        A = np.zeros((2 * n, 2 * n))
-        A[:n, :n] = -np.linalg.solve(sys.M, sys.C + sys.Ca)
-        A[:n, n:] = -np.linalg.solve(sys.M, sys.K + sys.Ka)
-        A[n:, :n] = np.eye(n)
-        return A
+from ...predictions.eigen import SecondOrder, StateSpace, state_matrix  # one type for the twin
 
 
 @dataclass(frozen=True)

@@ -94,5 +94,5 @@ def test_steps_beyond_the_rigs_operating_range_are_refused(raw):
 
 
 def test_unknown_plan_file():
-    with pytest.raises(ConfigError, match="packaged plan name"):
+    with pytest.raises(ConfigError, match=r"test plan YAML file or a packaged name \(demonstrator\)"):
         load_plan("no_such_plan")
