@@ -12,8 +12,8 @@ import json
 import os
 import time
 
-import numpy as np
-import scipy.linalg as sla
+import numpy as np  # noqa: E402
+import scipy.linalg as sla  # noqa: E402
 
 
 def best_of(fn, repeat):
