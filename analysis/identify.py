@@ -32,16 +32,34 @@ Which modes are reported ("stands behind")
   damping ratio in ``damping_limits`` (ambient: positive).
 * Free decay (ERA): after the polish, a detection statistic (mode energy over
   the noise variance) above ``min_energy_snr`` and a damping-ratio std below
-  half the damping ratio (plus 2e-4).
+  half the damping ratio (plus 2e-4), with the reported std (below): on a
+  forced decay this also drops the poles that only fit a piece of the
+  forced response.
 * Logdec: a fit over at least 8 peaks with the same std criterion.
 
 Uncertainty
 -----------
 * Free decay (ERA, logdec): the asymptotic std of the fit (inverse Fisher
   information at the estimate, white-equivalent noise from the residual
-  spectrum in the band; for logdec the peak-fit std). ``crb_ratio`` is the
-  damping-ratio std over the Cramer-Rao bound computed independently from the
-  raw record's white-noise floor (above the band).
+  spectrum in the band; for logdec the peak-fit std) - as long as the
+  residual is white. A tap in the tunnel rides on the turbulence response of
+  the same modes, and then the residual is a narrow-band process at the
+  modes and that std is many times too small (on the simulated rig the
+  damping errors were 2-19 of its standard deviations). So the residual is
+  tested for a forced part (Whittle likelihood ratio of the modal
+  periodograms, :func:`~whirlrig.analysis.uncertainty.forced_decay_std`):
+  white -> the std above, unchanged; coloured -> per mode the larger of it
+  and the sandwich std of the same least-squares fit with the fitted forced
+  levels. ``diagnostics["uncertainty"]`` says which (``residual``: "white" or
+  "coloured", the test statistic and threshold; per mode both stds, the
+  forced level and ``used``: "white" or "forced"). On synthetic decays forced
+  at 1/5-1/20 of the tap response the normalised damping error rms went from
+  30-40 to 1.1-1.2 (four sets of 16 records; worst 84-159 -> 2.5-3.1), on
+  the simulated rig from 5.3 to 0.96 (24 tap responses at 7 and 9 m/s); on
+  white-noise decays nothing changes. ``crb_ratio`` is the damping-ratio std
+  over the Cramer-Rao bound computed independently from the raw record's
+  white-noise floor (above the band); on a forced decay it is large (the
+  bound of white noise does not apply), which is itself a sign of forcing.
 * Ambient (SSI, NExT-ERA, RDT): the spread of the estimates over
   ``n_windows`` disjoint windows divided by ``sqrt(n_windows)``, pooled with
   the statistical limit of a white-noise driven mode
@@ -74,7 +92,7 @@ from .rdt import random_decrement
 from .refine import fit_damped_sinusoids
 from .ssi import ssi_cov
 from .stabilization import Cluster, cluster_poles
-from .uncertainty import crb_damped_sinusoids, multi_window_std
+from .uncertainty import ModalStd, crb_damped_sinusoids, forced_decay_std, multi_window_std
 from .whirl_direction import ROTATIONS, amplitude_ratio, classify_whirl, whirl_phase_deg
 
 __all__ = ["Mode", "IdentificationResult", "identify", "METHODS", "DEFAULT_BAND_HZ"]
@@ -175,7 +193,9 @@ class IdentificationResult:
         Time window identified [s].
     diagnostics : Mapping
         Read-only details: decimated rate, decay windows, rejected candidates
-        with the reason, number of clusters, noise floor, ...
+        with the reason, number of clusters, noise floor, and for a free decay
+        ``uncertainty``: whether the residual was white or coloured (forced)
+        and which std each mode reports (module docstring), ...
     """
 
     modes: tuple
@@ -392,6 +412,80 @@ def identify(
 # free decay: ERA + least-squares polish
 
 
+def _forced_std(t_s, y, fit):
+    """:func:`~whirlrig.analysis.uncertainty.forced_decay_std` of a fit, or None on a window too
+    short for the whiteness test (fewer than 16 samples or 4 per fitted parameter)."""
+    L = y.shape[0]
+    n_par = 2 * fit.lambdas.size * (L + 1) + L
+    if y.shape[1] < 16 or y.size < 4 * n_par:
+        return None
+    return forced_decay_std(t_s, y, fit.lambdas, fit.amplitudes, fit.offsets, fit.noise_var)
+
+
+def _honest_std(own: Sequence[tuple[float, float]], forced) -> tuple[list[tuple[float, float]], dict]:
+    """The std to report for each free-decay mode, and the ``diagnostics["uncertainty"]`` entry.
+
+    ``own`` are the method's (frequency_std_hz, damping_ratio_std) under the
+    white-noise assumption, ``forced`` the
+    :func:`~whirlrig.analysis.uncertainty.forced_decay_std` of the same poles.
+    Decision: a white residual keeps the method's std unchanged; a coloured
+    one (Whittle likelihood-ratio test; 0.5 % false alarms measured on
+    white-noise decays) gets per mode the larger of the two, frequency and
+    damping separately. The larger, not the forced one alone: with a small
+    forced part the white floor still dominates, and the two differ only by
+    the sandwich's unweighted channel average. ``forced`` None (window too
+    short): the method's std, the residual reported as not tested.
+    """
+    if forced is None:
+        return list(own), dict(residual="white", test="not applied (window too short)", lr_statistic=None,
+                               lr_threshold=None, n_bins=0,
+                               modes=[dict(white_damping_ratio_std=float(z), forced_damping_ratio_std=None,
+                                           forced_variance=None, forced_to_white=None, used="white")
+                                      for _f, z in own])
+    out, modes = [], []
+    for (fs_own, zs_own), c, q, r in zip(own, forced.std, forced.forced_variance, forced.forced_to_white):
+        use = forced.coloured and c.damping_ratio_std > zs_own
+        if forced.coloured:
+            out.append((max(fs_own, c.frequency_std_hz), max(zs_own, c.damping_ratio_std)))
+        else:
+            out.append((fs_own, zs_own))
+        modes.append(dict(white_damping_ratio_std=float(zs_own), forced_damping_ratio_std=float(c.damping_ratio_std),
+                          forced_variance=q, forced_to_white=r, used="forced" if use else "white"))
+    unc = dict(residual="coloured" if forced.coloured else "white", test="whittle likelihood ratio",
+               lr_statistic=forced.lr_statistic, lr_threshold=forced.lr_threshold, n_bins=forced.n_bins,
+               modes=modes)
+    return out, unc
+
+
+def _fit_with_honest_std(p, cand, band):
+    """Least-squares polish of the candidate poles and the std of each mode it stands behind.
+
+    The white-noise std of the fit (inverse Fisher information with the
+    residual's in-band floor) holds when the residual is white. A tap in the
+    tunnel rides on the turbulence response of the same modes: the residual
+    is then a narrow-band process at the modes and that std is many times too
+    small. :func:`~whirlrig.analysis.uncertainty.forced_decay_std` tests the
+    residual for such a forced part and gives the sandwich covariance of the
+    same fit with the fitted forced levels; :func:`_honest_std` decides. The
+    selection in :func:`_free_era` uses the reported std, so a pole that only
+    fits a piece of the forced response (large forced std) is dropped by the
+    same "std below half the damping" rule as a noise pole.
+
+    Returns the fit, the std per mode (ModalStd) and the diagnostics entry.
+    """
+    fit = fit_damped_sinusoids(p.t_s, p.y, [c.lam for c in cand], band_hz=band)
+    forced = _forced_std(p.t_s, p.y, fit)
+    got, unc = _honest_std([(w.frequency_std_hz, w.damping_ratio_std) for w in fit.std], forced)
+    if forced is None or not forced.coloured:
+        stds = list(fit.std)
+    else:
+        stds = [ModalStd(fs_, zs_, max(w.decay_rate_std_1_s, c.decay_rate_std_1_s))
+                for (fs_, zs_), w, c in zip(got, fit.std, forced.std)]
+    for m, lam in zip(unc["modes"], fit.lambdas):
+        m["frequency_hz"] = float(lam.imag / (2 * np.pi))
+    return fit, stds, unc
+
+
 def _crop(t_dec, y_dec, window):
     """Decimated samples inside ``window``, never the first or last sample of the record (filter edge)."""
     m = (t_dec >= window[0]) & (t_dec <= window[1])
@@ -440,12 +534,12 @@ def _free_era(t, Y, window, fs, band, names, rotation, noise_psd, max_order, ref
     modes = []
     if refine:
         for _ in range(4):  # refit after dropping the modes the fit does not support
-            fit = fit_damped_sinusoids(p.t_s, p.y, [c.lam for c in cand], band_hz=band)
+            fit, fit_std, unc = _fit_with_honest_std(p, cand, band)
             f = fit.lambdas.imag / (2 * np.pi)
             z = -fit.lambdas.real / np.abs(fit.lambdas)
             ok = []
             for k in range(len(cand)):
-                zs = fit.std[k].damping_ratio_std
+                zs = fit_std[k].damping_ratio_std
                 why = None
                 if not (band[0] <= f[k] <= band[1]):
                     why = "outside the band after the fit"
@@ -469,12 +563,13 @@ def _free_era(t, Y, window, fs, band, names, rotation, noise_psd, max_order, ref
                 diag["rejected"] = rejected
                 return [], order
         else:
-            fit = fit_damped_sinusoids(p.t_s, p.y, [c.lam for c in cand], band_hz=band)
+            fit, fit_std, unc = _fit_with_honest_std(p, cand, band)
         lam = fit.lambdas
         amps = fit.amplitudes
-        stds = fit.std
+        stds = fit_std
         diag["energy_snr"] = [float(x) for x in fit.energy_snr]
         diag["refined"] = True
+        diag["uncertainty"] = unc
     else:
         lam = np.array([c.lam for c in cand])
         B = basis(tt, lam)
@@ -512,6 +607,34 @@ def _free_era(t, Y, window, fs, band, names, rotation, noise_psd, max_order, ref
 # free decay: log decrement
 
 
+def _logdec_honest_std(td, yd, est, band):
+    """The log-decrement std, widened like the ERA fit's when the residual is forced.
+
+    The log decrement's own std comes from the scatter of the log peaks about
+    their line. Under a forced response the peaks wander together (the forced
+    part is narrow-band, its correlation time is the mode's time constant) and
+    that scatter says little. The noise model is therefore taken from a least-
+    squares fit of the whole window started at the logdec poles (its residual
+    and white floor; the logdec estimates themselves are reported), and
+    :func:`_honest_std` decides with the forced-residual std of that fit. The
+    log decrement is less efficient than the fit and its stop criterion, set
+    on the white floor, keeps fitting peaks into the forced tail (a bias
+    towards low damping), so under forcing its errors still run above this
+    std: normalised rms 2.7 on the synthetic forced records, against 11-13
+    before (its white-noise std gives 1.9 on white records).
+    """
+    est = list(est)
+    if not est:
+        return est, None
+    fit = fit_damped_sinusoids(td, yd, [e.lam for e in est], band_hz=band)
+    forced = _forced_std(td, yd, fit)
+    got, unc = _honest_std([(e.frequency_std_hz, e.damping_ratio_std) for e in est], forced)
+    out = [dataclasses.replace(e, frequency_std_hz=fs_, damping_ratio_std=zs_) for e, (fs_, zs_) in zip(est, got)]
+    for m, e in zip(unc["modes"], est):
+        m["frequency_hz"] = float(e.frequency_hz)
+    return out, unc
+
+
 def _free_logdec(t, Y, window, fs, band, names, rotation, noise_psd, zlim, diag):
     p = prepare(t, Y, fs, band, samples_per_cycle=8.0)
     td, yd = _crop(p.t_s, p.y, window)
@@ -520,6 +643,9 @@ def _free_logdec(t, Y, window, fs, band, names, rotation, noise_psd, zlim, diag)
     peaks = spectral_peaks(yd, fsd, band)
     diag["spectral_peaks_hz"] = peaks
     est = logdec(td, yd, fsd, peaks, noise_psd=noise_psd)
+    est, unc = _logdec_honest_std(td, yd, est, band)
+    if unc is not None:
+        diag["uncertainty"] = unc
     rejected = []
     modes = []
     good = []
