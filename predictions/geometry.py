@@ -45,7 +45,6 @@ gamma(r) = twist_table(r) + atan(P / 2 pi r) - atan(P_table / 2 pi r).
 
 from __future__ import annotations
 
-import csv
 import math
 from dataclasses import dataclass, field
 from importlib import resources
@@ -57,6 +56,7 @@ from scipy.interpolate import PchipInterpolator
 
 from ..rig.errors import ConfigError
 from .polars import LinearAirfoil, load_polar
+from .tables import read_numeric_table
 from .sections import BladeSections
 
 __all__ = [
@@ -439,62 +439,26 @@ def load_blade_table(path: str | Path) -> BladeTable:
     was made for), a header with ``r_m, chord_m, thickness_m, twist_deg`` and
     optionally ``area_m2``, then one row per station, r increasing.
     """
-    path = Path(path)
-    src = str(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as err:
-        raise ConfigError(src, "<file>", "a readable blade geometry CSV", err.strerror) from err
+    tab = read_numeric_table(path, _GEOM_COLUMNS, optional=("area_m2",), what="blade geometry CSV", checks={
+        "chord_m": (lambda v: v > 0, "a positive value"), "area_m2": (lambda v: v > 0, "a positive value"),
+        "r_m": (lambda v: v >= 0, "a value >= 0"), "thickness_m": (lambda v: v >= 0, "a value >= 0")})
+    src, data = tab.source, tab.columns
     pitch = None
-    rows = []
-    for n, ln in enumerate(text.splitlines(), 1):
-        s = ln.strip()
-        if not s:
-            continue
-        if s.startswith("#"):
-            body = s.lstrip("#").strip()
-            if body.lower().startswith("pitch_m:"):
-                try:
-                    pitch = float(body.split(":", 1)[1].split()[0])
-                except (ValueError, IndexError):
-                    raise ConfigError(src, f"line {n}, pitch_m", "a number of metres", body) from None
-            continue
-        rows.append((n, s))
-    if not rows:
-        raise ConfigError(src, "<header>", "a header line with columns " + ", ".join(_GEOM_COLUMNS), "an empty file")
-    header = [h.strip().lower() for h in next(csv.reader([rows[0][1]]))]
-    for c in _GEOM_COLUMNS:
-        if c not in header:
-            raise ConfigError(src, f"column '{c}'", "columns " + ", ".join(_GEOM_COLUMNS) + " (and optionally area_m2)",
-                              ", ".join(header))
-    cols = list(_GEOM_COLUMNS) + (["area_m2"] if "area_m2" in header else [])
-    idx = {c: header.index(c) for c in cols}
-    data = {c: [] for c in cols}
-    for (n, s), row in zip(rows[1:], csv.reader([s for _, s in rows[1:]])):
-        for c in cols:
-            key = f"line {n}, column '{c}'"
+    for n, body in tab.comments:
+        if body.lower().startswith("pitch_m:"):
             try:
-                v = float(row[idx[c]])
-            except IndexError:
-                raise ConfigError(src, key, "a value in every column", "a short row") from None
-            except ValueError:
-                raise ConfigError(src, key, "a number", row[idx[c]].strip()) from None
-            if not math.isfinite(v):
-                raise ConfigError(src, key, "a finite number", v)
-            if c in ("chord_m", "area_m2") and v <= 0:
-                raise ConfigError(src, key, "a positive value", v)
-            if c in ("r_m", "thickness_m") and v < 0:
-                raise ConfigError(src, key, "a value >= 0", v)
-            data[c].append(v)
+                pitch = float(body.split(":", 1)[1].split()[0])
+            except (ValueError, IndexError):
+                raise ConfigError(src, f"line {n}, pitch_m", "a number of metres", body) from None
     if len(data["r_m"]) < 2:
         raise ConfigError(src, "<rows>", "at least 2 stations", len(data["r_m"]))
-    r = np.array(data["r_m"])
+    r = data["r_m"]
     if np.any(np.diff(r) <= 0):
         k = int(np.nonzero(np.diff(r) <= 0)[0][0])
-        raise ConfigError(src, f"line {rows[k + 2][0]}, column 'r_m'", "radii increasing down the table", float(r[k + 1]))
-    return BladeTable(r_m=r, chord_m=np.array(data["chord_m"]), thickness_m=np.array(data["thickness_m"]),
-                      twist_rad=np.radians(np.array(data["twist_deg"])),
-                      area_m2=np.array(data["area_m2"]) if "area_m2" in data else None, pitch_m=pitch, source=src)
+        raise ConfigError(src, f"line {tab.lines[k + 1]}, column 'r_m'", "radii increasing down the table", float(r[k + 1]))
+    return BladeTable(r_m=r, chord_m=data["chord_m"], thickness_m=data["thickness_m"],
+                      twist_rad=np.radians(data["twist_deg"]),
+                      area_m2=data.get("area_m2"), pitch_m=pitch, source=src)
 
 
 def rotor_from_rig(rig) -> Rotor:
@@ -569,32 +533,15 @@ def load_performance_table(path: str | Path) -> dict[str, np.ndarray]:
     """Read a propeller performance CSV (``predictions/data/*_performance_*rpm.csv``):
     ``#`` comments (``# rpm: N``), a header, numeric rows. Returns the columns by name
     plus ``"rpm"`` (float or NaN)."""
-    path = Path(path)
-    src = str(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as err:
-        raise ConfigError(src, "<file>", "a readable performance CSV", err.strerror) from err
+    tab = read_numeric_table(path, (), all_columns=True, keep_case=True, what="performance CSV")
     rpm = math.nan
-    rows = []
-    for n, ln in enumerate(text.splitlines(), 1):
-        s = ln.strip()
-        if s.startswith("#"):
-            body = s.lstrip("#").strip()
-            if body.lower().startswith("rpm:"):
-                rpm = float(body.split(":", 1)[1])
-        elif s:
-            rows.append((n, s))
-    header = [h.strip() for h in rows[0][1].split(",")]
-    out: dict = {h: [] for h in header}
-    for n, s in rows[1:]:
-        vals = s.split(",")
-        for h, v in zip(header, vals):
+    for n, body in tab.comments:
+        if body.lower().startswith("rpm:"):
             try:
-                out[h].append(float(v))
+                rpm = float(body.split(":", 1)[1])
             except ValueError:
-                raise ConfigError(src, f"line {n}, column '{h}'", "a number", v) from None
-    res = {h: np.array(v) for h, v in out.items()}
+                raise ConfigError(tab.source, f"line {n}, rpm", "a number of rpm", body) from None
+    res = dict(tab.columns)
     res["rpm"] = rpm
     return res
 

@@ -25,7 +25,6 @@ Only :func:`load_polar` touches files; :class:`Polar` itself is a pure table.
 
 from __future__ import annotations
 
-import csv
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -34,6 +33,7 @@ from typing import Protocol
 import numpy as np
 
 from ..rig.errors import ConfigError
+from .tables import read_numeric_table
 
 __all__ = ["Airfoil", "Polar", "LinearAirfoil", "load_polar", "polar_from_arrays"]
 
@@ -300,39 +300,9 @@ def load_polar(path: str | Path) -> Polar:
     ConfigError
         naming the file, the line and the column of the first bad value.
     """
-    path = Path(path)
-    src = str(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as err:
-        raise ConfigError(src, "<file>", "a readable polar CSV file", err.strerror) from err
-    lines = [(n, ln) for n, ln in enumerate(text.splitlines(), 1) if ln.strip() and not ln.lstrip().startswith("#")]
-    if not lines:
-        raise ConfigError(src, "<header>", "a header line with columns " + ", ".join(_REQUIRED), "an empty file")
-    reader = csv.reader([ln for _, ln in lines])
-    header = [h.strip().lower() for h in next(reader)]
-    missing = [c for c in _REQUIRED if c not in header]
-    if missing:
-        raise ConfigError(src, f"column '{missing[0]}'", "columns " + ", ".join(_REQUIRED) + " in the header line",
-                          ", ".join(header), missing=False)
-    col = {c: header.index(c) for c in _REQUIRED}
-    data = {c: [] for c in _REQUIRED}
-    for (lineno, _), row in zip(lines[1:], reader):
-        for c in _REQUIRED:
-            key = f"line {lineno}, column '{c}'"
-            try:
-                v = float(row[col[c]])
-            except IndexError:
-                raise ConfigError(src, key, "a value in every column", "a short row") from None
-            except ValueError:
-                raise ConfigError(src, key, "a number", row[col[c]].strip()) from None
-            if not math.isfinite(v):
-                raise ConfigError(src, key, "a finite number", row[col[c]].strip())
-            if c == "re" and v <= 0:
-                raise ConfigError(src, key, "a positive Reynolds number", v)
-            if c == "cd" and v < 0:
-                raise ConfigError(src, key, "a drag coefficient >= 0", v)
-            data[c].append(v)
+    tab = read_numeric_table(path, _REQUIRED, what="polar CSV file", checks={
+        "re": (lambda v: v > 0, "a positive Reynolds number"), "cd": (lambda v: v >= 0, "a drag coefficient >= 0")})
+    src, data = tab.source, tab.columns
     if len(data["re"]) < 2:
         raise ConfigError(src, "<rows>", "at least 2 data rows", len(data["re"]))
     return polar_from_arrays(*(data[c] for c in _REQUIRED), source=src)
