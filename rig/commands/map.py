@@ -315,8 +315,11 @@ def run(args) -> int:
     print(f"{'':12} +-{'-' * len(xs)}")
     print(f"{'':14}x from {xs[0]:g} to {xs[-1]:g}")
     print("boundary (whirl modes):")
-    for b in out["boundary"]:
-        print(f"  x = {b['x']:<12.5g} y = " + (", ".join(f"{c:.5g}" for c in b["y_whirl"]) or "none in range"))
+    for ix, b in enumerate(out["boundary"]):
+        col = sw[:, ix]
+        none = ("unstable over the whole y range" if np.all(col > STABILITY_TOL_1_S)
+                else "stable over the whole y range" if np.all(col <= STABILITY_TOL_1_S) else "none in range")
+        print(f"  x = {b['x']:<12.5g} y = " + (", ".join(f"{c:.5g}" for c in b["y_whirl"]) or none))
     if files:
         print("figures: " + ", ".join(str(f) for f in files))
     return 0
