@@ -5,6 +5,8 @@ rotating, tilting blades; the rigid limit; the follower-thrust cancellation."""
 import numpy as np
 import pytest
 
+from exact_kinematics import rodrigues, skew_c
+
 from whirlrig.predictions.blade_structure import LAMBDA_EY, BladeDamping
 from whirlrig.predictions.flexible import flexible_from_parts
 from whirlrig.predictions.model import build_model, rpm_to_rad_s
@@ -17,24 +19,6 @@ ZERO_SHAPES = ["model.shape_functions.in_plane_h=0", "model.shape_functions.trac
                "model.shape_functions.out_of_plane_v=0", "model.shape_functions.torsion_t=0"]
 
 
-def skew_c(x):
-    z = np.zeros(x.shape[:-1] + (3, 3), dtype=x.dtype)
-    z[..., 0, 1], z[..., 0, 2] = -x[..., 2], x[..., 1]
-    z[..., 1, 0], z[..., 1, 2] = x[..., 2], -x[..., 0]
-    z[..., 2, 0], z[..., 2, 1] = -x[..., 1], x[..., 0]
-    return z
-
-
-def rodrigues(x):
-    a = np.sum(x * x, axis=-1)[..., None, None]
-    s1, s2 = np.zeros_like(a), np.zeros_like(a)
-    t1, t2 = np.ones_like(a), 0.5 * np.ones_like(a)
-    for k in range(12):
-        s1, s2 = s1 + t1, s2 + t2
-        t1 = t1 * (-a) / ((2 * k + 2) * (2 * k + 3))
-        t2 = t2 * (-a) / ((2 * k + 3) * (2 * k + 4))
-    K = skew_c(x)
-    return np.eye(3) + s1 * K + s2 * (K @ K)
 
 
 def sections(r0=0.02, R=0.2, n=10):
