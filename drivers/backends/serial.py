@@ -43,19 +43,23 @@ class _SerialMixin:
         self.auto_reconnect = u.get_bool("reconnect", True)
         self.client = LineClient(self.name, self.link, self.retries, self._count)
 
-    def _link_request(self, fields: tuple) -> tuple:
-        try:
-            return self.client.request(fields)
-        except DeviceIOError:
-            if not self.auto_reconnect:
-                raise
-        # a disconnect: reopen the port once and repeat (same command, new sequence number)
+    def _reconnect(self, parser) -> None:
+        """After an I/O error: reopen the port once (if allowed) and reset ``parser``; else re-raise."""
+        if not self.auto_reconnect:
+            raise
         try:
             self.link.reconnect()
         except DeviceInitError as err:
             raise DeviceIOError(self.name, f"lost {self.link.port} and could not reconnect: {err}") from err
         self._count("reconnects")
-        self.client.parser.reset()
+        parser.reset()
+
+    def _link_request(self, fields: tuple) -> tuple:
+        try:
+            return self.client.request(fields)
+        except DeviceIOError:
+            # a disconnect: reopen the port once and repeat (same command, new sequence number)
+            self._reconnect(self.client.parser)
         return self.client.request(fields)
 
 
@@ -98,14 +102,7 @@ class SerialTach(_SerialMixin, TachDriver):
         try:
             data = self.link.read_available()
         except DeviceIOError:
-            if not self.auto_reconnect:
-                raise
-            try:
-                self.link.reconnect()
-            except DeviceInitError as err:
-                raise DeviceIOError(self.name, f"lost {self.link.port} and could not reconnect: {err}") from err
-            self._count("reconnects")
-            self.parser.reset()
+            self._reconnect(self.parser)
             self._last_seq = None
             data = b""
         pulses, now = [], None

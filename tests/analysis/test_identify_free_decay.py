@@ -10,6 +10,7 @@ Targets: damping-ratio error median <= 3 %, worst <= 10 %; frequency error
 import math
 
 import numpy as np
+from mode_matching import match_true_modes as _match
 import pytest
 
 from whirlrig.analysis.decay_detect import find_decays
@@ -17,17 +18,6 @@ from whirlrig.analysis.identify import identify
 from whirlrig.analysis.signals import SyntheticMode, free_decay, random_whirl_modes
 
 N_RECORDS = 14
-
-
-def _match(res_modes, true_modes, tol=0.02):
-    pairs, used = [], set()
-    for m in true_modes:
-        c = [x for x in res_modes if abs(x.frequency_hz / m.frequency_hz - 1) < tol]
-        pairs.append((m, c[0] if c else None))
-        if c:
-            used.add(id(c[0]))
-    spurious = [x for x in res_modes if id(x) not in used and 1.0 <= x.frequency_hz <= 6.0]
-    return pairs, spurious
 
 
 @pytest.fixture(scope="module")

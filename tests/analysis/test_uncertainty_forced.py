@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from mode_matching import match_true_modes as _match
 import pytest
 from scipy.signal import lfilter
 
@@ -125,17 +126,6 @@ def forced_free_decay(modes, ratio: float, seed: int):
     forced_rms = math.sqrt(np.mean([np.mean(amb.clean[c] ** 2) for c in CHANNELS]))
     gain = tap_rms / (ratio * forced_rms)
     return rec.t_s, {c: rec.signals[c] + gain * amb.clean[c] for c in CHANNELS}
-
-
-def _match(res_modes, true_modes, tol=0.02):
-    pairs, used = [], set()
-    for m in true_modes:
-        c = [x for x in res_modes if abs(x.frequency_hz / m.frequency_hz - 1) < tol]
-        pairs.append((m, c[0] if c else None))
-        if c:
-            used.add(id(c[0]))
-    spurious = [x for x in res_modes if id(x) not in used and 1.0 <= x.frequency_hz <= 6.0]
-    return pairs, spurious
 
 
 @pytest.fixture(scope="module")
