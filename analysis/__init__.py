@@ -1,11 +1,10 @@
 """Analysis of whirl-rig records: pure functions on arrays, results as frozen dataclasses.
 
-Modules (import them directly; this package imports nothing at start-up, so
-that ``whirlrig.analysis.whirl_direction`` stays dependency-free for the
-predictions package):
+Modules (import them directly; this package imports nothing at start-up). The
+backward/forward convention (``whirl_phase_deg``, ``classify_whirl``) is shared with
+the predictions package and lives in :mod:`whirlrig.base.whirl`.
 
 ``identify``         the front door: ``identify(t_s, {"pitch": .., "yaw": ..}, method="auto")``
-``whirl_direction``  the backward/forward convention: ``whirl_phase_deg``, ``classify_whirl``
 ``signals``          seeded synthetic free-decay and ambient test records
 ``preprocess``       validation, line removal, zero-phase low-pass and decimation
 ``era``              ERA and NExT-ERA (Juang & Pappa 1985; James et al. 1993)

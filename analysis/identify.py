@@ -93,7 +93,7 @@ from .refine import fit_damped_sinusoids
 from .ssi import ssi_cov
 from .stabilization import Cluster, cluster_poles
 from .uncertainty import ModalStd, crb_damped_sinusoids, forced_decay_std, multi_window_std
-from .whirl_direction import ROTATIONS, amplitude_ratio, classify_whirl, whirl_phase_deg
+from ..base.whirl import ROTATIONS, amplitude_ratio, classify_whirl, whirl_phase_deg
 
 __all__ = ["Mode", "IdentificationResult", "identify", "METHODS", "DEFAULT_BAND_HZ"]
 
@@ -120,7 +120,7 @@ class Mode:
         Channel names of ``shape``.
     whirl : {"backward", "forward", "unknown"}
         From the pitch and yaw components
-        (:func:`whirlrig.analysis.whirl_direction.classify_whirl`); "unknown"
+        (:func:`whirlrig.base.whirl.classify_whirl`); "unknown"
         without both ``pitch`` and ``yaw`` channels.
     method : str
         Method that produced the estimate.

@@ -5,7 +5,7 @@ Two kinds of record, both seeded and deterministic:
 * :func:`free_decay` - the response to one or more taps: a sum of damped
   whirl modes on the pitch and yaw channels (each mode a circular or
   elliptical whirl with the project's backward/forward convention, see
-  :mod:`whirlrig.analysis.whirl_direction`).
+  :mod:`whirlrig.base.whirl`).
 * :func:`ambient` - the stationary response of a 2-DOF whirl system (one
   backward and one forward mode) to white or coloured turbulence moments.
 
@@ -149,7 +149,7 @@ def modal_pole(frequency_hz: float, damping_ratio: float) -> complex:
 def whirl_shape(whirl: str, amplitude_ratio: float = 0.5, rotation: str = "ccw_from_front") -> np.ndarray:
     """Complex ``(theta, psi)`` shape of a whirl mode, ``|theta| = 1``.
 
-    Follows :mod:`whirlrig.analysis.whirl_direction`: for a counter-clockwise
+    Follows :mod:`whirlrig.base.whirl`: for a counter-clockwise
     propeller a backward mode has ``Delta = arg theta - arg psi = +90 deg``
     (yaw lags pitch), a forward mode -90 deg; ``cw_from_front`` swaps them.
     """

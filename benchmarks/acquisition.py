@@ -5,10 +5,10 @@ Run: ``python benchmarks/acquisition.py [--seconds 120] [--channels 8] [--no-cam
 1. **Acquisition** (the path every sample takes in a run): ``channels`` accelerometer
    values at 2 kHz in 20 ms batches (pitch, yaw and raw sensor axes), the tachometer's
    rpm (100 Hz), the tunnel (20 Hz), the PWM status (10 Hz) and duty commands (50 Hz),
-   published on one :class:`~whirlrig.rig.acquisition.AcquisitionBus` to the MCAP
+   published on one :class:`~whirlrig.base.bus.AcquisitionBus` to the MCAP
    :class:`~whirlrig.rig.recording.Recorder` (zstd, a chunk per second of data), the
-   :class:`~whirlrig.rig.acquisition.WindowBuffer` and the
-   :class:`~whirlrig.rig.acquisition.SignalMonitor`. The samples are generated
+   :class:`~whirlrig.base.bus.WindowBuffer` and the
+   :class:`~whirlrig.base.bus.SignalMonitor`. The samples are generated
    beforehand, so only the path is timed. Then the file is read back and every
    accelerometer sample counted: ``lost`` must be 0.
    Baseline, measured in the same run: the raw ``mcap`` writer writing the same message
@@ -29,10 +29,10 @@ from pathlib import Path
 
 import numpy as np
 
-from whirlrig.rig.acquisition import AcquisitionBus, SignalMonitor, WindowBuffer
-from whirlrig.rig.clock import MonotonicClock
+from whirlrig.base.bus import AcquisitionBus, SignalMonitor, WindowBuffer
+from whirlrig.base.clock import MonotonicClock
 from whirlrig.rig.recording import Recorder, RecordingReader
-from whirlrig.rig.samples import Sample, SampleBatch
+from whirlrig.base.samples import Sample, SampleBatch
 
 WALL = MonotonicClock()
 
@@ -157,7 +157,7 @@ def bench_campaign(folder: Path) -> dict:
     from whirlrig.procedures.plan import load_plan
     from whirlrig.procedures.runner import Runner
     from whirlrig.rig.commands.run import _speed_loop, _with_sim_devices
-    from whirlrig.rig.config import load_rig
+    from whirlrig.base.config import load_rig
 
     rig = _with_sim_devices(load_rig("flexible_pylon"))
     plan = load_plan("demonstrator", rig=rig)

@@ -34,7 +34,7 @@ def main(argv=None) -> None:
 
     from whirlrig.predictions import bemt
     from whirlrig.predictions.geometry import gauss_stations, rotor_from_rig
-    from whirlrig.rig.config import load_rig
+    from whirlrig.base.config import load_rig
 
     rig = load_rig(args.config)
     rotor = rotor_from_rig(rig)

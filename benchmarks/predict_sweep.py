@@ -29,7 +29,7 @@ def best_of(fn, repeat):
 def bench(config: str, flexible: bool | None, repeat: int) -> dict:
     from whirlrig.predictions.model import build_model, rpm_to_rad_s
     from whirlrig.predictions.predict import predict
-    from whirlrig.rig.config import load_rig
+    from whirlrig.base.config import load_rig
 
     rig = load_rig(config)
     grid = np.round(np.arange(7.0, 13.0 + 1e-9, 0.1), 10)
@@ -58,7 +58,7 @@ def flexible_breakdown(config: str, repeat: int) -> dict:
     ``repeat``): BEMT inflow, blade aerodynamic matrices + MBC + state matrix, and one left+right
     eigen-decomposition. The structural matrices are built once per rig and cached per rotor speed."""
     from whirlrig.predictions.model import build_model, rpm_to_rad_s
-    from whirlrig.rig.config import load_rig
+    from whirlrig.base.config import load_rig
 
     rig = load_rig(config)
     omega = rpm_to_rad_s(rig.operating.rotor_speed_rpm)

@@ -23,8 +23,8 @@ import numpy as np
 
 from whirlrig.drivers.rigset import open_rig_devices
 from whirlrig.drivers.speed_control import RotorSpeedControl, duty_map_from_motor
-from whirlrig.rig.clock import SimClock
-from whirlrig.rig.config import load_rig
+from whirlrig.base.clock import SimClock
+from whirlrig.base.config import load_rig
 
 
 def run_full(rig, sim_s: float, tick_s: float, backend: str) -> dict:

@@ -48,9 +48,9 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ..rig.clock import Clock
-from ..rig.errors import DeviceInitError, DeviceTimeout
-from ..rig.samples import SampleBatch
+from ..base.clock import Clock
+from ..base.errors import DeviceInitError, DeviceTimeout
+from ..base.samples import SampleBatch
 from .base import DriverBase, cfg_get
 
 __all__ = [

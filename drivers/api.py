@@ -7,7 +7,7 @@ URL in the rig file (``sim://``, ``serial:///dev/ttyACM0?baud=115200``,
 :func:`whirlrig.drivers.registry.open_device`.
 
 Every method that talks to a device has a timeout and raises
-:class:`~whirlrig.rig.errors.DeviceTimeout` / ``DeviceIOError`` naming the
+:class:`~whirlrig.base.errors.DeviceTimeout` / ``DeviceIOError`` naming the
 device; parsers count and skip corrupt frames instead of raising.
 """
 
@@ -16,7 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Mapping, Protocol, runtime_checkable
 
-from ..rig.samples import Sample, SampleBatch
+from ..base.samples import Sample, SampleBatch
 
 __all__ = [
     "Device",

@@ -3,7 +3,7 @@
 It owns what all devices share: the name, URL, clock and configuration; a safe
 lifecycle (``open``/``close`` idempotent, context manager, a ``ResourceWarning``
 for a device left open); the health counters; the "not open" check; and the
-wrapping of unexpected OS errors into :class:`~whirlrig.rig.errors.DeviceIOError`
+wrapping of unexpected OS errors into :class:`~whirlrig.base.errors.DeviceIOError`
 naming the device. Each device kind (``pwm.py``, ``tach.py``, ``accel.py``,
 ``tunnel.py``) adds its logic on top and leaves one narrow hook to the backends
 (``_exchange``, ``_read_pulses``, ``_read_frames``, ``_read_dp``).
@@ -14,8 +14,8 @@ from __future__ import annotations
 import warnings
 from typing import Any, Mapping
 
-from ..rig.clock import Clock
-from ..rig.errors import DeviceError, DeviceInitError, DeviceIOError, RigError
+from ..base.clock import Clock
+from ..base.errors import DeviceError, DeviceInitError, DeviceIOError, RigError
 from .api import DeviceHealth
 from .url import DeviceURL, parse_url
 
@@ -43,7 +43,7 @@ class DriverBase:
     name : device name as in the rig file (``pwm``, ``tach``, ``accel``, ``tunnel``); used in every error
     url : the device URL (text or :class:`DeviceURL`)
     cfg : the device's section of the rig file (``rig.devices.<name>``), may be None for defaults
-    clock : the one clock of the run (``whirlrig.rig.clock``)
+    clock : the one clock of the run (``whirlrig.base.clock``)
     twin : the simulated rig (``sim://`` backends only)
     """
 

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..rig.errors import ProtocolError
+from ..base.errors import ProtocolError
 
 __all__ = ["crc8", "encode_frame", "Frame", "FrameParser", "MAX_FRAME", "format_number", "Nak", "NAK_CODES"]
 

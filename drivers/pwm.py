@@ -26,9 +26,9 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
-from ..rig.clock import Clock
-from ..rig.errors import DeviceError, DeviceInitError, DeviceIOError, ProtocolError
-from ..rig.samples import Sample
+from ..base.clock import Clock
+from ..base.errors import DeviceError, DeviceInitError, DeviceIOError, ProtocolError
+from ..base.samples import Sample
 from .api import PwmStatus
 from .base import DriverBase, cfg_get
 from .framing import format_number

@@ -7,7 +7,7 @@ add a backend through the entry-point group ``whirlrig.drivers`` with the name
 ``<scheme>.<kind>`` and the value ``module:Class`` (no change to the code that
 uses the device).
 
->>> from whirlrig.rig.clock import SimClock
+>>> from whirlrig.base.clock import SimClock
 >>> open_device("pwm", "ftp://x", None, SimClock(), name="pwm")  # doctest: +IGNORE_EXCEPTION_DETAIL
 Traceback (most recent call last):
 DeviceInitError: device 'pwm': URL 'ftp://x': unknown scheme 'ftp'; known schemes for pwm: serial, sim
@@ -19,8 +19,8 @@ import importlib
 from importlib.metadata import entry_points
 from typing import Any, Mapping
 
-from ..rig.clock import Clock
-from ..rig.errors import DeviceInitError
+from ..base.clock import Clock
+from ..base.errors import DeviceInitError
 from .url import parse_url
 
 __all__ = ["KINDS", "BACKENDS", "known_schemes", "backend_class", "open_device"]

@@ -1,6 +1,6 @@
 """Open all the rig's devices from a rig file in one call.
 
->>> from whirlrig.rig.config import load_rig
+>>> from whirlrig.base.config import load_rig
 >>> rig = load_rig("flexible_pylon")
 >>> with open_rig_devices(rig, backend="sim", seed=1) as devs:      # doctest: +SKIP
 ...     devs.pwm.enable(True); devs.pwm.set_duty(30.0)
@@ -9,12 +9,12 @@
 Backends:
 
 * ``sim`` - the digital twin in process (every device ``sim://``, whatever the rig
-  file says); a :class:`~whirlrig.rig.clock.SimClock` unless one is given.
+  file says); a :class:`~whirlrig.base.clock.SimClock` unless one is given.
 * ``wire`` - the same twin behind the real protocols (pty serial pairs and a
   python-can virtual channel, ``drivers/sim/wire.py``); the real ``serial://``
   and ``can://`` drivers are used. SimClock.
 * ``hardware`` - the URLs of the rig file (a ``sim://`` among them still gets a
-  twin); a :class:`~whirlrig.rig.clock.MonotonicClock` unless one is given.
+  twin); a :class:`~whirlrig.base.clock.MonotonicClock` unless one is given.
 """
 
 from __future__ import annotations
@@ -22,9 +22,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
-from ..rig.clock import Clock, MonotonicClock, SimClock
-from ..rig.errors import ConfigError, RigError
-from .config_schema import device_settings
+from ..base.clock import Clock, MonotonicClock, SimClock
+from ..base.errors import ConfigError, RigError
+from ..base.device_schema import device_settings
 from .registry import KINDS, open_device
 
 __all__ = ["RigDevices", "open_rig_devices", "BACKENDS"]

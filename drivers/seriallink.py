@@ -19,7 +19,7 @@ from typing import Callable
 import serial
 from serial.serialutil import SerialException, Timeout
 
-from ..rig.errors import DeviceInitError, DeviceIOError, DeviceTimeout
+from ..base.errors import DeviceInitError, DeviceIOError, DeviceTimeout
 from .framing import Frame, FrameParser, Nak, encode_frame
 
 __all__ = ["SerialLink", "LineClient", "Nak", "BAUD_RATES"]

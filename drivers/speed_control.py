@@ -31,7 +31,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from ..rig.clock import Clock
+from ..base.clock import Clock
 
 __all__ = ["RotorSpeedControl", "SpeedControlStatus", "DutyMap", "duty_map_from_motor"]
 

@@ -40,8 +40,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ..rig.clock import Clock
-from ..rig.samples import SampleBatch
+from ..base.clock import Clock
+from ..base.samples import SampleBatch
 from .api import TachReading
 from .base import DriverBase, cfg_get
 

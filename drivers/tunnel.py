@@ -21,9 +21,9 @@ import math
 from collections import deque
 from typing import Any, Mapping
 
-from ..rig.clock import Clock
-from ..rig.errors import DeviceTimeout
-from ..rig.samples import Sample
+from ..base.clock import Clock
+from ..base.errors import DeviceTimeout
+from ..base.samples import Sample
 from .api import TunnelReading
 from .base import DriverBase, cfg_get
 

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from typing import Mapping
 from urllib.parse import parse_qsl, unquote, urlsplit
 
-from ..rig.errors import DeviceInitError
+from ..base.errors import DeviceInitError
 
 __all__ = ["DeviceURL", "parse_url", "url_scheme"]
 

@@ -77,7 +77,7 @@ Conventions and decisions
 * No station fails silently: stations without a root are listed in
   ``BemtResult.failed_r_m``, flagged False in ``SteadyInflow.converged``, and
   their induced velocities interpolated from the converged neighbours;
-  ``strict=True`` raises :class:`~whirlrig.rig.errors.ModelError` instead.
+  ``strict=True`` raises :class:`~whirlrig.base.errors.ModelError` instead.
 """
 
 from __future__ import annotations
@@ -88,12 +88,12 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from ..rig.errors import ModelError
+from ..base.errors import ModelError
 from .geometry import Rotor, finite_blade_correction, gauss_stations
 from .sections import SteadyInflow
 
 __all__ = ["OperatingPoint", "BemtResult", "Performance", "solve_bemt", "propeller_performance",
-           "options_from_rig", "operating_point_from_rig", "compressibility_factor"]
+           "options_from_rig", "operating_point_from_rig", "inflow_function", "compressibility_factor"]
 
 _EPS_PHI = 1e-6          # CCBlade's epsilon at the bracket ends [rad]
 _N_GRID = 24             # bracket-search grid points per quadrant
@@ -586,3 +586,14 @@ def propeller_performance(rotor: Rotor, v_m_s, omega_rad_s: float, density_kg_m3
         cp = P / (density_kg_m3 * n**3 * D**5) if n > 0 else np.full(T.shape, np.nan)
     return Performance(v_m_s=v, thrust_N=T, torque_Nm=Q, power_W=P, ct=ct, cp=cp, converged=np.array(conv),
                        rpm=omega_rad_s * 60 / (2 * np.pi), warnings=tuple(warns))
+
+
+def inflow_function(rig, rotor, stations):
+    """``inflow(v_m_s, omega_rad_s)``: the BEMT induced velocities at ``stations`` for the rig's aero options."""
+
+    options = options_from_rig(rig)
+
+    def inflow(v_m_s: float, omega_rad_s: float):
+        return solve_bemt(rotor, operating_point_from_rig(rig, v_m_s, omega_rad_s), stations, **options).inflow
+
+    return inflow

@@ -61,7 +61,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..rig.errors import ModelError
+from ..base.errors import ModelError
 from .sections import BladeSections
 from .shape_functions import ShapeFunctions, gauss_legendre, tail_integral_matrix
 

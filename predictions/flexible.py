@@ -34,7 +34,7 @@ Decisions (see also the module notes of blade_structure, blade_aero and rigid)
 * The blade-level matrices are assembled at azimuth ``azimuth`` (default 0); the MBC result
   does not depend on it for N >= 3 (tested to 1e-9).
 * ``rotation: cw_from_front`` is treated as the rigid model does (same equations; the
-  direction labels are swapped by ``analysis.whirl_direction``).
+  direction labels are swapped by ``base.whirl``).
 """
 
 from __future__ import annotations
@@ -44,7 +44,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..rig.errors import ModelError
+from ..base.errors import ModelError
 from .blade_aero import blade_aero
 from .blade_structure import BladeDamping, BladeStructure, blade_structure, centre_matrices, skew
 from .mbc import MBC, transform_second_order
@@ -276,7 +276,7 @@ PROPELLER_SECTIONS = ("propeller", "model", "aero", "air")   # rig sections the 
 def propeller_parts(rig, *, basis: str = "jacobi", prestress: bool | None = None) -> PropellerParts:
     """Rotor, inertia, blade structure (once per rig, eq. 3.44-3.72) and the inflow function."""
     from .geometry import blade_sections, gauss_stations, propeller_inertia, rotor_from_rig
-    from .model import _inflow_function
+    from .bemt import inflow_function
 
     rotor = rotor_from_rig(rig)
     if rotor.n_blades < 3:
@@ -290,7 +290,7 @@ def propeller_parts(rig, *, basis: str = "jacobi", prestress: bool | None = None
     if prestress is None:
         prestress = bool(getattr(rig.model, "prestress", True))
     return PropellerParts(rotor, propeller_inertia(rotor), blade_structure(sections, shapes, damping),
-                          _inflow_function(rig, rotor, r), bool(prestress))
+                          inflow_function(rig, rotor, r), bool(prestress))
 
 
 def build_flexible_model(rig, *, basis: str = "jacobi", prestress: bool | None = None,

@@ -54,7 +54,7 @@ from typing import Any
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
-from ..rig.errors import ConfigError
+from ..base.errors import ConfigError
 from .polars import LinearAirfoil, load_polar
 from .tables import read_numeric_table
 from .sections import BladeSections

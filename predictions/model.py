@@ -13,7 +13,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from ..rig.errors import ModelError
+from ..base.errors import ModelError
 from .eigen import SecondOrder, StateSpace, state_matrix
 from .pylon import pylon_figures
 from .rigid import RigidBladeModel
@@ -87,27 +87,17 @@ def uses_flexible_blades(rig) -> bool:
     return sum(int(sf[k]) for k in ("in_plane_h", "traction_w", "out_of_plane_v", "torsion_t")) > 0
 
 
-def _inflow_function(rig, rotor, stations):
-    from .bemt import operating_point_from_rig, options_from_rig, solve_bemt
-
-    options = options_from_rig(rig)
-
-    def inflow(v_m_s: float, omega_rad_s: float):
-        return solve_bemt(rotor, operating_point_from_rig(rig, v_m_s, omega_rad_s), stations, **options).inflow
-
-    return inflow
-
-
 def build_model(rig, flexible: bool | None = None, aero: bool | None = None) -> ModelView:
     """The whirl model of ``rig``.
 
     Parameters
     ----------
-    rig : validated rig description (:func:`whirlrig.rig.config.load_rig`)
+    rig : validated rig description (:func:`whirlrig.base.config.load_rig`)
     flexible : True for the flexible-blade model (Chapter 3), False for rigid blades;
         None: flexible when the rig asks for shape functions.
     aero : False to drop the aerodynamics (structural model only); None: the rig's ``aero.enabled``.
     """
+    from .bemt import inflow_function
     from .geometry import gauss_stations, propeller_inertia, rotor_from_rig
 
     aero_enabled = bool(rig.aero.enabled) if aero is None else bool(aero)
@@ -136,7 +126,7 @@ def build_model(rig, flexible: bool | None = None, aero: bool | None = None) -> 
         n_blades=int(rig.propeller.blades),
         stations_m=r,
         weights_m=w,
-        inflow_fn=_inflow_function(rig, rotor, r),
+        inflow_fn=inflow_function(rig, rotor, r),
         thrust_stiffness=bool(rig.aero.thrust_stiffness),
     )
     return ModelView(core, aero_enabled)

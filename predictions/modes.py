@@ -5,7 +5,7 @@ Delta is the phase lag of yaw behind pitch in the real motion, i.e.
 arg(theta) - arg(psi) on the eigenvector of the eigenvalue with positive imaginary
 part. With the frames of eq. 3.24-3.30 a backward whirl (tip turning clockwise seen
 from the front, against the counter-clockwise propeller) has psi lagging theta by a
-quarter period. The function lives in :mod:`whirlrig.analysis.whirl_direction` so that
+quarter period. The function lives in :mod:`whirlrig.base.whirl` so that
 predictions and measurements share one definition.
 """
 
@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..analysis.whirl_direction import amplitude_ratio, whirl_phase_deg
+from ..base.whirl import amplitude_ratio, whirl_phase_deg
 from .eigen import EigenSolution, SecondOrder
 
 __all__ = ["ModeShape", "pylon_shape", "select_whirl_modes", "amplitude_ratio", "pylon_energy_fraction", "aero_work_per_cycle",

@@ -32,7 +32,7 @@ from typing import Protocol
 
 import numpy as np
 
-from ..rig.errors import ConfigError
+from ..base.errors import ConfigError
 from .tables import read_numeric_table
 
 __all__ = ["Airfoil", "Polar", "LinearAirfoil", "load_polar", "polar_from_arrays"]

@@ -1,7 +1,7 @@
 """One reader for the numeric CSV tables of ``predictions/data`` (blade geometry, polars,
 propeller performance): ``#`` comment lines, a header line, numeric rows.
 
-Every bad value gives a :class:`~whirlrig.rig.errors.ConfigError` naming the file, the
+Every bad value gives a :class:`~whirlrig.base.errors.ConfigError` naming the file, the
 line and the column, and saying what was expected.
 """
 
@@ -15,7 +15,7 @@ from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
-from ..rig.errors import ConfigError
+from ..base.errors import ConfigError
 
 __all__ = ["NumericTable", "read_numeric_table"]
 

@@ -3,7 +3,7 @@
 These are the runner's handlers of :class:`~whirlrig.procedures.commands.RequestAssessment`
 and :class:`~whirlrig.procedures.commands.ComputePrediction`. They only glue
 the pure cores together: the window comes from the acquisition bus's
-:class:`~whirlrig.rig.acquisition.WindowBuffer`, the identification and the
+:class:`~whirlrig.base.bus.WindowBuffer`, the identification and the
 flutter-speed extrapolation from :mod:`whirlrig.analysis`, the prediction from
 :mod:`whirlrig.predictions`. Any failure becomes an ``Assessment`` with an
 ``error`` text (the machine then holds or goes on; the acceleration limit still
@@ -19,8 +19,8 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ..rig.clock import NS_PER_S
-from ..rig.errors import RigError
+from ..base.clock import NS_PER_S
+from ..base.errors import RigError
 from .commands import (Assessment, ComputePrediction, ModeEstimate, PredictedMode, PredictionSummary,
                        RequestAssessment)
 

@@ -16,7 +16,7 @@ import sys
 from dataclasses import dataclass
 from typing import IO
 
-from ..rig.clock import NS_PER_S
+from ..base.clock import NS_PER_S
 from .events import Event, EventKind
 
 __all__ = ["RunStatus", "StatusDisplay", "format_status"]

@@ -25,7 +25,7 @@ import math
 from dataclasses import dataclass
 from typing import Iterable
 
-from ..rig.clock import NS_PER_S
+from ..base.clock import NS_PER_S
 from .commands import Assessment, Observations, PredictionSummary
 
 __all__ = [

@@ -32,8 +32,8 @@ import math
 from dataclasses import asdict
 from typing import Callable, Iterable, Mapping
 
-from ..rig.clock import NS_PER_S
-from ..rig.errors import RigError
+from ..base.clock import NS_PER_S
+from ..base.errors import RigError
 from .commands import (Assessment, Command, ComputePrediction, Excite, Finish, MotorOff, Observations,
                        PredictionSummary, Prompt, RequestAssessment, SetRotorSpeed, SetTunnelSpeed,
                        StopHeartbeat, TunnelToMinimum)

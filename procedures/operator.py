@@ -15,7 +15,7 @@ import sys
 import threading
 from typing import IO, Iterable
 
-from ..rig.clock import NS_PER_S, Clock
+from ..base.clock import NS_PER_S, Clock
 
 __all__ = ["Operator", "NullOperator", "ScriptedOperator", "StdinOperator"]
 

@@ -6,7 +6,7 @@ enforce. It never touches hardware: :mod:`whirlrig.procedures.machine` turns
 it into commands and :mod:`whirlrig.procedures.runner` executes them.
 
 The plan is validated with the same declarative schema as the rig file
-(:mod:`whirlrig.rig.schema`), so a mistake is reported as
+(:mod:`whirlrig.base.schema`), so a mistake is reported as
 ``plan.yaml: key 'limits.accel_peak_rad_s2': expected a positive number ..., got -3``.
 
 >>> plan = load_plan("demonstrator")
@@ -25,9 +25,9 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
-from ..rig.config import apply_overrides, load_yaml, packaged_file
-from ..rig.errors import ConfigError
-from ..rig.schema import Field, ListOf, Section, validate
+from ..base.config import apply_overrides, load_yaml, packaged_file
+from ..base.errors import ConfigError
+from ..base.schema import Field, ListOf, Section, validate
 
 __all__ = [
     "PLAN_SCHEMA",

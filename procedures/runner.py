@@ -12,7 +12,7 @@ One loop, one tick every ``plan.tick_s`` on the run's clock:
 5. update the rotor-speed loop (PI on the tachometer) while it is engaged;
 6. flush the recording's chunk if it is a second old; show the status.
 
-With a :class:`~whirlrig.rig.clock.SimClock` the sleep between ticks advances
+With a :class:`~whirlrig.base.clock.SimClock` the sleep between ticks advances
 simulated time at once (the digital twin steps with it): a whole campaign runs
 in seconds (``whirl run --fast``). With a real clock the loop sleeps to the
 next tick deadline.
@@ -39,11 +39,10 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any, Callable, Protocol
 
-from ..rig.acquisition import AcquisitionBus, BusStats, SignalMonitor, WindowBuffer
-from ..rig.clock import NS_PER_S, Clock, MonotonicClock, SimClock
-from ..rig.errors import DeviceError, RigError
-from ..rig.recording import PROCEDURE_TOPICS
-from ..rig.samples import Sample
+from ..base.bus import PROCEDURE_TOPICS, AcquisitionBus, BusStats, SignalMonitor, WindowBuffer
+from ..base.clock import NS_PER_S, Clock, MonotonicClock, SimClock
+from ..base.errors import DeviceError, RigError
+from ..base.samples import Sample
 from .commands import (Assessment, Command, ComputePrediction, Excite, Finish, MotorOff, Observations,
                        PredictionSummary, Prompt, RequestAssessment, SetRotorSpeed, SetTunnelSpeed, StopHeartbeat,
                        TunnelToMinimum)

@@ -19,9 +19,9 @@ import sys
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
-from .errors import RigError
+from ..base.errors import RigError
 
-__all__ = ["main", "COMMANDS", "add_rig_arguments"]
+__all__ = ["main", "COMMANDS"]
 
 # name -> (module, one-line help). Each module defines ``configure(parser)`` and ``run(args) -> int``.
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -39,27 +39,13 @@ COMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
-def add_rig_arguments(p: argparse.ArgumentParser, positional: bool = True) -> None:
-    """The rig file and ``--set`` overrides, shared by every command that takes a rig."""
-    if positional:
-        p.add_argument("config", metavar="CONFIG",
-                       help="rig description YAML (a path, or a packaged name: flexible_pylon, "
-                            "rigid_pylon_springs, gaudemaris_test_case)")
-    else:
-        p.add_argument("--rig", dest="config", metavar="RIG.yaml", required=True,
-                       help="rig description YAML (a path or a packaged name)")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override one rig value with a dotted key, e.g. --set pylon.length_m=0.12 "
-                        "(repeatable; units as in the key name)")
-
-
 def _build_parser(only: str | None = None) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="whirl",
         description="whirl-rig: predict, run and analyse a whirl-flutter wind-tunnel test.",
         epilog="Run 'whirl COMMAND --help' for the options of one command.",
     )
-    from .. import __version__
+    from whirlrig import __version__
 
     parser.add_argument("--version", action="version", version=f"whirl-rig {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")

@@ -27,8 +27,8 @@ from typing import Iterable
 
 import numpy as np
 
-from .clock import NS_PER_S
-from .samples import Sample, SampleBatch
+from ..base.clock import NS_PER_S
+from ..base.samples import Sample, SampleBatch
 
 __all__ = ["LiveView", "blueprint", "TIMELINE"]
 

@@ -40,26 +40,22 @@ from typing import Any, Iterable, Iterator
 
 import numpy as np
 
-from .clock import NS_PER_S
-from .errors import RigError
-from .samples import Sample, SampleBatch
+from ..base.clock import NS_PER_S
+from ..base.errors import RigError
+from ..base.bus import PROCEDURE_TOPICS
+from ..base.samples import Sample, SampleBatch
 
 __all__ = [
     "Recorder", "RecordingReader", "RecoveryReport", "StepWindow", "read_channels", "read_steps", "recover",
-    "topic_for", "RecordingError", "PROCEDURE_TOPICS",
+    "topic_for", "RecordingError", "TUNNEL_OFF_M_S", "ROTOR_STILL_RPM",
 ]
 
+#: Below this measured tunnel speed a step counts as "tunnel off" [m/s] (ground test).
+TUNNEL_OFF_M_S = 1.0
+#: Below this rotor speed the rotor counts as still [rpm] (no whirl, no aerodynamics).
+ROTOR_STILL_RPM = 1.0
+
 MAGIC = b"\x89MCAP0\r\n"
-
-#: The procedure's own channels.
-PROCEDURE_TOPICS = {
-    "state": "/procedure/state",
-    "events": "/procedure/events",
-    "windows": "/procedure/windows",
-    "assessment": "/procedure/assessment",
-    "status": "/procedure/status",
-}
-
 
 class RecordingError(RigError):
     """A recording cannot be written or read (names the file and what is wrong)."""

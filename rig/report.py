@@ -67,7 +67,7 @@ def _std(x) -> float:
 # ============================================================================ modes against speed
 
 def _wind_steps(res):
-    from .commands.analyze import TUNNEL_OFF_M_S
+    from .recording import TUNNEL_OFF_M_S
 
     return [s for s in res.steps if s.record.v_m_s >= TUNNEL_OFF_M_S]
 
@@ -272,7 +272,7 @@ def orbit_sense(yaw: np.ndarray, pitch: np.ndarray) -> str:
     """``"clockwise"`` or ``"counter-clockwise"``: sense of the tip path ``(psi, theta)`` seen from the front.
 
     Screen coordinates (right, up) = (yaw, pitch) (the convention of
-    :mod:`whirlrig.analysis.whirl_direction`); the sign of the enclosed (shoelace) area gives the
+    :mod:`whirlrig.base.whirl`); the sign of the enclosed (shoelace) area gives the
     sense: positive is counter-clockwise.
     """
     x, y = np.asarray(yaw, float), np.asarray(pitch, float)

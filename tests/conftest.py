@@ -15,11 +15,11 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 # --- fixtures of the driver and hardware-in-the-loop tests (tests/drivers, tests/hil) ---------------
 import pytest
 
-from whirlrig.drivers.config_schema import SIM_SCHEMA, settings
+from whirlrig.base.device_schema import SIM_SCHEMA, settings
 from whirlrig.drivers.rigset import open_rig_devices
 from whirlrig.drivers.sim.twin import build_twin_model
 from whirlrig.drivers.sim.whirl import CachedModel
-from whirlrig.rig.config import load_rig, rig_from_dict
+from whirlrig.base.config import load_rig, rig_from_dict
 
 
 @pytest.fixture(scope="session")

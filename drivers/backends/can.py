@@ -22,7 +22,7 @@ from collections import deque
 
 import can
 
-from ...rig.errors import DeviceInitError, DeviceIOError
+from ...base.errors import DeviceInitError, DeviceIOError
 from ..accel import DATA_ID_BASE, MAX_NODE, TIME_ID_BASE, AccelDriver, FrameBlock
 from ..base import cfg_get
 

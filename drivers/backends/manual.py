@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from typing import Callable
 
-from ...rig.errors import DeviceInitError, DeviceTimeout
+from ...base.errors import DeviceInitError, DeviceTimeout
 from ..tunnel import TunnelDriver
 
 __all__ = ["ManualTunnel"]

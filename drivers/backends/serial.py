@@ -14,7 +14,7 @@ from ..seriallink import LineClient, SerialLink
 from ..tach import TachDriver
 from ..tunnel import TunnelDriver
 from ..base import cfg_get
-from ...rig.errors import DeviceInitError, DeviceIOError, ProtocolError
+from ...base.errors import DeviceInitError, DeviceIOError, ProtocolError
 
 __all__ = ["SerialPwm", "SerialTach", "SerialTunnel", "serial_port_of"]
 

@@ -31,10 +31,10 @@ from typing import Any
 
 import numpy as np
 
-from ...rig.clock import SimClock
-from ...rig.errors import ConfigError, ModelError, RigError
+from ...base.clock import SimClock
+from ...base.errors import ConfigError, ModelError, RigError
 from ..accel import DATA_ID_BASE, G0, ST_OVERRANGE, TIME_ID_BASE, FrameBlock, NodeCalibration, nodes_from_cfg
-from ..config_schema import SIM_SCHEMA, device_settings, settings
+from ...base.device_schema import SIM_SCHEMA, device_settings, settings
 from ..tunnel import air_density
 from .firmware import PwmFirmware, TunnelFirmware
 from .motor import DcMotor, MotorConstants
@@ -52,7 +52,7 @@ def true_rig(rig, sim) -> Any:
     if ks == 1.0 and cs == 1.0:
         return rig
     from ...predictions.pylon import pylon_figures
-    from ...rig.config import rig_from_dict
+    from ...base.config import rig_from_dict
 
     def strip(x):                      # optional sections left out come back as None: drop them
         if isinstance(x, dict):

@@ -35,7 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ...rig.errors import ModelError
+from ...base.errors import ModelError
 
 __all__ = ["WhirlDynamics", "OperatingPointMatrices", "CachedModel", "expm"]
 

@@ -1,16 +1,17 @@
-"""Helpers shared by the prediction commands (predict, sweep, map)."""
+"""Helpers shared by the commands: rig arguments, parameter ranges, airspeed grids, the process pool."""
 
 from __future__ import annotations
 
+import argparse
 import os
 from concurrent.futures import ProcessPoolExecutor
 from typing import Callable, Iterable
 
 import numpy as np
 
-from ..errors import ConfigError
+from ...base.errors import ConfigError
 
-__all__ = ["parse_param_range", "airspeed_grid", "parallel_map", "add_speed_arguments"]
+__all__ = ["add_rig_arguments", "parse_param_range", "airspeed_grid", "parallel_map", "add_speed_arguments"]
 
 
 def parse_param_range(spec: str, option: str, count: bool = False) -> tuple[str, np.ndarray]:
@@ -68,3 +69,17 @@ def parallel_map(fn: Callable, items: Iterable, jobs: int | None = None) -> list
         return [fn(x) for x in items]
     with ProcessPoolExecutor(max_workers=min(jobs, len(items))) as ex:
         return list(ex.map(fn, items, chunksize=max(1, len(items) // (4 * jobs))))
+
+
+def add_rig_arguments(p: argparse.ArgumentParser, positional: bool = True) -> None:
+    """The rig file and ``--set`` overrides, shared by every command that takes a rig."""
+    if positional:
+        p.add_argument("config", metavar="CONFIG",
+                       help="rig description YAML (a path, or a packaged name: flexible_pylon, "
+                            "rigid_pylon_springs, gaudemaris_test_case)")
+    else:
+        p.add_argument("--rig", dest="config", metavar="RIG.yaml", required=True,
+                       help="rig description YAML (a path or a packaged name)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override one rig value with a dotted key, e.g. --set pylon.length_m=0.12 "
+                        "(repeatable; units as in the key name)")

@@ -35,9 +35,10 @@ from typing import Any, Sequence
 import numpy as np
 
 from ...analysis.compare import pick_mode
-from ..clock import NS_PER_S
-from ..errors import ConfigError, ModelError, RigError
-from ..recording import PROCEDURE_TOPICS, RecordingError, RecordingReader
+from ...base.clock import NS_PER_S
+from ...base.errors import ConfigError, ModelError, RigError
+from ...base.bus import PROCEDURE_TOPICS
+from ..recording import TUNNEL_OFF_M_S, ROTOR_STILL_RPM, RecordingError, RecordingReader
 
 __all__ = [
     "RecordingData", "StepRecord", "PredictedPoint", "StepAnalysis", "RecordingAnalysis",
@@ -45,10 +46,6 @@ __all__ = [
     "predicted_modes_at", "pylon_modes", "pick_mode", "band_from_predictions", "analyze_recording", "clean_json", "configure", "run",
 ]
 
-#: Below this measured tunnel speed a step counts as "tunnel off" [m/s] (ground test).
-TUNNEL_OFF_M_S = 1.0
-#: Below this rotor speed the rotor counts as still [rpm] (no whirl, no aerodynamics).
-ROTOR_STILL_RPM = 1.0
 #: Shortest acquisition window worth identifying [s].
 MIN_WINDOW_S = 4.0
 
@@ -327,7 +324,7 @@ _PARSE_ERRORS = _parse_errors()
 
 
 def _parse_text(name: str, text: str):
-    from ..config import parse_yaml
+    from ...base.config import parse_yaml
 
     if name.endswith(".json"):
         return json.loads(text)
@@ -371,7 +368,7 @@ def rig_dict_from_recording(reader: RecordingReader) -> tuple[dict | None, str]:
 
 def rig_from_recording(reader: RecordingReader, overrides: Sequence[str] = ()):
     """The validated rig stored in the recording, or raise :class:`ConfigError` saying why not."""
-    from ..config import rig_from_dict
+    from ...base.config import rig_from_dict
 
     d, where = rig_dict_from_recording(reader)
     if d is None:
@@ -880,7 +877,7 @@ def print_table(res: RecordingAnalysis) -> None:
 def run(args) -> int:
     rig = None
     if args.config and not args.no_prediction:
-        from ..config import load_rig
+        from ...base.config import load_rig
 
         rig = load_rig(args.config, args.overrides)
     if args.band is not None and not (0 < args.band[0] < args.band[1]):

@@ -42,8 +42,9 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..errors import ConfigError, ModelError, RigError
-from .analyze import (ROTOR_STILL_RPM, TUNNEL_OFF_M_S, PredictedPoint, band_from_predictions, clean_json,
+from ...base.errors import ConfigError, ModelError, RigError
+from ..recording import ROTOR_STILL_RPM, TUNNEL_OFF_M_S
+from .analyze import (PredictedPoint, band_from_predictions, clean_json,
                       identify_step, load_recording,
                       pick_mode, plan_from_recording, pylon_modes, step_records)
 
@@ -336,7 +337,7 @@ def _header(cal: "Calibration", src: str, overrides: Sequence[str]) -> str:
 def write_calibrated_rig(cal: "Calibration", config: str, overrides: Sequence[str], output: str | Path) -> str:
     """Write the calibrated rig file; returns how (``"edited"``: the input text with the pylon keys
     set, comments kept; ``"dumped"``: the data re-written, when the text could not be edited)."""
-    from ..config import apply_overrides, config_path, load_yaml, parse_yaml
+    from ...base.config import apply_overrides, config_path, load_yaml, parse_yaml
 
     src = config_path(config)
     text = Path(src).read_text(encoding="utf-8")
@@ -391,7 +392,7 @@ def calibrate_recording(path, rig, *, config: str | None = None, overrides: Sequ
     """
     from ...analysis.calibrate import calibrate_pylon
     from ...predictions.model import build_model
-    from ..config import load_rig
+    from ...base.config import load_rig
 
     data = load_recording(path)
     notes = list(data.notes)
@@ -458,7 +459,7 @@ def calibrate_recording(path, rig, *, config: str | None = None, overrides: Sequ
     cal.curves_after = fn.curves(result.params, grid)
     # V_crit before / after, then the calibrated rig file (read back: validates it)
     if predict_v_crit:
-        from ..config import rig_from_dict
+        from ...base.config import rig_from_dict
         from .analyze import _drop_none
 
         d = _drop_none({k: v for k, v in rig.to_dict().items() if not k.startswith("_")})
@@ -494,7 +495,7 @@ def calibrate_recording(path, rig, *, config: str | None = None, overrides: Sequ
 # ============================================================================ CLI
 
 def configure(p):
-    from ..cli import add_rig_arguments
+    from ._common import add_rig_arguments
 
     p.description = ("Fit the pylon stiffness and damping of the rig model to a ground test (tunnel off: "
                      "rotor still, then a rotor-speed sweep at zero wind), write the calibrated rig file "
@@ -546,7 +547,7 @@ def print_calibration(cal: Calibration) -> None:
 
 
 def run(args) -> int:
-    from ..config import load_rig
+    from ...base.config import load_rig
 
     rig = load_rig(args.config, args.overrides)
     if args.band is not None and not (0 < args.band[0] < args.band[1]):

@@ -20,9 +20,9 @@ import math
 
 import numpy as np
 
-from ..cli import add_rig_arguments
-from ..config import load_rig
-from ..errors import RigError
+from ._common import add_rig_arguments
+from ...base.config import load_rig
+from ...base.errors import RigError
 
 
 def configure(p: argparse.ArgumentParser) -> None:

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import RigError
+from ...base.errors import RigError
 
 __all__ = ["configure", "run", "load_signals", "SignalFileError"]
 

@@ -26,9 +26,9 @@ import os
 
 import numpy as np
 
-from ..cli import add_rig_arguments
-from ..config import config_path, load_rig, load_yaml, rig_from_dict
-from ..errors import ConfigError
+from ._common import add_rig_arguments
+from ...base.config import config_path, load_rig, load_yaml, rig_from_dict
+from ...base.errors import ConfigError
 from ._common import parse_param_range
 
 __all__ = ["configure", "run", "map_column", "compute_map", "STABILITY_TOL_1_S"]

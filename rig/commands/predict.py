@@ -6,8 +6,8 @@ import json
 
 import numpy as np
 
-from ..cli import add_rig_arguments
-from ..config import load_rig
+from ._common import add_rig_arguments
+from ...base.config import load_rig
 from ._common import add_speed_arguments, airspeed_grid
 
 

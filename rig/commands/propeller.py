@@ -8,9 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..cli import add_rig_arguments
-from ..config import load_rig
-from ..errors import ConfigError
+from ._common import add_rig_arguments
+from ...base.config import load_rig
+from ...base.errors import ConfigError
 
 __all__ = ["configure", "run", "propeller_table", "plot_propeller"]
 

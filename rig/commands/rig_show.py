@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import json
 
-from ..cli import add_rig_arguments
-from ..config import load_rig
+from ._common import add_rig_arguments
+from ...base.config import load_rig
 
 UNITS = [  # (field, label, scale, unit, format)
     ("pylon_kind", "pylon kind", None, "", "{}"),

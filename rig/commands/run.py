@@ -22,9 +22,9 @@ from pathlib import Path
 
 import yaml
 
-from ..cli import add_rig_arguments
-from ..config import load_rig, rig_from_dict
-from ..errors import ConfigError
+from ._common import add_rig_arguments
+from ...base.config import load_rig, rig_from_dict
+from ...base.errors import ConfigError
 
 __all__ = ["configure", "run", "split_overrides", "default_recording_path"]
 
@@ -139,7 +139,7 @@ def _print_steps(result, out) -> None:
 
 
 def run(args) -> int:
-    from ... import __version__
+    from whirlrig import __version__
     from ...drivers.rigset import open_rig_devices
     from ...procedures.assess import Assessor, predict_summary
     from ...procedures.display import StatusDisplay
@@ -147,7 +147,7 @@ def run(args) -> int:
     from ...procedures.operator import NullOperator, ScriptedOperator, StdinOperator
     from ...procedures.plan import load_plan, plan_path
     from ...procedures.runner import Runner
-    from ..clock import MonotonicClock, SimClock
+    from ...base.clock import MonotonicClock, SimClock
     from ..recording import Recorder
 
     rig_over, plan_over = split_overrides(args.overrides)

@@ -6,8 +6,8 @@ import json
 
 import numpy as np
 
-from ..cli import add_rig_arguments
-from ..config import load_rig, load_yaml, config_path, rig_from_dict
+from ._common import add_rig_arguments
+from ...base.config import load_rig, load_yaml, config_path, rig_from_dict
 from ._common import add_speed_arguments, airspeed_grid, parallel_map, parse_param_range
 
 

@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pytest
 
-from whirlrig.analysis.whirl_direction import amplitude_ratio, classify_whirl
+from whirlrig.base.whirl import amplitude_ratio, classify_whirl
 
 I_KG_M2 = 0.0173
 J1_KG_M2 = 880.01e-6
@@ -57,7 +57,7 @@ class MatrixWhirlModel:
 
     ``G = J1 Omega [[0, -1], [1, 0]]`` is the gyroscopic sign for which the
     lower mode of a counter-clockwise propeller whirls backward in the
-    project's convention (:mod:`whirlrig.analysis.whirl_direction`; see
+    project's convention (:mod:`whirlrig.base.whirl`; see
     :func:`whirlrig.analysis.signals.whirl_system_from_poles`).
     """
 

@@ -6,8 +6,8 @@ import importlib
 import pytest
 
 
-@pytest.mark.parametrize("name", ["whirl_direction", "uncertainty", "extrapolate", "identify"])
+@pytest.mark.parametrize("name", ["base.whirl", "analysis.uncertainty", "analysis.extrapolate", "analysis.identify"])
 def test_docstring_examples(name):
-    mod = importlib.import_module(f"whirlrig.analysis.{name}")
+    mod = importlib.import_module(f"whirlrig.{name}")
     res = doctest.testmod(mod, optionflags=doctest.ELLIPSIS)
     assert res.attempted > 0 and res.failed == 0

@@ -102,7 +102,7 @@ def test_file_level_errors(tmp_path, record, capsys):
 
 def test_mcap_recording_roundtrip(tmp_path, record, capsys):
     from whirlrig.rig.recording import Recorder
-    from whirlrig.rig.samples import SampleBatch
+    from whirlrig.base.samples import SampleBatch
 
     path = tmp_path / "run.mcap"
     t_ns = np.round(record.t_s * 1e9).astype(np.int64)
@@ -133,7 +133,7 @@ def test_mcap_without_recording_module_is_a_clear_error(tmp_path, monkeypatch, c
 
 
 def test_signal_file_error_is_a_rig_error():
-    from whirlrig.rig.errors import RigError
+    from whirlrig.base.errors import RigError
 
     e = SignalFileError("a.csv", "expected a number", line=3, column="yaw")
     assert isinstance(e, RigError) and str(e) == "a.csv, line 3, column 'yaw': expected a number"

@@ -5,7 +5,7 @@ import pytest
 from scipy import signal as sig
 
 from whirlrig.analysis.signals import SyntheticMode, ambient, free_decay, whirl_system_from_poles
-from whirlrig.analysis.whirl_direction import classify_whirl
+from whirlrig.base.whirl import classify_whirl
 
 
 MODES = (SyntheticMode(1.9, 0.01, "backward", 1.0), SyntheticMode(3.6, 0.02, "forward", 0.6, 0.5, 45.0))

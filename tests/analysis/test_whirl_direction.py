@@ -1,11 +1,11 @@
-"""The whirl-direction convention (analysis/whirl_direction.py), pinned by geometry and by a 2-DOF model."""
+"""The whirl-direction convention (base/whirl.py), pinned by geometry and by a 2-DOF model."""
 
 import math
 
 import numpy as np
 import pytest
 
-from whirlrig.analysis.whirl_direction import amplitude_ratio, classify_whirl, whirl_phase_deg
+from whirlrig.base.whirl import amplitude_ratio, classify_whirl, whirl_phase_deg
 
 
 def _tip_turning_sense(theta: complex, psi: complex) -> float:

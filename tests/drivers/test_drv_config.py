@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from whirlrig.drivers.config_schema import SIM_SCHEMA, TACH_SCHEMA, settings
-from whirlrig.rig.config import load_rig
-from whirlrig.rig.errors import ConfigError
+from whirlrig.base.device_schema import SIM_SCHEMA, TACH_SCHEMA, settings
+from whirlrig.base.config import load_rig
+from whirlrig.base.errors import ConfigError
 
 
 @pytest.mark.parametrize("name", ["flexible_pylon", "rigid_pylon_springs"])

@@ -6,7 +6,7 @@ import pytest
 
 from whirlrig.drivers.framing import Nak
 from whirlrig.drivers.sim.firmware import PwmFirmware
-from whirlrig.rig.errors import DeviceInitError
+from whirlrig.base.errors import DeviceInitError
 
 
 def tick(devs, seconds, dt=0.02):

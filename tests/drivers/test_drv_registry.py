@@ -9,8 +9,8 @@ import pytest
 
 from whirlrig.drivers.registry import backend_class, known_schemes, open_device
 from whirlrig.drivers.url import parse_url
-from whirlrig.rig.clock import SimClock
-from whirlrig.rig.errors import DeviceInitError, DeviceIOError
+from whirlrig.base.clock import SimClock
+from whirlrig.base.errors import DeviceInitError, DeviceIOError
 
 
 def test_parse_urls():

@@ -9,7 +9,7 @@ import pytest
 
 from whirlrig.drivers.registry import open_device
 from whirlrig.drivers.tunnel import air_density, pitot_dp, pitot_speed
-from whirlrig.rig.errors import DeviceTimeout
+from whirlrig.base.errors import DeviceTimeout
 
 
 def test_density_and_pitot():

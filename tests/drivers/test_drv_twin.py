@@ -48,7 +48,7 @@ def test_interpolated_matrices_between_grid_nodes():
 
 
 def test_standin_flutters_at_11_4_m_s():
-    from whirlrig.rig.config import load_rig
+    from whirlrig.base.config import load_rig
 
     m = standin_from_rig(load_rig("flexible_pylon"))
     def zeta_b(v):

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from whirlrig.drivers.registry import open_device
-from whirlrig.rig.errors import DeviceIOError, DeviceTimeout
+from whirlrig.base.errors import DeviceIOError, DeviceTimeout
 
 
 def collect(devs, seconds, dt=0.02):

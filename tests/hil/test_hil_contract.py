@@ -14,9 +14,9 @@ import pytest
 
 from whirlrig.drivers.api import (Accelerometers, DeviceHealth, SpeedController, Tachometer, Tunnel)
 from whirlrig.drivers.rigset import open_rig_devices
-from whirlrig.rig.clock import SimClock
-from whirlrig.rig.config import load_rig
-from whirlrig.rig.errors import DeviceIOError
+from whirlrig.base.clock import SimClock
+from whirlrig.base.config import load_rig
+from whirlrig.base.errors import DeviceIOError
 
 BACKENDS = ["sim", "wire"] + (["hardware"] if os.environ.get("WHIRL_HW_RIG") else [])
 

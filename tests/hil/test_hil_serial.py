@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from whirlrig.drivers.framing import Nak
-from whirlrig.rig.errors import DeviceIOError, DeviceTimeout
+from whirlrig.base.errors import DeviceIOError, DeviceTimeout
 
 
 def ticks(devs, seconds, dt=0.02):

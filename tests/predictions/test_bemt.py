@@ -15,8 +15,8 @@ from whirlrig.predictions.bemt import (
 from whirlrig.predictions.geometry import (
     BladeTable, Hub, Material, Rotor, load_performance_table, packaged_performance, rotor_from_rig)
 from whirlrig.predictions.polars import LinearAirfoil
-from whirlrig.rig.config import load_rig
-from whirlrig.rig.errors import ModelError
+from whirlrig.base.config import load_rig
+from whirlrig.base.errors import ModelError
 
 REPO = Path(__file__).resolve().parents[2]
 DATA = REPO / "predictions" / "data"

@@ -12,7 +12,7 @@ from whirlrig.predictions.flexible import flexible_from_parts
 from whirlrig.predictions.model import build_model, rpm_to_rad_s
 from whirlrig.predictions.sections import BladeSections, SteadyInflow
 from whirlrig.predictions.shape_functions import ShapeFunctions, gauss_legendre
-from whirlrig.rig.config import load_rig
+from whirlrig.base.config import load_rig
 
 RHO = 1.225
 ZERO_SHAPES = ["model.shape_functions.in_plane_h=0", "model.shape_functions.traction_w=0",

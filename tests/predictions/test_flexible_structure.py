@@ -223,7 +223,7 @@ def test_tail_integral_is_exact_for_polynomials_and_gives_the_centrifugal_tensio
 
 
 def test_sections_off_the_gauss_stations_are_refused():
-    from whirlrig.rig.errors import ModelError
+    from whirlrig.base.errors import ModelError
 
     r = np.linspace(0.1, 1.0, 10)
     one = np.ones_like(r)

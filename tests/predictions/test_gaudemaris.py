@@ -11,7 +11,7 @@ from whirlrig.predictions.eigen import eigen
 from whirlrig.predictions.model import build_model
 from whirlrig.rig.cli import main
 from whirlrig.rig.commands.map import compute_map
-from whirlrig.rig.config import config_path, load_rig, load_yaml
+from whirlrig.base.config import config_path, load_rig, load_yaml
 
 CASE = "gaudemaris_test_case"
 OMEGA = 157.0

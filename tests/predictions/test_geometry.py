@@ -13,8 +13,8 @@ import pytest
 from whirlrig.predictions.geometry import (
     airfoil_section_factors, blade_sections, finite_blade_correction, gauss_stations, hub_inertia,
     load_blade_table, propeller_inertia, rotor_from_rig)
-from whirlrig.rig.config import load_rig
-from whirlrig.rig.errors import ConfigError
+from whirlrig.base.config import load_rig
+from whirlrig.base.errors import ConfigError
 
 REPO = Path(__file__).resolve().parents[2]
 DATA = REPO / "predictions" / "data"

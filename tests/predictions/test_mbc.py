@@ -7,7 +7,7 @@ import pytest
 from whirlrig.predictions.eigen import eigen
 from whirlrig.predictions.mbc import MBC, mbc_harmonics, mbc_matrix, transform_second_order
 from whirlrig.predictions.model import build_model, rpm_to_rad_s
-from whirlrig.rig.config import load_rig
+from whirlrig.base.config import load_rig
 
 NO_DAMPING = ["pylon.damping_pitch_N_m_s_rad=0", "pylon.damping_yaw_N_m_s_rad=0",
               "propeller.blade_damping.traction_N_s_m2=0", "propeller.blade_damping.flexion_N_s_m2=0",
@@ -81,7 +81,7 @@ def test_mbc_matrix_inverse_and_derivatives(n_blades):
 def test_fewer_than_three_blades_are_refused():
     with pytest.raises(ValueError, match="N >= 3"):
         mbc_harmonics(2)
-    from whirlrig.rig.errors import ModelError
+    from whirlrig.base.errors import ModelError
 
     with pytest.raises(ModelError, match="N >= 3"):
         build_model(load_rig("gaudemaris_test_case", ["propeller.blades=2"]), flexible=True)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from whirlrig.predictions.polars import LinearAirfoil, Polar, load_polar, polar_from_arrays
-from whirlrig.rig.errors import ConfigError
+from whirlrig.base.errors import ConfigError
 
 REPO = Path(__file__).resolve().parents[2]
 DATA = REPO / "predictions" / "data"

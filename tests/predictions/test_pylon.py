@@ -7,7 +7,7 @@ import pytest
 import yaml
 
 from whirlrig.predictions.pylon import cantilever_tip_mass_frequency_hz, pylon_figures, static_tip
-from whirlrig.rig.config import load_rig
+from whirlrig.base.config import load_rig
 
 REF = Path(__file__).resolve().parents[3] / "shared" / "reference" / "thesis_values.yaml"
 

@@ -10,7 +10,7 @@ from whirlrig.predictions.deformation import whirl_mode_deformation
 from whirlrig.predictions.model import build_model, rpm_to_rad_s
 from whirlrig.predictions.predict import predict
 from whirlrig.rig.cli import main
-from whirlrig.rig.config import load_rig
+from whirlrig.base.config import load_rig
 
 OMEGA = rpm_to_rad_s(2000)
 THESIS = {"v_crit": 11.4, "backward_hz": (1.74, 2.10), "forward_hz": (3.51, 3.74)}

@@ -21,9 +21,9 @@ import numpy as np
 
 from whirlrig.drivers.api import DeviceHealth, PwmStatus, TachReading, TunnelReading
 from whirlrig.procedures.commands import Assessment, ModeEstimate
-from whirlrig.rig.clock import NS_PER_S, SimClock
-from whirlrig.rig.errors import DeviceIOError, DeviceTimeout
-from whirlrig.rig.samples import Sample, SampleBatch
+from whirlrig.base.clock import NS_PER_S, SimClock
+from whirlrig.base.errors import DeviceIOError, DeviceTimeout
+from whirlrig.base.samples import Sample, SampleBatch
 
 TIP_INERTIA = 0.0173     # kg.m2, thesis_values.yaml note on the flexible pylon
 

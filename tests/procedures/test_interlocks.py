@@ -13,7 +13,7 @@ from whirlrig.procedures.interlocks import (AccelerationLimit, AccelStale, Dampi
                                             InterlockContext, OperatorInterrupt, Overspeed, RpmBand, TachLost,
                                             TunnelOverspeed, VcritMargin, default_interlocks)
 from whirlrig.procedures.machine import ProcedureMachine, State
-from whirlrig.rig.clock import NS_PER_S
+from whirlrig.base.clock import NS_PER_S
 
 MS = 1_000_000
 AT_SPEED = InterlockContext(state="ACQUIRE", spun_up=True, heartbeat_on=True)

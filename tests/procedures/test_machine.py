@@ -12,7 +12,7 @@ from whirlrig.procedures.commands import (ComputePrediction, Excite, Finish, Mot
 from whirlrig.procedures.events import EventKind, ExitCode
 from whirlrig.procedures.machine import (RESUME_TARGET, SKIPPABLE, TRANSITIONS, IllegalTransition,
                                          ProcedureMachine, State, check_transition)
-from whirlrig.rig.clock import NS_PER_S
+from whirlrig.base.clock import NS_PER_S
 
 S = State
 SEEN: set = set()          # transitions observed across this module's scenarios (checked at the end)

@@ -7,8 +7,8 @@ import copy
 import pytest
 
 from whirlrig.procedures.plan import load_plan, plan_from_dict
-from whirlrig.rig.config import load_rig, load_yaml
-from whirlrig.rig.errors import ConfigError
+from whirlrig.base.config import load_rig, load_yaml
+from whirlrig.base.errors import ConfigError
 from whirlrig.procedures.plan import plan_path
 
 

@@ -11,7 +11,7 @@ from whirlrig.procedures.events import EventKind
 from whirlrig.procedures.machine import ProcedureMachine
 from whirlrig.procedures.operator import ScriptedOperator
 from whirlrig.procedures.runner import Runner
-from whirlrig.rig.clock import NS_PER_S
+from whirlrig.base.clock import NS_PER_S
 from whirlrig.rig.recording import Recorder, RecordingReader, read_channels
 
 MEASURED: dict = {}       # fault -> motor-command delays [s], for the report (printed by the last test)

@@ -15,7 +15,7 @@ from whirlrig.procedures.commands import (Assessment, ComputePrediction, Excite,
                                           Observations, Prompt, RequestAssessment, SetRotorSpeed, SetTunnelSpeed,
                                           StopHeartbeat, TunnelToMinimum)
 from whirlrig.procedures.plan import load_plan
-from whirlrig.rig.clock import NS_PER_S
+from whirlrig.base.clock import NS_PER_S
 
 SMALL = ["tunnel.steps.range.start_m_s=9.0", "tunnel.steps.range.stop_m_s=10.0", "acquisition.dwell_s=4",
          "tunnel.settle_time_s=1", "rotor.settle_time_s=1", "safety.motor_ramp_down_s=0.5"]

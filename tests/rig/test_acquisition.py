@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from whirlrig.rig.acquisition import AcquisitionBus, SignalMonitor, WindowBuffer
-from whirlrig.rig.samples import Sample, SampleBatch
+from whirlrig.base.bus import AcquisitionBus, SignalMonitor, WindowBuffer
+from whirlrig.base.samples import Sample, SampleBatch
 
 NAMES = ("pitch_acc_rad_s2", "yaw_acc_rad_s2")
 

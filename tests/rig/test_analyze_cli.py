@@ -52,8 +52,9 @@ def scripted_run(path, rig, steps, *, tap=TAP_N_M_S, settle_s=20.0, dwell_s=20.0
     from whirlrig.drivers.speed_control import RotorSpeedControl, duty_map_from_motor
     from whirlrig.procedures.assess import Assessor
     from whirlrig.procedures.commands import RequestAssessment
-    from whirlrig.rig.acquisition import AcquisitionBus, WindowBuffer
-    from whirlrig.rig.recording import PROCEDURE_TOPICS, Recorder
+    from whirlrig.base.bus import AcquisitionBus, WindowBuffer
+    from whirlrig.base.bus import PROCEDURE_TOPICS
+    from whirlrig.rig.recording import Recorder
 
     devs = open_rig_devices(rig, "sim", seed=seed)
     bus = AcquisitionBus()
@@ -125,7 +126,7 @@ def cli(*argv) -> tuple[int, str]:
 
 @pytest.fixture(scope="module")
 def tunnel_run(tmp_path_factory):
-    from whirlrig.rig.config import load_rig
+    from whirlrig.base.config import load_rig
 
     d = tmp_path_factory.mktemp("analyze")
     rig = load_rig("flexible_pylon", ["sim.seed=11"])
@@ -222,7 +223,7 @@ def test_orbit_sense_agrees_with_whirl_tags(tunnel_run):
     k = slice(200, 200 + 3 * 500)                              # 3 s after the tap
     back = orbit_sense(_band_angle(rec.t_s, rec.yaw, 2.21)[k], _band_angle(rec.t_s, rec.pitch, 2.21)[k])
     fwd = orbit_sense(_band_angle(rec.t_s, rec.yaw, 3.94)[k], _band_angle(rec.t_s, rec.pitch, 3.94)[k])
-    # ccw propeller (seen from the front): backward whirl turns clockwise (whirl_direction.py)
+    # ccw propeller (seen from the front): backward whirl turns clockwise (base/whirl.py)
     assert (back, fwd) == ("clockwise", "counter-clockwise")
 
 
@@ -286,8 +287,9 @@ def test_recording_of_whirl_run(tmp_path):
 def synthetic_recording(path, *, v_m_s=9.0, rpm=2000.0, rig_yaml=None, windows=True, seconds=30.0):
     """A hand-made recording: a 2-mode whirl free decay on pitch/yaw, constant tunnel and rpm."""
     from whirlrig.analysis.signals import SyntheticMode, free_decay
-    from whirlrig.rig.recording import PROCEDURE_TOPICS, Recorder
-    from whirlrig.rig.samples import SampleBatch
+    from whirlrig.base.bus import PROCEDURE_TOPICS
+    from whirlrig.rig.recording import Recorder
+    from whirlrig.base.samples import SampleBatch
 
     sig = free_decay([SyntheticMode(2.2, 0.012, "backward"), SyntheticMode(3.9, 0.035, "forward", 0.6)],
                      duration_s=seconds, taps_s=(1.0,), seed=4)

@@ -38,8 +38,9 @@ def ground_test(path, rig, steps=GROUND_STEPS, *, tap=0.004, settle_s=8.0, dwell
     """Record a ground test of the twin like ``whirl run --record`` would (windows, states, rig)."""
     from whirlrig.drivers.rigset import open_rig_devices
     from whirlrig.drivers.speed_control import RotorSpeedControl, duty_map_from_motor
-    from whirlrig.rig.acquisition import AcquisitionBus
-    from whirlrig.rig.recording import PROCEDURE_TOPICS, Recorder
+    from whirlrig.base.bus import AcquisitionBus
+    from whirlrig.base.bus import PROCEDURE_TOPICS
+    from whirlrig.rig.recording import Recorder
 
     devs = open_rig_devices(rig, "sim", seed=seed)
     bus = AcquisitionBus()
@@ -87,7 +88,7 @@ def ground_test(path, rig, steps=GROUND_STEPS, *, tap=0.004, settle_s=8.0, dwell
 
 def twin_rig_file(path: Path, pylon_lines: str | None = None) -> Path:
     """The packaged flexible_pylon.yaml, text-edited: the twin's truth in ``sim`` (comments kept)."""
-    from whirlrig.rig.config import config_path
+    from whirlrig.base.config import config_path
 
     text = config_path("flexible_pylon").read_text()
     text = text.replace("  stiffness_scale: 1.0", f"  stiffness_scale: {STIFFNESS_SCALE}")
@@ -117,9 +118,9 @@ def v_crit(rig, rpm=2000.0) -> float:
 
 @pytest.fixture(scope="module")
 def ground(tmp_path_factory):
-    from whirlrig.drivers.config_schema import SIM_SCHEMA, settings
+    from whirlrig.base.device_schema import SIM_SCHEMA, settings
     from whirlrig.drivers.sim.twin import true_rig
-    from whirlrig.rig.config import load_rig
+    from whirlrig.base.config import load_rig
 
     d = tmp_path_factory.mktemp("calibrate")
     rig_file = twin_rig_file(d / "twin_rig.yaml")
@@ -175,7 +176,7 @@ def test_v_crit_before_and_after(ground, calibrated):
 
 def test_calibrated_rig_file(ground, calibrated):
     from whirlrig.predictions.pylon import pylon_figures
-    from whirlrig.rig.config import load_rig
+    from whirlrig.base.config import load_rig
 
     res, out = calibrated
     text = out.read_text()
@@ -218,7 +219,7 @@ def test_report_and_table(ground, calibrated, tmp_path):
 
 def test_calibrated_yaml_text_edits_only_the_pylon():
     from whirlrig.rig.commands.calibrate import calibrated_yaml_text
-    from whirlrig.rig.config import parse_yaml
+    from whirlrig.base.config import parse_yaml
 
     src = ("name: x   # a rig\npylon:            # the pylon\n  kind: lumped\n  length_m: 0.1\n"
            "  damping_pitch_N_m_s_rad: 0.01   # old\n  # a comment inside\n  damping_yaw_N_m_s_rad: 0.01\n\n"
@@ -236,10 +237,10 @@ def test_calibrated_yaml_text_edits_only_the_pylon():
 
 def test_asymmetric_pylon_separate_fit(tmp_path):
     """Pitch and yaw springs that differ (rig keys): the fit is done for each, and both are found."""
-    from whirlrig.drivers.config_schema import SIM_SCHEMA, settings
+    from whirlrig.base.device_schema import SIM_SCHEMA, settings
     from whirlrig.drivers.sim.twin import true_rig
     from whirlrig.predictions.pylon import pylon_figures
-    from whirlrig.rig.config import load_rig
+    from whirlrig.base.config import load_rig
 
     rig_file = twin_rig_file(tmp_path / "asym.yaml", "  stiffness_pitch_Nm_rad: 5.5\n  stiffness_yaw_Nm_rad: 6.5\n")
     rig = load_rig(rig_file)
@@ -255,8 +256,9 @@ def test_asymmetric_pylon_separate_fit(tmp_path):
 
 
 def test_errors(tmp_path, capsys):
-    from whirlrig.rig.recording import PROCEDURE_TOPICS, Recorder
-    from whirlrig.rig.samples import SampleBatch
+    from whirlrig.base.bus import PROCEDURE_TOPICS
+    from whirlrig.rig.recording import Recorder
+    from whirlrig.base.samples import SampleBatch
 
     # a recording with the tunnel running: not a ground test
     p = tmp_path / "wind.mcap"

@@ -8,8 +8,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from whirlrig.rig.cli import main
-from whirlrig.rig.config import load_rig, load_yaml, rig_from_dict, config_path
-from whirlrig.rig.errors import ConfigError
+from whirlrig.base.config import load_rig, load_yaml, rig_from_dict, config_path
+from whirlrig.base.errors import ConfigError
 
 CONFIGS = ["flexible_pylon", "rigid_pylon_springs", "gaudemaris_test_case"]
 

@@ -12,9 +12,9 @@ import pytest
 
 from whirlrig.procedures.commands import Assessment, ModeEstimate, PredictedMode, PredictionSummary
 from whirlrig.procedures.events import Event, EventKind
-from whirlrig.rig.acquisition import AcquisitionBus
+from whirlrig.base.bus import AcquisitionBus
 from whirlrig.rig.live import LiveView, _ticks, blueprint
-from whirlrig.rig.samples import Sample, SampleBatch
+from whirlrig.base.samples import Sample, SampleBatch
 
 
 def prediction():

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 from whirlrig.rig.cli import main as whirl
-from whirlrig.rig.errors import RigError
+from whirlrig.base.errors import RigError
 from whirlrig.rig.recording import Recorder, RecordingError, RecordingReader, read_channels, recover
-from whirlrig.rig.samples import Sample, SampleBatch
+from whirlrig.base.samples import Sample, SampleBatch
 
 NAMES = ("pitch_acc_rad_s2", "yaw_acc_rad_s2", "node1_z_m_s2", "node2_z_m_s2")
 
@@ -152,7 +152,7 @@ CHILD = textwrap.dedent("""
     import sys
     import numpy as np
     from whirlrig.rig.recording import Recorder
-    from whirlrig.rig.samples import SampleBatch, Sample
+    from whirlrig.base.samples import SampleBatch, Sample
     names = ("pitch_acc_rad_s2", "yaw_acc_rad_s2", "node1_z_m_s2", "node2_z_m_s2")
     rec = Recorder(sys.argv[1])
     rec.add_metadata("run", {"plan": "killed"})

@@ -8,7 +8,7 @@ translating jsonschema's errors.
 A schema is a :class:`Section` of :class:`Field`, nested :class:`Section` and
 :class:`Variant` (a section whose keys depend on its ``kind``). Validation
 returns plain nested dicts with defaults filled in; it raises
-:class:`~whirlrig.rig.errors.ConfigError` on the first problem.
+:class:`~whirlrig.base.errors.ConfigError` on the first problem.
 """
 
 from __future__ import annotations

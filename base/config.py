@@ -21,7 +21,7 @@ import yaml
 
 from .errors import ConfigError
 from .schema import Field, Frozen, Section, Variant, freeze, validate
-from ..drivers.config_schema import DEVICES_SCHEMA, SIM_SCHEMA
+from .device_schema import DEVICES_SCHEMA, SIM_SCHEMA
 
 __all__ = ["RIG_SCHEMA", "load_rig", "load_yaml", "parse_yaml", "apply_overrides", "rig_from_dict", "config_path", "Rig"]
 
@@ -178,7 +178,7 @@ RIG_SCHEMA = S({
         "thrust_stiffness": F("bool", required=False, default=True, doc="K_a^stat of eq. 3.96"),
     }),
     # device backends, calibration and the digital twin are described by drivers/
-    "devices": DEVICES_SCHEMA, "sim": SIM_SCHEMA,   # drivers/config_schema.py
+    "devices": DEVICES_SCHEMA, "sim": SIM_SCHEMA,   # base/device_schema.py
 })
 
 Rig = Frozen  # a validated rig description, attribute access: rig.pylon.length_m

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
-from ..rig.schema import Field, Frozen, ListOf, Section, freeze, validate
+from .schema import Field, Frozen, ListOf, Section, freeze, validate
 
 __all__ = ["DEVICES_SCHEMA", "SIM_SCHEMA", "DEVICE_SCHEMAS", "settings", "device_settings", "default_nodes",
            "KNOWN_SCHEMES"]

@@ -1,7 +1,7 @@
 """The acquisition bus: one fan-out of typed samples to every consumer.
 
-Drivers create :class:`~whirlrig.rig.samples.Sample` and
-:class:`~whirlrig.rig.samples.SampleBatch`; the runner publishes them on one
+Drivers create :class:`~whirlrig.base.samples.Sample` and
+:class:`~whirlrig.base.samples.SampleBatch`; the runner publishes them on one
 :class:`AcquisitionBus`; the recorder, the live view, the procedure's
 :class:`SignalMonitor` (interlock figures) and the :class:`WindowBuffer`
 (the analysis windows of ASSESS) subscribe. Nothing else moves samples around.
@@ -32,9 +32,19 @@ import numpy as np
 from .clock import NS_PER_S
 from .samples import Sample, SampleBatch
 
-__all__ = ["AcquisitionBus", "Subscription", "BusStats", "WindowBuffer", "SignalMonitor", "item_count"]
+__all__ = ["AcquisitionBus", "Subscription", "BusStats", "WindowBuffer", "SignalMonitor", "item_count", "PROCEDURE_TOPICS"]
 
 Item = Sample | SampleBatch
+
+
+#: The procedure's own channels.
+PROCEDURE_TOPICS = {
+    "state": "/procedure/state",
+    "events": "/procedure/events",
+    "windows": "/procedure/windows",
+    "assessment": "/procedure/assessment",
+    "status": "/procedure/status",
+}
 
 
 def item_count(item: Item) -> int:
