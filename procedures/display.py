@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from typing import IO
 
 from ..base.clock import NS_PER_S
-from .events import Event, EventKind
+from .events import Event, EventKind, EventLevel
 
 __all__ = ["RunStatus", "StatusDisplay", "format_status"]
 
@@ -93,7 +93,7 @@ class StatusDisplay:
         self.lines += 1
 
     def on_event(self, e: Event) -> None:
-        if e.kind in self._SHOWN or self.verbose:
+        if e.kind in self._SHOWN or e.level >= EventLevel.WARNING or self.verbose:
             self._print(str(e))
 
     def update(self, status: RunStatus, force: bool = False) -> None:

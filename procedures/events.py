@@ -11,7 +11,7 @@ import enum
 from dataclasses import asdict, dataclass, field
 from typing import Any, Callable
 
-__all__ = ["EventKind", "Event", "EventLog", "ExitCode"]
+__all__ = ["EventKind", "EventLevel", "Event", "EventLog", "ExitCode"]
 
 
 class EventKind(str, enum.Enum):
@@ -24,6 +24,18 @@ class EventKind(str, enum.Enum):
     DECISION = "decision"          # go / hold / stop after ASSESS
     INFO = "info"                  # anything else worth a line in the log (settle restarted, ...)
     DEVICE = "device"              # a device error or timeout seen by the runner
+
+
+class EventLevel(enum.IntEnum):
+    """Severity of an event: the levels of Foxglove's ``foxglove.Log`` schema, so that a recorded
+    event maps one to one onto a Log message. The console shows every WARNING and above."""
+
+    UNKNOWN = 0
+    DEBUG = 1
+    INFO = 2
+    WARNING = 3
+    ERROR = 4
+    FATAL = 5
 
 
 class ExitCode(enum.IntEnum):
@@ -53,6 +65,8 @@ class Event:
         One readable line (the reason).
     data : dict
         Machine-readable details.
+    level : EventLevel
+        Severity (INFO by default); WARNING and above always reach the console.
     """
 
     t_ns: int
@@ -61,10 +75,12 @@ class Event:
     step: int
     message: str
     data: dict = field(default_factory=dict)
+    level: EventLevel = EventLevel.INFO
 
     def to_json(self) -> dict:
         d = asdict(self)
         d["kind"] = self.kind.value
+        d["level"] = self.level.name
         return d
 
     def __str__(self) -> str:
