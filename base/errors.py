@@ -18,6 +18,7 @@ __all__ = [
     "ProtocolError",
     "InterlockTripped",
     "ModelError",
+    "excerpt",
 ]
 
 
@@ -33,28 +34,62 @@ class ConfigError(RigError, ValueError):
     file : str
         The file the value came from (or ``"--set"`` for a command-line override).
     key : str
-        Dotted key path, e.g. ``pylon.length_m``.
+        Dotted key path, e.g. ``pylon.length_m``; or a place in the file written in angle
+        brackets or as ``line N...`` / ``column ...`` (``<file>``, ``line 3, column 7``).
     expected : str
         What was expected, in words (``"a positive number in metres"``).
     got : object, optional
-        What was found.
+        What was found. The message shows a short excerpt of it (:func:`excerpt`), never
+        a whole file's contents.
+    hint : str, optional
+        A suggestion appended to the message (``did you mean 135 mm (0.135 m)?``).
     """
 
     def __init__(self, file: str, key: str, expected: str, got: object = None, *, missing: bool = False,
-                 unknown: bool = False):
+                 unknown: bool = False, hint: str = ""):
         self.file = str(file)
         self.key = key
         self.expected = expected
         self.got = got
         self.missing = missing
         self.unknown = unknown
+        self.hint = hint
+        place = key if key.startswith(("<", "line ", "column ")) else f"key '{key}'"
         if missing:
             detail = f"missing key '{key}': expected {expected}"
         elif unknown:
             detail = f"unknown key '{key}' {expected}"
         else:
-            detail = f"key '{key}': expected {expected}, got {got!r}"
+            detail = f"{place}: expected {expected}, got {excerpt(got)}"
+        if hint:
+            detail += f": {hint}"
         super().__init__(f"{self.file}: {detail}")
+
+
+def excerpt(value: object, limit: int = 60) -> str:
+    """A short, one-line ``repr`` of ``value`` for an error message.
+
+    Long texts (a whole file read as one YAML string), long lists, deep nesting and huge
+    integers are cut, so that an error never echoes a file's contents.
+    """
+    if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() > 80:
+        digits = int(value.bit_length() * 0.30103) + 1
+        return f"an integer of about {digits} digits"
+    r = _REPR.repr(value)
+    r = " ".join(r.split())          # one line
+    return r if len(r) <= limit + 10 else r[:limit] + "..."
+
+
+def _short_repr():
+    import reprlib
+
+    r = reprlib.Repr()
+    r.maxlevel, r.maxstring, r.maxother, r.maxlong = 2, 60, 60, 24
+    r.maxlist = r.maxtuple = r.maxset = r.maxdict = 6
+    return r
+
+
+_REPR = _short_repr()
 
 
 class ModelError(RigError):

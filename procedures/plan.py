@@ -25,7 +25,9 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
-from ..base.config import apply_overrides, load_yaml, packaged_file
+from ..analysis.identify import METHODS
+from ..base.config import ROTOR_SPEED_RANGE, apply_overrides, load_yaml, overrides_label, packaged_file
+from ..base.device_schema import device_settings
 from ..base.errors import ConfigError
 from ..base.schema import Field, ListOf, Section, validate
 
@@ -48,111 +50,158 @@ F, S = Field, Section
 #: hardware exciter driver that offers ``tap()``).
 EXCITATION_KINDS = ("ambient", "operator_tap", "sim_tap")
 
+# ranges shared by several keys (each says why: base/schema.py, "Limits with physical sense")
+_WAIT = dict(minimum=1.0, maximum=3600.0, why="seconds to an hour: longer is a hung run, not a wait")
+_SETTLE = dict(nonneg=True, maximum=600.0, why="a tunnel or a rotor settles within minutes")
+_DWELL = dict(minimum=1.0, maximum=3600.0, why="a few cycles of the 2 Hz whirl modes to an hour; thesis-style 30 s")
+_BAND = dict(minimum=0.01, maximum=2000.0, why="whirl modes of tunnel models: 0.1-100 Hz; the accelerometers sample "
+                                               "at up to 4 kHz")
+_ACCEL = dict(minimum=0.01, maximum=1000.0,
+              why="above 1000 rad/s2 (16 g at 0.15 m from the pivot) the accelerometers saturate: a higher limit "
+                  "could never trip")
+_PERSIST = dict(nonneg=True, maximum=5.0, why="a fault persisting this long trips; beyond 5 s the rig runs unsupervised")
+_STALE = dict(minimum=0.01, maximum=5.0, why="a sensor silent this long trips; beyond 5 s the rig runs unsupervised")
+_DAMPING = dict(minimum=-0.05, maximum=0.2,
+                why="-5 %: beyond that the whirl mode grows e-fold in under 2 cycles; 20 % is a heavily damped pylon")
+_MARGIN = dict(minimum=-3.0, maximum=100.0,
+               why="negative lets the run go past V_crit: at most 3 m/s (25 % of the demonstrator's V_crit)")
+_PLAN_SPEED = dict(positive=True, maximum=300.0, why="subsonic tunnels; the rig's operating range is cross-checked")
+
 _excitation = S({
     "kind": F("enum", choices=EXCITATION_KINDS, required=False, default="sim_tap"),
     "taps": F("int", minimum=1, maximum=20, required=False, default=1,
-              doc="number of taps in one acquisition window"),
-    "interval_s": F("float", positive=True, required=False, default=15.0, doc="time between taps in s"),
-    "impulse_N_m_s": F("float", positive=True, required=False, default=0.004,
-                       doc="angular impulse of one automatic tap on the pylon tip in N.m.s"),
+              doc="number of taps in one acquisition window", why="each tap needs a free decay of a few seconds"),
+    "interval_s": F("float", minimum=0.5, maximum=600.0, required=False, default=15.0, doc="time between taps",
+                    why="a free decay of the 2 Hz whirl modes needs a few seconds; taps must fit in the dwell"),
+    "impulse_N_m_s": F("float", minimum=1e-5, maximum=1.0, required=False, default=0.004,
+                       doc="angular impulse of one automatic tap on the pylon tip",
+                       why="0.004 N.m.s gives about 1 deg at the demonstrator's tip; 1 N.m.s would throw it 60 deg"),
     "axis": F("enum", choices=("pitch", "yaw", "both"), required=False, default="both"),
-    "prompt_timeout_s": F("float", positive=True, required=False, default=120.0,
-                          doc="how long to wait for the operator to confirm a tap"),
+    "prompt_timeout_s": F("float", required=False, default=120.0,
+                          doc="how long to wait for the operator to confirm a tap", **_WAIT),
 }, required=False, doc="how each step is excited")
 
 _step_override = S({
-    "v_m_s": F("float", positive=True, doc="the step (tunnel speed in m/s) this override applies to"),
-    "dwell_s": F("float", positive=True, required=False, nullable=True),
-    "settle_time_s": F("float", nonneg=True, required=False, nullable=True),
+    "v_m_s": F("float", doc="the step (tunnel speed in m/s) this override applies to", **_PLAN_SPEED),
+    "dwell_s": F("float", required=False, nullable=True, **_DWELL),
+    "settle_time_s": F("float", required=False, nullable=True, **_SETTLE),
     # every key optional and None when absent, so only what the step names overrides the plan's
-    "excitation": S({k: Field(f.kind, doc=f.doc, required=False, nullable=True, positive=f.positive,
-                              minimum=f.minimum, maximum=f.maximum, choices=f.choices)
+    "excitation": S({k: replace(f, required=False, nullable=True, default=None)
                      for k, f in _excitation.fields.items()}, required=False, doc="excitation of this step"),
 })
 
 _range = S({
-    "start_m_s": F("float", nonneg=True),
-    "stop_m_s": F("float", positive=True, doc="last step, included"),
-    "step_m_s": F("float", positive=True),
+    "start_m_s": F("float", nonneg=True, maximum=300.0, why=_PLAN_SPEED["why"]),
+    "stop_m_s": F("float", doc="last step, included", **_PLAN_SPEED),
+    "step_m_s": F("float", minimum=0.01, maximum=50.0, why="a pitot resolves 0.05 m/s; at most 1000 steps (cross-checked)"),
 }, required=False, doc="tunnel speed steps as a range")
 
+
+def _plan_name(v: str) -> str | None:
+    """The plan's name names its recording file: no path separators, no control characters."""
+    bad = [c for c in v if c in "/\\" or ord(c) < 32 or ord(c) == 127]
+    if bad or v.strip().startswith(".") or len(v) > 100:
+        return ("a plan name of at most 100 characters without '/', '\\', control characters or a leading '.' "
+                "(it names the recording file, recordings/<name>-<time>.mcap)")
+    return None
+
+
 PLAN_SCHEMA = S({
-    "name": F("str"),
+    "name": F("str", check=_plan_name),
     "description": F("str", required=False, default=""),
     "rotor": S({
-        "speed_rpm": F("float", positive=True, required=False, nullable=True,
-                       doc="rotor speed; null: the rig's operating.rotor_speed_rpm"),
-        "tolerance_rpm": F("float", positive=True, doc="settle band |rpm - target|"),
-        "settle_time_s": F("float", nonneg=True, required=False, default=3.0,
-                           doc="time in band before the rotor counts as settled"),
-        "spin_up_timeout_s": F("float", positive=True, required=False, default=60.0),
+        "speed_rpm": F("float", required=False, nullable=True,
+                       doc="rotor speed; null: the rig's operating.rotor_speed_rpm", **ROTOR_SPEED_RANGE),
+        "tolerance_rpm": F("float", minimum=1.0, maximum=500.0, doc="settle band |rpm - target|",
+                           why="the speed controller's steady-state band: thesis +-10 rpm"),
+        "settle_time_s": F("float", required=False, default=3.0,
+                           doc="time in band before the rotor counts as settled", **_SETTLE),
+        "spin_up_timeout_s": F("float", required=False, default=60.0, **_WAIT),
     }),
     "tunnel": S({
         "steps": S({
-            "speeds_m_s": F("float_list", required=False, nullable=True, doc="explicit list of steps"),
+            "speeds_m_s": F("float_list", required=False, nullable=True, doc="explicit list of steps", **_PLAN_SPEED),
             "range": _range,
         }, doc="the tunnel speed steps: either speeds_m_s (a list) or range"),
-        "tolerance_m_s": F("float", positive=True, doc="settle band |V - V_set|"),
-        "settle_time_s": F("float", nonneg=True, doc="time in band before acquiring"),
-        "settle_timeout_s": F("float", positive=True, required=False, default=120.0,
-                              doc="from the setpoint to settled; beyond it the rig goes SAFE"),
+        "tolerance_m_s": F("float", minimum=0.01, maximum=5.0, doc="settle band |V - V_set|",
+                           why="a pitot resolves about 0.05 m/s at 10 m/s; 5 m/s is no settling at all"),
+        "settle_time_s": F("float", doc="time in band before acquiring", **_SETTLE),
+        "settle_timeout_s": F("float", required=False, default=120.0,
+                              doc="from the setpoint to settled; beyond it the rig goes SAFE", **_WAIT),
     }),
     "acquisition": S({
-        "dwell_s": F("float", positive=True, doc="length of the acquisition window of one step"),
+        "dwell_s": F("float", doc="length of the acquisition window of one step", **_DWELL),
         "excitation": _excitation,
         "max_holds": F("int", nonneg=True, maximum=10, required=False, default=1,
-                       doc="repeats of a step whose identification was not good enough"),
-        "max_damping_std": F("float", positive=True, required=False, default=0.01,
-                             doc="hold (repeat the step) when the backward mode's damping-ratio std is above"),
-        "method": F("str", required=False, default="auto", doc="identification method (whirl identify --method)"),
-        "band_hz": F("float_list", required=False, nullable=True, doc="[low, high] identification band in Hz"),
+                       doc="repeats of a step whose identification was not good enough",
+                       why="each hold repeats a whole dwell near V_crit"),
+        "max_damping_std": F("float", positive=True, maximum=0.5, required=False, default=0.01,
+                             doc="hold (repeat the step) when the backward mode's damping-ratio std is above",
+                             why="a damping-ratio std; 0.5 would accept any estimate"),
+        "method": F("enum", choices=METHODS, required=False, default="auto",
+                    doc="identification method (whirl identify --method)"),
+        "band_hz": F("float_list", required=False, nullable=True, doc="[low, high] identification band", **_BAND),
     }),
     "steps": ListOf(_step_override, required=False, doc="per-step overrides (dwell, settle, excitation)"),
     "limits": S({
-        "accel_rms_rad_s2": F("float", positive=True, doc="trip: RMS of the pylon angular acceleration"),
-        "accel_peak_rad_s2": F("float", positive=True, doc="trip: peak of the pylon angular acceleration"),
-        "accel_window_s": F("float", positive=True, required=False, default=1.0, doc="RMS/peak window"),
+        "accel_rms_rad_s2": F("float", doc="trip: RMS of the pylon angular acceleration", **_ACCEL),
+        "accel_peak_rad_s2": F("float", doc="trip: peak of the pylon angular acceleration", **_ACCEL),
+        "accel_window_s": F("float", minimum=0.05, maximum=5.0, required=False, default=1.0, doc="RMS/peak window",
+                            why="a tenth of a whirl cycle to 10 cycles; a longer window reacts too late"),
         "accel_band_hz": F("float_list", required=False, nullable=True,
-                           doc="[low, high] band the RMS/peak are taken in (whirl band, rotor lines out)"),
+                           doc="[low, high] band the RMS/peak are taken in (whirl band, rotor lines out)", **_BAND),
         "accel_reset_fraction": F("float", positive=True, maximum=1.0, required=False, default=0.7,
-                                  doc="hysteresis: clear below this fraction of the trip level"),
-        "rpm_band_rpm": F("float_list", doc="[low, high] allowed rotor speed once spun up"),
-        "overspeed_rpm": F("float", positive=True, doc="trip in every state"),
-        "rpm_persistence_s": F("float", nonneg=True, required=False, default=0.5,
-                               doc="out of band this long before tripping"),
-        "tach_timeout_s": F("float", positive=True, required=False, default=0.5,
-                            doc="tachometer lost this long while spinning trips"),
-        "accel_stale_s": F("float", positive=True, required=False, default=0.25,
-                           doc="no accelerometer frame for this long trips"),
-        "accel_lost_samples_max": F("int", nonneg=True, required=False, default=0,
-                                    doc="lost accelerometer samples tolerated over the run"),
-        "tunnel_over_plan_m_s": F("float", nonneg=True, required=False, default=0.5,
-                                  doc="trip when the measured speed exceeds the highest step by this"),
-        "tunnel_persistence_s": F("float", nonneg=True, required=False, default=1.0),
-        "min_damping_ratio": F("float", minimum=-0.05, maximum=0.2,
-                               doc="trip when a tracked whirl mode's identified damping ratio is below"),
-        "damping_reset_ratio": F("float", minimum=-0.05, maximum=0.2, required=False, nullable=True,
-                                 doc="clear above this (default min_damping_ratio + 0.002)"),
+                                  doc="hysteresis: clear below this fraction of the trip level",
+                                  why="the reset level lies below the trip level"),
+        "rpm_band_rpm": F("float_list", nonneg=True, maximum=ROTOR_SPEED_RANGE["maximum"],
+                          doc="[low, high] allowed rotor speed once spun up", why=ROTOR_SPEED_RANGE["why"]),
+        "overspeed_rpm": F("float", minimum=ROTOR_SPEED_RANGE["minimum"], maximum=ROTOR_SPEED_RANGE["maximum"],
+                           doc="trip in every state",
+                           why="the rig's rotor-speed range; at most the tachometer's max_rpm (cross-checked with "
+                               "the rig): a higher limit could never trip"),
+        "rpm_persistence_s": F("float", required=False, default=0.5, doc="out of band this long before tripping",
+                               **_PERSIST),
+        "tach_timeout_s": F("float", required=False, default=0.5,
+                            doc="tachometer lost this long while spinning trips", **_STALE),
+        "accel_stale_s": F("float", required=False, default=0.25, doc="no accelerometer frame for this long trips",
+                           **_STALE),
+        "accel_lost_samples_max": F("int", nonneg=True, maximum=100_000, required=False, default=0,
+                                    doc="lost accelerometer samples tolerated over the run",
+                                    why="100000 is about a minute of samples at 2 kHz: more switches the check off"),
+        "tunnel_over_plan_m_s": F("float", nonneg=True, maximum=5.0, required=False, default=0.5,
+                                  doc="trip when the measured speed exceeds the highest step by this",
+                                  why="beyond 5 m/s the tunnel could run far past V_crit before a trip"),
+        "tunnel_persistence_s": F("float", nonneg=True, maximum=10.0, required=False, default=1.0,
+                                  why="the tunnel's time constant is about 4 s; beyond 10 s an overspeed is unsupervised"),
+        "min_damping_ratio": F("float", doc="trip when a tracked whirl mode's identified damping ratio is below",
+                               **_DAMPING),
+        "damping_reset_ratio": F("float", required=False, nullable=True,
+                                 doc="clear above this (default min_damping_ratio + 0.002)", **_DAMPING),
         "margin_predicted_v_crit_m_s": F("float", required=False, nullable=True,
                                          doc="trip when V_crit(predicted) - V_tunnel falls below; "
-                                             "negative lets the run go that far past V_crit; null: off"),
+                                             "negative lets the run go that far past V_crit; null: off", **_MARGIN),
         "margin_extrapolated_v_crit_m_s": F("float", required=False, nullable=True,
-                                            doc="as margin_predicted_v_crit_m_s, for the extrapolated V_crit"),
+                                            doc="as margin_predicted_v_crit_m_s, for the extrapolated V_crit",
+                                            **_MARGIN),
     }),
     "safety": S({
-        "tick_s": F("float", positive=True, maximum=0.5, required=False, default=0.02,
-                    doc="procedure tick period; with the persistence it bounds trip-to-motor time"),
-        "motor_ramp_down_s": F("float", nonneg=True, required=False, default=1.0,
-                               doc="duty ramp to 0 on SAFE and at the end"),
-        "stopped_rpm": F("float", positive=True, required=False, default=150.0,
-                         doc="the rotor counts as stopped below this"),
-        "rest_timeout_s": F("float", positive=True, required=False, default=30.0,
-                            doc="longest wait for the rig to come to rest in SAFE or SPIN_DOWN"),
-        "preflight_timeout_s": F("float", positive=True, required=False, default=5.0,
-                                 doc="devices alive and plausible, recording open within this time"),
-        "prediction_timeout_s": F("float", positive=True, required=False, default=300.0,
-                                  doc="longest wait for the prediction in PREFLIGHT"),
-        "assess_timeout_s": F("float", positive=True, required=False, default=60.0),
+        "tick_s": F("float", minimum=0.001, maximum=0.5, required=False, default=0.02,
+                    doc="procedure tick period; with the persistence it bounds trip-to-motor time",
+                    why="a PC loop cannot tick faster than about 1 ms; 0.5 s bounds the trip-to-motor time"),
+        "motor_ramp_down_s": F("float", nonneg=True, maximum=2.0, required=False, default=1.0,
+                               doc="duty ramp to 0 on SAFE and at the end",
+                               why="a stop reaches zero duty within 2 s (issue 9)"),
+        "stopped_rpm": F("float", minimum=1.0, maximum=600.0, required=False, default=150.0,
+                         doc="the rotor counts as stopped below this",
+                         why="above 600 rpm a spinning propeller would count as stopped"),
+        "rest_timeout_s": F("float", required=False, default=30.0,
+                            doc="longest wait for the rig to come to rest in SAFE or SPIN_DOWN", **_WAIT),
+        "preflight_timeout_s": F("float", minimum=0.1, maximum=120.0, required=False, default=5.0,
+                                 doc="devices alive and plausible, recording open within this time",
+                                 why="devices answer within seconds"),
+        "prediction_timeout_s": F("float", required=False, default=300.0,
+                                  doc="longest wait for the prediction in PREFLIGHT", **_WAIT),
+        "assess_timeout_s": F("float", required=False, default=60.0, **_WAIT),
     }, required=False),
 }, doc="a test plan")
 
@@ -292,7 +341,7 @@ def plan_from_dict(data: Any, source: str = "<dict>", overrides: Iterable[str] =
         if not isinstance(data, dict):
             raise ConfigError(source, "<top level>", "a mapping of keys", data)
         data = apply_overrides(data, overrides)
-        source = f"{source} (with --set {' '.join('plan.' + o for o in overrides)})"
+        source = overrides_label(source, overrides, prefix="plan.")
     try:                      # "range: null" (e.g. --set plan.tunnel.steps.range=null) means no range
         if data["tunnel"]["steps"].get("range", "") is None:
             data = copy.deepcopy(data)
@@ -338,6 +387,13 @@ def plan_from_dict(data: Any, source: str = "<dict>", overrides: Iterable[str] =
     if rotor["tolerance_rpm"] >= min(rpm - band[0], band[1] - rpm):
         raise ConfigError(file, "rotor.tolerance_rpm",
                           f"a tolerance inside the rpm band {band} around {rpm} rpm", rotor["tolerance_rpm"])
+    if rig is not None:
+        tach_max = float(device_settings(rig, "tach").max_rpm)
+        if lim["overspeed_rpm"] > tach_max:
+            raise ConfigError(file, "limits.overspeed_rpm",
+                              f"a speed the tachometer can read (devices.tach.max_rpm = {tach_max:g} rpm in "
+                              f"{rig.get('_source', 'the rig file')}): above it the interlock could never trip",
+                              lim["overspeed_rpm"])
     if lim["overspeed_rpm"] <= band[1]:
         raise ConfigError(file, "limits.overspeed_rpm", f"a speed above the rpm band's top ({band[1]} rpm)",
                           lim["overspeed_rpm"])
@@ -416,4 +472,4 @@ def plan_from_dict(data: Any, source: str = "<dict>", overrides: Iterable[str] =
 def load_plan(path: str | Path, overrides: Iterable[str] = (), rig=None) -> Plan:
     """Load, override and validate a plan file (a path or a packaged name such as ``demonstrator``)."""
     p = plan_path(path)
-    return plan_from_dict(load_yaml(p), str(p), overrides, rig=rig)
+    return plan_from_dict(load_yaml(p, "plan file"), str(p), overrides, rig=rig)
