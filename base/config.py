@@ -20,7 +20,7 @@ from typing import Any, Iterable
 
 import yaml
 
-from .errors import ConfigError
+from .errors import ConfigError, Verbatim
 from .files import YAML_MAX_BYTES, read_text
 from .schema import Field, Frozen, Section, Variant, freeze, validate
 from .device_schema import DEVICES_SCHEMA, SIM_SCHEMA
@@ -257,7 +257,7 @@ def packaged_file(name: str | Path, package: str, folder: str, what: str) -> Pat
                 return Path(str(cand))
     names = sorted(x.name[:-5] for x in pkg.iterdir() if x.name.endswith(".yaml"))
     raise ConfigError(excerpt_text(str(name)), "<file>",
-                      f"an existing {what} YAML file or a packaged name ({', '.join(names)})", _Text("not found"))
+                      f"an existing {what} YAML file or a packaged name ({', '.join(names)})", Verbatim("not found"))
 
 
 def config_path(name: str | Path) -> Path:
@@ -339,14 +339,8 @@ def parse_yaml(text: str) -> Any:
 def _yaml_error(source: str, err: yaml.YAMLError) -> ConfigError:
     mark = getattr(err, "problem_mark", None)
     where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "<file>"
-    return ConfigError(source, where, "valid YAML", _Text(getattr(err, "problem", None) or str(err)))
+    return ConfigError(source, where, "valid YAML", Verbatim(getattr(err, "problem", None) or str(err)))
 
-
-class _Text(str):
-    """A parser's message, shown unquoted."""
-
-    def __repr__(self) -> str:
-        return str(self)
 
 
 def load_yaml(path: str | Path, what: str = "YAML file") -> Any:
@@ -376,7 +370,7 @@ def _parse_override(text: str) -> tuple[list[str], Any]:
     except yaml.YAMLError as err:
         if isinstance(err, (yaml.composer.ComposerError, yaml.constructor.ConstructorError)):
             raise ConfigError("--set", excerpt_text(key), "a value (a number, a text, a short list)",
-                              _Text(getattr(err, "problem", None) or str(err))) from err
+                              Verbatim(getattr(err, "problem", None) or str(err))) from err
         value = raw
     return key.split("."), value
 
@@ -459,8 +453,3 @@ def _cross_checks(d: dict, file: str) -> None:
                           f"a subsonic blade tip (helical tip speed below air.speed_of_sound_m_s = "
                           f"{d['air']['speed_of_sound_m_s']:g} m/s at free_stream_max_m_s)", op["rotor_speed_rpm"],
                           hint=f"the tip moves at {tip:.0f} m/s")
-    pwm = (d.get("devices") or {}).get("pwm")
-    if pwm and pwm["heartbeat_period_s"] >= pwm["heartbeat_timeout_s"]:
-        raise ConfigError(file, "devices.pwm.heartbeat_period_s",
-                          f"a period below devices.pwm.heartbeat_timeout_s ({pwm['heartbeat_timeout_s']:g} s): "
-                          "else the controller's watchdog stops the motor between heartbeats", pwm["heartbeat_period_s"])

@@ -84,7 +84,7 @@ PWM_SCHEMA = S({
     "slew_limit_percent_s": F("float", minimum=0.1, maximum=1000.0, required=False, default=20.0,
                               doc="driver-side duty ramp", why="1000 %/s sweeps the whole range in 0.1 s"),
     "heartbeat_period_s": F("float", minimum=0.01, maximum=2.0, required=False, default=0.2,
-                            why="faster than the controller's watchdog (heartbeat_timeout_s, cross-checked)"),
+                            why="faster than the controller's watchdog, heartbeat_timeout_s (checked by the driver)"),
     "heartbeat_timeout_s": F("float", minimum=0.05, maximum=10.0, required=False, default=1.0,
                              doc="controller drops the PWM to 0 after this host silence",
                              why="long enough for a busy host, short enough to stop the motor within seconds"),

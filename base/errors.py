@@ -19,6 +19,7 @@ __all__ = [
     "InterlockTripped",
     "ModelError",
     "excerpt",
+    "Verbatim",
 ]
 
 
@@ -35,7 +36,8 @@ class ConfigError(RigError, ValueError):
         The file the value came from (or ``"--set"`` for a command-line override).
     key : str
         Dotted key path, e.g. ``pylon.length_m``; or a place in the file written in angle
-        brackets or as ``line N...`` / ``column ...`` (``<file>``, ``line 3, column 7``).
+        brackets or as ``line N...`` / ``column ...`` (``<file>``, ``line 3, column 7``);
+        or ``""`` when the file itself is the problem (a path given on the command line).
     expected : str
         What was expected, in words (``"a positive number in metres"``).
     got : object, optional
@@ -54,16 +56,30 @@ class ConfigError(RigError, ValueError):
         self.missing = missing
         self.unknown = unknown
         self.hint = hint
-        place = key if key.startswith(("<", "line ", "column ")) else f"key '{key}'"
+        place = "" if key in ("", "<file>") else key if key.startswith(("<", "line ", "column ")) else f"key '{key}'"
         if missing:
             detail = f"missing key '{key}': expected {expected}"
         elif unknown:
             detail = f"unknown key '{key}' {expected}"
         else:
-            detail = f"{place}: expected {expected}, got {excerpt(got)}"
+            detail = f"{place + ': ' if place else ''}expected {expected}, got {excerpt(got)}"
         if hint:
             detail += f": {hint}"
         super().__init__(f"{self.file}: {detail}")
+
+    def __reduce__(self):            # picklable: a worker process's error reaches the parent intact
+        return (_config_error, (self.file, self.key, self.expected, self.got, self.missing, self.unknown, self.hint))
+
+
+def _config_error(file, key, expected, got, missing, unknown, hint) -> ConfigError:
+    return ConfigError(file, key, expected, got, missing=missing, unknown=unknown, hint=hint)
+
+
+class Verbatim(str):
+    """A text shown in an error message as it is, unquoted (``got a directory``)."""
+
+    def __repr__(self) -> str:
+        return str(self)
 
 
 def excerpt(value: object, limit: int = 60) -> str:
@@ -72,6 +88,9 @@ def excerpt(value: object, limit: int = 60) -> str:
     Long texts (a whole file read as one YAML string), long lists, deep nesting and huge
     integers are cut, so that an error never echoes a file's contents.
     """
+    if isinstance(value, Verbatim):
+        text = " ".join(value.split())
+        return text if len(text) <= 4 * limit else text[:4 * limit] + "..."
     if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() > 80:
         digits = int(value.bit_length() * 0.30103) + 1
         return f"an integer of about {digits} digits"

@@ -10,7 +10,7 @@ names the file and the line.
 >>> read_text("/dev/zero", "rig file")
 Traceback (most recent call last):
 ...
-whirlrig.base.errors.ConfigError: /dev/zero: <file>: expected a rig file (a regular file), got a character device
+whirlrig.base.errors.ConfigError: /dev/zero: expected a rig file (a regular file), got a character device
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ import stat
 from pathlib import Path
 from typing import Iterator
 
-from .errors import ConfigError
+from .errors import ConfigError, Verbatim
 
 __all__ = ["check_regular_file", "read_text", "iter_lines", "file_kind", "YAML_MAX_BYTES", "TABLE_MAX_BYTES",
            "MAX_LINE_BYTES"]
@@ -52,45 +52,39 @@ def check_regular_file(path: str | os.PathLike, what: str = "file") -> Path:
     try:
         st = p.stat()
     except FileNotFoundError:
-        raise ConfigError(str(p), "<file>", f"an existing {what}", _Words("no such file")) from None
+        raise ConfigError(str(p), "<file>", f"an existing {what}", Verbatim("no such file")) from None
     except NotADirectoryError:
-        raise ConfigError(str(p), "<file>", f"an existing {what}", _Words("a path through a file")) from None
+        raise ConfigError(str(p), "<file>", f"an existing {what}", Verbatim("a path through a file")) from None
     except OSError as err:
         raise ConfigError(str(p), "<file>", f"a readable {what}", err.strerror or str(err)) from err
     if not stat.S_ISREG(st.st_mode):
-        raise ConfigError(str(p), "<file>", f"a {what} (a regular file)", _Words(file_kind(st.st_mode)))
+        raise ConfigError(str(p), "<file>", f"a {what} (a regular file)", Verbatim(file_kind(st.st_mode)))
     return p
 
-
-class _Words(str):
-    """A text shown in a message as it is (not quoted)."""
-
-    def __repr__(self) -> str:
-        return str(self)
 
 
 def _too_big(src: str, what: str, max_bytes: int) -> ConfigError:
     return ConfigError(src, "<file>", f"a {what} of at most {max_bytes / 2**20:g} MiB",
-                       _Words("a larger file (is it the right one?)"))
+                       Verbatim("a larger file (is it the right one?)"))
 
 
 def _decode(raw: bytes, src: str, what: str, line: int, offset: int) -> str:
     """Decode one line (or a whole file) of UTF-8; a binary or UTF-16 file gets its own message."""
     if offset == 0 and raw[:2] in (b"\xff\xfe", b"\xfe\xff"):
-        raise ConfigError(src, "<file>", f"a {what} in UTF-8 text", _Words("UTF-16 text (save it as UTF-8)"))
+        raise ConfigError(src, "<file>", f"a {what} in UTF-8 text", Verbatim("UTF-16 text (save it as UTF-8)"))
     if offset == 0 and raw[:3] == b"\xef\xbb\xbf":
         raw = raw[3:]
     nul = raw.find(b"\x00")
     if nul >= 0:
         raise ConfigError(src, f"line {line}", f"a {what} in UTF-8 text",
-                          _Words(f"binary data (a NUL byte at byte {offset + nul}; a binary or UTF-16 file?)"))
+                          Verbatim(f"binary data (a NUL byte at byte {offset + nul}; a binary or UTF-16 file?)"))
     try:
         return raw.decode("utf-8")
     except UnicodeDecodeError as err:
         bad = raw[err.start:err.start + 1].hex()
         at_line = line + raw[:err.start].count(b"\n")
         raise ConfigError(src, f"line {at_line}", f"a {what} in UTF-8 text",
-                          _Words(f"the byte 0x{bad} at byte {offset + err.start}, which is not UTF-8")) from None
+                          Verbatim(f"the byte 0x{bad} at byte {offset + err.start}, which is not UTF-8")) from None
 
 
 def read_text(path: str | os.PathLike, what: str = "file", max_bytes: int = YAML_MAX_BYTES) -> str:
@@ -131,7 +125,7 @@ def iter_lines(path: str | os.PathLike, what: str = "file", max_bytes: int = TAB
             n += 1
             if len(raw) > max_line_bytes and not raw.endswith(b"\n"):
                 raise ConfigError(src, f"line {n}", f"a {what} with lines of at most {max_line_bytes // 1024} kB",
-                                  _Words("a longer line (is it a text file?)"))
+                                  Verbatim("a longer line (is it a text file?)"))
             offset, total = total, total + len(raw)
             if total > max_bytes:
                 raise _too_big(src, what, max_bytes)

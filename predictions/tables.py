@@ -2,7 +2,9 @@
 propeller performance): ``#`` comment lines, a header line, numeric rows.
 
 Every bad value gives a :class:`~whirlrig.base.errors.ConfigError` naming the file, the
-line and the column, and saying what was expected.
+line and the column, and saying what was expected. The file is streamed line by line
+(:func:`whirlrig.base.files.iter_lines`): only a regular UTF-8 file of at most 32 MiB is
+read, so ``/dev/zero``, a FIFO or a binary file given as a table gets one clear line.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 
 from ..base.errors import ConfigError
+from ..base.files import TABLE_MAX_BYTES, iter_lines
 
 __all__ = ["NumericTable", "read_numeric_table"]
 
@@ -46,23 +49,14 @@ def read_numeric_table(path: str | Path, required: Sequence[str], *, optional: S
     checks : column -> (predicate on the value, what was expected), e.g.
         ``{"cd": (lambda v: v >= 0, "a drag coefficient >= 0")}``
     """
-    path = Path(path)
     src = str(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as err:
-        raise ConfigError(src, "<file>", f"a readable {what}", err.strerror) from err
-    comments, rows = [], []
-    for n, ln in enumerate(text.splitlines(), 1):
-        s = ln.strip()
-        if s.startswith("#"):
-            comments.append((n, s.lstrip("#").strip()))
-        elif s:
-            rows.append((n, s))
-    if not rows:
+    comments: list = []
+    lines = ((n, ln.strip()) for n, ln in iter_lines(path, what, TABLE_MAX_BYTES))
+    rows = _data_rows(lines, comments)
+    first = next(rows, None)
+    if first is None:
         raise ConfigError(src, "<header>", "a header line with columns " + ", ".join(required), "an empty file")
-    reader = csv.reader([s for _, s in rows])
-    header = [h.strip() if keep_case else h.strip().lower() for h in next(reader)]
+    header = [h.strip() if keep_case else h.strip().lower() for h in next(csv.reader([first[1]]))]
     missing = [c for c in required if c not in header]
     if missing:
         extra = f" (and optionally {', '.join(optional)})" if optional else ""
@@ -72,21 +66,36 @@ def read_numeric_table(path: str | Path, required: Sequence[str], *, optional: S
     idx = {c: header.index(c) for c in cols}
     data: dict = {c: [] for c in cols}
     checks = checks or {}
-    for (n, _), row in zip(rows[1:], reader):
+    numbers = []
+    for n, text in rows:
+        row = next(csv.reader([text]))
         for c in cols:
-            key = f"line {n}, column '{c}'"
-            try:
-                raw = row[idx[c]]
-            except IndexError:
-                raise ConfigError(src, key, "a value in every column", "a short row") from None
-            try:
-                v = float(raw)
-            except ValueError:
-                raise ConfigError(src, key, "a number", raw.strip()) from None
-            if not math.isfinite(v):
-                raise ConfigError(src, key, "a finite number", raw.strip())
-            if c in checks and not checks[c][0](v):
-                raise ConfigError(src, key, checks[c][1], v)
-            data[c].append(v)
-    return NumericTable({c: np.array(v, dtype=float) for c, v in data.items()}, [n for n, _ in rows[1:]],
-                        comments, src)
+            data[c].append(_value(src, n, c, row, idx[c], checks.get(c)))
+        numbers.append(n)
+    return NumericTable({c: np.array(v, dtype=float) for c, v in data.items()}, numbers, comments, src)
+
+
+def _data_rows(lines, comments: list):
+    """The non-empty, non-comment lines ``(number, text)``; comment lines go to ``comments``."""
+    for n, s in lines:
+        if s.startswith("#"):
+            comments.append((n, s.lstrip("#").strip()))
+        elif s:
+            yield n, s
+
+
+def _value(src: str, n: int, c: str, row: list, i: int, check) -> float:
+    key = f"line {n}, column '{c}'"
+    try:
+        raw = row[i]
+    except IndexError:
+        raise ConfigError(src, key, "a value in every column", "a short row") from None
+    try:
+        v = float(raw)
+    except ValueError:
+        raise ConfigError(src, key, "a number", raw.strip()) from None
+    if not math.isfinite(v):
+        raise ConfigError(src, key, "a finite number", raw.strip())
+    if check is not None and not check[0](v):
+        raise ConfigError(src, key, check[1], v)
+    return v

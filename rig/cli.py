@@ -69,14 +69,19 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     try:
         return int(args._run(args) or 0)
-    except RigError as err:
-        print(f"whirl {args.command}: error: {err}", file=sys.stderr)
-        return 2
     except KeyboardInterrupt:
         print(f"whirl {args.command}: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:
         return 0
+    except (RigError, OSError, ValueError) as err:   # one line and a documented code (commands/_exit.py)
+        if os.environ.get("WHIRL_TRACEBACK"):
+            raise
+        from .commands._exit import error_exit
+
+        code, line = error_exit(err)
+        print(f"whirl {args.command}: error: {line}", file=sys.stderr)
+        return code
 
 
 if __name__ == "__main__":  # pragma: no cover

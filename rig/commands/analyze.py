@@ -875,15 +875,21 @@ def print_table(res: RecordingAnalysis) -> None:
 
 
 def run(args) -> int:
+    from ._common import option_number
+    from ._paths import input_file, output_dir
+
+    input_file(args.recording, "recording")
+    if args.report:
+        output_dir(args.report, "--report")
     rig = None
     if args.config and not args.no_prediction:
         from ...base.config import load_rig
 
         rig = load_rig(args.config, args.overrides)
-    if args.band is not None and not (0 < args.band[0] < args.band[1]):
+    if args.band is not None and not (0 < args.band[0] < args.band[1] < math.inf):
         raise ConfigError("--band", "band", "0 < LO < HI in Hz", args.band)
-    if not args.v_step > 0:
-        raise ConfigError("--v-step", "v_step", "a positive speed step in m/s", args.v_step)
+    option_number(args.v_step, "--v-step", "m_s", minimum=0.01, maximum=10.0,
+                  why="the speed step of the predicted curves")
     res = analyze_recording(args.recording, rig=rig, overrides=args.overrides, method=args.method,
                             band_hz=tuple(args.band) if args.band else None,
                             flexible=False if args.rigid_blades else None, v_step_m_s=args.v_step,

@@ -548,10 +548,19 @@ def print_calibration(cal: Calibration) -> None:
 
 def run(args) -> int:
     from ...base.config import load_rig
+    from ._common import option_number, rotor_speed_option
+    from ._paths import input_file, output_dir, output_file
 
+    input_file(args.recording, "recording")
+    output_file(args.output, "-o")
+    if args.report:
+        output_dir(args.report, "--report")
     rig = load_rig(args.config, args.overrides)
-    if args.band is not None and not (0 < args.band[0] < args.band[1]):
+    if args.band is not None and not (0 < args.band[0] < args.band[1] < math.inf):
         raise ConfigError("--band", "band", "0 < LO < HI in Hz", args.band)
+    if args.rpm is not None:
+        rotor_speed_option(rig, args.rpm)
+    option_number(args.v_max, "--v-max", "m_s", positive=True, maximum=300.0, why="a subsonic airspeed")
     if Path(args.output).resolve() == Path(args.recording).resolve():
         raise ConfigError("-o", "output", "a rig file different from the recording", args.output)
     cal = calibrate_recording(args.recording, rig, config=args.config, overrides=args.overrides, output=args.output,

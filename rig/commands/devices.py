@@ -20,9 +20,8 @@ import math
 
 import numpy as np
 
-from ._common import add_rig_arguments
+from ._common import add_rig_arguments, option_number, require_hardware_urls, rotor_speed_option
 from ...base.config import load_rig
-from ...base.errors import RigError
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -49,8 +48,16 @@ def run(args) -> int:
     from ...drivers.speed_control import RotorSpeedControl, duty_map_from_motor
 
     rig = load_rig(args.config, args.overrides)
-    if args.seconds <= 0 or args.interval <= 0:
-        raise RigError("--seconds and --interval must be positive")
+    require_hardware_urls(rig, args.backend)
+    option_number(args.seconds, "--seconds", "s", minimum=0.001, maximum=3600.0,
+                  why="a few seconds of readings; at most an hour")
+    option_number(args.interval, "--interval", "s", minimum=0.001, maximum=3600.0,
+                  why="seconds between printed lines")
+    option_number(args.tap, "--tap", "s", nonneg=True, maximum=3600.0, why="a time within the stream")
+    if args.rpm is not None:
+        rotor_speed_option(rig, args.rpm)
+    option_number(args.tunnel_m_s, "--tunnel", "m_s", nonneg=True, maximum=300.0,
+                  why="a subsonic tunnel speed; the tunnel device caps it at its max_speed_m_s")
     devs = open_rig_devices(rig, backend=args.backend, seed=args.seed)
     lines, listing = [], []
     try:

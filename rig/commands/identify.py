@@ -253,6 +253,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def run(args) -> int:
     from whirlrig.analysis.identify import identify
 
+    from ._paths import input_file
+
+    input_file(args.file, "CSV or MCAP signal file")
     channels = None
     if args.channels:
         channels = [c.strip() for c in args.channels.split(",") if c.strip()]

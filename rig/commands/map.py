@@ -22,11 +22,13 @@ worker builds its propeller once per task when only non-propeller keys vary alon
 from __future__ import annotations
 
 import json
+import math
 import os
 
 import numpy as np
 
-from ._common import add_rig_arguments
+from ._common import add_rig_arguments, rotor_speed_option
+from ._paths import output_dir
 from ...base.config import config_path, load_rig, load_yaml, rig_from_dict
 from ...base.errors import ConfigError
 from ._common import parse_param_range
@@ -287,16 +289,22 @@ def plot_map(result: dict, directory: str, title: str = "") -> list:
 
 
 def run(args) -> int:
+    if args.plot:
+        output_dir(args.plot, "--plot")
     x_keys, xs = _values(args.x, "--x", args.log_x)
     y_keys, ys = _values(args.y, "--y", args.log_y)
     path = config_path(args.config)
     raw = load_yaml(path)
     # validate every key once, in this process, with a clear message
     rig = load_rig(path, list(args.overrides) + _set(x_keys, xs[0]) + _set(y_keys, ys[0]))
+    for x in xs[1:]:                      # every value in range, before the work (not in a worker)
+        rig_from_dict(raw, str(path), list(args.overrides) + _set(x_keys, x) + _set(y_keys, ys[0]))
+    for y in ys[1:]:
+        rig_from_dict(raw, str(path), list(args.overrides) + _set(x_keys, xs[0]) + _set(y_keys, y))
     v = rig.operating.free_stream_max_m_s if args.v is None else args.v
-    if v < 0:
+    if not (math.isfinite(v) and v >= 0):
         raise ConfigError("--v", "v", "an airspeed >= 0 in m/s", v)
-    rpm = rig.operating.rotor_speed_rpm if args.rpm is None else args.rpm
+    rpm = rotor_speed_option(rig, args.rpm)
     out = compute_map(raw, str(path), list(args.overrides), x_keys, xs, y_keys, ys, v, rpm,
                       rigid=args.rigid_blades, aero=not args.no_aero, jobs=args.jobs)
     files = plot_map(out, args.plot, title=rig.name) if args.plot else []

@@ -6,9 +6,9 @@ import json
 
 import numpy as np
 
-from ._common import add_rig_arguments
 from ...base.config import load_rig
-from ._common import add_speed_arguments, airspeed_grid
+from ._common import add_rig_arguments, add_speed_arguments, airspeed_grid, rotor_speed_option
+from ._paths import output_dir
 
 
 def configure(p):
@@ -33,12 +33,14 @@ def prediction_for(rig, args):
 
     flexible = False if args.rigid_blades else None
     model = build_model(rig, flexible=flexible, aero=False if args.no_aero else None)
-    rpm = rig.operating.rotor_speed_rpm if args.rpm is None else args.rpm
+    rpm = rotor_speed_option(rig, args.rpm)
     grid = airspeed_grid(rig, args)
     return model, predict(model, grid, rpm_to_rad_s(rpm), rpm=rpm)
 
 
 def run(args) -> int:
+    if args.plot:
+        output_dir(args.plot, "--plot")
     rig = load_rig(args.config, args.overrides)
     model, pred = prediction_for(rig, args)
     if args.plot:

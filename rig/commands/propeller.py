@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from ._common import add_rig_arguments
+from ._paths import output_dir
 from ...base.config import load_rig
 from ...base.errors import ConfigError
 
@@ -228,6 +229,8 @@ def plot_propeller(table: dict, out_dir: str | Path, title: str = "") -> list[Pa
 
 
 def run(args) -> int:
+    if args.plot:
+        output_dir(args.plot, "--plot")
     rig = load_rig(args.config, args.overrides)
     table = propeller_table(rig, args.rpm, None, args)
     files = plot_propeller(table, args.plot, title="") if args.plot else []

@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 from ..recording import recover
+from ._paths import input_file, output_file
 
 
 def configure(p):
@@ -20,6 +21,8 @@ def configure(p):
 def run(args) -> int:
     src = Path(args.file)
     out = Path(args.output) if args.output else src.with_name(src.stem + ".recovered.mcap")
+    input_file(src, "recording")
+    output_file(out, "-o")
     rep = recover(src, out)
     if args.json:
         print(json.dumps(rep.to_json() | {"output": str(out)}))

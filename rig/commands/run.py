@@ -15,6 +15,7 @@ Exit codes: 0 done, 2 configuration error, 3 an interlock tripped (SAFE),
 from __future__ import annotations
 
 import json
+import re
 import signal
 import sys
 from datetime import datetime
@@ -22,7 +23,8 @@ from pathlib import Path
 
 import yaml
 
-from ._common import add_rig_arguments
+from ._common import add_rig_arguments, require_hardware_urls
+from ._paths import output_file
 from ...base.config import load_rig, rig_from_dict
 from ...base.errors import ConfigError
 
@@ -46,6 +48,8 @@ def configure(p):
                         "hardware: the device URLs of the rig file")
     p.add_argument("--record", metavar="FILE.mcap",
                    help="recording file (default recordings/<plan>-<timestamp>.mcap)")
+    p.add_argument("--mkdir", action="store_true",
+                   help="create the folder of --record / --rrd if it does not exist (else that is an error)")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--viewer", dest="viewer", action="store_true", default=None,
                    help="stream to a rerun viewer (default on hardware)")
@@ -79,9 +83,14 @@ def split_overrides(overrides) -> tuple[list[str], list[str]]:
 
 
 def default_recording_path(plan_name: str, folder: str | Path = "recordings") -> Path:
-    """``recordings/<plan>-<YYYYmmdd-HHMMSS>.mcap`` (the date only names the file; no timing uses it)."""
+    """``recordings/<plan>-<YYYYmmdd-HHMMSS>.mcap`` (the date only names the file; no timing uses it).
+
+    The plan's name is sanitised to letters, digits, ``.``, ``_`` and ``-`` (the plan schema already
+    refuses path separators), so the file always lands inside ``folder``.
+    """
     stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
-    return Path(folder) / f"{plan_name}-{stamp}.mcap"
+    safe = re.sub(r"[^A-Za-z0-9._-]+", "_", plan_name).lstrip(".")[:100] or "plan"
+    return Path(folder) / f"{safe}-{stamp}.mcap"
 
 
 def _with_sim_devices(rig):
@@ -155,6 +164,12 @@ def run(args) -> int:
     plan = load_plan(args.plan, plan_over, rig=rig)
     if args.fast and args.backend == "hardware":
         raise ConfigError("--fast", "backend", "--backend sim or wire (hardware runs in real time)", args.backend)
+    require_hardware_urls(rig, args.backend)
+    # output paths before any work: an explicit folder must exist (or --mkdir); the default one is ours
+    record = output_file(args.record or default_recording_path(plan.name), "--record",
+                         mkdir=args.mkdir or not args.record)
+    if args.rrd:
+        output_file(args.rrd, "--rrd", mkdir=args.mkdir)
     if args.backend in ("sim", "wire"):
         rig = _with_sim_devices(rig)
     script = _parse_script(args.script)
@@ -162,7 +177,6 @@ def run(args) -> int:
     real_time = args.backend == "hardware" or not args.fast
     clock = MonotonicClock() if args.backend == "hardware" else SimClock()
     pace = MonotonicClock() if (args.backend != "hardware" and not args.fast) else None
-    record = Path(args.record) if args.record else default_recording_path(plan.name)
     viewer = args.viewer if args.viewer is not None else (args.backend == "hardware")
 
     # a manual:// tunnel prompts through the operator channel and must never block the safety loop

@@ -7,8 +7,9 @@ import json
 import numpy as np
 
 from ._common import add_rig_arguments
+from ._paths import output_dir
 from ...base.config import load_rig, load_yaml, config_path, rig_from_dict
-from ._common import add_speed_arguments, airspeed_grid, parallel_map, parse_param_range
+from ._common import add_speed_arguments, airspeed_grid, parallel_map, parse_param_range, rotor_speed_option
 
 
 def configure(p):
@@ -39,12 +40,16 @@ def _one(task):
 
 
 def run(args) -> int:
+    if args.plot:
+        output_dir(args.plot, "--plot")
     key, values = parse_param_range(args.param, "--param")
     path = config_path(args.config)
     raw = load_yaml(path)
     rig = load_rig(path, args.overrides + [f"{key}={float(values[0])!r}"])   # validates the key once, clearly
+    for v in values[1:]:                  # every value in range, before the work (not in a worker)
+        rig_from_dict(raw, str(path), list(args.overrides) + [f"{key}={float(v)!r}"])
     grid = airspeed_grid(rig, args)
-    rpm = rig.operating.rotor_speed_rpm if args.rpm is None else args.rpm
+    rpm = rotor_speed_option(rig, args.rpm)
     tasks = [(raw, str(path), list(args.overrides) + [f"{key}={float(v)!r}"], grid, rpm, args.rigid_blades)
              for v in values]
     results = parallel_map(_one, tasks, args.jobs)

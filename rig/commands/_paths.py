@@ -1,0 +1,96 @@
+"""Paths given on the command line, checked before any work starts.
+
+Every command calls these on its input files and output paths first, so that a wrong path
+costs one line and exit code 2 at once, never a traceback after minutes of work:
+
+* :func:`input_file`: an existing regular file (a FIFO or ``/dev/zero`` would block or
+  never end; a directory is not a file);
+* :func:`output_dir`: a directory the command writes into (a report, plots): created now
+  with its parents, and proved writable;
+* :func:`output_file`: a file the command writes (a recording, a rig file): its directory
+  must exist (or is created with ``mkdir=True``, the ``--mkdir`` option) and be writable,
+  and the file itself, if it exists, must be a regular file.
+
+Writability is proved by creating and removing an anonymous temporary file in the directory,
+not by ``os.access``: as root ``os.access`` says yes to ``/proc``.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+from ...base.errors import ConfigError, Verbatim
+from ...base.files import check_regular_file, file_kind
+
+__all__ = ["input_file", "output_dir", "output_file"]
+
+
+
+def _error(path: Path, option: str, expected: str, got: str) -> ConfigError:
+    return ConfigError(f"{option} {path}", "", expected, Verbatim(got))
+
+
+def input_file(path: str | os.PathLike, what: str = "file") -> Path:
+    """``path`` as an existing regular file (symbolic links followed); else one-line :class:`ConfigError`."""
+    return check_regular_file(path, what)
+
+
+def _kind(p: Path) -> str | None:
+    """What ``p`` is (``"a directory"``...), or None if nothing is there."""
+    try:
+        return file_kind(p.stat().st_mode)
+    except FileNotFoundError:
+        return None
+    except NotADirectoryError:
+        return "a path through a file"
+    except (OSError, ValueError) as err:
+        return getattr(err, "strerror", None) or str(err)
+
+
+def _writable(d: Path, option: str, path: Path) -> None:
+    try:
+        with tempfile.TemporaryFile(dir=d):
+            pass
+    except OSError as err:
+        raise _error(path, option, f"a writable directory ({d})", err.strerror or str(err)) from err
+
+
+def output_dir(path: str | os.PathLike, option: str) -> Path:
+    """The directory ``path`` for ``option`` (``--report``), created with its parents and writable."""
+    p = Path(path)
+    kind = _kind(p)
+    if kind is not None and kind != "a directory":
+        raise _error(p, option, "a directory", kind)
+    if kind is None:
+        try:
+            p.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise _error(p, option, "a directory that can be created", err.strerror or str(err)) from err
+    _writable(p, option, p)
+    return p
+
+
+def output_file(path: str | os.PathLike, option: str, *, mkdir: bool = False) -> Path:
+    """The file ``path`` for ``option`` (``--record``): a regular file or a new one, in a writable
+    directory that exists (or is created when ``mkdir``)."""
+    p = Path(path)
+    kind = _kind(p)
+    if kind is not None and kind != "a regular file":
+        raise _error(p, option, "a regular file or a new one", kind)
+    parent = p.parent
+    pkind = _kind(parent)
+    if pkind is None and mkdir:
+        try:
+            parent.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise _error(p, option, f"a directory {parent} that can be created", err.strerror or str(err)) from err
+    elif pkind is None:
+        raise _error(p, option, f"a file in an existing directory ({parent} does not exist; create it or give "
+                                "--mkdir)" if option in ("--record", "--rrd") else
+                     f"a file in an existing directory ({parent} does not exist; create it first)", "no such directory")
+    elif pkind != "a directory":
+        raise _error(p, option, f"a file in a directory ({parent} is not one)", pkind)
+    _writable(parent, option, p)
+    return p
