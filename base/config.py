@@ -328,11 +328,28 @@ _Loader.add_implicit_resolver(
 )
 
 
+def _check_flow_depth(text: str) -> None:
+    """Refuse ``[[[[...`` deeper than :data:`MAX_YAML_DEPTH` before PyYAML's scanner, whose look-ahead
+    over open flow levels costs about a second on such input. Counts brackets anywhere (also in
+    quoted texts and comments): no real rig or plan nests them 64 deep."""
+    if text.count("[") + text.count("{") <= MAX_YAML_DEPTH:
+        return
+    depth, line = 0, 0
+    for m in re.finditer(r"[\[\]{}\n]", text):
+        ch = m.group()
+        line += ch == "\n"
+        depth += 1 if ch in "[{" else -1 if ch in "]}" else 0
+        if depth > MAX_YAML_DEPTH:
+            raise yaml.composer.ComposerError(None, None, f"nesting deeper than {MAX_YAML_DEPTH} levels",
+                                              yaml.Mark("<text>", m.start(), line, 0, None, None))
+
+
 def parse_yaml(text: str) -> Any:
     """Parse YAML text with the project's loader (scientific notation as floats).
 
     Raises ``yaml.YAMLError`` on bad YAML, deep nesting, a duplicated key or a huge integer.
     """
+    _check_flow_depth(text)
     return yaml.load(text, Loader=_Loader)  # noqa: S506 - _Loader is a SafeLoader
 
 

@@ -45,10 +45,13 @@ class ConfigError(RigError, ValueError):
         a whole file's contents.
     hint : str, optional
         A suggestion appended to the message (``did you mean 135 mm (0.135 m)?``).
+    problem : str, optional
+        What is wrong, said first, when ``got`` is not a value but a state of the file:
+        ``x.csv: no such file, cannot read it (expected a readable CSV table)``.
     """
 
     def __init__(self, file: str, key: str, expected: str, got: object = None, *, missing: bool = False,
-                 unknown: bool = False, hint: str = ""):
+                 unknown: bool = False, hint: str = "", problem: str = ""):
         self.file = str(file)
         self.key = key
         self.expected = expected
@@ -56,8 +59,11 @@ class ConfigError(RigError, ValueError):
         self.missing = missing
         self.unknown = unknown
         self.hint = hint
+        self.problem = problem
         place = "" if key in ("", "<file>") else key if key.startswith(("<", "line ", "column ")) else f"key '{key}'"
-        if missing:
+        if problem:
+            detail = f"{place + ': ' if place else ''}{problem} (expected {expected})"
+        elif missing:
             detail = f"missing key '{key}': expected {expected}"
         elif unknown:
             detail = f"unknown key '{key}' {expected}"
@@ -68,11 +74,12 @@ class ConfigError(RigError, ValueError):
         super().__init__(f"{self.file}: {detail}")
 
     def __reduce__(self):            # picklable: a worker process's error reaches the parent intact
-        return (_config_error, (self.file, self.key, self.expected, self.got, self.missing, self.unknown, self.hint))
+        return (_config_error, (self.file, self.key, self.expected, self.got, self.missing, self.unknown, self.hint,
+                                self.problem))
 
 
-def _config_error(file, key, expected, got, missing, unknown, hint) -> ConfigError:
-    return ConfigError(file, key, expected, got, missing=missing, unknown=unknown, hint=hint)
+def _config_error(file, key, expected, got, missing, unknown, hint, problem) -> ConfigError:
+    return ConfigError(file, key, expected, got, missing=missing, unknown=unknown, hint=hint, problem=problem)
 
 
 class Verbatim(str):

@@ -10,7 +10,7 @@ names the file and the line.
 >>> read_text("/dev/zero", "rig file")
 Traceback (most recent call last):
 ...
-whirlrig.base.errors.ConfigError: /dev/zero: expected a rig file (a regular file), got a character device
+whirlrig.base.errors.ConfigError: /dev/zero: a character device, not a regular file (expected a readable rig file)
 """
 
 from __future__ import annotations
@@ -52,15 +52,15 @@ def check_regular_file(path: str | os.PathLike, what: str = "file") -> Path:
     try:
         st = p.stat()
     except FileNotFoundError:
-        raise ConfigError(str(p), "<file>", f"an existing {what}", Verbatim("no such file")) from None
+        raise ConfigError(str(p), "", f"a readable {what}", problem="no such file, cannot read it") from None
     except NotADirectoryError:
-        raise ConfigError(str(p), "<file>", f"an existing {what}", Verbatim("a path through a file")) from None
-    except OSError as err:
-        raise ConfigError(str(p), "<file>", f"a readable {what}", err.strerror or str(err)) from err
+        raise ConfigError(str(p), "", f"a readable {what}", problem="a path through a file, cannot read it") from None
+    except (OSError, ValueError) as err:
+        raise ConfigError(str(p), "", f"a readable {what}",
+                          problem=f"cannot read it: {getattr(err, 'strerror', None) or err}") from err
     if not stat.S_ISREG(st.st_mode):
-        raise ConfigError(str(p), "<file>", f"a {what} (a regular file)", Verbatim(file_kind(st.st_mode)))
+        raise ConfigError(str(p), "", f"a readable {what}", problem=f"{file_kind(st.st_mode)}, not a regular file")
     return p
-
 
 
 def _too_big(src: str, what: str, max_bytes: int) -> ConfigError:

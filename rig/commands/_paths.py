@@ -21,15 +21,18 @@ import os
 import tempfile
 from pathlib import Path
 
-from ...base.errors import ConfigError, Verbatim
+from ...base.errors import ConfigError
 from ...base.files import check_regular_file, file_kind
 
 __all__ = ["input_file", "output_dir", "output_file"]
 
 
+def _error(path: Path, option: str, problem: str, expected: str) -> ConfigError:
+    return ConfigError(f"{option} {path}", "", expected, problem=problem)
 
-def _error(path: Path, option: str, expected: str, got: str) -> ConfigError:
-    return ConfigError(f"{option} {path}", "", expected, Verbatim(got))
+
+def _reason(err: OSError) -> str:
+    return err.strerror or str(err)
 
 
 def input_file(path: str | os.PathLike, what: str = "file") -> Path:
@@ -54,7 +57,7 @@ def _writable(d: Path, option: str, path: Path) -> None:
         with tempfile.TemporaryFile(dir=d):
             pass
     except OSError as err:
-        raise _error(path, option, f"a writable directory ({d})", err.strerror or str(err)) from err
+        raise _error(path, option, f"cannot write in {d}: {_reason(err)}", "a writable directory") from err
 
 
 def output_dir(path: str | os.PathLike, option: str) -> Path:
@@ -62,12 +65,12 @@ def output_dir(path: str | os.PathLike, option: str) -> Path:
     p = Path(path)
     kind = _kind(p)
     if kind is not None and kind != "a directory":
-        raise _error(p, option, "a directory", kind)
+        raise _error(p, option, f"{kind}, not a directory", "a directory to write into")
     if kind is None:
         try:
             p.mkdir(parents=True, exist_ok=True)
         except OSError as err:
-            raise _error(p, option, "a directory that can be created", err.strerror or str(err)) from err
+            raise _error(p, option, f"cannot create it: {_reason(err)}", "a directory to write into") from err
     _writable(p, option, p)
     return p
 
@@ -78,19 +81,18 @@ def output_file(path: str | os.PathLike, option: str, *, mkdir: bool = False) ->
     p = Path(path)
     kind = _kind(p)
     if kind is not None and kind != "a regular file":
-        raise _error(p, option, "a regular file or a new one", kind)
+        raise _error(p, option, f"{kind}, not a regular file", "a new file or a regular one to overwrite")
     parent = p.parent
     pkind = _kind(parent)
     if pkind is None and mkdir:
         try:
             parent.mkdir(parents=True, exist_ok=True)
         except OSError as err:
-            raise _error(p, option, f"a directory {parent} that can be created", err.strerror or str(err)) from err
+            raise _error(p, option, f"cannot create {parent}: {_reason(err)}", "a file in a directory") from err
     elif pkind is None:
-        raise _error(p, option, f"a file in an existing directory ({parent} does not exist; create it or give "
-                                "--mkdir)" if option in ("--record", "--rrd") else
-                     f"a file in an existing directory ({parent} does not exist; create it first)", "no such directory")
+        fix = "create it or give --mkdir" if option in ("--record", "--rrd") else "create it first"
+        raise _error(p, option, f"the directory {parent} does not exist", f"a file in an existing directory; {fix}")
     elif pkind != "a directory":
-        raise _error(p, option, f"a file in a directory ({parent} is not one)", pkind)
+        raise _error(p, option, f"{parent} is {pkind}, not a directory", "a file in a directory")
     _writable(parent, option, p)
     return p
