@@ -46,7 +46,7 @@ _PYLON_INERTIA = dict(nonneg=True, maximum=1e5, why="a bench model (1e-4 kg.m2) 
 _SHAPES = dict(nonneg=True, maximum=12, why="polynomial Rayleigh-Ritz bases are ill-conditioned beyond 12 terms")
 _BLADE_EI = dict(minimum=1e-6, maximum=1e9, why="a 1 cm model blade (1e-2 N.m2) to a full-scale rotor blade (1e7)")
 _BLADE_DAMPING = dict(nonneg=True, maximum=1e4,
-                      why="Table 4.1: 0.2-1.75; 1e4 is about 70 x critical on the APC blade's first flap mode")
+                      why="Table 4.1: 0.2-1.75; 1e4 is tens of times critical on the APC blade's first flap mode")
 #: the rotor speed of a rig (also the plan's rotor and rpm limits, procedures/plan.py)
 ROTOR_SPEED_RANGE = dict(minimum=300.0, maximum=12000.0,
                          why="tunnel whirl-flutter models run 1000-6000 rpm (thesis 2000, Gaudemaris 1500); APC's "

@@ -159,7 +159,7 @@ TUNNEL_SCHEMA = S({
     "max_speed_m_s": F("float", positive=True, maximum=300.0, required=False, default=40.0, doc="Table 5.1, open loop",
                        why="subsonic tunnels; Table 5.1: 40 m/s"),
     "settle_tolerance_m_s": F("float", minimum=0.01, maximum=5.0, required=False, default=0.1,
-                              why="a pitot resolves about 0.05 m/s at 10 m/s; 5 m/s is no settling at all"),
+                              why="the pitot resolves a few mm/s at 10 m/s; 5 m/s is no settling at all"),
     "settle_hold_s": F("float", minimum=0.1, maximum=600.0, required=False, default=3.0,
                        why="time inside the tolerance before the speed counts as settled"),
     "settle_timeout_s": F("float", minimum=1.0, maximum=3600.0, required=False, default=180.0,
@@ -210,7 +210,7 @@ SIM_SCHEMA = S({
     "tach": S({
         "spacing_error_deg": F("float_list", minimum=-30.0, maximum=30.0, required=False, default=[0.0, 1.5, -1.0],
                                check=_spacing, doc="angular error of each magnet (one per magnet)",
-                               why="magnets glued by hand: a few degrees; 30 deg would merge two of three magnets"),
+                               why="magnets glued by hand: a few degrees; 30 deg is a quarter of the 120 deg spacing"),
         "jitter_s": F("float", nonneg=True, maximum=0.01, required=False, default=20e-6,
                       doc="timing jitter of a pulse (1 sigma)", why="a pickup's jitter: microseconds; 10 ms is 1/3 rev"),
         "glitch_rate_hz": F("float", nonneg=True, maximum=1000.0, required=False, default=0.0, doc="spurious pulses",

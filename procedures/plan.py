@@ -62,7 +62,8 @@ _ACCEL = dict(minimum=0.01, maximum=1000.0,
 _PERSIST = dict(nonneg=True, maximum=5.0, why="a fault persisting this long trips; beyond 5 s the rig runs unsupervised")
 _STALE = dict(minimum=0.01, maximum=5.0, why="a sensor silent this long trips; beyond 5 s the rig runs unsupervised")
 _DAMPING = dict(minimum=-0.05, maximum=0.2,
-                why="-5 %: beyond that the whirl mode grows e-fold in under 2 cycles; 20 % is a heavily damped pylon")
+                why="at -5 % the whirl mode's amplitude doubles every 2.2 cycles (ln 2 / (2 pi zeta)); 20 % is a "
+                    "heavily damped pylon")
 _MARGIN = dict(minimum=-3.0, maximum=100.0,
                why="negative lets the run go past V_crit: at most 3 m/s (25 % of the demonstrator's V_crit)")
 _PLAN_SPEED = dict(positive=True, maximum=300.0, why="subsonic tunnels; the rig's operating range is cross-checked")
@@ -75,7 +76,7 @@ _excitation = S({
                     why="a free decay of the 2 Hz whirl modes needs a few seconds; taps must fit in the dwell"),
     "impulse_N_m_s": F("float", minimum=1e-5, maximum=1.0, required=False, default=0.004,
                        doc="angular impulse of one automatic tap on the pylon tip",
-                       why="0.004 N.m.s gives about 1 deg at the demonstrator's tip; 1 N.m.s would throw it 60 deg"),
+                       why="0.004 N.m.s gives about 1 deg at the demonstrator's tip; 1 N.m.s is 250 times that"),
     "axis": F("enum", choices=("pitch", "yaw", "both"), required=False, default="both"),
     "prompt_timeout_s": F("float", required=False, default=120.0,
                           doc="how long to wait for the operator to confirm a tap", **_WAIT),
@@ -93,7 +94,7 @@ _step_override = S({
 _range = S({
     "start_m_s": F("float", nonneg=True, maximum=300.0, why=_PLAN_SPEED["why"]),
     "stop_m_s": F("float", doc="last step, included", **_PLAN_SPEED),
-    "step_m_s": F("float", minimum=0.01, maximum=50.0, why="a pitot resolves 0.05 m/s; at most 1000 steps (cross-checked)"),
+    "step_m_s": F("float", minimum=0.01, maximum=50.0, why="a step below the pitot's resolution is no step; at most 1000 steps (cross-checked)"),
 }, required=False, doc="tunnel speed steps as a range")
 
 
@@ -124,7 +125,7 @@ PLAN_SCHEMA = S({
             "range": _range,
         }, doc="the tunnel speed steps: either speeds_m_s (a list) or range"),
         "tolerance_m_s": F("float", minimum=0.01, maximum=5.0, doc="settle band |V - V_set|",
-                           why="a pitot resolves about 0.05 m/s at 10 m/s; 5 m/s is no settling at all"),
+                           why="the pitot resolves a few mm/s at 10 m/s; 5 m/s is no settling at all"),
         "settle_time_s": F("float", doc="time in band before acquiring", **_SETTLE),
         "settle_timeout_s": F("float", required=False, default=120.0,
                               doc="from the setpoint to settled; beyond it the rig goes SAFE", **_WAIT),
@@ -190,7 +191,7 @@ PLAN_SCHEMA = S({
                     why="a PC loop cannot tick faster than about 1 ms; 0.5 s bounds the trip-to-motor time"),
         "motor_ramp_down_s": F("float", nonneg=True, maximum=2.0, required=False, default=1.0,
                                doc="duty ramp to 0 on SAFE and at the end",
-                               why="a stop reaches zero duty within 2 s (issue 9)"),
+                               why="a stop reaches zero duty within 2 s"),
         "stopped_rpm": F("float", minimum=1.0, maximum=600.0, required=False, default=150.0,
                          doc="the rotor counts as stopped below this",
                          why="above 600 rpm a spinning propeller would count as stopped"),
