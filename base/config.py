@@ -42,6 +42,8 @@ _PYLON_DAMPING = dict(nonneg=True, maximum=1e5,
 _PYLON_STIFFNESS = dict(minimum=0.01, maximum=1e9,
                         why="a soft bench pylon (thesis E I / L = 6 N.m/rad) to a full-scale pylon (1e7-1e8); "
                             "the Gaudemaris maps sweep 1e3-3e5")
+_SPRING = dict(minimum=1.0, maximum=1e7,
+               why="a soft coil spring (1 N/m) to a full-scale mount; Fig. 4.27 sweeps 100-2000 N/m")
 _PYLON_INERTIA = dict(nonneg=True, maximum=1e5, why="a bench model (1e-4 kg.m2) to a full-scale nacelle (1e4 kg.m2)")
 _SHAPES = dict(nonneg=True, maximum=12, why="polynomial Rayleigh-Ritz bases are ill-conditioned beyond 12 terms")
 _BLADE_EI = dict(minimum=1e-6, maximum=1e9, why="a 1 cm model blade (1e-2 N.m2) to a full-scale rotor blade (1e7)")
@@ -159,10 +161,8 @@ _pylon = Variant({
         "length_m": F("float", **_PYLON_LENGTH),
         "damping_pitch_N_m_s_rad": F("float", **_PYLON_DAMPING),
         "damping_yaw_N_m_s_rad": F("float", **_PYLON_DAMPING),
-        "spring_pitch_N_m": F("float", minimum=1.0, maximum=1e7, doc="k_z of each of the two pitch springs",
-                              why="a soft coil spring (1 N/m) to a full-scale mount; Fig. 4.27 sweeps 100-2000 N/m"),
-        "spring_yaw_N_m": F("float", minimum=1.0, maximum=1e7, doc="k_x of each of the two yaw springs",
-                            why="a soft coil spring (1 N/m) to a full-scale mount; Fig. 4.27 sweeps 100-2000 N/m"),
+        "spring_pitch_N_m": F("float", doc="k_z of each of the two pitch springs", **_SPRING),
+        "spring_yaw_N_m": F("float", doc="k_x of each of the two yaw springs", **_SPRING),
         "spring_position_fraction": F("float", positive=True, maximum=1.0, required=False, default=0.5,
                                       doc="d / L, distance of the springs from the pivot",
                                       why="the springs sit on the pylon, between the pivot and the tip"),
