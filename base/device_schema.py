@@ -8,6 +8,7 @@ returns a section with all defaults filled in, also for missing sub-sections.
 
 from __future__ import annotations
 
+import difflib
 from typing import Any, Mapping
 
 from .schema import Field, Frozen, ListOf, Section, freeze, validate
@@ -32,8 +33,10 @@ def _url_check(kind: str):
             return f"a device URL scheme://... for {kind}, scheme one of {', '.join(KNOWN_SCHEMES[kind])}"
         scheme = v.split("://", 1)[0].lower()
         if scheme not in KNOWN_SCHEMES[kind]:
+            close = difflib.get_close_matches(scheme, KNOWN_SCHEMES[kind], n=1, cutoff=0.5)
+            hint = f"; did you mean '{close[0]}://'?" if close else ""
             return (f"a device URL whose scheme is one of {', '.join(KNOWN_SCHEMES[kind])} for {kind} "
-                    f"(e.g. sim://, serial:///dev/ttyACM0?baud=115200, can://socketcan/can0)")
+                    f"(e.g. sim://, serial:///dev/ttyACM0?baud=115200, can://socketcan/can0){hint}")
         return None
 
     return check

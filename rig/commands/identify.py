@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from ...base.errors import RigError
+from ...base.files import iter_lines
 
 __all__ = ["configure", "run", "load_signals", "SignalFileError"]
 
@@ -45,35 +46,34 @@ class SignalFileError(RigError, ValueError):
 # loading
 
 
+#: a signal CSV: 8 channels at 2 kHz for 10 minutes is about 150 MB
+SIGNAL_MAX_BYTES = 512 * 1024 * 1024
+
+
 def _load_csv(path: str, channels, window) -> tuple[np.ndarray, dict]:
+    # streamed line by line from a regular UTF-8 file of bounded size (base/files.py)
+    text_lines = (text for _, text in iter_lines(path, "CSV signal file", SIGNAL_MAX_BYTES))
+    reader = csv.reader(text_lines)
+    header = None
+    header_line = 0
+    rows = []
+    lines = []
     try:
-        fh = open(path, newline="", encoding="utf-8")
-    except FileNotFoundError:
-        raise SignalFileError(path, "no such file") from None
-    except OSError as err:
-        raise SignalFileError(path, f"cannot open: {err.strerror or err}") from err
-    with fh:
-        reader = csv.reader(fh)
-        header = None
-        header_line = 0
-        rows = []
-        lines = []
-        try:
-            for row in reader:
-                ln = reader.line_num
-                if not row or all(not c.strip() for c in row):
+        for row in reader:
+            ln = reader.line_num
+            if not row or all(not c.strip() for c in row):
+                continue
+            if header is None:
+                if row[0].lstrip().startswith("#"):
                     continue
-                if header is None:
-                    if row[0].lstrip().startswith("#"):
-                        continue
-                    header = [c.strip() for c in row]
-                    header_line = ln
-                    continue
-                rows.append(row)
-                lines.append(ln)
-        except (csv.Error, UnicodeDecodeError) as err:
-            raise SignalFileError(path, f"not a readable CSV text file ({err})",
-                                  line=getattr(reader, "line_num", None)) from err
+                header = [c.strip() for c in row]
+                header_line = ln
+                continue
+            rows.append(row)
+            lines.append(ln)
+    except csv.Error as err:
+        raise SignalFileError(path, f"not a readable CSV text file ({err})",
+                              line=getattr(reader, "line_num", None)) from err
     if header is None:
         raise SignalFileError(path, "empty file: expected a header row with a 'time_s' column and channel columns")
     for i, name in enumerate(header):
