@@ -75,15 +75,22 @@ def output_dir(path: str | os.PathLike, option: str) -> Path:
     return p
 
 
-def output_file(path: str | os.PathLike, option: str, *, mkdir: bool = False) -> Path:
+def output_file(path: str | os.PathLike, option: str, *, mkdir: bool = False, later: bool = False) -> Path:
     """The file ``path`` for ``option`` (``--record``): a regular file or a new one, in a writable
-    directory that exists (or is created when ``mkdir``)."""
+    directory that exists (or is created when ``mkdir``; or, with ``later``, that its writer will
+    create, below the nearest existing directory, which must be writable: nothing is created now)."""
     p = Path(path)
     kind = _kind(p)
-    if kind is not None and kind != "a regular file":
+    if kind not in (None, "a regular file", "a path through a file"):    # the last: said of the directory
         raise _error(p, option, f"{kind}, not a regular file", "a new file or a regular one to overwrite")
     parent = p.parent
     pkind = _kind(parent)
+    if pkind is None and later:
+        top = next(a for a in parent.parents if _kind(a) is not None)
+        if _kind(top) != "a directory":
+            raise _error(p, option, f"{top} is {_kind(top)}, not a directory", "a file in a directory")
+        _writable(top, option, p)
+        return p
     if pkind is None and mkdir:
         try:
             parent.mkdir(parents=True, exist_ok=True)

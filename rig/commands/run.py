@@ -165,11 +165,12 @@ def run(args) -> int:
     if args.fast and args.backend == "hardware":
         raise ConfigError("--fast", "backend", "--backend sim or wire (hardware runs in real time)", args.backend)
     require_hardware_urls(rig, args.backend)
-    # output paths before any work: an explicit folder must exist (or --mkdir); the default one is ours
-    record = output_file(args.record or default_recording_path(plan.name), "--record",
-                         mkdir=args.mkdir or not args.record)
+    # output paths before any work: an explicit folder must exist (or --mkdir); the default
+    # recordings/ is ours, and the recorder creates it
     if args.rrd:
         output_file(args.rrd, "--rrd", mkdir=args.mkdir)
+    record = output_file(args.record or default_recording_path(plan.name), "--record", mkdir=args.mkdir,
+                         later=not args.record)
     if args.backend in ("sim", "wire"):
         rig = _with_sim_devices(rig)
     script = _parse_script(args.script)

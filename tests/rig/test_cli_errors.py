@@ -180,3 +180,18 @@ def test_the_exit_codes_are_documented_in_the_readme():
     readme = (Path(__file__).resolve().parents[2] / "README.md").read_text(encoding="utf-8")
     for code in (0, 1, EXIT_BAD_INPUT, 3, 4, EXIT_IO_ERROR, 130):
         assert f"| {code} |" in readme
+
+
+def test_the_default_recording_folder_is_checked_but_not_made_before_the_work(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    out = _paths.output_file(tmp_path / "recordings" / "x.mcap", "--record", later=True)
+    assert out.name == "x.mcap" and not (tmp_path / "recordings").exists()
+    (tmp_path / "blocker").write_text("x")
+    with pytest.raises(Exception, match="not a directory"):
+        _paths.output_file(tmp_path / "blocker" / "recordings" / "x.mcap", "--record", later=True)
+
+
+def test_a_refused_run_leaves_nothing_behind(tmp_path, monkeypatch, no_work, capsys):
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", "demonstrator", "--rig", "flexible_pylon", "--rrd", str(tmp_path / "no" / "x.rrd")]) == 2
+    assert list(tmp_path.iterdir()) == []
