@@ -83,10 +83,10 @@ UNITS: dict[str, Unit] = {
     "1_rad": Unit("1/rad", (("1/deg", 1 / _DEG, 0.0),)),
     "rad_s2": Unit("rad/s2", (("deg/s2", _DEG, 0.0),)),
     "deg": Unit("deg", (("rad", 1 / _DEG, 0.0),)),
-    "percent": Unit("%", (("a fraction (0-1)", 100.0, 0.0),)),
+    "percent": Unit("%", (("as a fraction", 100.0, 0.0),)),
     "percent_s": Unit("%/s"),
-    "fraction": Unit("(fraction)", (("%", 0.01, 0.0),)),
-    "ratio": Unit("(ratio)", (("%", 0.01, 0.0),)),
+    "fraction": Unit("", (("%", 0.01, 0.0),)),
+    "ratio": Unit("", (("%", 0.01, 0.0),)),
     "V": Unit("V", (("mV", 1e-3, 0.0),)),
     "V_s_rad": Unit("V.s/rad", (("V/krpm", 60.0 / (1000.0 * _TWO_PI), 0.0),)),
     "A": Unit("A", (("mA", 1e-3, 0.0),)),
@@ -170,7 +170,7 @@ class Field:
             if b:
                 words += f" in {b}" if b[0] in "[(" else f" {b}"
             u = self.unit_of(key)
-            if u is not None and not u.symbol.startswith("("):
+            if u is not None and u.symbol:
                 words += f" {u.symbol}"
         notes = "; ".join(x for x in (self.doc, self.why) if x)
         if notes:
@@ -242,7 +242,7 @@ def _unit_hint(f: Field, x: float, key: str) -> str:
     u = f.unit_of(key)
     if u is None:
         return ""
-    fits = [f"{x:g} {name} ({x * factor + offset:.6g} {u.symbol})" for name, factor, offset in u.confusions
+    fits = [f"{x:g} {name} ({f'{x * factor + offset:.6g} {u.symbol}'.strip()})" for name, factor, offset in u.confusions
             if f.in_range(x * factor + offset)]
     return f"did you mean {' or '.join(fits)}?" if fits else ""
 
@@ -368,7 +368,7 @@ def ranges(schema: Any) -> list[tuple[str, str, str]]:
     for key, f in iter_fields(schema):
         if f.kind in ("float", "int", "float_list"):
             u = f.unit_of(_leaf_key(key.replace("<", ".").replace(">", "")))
-            unit = "" if u is None or u.symbol.startswith("(") else " " + u.symbol
+            unit = "" if u is None or not u.symbol else " " + u.symbol
             out.append((key, f.bounds() + unit, f.why))
     return out
 

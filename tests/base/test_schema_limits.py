@@ -75,6 +75,8 @@ def test_a_value_in_a_confused_unit_gets_did_you_mean(override, hint):
 
 def test_the_plan_gets_the_same_unit_hints():
     assert "did you mean 209.4 rad/s" in str(plan_error(["rotor.speed_rpm=209.4"]))
+    assert "did you mean 2 % (0.02)?" in str(plan_error(["limits.min_damping_ratio=2"]))   # a ratio typed in %
+    assert "did you mean 250 ms (0.25 s)?" in str(plan_error(["limits.accel_stale_s=250"]))
 
 
 def test_a_value_in_range_has_no_hint_and_an_out_of_range_one_without_a_fitting_unit_has_none():
