@@ -20,7 +20,7 @@ from typing import Any, Iterable
 import yaml
 
 from .errors import ConfigError
-from .schema import Field, Frozen, Section, Variant, freeze, validate
+from .schema import Field, Frozen, ListOf, Section, Variant, freeze, validate
 from .device_schema import DEVICES_SCHEMA, SIM_SCHEMA
 
 __all__ = ["RIG_SCHEMA", "load_rig", "load_yaml", "parse_yaml", "apply_overrides", "rig_from_dict", "config_path", "Rig"]
@@ -95,8 +95,21 @@ _propeller = S({
     }, doc="C_tract, C_flex, C_tor of eq. 3.72"),
 })
 
+_tip_body = S({
+    "name": F("str"),
+    "mass_kg": F("float", minimum=0.0, maximum=20.0, doc="kg"),
+    "offset_m": F("float", minimum=-0.5, maximum=1.0, doc="centre of mass beyond the tube end along the axis, m"),
+    "transverse_inertia_kg_m2": F("float", minimum=0.0, maximum=1.0, required=False, default=0.0,
+                                  doc="about its own centre of mass, kg.m2"),
+    "polar_inertia_kg_m2": F("float", minimum=0.0, maximum=1.0, required=False, default=0.0,
+                             doc="about the axis, kg.m2"),
+    "spin_inertia_kg_m2": F("float", minimum=0.0, maximum=1.0, required=False, default=0.0,
+                            doc="the part of the polar inertia spinning with the rotor (armature), kg.m2"),
+    "estimate": F("bool", required=False, default=False, doc="true: not measured"),
+}, doc="a rigid body at the tube end")
+
 _pylon = Variant({
-    # flexible tube clamped at the pivot: K = E I / L (eq. 4.6)
+    # flexible tube clamped at the pivot: K = E I / L (eq. 4.6), or the tube itself (model: beam)
     "clamped_tube": S({
         "material": _material,
         "outer_diameter_m": F("float", positive=True),
@@ -108,6 +121,20 @@ _pylon = Variant({
                                     doc="override of E I / L"),
         "stiffness_yaw_Nm_rad": F("float", positive=True, required=False, nullable=True,
                                   doc="override of E I / L"),
+        "model": F("enum", choices=("torsion_spring", "beam"), required=False, default="torsion_spring",
+                   doc="torsion_spring: the thesis's rigid pylon on K = E I / L; beam: finite-element tube "
+                       "with its tip bodies (predictions/structure.py)"),
+        "clamp_compliance_rad_N_m": F("float", minimum=0.0, maximum=10.0, required=False, default=0.0,
+                                      doc="beam: rotational compliance of the root clamp, rad/(N.m)"),
+        "elements": F("int", minimum=1, maximum=200, required=False, default=8, doc="beam: finite elements"),
+        "modal_damping_ratio_1": F("float", minimum=0.0, maximum=0.3, required=False, nullable=True,
+                                   doc="beam: damping ratio of the first bending pair; null: the ratio of the "
+                                       "torsion-spring model's C_theta"),
+        "modal_damping_ratio_2": F("float", minimum=0.0, maximum=0.3, required=False, nullable=True,
+                                   doc="beam: damping ratio of the higher modes; null: modal_damping_ratio_1"),
+        "tip_bodies": ListOf(_tip_body, required=False,
+                             doc="beam: rigid bodies at the tube end (their masses add up to motor.mass_kg); "
+                                 "none or []: motor.mass_kg as a point mass at the tube end"),
     }),
     # rigid tube on a pivot, held by two pairs of linear springs (Section 4.4)
     "tube_on_springs": S({
@@ -176,6 +203,10 @@ RIG_SCHEMA = S({
         "bemt_r_max_fraction": F("float", minimum=0.0, maximum=1.0, required=False, default=0.98),
         "compressibility": F("bool", required=False, default=True),
         "thrust_stiffness": F("bool", required=False, default=True, doc="K_a^stat of eq. 3.96"),
+        "unsteady_lift": F("enum", choices=("quasi_steady", "theodorsen"), required=False, default="quasi_steady",
+                           doc="blade-section lift: quasi-steady (the thesis), or with Theodorsen's lift deficiency "
+                               "C(k) at the reduced frequencies (Omega +- omega) c / 2 u of the whirl in the "
+                               "rotating frame (predictions/unsteady.py)"),
     }),
     # device backends, calibration and the digital twin are described by drivers/
     "devices": DEVICES_SCHEMA, "sim": SIM_SCHEMA,   # base/device_schema.py
@@ -314,7 +345,36 @@ def _cross_checks(d: dict, file: str) -> None:
     if "inner_diameter_m" in py and py["inner_diameter_m"] >= py["outer_diameter_m"]:
         raise ConfigError(file, "pylon.inner_diameter_m", f"a diameter below pylon.outer_diameter_m ({py['outer_diameter_m']})",
                           py["inner_diameter_m"])
+    if py.get("model") == "beam":
+        _beam_checks(py, d["motor"], file)
     a = d["aero"]
     if a["bemt_r_max_fraction"] <= a["bemt_r_min_fraction"]:
         raise ConfigError(file, "aero.bemt_r_max_fraction", f"a fraction above aero.bemt_r_min_fraction ({a['bemt_r_min_fraction']})",
                           a["bemt_r_max_fraction"])
+
+
+def _beam_checks(py: dict, motor: dict, file: str) -> None:
+    """The finite-element tube: elements no shorter than the tube is thick (Euler-Bernoulli),
+    tip bodies adding up to ``motor.mass_kg`` (one figure for the tip mass), spin within polar inertia."""
+    h = py["length_m"] / py["elements"]
+    if h < py["outer_diameter_m"]:
+        most = max(int(py["length_m"] // py["outer_diameter_m"]), 1)
+        raise ConfigError(file, "pylon.elements", f"at most {most} elements: an element of a {py['length_m']} m tube "
+                          f"must be at least its outer diameter {py['outer_diameter_m']} m long (beam theory)",
+                          py["elements"])
+    for key in ("stiffness_pitch_Nm_rad", "stiffness_yaw_Nm_rad"):
+        if py.get(key) is not None:
+            raise ConfigError(file, f"pylon.{key}", "no stiffness override with model: beam (its stiffness is the "
+                              "tube's E I and pylon.clamp_compliance_rad_N_m)", py[key])
+    bodies = py.get("tip_bodies") or []
+    for i, b in enumerate(bodies):
+        if b["spin_inertia_kg_m2"] > b["polar_inertia_kg_m2"]:
+            raise ConfigError(file, f"pylon.tip_bodies[{i}].spin_inertia_kg_m2",
+                              f"at most the body's polar_inertia_kg_m2 ({b['polar_inertia_kg_m2']})",
+                              b["spin_inertia_kg_m2"])
+    if bodies:
+        total = sum(b["mass_kg"] for b in bodies)
+        if abs(total - motor["mass_kg"]) > 0.01 * max(motor["mass_kg"], 1e-9):
+            raise ConfigError(file, "pylon.tip_bodies", f"tip-body masses adding up to motor.mass_kg "
+                              f"({motor['mass_kg']} kg, everything at the tip except the propeller) within 1 %",
+                              f"{total:.6g} kg")

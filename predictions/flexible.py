@@ -48,9 +48,10 @@ from ..base.errors import ModelError
 from .blade_aero import blade_aero
 from .blade_structure import BladeDamping, BladeStructure, blade_structure, centre_matrices, skew
 from .mbc import MBC, transform_second_order
-from .rigid import blade_rotation, centre_projection
+from .rigid import blade_rotation
 from .sections import SteadyInflow
 from .shape_functions import ShapeFunctions
+from .structure import Structure, torsion_spring_structure
 
 __all__ = ["FlexibleBladeModel", "PropellerParts", "PROPELLER_SECTIONS", "build_flexible_model", "propeller_parts",
            "flexible_from_parts"]
@@ -80,6 +81,9 @@ class FlexibleBladeModel:
     inflow_fn : (v, omega) -> SteadyInflow at ``blade.r_m`` (the BEMT), or None
     thrust_stiffness : K_a^stat and the steady-force rotation (eq. 3.96, A.13)
     prestress : centrifugal stiffening K_p (eq. 3.70); False for the thesis's "without prestress" maps
+    support : the supporting structure (:mod:`.structure`); None: the thesis's torsion spring from the
+        pylon fields above. Its coordinates replace (theta, psi) at the end of y.
+    aero_fn : blade aerodynamics ``(inflow, blade, v, omega) -> BladeAero``; None: quasi-steady ``blade_aero``
     """
 
     blade: BladeStructure
@@ -95,6 +99,8 @@ class FlexibleBladeModel:
     inflow_fn: Callable[[float, float], SteadyInflow] | None = None
     thrust_stiffness: bool = True
     prestress: bool = True
+    support: Structure | None = None
+    aero_fn: Callable | None = None
     name: str = "flexible-blade"
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
@@ -102,19 +108,24 @@ class FlexibleBladeModel:
         if self.n_blades < 3:
             raise ModelError(f"the flexible-blade model needs N >= 3 blades for the multi-blade transformation "
                              f"(got {self.n_blades}); use --rigid-blades")
-        self.mbc = MBC(self.n_blades, self.blade.n_per_blade, 2)
+        if self.support is None:
+            L = self.length_m
+            self.support = torsion_spring_structure(L, self.pylon_inertia_kg_m2, self.pylon_polar_inertia_kg_m2,
+                                                    self.stiffness_Nm_rad, self.damping_N_m_s_rad)
+        st = self.support
+        self.mbc = MBC(self.n_blades, self.blade.n_per_blade, st.n)
         nb = self.blade.n_per_blade
-        self.n_y = self.n_blades * nb + 2
-        names = self.mbc.names(self.blade.shapes.names(), ["theta", "psi"])
-        self.dof_names = tuple(names)
-        self.theta_index = self.n_y - 2
-        self.psi_index = self.n_y - 1
-        self._Md, self._Gd = centre_matrices(self.propeller_mass_kg, self.J1_kg_m2, self.J2_kg_m2)
-        P = centre_projection(self.length_m)
         nc = self.n_blades * nb
-        Ptot = np.zeros((nc + 6, nc + 2))
+        self.n_y = nc + st.n
+        names = self.mbc.names(self.blade.shapes.names(), list(st.dof_names))
+        self.dof_names = tuple(names)
+        self.theta_index = nc + st.theta_index
+        self.psi_index = nc + st.psi_index
+        self.pylon_indices = tuple(range(nc, self.n_y))
+        self._Md, self._Gd = centre_matrices(self.propeller_mass_kg, self.J1_kg_m2, self.J2_kg_m2)
+        Ptot = np.zeros((nc + 6, nc + st.n))
         Ptot[:nc, :nc] = np.eye(nc)
-        Ptot[nc:, nc:] = P
+        Ptot[nc:, nc:] = st.P
         self._Ptot = Ptot
 
     @property
@@ -154,17 +165,16 @@ class FlexibleBladeModel:
         return M, G, Nm, K, C
 
     def pylon_matrices(self, omega_rad_s: float):
-        """Supporting structure blocks (eq. 3.35-3.39) on (theta, psi)."""
-        Ms = np.eye(2) * self.pylon_inertia_kg_m2
-        Gs = omega_rad_s * self.pylon_polar_inertia_kg_m2 * np.array([[0.0, -1.0], [1.0, 0.0]])
-        return Ms, Gs, np.diag(self.damping_N_m_s_rad).astype(float), np.diag(self.stiffness_Nm_rad).astype(float)
+        """Supporting structure blocks (eq. 3.35-3.39 for the torsion spring) on its coordinates."""
+        st = self.support
+        return st.M, omega_rad_s * st.G_per_omega, st.C, st.K
 
     def structural_y(self, omega_rad_s: float, azimuth: float = 0.0):
         """Time-dependent y-space matrices (eq. 3.88-3.93): M(t), C + G(t), K + K_p + N(t)."""
         M, G, Nm, K, C = self.centre_structural_yc(omega_rad_s, azimuth)
         Pt = self._Ptot
         Ms, Gs, Cs, Ks = self.pylon_matrices(omega_rad_s)
-        fix = slice(self.n_y - 2, self.n_y)
+        fix = slice(self.n_y - self.support.n, self.n_y)
         My = Pt.T @ M @ Pt
         Cy = Pt.T @ (C + G) @ Pt
         Ky = Pt.T @ (K + Nm) @ Pt
@@ -180,7 +190,7 @@ class FlexibleBladeModel:
         nb = bs.n_per_blade
         n = N * nb + 6
         c = slice(N * nb, n)
-        ba = blade_aero(inflow, bs, v_m_s, omega_rad_s)
+        ba = (self.aero_fn or blade_aero)(inflow, bs, v_m_s, omega_rad_s)
         lam_v = skew([float(v_m_s), 0.0, 0.0])
         Ad = np.zeros((n, n))
         As = np.zeros((n, n))
@@ -223,8 +233,8 @@ class FlexibleBladeModel:
         Ca = -Pt.T @ Ad @ Pt
         Ka = -Pt.T @ As @ Pt
         if self.thrust_stiffness:
-            fix = slice(self.n_y - 2, self.n_y)
-            Ka[fix, fix] -= self.length_m * F[0] * np.eye(2)      # -K_a^stat, f_cx = F_x1 = -T (eq. 3.95-3.96)
+            fix = slice(self.n_y - self.support.n, self.n_y)
+            Ka[fix, fix] -= F[0] * self.support.axial      # -K_a^stat, f_cx = F_x1 = -T (eq. 3.95-3.96; structure.py)
         return Ca, Ka, F
 
     # -- after MBC (the model interface of predictions.model) ------------------------------
@@ -301,11 +311,14 @@ def build_flexible_model(rig, *, basis: str = "jacobi", prestress: bool | None =
     ``parts`` (from :func:`propeller_parts`) may be passed to reuse the propeller of another
     rig that differs only outside ``PROPELLER_SECTIONS`` (e.g. a pylon stiffness map).
     """
-    from .pylon import pylon_figures
+    from .inputs import aero_options, structure_parts
+    from .unsteady import blade_aero_fn
 
     if parts is None:
         parts = propeller_parts(rig, basis=basis, prestress=prestress)
-    py = pylon_figures(rig.pylon)
+    sp = structure_parts(rig, parts.inertia.mass_kg, parts.inertia.J2_kg_m2)
+    opts = aero_options(rig)
+    py = sp.inputs.figures
     L = py.length_m
     return FlexibleBladeModel(
         blade=parts.blade,
@@ -319,6 +332,8 @@ def build_flexible_model(rig, *, basis: str = "jacobi", prestress: bool | None =
         stiffness_Nm_rad=(py.stiffness_pitch_Nm_rad, py.stiffness_yaw_Nm_rad),
         damping_N_m_s_rad=(py.damping_pitch_N_m_s_rad, py.damping_yaw_N_m_s_rad),
         inflow_fn=parts.inflow_fn,
-        thrust_stiffness=bool(rig.aero.thrust_stiffness),
+        thrust_stiffness=opts.thrust_stiffness,
         prestress=parts.prestress if prestress is None else bool(prestress),
+        support=sp.structure,
+        aero_fn=blade_aero_fn(opts.unsteady_lift),
     )

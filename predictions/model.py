@@ -8,14 +8,13 @@ the aerodynamic matrices.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Protocol
 
 import numpy as np
 
 from ..base.errors import ModelError
 from .eigen import SecondOrder, StateSpace, state_matrix
-from .pylon import pylon_figures
 from .rigid import RigidBladeModel
 
 __all__ = ["WhirlModel", "build_model", "rpm_to_rad_s", "uses_flexible_blades"]
@@ -66,6 +65,15 @@ class ModelView:
     def dof_names(self) -> tuple:
         return self.core.dof_names
 
+    @property
+    def pylon_indices(self) -> tuple:
+        """Indices of the supporting structure's coordinates in y (the pylon share of a mode)."""
+        return tuple(self.core.pylon_indices)
+
+    @property
+    def structure(self):
+        return self.core.structure if hasattr(self.core, "structure") else self.core.support
+
     def matrices(self, v_m_s: float, omega_rad_s: float, aero: bool | None = None) -> SecondOrder:
         M, C, K = self.core.structural(omega_rad_s)
         use_aero = self.aero_enabled if aero is None else aero
@@ -99,25 +107,27 @@ def build_model(rig, flexible: bool | None = None, aero: bool | None = None) -> 
     """
     from .bemt import inflow_function
     from .geometry import gauss_stations, propeller_inertia, rotor_from_rig
+    from .inputs import aero_options, structure_parts
+    from .unsteady import hub_aero_fn
 
-    aero_enabled = bool(rig.aero.enabled) if aero is None else bool(aero)
+    opts = aero_options(rig)
+    aero_enabled = opts.enabled if aero is None else bool(aero)
     if flexible is None:
         flexible = uses_flexible_blades(rig)
     if flexible:
-        try:
-            from .flexible import build_flexible_model
-        except ImportError as err:  # pragma: no cover - present once the flexible model lands
-            raise ModelError(f"the flexible-blade model is not available ({err}); use --rigid-blades") from err
+        from .flexible import build_flexible_model
+
         return ModelView(build_flexible_model(rig), aero_enabled)
     rotor = rotor_from_rig(rig)
     inertia = propeller_inertia(rotor)
-    py = pylon_figures(rig.pylon)
+    sp = structure_parts(rig, inertia.mass_kg, inertia.J2_kg_m2)
+    py = sp.inputs.figures
     r, w = gauss_stations(rotor.r_root_m, rotor.radius_m, int(rig.model.quadrature_points))
     core = RigidBladeModel(
         length_m=py.length_m,
         pylon_inertia_kg_m2=py.transverse_inertia_kg_m2,
         pylon_polar_inertia_kg_m2=py.polar_inertia_kg_m2,
-        motor_mass_kg=float(rig.motor.mass_kg),
+        motor_mass_kg=sp.inputs.motor_mass_kg,
         propeller_mass_kg=inertia.mass_kg,
         J1_kg_m2=inertia.J1_kg_m2,
         J2_kg_m2=inertia.J2_kg_m2,
@@ -127,6 +137,12 @@ def build_model(rig, flexible: bool | None = None, aero: bool | None = None) -> 
         stations_m=r,
         weights_m=w,
         inflow_fn=inflow_function(rig, rotor, r),
-        thrust_stiffness=bool(rig.aero.thrust_stiffness),
+        thrust_stiffness=opts.thrust_stiffness,
+        support=sp.structure,
     )
+    fn = hub_aero_fn(opts.unsteady_lift)
+    if fn is not None:   # C(k) at Omega + the first structural frequency (predictions/unsteady.py)
+        M, _, K = core.structural(0.0)
+        w_ref = float(np.sqrt(max(np.min(np.linalg.eigvals(np.linalg.solve(M, K)).real), 0.0)))
+        core = replace(core, aero_fn=hub_aero_fn(opts.unsteady_lift, w_ref))
     return ModelView(core, aero_enabled)

@@ -18,7 +18,7 @@ import numpy as np
 from ..base.whirl import amplitude_ratio, whirl_phase_deg
 from .eigen import EigenSolution, SecondOrder
 
-__all__ = ["ModeShape", "pylon_shape", "select_whirl_modes", "amplitude_ratio", "pylon_energy_fraction", "aero_work_per_cycle",
+__all__ = ["ModeShape", "pylon_shape", "select_whirl_modes", "whirl_candidates", "amplitude_ratio", "pylon_energy_fraction", "aero_work_per_cycle",
            "whirl_phase_deg"]
 
 
@@ -79,19 +79,37 @@ def aero_work_per_cycle(lam: complex, shape: np.ndarray, sys: SecondOrder, theta
     return W, W / T
 
 
-def select_whirl_modes(sol: EigenSolution, M: np.ndarray, n_dof: int, theta_index: int,
-                       psi_index: int) -> tuple[int, int]:
-    """Indices (backward, forward) of the two whirl modes in ``sol`` (Section 3.5).
+def whirl_candidates(sol: EigenSolution, M: np.ndarray, theta_index: int, psi_index: int,
+                     pylon_indices: tuple | None = None) -> np.ndarray:
+    """The two oscillatory modes that are the pylon's whirl modes (Section 3.5).
 
-    The whirl modes are the two oscillatory modes with the largest pylon share of the
-    kinetic-energy norm; the backward one has the larger phase Delta (+90 deg for a circular
-    backward whirl of the thesis's counter-clockwise propeller).
+    Two pylon coordinates (the torsion spring): the two with the largest pylon share of the
+    kinetic-energy norm. A structure with more coordinates (the beam) has a whirl pair per
+    bending pair, all with a large structure share: the whirl modes are the two lowest-frequency
+    oscillatory modes whose structure share is at least one half (decided: the first bending
+    pair; the blade modes of this propeller are above 200 Hz).
     """
-    share = pylon_energy_fraction(sol, M, (theta_index, psi_index))
     positive = np.flatnonzero(sol.eigenvalues.imag > 1e-9)
     if positive.size < 2:
         raise ValueError("fewer than two oscillatory modes: no whirl modes to follow")
-    cand = positive[np.argsort(share[positive])[::-1][:2]]
+    if pylon_indices is None or len(pylon_indices) <= 2:
+        share = pylon_energy_fraction(sol, M, (theta_index, psi_index))
+        return positive[np.argsort(share[positive])[::-1][:2]]
+    share = pylon_energy_fraction(sol, M, tuple(pylon_indices))
+    big = positive[share[positive] >= 0.5]
+    if big.size < 2:
+        big = positive[np.argsort(share[positive])[::-1][:2]]
+    return big[np.argsort(sol.eigenvalues[big].imag)[:2]]
+
+
+def select_whirl_modes(sol: EigenSolution, M: np.ndarray, n_dof: int, theta_index: int,
+                       psi_index: int, pylon_indices: tuple | None = None) -> tuple[int, int]:
+    """Indices (backward, forward) of the two whirl modes in ``sol`` (Section 3.5).
+
+    The whirl modes are :func:`whirl_candidates`; the backward one has the larger phase Delta
+    (+90 deg for a circular backward whirl of the thesis's counter-clockwise propeller).
+    """
+    cand = whirl_candidates(sol, M, theta_index, psi_index, pylon_indices)
     phase = {int(j): pylon_shape(sol, int(j), n_dof, theta_index, psi_index).phase_deg for j in cand}
     backward = int(max(cand, key=lambda j: phase[int(j)]))
     forward = int(min(cand, key=lambda j: phase[int(j)]))

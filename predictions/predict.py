@@ -112,7 +112,8 @@ def predict(model, v_grid, omega_rad_s: float, *, rpm: float | None = None) -> P
 
     ss0, sol0 = solve_full(float(v_grid[0]))
     n = ss0.n_dof
-    backward, forward = select_whirl_modes(sol0, ss0.system.M, n, model.theta_index, model.psi_index)
+    backward, forward = select_whirl_modes(sol0, ss0.system.M, n, model.theta_index, model.psi_index,
+                                           getattr(model, "pylon_indices", None))
     tr = track_modes(solve, v_grid, monitor=[int(backward), int(forward)])
     grid_idx = np.flatnonzero(tr.on_grid)
     modes = []

@@ -55,7 +55,9 @@ from typing import Callable
 
 import numpy as np
 
+from .blade_structure import centre_matrices
 from .sections import SteadyInflow
+from .structure import Structure, torsion_spring_structure
 
 __all__ = ["RigidBladeModel", "section_derivatives", "hub_aero_matrices", "blade_rotation"]
 
@@ -116,7 +118,7 @@ def section_derivatives(inflow: SteadyInflow) -> tuple[np.ndarray, np.ndarray]:
 
 
 def hub_aero_matrices(inflow: SteadyInflow, weights_m: np.ndarray, n_blades: int,
-                      v_m_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                      v_m_s: float, Z: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Aerodynamic force on the propeller centre, linearised (Appendix A, centre blocks).
 
     Returns the 6x6 matrices ``Cf``, ``Kf`` with (F, M) = Cf (u_c', theta_c') + Kf (u_c, theta_c)
@@ -125,8 +127,10 @@ def hub_aero_matrices(inflow: SteadyInflow, weights_m: np.ndarray, n_blades: int
 
     The section pitching moments m_0 (about each blade's e_y) have no resultant for
     N >= 3 equally spaced blades (sum of the blade axes is zero), so they are omitted here.
+    ``Z`` replaces the quasi-steady section derivatives (the unsteady-lift option, :mod:`.unsteady`).
     """
-    Z, f = section_derivatives(inflow)
+    Zqs, f = section_derivatives(inflow)
+    Z = Zqs if Z is None else Z
     r = inflow.r_m
     w = np.asarray(weights_m, dtype=float)
     rZ = r[:, None, None] * Z
@@ -161,11 +165,11 @@ def centre_projection(length_m: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class RigidBladeModel:
-    """Pylon pitch/yaw with a rigid propeller. Matrices built once; aerodynamics per operating point.
+    """A rigid propeller on a supporting structure. Matrices built once; aerodynamics per operating point.
 
     Parameters
     ----------
-    length_m : pylon length L (pivot to propeller centre in the model, eq. 3.84-3.86)
+    length_m : pylon length L (pivot to propeller centre in the torsion-spring model, eq. 3.84-3.86)
     pylon_inertia_kg_m2 : J2^p about the pivot
     pylon_polar_inertia_kg_m2 : J1^p (gyroscopic term of eq. 3.37)
     motor_mass_kg : tip mass except the propeller (eq. 3.39)
@@ -175,6 +179,10 @@ class RigidBladeModel:
     stations_m, weights_m : quadrature nodes and weights over the blade [m]
     inflow_fn : callable (v_m_s, omega_rad_s) -> SteadyInflow at ``stations_m``
     thrust_stiffness : include K_a^stat (eq. 3.96) and the steady-force rotation
+    support : the supporting structure (:mod:`.structure`); None: the thesis's torsion spring built
+        from the pylon parameters above (which a given support replaces)
+    aero_fn : callable (inflow, weights, n_blades, v, omega) -> (Cf, Kf, F) of the centre loads;
+        None: the quasi-steady :func:`hub_aero_matrices`
     """
 
     length_m: float
@@ -191,33 +199,59 @@ class RigidBladeModel:
     weights_m: np.ndarray
     inflow_fn: Callable[[float, float], SteadyInflow] | None
     thrust_stiffness: bool = True
+    support: Structure | None = None
+    aero_fn: Callable | None = None
 
     name = "rigid-blade"
-    dof_names = ("theta", "psi")
-    theta_index = 0
-    psi_index = 1
+
+    @property
+    def structure(self) -> Structure:
+        """The supporting structure: ``support``, or the thesis's torsion spring from the pylon fields."""
+        if self.support is not None:
+            return self.support
+        L = self.length_m
+        return torsion_spring_structure(L, self.pylon_inertia_kg_m2 + self.motor_mass_kg * L**2,
+                                        self.pylon_polar_inertia_kg_m2, self.stiffness_Nm_rad, self.damping_N_m_s_rad)
+
+    @property
+    def dof_names(self) -> tuple:
+        return self.structure.dof_names
+
+    @property
+    def theta_index(self) -> int:
+        return self.structure.theta_index
+
+    @property
+    def psi_index(self) -> int:
+        return self.structure.psi_index
+
+    @property
+    def pylon_indices(self) -> tuple:
+        return tuple(range(self.structure.n))
 
     @property
     def n_dof(self) -> int:
-        return 2
+        return self.structure.n
+
+    def _centre(self):
+        return centre_matrices(self.propeller_mass_kg, self.J1_kg_m2, self.J2_kg_m2)
 
     def mass(self) -> np.ndarray:
-        L = self.length_m
-        i = self.J2_kg_m2 + self.propeller_mass_kg * L**2 + self.pylon_inertia_kg_m2 + self.motor_mass_kg * L**2
-        return np.diag([i, i])
+        """M_s + P^T M^d P; for the torsion spring J2 + m L^2 + J2p + m_motor L^2 (eq. 3.39, 3.47, 3.88)."""
+        P = self.structure.P
+        return self.structure.M + P.T @ self._centre()[0] @ P
 
     def pitch_inertia_kg_m2(self) -> float:
         """I = J2 + m L^2 + J2p + m_motor L^2, the inertia of the closed form I w^2 -+ J1 Omega w - K = 0."""
-        return float(self.mass()[0, 0])
+        return float(self.mass()[self.theta_index, self.theta_index])
 
     def gyroscopic(self, omega_rad_s: float) -> np.ndarray:
-        j = self.J1_kg_m2 + self.pylon_polar_inertia_kg_m2
-        return omega_rad_s * j * np.array([[0.0, -1.0], [1.0, 0.0]])
+        P = self.structure.P
+        return omega_rad_s * (self.structure.G_per_omega + P.T @ self._centre()[1] @ P)
 
     def structural(self, omega_rad_s: float):
         """M, C (damping + gyroscopic), K of the structure alone."""
-        C = np.diag(self.damping_N_m_s_rad) + self.gyroscopic(omega_rad_s)
-        return self.mass(), C, np.diag(self.stiffness_Nm_rad).astype(float)
+        return self.mass(), self.structure.C + self.gyroscopic(omega_rad_s), self.structure.K.copy()
 
     def aero(self, v_m_s: float, omega_rad_s: float, inflow: SteadyInflow | None = None):
         """Aerodynamic matrices Ca, Ka of eq. 3.94-3.95 (moved to the left-hand side) and the steady force."""
@@ -225,12 +259,13 @@ class RigidBladeModel:
             if self.inflow_fn is None:
                 raise ValueError("no inflow: give an inflow or build the model with inflow_fn")
             inflow = self.inflow_fn(v_m_s, omega_rad_s)
-        Cf, Kf, F = hub_aero_matrices(inflow, self.weights_m, self.n_blades, v_m_s)
-        P = centre_projection(self.length_m)
+        fn = self.aero_fn or (lambda i, w, n, v, om: hub_aero_matrices(i, w, n, v))
+        Cf, Kf, F = fn(inflow, self.weights_m, self.n_blades, v_m_s, omega_rad_s)
+        P = self.structure.P
         Ca = -P.T @ Cf @ P
         Ka = -P.T @ Kf @ P
         if self.thrust_stiffness:
-            Ka = Ka - self.length_m * F[0] * np.eye(2)    # -K_a^stat, eq. 3.95-3.96 (f_cx = F_x1 = -T)
+            Ka = Ka - F[0] * self.structure.axial    # -K_a^stat, eq. 3.95-3.96 (f_cx = F_x1 = -T); structure.py
         else:
             # without K_a^stat, also drop the steady-force rotation it balances (no steady-load terms)
             Ka = Ka - P.T @ np.block([[np.zeros((3, 3)), _skew(F)], [np.zeros((3, 6))]]) @ P

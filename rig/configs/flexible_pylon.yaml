@@ -48,10 +48,33 @@ pylon:                             # Table 4.6
   length_m: 0.135
   damping_pitch_N_m_s_rad: 0.01    # printed "0.01 N.s/m2"; read as N.m.s/rad (thesis_values.yaml note)
   damping_yaw_N_m_s_rad: 0.01
+  # Structural model: torsion_spring = the thesis's rigid pylon on K = E I / L (eq. 4.6), the masses at
+  # the tube end; beam = the clamped tube as finite elements with the tip bodies below (predictions/structure.py).
+  model: torsion_spring
+  # --- model: beam only. ESTIMATES (not measured) are marked estimate: true; the thesis gives the total
+  # tip mass (0.8 kg, Table 4.1), the motor's mass and size (Table 5.2: 496 g, 50 mm x 102 mm), the 30 mm
+  # insertion of the tube into the PETG motor support and its 5 mm wall (Section 5.4.2). The free tube is
+  # length_m long; offsets are measured from its end (the motor support's rear face) towards the propeller;
+  # the propeller hub sits motor.length_m = 0.090 m beyond it.
+  clamp_compliance_rad_N_m: 0.0    # estimate: a rigid clamp (the ground test fits it)
+  elements: 8                      # 0.06 % on the first frequency (tests/predictions/test_beam.py)
+  modal_damping_ratio_1: null      # null: the thesis's C_theta as a ratio (1.55 %)
+  modal_damping_ratio_2: null      # null: as the first pair
+  tip_bodies:
+    # motor: solid cylinder 50 x 102 mm, m (3 r^2 + l^2) / 12 and m r^2 / 2; its armature, the propeller
+    # adapter and the magnet support spin with the rotor: the drive's devices.pwm.motor.rotor_inertia_kg_m2
+    - {name: motor, mass_kg: 0.496, offset_m: 0.035, transverse_inertia_kg_m2: 5.1e-4,
+       polar_inertia_kg_m2: 1.55e-4, spin_inertia_kg_m2: 5.0e-5, estimate: true}
+    # PETG support (60/50 mm shell, 130 mm), its two metal clamps, sleeve, tachometer support: the rest of 0.8 kg
+    - {name: motor support and fittings, mass_kg: 0.283, offset_m: 0.030, transverse_inertia_kg_m2: 4.6e-4,
+       polar_inertia_kg_m2: 2.2e-4, estimate: true}
+    # steel propeller adapter (34 mm, Table 5.3) and the magnet support, between the motor and the hub
+    - {name: propeller adapter and magnet support, mass_kg: 0.021, offset_m: 0.075, transverse_inertia_kg_m2: 2.0e-6,
+       polar_inertia_kg_m2: 1.0e-6, estimate: true}
 
 motor:
   mass_kg: 0.8                     # Table 4.1: everything at the tip except the propeller
-  length_m: 0.090                  # L_motor (not printed): reproduces eq. 4.4 static figures
+  length_m: 0.090                  # L_motor (not printed): reproduces eq. 4.4 static figures; the beam's hub offset
 
 model:
   shape_functions: {in_plane_h: 6, traction_w: 4, out_of_plane_v: 6, torsion_t: 5}   # eq. 4.1
