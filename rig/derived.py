@@ -12,6 +12,8 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
+import numpy as np
+
 from ..predictions.pylon import cantilever_tip_mass_frequency_hz, pylon_figures, static_tip
 
 __all__ = ["DerivedFigures", "derived_figures"]
@@ -46,6 +48,14 @@ class DerivedFigures:
     cantilever_tip_mass_frequency_hz: float | None
     whirl_backward_hz_no_aero: float
     whirl_forward_hz_no_aero: float
+    structural_model: str = "torsion_spring"
+    beam_tip_mass_kg: float | None = None
+    beam_hub_offset_m: float | None = None
+    beam_first_frequency_hz: float | None = None
+    beam_static_hub_deflection_m: float | None = None
+    beam_static_hub_rotation_deg: float | None = None
+    beam_backward_hz_no_aero: float | None = None
+    beam_forward_hz_no_aero: float | None = None
 
     def to_json(self) -> dict:
         return asdict(self)
@@ -97,4 +107,41 @@ def derived_figures(rig) -> DerivedFigures:
         uncoupled_frequency_hz=math.sqrt(K / I) / (2 * math.pi),
         cantilever_tip_mass_frequency_hz=f_cant,
         whirl_backward_hz_no_aero=wb / (2 * math.pi), whirl_forward_hz_no_aero=wf / (2 * math.pi),
+        **_beam_figures(rig, inertia, omega, g),
     )
+
+
+def _beam_figures(rig, inertia, omega: float, g: float) -> dict:
+    """The beam model's figures (pylon.model: beam): tip mass, hub offset, first frequency (rotor still),
+    static hub deflection and rotation under the weights of the tip bodies and the propeller (exact for the
+    finite elements), and the whirl frequencies at rotor speed without aerodynamics."""
+    from ..predictions.model import build_model
+
+    if rig.pylon.get("model") != "beam":
+        return {}
+    m = build_model(rig, flexible=False, aero=False)
+    st = m.structure
+    M0, _, K = m.core.structural(0.0)
+    w2 = np.sort(np.linalg.eigvals(np.linalg.solve(M0, K)).real)
+    # weight: generalised forces of g on every mass (the pitch plane's translations), q = K^-1 Q
+    Q = M0 @ _pitch_translation(m.core, rig)
+    q = np.linalg.solve(K, -g * Q)
+    hub = st.P @ q
+    lam = np.linalg.eigvals(m.state_space(0.0, omega).A)
+    f = np.sort(lam.imag[lam.imag > 1e-6]) / (2 * math.pi)
+    bodies = m.core.support
+    return {"structural_model": "beam",
+            "beam_tip_mass_kg": float(rig.motor.mass_kg),
+            "beam_hub_offset_m": float(rig.motor.length_m),
+            "beam_first_frequency_hz": float(math.sqrt(max(w2[0], 0.0)) / (2 * math.pi)),
+            "beam_static_hub_deflection_m": float(abs(hub[2])),
+            "beam_static_hub_rotation_deg": float(abs(math.degrees(hub[4]))),
+            "beam_backward_hz_no_aero": float(f[0]) if f.size else None,
+            "beam_forward_hz_no_aero": float(f[1]) if f.size > 1 else None} if bodies is not None else {}
+
+
+def _pitch_translation(core, rig) -> np.ndarray:
+    """q of a unit rigid translation of everything along z1 (pitch plane): w_i = 1, phi_i = 0 (the weight's
+    direction); its product with M gives the generalised weight forces."""
+    names = core.structure.dof_names
+    return np.array([1.0 if n.startswith("pitch_w") else 0.0 for n in names])

@@ -35,6 +35,14 @@ UNITS = [  # (field, label, scale, unit, format)
     ("cantilever_tip_mass_frequency_hz", "cantilever + tip mass frequency (eq. 4.9)", 1, "Hz", "{:.3f}"),
     ("whirl_backward_hz_no_aero", "backward whirl at rotor speed, no aero", 1, "Hz", "{:.3f}"),
     ("whirl_forward_hz_no_aero", "forward whirl at rotor speed, no aero", 1, "Hz", "{:.3f}"),
+    ("structural_model", "structural model (pylon.model)", None, "", "{}"),
+    ("beam_tip_mass_kg", "beam: tip bodies' mass", 1e3, "g", "{:.1f}"),
+    ("beam_hub_offset_m", "beam: propeller hub beyond the tube end", 1e3, "mm", "{:.1f}"),
+    ("beam_first_frequency_hz", "beam: first bending frequency, no spin", 1, "Hz", "{:.3f}"),
+    ("beam_static_hub_deflection_m", "beam: static hub deflection (weights)", 1e3, "mm", "{:.3f}"),
+    ("beam_static_hub_rotation_deg", "beam: static hub rotation (weights)", 1, "deg", "{:.3f}"),
+    ("beam_backward_hz_no_aero", "beam: backward whirl at rotor speed, no aero", 1, "Hz", "{:.3f}"),
+    ("beam_forward_hz_no_aero", "beam: forward whirl at rotor speed, no aero", 1, "Hz", "{:.3f}"),
 ]
 
 
