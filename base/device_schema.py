@@ -144,6 +144,21 @@ SIM_SCHEMA = S({
     "stiffness_scale": F("float", positive=True, required=False, default=1.0,
                          doc="true pylon stiffness / nominal (an unknown truth for the analysis)"),
     "damping_scale": F("float", nonneg=True, required=False, default=1.0, doc="true pylon damping / nominal"),
+    # the twin's truth beyond the two scales (drivers/sim/twin.py true_rig): owned by the beam model's engineer
+    "truth": S({
+        "pylon_model": F("enum", choices=("as_rig", "torsion_spring", "beam"), required=False, default="as_rig",
+                         doc="structural model of the truth (as_rig: the rig file's pylon.model)"),
+        "clamp_stiffness_scale": F("float", minimum=0.05, maximum=20.0, required=False, default=1.0,
+                                   doc="beam: true / nominal clamp stiffness 1 / clamp_compliance_rad_N_m"),
+        "tip_inertia_scale": F("float", minimum=0.2, maximum=5.0, required=False, default=1.0,
+                               doc="beam: true / nominal transverse inertias of the tip bodies"),
+        "spin_inertia_scale": F("float", minimum=0.0, maximum=10.0, required=False, default=1.0,
+                                doc="beam: true / nominal spin inertias of the tip bodies"),
+        "unsteady_lift": F("enum", choices=("as_rig", "quasi_steady", "theodorsen"), required=False,
+                           default="as_rig", doc="blade-section lift of the truth (rigid blades)"),
+    }, required=False, doc="the twin's truth, independent of the model the prediction uses"),
+    "tap_duration_s": F("float", minimum=0.0, maximum=0.2, required=False, default=0.02,
+                        doc="length of a tap's half-sine moment pulse, s (0: an ideal impulse)"),
     "motor": S({
         "torque_scale": F("float", positive=True, required=False, default=1.0, doc="true propeller torque / Table D.2"),
         "current_limit_A": F("float", positive=True, required=False, default=30.0, doc="Table 5.4"),

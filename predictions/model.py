@@ -74,6 +74,27 @@ class ModelView:
     def structure(self):
         return self.core.structure if hasattr(self.core, "structure") else self.core.support
 
+    def tap_point_m(self) -> float:
+        """Where a tap (and the twin's forcing) hits: the centre of mass of the heaviest tip body, measured
+        from the pivot (the tube end for the torsion spring, where its masses sit)."""
+        st = self.structure
+        return st.length_m + st.tap_offset_m
+
+    def tap_vectors(self) -> np.ndarray:
+        """(n_dof, 2): generalised forces of a unit moment about the pivot in pitch and yaw, applied as a lateral
+        force F = 1 / r at the tap point r (virtual work F du(r), with u(r) of :meth:`output_matrix`). For the
+        torsion spring these are e_theta and e_psi: the tap is the same angular impulse as before."""
+        O = self.output_matrix()
+        r = self.tap_point_m()
+        return np.stack([O[0] + O[2] / r, O[1] - O[3] / r], axis=1)
+
+    def output_matrix(self) -> np.ndarray:
+        """(4, n_dof): y -> (theta, psi, u_z0, u_y0) of the tip body (``Structure.outputs``): a point of the
+        motor support at distance r ahead of the pivot moves by u_z = u_z0 + r theta, u_y = u_y0 - r psi."""
+        out = np.zeros((4, self.n_dof))
+        out[:, list(self.pylon_indices)] = self.structure.outputs
+        return out
+
     def matrices(self, v_m_s: float, omega_rad_s: float, aero: bool | None = None) -> SecondOrder:
         M, C, K = self.core.structural(omega_rad_s)
         use_aero = self.aero_enabled if aero is None else aero

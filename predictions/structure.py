@@ -123,6 +123,8 @@ class Structure:
     outputs: np.ndarray
     theta_index: int
     psi_index: int
+    length_m: float = 0.0
+    tap_offset_m: float = 0.0      # where a tap hits, beyond the tube end: the heaviest tip body's centre of mass
 
     @property
     def n(self) -> int:
@@ -138,7 +140,7 @@ def torsion_spring_structure(length_m: float, inertia_kg_m2: float, polar_inerti
     out[0, 0] = out[1, 1] = 1.0
     return Structure("torsion_spring", ("theta", "psi"), np.eye(2) * float(inertia_kg_m2),
                      np.diag(np.asarray(damping_N_m_s_rad, float)), np.diag(np.asarray(stiffness_Nm_rad, float)),
-                     float(polar_inertia_kg_m2) * SKEW, P, L * np.eye(2), out, 0, 1)
+                     float(polar_inertia_kg_m2) * SKEW, P, L * np.eye(2), out, 0, 1, L, 0.0)
 
 
 def element_matrices(h: float, EI: float, rhoA: float, rhoI: float):
@@ -237,7 +239,8 @@ def beam_structure(tube: Tube, bodies: tuple, hub_offset_m: float, propeller_mas
     Md = np.diag([propeller_mass_kg] * 3 + [0.0, propeller_J2_kg_m2, propeller_J2_kg_m2])
     C = modal_damping(M + P.T @ Md @ P, K, damping_ratios)
     names = tuple(f"{pl}_{k}" for pl in ("pitch", "yaw") for k in _plane_names(T, compliant, rigid_tube, nodes.size))
-    return Structure("beam", names, M, C, K, G, P, A, out, ti, n1 + ti)
+    tap = max(bodies, key=lambda b: b.mass_kg).offset_m if bodies else 0.0
+    return Structure("beam", names, M, C, K, G, P, A, out, ti, n1 + ti, L, float(tap))
 
 
 def _plane_names(T, compliant, rigid_tube, n_nodes):

@@ -46,12 +46,30 @@ __all__ = ["RigTwin", "true_rig", "build_twin_model"]
 U32 = 1 << 32
 
 
+def _truth_changes(sim) -> dict:
+    tr = sim.get("truth")
+    got = {"stiffness x": float(sim.stiffness_scale), "damping x": float(sim.damping_scale)}
+    if tr is not None:
+        got.update({"pylon": tr.pylon_model, "clamp stiffness x": float(tr.clamp_stiffness_scale),
+                    "tip inertia x": float(tr.tip_inertia_scale), "spin inertia x": float(tr.spin_inertia_scale),
+                    "lift": tr.unsteady_lift})
+    neutral = {"stiffness x": 1.0, "damping x": 1.0, "pylon": "as_rig", "clamp stiffness x": 1.0,
+               "tip inertia x": 1.0, "spin inertia x": 1.0, "lift": "as_rig"}
+    return {k: v for k, v in got.items() if v != neutral[k]}
+
+
 def true_rig(rig, sim) -> Any:
-    """The rig as the twin's truth: pylon stiffness and damping scaled by the ``sim`` section."""
-    ks, cs = float(sim.stiffness_scale), float(sim.damping_scale)
-    if ks == 1.0 and cs == 1.0:
+    """The rig as the twin's truth: the ``sim`` section's deviations from the rig file.
+
+    torsion_spring truth: K_theta, K_psi x ``stiffness_scale``, C x ``damping_scale`` (as before).
+    beam truth (``sim.truth.pylon_model: beam`` or the rig's own beam): the tube's E x ``stiffness_scale``,
+    the clamp stiffness 1 / c x ``truth.clamp_stiffness_scale``, the tip bodies' transverse and spin inertias
+    x ``truth.tip_inertia_scale`` / ``spin_inertia_scale``, the modal damping ratios x ``damping_scale``
+    (from the thesis's C_theta where the rig gives none). ``truth.unsteady_lift`` sets the blade lift.
+    """
+    changes = _truth_changes(sim)
+    if not changes:
         return rig
-    from ...predictions.pylon import pylon_figures
     from ...base.config import rig_from_dict
 
     def strip(x):                      # optional sections left out come back as None: drop them
@@ -64,14 +82,56 @@ def true_rig(rig, sim) -> Any:
     d = strip(rig.to_dict())
     src = d.pop("_source", "<rig>")
     d.pop("_dir", None)
-    py = pylon_figures(rig.pylon)
+    tr = sim.get("truth")
     p = d["pylon"]
+    if tr is not None and tr.pylon_model != "as_rig":
+        p["model"] = tr.pylon_model
+    if tr is not None and tr.unsteady_lift != "as_rig":
+        d["aero"]["unsteady_lift"] = tr.unsteady_lift
+    if p.get("model") == "beam":
+        _beam_truth(rig, p, sim)
+    else:
+        _spring_truth(rig, p, sim)
+    base = src.split(" (with")[0]
+    text = ", ".join(f"{k}{v}" if k.endswith(" x") else f"{k} {v}" for k, v in changes.items())
+    return rig_from_dict(d, f"{base} (with sim truth: {text})")
+
+
+def _spring_truth(rig, p: dict, sim) -> None:
+    from ...predictions.pylon import pylon_figures
+
+    ks, cs = float(sim.stiffness_scale), float(sim.damping_scale)
+    py = pylon_figures(rig.pylon)
     p["stiffness_pitch_Nm_rad"] = py.stiffness_pitch_Nm_rad * ks
     p["stiffness_yaw_Nm_rad"] = py.stiffness_yaw_Nm_rad * ks
     p["damping_pitch_N_m_s_rad"] = py.damping_pitch_N_m_s_rad * cs
     p["damping_yaw_N_m_s_rad"] = py.damping_yaw_N_m_s_rad * cs
-    base = src.split(" (with")[0]
-    return rig_from_dict(d, f"{base} (with sim truth: stiffness x{ks}, damping x{cs})")
+
+
+def _beam_truth(rig, p: dict, sim) -> None:
+    from ...predictions.geometry import propeller_inertia, rotor_from_rig
+    from ...predictions.inputs import pylon_inputs, thesis_damping_ratio
+
+    tr = sim.get("truth")
+    p.pop("stiffness_pitch_Nm_rad", None)
+    p.pop("stiffness_yaw_Nm_rad", None)
+    p["material"]["young_Pa"] = float(p["material"]["young_Pa"]) * float(sim.stiffness_scale)
+    cks = float(tr.clamp_stiffness_scale) if tr is not None else 1.0
+    p["clamp_compliance_rad_N_m"] = float(p.get("clamp_compliance_rad_N_m", 0.0)) / cks
+    ti = float(tr.tip_inertia_scale) if tr is not None else 1.0
+    si = float(tr.spin_inertia_scale) if tr is not None else 1.0
+    for b in p.get("tip_bodies") or []:
+        b["transverse_inertia_kg_m2"] = float(b.get("transverse_inertia_kg_m2", 0.0)) * ti
+        b["spin_inertia_kg_m2"] = float(b.get("spin_inertia_kg_m2", 0.0)) * si
+        b["polar_inertia_kg_m2"] = max(float(b.get("polar_inertia_kg_m2", 0.0)), b["spin_inertia_kg_m2"])
+    z1, z2 = p.get("modal_damping_ratio_1"), p.get("modal_damping_ratio_2")
+    if z1 is None:
+        inertia = propeller_inertia(rotor_from_rig(rig))
+        z1 = thesis_damping_ratio(pylon_inputs(rig), inertia.mass_kg, inertia.J2_kg_m2)
+    z2 = z1 if z2 is None else z2
+    cs = float(sim.damping_scale)
+    p["modal_damping_ratio_1"] = float(z1) * cs
+    p["modal_damping_ratio_2"] = float(z2) * cs
 
 
 def build_twin_model(rig, sim):
@@ -171,6 +231,8 @@ class RigTwin:
         w = sim.whirl
         self.whirl = WhirlDynamics(model, self.dt, w.grid_speed_step_m_s, w.grid_rpm_step, w.aero_min_rpm,
                                    w.amplitude_limit_rad)
+        self.tap_steps = int(round(float(sim.tap_duration_s) / self.dt))
+        self._taps: list = []
         # 6 accelerometers
         self.nodes: list[NodeCalibration] = nodes_from_cfg(self.accel_cfg, "accel")
         ac = sim.accel
@@ -276,7 +338,7 @@ class RigTwin:
         # 5 whirl
         self.whirl.set_operating_point(float(v_mean[0]), omegas[0] * 30.0 / math.pi)
         u_gust = gust_angles @ (self.gust_scale * self.whirl.gust_matrix()).T
-        acc = self.whirl.run_block(u_gust)
+        acc = self.whirl.run_block_outputs(u_gust + self._tap_moments(k0, n))
         # 6 accelerometers (converted to counts when drained)
         self._acc_blocks.append((np.arange(k0, k0 + n), acc, np.asarray(angles[:-1]), np.asarray(omegas[:-1])))
         self._acc_count += n
@@ -329,7 +391,7 @@ class RigTwin:
             ang = np.concatenate([b[2] for b in blocks])
             om = np.concatenate([b[3] for b in blocks])
         n = idx.shape[0]
-        # rig-frame specific force at each sensor (n, k, 3): a_z = g + r theta'', a_y = -r psi''
+        # rig-frame specific force at each sensor (n, k, 3): a_z = g + u_z0'' + r theta'', a_y = u_y0'' - r psi''
         scale = (om * (30.0 / (2000.0 * math.pi))) ** 2
         v1y = self.vib_1p * scale * np.sin(ang)
         v1z = self.vib_1p * scale * np.cos(ang)
@@ -338,8 +400,9 @@ class RigTwin:
         ix, iy, iz = self._axes
         a = self._rng_accel.standard_normal((n, k, 3)) * self.accel_noise
         a[:, :, ix] += (0.5 * v3)[:, None]
-        a[:, :, iy] += -acc[:, 1:2] * r + (v1y + 0.3 * v3)[:, None]
-        a[:, :, iz] += self.gravity + acc[:, 0:1] * r + (v1z + 0.3 * v3)[:, None]
+        # a point of the tip body at r: u_z = u_z0 + r theta, u_y = u_y0 - r psi (Structure.outputs)
+        a[:, :, iy] += -acc[:, 1:2] * r + acc[:, 3:4] + (v1y + 0.3 * v3)[:, None]
+        a[:, :, iz] += self.gravity + acc[:, 0:1] * r + acc[:, 2:3] + (v1z + 0.3 * v3)[:, None]
         # to counts with each node's calibration (inverse of NodeCalibration.to_m_s2)
         counts = np.rint(a * self._cal_gain + self._cal_offset)
         over = np.any((counts > 32767) | (counts < -32768), axis=2)
@@ -384,9 +447,35 @@ class RigTwin:
 
     # -- operator actions and truth --------------------------------------------------------------------
     def tap(self, pitch_N_m_s: float = 0.0, yaw_N_m_s: float = 0.0) -> None:
-        """A tap on the pylon: angular impulse [N.m.s] on pitch and yaw."""
+        """A tap on the pylon: angular impulse [N.m.s] on pitch and yaw, delivered as a half-sine moment pulse
+        of ``sim.tap_duration_s`` from the next physics step (0: an ideal impulse, now).
+
+        Decided: a tap is not a Dirac impulse. A hand or a rubber-tipped hammer stays in contact for 10-30 ms;
+        an ideal impulse also excites the blade modes (the first flap near 220 Hz), whose accelerations
+        (omega^2 times a tiny deflection) tripped the acceleration interlock on the flexible-blade twin. The
+        half-sine's spectrum is flat to within 1 % up to 0.1 / duration (5 Hz for 20 ms: both whirl modes)
+        and has its first zero at 1.5 / duration (75 Hz), so the whirl response is the impulse's and the blades stay quiet."""
         with self.lock:
-            self.whirl.impulse(pitch_N_m_s, yaw_N_m_s)
+            if self.tap_steps <= 0:
+                self.whirl.impulse(pitch_N_m_s, yaw_N_m_s)
+                return
+            # discrete half-sine with the exact impulse: sum(u) dt = impulse
+            shape = np.sin(np.pi * (np.arange(self.tap_steps) + 0.5) / self.tap_steps)
+            shape /= shape.sum() * self.dt
+            self._taps.append((self._k, np.outer(shape, [pitch_N_m_s, yaw_N_m_s])))
+
+    def _tap_moments(self, k0: int, n: int) -> np.ndarray:
+        """Moments [N.m] (n, 2) of the pending taps over steps k0 .. k0 + n - 1."""
+        u = np.zeros((n, 2))
+        keep = []
+        for start, pulse in self._taps:
+            a, b = max(start, k0), min(start + pulse.shape[0], k0 + n)
+            if b > a:
+                u[a - k0:b - k0] += pulse[a - start:b - start]
+            if start + pulse.shape[0] > k0 + n:
+                keep.append((start, pulse))
+        self._taps = keep
+        return u
 
     def set_tach_signal(self, present: bool) -> None:
         """Unplug (False) or plug back (True) the tachometer's sensor."""

@@ -84,7 +84,7 @@ class CachedModel:
     def __init__(self, model):
         self.model = model
         self._cache: dict = {}
-        for name in ("n_dof", "theta_index", "psi_index", "name", "dof_names"):
+        for name in ("n_dof", "theta_index", "psi_index", "name", "dof_names", "output_matrix", "tap_vectors"):
             if hasattr(model, name):
                 setattr(self, name, getattr(model, name))
 
@@ -147,6 +147,22 @@ class WhirlDynamics:
         self.x = self._z[: 2 * self.n]          # the state, a view into the step buffer
         self.node_fallbacks = 0
         self.forcing_is_moment = hasattr(ss, "system") and getattr(ss.system, "M", None) is not None
+        # outputs: theta'', psi'' and the tip body's translations u_z0'', u_y0'' (zero for a pivoting pylon)
+        om = getattr(model, "output_matrix", None)
+        if om is not None:
+            self.outputs = np.asarray(om(), float)
+        else:
+            self.outputs = np.zeros((4, self.n))
+            self.outputs[0, self.ti] = self.outputs[1, self.pi] = 1.0
+        self.n_out = 4
+        # inputs: generalised forces of a unit moment about the pivot in pitch and yaw, applied as a lateral
+        # force at the tap point (the model's tap_vectors); a pivoting pylon: e_theta, e_psi
+        tv = getattr(model, "tap_vectors", None)
+        if tv is not None:
+            self.inputs = np.asarray(tv(), float)
+        else:
+            self.inputs = np.zeros((self.n, 2))
+            self.inputs[self.ti, 0] = self.inputs[self.pi, 1] = 1.0
 
     # -- model access --------------------------------------------------------------------------------
     def _state_space(self, v: float, omega: float, aero: bool = True):
@@ -182,8 +198,7 @@ class WhirlDynamics:
         M = getattr(getattr(ss, "system", None), "M", None)
         if M is not None:
             Minv = np.linalg.inv(np.asarray(M, float))
-            B[:n, 0] = Minv[:, self.ti]
-            B[:n, 1] = Minv[:, self.pi]
+            B[:n] = Minv @ self.inputs
         else:
             B[self.ti, 0] = 1.0
             B[self.pi, 1] = 1.0
@@ -231,12 +246,11 @@ class WhirlDynamics:
         aug[:n2, :n2] = A * self.dt
         aug[:n2, n2:] = B * self.dt
         E = expm(aug)
-        H = np.zeros((n2 + 2, n2 + 2))
+        H = np.zeros((n2 + self.n_out, n2 + 2))
         H[:n2, :] = E[:n2, :]
-        # accelerations theta'', psi'' at the start of the step: rows of the top block of A x + B u
-        H[n2, :n2] = A[self.ti]
-        H[n2 + 1, :n2] = A[self.pi]
-        H[n2:, n2:] = B[[self.ti, self.pi]]
+        # outputs (theta'', psi'', u_z0'', u_y0'') at the start of the step: O (A x + B u)[:n]
+        H[n2:, :n2] = self.outputs @ A[: self.n]
+        H[n2:, n2:] = self.outputs @ B[: self.n]
         self._node_H[key] = H
         return H
 
@@ -304,6 +318,7 @@ class WhirlDynamics:
         z[n2] = u_theta
         z[n2 + 1] = u_psi
         out = self._H.dot(z)
+        self.last_translation = out[n2 + 2:n2 + 4]
         z[:n2] = out[:n2]
         if self.a_lim is not None:
             th, ps = out[self._ith], out[self._ips]
@@ -318,7 +333,7 @@ class WhirlDynamics:
         """[[O, T], [Phi^N, R]] for N steps at the current operating point (cached).
 
         With u_j held over step j: acc_k = C_A Phi^k x_0 + sum_{j<k} C_A Phi^(k-1-j) Gamma u_j + C_B u_k
-        and x_N = Phi^N x_0 + sum_j Phi^(N-1-j) Gamma u_j, exactly the N single steps.
+        and x_N = Phi^N x_0 + sum_j Phi^(N-1-j) Gamma u_j, exactly the N single steps (4 outputs per step).
         """
         cache = self._blocks.get(self._key)
         if cache is None:
@@ -330,21 +345,22 @@ class WhirlDynamics:
             return M
         H, n2 = self._H, self._n2
         Phi, Gam, CA, CB = H[:n2, :n2], H[:n2, n2:], H[n2:, :n2], H[n2:, n2:]
-        M = np.zeros((2 * N + n2, n2 + 2 * N))
+        no = self.n_out
+        M = np.zeros((no * N + n2, n2 + 2 * N))
         P = np.eye(n2)                       # Phi^k
         markov = [CB]
         for k in range(N):
-            M[2 * k:2 * k + 2, :n2] = CA @ P
+            M[no * k:no * k + no, :n2] = CA @ P
             if k < N - 1:
                 markov.append(CA @ P @ Gam)
             P = Phi @ P
         for k in range(N):
             for j in range(k + 1):
-                M[2 * k:2 * k + 2, n2 + 2 * j:n2 + 2 * j + 2] = markov[k - j]
-        M[2 * N:, :n2] = P
+                M[no * k:no * k + no, n2 + 2 * j:n2 + 2 * j + 2] = markov[k - j]
+        M[no * N:, :n2] = P
         Q = Gam
         for j in range(N - 1, -1, -1):
-            M[2 * N:, n2 + 2 * j:n2 + 2 * j + 2] = Q
+            M[no * N:, n2 + 2 * j:n2 + 2 * j + 2] = Q
             Q = Phi @ Q
         cache[N] = M
         return M
@@ -352,16 +368,21 @@ class WhirlDynamics:
     def run_block(self, u: np.ndarray) -> np.ndarray:
         """N steps with the inputs u (N, 2) [N.m] held over each step; returns theta'', psi''
         (N, 2) [rad/s2] at the steps' starts. The soft amplitude limit acts once per block."""
+        return self.run_block_outputs(u)[:, :2]
+
+    def run_block_outputs(self, u: np.ndarray) -> np.ndarray:
+        """As :meth:`run_block`, with the tip body's translations: theta'', psi'' [rad/s2], u_z0'', u_y0''
+        [m/s2] (N, 4)."""
         N = int(u.shape[0])
         M = self._block_matrix(N)
-        n2 = self._n2
+        no = self.n_out
         out = M.dot(np.concatenate([self.x, u.reshape(-1)]))
-        self.x[:] = out[2 * N:]
+        self.x[:] = out[no * N:]
         if self.a_lim is not None:
             a = max(abs(self.x[self._ith]), abs(self.x[self._ips])) / self.a_lim
             if a > 0.5:
                 self.x *= math.exp(-self.limit_rate * (2.0 * a - 1.0) ** 2 * self.dt * N)
-        return out[: 2 * N].reshape(N, 2)
+        return out[: no * N].reshape(N, no)
 
     def impulse(self, pitch: float = 0.0, yaw: float = 0.0) -> None:
         """A tap: angular impulse on pitch and yaw [N.m.s] (or a velocity step [rad/s] when the
