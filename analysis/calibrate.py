@@ -111,6 +111,11 @@ class CalibrationResult:
         Model modes at each ground-test point at the solution.
     message : str
     nfev : int
+    fitted : tuple of str
+        Names of the fitted parameters, the order of ``covariance``.
+    covariance : ndarray or None
+        Covariance of the fitted parameters (units of ``x0``), the Jacobian's ``(J^T J)^-1`` scaled by
+        ``max(reduced_chi2, 1)`` and mapped from log space: the basis of a propagated interval.
     """
 
     params: dict
@@ -122,6 +127,8 @@ class CalibrationResult:
     predicted: tuple
     message: str
     nfev: int
+    fitted: tuple = ()
+    covariance: np.ndarray | None = None
 
 
 def _pairs(meas: Sequence[object], pred: Sequence[object]) -> list[tuple[int, int | None]]:
@@ -279,10 +286,15 @@ def calibrate_pylon(
         cov_u = np.linalg.pinv(J.T @ J) * (max(chi2, 1.0) if math.isfinite(chi2) else 1.0)
         su = np.sqrt(np.clip(np.diag(cov_u), 0, None))
     except np.linalg.LinAlgError:
+        cov_u = None
         su = np.full(len(names), np.nan)
     std = {k: 0.0 for k in x0}
     for k, n in enumerate(names):
         std[n] = float(prm[n] * su[k]) if log_of[n] else float(su[k])
+    cov = None
+    if cov_u is not None:            # d p / d u = p for a log-space parameter, 1 for a linear one
+        d = np.array([prm[n] if log_of[n] else 1.0 for n in names])
+        cov = d[:, None] * cov_u * d[None, :]
     predicted = tuple(tuple(model_fn(prm, p.rpm)) for p in points)
     return CalibrationResult(prm, std, bool(sol.success), float(sol.cost), chi2, tuple(float(x) for x in r),
-                             predicted, str(sol.message), int(sol.nfev))
+                             predicted, str(sol.message), int(sol.nfev), tuple(names), cov)

@@ -157,8 +157,8 @@ SIM_SCHEMA = S({
         "unsteady_lift": F("enum", choices=("as_rig", "quasi_steady", "theodorsen"), required=False,
                            default="as_rig", doc="blade-section lift of the truth (rigid blades)"),
     }, required=False, doc="the twin's truth, independent of the model the prediction uses"),
-    "tap_duration_s": F("float", minimum=0.0, maximum=0.2, required=False, default=0.02,
-                        doc="length of a tap's half-sine moment pulse, s (0: an ideal impulse)"),
+    "tap_duration_s": F("float", minimum=0.0, maximum=0.2, required=False, default=0.01,
+                        doc="contact time of a tap (half-sine), s; 0: an ideal impulse"),
     "motor": S({
         "torque_scale": F("float", positive=True, required=False, default=1.0, doc="true propeller torque / Table D.2"),
         "current_limit_A": F("float", positive=True, required=False, default=30.0, doc="Table 5.4"),

@@ -144,6 +144,7 @@ def whirl_mode_deformation(model, v_m_s: float, omega_rad_s: float, which: str =
         raise ValueError("blade deformation needs the flexible-blade model (shape functions > 0)")
     ss = model.state_space(v_m_s, omega_rad_s)
     sol = eigen(ss.A)
-    b, f = select_whirl_modes(sol, ss.system.M, ss.n_dof, model.theta_index, model.psi_index)
+    b, f = select_whirl_modes(sol, ss.system.M, ss.n_dof, model.theta_index, model.psi_index,
+                              getattr(model, "pylon_indices", None))
     j = b if which == "backward" else f
     return blade_deformation(core, sol.eigenvalues[j], sol.right[:, j], omega_rad_s, t_s, r_m, normalise)

@@ -52,6 +52,7 @@ class StateSpace:
     v_m_s: float
     omega_rad_s: float
     system: SecondOrder
+    pylon_indices: tuple | None = None     # the supporting structure's coordinates in y (None: theta, psi)
 
 
 def state_matrix(sys: SecondOrder) -> np.ndarray:

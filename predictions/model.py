@@ -108,7 +108,7 @@ class ModelView:
     def state_space(self, v_m_s: float, omega_rad_s: float, aero: bool | None = None) -> StateSpace:
         sys = self.matrices(v_m_s, omega_rad_s, aero)
         return StateSpace(state_matrix(sys), sys.n_dof, self.theta_index, self.psi_index,
-                          float(v_m_s), float(omega_rad_s), sys)
+                          float(v_m_s), float(omega_rad_s), sys, self.pylon_indices)
 
 
 def uses_flexible_blades(rig) -> bool:

@@ -653,7 +653,9 @@ def plot_calibration(cal, path) -> Path:
     def fig_of(key, sym, unit):
         return f"{sym} = {p[key]:.4g} {unit} (x{p[key] / n[key]:.3f})" if n[key] else f"{sym} = {p[key]:.4g} {unit}"
 
-    if cal.symmetric:
+    if "stiffness_pitch_Nm_rad" not in p:     # the beam's parameters (predictions/updating.py)
+        fitted = [fig_of(k, k, "") for k in p]
+    elif cal.symmetric:
         fitted = [fig_of("stiffness_pitch_Nm_rad", "K", "N.m/rad"), fig_of("damping_pitch_N_m_s_rad", "C", "N.m.s/rad")]
     else:
         fitted = [fig_of("stiffness_pitch_Nm_rad", "K_theta", "N.m/rad"), fig_of("stiffness_yaw_Nm_rad", "K_psi", "N.m/rad"),

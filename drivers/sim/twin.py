@@ -231,8 +231,7 @@ class RigTwin:
         w = sim.whirl
         self.whirl = WhirlDynamics(model, self.dt, w.grid_speed_step_m_s, w.grid_rpm_step, w.aero_min_rpm,
                                    w.amplitude_limit_rad)
-        self.tap_steps = int(round(float(sim.tap_duration_s) / self.dt))
-        self._taps: list = []
+        self.tap_duration_s = float(sim.tap_duration_s)
         # 6 accelerometers
         self.nodes: list[NodeCalibration] = nodes_from_cfg(self.accel_cfg, "accel")
         ac = sim.accel
@@ -338,7 +337,7 @@ class RigTwin:
         # 5 whirl
         self.whirl.set_operating_point(float(v_mean[0]), omegas[0] * 30.0 / math.pi)
         u_gust = gust_angles @ (self.gust_scale * self.whirl.gust_matrix()).T
-        acc = self.whirl.run_block_outputs(u_gust + self._tap_moments(k0, n))
+        acc = self.whirl.run_block_outputs(u_gust)
         # 6 accelerometers (converted to counts when drained)
         self._acc_blocks.append((np.arange(k0, k0 + n), acc, np.asarray(angles[:-1]), np.asarray(omegas[:-1])))
         self._acc_count += n
@@ -447,35 +446,17 @@ class RigTwin:
 
     # -- operator actions and truth --------------------------------------------------------------------
     def tap(self, pitch_N_m_s: float = 0.0, yaw_N_m_s: float = 0.0) -> None:
-        """A tap on the pylon: angular impulse [N.m.s] on pitch and yaw, delivered as a half-sine moment pulse
-        of ``sim.tap_duration_s`` from the next physics step (0: an ideal impulse, now).
+        """A tap on the pylon: angular impulse [N.m.s] on pitch and yaw, as a lateral force at the motor
+        (the model's ``tap_vectors``), lasting ``sim.tap_duration_s`` (``WhirlDynamics.impulse``).
 
-        Decided: a tap is not a Dirac impulse. A hand or a rubber-tipped hammer stays in contact for 10-30 ms;
+        Decided: a tap is not a Dirac impulse. A hammer stays in contact for 5-10 ms (a hand for 20-30 ms);
         an ideal impulse also excites the blade modes (the first flap near 220 Hz), whose accelerations
-        (omega^2 times a tiny deflection) tripped the acceleration interlock on the flexible-blade twin. The
-        half-sine's spectrum is flat to within 1 % up to 0.1 / duration (5 Hz for 20 ms: both whirl modes)
-        and has its first zero at 1.5 / duration (75 Hz), so the whirl response is the impulse's and the blades stay quiet."""
+        (omega^2 times a tiny deflection) tripped the acceleration interlock on the flexible-blade twin
+        (71 rad/s2 band-passed against a limit of 10, 6 rad/s2 for the rigid blades). A half-sine contact
+        of 10 ms (default; 7 ms or more puts the first zero of its spectrum, 1.5 / duration, below the flap)
+        keeps the whirl modes' response and leaves the blades quiet (6.2 rad/s2 with flexible blades)."""
         with self.lock:
-            if self.tap_steps <= 0:
-                self.whirl.impulse(pitch_N_m_s, yaw_N_m_s)
-                return
-            # discrete half-sine with the exact impulse: sum(u) dt = impulse
-            shape = np.sin(np.pi * (np.arange(self.tap_steps) + 0.5) / self.tap_steps)
-            shape /= shape.sum() * self.dt
-            self._taps.append((self._k, np.outer(shape, [pitch_N_m_s, yaw_N_m_s])))
-
-    def _tap_moments(self, k0: int, n: int) -> np.ndarray:
-        """Moments [N.m] (n, 2) of the pending taps over steps k0 .. k0 + n - 1."""
-        u = np.zeros((n, 2))
-        keep = []
-        for start, pulse in self._taps:
-            a, b = max(start, k0), min(start + pulse.shape[0], k0 + n)
-            if b > a:
-                u[a - k0:b - k0] += pulse[a - start:b - start]
-            if start + pulse.shape[0] > k0 + n:
-                keep.append((start, pulse))
-        self._taps = keep
-        return u
+            self.whirl.impulse(pitch_N_m_s, yaw_N_m_s, self.tap_duration_s)
 
     def set_tach_signal(self, present: bool) -> None:
         """Unplug (False) or plug back (True) the tachometer's sensor."""

@@ -384,11 +384,29 @@ class WhirlDynamics:
                 self.x *= math.exp(-self.limit_rate * (2.0 * a - 1.0) ** 2 * self.dt * N)
         return out[: no * N].reshape(N, no)
 
-    def impulse(self, pitch: float = 0.0, yaw: float = 0.0) -> None:
+    def impulse(self, pitch: float = 0.0, yaw: float = 0.0, duration_s: float = 0.0) -> None:
         """A tap: angular impulse on pitch and yaw [N.m.s] (or a velocity step [rad/s] when the
-        model gives no mass matrix): y' += M^-1 [e_theta e_psi] [pitch, yaw]."""
+        model gives no mass matrix): y' += M^-1 [e_theta e_psi] [pitch, yaw].
+
+        ``duration_s`` > 0: the impulse is a half-sine pulse of that length (a real tap's contact). Its effect
+        is applied at once, mode by mode, so that the state equals the pulse's from the pulse's end on
+        (exact for the linear system): mode k with eigenvalue lambda_k is weighted by the pulse's Laplace
+        transform U(lambda) = (pi / 2 tau)(pi / tau)(1 + exp(-lambda tau)) / (lambda^2 + (pi / tau)^2)
+        (U(0) = 1). The whirl modes (2-5 Hz) keep over 99.5 % of a 10 ms tap; the blade modes (above 200 Hz)
+        under 5 %. The acquisition window after a tap thus starts on a free decay, not inside the forcing.
+        """
         A, B = self._nodes.get((0, 0)) or self._node(0, 0)
-        self.x[: self.n] += B[: self.n] @ np.array([pitch, yaw], float)
+        dx = np.zeros(2 * self.n)
+        dx[: self.n] = B[: self.n] @ np.array([pitch, yaw], float)
+        if duration_s > 0.0:
+            if self._key is not None:
+                A = self.matrices(self._key[0] * self.V_QUANTUM, self._key[1] * self.RPM_QUANTUM)[0]
+            lam, V = np.linalg.eig(A)
+            c = np.linalg.solve(V, dx)
+            tau, w = float(duration_s), math.pi / float(duration_s)
+            U = (0.5 * w * w) * (1.0 + np.exp(-lam * tau)) / (lam * lam + w * w)
+            dx = np.real(V @ (U * c))
+        self.x += dx
 
     def eigenvalues(self, v_m_s: float, rpm: float) -> np.ndarray:
         """Eigenvalues of the interpolated A at (V, rpm) [1/s] (the twin's truth)."""

@@ -443,26 +443,11 @@ class PredictedPoint:
 
 
 def pylon_modes(ss, rotor_still: bool) -> list[PredictedPoint]:
-    """The two pylon modes of a state-space model (largest pylon share of the kinetic-energy norm)."""
-    from ...predictions.eigen import eigen
-    from ...predictions.modes import pylon_energy_fraction, pylon_shape
+    """The two pylon modes of a state-space model (``predictions.updating.zero_wind_modes``)."""
+    from ...predictions.updating import zero_wind_modes
 
-    sol = eigen(ss.A)
-    n = ss.n_dof
-    pos = np.flatnonzero(sol.eigenvalues.imag > 1e-9)
-    if pos.size == 0:
-        return []
-    share = pylon_energy_fraction(sol, ss.system.M, (ss.theta_index, ss.psi_index))
-    cand = pos[np.argsort(share[pos])[::-1][:2]]
-    shapes = {int(j): pylon_shape(sol, int(j), n, ss.theta_index, ss.psi_index) for j in cand}
-    cand = sorted(cand, key=lambda j: -shapes[int(j)].phase_deg)
-    out = []
-    for k, j in enumerate(cand):
-        lam = complex(sol.eigenvalues[j])
-        name = "unknown" if rotor_still or len(cand) < 2 else ("backward" if k == 0 else "forward")
-        out.append(PredictedPoint(name, lam.imag / (2 * math.pi), -lam.real / abs(lam), lam.real,
-                                  float(shapes[int(j)].phase_deg)))
-    return sorted(out, key=lambda p: p.frequency_hz)
+    return [PredictedPoint(m.name, m.frequency_hz, m.damping_ratio, m.real_part_1_s, m.phase_deg)
+            for m in zero_wind_modes(ss, rotor_still)]
 
 
 def predicted_modes_at(model, v_m_s: float, rpm: float) -> list[PredictedPoint]:

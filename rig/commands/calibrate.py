@@ -141,14 +141,34 @@ class PylonModel:
         return pylon_modes(StateSpace(state_matrix(s2), s2.n_dof, ti, pi, 0.0, omega, s2), still)
 
     def curves(self, params: dict, rpm_grid: Sequence[float]) -> dict:
-        """Frequencies and damping ratios of the two pylon modes over ``rpm_grid`` (lower mode first)."""
-        f, z = [], []
-        for r in rpm_grid:
-            modes = sorted(self(params, float(r)), key=lambda m: m.frequency_hz)
-            modes = (modes + [modes[-1]])[:2] if modes else []
-            f.append([m.frequency_hz for m in modes] or [np.nan, np.nan])
-            z.append([m.damping_ratio for m in modes] or [np.nan, np.nan])
-        return {"rpm": [float(r) for r in rpm_grid], "frequency_hz": np.array(f), "damping_ratio": np.array(z)}
+        return mode_curves(self, params, rpm_grid)
+
+
+def mode_curves(model_fn, params: dict, rpm_grid: Sequence[float]) -> dict:
+    """Frequencies and damping ratios of the two pylon modes of ``model_fn`` over ``rpm_grid`` (lower first)."""
+    f, z = [], []
+    for r in rpm_grid:
+        modes = sorted(model_fn(params, float(r)), key=lambda m: m.frequency_hz)
+        modes = (modes + [modes[-1]])[:2] if modes else []
+        f.append([m.frequency_hz for m in modes] or [np.nan, np.nan])
+        z.append([m.damping_ratio for m in modes] or [np.nan, np.nan])
+    return {"rpm": [float(r) for r in rpm_grid], "frequency_hz": np.array(f), "damping_ratio": np.array(z)}
+
+
+def beam_rig_values(update, params: dict) -> dict:
+    """The rig file's pylon keys of a fitted beam (``predictions.updating``): clamp compliance, damping
+    ratios and the tip bodies with their fitted transverse and spin inertias."""
+    from ...predictions.updating import updated_inputs
+
+    inp = updated_inputs(update.inputs, params)
+    bodies = [{"name": b.name, "mass_kg": b.mass_kg, "offset_m": b.offset_m,
+               "transverse_inertia_kg_m2": float(_fmt_value(b.transverse_inertia_kg_m2)),
+               "polar_inertia_kg_m2": float(_fmt_value(b.polar_inertia_kg_m2)),
+               "spin_inertia_kg_m2": float(_fmt_value(b.spin_inertia_kg_m2)), "estimate": b.estimate}
+              for b in inp.bodies]
+    return {"clamp_compliance_rad_N_m": 1.0 / float(params["clamp_stiffness_Nm_rad"]),
+            "modal_damping_ratio_1": float(inp.damping_ratios[0]), "modal_damping_ratio_2": float(inp.damping_ratios[1]),
+            "tip_bodies": bodies}
 
 
 # ============================================================================ the ground test
@@ -226,6 +246,9 @@ class Calibration:
     curves_before: dict = field(default_factory=dict)
     curves_after: dict = field(default_factory=dict)
     notes: list = field(default_factory=list)
+    rig_values: dict | None = None             # the pylon keys written (default: ``fitted``)
+    v_crit_std: float | None = None            # one sigma, propagated from the fit's covariance
+    v_crit_interval: tuple | None = None       # 90 %
 
     def to_json(self) -> dict:
         def modes(ms):
@@ -246,7 +269,10 @@ class Calibration:
                     "reduced_chi2": self.result.reduced_chi2, "nfev": self.result.nfev,
                     "message": self.result.message, "residuals": list(self.result.residuals)},
             "v_crit": {"rpm": self.v_crit_rpm, "nominal_m_s": self.v_crit_before, "calibrated_m_s": self.v_crit_after,
-                       "nominal_mode": self.mode_before, "calibrated_mode": self.mode_after},
+                       "nominal_mode": self.mode_before, "calibrated_mode": self.mode_after,
+                       "calibrated_std_m_s": self.v_crit_std,
+                       "calibrated_interval_90_m_s": list(self.v_crit_interval) if self.v_crit_interval else None,
+                       "updated_from_measurements": True},
             "notes": list(self.notes),
         })
 
@@ -272,7 +298,7 @@ def calibrated_data(data: dict, values: dict) -> dict:
     out = copy.deepcopy(data)
     py = out.setdefault("pylon", {})
     for k, v in values.items():
-        py[k] = float(_fmt_value(v))
+        py[k] = v if isinstance(v, (list, dict)) else float(_fmt_value(v))
     return out
 
 
@@ -322,12 +348,14 @@ def _header(cal: "Calibration", src: str, overrides: Sequence[str]) -> str:
         "ratios (whirlrig.analysis.calibrate.calibrate_pylon)" + (", one value for pitch and yaw (round pylon):"
                                                                   if cal.symmetric else ":"),
     ]
-    for k in PYLON_KEYS:
+    for k in cal.fitted:
         ratio = cal.fitted[k] / cal.nominal[k] if cal.nominal[k] else float("nan")
-        lines.append(f"  pylon.{k} = {_fmt_value(cal.fitted[k])} +- {cal.fitted_std.get(k, float('nan')):.2g}"
-                     f"  (nominal {_fmt_value(cal.nominal[k])}, x{ratio:.4f})")
+        lines.append(f"  {'pylon.' if k in PYLON_KEYS else ''}{k} = {_fmt_value(cal.fitted[k])} +- "
+                     f"{cal.fitted_std.get(k, float('nan')):.2g}  (nominal {_fmt_value(cal.nominal[k])}, x{ratio:.4f})")
     vb = "none" if cal.v_crit_before is None else f"{cal.v_crit_before:.2f} m/s"
     va = "none" if cal.v_crit_after is None else f"{cal.v_crit_after:.2f} m/s"
+    if cal.v_crit_interval is not None:
+        va += f" (90 % interval {cal.v_crit_interval[0]:.2f}-{cal.v_crit_interval[1]:.2f} m/s)"
     lines.append(f"Predicted V_crit at {cal.v_crit_rpm:.0f} rpm: nominal {vb}, calibrated {va}.")
     lines.append(f"Everything else is the input rig file {src}" + (f" with --set {' '.join(overrides)}" if overrides
                                                                   else " unchanged") + ".")
@@ -344,12 +372,13 @@ def write_calibrated_rig(cal: "Calibration", config: str, overrides: Sequence[st
     data = load_yaml(src)
     if overrides:
         data = apply_overrides(data, overrides)
-    expected = calibrated_data(data, cal.fitted)
+    values = cal.rig_values if cal.rig_values is not None else cal.fitted
+    expected = calibrated_data(data, values)
     header = _header(cal, str(src), overrides)
     out_text, how = None, "dumped"
-    if not overrides:
+    if not overrides and all(not isinstance(v, (list, dict)) for v in values.values()):
         try:
-            cand = calibrated_yaml_text(text, cal.fitted, header)
+            cand = calibrated_yaml_text(text, values, header)
             if parse_yaml(cand) == expected:
                 out_text, how = cand, "edited"
         except ValueError:
@@ -369,12 +398,99 @@ def write_calibrated_rig(cal: "Calibration", config: str, overrides: Sequence[st
 
 # ============================================================================ the whole calibration
 
+@dataclass
+class _Family:
+    """What differs between updating the torsion spring and the beam: the model callable, the parameters,
+    and how fitted parameters become a model and rig keys."""
+
+    fn: Any
+    nominal: dict                  # reported keys, nominal
+    x0: dict                       # fitted names, start
+    symmetric: bool
+    model_at: Any                  # params (fitted names) -> whirl model
+    fitted_of: Any                 # CalibrationResult -> (fitted, std) in the reported keys
+    rig_values: Any                # fitted (reported keys) -> pylon keys to write, or None for ``fitted``
+    readback: Any                  # loaded rig -> dict in the reported keys
+
+
+def _torsion_family(rig, model, symmetric, fit_damping, notes, flexible) -> _Family:
+    from ...base.config import rig_from_dict
+    from .analyze import _drop_none
+
+    nominal = nominal_pylon(rig)
+    fn = PylonModel(model, nominal)
+    if symmetric is None:
+        symmetric = (math.isclose(nominal["stiffness_pitch_Nm_rad"], nominal["stiffness_yaw_Nm_rad"], rel_tol=1e-9)
+                     and math.isclose(nominal["damping_pitch_N_m_s_rad"], nominal["damping_yaw_N_m_s_rad"],
+                                      rel_tol=1e-9))
+    if symmetric:
+        x0 = {"stiffness_Nm_rad": 0.5 * (nominal["stiffness_pitch_Nm_rad"] + nominal["stiffness_yaw_Nm_rad"]),
+              "damping_N_m_s_rad": 0.5 * (nominal["damping_pitch_N_m_s_rad"] + nominal["damping_yaw_N_m_s_rad"])}
+    else:
+        x0 = dict(nominal)
+    damping_names = [k for k in x0 if k.startswith("damping")]
+    if fit_damping and any(x0[k] <= 0 for k in damping_names):
+        notes.append("nominal damping is zero: started the damping fit from 1e-4 N.m.s/rad")
+        for k in damping_names:
+            x0[k] = max(x0[k], 1e-4)
+
+    def fitted_of(result):
+        fitted = {k: float(v) for k, v in expand_params(result.params).items()}
+        std = {}
+        for k, v in result.params_std.items():
+            for key in _SYMMETRIC.get(k, (k,)):
+                std[key] = float(v)
+        return {k: fitted.get(k, nominal[k]) for k in PYLON_KEYS}, {k: std.get(k, 0.0) for k in PYLON_KEYS}
+
+    def model_at(params):
+        d = _drop_none({k: v for k, v in rig.to_dict().items() if not k.startswith("_")})
+        d["pylon"] = dict(d["pylon"], **{k: float(_fmt_value(v)) for k, v in expand_params(params).items()})
+        return build_model(rig_from_dict(d, f"{rig.get('_source', '<rig>')} (calibrated)"), flexible=flexible)
+
+    from ...predictions.model import build_model
+
+    return _Family(fn, nominal, x0, bool(symmetric), model_at, fitted_of, lambda f: None,
+                   lambda back: nominal_pylon(back))
+
+
+def _beam_family(rig, notes) -> _Family:
+    """The beam's parameters (predictions/updating.py): clamp stiffness, tip and spin inertia, modal damping."""
+    from ...predictions.inputs import pylon_inputs
+    from ...predictions.updating import BeamUpdate
+
+    upd = BeamUpdate.from_rig(rig)
+    x0 = upd.nominal()
+    if upd.inputs.tube.clamp_compliance_rad_N_m <= 0:
+        notes.append("the rig's clamp is rigid: the clamp stiffness fit started from 100 x E I / L")
+
+    def fitted_of(result):
+        return dict(result.params), dict(result.params_std)
+
+    def readback(back):
+        inp = pylon_inputs(back)
+        return {"clamp_stiffness_Nm_rad": 1.0 / inp.tube.clamp_compliance_rad_N_m,
+                "modal_damping_ratio_1": inp.damping_ratios[0], "modal_damping_ratio_2": inp.damping_ratios[1]}
+
+    return _Family(upd, dict(x0), x0, False, upd.model, fitted_of, lambda f: beam_rig_values(upd, f), readback)
+
+
+def _no_rotor_steps(path, points) -> None:
+    if all(p.rpm < ROTOR_STILL_RPM for p in points):
+        raise RigError(f"recording '{path}': the ground test has no rotor-speed steps (every window with the rotor "
+                       f"still): the stiffness cannot be told from the inertia, nor the spin from the transverse "
+                       f"inertia; record windows at rotor speeds up to the test speed")
+
+
 def calibrate_recording(path, rig, *, config: str | None = None, overrides: Sequence[str] = (),
                         output: str | Path | None = None, flexible: bool | None = None, method: str | None = None,
                         band_hz=None, symmetric: bool | None = None, fit_damping: bool = True,
                         rpm: float | None = None, v_max_m_s: float | None = None, v_step_m_s: float = 0.5,
                         predict_v_crit: bool = True) -> Calibration:
-    """Calibrate the pylon of ``rig`` on the ground-test recording ``path`` (module docstring).
+    """Update the structural model of ``rig`` on the ground-test recording ``path`` (module docstring).
+
+    ``pylon.model: torsion_spring``: K_theta, K_psi, C_theta, C_psi; ``pylon.model: beam``: the parameters
+    of :mod:`whirlrig.predictions.updating` (rigid blades). The updated V_crit carries a 90 % interval
+    propagated from the fit's covariance.
 
     Parameters
     ----------
@@ -392,7 +508,6 @@ def calibrate_recording(path, rig, *, config: str | None = None, overrides: Sequ
     """
     from ...analysis.calibrate import calibrate_pylon
     from ...predictions.model import build_model
-    from ...base.config import load_rig
 
     data = load_recording(path)
     notes = list(data.notes)
@@ -404,27 +519,15 @@ def calibrate_recording(path, rig, *, config: str | None = None, overrides: Sequ
     steps = step_records(data)
     if not steps:
         raise RigError(f"recording '{path}': no acquisition window to calibrate on")
+    beam = rig.pylon.get("model") == "beam"
     try:
-        model = build_model(rig, flexible=flexible)
+        model = build_model(rig, flexible=False if beam else flexible)
+        fam = _beam_family(rig, notes) if beam else _torsion_family(rig, model, symmetric, fit_damping, notes,
+                                                                   flexible)
     except (ModelError, ValueError, ArithmeticError, ImportError) as err:
         raise ModelError(f"the rig model cannot be built: {err}") from err
-    nominal = nominal_pylon(rig)
-    fn = PylonModel(model, nominal)
-    if symmetric is None:
-        symmetric = (math.isclose(nominal["stiffness_pitch_Nm_rad"], nominal["stiffness_yaw_Nm_rad"], rel_tol=1e-9)
-                     and math.isclose(nominal["damping_pitch_N_m_s_rad"], nominal["damping_yaw_N_m_s_rad"],
-                                      rel_tol=1e-9))
-    if symmetric:
-        x0 = {"stiffness_Nm_rad": 0.5 * (nominal["stiffness_pitch_Nm_rad"] + nominal["stiffness_yaw_Nm_rad"]),
-              "damping_N_m_s_rad": 0.5 * (nominal["damping_pitch_N_m_s_rad"] + nominal["damping_yaw_N_m_s_rad"])}
-    else:
-        x0 = dict(nominal)
-    damping_names = [k for k in x0 if k.startswith("damping")]
-    if fit_damping and any(x0[k] <= 0 for k in damping_names):
-        notes.append("nominal damping is zero: started the damping fit from 1e-4 N.m.s/rad")
-        for k in damping_names:
-            x0[k] = max(x0[k], 1e-4)
-    fit = list(x0) if fit_damping else [k for k in x0 if not k.startswith("damping")]
+    fn, x0 = fam.fn, fam.x0
+    fit = list(x0) if fit_damping else [k for k in x0 if "damping" not in k]
     if band_hz is None:
         band_hz = band_from_predictions([p for rec in steps for p in fn(x0, rec.rpm)])
         if band_hz is not None:
@@ -436,60 +539,63 @@ def calibrate_recording(path, rig, *, config: str | None = None, overrides: Sequ
     if not points:
         raise RigError(f"recording '{path}': no ground-test point with an identified pylon mode "
                        f"({'; '.join(n2) or 'no window with the tunnel off'})")
+    _no_rotor_steps(path, points)
     if len(points) < 2 and len(fit) > 1 and sum(len(p.modes) for p in points) < len(fit):
         notes.append("fewer measured modes than parameters: the fit is under-determined")
     result = calibrate_pylon(points, fn, x0, fit=fit)
-    fitted = {k: float(v) for k, v in expand_params(result.params).items()}
-    std = {}
-    for k, v in result.params_std.items():
-        for key in _SYMMETRIC.get(k, (k,)):
-            std[key] = float(v)
-    fitted = {k: fitted.get(k, nominal[k]) for k in PYLON_KEYS}
-    std = {k: std.get(k, 0.0) for k in PYLON_KEYS}
+    fitted, std = fam.fitted_of(result)
     before = tuple(tuple(fn(x0, p.rpm)) for p in points)
     notes += fn.fallbacks
     if not result.success:
         notes.append(f"the least-squares fit did not converge: {result.message}")
-    cal = Calibration(str(path), str(rig.get("_source", config or "")), str(output or ""), model.name, bool(symmetric),
-                      points, identified, nominal, fitted, std, result, before, notes=notes)
-    # curves over rpm (for the figure)
+    cal = Calibration(str(path), str(rig.get("_source", config or "")), str(output or ""), model.name,
+                      fam.symmetric, points, identified, fam.nominal, fitted, std, result, before, notes=notes,
+                      rig_values=fam.rig_values(fitted))
     r_hi = max(p.rpm for p in points)
     grid = np.linspace(0.0, max(1.15 * r_hi, 100.0), 16)
-    cal.curves_before = fn.curves(x0, grid)
-    cal.curves_after = fn.curves(result.params, grid)
-    # V_crit before / after, then the calibrated rig file (read back: validates it)
+    cal.curves_before = mode_curves(fn, x0, grid)
+    cal.curves_after = mode_curves(fn, result.params, grid)
     if predict_v_crit:
-        from ...base.config import rig_from_dict
-        from .analyze import _drop_none
-
-        d = _drop_none({k: v for k, v in rig.to_dict().items() if not k.startswith("_")})
-        d["pylon"] = dict(d["pylon"], **{k: float(_fmt_value(v)) for k, v in fitted.items()})
-        calibrated_rig = rig_from_dict(d, f"{rig.get('_source', '<rig>')} (calibrated)")
-        op = rig.operating
-        cal.v_crit_rpm = float(op.rotor_speed_rpm if rpm is None else rpm)
-        hi = float(v_max_m_s if v_max_m_s is not None else 1.5 * float(op.free_stream_max_m_s))
-        lo = float(op.free_stream_min_m_s)
-        grid = np.arange(lo, hi + 0.5 * v_step_m_s, v_step_m_s)
-        try:
-            cal.v_crit_before, cal.mode_before = _v_crit(model, cal.v_crit_rpm, grid)
-            cal.v_crit_after, cal.mode_after = _v_crit(build_model(calibrated_rig, flexible=flexible),
-                                                       cal.v_crit_rpm, grid)
-        except (ModelError, ValueError, ArithmeticError, np.linalg.LinAlgError) as err:
-            cal.notes.append(f"V_crit not re-predicted: {err}")
+        _predict_v_crit(cal, rig, fam, model, result, rpm, v_max_m_s, v_step_m_s)
     if output is not None and config is not None:
-        how = write_calibrated_rig(cal, config, overrides, output)
-        if how == "dumped":
-            cal.notes.append("the calibrated rig file was re-written from its data (comments of the input not kept)")
-        try:
-            back = nominal_pylon(load_rig(output))
-        except ConfigError as err:
-            raise ConfigError(str(output), "pylon", "a valid calibrated rig file (written from the input)",
-                              str(err)) from err
-        bad = [k for k in PYLON_KEYS if not math.isclose(back[k], fitted[k], rel_tol=1e-5)]
-        if bad:
-            raise RigError(f"calibrated rig '{output}': pylon {', '.join(bad)} read back differ from the fit "
-                           f"(the rig file's pylon kind may ignore them)")
+        _write_and_read_back(cal, fam, config, overrides, output)
     return cal
+
+
+def _predict_v_crit(cal, rig, fam, model, result, rpm, v_max_m_s, v_step_m_s) -> None:
+    """V_crit with the nominal and the updated model, and the updated one's 90 % interval."""
+    from ...predictions.updating import v_crit_interval
+
+    op = rig.operating
+    cal.v_crit_rpm = float(op.rotor_speed_rpm if rpm is None else rpm)
+    hi = float(v_max_m_s if v_max_m_s is not None else 1.5 * float(op.free_stream_max_m_s))
+    grid = np.arange(float(op.free_stream_min_m_s), hi + 0.5 * v_step_m_s, v_step_m_s)
+    try:
+        cal.v_crit_before, cal.mode_before = _v_crit(model, cal.v_crit_rpm, grid)
+        cal.v_crit_after, cal.mode_after = _v_crit(fam.model_at(result.params), cal.v_crit_rpm, grid)
+        if result.covariance is not None and cal.v_crit_after is not None:
+            _, cal.v_crit_std, cal.v_crit_interval = v_crit_interval(
+                lambda p: _v_crit(fam.model_at(p), cal.v_crit_rpm, grid)[0], result.params, result.fitted,
+                result.covariance)
+    except (ModelError, ValueError, ArithmeticError, np.linalg.LinAlgError) as err:
+        cal.notes.append(f"V_crit not re-predicted: {err}")
+
+
+def _write_and_read_back(cal, fam, config, overrides, output) -> None:
+    from ...base.config import load_rig
+
+    how = write_calibrated_rig(cal, config, overrides, output)
+    if how == "dumped":
+        cal.notes.append("the calibrated rig file was re-written from its data (comments of the input not kept)")
+    try:
+        back = fam.readback(load_rig(output))
+    except ConfigError as err:
+        raise ConfigError(str(output), "pylon", "a valid calibrated rig file (written from the input)",
+                          str(err)) from err
+    bad = [k for k in back if not math.isclose(back[k], cal.fitted[k], rel_tol=1e-5)]
+    if bad:
+        raise RigError(f"calibrated rig '{output}': pylon {', '.join(bad)} read back differ from the fit "
+                       f"(the rig file's pylon kind may ignore them)")
 
 
 # ============================================================================ CLI
@@ -534,11 +640,13 @@ def print_calibration(cal: Calibration) -> None:
                   f"{nb.frequency_hz:9.3f} {100 * nb.damping_ratio:7.3f} | {na.frequency_hz:8.3f} "
                   f"{100 * na.damping_ratio:7.3f}")
     print()
-    for k in PYLON_KEYS:
-        print(f"pylon.{k:<24} nominal {cal.nominal[k]:10.5g}  fitted {cal.fitted[k]:10.5g} "
-              f"+- {cal.fitted_std[k]:.2g}  (x{cal.fitted[k] / cal.nominal[k]:.4f})")
+    for k in cal.fitted:
+        print(f"{('pylon.' + k) if k in PYLON_KEYS else k:<30} nominal {cal.nominal[k]:10.5g}  fitted "
+              f"{cal.fitted[k]:10.5g} +- {cal.fitted_std[k]:.2g}  (x{cal.fitted[k] / cal.nominal[k]:.4f})")
     vb = "none" if cal.v_crit_before is None else f"{cal.v_crit_before:.2f} m/s"
     va = "none" if cal.v_crit_after is None else f"{cal.v_crit_after:.2f} m/s"
+    if cal.v_crit_interval is not None:
+        va += f", 90 % interval [{cal.v_crit_interval[0]:.2f}, {cal.v_crit_interval[1]:.2f}] (updated from the ground test)"
     print(f"\nV_crit at {cal.v_crit_rpm:.0f} rpm: nominal {vb} -> calibrated {va}")
     if cal.output:
         print(f"calibrated rig: {cal.output}")

@@ -93,7 +93,7 @@ def map_column(task: dict) -> dict:
     from ...predictions.eigen import eigen
     from ...predictions.flexible import build_flexible_model, propeller_parts
     from ...predictions.model import ModelView, build_model, rpm_to_rad_s
-    from ...predictions.modes import pylon_energy_fraction, pylon_shape
+    from ...predictions.modes import pylon_shape, whirl_candidates
     from ...predictions.tracking import track_modes
 
     raw, source = task["raw"], task["source"]
@@ -136,11 +136,10 @@ def map_column(task: dict) -> dict:
     def whirl_pair(iy: int):
         """(backward, forward, clarity) at ys[iy]: the two oscillatory modes of largest pylon share."""
         m, ss, sol = solve_full(float(ys[iy]))
-        share = pylon_energy_fraction(sol, ss.system.M, (m.theta_index, m.psi_index))
         positive = np.flatnonzero(sol.eigenvalues.imag > 1e-9)
         if positive.size < 2:
             return None
-        cand = positive[np.argsort(share[positive])[::-1][:2]]
+        cand = whirl_candidates(sol, ss.system.M, m.theta_index, m.psi_index, getattr(m, "pylon_indices", None))
         ph = {int(j): pylon_shape(sol, int(j), ss.n_dof, m.theta_index, m.psi_index).phase_deg for j in cand}
         b = int(max(cand, key=lambda j: ph[int(j)]))
         f = int(min(cand, key=lambda j: ph[int(j)]))

@@ -1,0 +1,207 @@
+"""Model updating of the beam pylon from a ground test (issue 11; thesis Section 6.3).
+
+A ground test (tunnel off, rotor speed stepped from rest to the test speed, taps) measures the
+frequencies and damping ratios of the two pylon modes at each rotor speed. Of the beam model's
+inputs, those that a drawing cannot give are fitted to them
+(:func:`whirlrig.analysis.calibrate.calibrate_pylon` with :class:`BeamUpdate` as the model):
+
+``clamp_stiffness_Nm_rad``
+    1 / the root clamp's rotational compliance: the effective root stiffness.
+``tip_inertia_scale``
+    the tip bodies' transverse inertias about their centres of mass, x nominal.
+``spin_inertia_kg_m2``
+    the tip bodies' spinning inertia (armature, adapter, magnet support).
+``modal_damping_ratio_1``, ``modal_damping_ratio_2``
+    damping of the first bending pair and of the higher modes.
+
+Why the ground test separates them: with the rotor still the pitch and yaw frequencies
+fix the ratio of the root stiffness to the tip inertia about the clamp; the gyroscopic split
+of the backward and forward whirl against rotor speed grows with (J1 + J_spin) Omega / J_t
+(``tests/predictions/test_beam.py`` checks the closed form), which fixes the transverse inertia and,
+with the propeller's J1 computed, the spinning remainder; the damping ratios come from the
+identified damping. The fitted parameters' covariance is propagated to V_crit by the
+linearisation :func:`v_crit_interval`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Callable, Mapping, Sequence
+
+import numpy as np
+
+from ..base.errors import ModelError
+from .eigen import SecondOrder, StateSpace, eigen, state_matrix
+from .inputs import PylonInputs, build_structure, pylon_inputs, thesis_damping_ratio
+from .modes import pylon_shape, whirl_candidates
+
+__all__ = ["BEAM_PARAMETERS", "ModePoint", "BeamUpdate", "zero_wind_modes", "v_crit_interval", "updated_inputs"]
+
+BEAM_PARAMETERS = ("clamp_stiffness_Nm_rad", "tip_inertia_scale", "spin_inertia_kg_m2",
+                   "modal_damping_ratio_1", "modal_damping_ratio_2")
+ROTOR_STILL_RPM = 1.0
+
+
+@dataclass(frozen=True)
+class ModePoint:
+    """A model pylon mode: ``name`` backward / forward (the larger whirl phase is backward) or unknown."""
+
+    name: str
+    frequency_hz: float
+    damping_ratio: float
+    real_part_1_s: float
+    phase_deg: float
+
+    @property
+    def whirl(self) -> str:
+        return self.name
+
+
+def zero_wind_modes(ss: StateSpace, rotor_still: bool) -> list[ModePoint]:
+    """The two pylon (whirl) modes of a state-space model, lower frequency first."""
+    sol = eigen(ss.A)
+    pos = np.flatnonzero(sol.eigenvalues.imag > 1e-9)
+    if pos.size == 0:
+        return []
+    cand = pos if pos.size == 1 else whirl_candidates(sol, ss.system.M, ss.theta_index, ss.psi_index,
+                                                      ss.pylon_indices)
+    shapes = {int(j): pylon_shape(sol, int(j), ss.n_dof, ss.theta_index, ss.psi_index) for j in cand}
+    cand = sorted(cand, key=lambda j: -shapes[int(j)].phase_deg)
+    out = []
+    for k, j in enumerate(cand):
+        lam = complex(sol.eigenvalues[j])
+        name = "unknown" if rotor_still or len(cand) < 2 else ("backward" if k == 0 else "forward")
+        out.append(ModePoint(name, lam.imag / (2 * math.pi), -lam.real / abs(lam), lam.real,
+                             float(shapes[int(j)].phase_deg)))
+    return sorted(out, key=lambda p: p.frequency_hz)
+
+
+def updated_inputs(inp: PylonInputs, params: Mapping[str, float]) -> PylonInputs:
+    """``inp`` with the beam parameters of :data:`BEAM_PARAMETERS` that ``params`` holds."""
+    tube = inp.tube
+    if "clamp_stiffness_Nm_rad" in params:
+        tube = replace(tube, clamp_compliance_rad_N_m=1.0 / float(params["clamp_stiffness_Nm_rad"]))
+    s_t = float(params.get("tip_inertia_scale", 1.0))
+    spin0 = sum(b.spin_inertia_kg_m2 for b in inp.bodies)
+    spin = float(params.get("spin_inertia_kg_m2", spin0))
+    heaviest = max(range(len(inp.bodies)), key=lambda i: inp.bodies[i].mass_kg)
+    bodies = []
+    for i, b in enumerate(inp.bodies):
+        js = b.spin_inertia_kg_m2 * spin / spin0 if spin0 > 0 else (spin if i == heaviest else 0.0)
+        bodies.append(replace(b, transverse_inertia_kg_m2=b.transverse_inertia_kg_m2 * s_t, spin_inertia_kg_m2=js,
+                              polar_inertia_kg_m2=max(b.polar_inertia_kg_m2, js)))
+    z1, z2 = inp.damping_ratios
+    z1 = params.get("modal_damping_ratio_1", z1)
+    z2 = params.get("modal_damping_ratio_2", z2)
+    return replace(inp, tube=tube, bodies=tuple(bodies), damping_ratios=(z1, z2))
+
+
+class BeamUpdate:
+    """``model_fn(params, rpm) -> modes`` at zero wind for the beam model of a rig (rigid blades).
+
+    The propeller's aerodynamic matrices at zero wind depend on the rotor speed and the hub's position
+    only, not on the fitted parameters: they are computed once per rotor speed. A rotor speed whose
+    zero-wind aerodynamics cannot be evaluated falls back to the structure (noted in ``fallbacks``).
+    """
+
+    def __init__(self, view):
+        from .model import ModelView
+
+        core = view.core
+        if core.structure.kind != "beam":
+            raise ModelError("model updating of the beam needs a rig with pylon.model: beam")
+        self.view, self.core = view, core
+        self._ModelView = ModelView
+        self.inputs: PylonInputs | None = None
+        self._aero: dict = {}
+        self._struct: dict = {}
+        self.fallbacks: list[str] = []
+
+    @classmethod
+    def from_rig(cls, rig) -> "BeamUpdate":
+        from .model import build_model
+
+        self = cls(build_model(rig, flexible=False))
+        self.inputs = pylon_inputs(rig)
+        return self
+
+    def nominal(self) -> dict:
+        """Starting values: the rig's figures (a rigid clamp starts at 100 E I / L)."""
+        inp = self.inputs
+        c = inp.tube.clamp_compliance_rad_N_m
+        z1, z2 = inp.damping_ratios
+        if z1 is None:
+            z1 = thesis_damping_ratio(inp, self.core.propeller_mass_kg, self.core.J2_kg_m2)
+        return {"clamp_stiffness_Nm_rad": 1.0 / c if c > 0 else 100.0 * inp.tube.EI_N_m2 / inp.tube.length_m,
+                "tip_inertia_scale": 1.0,
+                "spin_inertia_kg_m2": max(sum(b.spin_inertia_kg_m2 for b in inp.bodies), 1e-6),
+                "modal_damping_ratio_1": float(z1), "modal_damping_ratio_2": float(z1 if z2 is None else z2)}
+
+    def structure(self, params: Mapping[str, float]):
+        key = tuple(sorted((k, float(v)) for k, v in params.items()))
+        st = self._struct.get(key)
+        if st is None:
+            st = build_structure(updated_inputs(self.inputs, params), self.core.propeller_mass_kg, self.core.J2_kg_m2)
+            if len(self._struct) > 256:
+                self._struct.clear()
+            self._struct[key] = st
+        return st
+
+    def model(self, params: Mapping[str, float]):
+        """The whirl model (rigid blades) with the parameters set."""
+        return self._ModelView(replace(self.core, support=self.structure(params)), self.view.aero_enabled)
+
+    def _aero_at(self, rpm: float, omega: float, n: int):
+        key = round(float(rpm), 1)
+        got = self._aero.get(key)
+        if got is None:
+            try:
+                Ca, Ka, _ = self.core.aero(0.0, omega)
+                if not (np.all(np.isfinite(Ca)) and np.all(np.isfinite(Ka))):
+                    raise ModelError("aerodynamic matrices not finite")
+            except (ModelError, ValueError, ArithmeticError, np.linalg.LinAlgError) as err:
+                self.fallbacks.append(f"{rpm:.0f} rpm: no aerodynamics at zero wind ({err}); structure only")
+                Ca = Ka = np.zeros((n, n))
+            got = self._aero[key] = (Ca, Ka)
+        return got
+
+    def __call__(self, params: Mapping[str, float], rpm: float) -> list[ModePoint]:
+        model = self.model(params)
+        still = rpm < ROTOR_STILL_RPM
+        omega = max(float(rpm), 0.0) * math.pi / 30.0
+        M, C, K = model.core.structural(omega)
+        n = M.shape[0]
+        Ca, Ka = (np.zeros((n, n)), np.zeros((n, n))) if still else self._aero_at(rpm, omega, n)
+        sys = SecondOrder(M, C, K, Ca, Ka)
+        ss = StateSpace(state_matrix(sys), n, model.theta_index, model.psi_index, 0.0, omega, sys,
+                        model.pylon_indices)
+        return zero_wind_modes(ss, still)
+
+
+def v_crit_interval(v_crit_of: Callable[[Mapping[str, float]], float | None], params: Mapping[str, float],
+                    names: Sequence[str], covariance: np.ndarray, level: float = 0.90):
+    """V_crit at ``params`` and its two-sided ``level`` interval, linearised in the fitted parameters.
+
+    g_k = (V(p + h_k e_k) - V(p)) / h_k with h_k the parameter's one-sigma std (the scale over which the
+    covariance speaks), sigma_V^2 = g^T Cov g; the interval is V +- z sigma_V (normal). Returns
+    (v, sigma, (lo, hi)) or (v, None, None) where a perturbed model has no crossing in the grid.
+    """
+    from scipy.stats import norm
+
+    v0 = v_crit_of(params)
+    if v0 is None or covariance is None:
+        return v0, None, None
+    g = np.zeros(len(names))
+    for k, n in enumerate(names):
+        h = math.sqrt(max(float(covariance[k, k]), 0.0))
+        h = max(h, 1e-4 * abs(float(params[n])) + 1e-12)
+        p = dict(params)
+        p[n] = float(params[n]) + h
+        v = v_crit_of(p)
+        if v is None:
+            return v0, None, None
+        g[k] = (v - v0) / h
+    sigma = float(math.sqrt(max(g @ covariance @ g, 0.0)))
+    z = float(norm.ppf(0.5 + level / 2))
+    return v0, sigma, (v0 - z * sigma, v0 + z * sigma)
