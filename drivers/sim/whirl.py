@@ -388,12 +388,13 @@ class WhirlDynamics:
         """A tap: angular impulse on pitch and yaw [N.m.s] (or a velocity step [rad/s] when the
         model gives no mass matrix): y' += M^-1 [e_theta e_psi] [pitch, yaw].
 
-        ``duration_s`` > 0: the impulse is a half-sine pulse of that length (a real tap's contact). Its effect
-        is applied at once, mode by mode, so that the state equals the pulse's from the pulse's end on
-        (exact for the linear system): mode k with eigenvalue lambda_k is weighted by the pulse's Laplace
-        transform U(lambda) = (pi / 2 tau)(pi / tau)(1 + exp(-lambda tau)) / (lambda^2 + (pi / tau)^2)
-        (U(0) = 1). The whirl modes (2-5 Hz) keep over 99.5 % of a 10 ms tap; the blade modes (above 200 Hz)
-        under 5 %. The acquisition window after a tap thus starts on a free decay, not inside the forcing.
+        ``duration_s`` > 0: the impulse is a half-sine pulse of that length tau (a real tap's contact), taken
+        to have happened over the last tau: the state jumps to what the pulse leaves at its end (exact for the
+        linear system; the 10 ms shift of the timing does not matter). Mode k with eigenvalue lambda_k gets
+        G(lambda) = int_0^tau exp(lambda (tau - s)) u(s) ds
+                  = (pi / 2 tau)(pi / tau)(1 + exp(lambda tau)) / (lambda^2 + (pi / tau)^2)   (G(0) = 1)
+        times its share of the ideal impulse. The whirl modes (2-5 Hz) keep over 99.5 % of a 10 ms tap; the
+        blade modes (above 200 Hz) under 5 %; the window after a tap starts on a free decay.
         """
         A, B = self._nodes.get((0, 0)) or self._node(0, 0)
         dx = np.zeros(2 * self.n)
@@ -404,8 +405,8 @@ class WhirlDynamics:
             lam, V = np.linalg.eig(A)
             c = np.linalg.solve(V, dx)
             tau, w = float(duration_s), math.pi / float(duration_s)
-            U = (0.5 * w * w) * (1.0 + np.exp(-lam * tau)) / (lam * lam + w * w)
-            dx = np.real(V @ (U * c))
+            G = (0.5 * w * w) * (1.0 + np.exp(lam * tau)) / (lam * lam + w * w)
+            dx = np.real(V @ (G * c))
         self.x += dx
 
     def eigenvalues(self, v_m_s: float, rpm: float) -> np.ndarray:

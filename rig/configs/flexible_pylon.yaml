@@ -56,7 +56,7 @@ pylon:                             # Table 4.6
   # insertion of the tube into the PETG motor support and its 5 mm wall (Section 5.4.2). The free tube is
   # length_m long; offsets are measured from its end (the motor support's rear face) towards the propeller;
   # the propeller hub sits motor.length_m = 0.090 m beyond it.
-  clamp_compliance_rad_N_m: 0.0    # estimate: a rigid clamp (the ground test fits it)
+  clamp_compliance_rad_N_m: 0.005  # estimate: U-clamps on PVC, 3 % of the tube's own L / E I (the ground test fits it)
   elements: 8                      # 0.06 % on the first frequency (tests/predictions/test_beam.py)
   modal_damping_ratio_1: null      # null: the thesis's C_theta as a ratio (1.55 %)
   modal_damping_ratio_2: null      # null: as the first pair

@@ -17,7 +17,6 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-import yaml
 
 from whirlrig.rig.cli import main
 
@@ -26,64 +25,12 @@ DAMPING_SCALE = 1.5
 GROUND_STEPS = ((0.0, 0.0), (0.0, 1000.0), (0.0, 2000.0), (0.0, 3000.0))
 
 
-def _clean(x):
-    if isinstance(x, dict):
-        return {k: _clean(v) for k, v in x.items() if v is not None and not str(k).startswith("_")}
-    if isinstance(x, list):
-        return [_clean(v) for v in x]
-    return x
-
-
 def ground_test(path, rig, steps=GROUND_STEPS, *, tap=0.004, settle_s=8.0, dwell_s=15.0, seed=7):
     """Record a ground test of the twin like ``whirl run --record`` would (windows, states, rig)."""
-    from whirlrig.drivers.rigset import open_rig_devices
-    from whirlrig.drivers.speed_control import RotorSpeedControl, duty_map_from_motor
-    from whirlrig.base.bus import AcquisitionBus
-    from whirlrig.base.bus import PROCEDURE_TOPICS
-    from whirlrig.rig.recording import Recorder
+    from whirlrig.rig.groundtest import record_ground_test
 
-    devs = open_rig_devices(rig, "sim", seed=seed)
-    bus = AcquisitionBus()
-    bus.describe("tach.rpm", devs.tach.NAMES)
-    bus.describe("tunnel", devs.tunnel.NAMES)
-    bus.describe("pwm.status", devs.pwm.STATUS_NAMES)
-    with Recorder(path, fields=bus.fields) as rec:
-        bus.subscribe(rec, name="recorder")
-        rec.add_attachment("rig.yaml", yaml.safe_dump(_clean(rig.to_dict()), sort_keys=False), "application/yaml")
-        for d in (devs.pwm, devs.tach, devs.accel, devs.tunnel):
-            d.open()
-        clk = devs.clock
-        loop = RotorSpeedControl(devs.pwm, devs.tach, clk,
-                                 feedforward=duty_map_from_motor(devs.twin.motor_constants, 24.0))
-        spinning = False
-
-        def run_for(seconds):
-            for _ in range(int(round(seconds / 0.02))):
-                clk.sleep(0.02)
-                bus.publish_many(devs.poll())
-                if spinning:
-                    loop.update()
-                rec.tick(clk.now_ns())
-
-        run_for(1.0)
-        for i, (_, rpm) in enumerate(steps):
-            if rpm > 0:
-                if not spinning:
-                    loop.start(rpm)
-                    spinning = True
-                else:
-                    loop.set_target(rpm)
-            run_for(settle_s if rpm > 0 else 2.0)
-            rec.write_json(PROCEDURE_TOPICS["state"], clk.now_ns(), {"state": "ACQUIRE", "step": i})
-            devs.twin.tap(tap, tap)
-            t0 = clk.now_ns()
-            run_for(dwell_s)
-            t1 = clk.now_ns()
-            rec.write_json(PROCEDURE_TOPICS["windows"], t1, {"request_id": i + 1, "step_index": i, "v_set_m_s": 0.0,
-                                                              "t0_ns": t0, "t1_ns": t1})
-            rec.write_json(PROCEDURE_TOPICS["state"], t1, {"state": "ASSESS", "step": i})
-    devs.close()
-    return devs.twin
+    return record_ground_test(path, rig, [rpm for _, rpm in steps], tap_N_m_s=tap, settle_s=settle_s,
+                              dwell_s=dwell_s, seed=seed)
 
 
 def twin_rig_file(path: Path, pylon_lines: str | None = None) -> Path:
