@@ -388,25 +388,20 @@ class WhirlDynamics:
         """A tap: angular impulse on pitch and yaw [N.m.s] (or a velocity step [rad/s] when the
         model gives no mass matrix): y' += M^-1 [e_theta e_psi] [pitch, yaw].
 
-        ``duration_s`` > 0: the impulse is a half-sine pulse of that length tau (a real tap's contact), taken
-        to have happened over the last tau: the state jumps to what the pulse leaves at its end (exact for the
-        linear system; the 10 ms shift of the timing does not matter). Mode k with eigenvalue lambda_k gets
-        G(lambda) = int_0^tau exp(lambda (tau - s)) u(s) ds
-                  = (pi / 2 tau)(pi / tau)(1 + exp(lambda tau)) / (lambda^2 + (pi / tau)^2)   (G(0) = 1)
-        times its share of the ideal impulse. The whirl modes (2-5 Hz) keep over 99.5 % of a 10 ms tap; the
-        blade modes (above 200 Hz) under 5 %; the window after a tap starts on a free decay.
+        ``duration_s`` > 0: the impulse is a half-sine contact of that length (a real tap), taken to have
+        happened over the last ``duration_s``: the state jumps to what the contact leaves at its end
+        (``predictions.taps.contact_state``, exact for the linear system; the 10 ms shift of the timing does
+        not matter), so the window after a tap starts on a free decay.
         """
         A, B = self._nodes.get((0, 0)) or self._node(0, 0)
         dx = np.zeros(2 * self.n)
         dx[: self.n] = B[: self.n] @ np.array([pitch, yaw], float)
         if duration_s > 0.0:
+            from ...predictions.taps import contact_state
+
             if self._key is not None:
                 A = self.matrices(self._key[0] * self.V_QUANTUM, self._key[1] * self.RPM_QUANTUM)[0]
-            lam, V = np.linalg.eig(A)
-            c = np.linalg.solve(V, dx)
-            tau, w = float(duration_s), math.pi / float(duration_s)
-            G = (0.5 * w * w) * (1.0 + np.exp(lam * tau)) / (lam * lam + w * w)
-            dx = np.real(V @ (G * c))
+            dx = contact_state(A, dx, duration_s)
         self.x += dx
 
     def eigenvalues(self, v_m_s: float, rpm: float) -> np.ndarray:

@@ -81,3 +81,24 @@ def test_option_on_the_models():
     a, b = qs.state_space(9.0, OMEGA).system, un.state_space(9.0, OMEGA).system
     assert np.allclose(a.M, b.M) and np.allclose(a.K, b.K)
     assert 0.01 < np.abs(b.Ka - a.Ka).max() / np.abs(a.Ka).max() < 0.5
+
+
+def test_predicted_tap_peak_against_the_twin():
+    """The predicted band-passed peak of a tap equals what the twin's accelerations give, and scales with
+    the impulse (what a plan needs to size a tap in force)."""
+    from scipy.signal import butter, sosfilt
+
+    from whirlrig.drivers.sim.whirl import WhirlDynamics
+    from whirlrig.predictions.taps import predicted_tap_peak
+
+    m = build_model(load_rig("flexible_pylon", ["pylon.model=beam"]), flexible=False)
+    r = predicted_tap_peak(m, 7.0, OMEGA, 0.004)
+    r2 = predicted_tap_peak(m, 7.0, OMEGA, 0.008)
+    assert r2.peak_rad_s2 == pytest.approx(2 * r.peak_rad_s2, rel=1e-9)
+    w = WhirlDynamics(m, 0.002, amplitude_limit_rad=None)
+    w.set_operating_point(7.0, 2000.0)
+    w.impulse(0.004, 0.004, 0.01)
+    acc = np.concatenate([w.run_block(np.zeros((50, 2))) for _ in range(40)])
+    y = sosfilt(butter(2, [0.5, 8.0], btype="bandpass", fs=500, output="sos"), acc, axis=0)
+    assert np.abs(y).max() == pytest.approx(r.peak_rad_s2, rel=0.02)
+    assert r.peak_rad_s2 < 10.0                 # the demonstrator plan's limit: the default tap stays below

@@ -33,7 +33,12 @@ def test_one_variant(tmp_path):
     assert abs(r["v_crit_updated_m_s"] - r["v_crit_true_m_s"]) < b.BOUND_V
     assert abs(r["v_crit_nominal_m_s"] - r["v_crit_true_m_s"]) > b.BOUND_V        # the update was needed
     assert r["covered"], r
-    assert r["fitted"]["tip_inertia_scale"] == pytest.approx(0.85, rel=0.15)
+    # the parameters themselves: within 3 sigma of the truth (clamp stiffness and tip inertia are correlated:
+    # the split against rpm separates them only to ~15 %; frequencies and V_crit are what is well determined)
+    f, sd = r["fitted"], r["fitted_std"]
+    assert abs(f["tip_inertia_scale"] - 0.85) < 3 * sd["tip_inertia_scale"]
+    assert abs(f["clamp_stiffness_Nm_rad"] - 1.25 / 0.005) < 3 * sd["clamp_stiffness_Nm_rad"]
+    assert abs(f["modal_damping_ratio_1"] / (1.4 * 0.01553) - 1) < 0.05
 
 
 @pytest.mark.slow
