@@ -35,6 +35,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from ...analysis.compare import pick_mode
+from ...predictions.updating import ModePoint
 from ...base.clock import NS_PER_S
 from ...base.errors import ConfigError, ModelError, RigError
 from ...base.bus import PROCEDURE_TOPICS
@@ -420,22 +421,13 @@ def plan_from_recording(reader: RecordingReader) -> dict | None:
 
 
 @dataclass(frozen=True)
-class PredictedPoint:
+class PredictedPoint(ModePoint):
     """A predicted pylon mode at one operating point (eigenvalue of ``model.state_space(V, Omega)``).
 
     ``name`` is ``backward``/``forward`` (the larger whirl phase Delta is the backward mode, as in
     :func:`whirlrig.predictions.predict.predict`), or ``unknown`` with the rotor still (no whirl).
+    Fields: ``predictions.updating.ModePoint``.
     """
-
-    name: str
-    frequency_hz: float
-    damping_ratio: float
-    real_part_1_s: float
-    phase_deg: float
-
-    @property
-    def whirl(self) -> str:
-        return self.name
 
     def to_json(self) -> dict:
         return {"frequency_hz": self.frequency_hz, "damping_ratio": self.damping_ratio,
