@@ -46,7 +46,7 @@ gamma(r) = twist_table(r) + atan(P / 2 pi r) - atan(P_table / 2 pi r).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -62,7 +62,7 @@ from .sections import BladeSections
 __all__ = [
     "Rotor", "Material", "Hub", "BladeTable", "UniformBeam", "PropellerInertia",
     "rotor_from_rig", "blade_sections", "propeller_inertia", "gauss_stations",
-    "load_blade_table", "resolve_data_file", "hub_inertia", "airfoil_section_factors",
+    "load_blade_table", "hub_inertia", "airfoil_section_factors",
     "aspect_ratio", "finite_blade_correction", "load_performance_table", "packaged_performance",
 ]
 
@@ -412,23 +412,6 @@ def propeller_inertia(rotor: Rotor, n: int = 200) -> PropellerInertia:
 # --------------------------------------------------------------------------------------
 # loaders (the only file I/O of this module)
 # --------------------------------------------------------------------------------------
-def resolve_data_file(value: str, rig_dir: str | Path | None, rig_file: str, key: str) -> Path:
-    """A data file named in a rig: an absolute path, a path relative to the rig file's
-    folder, or a file shipped in ``predictions/data/`` (in that order)."""
-    p = Path(value)
-    if p.is_absolute():
-        if p.is_file():
-            return p
-    else:
-        if rig_dir is not None and (Path(rig_dir) / p).is_file():
-            return Path(rig_dir) / p
-        pkg = resources.files("whirlrig.predictions") / "data" / str(p)
-        if pkg.is_file():
-            return Path(str(pkg))
-    raise ConfigError(rig_file, key, "a data file: a path relative to the rig file, an absolute path or a file "
-                      "in predictions/data/", value)
-
-
 _GEOM_COLUMNS = ("r_m", "chord_m", "thickness_m", "twist_deg")
 
 
@@ -462,71 +445,56 @@ def load_blade_table(path: str | Path) -> BladeTable:
 
 
 def rotor_from_rig(rig) -> Rotor:
-    """Build the :class:`Rotor` of a validated rig (``rig.propeller``), loading its data files.
+    """The :class:`Rotor` of a validated rig: :func:`~whirlrig.predictions.inputs.rotor_source` (the adapter,
+    which resolves the data files against the rig file) then :func:`rotor_from_source`."""
+    from .inputs import rotor_source
+
+    return rotor_from_source(rotor_source(rig))
+
+
+def rotor_from_source(src) -> Rotor:
+    """Build the :class:`Rotor` from its typed source (``inputs.RotorSource``), loading its data files.
 
     Raises
     ------
     ConfigError
-        when a data file is missing or bad, or the geometry table does not cover
-        the blade from ``propeller.hub_radius_m`` to ``propeller.radius_m``.
+        when a data file is bad, or the geometry table does not cover the blade from
+        ``propeller.hub_radius_m`` to ``propeller.radius_m`` (named in the rig file ``src.rig_file``).
     """
-    pr = rig.propeller
-    src = str(getattr(rig, "_source", "<rig>")).split(" (with")[0]
-    rig_dir = getattr(rig, "_dir", None)
-    R = float(pr.radius_m)
-    r0 = float(pr.hub_radius_m)
+    R, r0 = src.radius_m, src.hub_radius_m
     if not R > r0:
-        raise ConfigError(src, "propeller.hub_radius_m", f"a blade root radius below propeller.radius_m ({R})", r0)
+        raise ConfigError(src.rig_file, "propeller.hub_radius_m", f"a blade root radius below propeller.radius_m ({R})", r0)
     notes = []
-    hub = Hub(float(pr.hub_inner_diameter_m or 0.0), r0, float(pr.hub_thickness_m or 0.0),
-              float(pr.hub_density_kg_m3 or 0.0))
-
-    af = pr.airfoil
-    if af.kind == "polar":
-        airfoil = load_polar(resolve_data_file(af.polar_file, rig_dir, src, "propeller.airfoil.polar_file"))
-    else:
-        airfoil = LinearAirfoil(float(af.lift_slope_1_rad), float(af.zero_lift_angle_rad),
-                                float(af.drag_coefficient), float(af.moment_coefficient))
-
-    bl = pr.blade
+    hub = Hub(src.hub_inner_diameter_m, r0, src.hub_thickness_m, src.hub_density_kg_m3)
+    airfoil = load_polar(src.polar_path) if src.polar_path is not None else LinearAirfoil(*src.linear_airfoil)
     material = table = beam = None
     pitch = None
-    if bl.kind == "geometry":
-        m = bl.material
-        shear = m.shear_Pa if m.shear_Pa is not None else (
-            m.young_Pa / (2.0 * (1.0 + m.poisson)) if m.poisson is not None else None)   # eq. 3.68
-        if shear is None:
-            raise ConfigError(src, "propeller.blade.material.shear_Pa",
+    if src.blade_kind == "geometry":
+        material = Material(*src.material)
+        if material.shear_Pa is None:
+            raise ConfigError(src.rig_file, "propeller.blade.material.shear_Pa",
                               "a shear modulus in Pa, or poisson so that G = E / (2 (1 + nu)) (eq. 3.68)", None)
-        material = Material(float(m.young_Pa), float(shear), float(m.density_kg_m3),
-                            None if m.poisson is None else float(m.poisson), str(m.name))
-        path = resolve_data_file(bl.geometry_file, rig_dir, src, "propeller.blade.geometry_file")
-        table = load_blade_table(path)
+        table = load_blade_table(src.geometry_path)
         tol = 5e-4
         if table.r_m[0] > r0 + tol or table.r_m[-1] < R - tol:
-            raise ConfigError(src, "propeller.radius_m / hub_radius_m",
-                              f"a blade within the geometry table {path.name} ({table.r_m[0]:g} to {table.r_m[-1]:g} m)",
-                              f"{r0:g} to {R:g} m")
+            raise ConfigError(src.rig_file, "propeller.radius_m / hub_radius_m",
+                              f"a blade within the geometry table {src.geometry_path.name} ({table.r_m[0]:g} to "
+                              f"{table.r_m[-1]:g} m)", f"{r0:g} to {R:g} m")
         if table.area_m2 is None:
-            notes.append(f"{path.name} has no area_m2 column: section area S = c t (rectangle, eq. 3.53)")
-        pitch = float(bl.pitch_m)
+            notes.append(f"{src.geometry_path.name} has no area_m2 column: section area S = c t (rectangle, eq. 3.53)")
+        pitch = src.pitch_m
         if table.pitch_m is None:
-            notes.append(f"{path.name} gives no '# pitch_m:' header: twist used as tabulated, pitch_m ignored")
+            notes.append(f"{src.geometry_path.name} gives no '# pitch_m:' header: twist used as tabulated, pitch_m ignored")
         twist_mode = "table"
     else:
-        beam = UniformBeam(float(bl.chord_m), float(bl.linear_mass_kg_m), float(bl.section_polar_inertia_kg_m),
-                           float(bl.EI_out_of_plane_N_m2), float(bl.EI_in_plane_N_m2), float(bl.ES_N),
-                           float(bl.GI_torsion_N_m2))
-        twist_mode = str(bl.twist)
-    rotor = Rotor(n_blades=int(pr.blades), radius_m=R, r_root_m=r0, airfoil=airfoil, c3d=None, aspect_ratio=math.nan,
-                  hub=hub, blade_kind=str(bl.kind), twist_mode=twist_mode, material=material, table=table, beam=beam,
+        beam = UniformBeam(*src.beam)
+        twist_mode = src.twist_mode
+    rotor = Rotor(n_blades=src.n_blades, radius_m=R, r_root_m=r0, airfoil=airfoil, c3d=src.c3d, aspect_ratio=math.nan,
+                  hub=hub, blade_kind=src.blade_kind, twist_mode=twist_mode, material=material, table=table, beam=beam,
                   pitch_m=pitch if (table is not None and table.pitch_m is not None) else None,
-                  name=str(getattr(pr, "model", "")), notes=tuple(notes))
-    c3d = pr.finite_blade_correction_C3D
-    # replace() would rebuild the interpolants; set the two derived fields on the frozen instance instead
-    object.__setattr__(rotor, "aspect_ratio", aspect_ratio(rotor))
-    object.__setattr__(rotor, "c3d", None if c3d is None else float(c3d))
-    return rotor
+                  name=src.name, notes=tuple(notes))
+    # the aspect ratio needs the chord distribution: a second, cheap construction (the interpolants are reused)
+    return replace(rotor, aspect_ratio=aspect_ratio(rotor))
 
 
 def load_performance_table(path: str | Path) -> dict[str, np.ndarray]:

@@ -10,11 +10,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 from .pylon import PylonFigures, pylon_figures
 from .structure import Structure, TipBody, Tube, beam_structure, torsion_spring_structure
 
-__all__ = ["PylonInputs", "AeroOptions", "StructureParts", "STRUCTURE_SECTIONS", "pylon_inputs", "aero_options",
+__all__ = ["RotorSource", "rotor_source", "resolve_data_file", "PylonInputs", "AeroOptions", "StructureParts",
+           "STRUCTURE_SECTIONS", "pylon_inputs", "aero_options",
            "build_structure", "structure_parts", "thesis_damping_ratio"]
 
 STRUCTURE_SECTIONS = ("pylon", "motor")       # rig sections the structure depends on (with the propeller inertia)
@@ -117,3 +119,84 @@ def structure_parts(rig, propeller_mass_kg: float, J2_kg_m2: float) -> Structure
     inp = pylon_inputs(rig)
     key = (repr(rig.pylon), repr(rig.motor), float(propeller_mass_kg), float(J2_kg_m2))
     return StructureParts(key, inp, build_structure(inp, propeller_mass_kg, J2_kg_m2))
+
+
+@dataclass(frozen=True)
+class RotorSource:
+    """The propeller section of a rig, typed, with its data files resolved (``geometry.rotor_from_source``).
+
+    rig_file : the rig file (for messages); geometry_path, polar_path : resolved data files (None: not used);
+    linear_airfoil : (lift slope [1/rad], zero-lift angle [rad], Cd, Cm) of a ``linear`` airfoil;
+    material : (E [Pa], G [Pa] or None, density [kg/m3], Poisson or None, name) of ``geometry.Material``
+    (G from eq. 3.68 when only Poisson's ratio is given); beam : the fields of ``geometry.UniformBeam``
+    (a blade given by its section properties).
+    """
+
+    rig_file: str
+    name: str
+    n_blades: int
+    radius_m: float
+    hub_radius_m: float
+    hub_inner_diameter_m: float
+    hub_thickness_m: float
+    hub_density_kg_m3: float
+    c3d: float | None
+    blade_kind: str
+    polar_path: Path | None = None
+    linear_airfoil: tuple | None = None
+    geometry_path: Path | None = None
+    pitch_m: float | None = None
+    material: tuple | None = None
+    beam: tuple | None = None
+    twist_mode: str = "table"
+
+
+def rotor_source(rig) -> RotorSource:
+    """The adapter of the propeller: the one place that reads the rig's source file and folder."""
+    pr = rig.propeller
+    src = str(rig.get("_source", "<rig>")).split(" (with")[0]
+    rig_dir = rig.get("_dir")
+    af, bl = pr.airfoil, pr.blade
+    kw = {}
+    if af.kind == "polar":
+        kw["polar_path"] = resolve_data_file(af.polar_file, rig_dir, src, "propeller.airfoil.polar_file")
+    else:
+        kw["linear_airfoil"] = (float(af.lift_slope_1_rad), float(af.zero_lift_angle_rad), float(af.drag_coefficient),
+                                float(af.moment_coefficient))
+    if bl.kind == "geometry":
+        m = bl.material
+        shear = m.shear_Pa if m.shear_Pa is not None else (
+            m.young_Pa / (2.0 * (1.0 + m.poisson)) if m.poisson is not None else None)   # eq. 3.68
+        kw["material"] = (float(m.young_Pa), None if shear is None else float(shear), float(m.density_kg_m3),
+                          None if m.poisson is None else float(m.poisson), str(m.name))
+        kw["geometry_path"] = resolve_data_file(bl.geometry_file, rig_dir, src, "propeller.blade.geometry_file")
+        kw["pitch_m"] = float(bl.pitch_m)
+    else:
+        kw["beam"] = (float(bl.chord_m), float(bl.linear_mass_kg_m), float(bl.section_polar_inertia_kg_m),
+                      float(bl.EI_out_of_plane_N_m2), float(bl.EI_in_plane_N_m2), float(bl.ES_N), float(bl.GI_torsion_N_m2))
+        kw["twist_mode"] = str(bl.twist)
+    c3d = pr.finite_blade_correction_C3D
+    return RotorSource(src, str(getattr(pr, "model", "")), int(pr.blades), float(pr.radius_m), float(pr.hub_radius_m),
+                       float(pr.hub_inner_diameter_m or 0.0), float(pr.hub_thickness_m or 0.0),
+                       float(pr.hub_density_kg_m3 or 0.0), None if c3d is None else float(c3d), str(bl.kind), **kw)
+
+
+def resolve_data_file(value: str, rig_dir: str | Path | None, rig_file: str, key: str) -> Path:
+    """A data file named in a rig: an absolute path, a path relative to the rig file's
+    folder, or a file shipped in ``predictions/data/`` (in that order)."""
+    from importlib import resources
+
+    from ..base.errors import ConfigError
+
+    p = Path(value)
+    if p.is_absolute():
+        if p.is_file():
+            return p
+    else:
+        if rig_dir is not None and (Path(rig_dir) / p).is_file():
+            return Path(rig_dir) / p
+        pkg = resources.files("whirlrig.predictions") / "data" / str(p)
+        if pkg.is_file():
+            return Path(str(pkg))
+    raise ConfigError(rig_file, key, "a data file: a path relative to the rig file, an absolute path or a file "
+                      "in predictions/data/", value)

@@ -133,31 +133,43 @@ class Polar:
     cd: np.ndarray
     cm: np.ndarray
     source: str = "<arrays>"
-    _log_re: np.ndarray = field(init=False, repr=False, compare=False)
-    _slope: np.ndarray = field(init=False, repr=False, compare=False)
-    _alpha_l0: np.ndarray = field(init=False, repr=False, compare=False)
+    _log_re: np.ndarray | None = field(default=None, repr=False, compare=False)
+    _slope: np.ndarray | None = field(default=None, repr=False, compare=False)
+    _alpha_l0: np.ndarray | None = field(default=None, repr=False, compare=False)
 
     def __post_init__(self):
-        re = np.asarray(self.re, dtype=float)
-        al = np.asarray(self.alpha_rad, dtype=float)
-        tabs = [np.asarray(t, dtype=float) for t in (self.cl, self.cd, self.cm)]
-        if re.ndim != 1 or al.ndim != 1 or len(al) < 2:
-            raise ValueError(f"{self.source}: polar needs a 1-D Reynolds list and at least 2 angles")
-        for name, t in zip(("cl", "cd", "cm"), tabs):
+        """Validate only (the instance is immutable); :meth:`from_tables` normalises and derives."""
+        re, al = self.re, self.alpha_rad
+        arrays = (re, al, self.cl, self.cd, self.cm)
+        if not all(isinstance(a, np.ndarray) for a in arrays) or re.ndim != 1 or al.ndim != 1 or len(al) < 2:
+            raise ValueError(f"{self.source}: polar needs a 1-D Reynolds array and at least 2 angles (numpy arrays)")
+        for name, t in zip(("cl", "cd", "cm"), arrays[2:]):
             if t.shape != (len(re), len(al)):
                 raise ValueError(f"{self.source}: table {name} has shape {t.shape}, expected {(len(re), len(al))}")
         if np.any(np.diff(re) <= 0) or np.any(np.diff(al) <= 0) or np.any(re <= 0):
             raise ValueError(f"{self.source}: Reynolds numbers and angles must be positive/increasing")
-        if len(re) == 1:  # one Reynolds number: duplicate the row so bilinear works (no Re dependence)
+        if len(re) < 2 or self._log_re is None or self._slope is None or self._alpha_l0 is None:
+            raise ValueError(f"{self.source}: build a Polar with Polar.from_tables (it derives the lookup tables)")
+
+    @classmethod
+    def from_tables(cls, re, alpha_rad, cl, cd, cm, source: str = "<arrays>") -> "Polar":
+        """The polar of coefficient tables (n_re, n_alpha): read-only float arrays, a single Reynolds row
+        duplicated (no Re dependence, bilinear still works), the smoothed lift slope and the zero-lift angles."""
+        re = np.asarray(re, dtype=float)
+        al = np.asarray(alpha_rad, dtype=float)
+        tabs = [np.asarray(t, dtype=float) for t in (cl, cd, cm)]
+        if re.ndim == 1 and len(re) == 1 and all(t.ndim == 2 and t.shape[0] == 1 for t in tabs):
             re = np.array([re[0], re[0] * math.e])
             tabs = [np.vstack([t, t]) for t in tabs]
-        for name, v in zip(("re", "alpha_rad", "cl", "cd", "cm"), (re, al, *tabs)):
-            v.setflags(write=False)
-            object.__setattr__(self, name, v)
-        object.__setattr__(self, "_log_re", np.log(re))
+        ok = re.ndim == 1 and al.ndim == 1 and len(al) >= 2 and all(t.shape == (len(re), len(al)) for t in tabs)
+        if not ok:   # let the constructor name the problem
+            return cls(re, al, *tabs, source=source, _log_re=np.zeros(0), _slope=np.zeros(0), _alpha_l0=np.zeros(0))
         slope = np.vstack([_local_slope(al, row, math.radians(SLOPE_WINDOW_DEG)) for row in tabs[0]])
-        object.__setattr__(self, "_slope", slope)
-        object.__setattr__(self, "_alpha_l0", np.array([_zero_lift(al, row, s) for row, s in zip(tabs[0], slope)]))
+        l0 = np.array([_zero_lift(al, row, s) for row, s in zip(tabs[0], slope)])
+        arrays = [re, al, *tabs, np.log(re), slope, l0]
+        for v in arrays:
+            v.setflags(write=False)
+        return cls(*arrays[:5], source=source, _log_re=arrays[5], _slope=arrays[6], _alpha_l0=arrays[7])
 
     # -- lookup -------------------------------------------------------------------------
     def _index(self, alpha_rad, re):
@@ -285,7 +297,7 @@ def polar_from_arrays(re, alpha_deg, cl, cd, cm, source: str = "<arrays>") -> Po
         tabs = [np.vstack([np.interp(grid, r[0], r[k]) for r in rows]) for k in (1, 2, 3)]
     if len(grid) < 2:
         raise ConfigError(source, "alpha_deg", "at least 2 angles of attack per Reynolds number", len(grid))
-    return Polar(res, np.radians(grid), *tabs, source=source)
+    return Polar.from_tables(res, np.radians(grid), *tabs, source=source)
 
 
 _REQUIRED = ("re", "alpha_deg", "cl", "cd", "cm")
