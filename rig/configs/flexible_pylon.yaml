@@ -128,8 +128,9 @@ devices:
     time_frame_every: 100
     timeout_s: 0.5
     bitrate: 500000
-    nodes:                         # positions: distance ahead of the pivot along the pylon axis
-      - {node_id: 1, position_m: 0.110, sensitivity_lsb_per_g: 8192.0, offset_lsb: [0.0, 0.0, 0.0], axis_signs: [1, 1, 1]}
+    nodes:                         # positions: distance ahead of the pivot along the pylon axis; both on the motor
+      # support, which starts at the tube's free end (0.135 m): a sensor on the tube would bend with it (beam model)
+      - {node_id: 1, position_m: 0.140, sensitivity_lsb_per_g: 8192.0, offset_lsb: [0.0, 0.0, 0.0], axis_signs: [1, 1, 1]}
       - {node_id: 2, position_m: 0.220, sensitivity_lsb_per_g: 8192.0, offset_lsb: [0.0, 0.0, 0.0], axis_signs: [1, 1, 1]}
   tunnel:                          # ULiege wind tunnel, test section 1 (Table 5.1)
     url: sim://
