@@ -47,7 +47,8 @@ class ModelView:
 
     @property
     def name(self) -> str:
-        return self.core.name
+        kind = self.structure.kind if hasattr(self.core, "structure") or hasattr(self.core, "support") else None
+        return self.core.name + (", beam pylon" if kind == "beam" else "")
 
     @property
     def n_dof(self) -> int:

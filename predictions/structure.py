@@ -261,7 +261,7 @@ def modal_damping(M: np.ndarray, K: np.ndarray, ratios: tuple) -> np.ndarray:
     return MP @ np.diag(2.0 * z * w) @ MP.T
 
 
-def hub_static_compliance(structure: Structure, point: str = "hub") -> np.ndarray:
+def hub_static_compliance(structure: Structure) -> np.ndarray:
     """Static compliance of the pitch plane at the propeller centre: (u_z, theta) per (F_z, M_y) [SI]."""
     Kinv = np.linalg.inv(structure.K)
     R = structure.P[[2, 4]]
