@@ -157,12 +157,6 @@ def hub_aero_matrices(inflow: SteadyInflow, weights_m: np.ndarray, n_blades: int
     return Cf, Kf, F_stat
 
 
-def centre_projection(length_m: float) -> np.ndarray:
-    """P of eq. 3.86: (u_c, theta_c) = P (theta, psi)."""
-    L = length_m
-    return np.array([[0, 0], [0, -L], [L, 0], [0, 0], [1, 0], [0, 1]], dtype=float)
-
-
 @dataclass(frozen=True)
 class RigidBladeModel:
     """A rigid propeller on a supporting structure. Matrices built once; aerodynamics per operating point.

@@ -28,9 +28,9 @@ propeller hub ahead of it. Decisions:
 * Tube inertia: consistent translational mass plus the sections' rotary inertia
   rho I int w'^2 (Rayleigh beam). With a rigid tube this gives exactly J2p of eq. 4.8
   (m L^2 / 3 + m (R_e^2 + R_i^2) / 4), so the rigid limit is the thesis's pylon.
-  Shear deformation (Timoshenko) is left out: for this tube (r_g / L = 0.024) it
-  changes the first frequency by (E/kG) (r_g / L)^2 ~ 1.6e-3 (tested bound in
-  tests/predictions/test_beam.py), far below the tip-inertia uncertainty.
+  Shear deformation (Timoshenko) is left out: a tip force's shear deflection F L / (k G A)
+  is under 1 % of its bending deflection here, which lowers the first frequency by under
+  0.5 % (tests/predictions/test_beam.py), far below the tip-inertia uncertainty.
 * Tip bodies are rigid, attached at the tube end (s = L): a body of mass m, centre of
   mass e beyond the tube end and transverse inertia J_t about its centre adds
   m [[1, e], [e, e^2]] + J_t [[0, 0], [0, 1]] to (w_L, phi_L) per plane.
@@ -56,7 +56,7 @@ import numpy as np
 import scipy.linalg as sla
 
 __all__ = ["Structure", "TipBody", "Tube", "torsion_spring_structure", "beam_structure", "SKEW",
-           "element_matrices", "hub_static_compliance"]
+           "element_matrices", "modal_damping", "hub_static_compliance"]
 
 SKEW = np.array([[0.0, -1.0], [1.0, 0.0]])
 
