@@ -18,23 +18,33 @@ accelerometers: their ``seq`` is the device sample counter; a tachometer's
 ``seq`` counts pulses and may skip): they are samples lost upstream (on the
 wire or in the driver), reported by the ``accel_stale`` interlock and by the
 benchmark.
+
+Everything the procedure produces goes through the same door: events, state
+changes, analysis windows, assessments, the prediction and the run's outcome
+are :class:`Record` items on the bus, so a recorder subscribed to the bus sees
+the whole run. Sinks that do I/O (the recorder, the live view, the console)
+subscribe behind a :class:`ThreadedSink`: a bounded queue and a worker thread,
+so a slow disk or a blocked terminal never stalls the safety loop; a full queue
+is counted and reported, a failing consumer is kept as ``error`` for the
+runner to act on (a recording failure trips the rig).
 """
 
 from __future__ import annotations
 
 import math
+import queue
+import threading
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Callable, Iterable
+from typing import Any, Callable, Iterable, Mapping
 
 import numpy as np
 
 from .clock import NS_PER_S
 from .samples import Sample, SampleBatch
 
-__all__ = ["AcquisitionBus", "Subscription", "BusStats", "WindowBuffer", "SignalMonitor", "item_count", "PROCEDURE_TOPICS"]
-
-Item = Sample | SampleBatch
+__all__ = ["AcquisitionBus", "Subscription", "BusStats", "WindowBuffer", "SignalMonitor", "item_count", "PROCEDURE_TOPICS",
+           "Record", "ThreadedSink", "RecorderSink"]
 
 
 #: The procedure's own channels.
@@ -47,8 +57,47 @@ PROCEDURE_TOPICS = {
 }
 
 
+@dataclass(frozen=True)
+class Record:
+    """A document on the bus (not a sample): what the procedure tells the recorder and the viewers.
+
+    Attributes
+    ----------
+    kind : "message" | "attachment" | "metadata"
+        A JSON message on the MCAP topic ``topic``; a named file (``topic`` is its name,
+        ``data`` bytes or text); a named map of texts (``topic`` is its name).
+    topic : str
+        ``/procedure/events`` and the other :data:`PROCEDURE_TOPICS`, or the attachment's or
+        metadata's name.
+    t_ns : int
+        Run-clock time [ns].
+    data : JSON-able mapping (message, metadata) or bytes/text (attachment)
+    schema : JSON schema of a message, optional
+    media_type : of an attachment
+    payload : the typed object behind the document (an ``Event``, ``Assessment``,
+        ``PredictionSummary``, ``RunStatus``) for in-process sinks; never serialised.
+    """
+
+    kind: str
+    topic: str
+    t_ns: int
+    data: Any
+    schema: Mapping | None = None
+    media_type: str = "application/json"
+    payload: Any = None
+
+    @property
+    def channel(self) -> str:
+        return self.topic
+
+
+Item = Sample | SampleBatch | Record
+
+
 def item_count(item: Item) -> int:
-    """Number of samples in an item (1 for a Sample)."""
+    """Number of samples in an item (1 for a Sample, 0 for a Record)."""
+    if isinstance(item, Record):
+        return 0
     return len(item) if isinstance(item, SampleBatch) else 1
 
 
@@ -80,6 +129,7 @@ class BusStats:
     published: dict = field(default_factory=dict)      # channel -> samples published
     gaps: dict = field(default_factory=dict)           # channel -> samples missing by the sequence counter
     consumers: dict = field(default_factory=dict)      # name -> {delivered, errors, detached, last_error}
+    records: dict = field(default_factory=dict)        # topic -> records published
 
     @property
     def total_published(self) -> int:
@@ -110,6 +160,7 @@ class AcquisitionBus:
         self._last_seq: dict[str, int] = {}
         self._published: dict[str, int] = {}
         self._gaps: dict[str, int] = {}
+        self._records: dict[str, int] = {}
 
     # -- consumers ---------------------------------------------------------------------
     def subscribe(self, consumer: Callable[[Item], object], *, name: str, channels: Iterable[str] | None = None,
@@ -145,7 +196,7 @@ class AcquisitionBus:
     # -- publishing ----------------------------------------------------------------------
     def _check_seq(self, item: Item) -> None:
         ch = item.channel
-        if not self._contiguous.get(ch, False):
+        if isinstance(item, Record) or not self._contiguous.get(ch, False):
             return
         if isinstance(item, SampleBatch):
             if len(item) == 0:
@@ -166,8 +217,11 @@ class AcquisitionBus:
         """Hand ``item`` to every consumer that wants its channel, in subscription order."""
         n = item_count(item)
         ch = item.channel
-        self._published[ch] = self._published.get(ch, 0) + n
-        self._check_seq(item)
+        if isinstance(item, Record):
+            self._records[ch] = self._records.get(ch, 0) + 1
+        else:
+            self._published[ch] = self._published.get(ch, 0) + n
+            self._check_seq(item)
         for sub in self._subs:
             if sub.detached or not sub.wants(ch):
                 continue
@@ -190,9 +244,14 @@ class AcquisitionBus:
             self.publish(it)
 
     def stats(self) -> BusStats:
-        return BusStats(dict(self._published), dict(self._gaps),
-                        {s.name: {"delivered": s.delivered, "errors": s.errors, "detached": s.detached,
-                                  "last_error": s.last_error} for s in self._subs})
+        consumers = {}
+        for s in self._subs:
+            c = {"delivered": s.delivered, "errors": s.errors, "detached": s.detached, "last_error": s.last_error}
+            stats = getattr(s.consumer, "stats", None)
+            if isinstance(s.consumer, ThreadedSink) and callable(stats):
+                c.update(stats())
+            consumers[s.name] = c
+        return BusStats(dict(self._published), dict(self._gaps), consumers, dict(self._records))
 
     def lost(self, channel_prefix: str = "") -> int:
         """Samples missing by the sequence counters, over channels starting with ``channel_prefix``."""
@@ -215,6 +274,8 @@ class WindowBuffer:
         self._names: dict[str, tuple] = {}
 
     def __call__(self, item: Item) -> None:
+        if isinstance(item, Record):
+            return
         ch = item.channel
         if self.channels is not None and ch not in self.channels:
             return
@@ -366,3 +427,161 @@ class SignalMonitor:
         if rms is not None and not math.isfinite(rms):
             rms = float("inf")
         return rms, peak
+
+
+_STOP = object()
+
+
+class ThreadedSink:
+    """A bus consumer run in its own thread behind a bounded queue.
+
+    ``sink(item)`` never blocks and never raises: the item is queued, or, when
+    the queue is full, counted in ``dropped`` (and ``on_overflow(self)`` is
+    called, from the publishing thread). The worker hands items to ``consumer``
+    in order; the first exception it raises is kept in ``error`` (the consumer
+    is not called again: its items are counted in ``discarded``). The owner
+    checks ``error`` and ``dropped`` (the runner trips the rig on a recording
+    failure and reports both as events); nothing is lost silently.
+
+    Parameters
+    ----------
+    consumer : callable(item)
+    name : str
+        Thread and report name.
+    maxsize : int
+        Queue bound [items]. At 50 ticks/s with ~8 items per tick, 4096 items are ~10 s
+        of a stalled consumer.
+    on_overflow : callable(ThreadedSink), optional
+    close : callable(), optional
+        Called in the worker thread after the last item (the recorder's ``close``).
+    """
+
+    def __init__(self, consumer: Callable[[Any], object], *, name: str, maxsize: int = 4096,
+                 on_overflow: Callable[["ThreadedSink"], object] | None = None,
+                 close: Callable[[], object] | None = None):
+        if maxsize < 1:
+            raise ValueError(f"maxsize must be >= 1, got {maxsize}")
+        self.consumer = consumer
+        self.name = name
+        self.maxsize = int(maxsize)
+        self.on_overflow = on_overflow
+        self._close_fn = close
+        self._q: queue.Queue = queue.Queue(maxsize=self.maxsize)
+        self.delivered = 0
+        self.dropped = 0
+        self.discarded = 0
+        self.high_water = 0
+        self.error: BaseException | None = None
+        self.error_text = ""
+        self.close_error = ""
+        self.closed = False
+        self._thread = threading.Thread(target=self._run, name=f"whirl-sink-{name}", daemon=True)
+        self._thread.start()
+
+    def __call__(self, item: Any) -> None:
+        if self.closed:
+            self.dropped += 1
+            return
+        try:
+            self._q.put_nowait(item)
+        except queue.Full:
+            self.dropped += 1
+            if self.on_overflow is not None:
+                self.on_overflow(self)
+            return
+        n = self._q.qsize()
+        if n > self.high_water:
+            self.high_water = n
+
+    @property
+    def failed(self) -> bool:
+        return self.error is not None
+
+    def _run(self) -> None:
+        while True:
+            item = self._q.get()
+            if item is _STOP:
+                break
+            if self.error is not None:
+                self.discarded += 1
+                continue
+            try:
+                self.consumer(item)
+            except Exception as err:  # noqa: BLE001 - kept for the owner (a recording failure trips the rig)
+                self.error = err
+                self.error_text = f"{type(err).__name__}: {err}"
+                self.discarded += 1
+            else:
+                self.delivered += 1
+        if self._close_fn is not None:
+            try:
+                self._close_fn()
+            except Exception as err:  # noqa: BLE001 - reported; the caller goes on closing the devices
+                self.close_error = f"{type(err).__name__}: {err}"
+
+    def close(self, timeout_s: float = 10.0) -> bool:
+        """Deliver what is queued, then close the consumer; True if the worker finished in time.
+
+        Safe to call twice. On a timeout (a consumer stuck on a dead disk) the worker is left
+        behind (a daemon thread) and ``close_error`` says so: the caller goes on.
+        """
+        if not self.closed:
+            self.closed = True
+            try:
+                self._q.put(_STOP, timeout=timeout_s)
+            except queue.Full:
+                self.close_error = self.close_error or f"queue still full after {timeout_s:g} s"
+                return False
+        self._thread.join(timeout_s)
+        if self._thread.is_alive():
+            self.close_error = self.close_error or f"consumer still busy after {timeout_s:g} s"
+            return False
+        return True
+
+    def stats(self) -> dict:
+        return {"queued": self._q.qsize(), "high_water": self.high_water, "maxsize": self.maxsize,
+                "dropped": self.dropped, "discarded": self.discarded, "sink_error": self.error_text,
+                "close_error": self.close_error}
+
+
+class RecorderSink:
+    """Route bus items to a recorder's public methods (``write_item``, ``write_json``,
+    ``add_attachment``, ``add_metadata``, ``tick``, ``close``; :class:`whirlrig.rig.recording.Recorder`).
+
+    Samples go to ``write_item``; :class:`Record` messages to ``write_json`` (the status topic
+    at most once per ``status_period_s``), attachments and metadata to their methods. After each
+    item the recorder's ``tick`` gets the newest time seen, so its chunk flush (crash safety:
+    at most ``chunk_period_s`` lost) runs here, in the sink's thread, never in the safety loop.
+    """
+
+    def __init__(self, recorder, fields: Callable | None = None, status_period_s: float = 1.0):
+        self.recorder = recorder
+        if fields is not None and hasattr(recorder, "set_fields"):
+            recorder.set_fields(fields)
+        self._status_ns = int(round(status_period_s * NS_PER_S))
+        self._last_status_ns: int | None = None
+        self._latest_ns = 0
+
+    def __call__(self, item: Any) -> None:
+        rec = self.recorder
+        if isinstance(item, Record):
+            t = int(item.t_ns)
+            if item.kind == "attachment":
+                rec.add_attachment(item.topic, item.data, item.media_type, t)
+            elif item.kind == "metadata":
+                rec.add_metadata(item.topic, dict(item.data))
+            else:
+                if item.topic == PROCEDURE_TOPICS["status"]:
+                    if self._last_status_ns is not None and t - self._last_status_ns < self._status_ns:
+                        return
+                    self._last_status_ns = t
+                rec.write_json(item.topic, t, dict(item.data), schema=item.schema)
+        else:
+            rec.write_item(item)
+            t = int(item.t_ns[-1]) if isinstance(item, SampleBatch) and len(item) else int(getattr(item, "t_ns", 0) or 0)
+        if t > self._latest_ns:
+            self._latest_ns = t
+        rec.tick(self._latest_ns)
+
+    def close(self) -> None:
+        self.recorder.close()

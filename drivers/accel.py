@@ -226,10 +226,11 @@ class _NodeState:
 class AccelAssembler:
     """Decode frames, unwrap counters, time-stamp and assemble rows across nodes (pure, no I/O).
 
-    Counters in :attr:`counts`: ``frames_ok``, ``frames_bad`` (wrong length, duplicate
-    counter), ``lost_samples`` (counter gaps, per node), ``unsynced`` (data before the
-    node's first time frame), ``incomplete_rows`` (a node missing at an index),
-    ``foreign_frames`` (other ids on the bus), and one per status bit.
+    Counters in :attr:`counts`: ``frames_ok``, ``frames_bad`` (wrong length, duplicate or
+    backward counter), ``duplicate_frames`` and ``backward_frames`` (a repeated counter, an
+    older counter or sample index: dropped), ``lost_samples`` (counter gaps, per node),
+    ``unsynced`` (data before the node's first time frame), ``incomplete_rows`` (a node
+    missing at an index), ``foreign_frames`` (other ids on the bus), and one per status bit.
     """
 
     def __init__(self, nodes: Sequence[NodeCalibration], sample_rate_hz: float, lag_s: float = 0.2):
@@ -239,7 +240,7 @@ class AccelAssembler:
         self.state = [_NodeState(self.period_us) for _ in self.nodes]
         self.lag = max(int(lag_s * sample_rate_hz), 4)
         self.counts = {k: 0 for k in ("frames_ok", "frames_bad", "lost_samples", "unsynced", "incomplete_rows",
-                                      "foreign_frames")}
+                                      "foreign_frames", "duplicate_frames", "backward_frames")}
         for name in STATUS_BITS.values():
             self.counts[name] = 0
         self._emitted_to = -1
@@ -325,6 +326,12 @@ class AccelAssembler:
 
     def _time_frame(self, st: _NodeState, payload: np.ndarray) -> None:
         t_raw, idx = struct.unpack("<II", payload.tobytes())
+        if st.synced and idx <= st.last_idx:
+            # the sample index went backwards (a stale or replayed time frame): counted, not followed,
+            # so rows already emitted are never re-indexed (and silently dropped)
+            self.counts["backward_frames"] += 1
+            self.counts["frames_bad"] += 1
+            return
         t_us = self._t_unwrap(st, t_raw)
         if st.synced:
             gap = idx - (st.last_idx + 1)
@@ -346,10 +353,16 @@ class AccelAssembler:
             return
         c = data[:, 0].astype(np.int64)
         d = np.diff(np.concatenate([[st.last_counter], c])) % 256
-        while np.any(d == 0):                      # duplicates: drop them
-            keep = d != 0
-            self.counts["frames_bad"] += int(np.sum(~keep))
-            data, c = data[keep], c[keep]
+        while np.any((d == 0) | (d > 128)):
+            # a repeated counter is a duplicate, an older one (more than half the counter's range
+            # back) a frame out of order: both counted as what they are and dropped, never read
+            # as a 255-sample gap
+            dup, back = d == 0, d > 128
+            self.counts["duplicate_frames"] += int(np.sum(dup))
+            self.counts["backward_frames"] += int(np.sum(back))
+            self.counts["frames_bad"] += int(np.sum(dup | back))
+            first = int(np.argmax(dup | back))        # drop the first offender, then look again
+            data, c = np.delete(data, first, axis=0), np.delete(c, first)
             d = np.diff(np.concatenate([[st.last_counter], c])) % 256
         if c.size == 0:
             return

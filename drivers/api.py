@@ -71,6 +71,10 @@ class TachReading:
     state: str                   # "ok" | "lost" | "starting"
     glitches: int = 0            # pulses rejected as too early
     pulses: int = 0
+    # added with issue 9: an upper bound of the rotor speed the tachometer proves (drivers/tach.py,
+    # "Proof of rest"): the estimate while "ok"; after a slowing revolution, 60 / (m x silence);
+    # None when nothing is proven (a silent device, or a signal lost at speed): unknown, never "at rest"
+    rpm_bound: float | None = None
 
 
 @dataclass(frozen=True)
@@ -115,8 +119,11 @@ class SpeedController(Device, Protocol):
 
     def status(self) -> PwmStatus: ...
 
-    def stop(self) -> None:
-        """Immediate duty 0 and disable, bypassing the slew limit (safety path)."""
+    def stop(self) -> bool | None:
+        """Immediate duty 0 and disable, bypassing the slew limit (safety path).
+
+        False while the STOP is unanswered (asynchronous retries: call again); True or None
+        once it was acknowledged."""
         ...
 
 

@@ -5,8 +5,9 @@ One frame is one ASCII line::
     $<seq>,<F1>[,<F2>...]*<CC>\\n
 
 * ``$`` starts a frame; everything before it is line noise (counted, skipped);
-* ``<seq>`` decimal 0-255, chosen by the host for a request and echoed by the
-  device in its reply; a streaming device numbers its own frames;
+* ``<seq>`` decimal 0-4294967295 (32 bit), chosen by the host for a request and
+  echoed by the device in its reply; a streaming device numbers its own frames
+  (0-255);
 * fields are printable ASCII without ``$ * ,`` and without line breaks;
 * ``<CC>`` two upper-case hex digits of CRC-8/SMBUS (poly 0x07, init 0x00, no
   reflection, xorout 0x00) over the bytes between ``$`` and ``*``;
@@ -23,7 +24,8 @@ from dataclasses import dataclass
 
 from ..base.errors import ProtocolError
 
-__all__ = ["crc8", "encode_frame", "Frame", "FrameParser", "MAX_FRAME", "format_number", "Nak", "NAK_CODES"]
+__all__ = ["crc8", "encode_frame", "Frame", "FrameParser", "MAX_FRAME", "SEQ_MODULUS", "format_number", "Nak",
+           "NAK_CODES"]
 
 #: NAK codes a device may answer (docs/protocols.md)
 NAK_CODES = {
@@ -46,6 +48,9 @@ class Nak(ProtocolError):
         super().__init__(device, f"device refused {','.join(request)}: NAK {code}: {why}{extra}")
 
 MAX_FRAME = 160
+#: Sequence numbers are 32 bit: the host starts each session at a random number, so a stale
+#: reply (an earlier session's, or one 2**32 requests old) cannot match a request.
+SEQ_MODULUS = 1 << 32
 
 
 def _table() -> tuple[int, ...]:
@@ -86,8 +91,8 @@ def format_number(x: float, digits: int = 3) -> str:
 
 def encode_frame(seq: int, fields) -> bytes:
     """Encode one frame. ``fields`` are texts (numbers are formatted with :func:`str`)."""
-    if not 0 <= int(seq) <= 255:
-        raise ValueError(f"sequence number must be 0-255, got {seq}")
+    if not 0 <= int(seq) < SEQ_MODULUS:
+        raise ValueError(f"sequence number must be 0-{SEQ_MODULUS - 1}, got {seq}")
     parts = [str(int(seq))]
     for f in fields:
         t = f if isinstance(f, str) else str(f)
@@ -196,7 +201,7 @@ class FrameParser:
             return None
         parts = body.decode("ascii").split(",")
         seq_t = parts[0]
-        if not seq_t.isdigit() or len(seq_t) > 3 or int(seq_t) > 255 or any(not p for p in parts[1:]):
+        if not seq_t.isdigit() or len(seq_t) > 10 or int(seq_t) >= SEQ_MODULUS or any(not p for p in parts[1:]):
             self._reject(line)
             return None
         return Frame(int(seq_t), tuple(parts[1:]))

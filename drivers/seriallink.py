@@ -14,13 +14,14 @@ timestamps never come from here but from the device's own counters.
 
 from __future__ import annotations
 
+import secrets
 from typing import Callable
 
 import serial
 from serial.serialutil import SerialException, Timeout
 
 from ..base.errors import DeviceInitError, DeviceIOError, DeviceTimeout
-from .framing import Frame, FrameParser, Nak, encode_frame
+from .framing import SEQ_MODULUS, Frame, FrameParser, Nak, encode_frame
 
 __all__ = ["SerialLink", "LineClient", "Nak", "BAUD_RATES"]
 
@@ -139,14 +140,20 @@ class LineClient:
 
     ``count(key, n)`` receives the counters (``frames_ok``, ``frames_bad``,
     ``timeouts``, ``retries``, ``stale_replies``).
+
+    Sequence numbers are 32 bit and start at a random number per client (a session
+    nonce): a stale ACK of an earlier session, or of a request 2**32 requests ago,
+    can never match. ``request(fields, seq=s, attempts=1)`` repeats an earlier
+    attempt with its sequence number (the caller's asynchronous retry).
     """
 
-    def __init__(self, device: str, link: SerialLink, retries: int = 3, count: Callable[[str, int], None] | None = None):
+    def __init__(self, device: str, link: SerialLink, retries: int = 3, count: Callable[[str, int], None] | None = None,
+                 seq_start: int | None = None):
         self.device = device
         self.link = link
         self.retries = int(retries)
         self.parser = FrameParser()
-        self._seq = 0
+        self._seq = (secrets.randbelow(SEQ_MODULUS) if seq_start is None else int(seq_start)) % SEQ_MODULUS
         self._count = count or (lambda k, n=1: None)
         self._bad_seen = 0
 
@@ -157,16 +164,23 @@ class LineClient:
             self._bad_seen = self.parser.bad
 
     def next_seq(self) -> int:
-        self._seq = (self._seq + 1) % 256
+        self._seq = (self._seq + 1) % SEQ_MODULUS
         return self._seq
 
-    def request(self, fields: tuple, timeout_s: float | None = None) -> tuple:
+    def request(self, fields: tuple, timeout_s: float | None = None, *, seq: int | None = None,
+                attempts: int | None = None) -> tuple:
+        """Send ``fields`` and return the fields of its ACK (module docstring).
+
+        ``timeout_s`` per attempt (default the link's), ``attempts`` (default ``retries + 1``),
+        ``seq`` an earlier attempt's number to repeat (default a new one).
+        """
         fields = tuple(str(f) for f in fields)
-        seq = self.next_seq()
+        seq = self.next_seq() if seq is None else int(seq) % SEQ_MODULUS
         frame = encode_frame(seq, fields)
         tmo = self.link.timeout_s if timeout_s is None else float(timeout_s)
+        n_attempts = self.retries + 1 if attempts is None else max(int(attempts), 1)
         last = "no reply"
-        for attempt in range(self.retries + 1):
+        for attempt in range(n_attempts):
             if attempt:
                 self._count("retries", 1)
             # whatever is left from earlier exchanges: a late ACK of this very request ends it,
@@ -196,7 +210,7 @@ class LineClient:
             else:
                 self._count("timeouts", 1)
                 last = f"no reply within {tmo * 1e3:.0f} ms"
-        raise DeviceTimeout(self.device, f"{','.join(fields)}: {last} after {self.retries + 1} attempt(s) "
+        raise DeviceTimeout(self.device, f"{','.join(fields)}: {last} after {n_attempts} attempt(s) "
                                          f"on {self.link.port}")
 
     def _feed(self, data: bytes, seq: int, fields: tuple) -> Frame | None:

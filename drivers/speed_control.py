@@ -22,6 +22,11 @@ a gap) longer than ``refill_grace_s`` counts as a loss. The loop does **not** ho
 may race or stall): it ramps the duty down at ``loss_ramp_percent_s`` to 0,
 disables the output and stays in ``tach_lost`` until :meth:`start` is called
 again; ``status().state`` reports it so the procedure's interlock trips.
+
+Each :meth:`RotorSpeedControl.update` also makes one ``speed_loop`` sample
+(:attr:`RotorSpeedControl.NAMES`), handed out by :meth:`RotorSpeedControl.samples`:
+the loop's own record of its target, reading, error and integral, next to the
+controller's ``pwm.command`` samples.
 """
 
 from __future__ import annotations
@@ -32,6 +37,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from ..base.clock import Clock
+from ..base.samples import Sample
 
 __all__ = ["RotorSpeedControl", "SpeedControlStatus", "DutyMap", "duty_map_from_motor"]
 
@@ -114,6 +120,16 @@ class RotorSpeedControl:
         self._t_last: int | None = None
         self._t_start = 0
         self._status = SpeedControlStatus(clock.now_ns(), "idle", 0.0, None, 0.0, None, 0.0)
+        self._samples: list[Sample] = []
+        self._seq = 0
+
+    #: value names of the ``speed_loop`` samples
+    NAMES = ("target_rpm", "rpm", "error_rpm", "integral_percent", "duty_percent")
+
+    def samples(self) -> list[Sample]:
+        """The ``speed_loop`` samples made since the last call (one per :meth:`update`)."""
+        out, self._samples = self._samples, []
+        return out
 
     def _commanded(self) -> float:
         c = getattr(self.pwm, "commanded_percent", None)
@@ -183,4 +199,9 @@ class RotorSpeedControl:
             elif getattr(self.pwm, "enabled", True):
                 self.pwm.enable(False)
         self._status = SpeedControlStatus(now, self.state, self.target, rpm, self._commanded(), err, self.integral)
+        self._seq += 1
+        nan = float("nan")
+        self._samples.append(Sample("speed_loop", now, (self.target, nan if rpm is None else float(rpm),
+                                                        nan if err is None else float(err), self.integral,
+                                                        self._status.duty_percent), self._seq))
         return self._status

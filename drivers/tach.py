@@ -30,6 +30,22 @@ Rotor speed (:class:`TachEstimator`)
    interval of ``min_rpm``) of *device* time: state ``lost`` and ``rpm = None``,
    never a stale rpm. The host also declares ``lost`` if the device itself is
    silent for ``timeout_s`` of host time.
+5. **Implausible pulses.** A pulse stamped after the device's own clock (the last
+   ``T`` frame, plus ``future_slack_s``) cannot have happened: rejected and counted
+   (``implausible``). A pulse that still got in (no device time known yet) and sits
+   far ahead of the real ones is undone by them: once ``magnets_per_rev + 1``
+   consistent pulses arrived *before* the last accepted one, that one was the
+   outlier, and the history restarts from them (``resyncs``): a few revolutions.
+6. **Proof of rest** (``rpm_bound``). While the state is ``ok`` the bound is the
+   estimate. Without pulses, a rotor that turned on average faster than
+   60 / (m dt) rpm over the ``dt`` since the last pulse would have passed a magnet,
+   so ``60 / (m dt)`` bounds it, on the device's clock (which must keep running:
+   a silent device proves nothing). The bound is only believed when the pulses
+   *before* the silence already showed the rotor slower than ``rest_proof_rpm``
+   (or when no pulse came since the stream started): a sensor that goes quiet at
+   speed is a lost signal, not a stopped rotor, and its bound is None (unknown).
+   Physics: with the motor off the rotor decelerates continuously (aerodynamic
+   torque and bearing friction), so its last pulses before standstill are slow.
 """
 
 from __future__ import annotations
@@ -62,10 +78,14 @@ class TachEstimator:
     min_rpm : below this speed the signal counts as lost [rpm]
     max_rpm : pulses closer than one interval at this speed are glitches before an
         expected interval is known [rpm] (the sensor reads up to 9000 rpm, Section 5.6)
+    rest_proof_rpm : the pulses before a silence must show the rotor below this speed for the
+        silence to prove rest (default ``min_rpm``) [rpm]
+    future_slack_s : a pulse later than the device clock plus this is implausible [s]
     """
 
     def __init__(self, magnets_per_rev: int = 3, average_revs: int = 4, tolerance: float = 0.35,
-                 loss_periods: float = 4.0, min_rpm: float = 150.0, max_rpm: float = 9000.0):
+                 loss_periods: float = 4.0, min_rpm: float = 150.0, max_rpm: float = 9000.0,
+                 rest_proof_rpm: float | None = None, future_slack_s: float = 0.25):
         if magnets_per_rev < 1 or average_revs < 1:
             raise ValueError("magnets_per_rev and average_revs must be >= 1")
         if not 0.0 < tolerance < 1.0:
@@ -88,7 +108,13 @@ class TachEstimator:
         self.gaps = 0
         self.losses = 0
         self.pulses = 0
+        self.implausible = 0
         self._t_ref_us: int | None = None
+        self.rest_proof_interval_us = 60e6 / ((rest_proof_rpm or min_rpm) * self.m)
+        self.future_slack_us = float(future_slack_s) * 1e6
+        self._slow_run = 0                            # consecutive accepted intervals slower than rest_proof_rpm
+        self._behind: list[int] = []                 # pulses before the last accepted one
+        self.rpm_bound: float | None = None
 
     def expected_interval_us(self) -> float | None:
         h = self._h
@@ -98,15 +124,22 @@ class TachEstimator:
             return float(h[-1] - h[-2])
         return None
 
-    def feed(self, t_us: int) -> float | None:
-        """One pulse at device time ``t_us`` (unwrapped) -> rpm, or None while there is no estimate."""
+    def feed(self, t_us: int, now_us: int | None = None) -> float | None:
+        """One pulse at device time ``t_us`` (unwrapped) -> rpm, or None while there is no estimate.
+
+        ``now_us``: the device's clock now, if known (a later pulse is implausible).
+        """
         t_us = int(t_us)
         h = self._h
         if self._t_ref_us is None:
             self._t_ref_us = t_us
+        if now_us is not None and t_us > now_us + self.future_slack_us:
+            self.implausible += 1         # after the device's own clock: cannot have happened
+            return None
         if h and t_us <= h[-1]:
             self.glitches += 1            # not after the last pulse: impossible, reject
-            return None
+            return self._behind_pulse(t_us)
+        self._behind.clear()
         if not h:
             h.append(t_us)
             self._accepted(t_us, restart=True)
@@ -145,9 +178,36 @@ class TachEstimator:
         r = min(self.revs, n // self.m)
         self.rpm = 60e6 * r / (h[-1] - h[-1 - self.m * r])
         self.state = "ok"
+        self.rpm_bound = self.rpm
         return self.rpm
 
+    def _behind_pulse(self, t_us: int) -> float | None:
+        """A pulse before the last accepted one: the start of a recovery if the last was the outlier."""
+        b = self._behind
+        if b and t_us <= b[-1]:
+            b.clear()
+        b.append(t_us)
+        if len(b) < self.m + 1:
+            return None
+        d = np.diff(np.asarray(b[-(self.m + 1):], dtype=float))
+        if d.min() >= self.min_interval_us and d.max() <= (1.0 + self.tol) * d.min() / (1.0 - self.tol):
+            self.resyncs += 1
+            self._h.clear()
+            self._h.extend(b[-(self.m + 1):])
+            self._slow_run = int(np.sum(d >= self.rest_proof_interval_us))
+            self.last_pulse_us = self._h[-1]
+            b.clear()
+            r = 1
+            self.rpm = 60e6 * r / (self._h[-1] - self._h[0])
+            self.state = "ok"
+            self.rpm_bound = self.rpm
+            return self.rpm
+        return None
+
     def _accepted(self, t_us: int, restart: bool = False) -> None:
+        if self.last_pulse_us is not None and t_us > self.last_pulse_us:
+            slow = (t_us - self.last_pulse_us) >= self.rest_proof_interval_us
+            self._slow_run = self._slow_run + 1 if slow else 0
         self.pulses += 1
         self.last_pulse_us = t_us
         if restart:
@@ -155,7 +215,7 @@ class TachEstimator:
             self.rpm = None
 
     def check(self, now_us: int) -> str:
-        """Signal-loss check at device time ``now_us``; returns the state."""
+        """Signal-loss check at device time ``now_us``; returns the state (and updates ``rpm_bound``)."""
         now_us = int(now_us)
         if self._t_ref_us is None:
             self._t_ref_us = now_us
@@ -165,14 +225,30 @@ class TachEstimator:
         ref = last if last is not None else self._t_ref_us
         if now_us - ref > limit and self.state != "lost":
             self.force_lost()
+        self._update_bound(now_us)
         return self.state
 
-    def force_lost(self) -> None:
+    def _update_bound(self, now_us: int) -> None:
+        if self.state == "ok":
+            self.rpm_bound = self.rpm
+            return
+        if self.last_pulse_us is None:                  # no pulse since the stream started
+            since = now_us - (self._t_ref_us if self._t_ref_us is not None else now_us)
+        elif self._slow_run >= self.m:
+            since = now_us - self.last_pulse_us          # a revolution of slowing pulses before the silence
+        else:
+            self.rpm_bound = None                        # quiet at speed: a lost signal proves nothing
+            return
+        self.rpm_bound = 60e6 / (self.m * since) if since > 0 else None
+
+    def force_lost(self, device_silent: bool = False) -> None:
         if self.state != "lost":
             self.losses += 1
         self.state = "lost"
         self.rpm = None
         self._h.clear()
+        if device_silent:
+            self.rpm_bound = None                        # no device clock: no proof of anything
 
 
 class TachDriver(DriverBase):
@@ -198,8 +274,8 @@ class TachDriver(DriverBase):
             min_rpm=float(cfg_get(cfg, "min_rpm", 150.0)),
             max_rpm=float(cfg_get(cfg, "max_rpm", 9000.0)))
         self.timeout_s = float(cfg_get(cfg, "timeout_s", 0.5))
-        self._wrap = 0
-        self._last_raw: int | None = None
+        self._ref_us: int | None = None            # the newest trusted device time (T frames, accepted pulses)
+        self._clock_at: tuple[int, int] | None = None   # (device us, host ns) of the newest device clock frame
         self._offset_ns: int | None = None
         self._last_heard_ns: int | None = None
         self._silent = False
@@ -213,11 +289,21 @@ class TachDriver(DriverBase):
 
     # -- logic -------------------------------------------------------------------------------------
     def _unwrap(self, raw: int) -> int:
+        """The 32-bit device time nearest the newest trusted time (wraps every 71.6 min).
+
+        The reference moves only with the device's clock frames and with accepted pulses,
+        so one corrupt stamp cannot shift the unwrapping of the ones after it.
+        """
         raw = int(raw) % U32
-        if self._last_raw is not None and raw < self._last_raw and self._last_raw - raw > U32 // 2:
-            self._wrap += U32
-        self._last_raw = raw
-        return raw + self._wrap
+        ref = self._ref_us
+        if ref is None:
+            return raw
+        base = ref - ref % U32
+        return min((base - U32 + raw, base + raw, base + U32 + raw), key=lambda c: abs(c - ref))
+
+    def _trust(self, t_us: int | None) -> None:
+        if t_us is not None and (self._ref_us is None or t_us > self._ref_us):
+            self._ref_us = int(t_us)
 
     def _to_host_ns(self, t_us: int) -> int:
         return t_us * 1000 + (self._offset_ns or 0)
@@ -236,32 +322,51 @@ class TachDriver(DriverBase):
         if len(raw) or now_raw is not None:
             self._last_heard_ns = host_now
             self._silent = False
-        pulses = [self._unwrap(r) for r in raw]
-        dev_now = self._unwrap(now_raw) if now_raw is not None else (pulses[-1] if pulses else None)
-        if self._offset_ns is None and dev_now is not None:
-            self._offset_ns = host_now - dev_now * 1000
+        if self._ref_us is None:
+            first = now_raw if now_raw is not None else (raw[0] if len(raw) else None)
+            self._ref_us = None if first is None else int(first) % U32
+        dev_clock = self._unwrap(now_raw) if now_raw is not None else None
+        if dev_clock is not None:
+            self._trust(dev_clock)
+            self._clock_at = (dev_clock, host_now)
+        # the device's clock now: its last T frame moved on by the host time since (the two
+        # clocks drift by ppm over those few seconds); pulses after it are implausible
+        dev_est = None
+        if self._clock_at is not None:
+            dev_est = self._clock_at[0] + (host_now - self._clock_at[1]) // 1000
+        if self._offset_ns is None:
+            ref = dev_clock if dev_clock is not None else (self._unwrap(raw[-1]) if len(raw) else None)
+            if ref is not None:
+                self._offset_ns = host_now - ref * 1000
+        pulses = []
         t_out, rpm_out, seq_out = [], [], []
-        for t in pulses:
-            r = est.feed(t)
+        for r_ in raw:
+            t = self._unwrap(r_)
+            pulses.append(t)
+            n0 = est.pulses + est.resyncs
+            r = est.feed(t, dev_est)
+            if est.pulses + est.resyncs != n0:
+                self._trust(est.last_pulse_us)
             if r is not None:
                 t_out.append(self._to_host_ns(t))
                 rpm_out.append(r)
                 seq_out.append(est.pulses)
         self._count("frames_ok", len(pulses))
-        if now_raw is not None:
-            est.check(dev_now)
+        if dev_clock is not None:
+            est.check(dev_clock)
         elif self._last_heard_ns is not None and host_now - self._last_heard_ns > self.timeout_s * 1e9:
             if not self._silent:
                 self._count("timeouts")
                 self._fail(f"no data from the tachometer for {self.timeout_s} s")
                 self._silent = True
-            est.force_lost()
+            est.force_lost(device_silent=True)
         if pulses:
             self._last_rx_ns = self._to_host_ns(pulses[-1])
         self._state = est.state
         last_t = self._to_host_ns(est.last_pulse_us) if est.last_pulse_us is not None else -1
         self._reading = TachReading(t_ns=last_t, rpm=est.rpm if est.state == "ok" else None, state=est.state,
-                                    glitches=est.glitches, pulses=est.pulses)
+                                    glitches=est.glitches, pulses=est.pulses,
+                                    rpm_bound=None if self._silent else est.rpm_bound)
         if not t_out:
             return []
         return [SampleBatch("tach.rpm", np.asarray(t_out, dtype=np.int64), np.asarray(rpm_out)[:, None],
@@ -276,5 +381,6 @@ class TachDriver(DriverBase):
         h = super().health()
         c = dict(h.counters)
         c.update(glitches=self.estimator.glitches, gaps=self.estimator.gaps, losses=self.estimator.losses,
-                 pulses=self.estimator.pulses)
+                 pulses=self.estimator.pulses, implausible=self.estimator.implausible,
+                 resyncs=self.estimator.resyncs)
         return replace(h, counters=c)

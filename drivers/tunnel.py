@@ -22,14 +22,17 @@ from collections import deque
 from typing import Any, Mapping
 
 from ..base.clock import Clock
-from ..base.errors import DeviceTimeout
+from ..base.errors import DeviceTimeout, ProtocolError
 from ..base.samples import Sample
 from .api import TunnelReading
 from .base import DriverBase, cfg_get
 
-__all__ = ["R_AIR_J_KG_K", "air_density", "pitot_speed", "pitot_dp", "TunnelDriver"]
+__all__ = ["R_AIR_J_KG_K", "DP_RANGE_PA", "air_density", "pitot_speed", "pitot_dp", "TunnelDriver"]
 
 R_AIR_J_KG_K = 287.05
+#: A pitot reading outside this range [Pa] is a broken measurement: 5 kPa is a 90 m/s stream,
+#: twice the tunnel's 40 m/s maximum (Table 5.1) squared; -50 Pa is far beyond a sensor offset.
+DP_RANGE_PA = (-50.0, 5000.0)
 
 
 def air_density(pressure_Pa: float, temperature_K: float) -> float:
@@ -78,6 +81,9 @@ class TunnelDriver(DriverBase):
         self._window: deque = deque()
         self._reading = TunnelReading(t_ns=-1, speed_m_s=float("nan"), setpoint_m_s=0.0)
         self._seq = 0
+        # asynchronous retries (set by the runner; serial backend): one GET attempt per poll
+        self.asynchronous = False
+        self.request_budget_s = 0.015
 
     # -- backend hooks ---------------------------------------------------------------------------
     def _send_setpoint(self, v_m_s: float) -> None:
@@ -108,6 +114,10 @@ class TunnelDriver(DriverBase):
     def _poll(self) -> list:
         out = []
         for t_ns, dp in self._read_dp():
+            if not (math.isfinite(dp) and DP_RANGE_PA[0] <= dp <= DP_RANGE_PA[1]):
+                self._count("frames_bad")
+                raise ProtocolError(self.name, f"pitot reading {dp!r} Pa not believable (expected "
+                                               f"{DP_RANGE_PA[0]:g} to {DP_RANGE_PA[1]:g} Pa)")
             v = self.speed_from_dp(dp)
             self._window.append((t_ns, v))
             self._seq += 1

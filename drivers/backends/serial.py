@@ -14,7 +14,7 @@ from ..seriallink import LineClient, SerialLink
 from ..tach import TachDriver
 from ..tunnel import TunnelDriver
 from ..base import cfg_get
-from ...base.errors import DeviceInitError, DeviceIOError, ProtocolError
+from ...base.errors import DeviceInitError, DeviceIOError, DeviceTimeout, ProtocolError
 
 __all__ = ["SerialPwm", "SerialTach", "SerialTunnel", "serial_port_of"]
 
@@ -54,13 +54,14 @@ class _SerialMixin:
         self._count("reconnects")
         parser.reset()
 
-    def _link_request(self, fields: tuple) -> tuple:
+    def _link_request(self, fields: tuple, *, seq: int | None = None, attempts: int | None = None,
+                      timeout_s: float | None = None) -> tuple:
         try:
-            return self.client.request(fields)
+            return self.client.request(fields, timeout_s, seq=seq, attempts=attempts)
         except DeviceIOError:
             # a disconnect: reopen the port once and repeat (same command, new sequence number)
             self._reconnect(self.client.parser)
-        return self.client.request(fields)
+        return self.client.request(fields, timeout_s, attempts=attempts)
 
 
 class SerialPwm(_SerialMixin, PwmDriver):
@@ -76,8 +77,12 @@ class SerialPwm(_SerialMixin, PwmDriver):
     def _disconnect(self) -> None:
         self.link.close()
 
-    def _exchange(self, fields: tuple) -> tuple:
-        return self._link_request(fields)
+    def _exchange(self, fields: tuple, *, seq: int | None = None, attempts: int | None = None,
+                  timeout_s: float | None = None) -> tuple:
+        return self._link_request(fields, seq=seq, attempts=attempts, timeout_s=timeout_s)
+
+    def _next_seq(self) -> int:
+        return self.client.next_seq()
 
 
 class SerialTach(_SerialMixin, TachDriver):
@@ -108,9 +113,15 @@ class SerialTach(_SerialMixin, TachDriver):
         pulses, now = [], None
         for f in self.parser.feed(data):
             if self._last_seq is not None:
-                gap = (f.seq - self._last_seq - 1) % 256
-                if gap:
-                    self._count("lost_frames", gap)
+                d = (f.seq - self._last_seq) % 256
+                if d == 0:
+                    self._count("duplicate_frames")      # the same number again: a repeated frame, skipped
+                    continue
+                if d > 128:
+                    self._count("backward_frames")       # an older number: out of order or stale, skipped
+                    continue
+                if d > 1:
+                    self._count("lost_frames", d - 1)
             self._last_seq = f.seq
             if len(f.fields) != 2 or f.fields[0] not in ("P", "T") or not f.fields[1].isdigit():
                 self._count("frames_bad")
@@ -144,6 +155,7 @@ class SerialTunnel(_SerialMixin, TunnelDriver):
         self._offset_ns: int | None = None
         self._ms_wrap = 0
         self._last_ms: int | None = None
+        self._get_failures = 0
 
     def _open_internal(self) -> None:
         self.link.open()
@@ -162,7 +174,21 @@ class SerialTunnel(_SerialMixin, TunnelDriver):
         if now < self._next_get_ns:
             return []
         self._next_get_ns = now + int(self.sample_period_s * 1e9)
-        fields = self._link_request(("GET",))
+        if self.asynchronous:
+            # one attempt within the tick's budget; an unanswered GET is simply asked again next
+            # period (it is idempotent); DeviceTimeout after retries + 1 unanswered in a row
+            try:
+                fields = self._link_request(("GET",), attempts=1, timeout_s=self.request_budget_s)
+            except DeviceTimeout:
+                self._get_failures += 1
+                self._count("retries")
+                if self._get_failures > self.retries:
+                    self._get_failures = 0
+                    raise
+                return []
+            self._get_failures = 0
+        else:
+            fields = self._link_request(("GET",))
         if len(fields) != 4:
             raise ProtocolError(self.name, f"GET reply has {len(fields)} fields, expected 4: {fields}")
         try:

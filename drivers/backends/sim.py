@@ -8,6 +8,7 @@ URL parameters: none.
 
 from __future__ import annotations
 
+from ...base.errors import DeviceTimeout
 from ..accel import AccelDriver, FrameBlock
 from ..framing import Nak
 from ..pwm import PwmDriver
@@ -27,10 +28,14 @@ class SimPwm(PwmDriver):
     def _connect(self) -> None:
         self._need_twin()
 
-    def _exchange(self, fields: tuple) -> tuple:
+    def _exchange(self, fields: tuple, *, seq=None, attempts=None, timeout_s=None) -> tuple:
         twin = self._need_twin()
+        twin.faults.raise_if("pwm." + fields[0].lower())
         with twin.lock:
             reply = twin.pwm_fw.handle(fields, self.clock.now_ns())
+        if reply is None:                  # the firmware did not hear it (a fault injected on the link)
+            self._count("timeouts")
+            raise DeviceTimeout(self.name, f"{','.join(fields)}: no reply (sim://)")
         self._count("frames_ok")
         return _check_reply(self.name, fields, reply)
 
@@ -40,7 +45,9 @@ class SimTach(TachDriver):
         self._need_twin()
 
     def _read_pulses(self):
-        return self._need_twin().take_pulses()
+        twin = self._need_twin()
+        twin.faults.raise_if("tach.poll")
+        return twin.take_pulses()
 
 
 class SimAccelerometers(AccelDriver):
@@ -55,13 +62,17 @@ class SimAccelerometers(AccelDriver):
         self._frames = self.url.get_bool("frames", False)
 
     def _read_frames(self) -> FrameBlock:
-        return self._need_twin().take_accel_frames()
+        twin = self._need_twin()
+        twin.faults.raise_if("accel.poll")
+        return twin.faults.apply_frames(twin.take_accel_frames())
 
     def _read_rows(self):
         if self._frames:
             return None
         twin = self._need_twin()
+        twin.faults.raise_if("accel.poll")
         idx, raw, status = twin.take_accel()
+        raw, status = twin.faults.apply_rows([n.node_id for n in twin.nodes], raw, status)
         return idx, twin.accel_time_us(idx), raw, status
 
 
@@ -78,4 +89,6 @@ class SimTunnel(TunnelDriver):
         _check_reply(self.name, fields, reply)
 
     def _read_dp(self):
-        return self._need_twin().take_dp()
+        twin = self._need_twin()
+        twin.faults.raise_if("tunnel.poll")
+        return twin.take_dp()

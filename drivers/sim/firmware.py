@@ -5,6 +5,12 @@ A firmware object takes the fields of one request and the device time, and
 returns the reply fields (``("ACK", cmd, ...)`` or ``("NAK", code[, detail])``).
 It never sees bytes; framing, CRC and sequence numbers are the wire's business.
 The contract is written in docs/protocols.md ("Firmware side").
+
+Fault-injection points (set through :class:`whirlrig.drivers.sim.faults.SimFaults`):
+``PwmFirmware.stuck_output_percent`` (a shorted output stage), ``duty_scale`` /
+``duty_offset_percent`` / ``echo_applied`` (a setpoint bug), ``deaf_until_ns``
+(the controller hears nothing: a heartbeat stall), ``nak_state_left`` (a NAK,STATE
+storm, STOP included: a firmware bug the watchdog must cover).
 """
 
 from __future__ import annotations
@@ -48,6 +54,13 @@ class PwmFirmware:
         self.last_rx_ns: int | None = None
         self.motor_current_A = 0.0      # set by the motor model
         self.requests = 0
+        # fault injection (drivers/sim/faults.py)
+        self.stuck_output_percent: float | None = None
+        self.duty_scale = 1.0
+        self.duty_offset_percent = 0.0
+        self.echo_applied = True
+        self.deaf_until_ns = -1
+        self.nak_state_left = 0
 
     # -- physics interface -------------------------------------------------------------------------
     @property
@@ -57,7 +70,14 @@ class PwmFirmware:
 
     @property
     def applied_duty(self) -> float:
+        """Duty at the output stage [%] (what the controller measures and reports in STAT)."""
+        if self.stuck_output_percent is not None:
+            return float(self.stuck_output_percent)
         return self.duty if self.enabled else 0.0
+
+    def hears(self, now_ns: int) -> bool:
+        """False while a link fault keeps every frame from the controller."""
+        return now_ns >= self.deaf_until_ns
 
     def output_voltage(self) -> float:
         """Mean voltage applied to the motor [V] (duty x supply, Section 5.4.3)."""
@@ -85,11 +105,17 @@ class PwmFirmware:
         return f
 
     # -- requests ------------------------------------------------------------------------------------
-    def handle(self, fields: tuple, now_ns: int) -> tuple:
+    def handle(self, fields: tuple, now_ns: int) -> tuple | None:
+        """The reply to one request, or None if the controller never heard it (injected link fault)."""
+        if not self.hears(now_ns):
+            return None
         self.requests += 1
         self.last_rx_ns = now_ns              # any valid frame feeds the watchdog
         if not fields:
             return ("NAK", "SYNTAX")
+        if self.nak_state_left > 0:
+            self.nak_state_left -= 1
+            return ("NAK", "STATE", "injected fault")
         cmd, args = fields[0], fields[1:]
         if cmd == "ID":
             return ("ACK", "ID", self.NAME, self.VERSION) if not args else ("NAK", "SYNTAX")
@@ -112,8 +138,9 @@ class PwmFirmware:
                 return ("NAK", "SYNTAX")
             if not 0.0 <= d <= 100.0:
                 return ("NAK", "RANGE", "duty 0-100")
-            self.duty = round(d, 2)
-            return ("ACK", "DUTY", f"{self.applied_duty:.2f}")
+            self.duty = round(min(max(d * self.duty_scale + self.duty_offset_percent, 0.0), 100.0), 2)
+            echo = self.applied_duty if self.echo_applied else (round(d, 2) if self.enabled else 0.0)
+            return ("ACK", "DUTY", f"{echo:.2f}")
         if cmd == "EN":
             if len(args) != 1 or args[0] not in ("0", "1"):
                 return ("NAK", "SYNTAX")

@@ -12,6 +12,9 @@
    these angles into moments with the model's aerodynamic stiffness
    (``whirl.WhirlDynamics.gust_matrix``).
 4. Pitot: dp = C rho (V + u')^2 / 2 plus white sensor noise (``dp_noise_Pa``).
+
+Fault injection: ``held_m_s`` (set through :class:`whirlrig.drivers.sim.faults.SimFaults`)
+holds the mean speed's target there whatever the setpoint (a tunnel that does not come down).
 """
 
 from __future__ import annotations
@@ -38,6 +41,7 @@ class TunnelPhysics:
         self.C = float(pitot_coefficient)
         self.dp_noise = float(dp_noise_Pa)
         self.setpoint = 0.0
+        self.held_m_s: float | None = None     # fault injection: the tunnel ignores its setpoint
         self.v_mean = 0.0
         self.gust = np.zeros(3)          # u', v', w' normalised (unit variance)
         self._buf = np.zeros((0, 3))
@@ -61,6 +65,8 @@ class TunnelPhysics:
         """Advance n steps of dt (steps 1-3); returns the mean speed (n,), the speed at the
         pitot V + u' (n,) [m/s] and the gust angles (w'/V, v'/V) (n, 2) [rad]."""
         target = min(self.setpoint, self.max_speed) if self.setpoint > 0 else 0.0
+        if self.held_m_s is not None:
+            target = float(self.held_m_s)
         keep = math.exp(-dt / self.tau) ** np.arange(1, n + 1)
         v = target + (self.v_mean - target) * keep
         self.v_mean = float(v[-1])

@@ -36,6 +36,7 @@ from ...base.errors import ConfigError, ModelError, RigError
 from ..accel import DATA_ID_BASE, G0, ST_OVERRANGE, TIME_ID_BASE, FrameBlock, NodeCalibration, nodes_from_cfg
 from ...base.device_schema import SIM_SCHEMA, device_settings, settings
 from ..tunnel import air_density
+from .faults import SimFaults
 from .firmware import PwmFirmware, TunnelFirmware
 from .motor import DcMotor, MotorConstants
 from .tunnel import TunnelPhysics
@@ -194,6 +195,7 @@ class RigTwin:
         self._dp: list[tuple[int, float]] = []
 
         self._listeners: list = []
+        self.faults = SimFaults(self)        # fault-injection points of the safety matrix (drivers/sim/faults.py)
         clock.on_advance(self._on_advance)
 
     # -- configuration helpers -------------------------------------------------------------------

@@ -31,7 +31,7 @@ import tty
 import uuid
 from dataclasses import dataclass
 
-from ..framing import FrameParser, encode_frame
+from ..framing import SEQ_MODULUS, FrameParser, encode_frame
 
 __all__ = ["PtyPort", "Faults", "LineDeviceEmulator", "TachStreamEmulator", "CanAccelEmulator",
            "SerialEmulatorThread", "WireRig"]
@@ -98,6 +98,8 @@ class Faults:
     nak_crc: int = 0               # pretend the request had a checksum error
     silent: bool = False           # device dead: read and ignore everything
     drop_stream: int = 0           # streaming devices: drop the next frames
+    duplicate_stream: int = 0      # streaming devices: send the next frames twice (same number)
+    backward_stream: int = 0       # streaming devices: the next frames carry an old number (out of order)
 
 
 class LineDeviceEmulator:
@@ -148,6 +150,9 @@ class LineDeviceEmulator:
             seq = self._seq_of(self.parser.last_bad)
             if seq is not None:
                 self._send(encode_frame(seq, ("NAK", "CRC")))
+        heard = getattr(self.firmware, "hears", None)
+        if heard is not None and not heard(self.clock.now_ns()):
+            return                                # a link fault: the firmware never sees these frames
         for fr in frames:
             if self.faults.nak_crc:
                 self.faults.nak_crc -= 1
@@ -162,6 +167,8 @@ class LineDeviceEmulator:
             else:
                 with self.lock:
                     out = self.firmware.handle(fr.fields, self.clock.now_ns())
+                if out is None:
+                    continue
                 self.executed += 1
                 reply = encode_frame(fr.seq, out)
                 self._last = (fr.seq, fr.fields, reply)
@@ -175,7 +182,7 @@ class LineDeviceEmulator:
         if not line.startswith(b"$"):
             return None
         head = line[1:].split(b",", 1)[0]
-        return int(head) if head.isdigit() and int(head) <= 255 else None
+        return int(head) if head.isdigit() and len(head) <= 10 and int(head) < SEQ_MODULUS else None
 
 
 class TachStreamEmulator:
@@ -201,7 +208,13 @@ class TachStreamEmulator:
             return
         if self.faults.silent:
             return
+        if self.faults.backward_stream:
+            self.faults.backward_stream -= 1
+            seq = (seq - 3) % 256              # a frame out of order (an old number)
         data = encode_frame(seq, fields)
+        if self.faults.duplicate_stream:
+            self.faults.duplicate_stream -= 1
+            self.port.write(data)              # the same frame twice (a repeated transmission)
         if self.faults.corrupt_replies:
             self.faults.corrupt_replies -= 1
             data = data[:4] + b"#" + data[5:]
@@ -251,7 +264,7 @@ class CanAccelEmulator:
         self.bus.send(self._can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=extended))
 
     def on_advance(self, now_ns: int) -> None:
-        block = self.twin.take_accel_frames()
+        block = self.twin.faults.apply_frames(self.twin.take_accel_frames())
         if self.silent:
             return
         Message = self._can.Message

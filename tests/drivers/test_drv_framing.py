@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from whirlrig.drivers.framing import MAX_FRAME, Frame, FrameParser, crc8, encode_frame, format_number
+from whirlrig.drivers.framing import MAX_FRAME, SEQ_MODULUS, Frame, FrameParser, crc8, encode_frame, format_number
 
 
 def test_crc8_smbus_check_value():
@@ -67,8 +67,13 @@ def test_encoder_rejects_forbidden_fields(fields):
 
 
 def test_encoder_rejects_bad_seq_and_numbers():
+    # issue 9: request numbers are 32 bit (a stale ACK can never match after an 8-bit wrap)
+    assert FrameParser().feed(encode_frame(256, ["HB"]))[0].seq == 256
+    assert FrameParser().feed(encode_frame(SEQ_MODULUS - 1, ["HB"]))[0].seq == SEQ_MODULUS - 1
     with pytest.raises(ValueError):
-        encode_frame(256, ["HB"])
+        encode_frame(SEQ_MODULUS, ["HB"])
+    with pytest.raises(ValueError):
+        encode_frame(-1, ["HB"])
     with pytest.raises(ValueError):
         format_number(float("nan"))
     assert format_number(-0.0001, 2) == "0.00"
@@ -104,5 +109,5 @@ def test_fuzz_parser_never_raises(data):
     p = FrameParser()
     out = p.feed(data)
     for f in out:
-        assert 0 <= f.seq <= 255 and all(f.fields)
+        assert 0 <= f.seq < SEQ_MODULUS and all(f.fields)
     assert p.ok == len(out)
