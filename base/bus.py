@@ -454,11 +454,15 @@ class ThreadedSink:
     on_overflow : callable(ThreadedSink), optional
     close : callable(), optional
         Called in the worker thread after the last item (the recorder's ``close``).
+    block_s : float, optional
+        Wait up to this long for room in a full queue instead of dropping at once: for
+        simulated time, where the loop may wait for its sinks (the run stays lossless and
+        deterministic). None (real time): never wait.
     """
 
     def __init__(self, consumer: Callable[[Any], object], *, name: str, maxsize: int = 4096,
                  on_overflow: Callable[["ThreadedSink"], object] | None = None,
-                 close: Callable[[], object] | None = None):
+                 close: Callable[[], object] | None = None, block_s: float | None = None):
         if maxsize < 1:
             raise ValueError(f"maxsize must be >= 1, got {maxsize}")
         self.consumer = consumer
@@ -466,6 +470,7 @@ class ThreadedSink:
         self.maxsize = int(maxsize)
         self.on_overflow = on_overflow
         self._close_fn = close
+        self.block_s = block_s
         self._q: queue.Queue = queue.Queue(maxsize=self.maxsize)
         self.delivered = 0
         self.dropped = 0
@@ -483,7 +488,10 @@ class ThreadedSink:
             self.dropped += 1
             return
         try:
-            self._q.put_nowait(item)
+            if self.block_s is None:
+                self._q.put_nowait(item)
+            else:
+                self._q.put(item, timeout=self.block_s)
         except queue.Full:
             self.dropped += 1
             if self.on_overflow is not None:

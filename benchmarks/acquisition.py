@@ -156,7 +156,8 @@ def bench_campaign(folder: Path) -> dict:
     from whirlrig.procedures.operator import ScriptedOperator
     from whirlrig.procedures.plan import load_plan
     from whirlrig.procedures.runner import Runner
-    from whirlrig.rig.commands.run import _speed_loop, _with_sim_devices
+    from whirlrig.rig.commands.run import _with_sim_devices
+    from whirlrig.rig.wiring import speed_loop_for
     from whirlrig.base.config import load_rig
 
     rig = _with_sim_devices(load_rig("flexible_pylon"))
@@ -172,7 +173,7 @@ def bench_campaign(folder: Path) -> dict:
             pred_s.append((WALL.now_ns() - t0) / 1e9)
 
     rec = Recorder(folder / "campaign.mcap")
-    runner = Runner(ProcedureMachine(plan), devs, clock=devs.clock, speed_loop=_speed_loop(devs), recorder=rec,
+    runner = Runner(ProcedureMachine(plan), devs, clock=devs.clock, speed_loop=speed_loop_for(devs), recorder=rec,
                     assessor=Assessor(plan, rotation=rig.operating.rotation, air_density_kg_m3=rig.air.density_kg_m3),
                     predictor=predictor,
                     operator=ScriptedOperator(devs.clock, auto_ack_s=3.0))

@@ -113,6 +113,7 @@ class TachEstimator:
         self.rest_proof_interval_us = 60e6 / ((rest_proof_rpm or min_rpm) * self.m)
         self.future_slack_us = float(future_slack_s) * 1e6
         self._slow_run = 0                            # consecutive accepted intervals slower than rest_proof_rpm
+        self._ever_fast = False                       # an interval faster than rest_proof_rpm was ever seen
         self._behind: list[int] = []                 # pulses before the last accepted one
         self.rpm_bound: float | None = None
 
@@ -208,6 +209,7 @@ class TachEstimator:
         if self.last_pulse_us is not None and t_us > self.last_pulse_us:
             slow = (t_us - self.last_pulse_us) >= self.rest_proof_interval_us
             self._slow_run = self._slow_run + 1 if slow else 0
+            self._ever_fast = self._ever_fast or not slow
         self.pulses += 1
         self.last_pulse_us = t_us
         if restart:
@@ -234,8 +236,9 @@ class TachEstimator:
             return
         if self.last_pulse_us is None:                  # no pulse since the stream started
             since = now_us - (self._t_ref_us if self._t_ref_us is not None else now_us)
-        elif self._slow_run >= self.m:
-            since = now_us - self.last_pulse_us          # a revolution of slowing pulses before the silence
+        elif self._slow_run >= self.m or not self._ever_fast:
+            # a revolution of slowing pulses before the silence, or a rotor never seen faster
+            since = now_us - self.last_pulse_us
         else:
             self.rpm_bound = None                        # quiet at speed: a lost signal proves nothing
             return

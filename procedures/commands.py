@@ -15,7 +15,7 @@ from typing import Mapping
 import numpy as np
 
 __all__ = [
-    "Command", "SetRotorSpeed", "MotorOff", "StopHeartbeat", "SetTunnelSpeed", "TunnelToMinimum",
+    "Command", "SetRotorSpeed", "MotorOff", "StopHeartbeat", "SetTunnelSpeed", "TunnelStop",
     "Excite", "Prompt", "ComputePrediction", "RequestAssessment", "Finish",
     "Observations", "ModeEstimate", "Assessment", "PredictedMode", "PredictionSummary",
 ]
@@ -41,15 +41,18 @@ class SetRotorSpeed(Command):
 
 @dataclass(frozen=True)
 class MotorOff(Command):
-    """Open the speed loop and ramp the duty to 0 % over ``ramp_s`` (driver slew limit below it)."""
+    """Open the speed loop and take the duty to 0 %: STOP at once (``ramp_s`` 0), or along a
+    linear ramp of ``ramp_s`` (at most 2 s, ``safety.motor_ramp_down_s``) ended by
+    :class:`StopHeartbeat`."""
 
     reason: str
-    ramp_s: float = 1.0
+    ramp_s: float = 0.0
 
 
 @dataclass(frozen=True)
 class StopHeartbeat(Command):
-    """Stop sending the controller's heartbeat: its watchdog drops the PWM (second line of defence)."""
+    """End of the motor-off ramp: STOP at once, then no frame to the controller, so its
+    heartbeat watchdog drops the PWM too (the second line of defence)."""
 
     reason: str
 
@@ -60,8 +63,11 @@ class SetTunnelSpeed(Command):
 
 
 @dataclass(frozen=True)
-class TunnelToMinimum(Command):
-    """Bring the tunnel to its minimum speed (manual tunnels: tell the operator to)."""
+class TunnelStop(Command):
+    """Tunnel set-point to zero: the tunnel stops (manual tunnels: tell the operator to).
+
+    Zero, not the tunnel's minimum running speed: at 2 m/s the unpowered propeller would go
+    on windmilling, and SAFE needs it at rest."""
 
     reason: str
 
@@ -224,4 +230,16 @@ class Observations:
     prediction_error: str = ""
     assessment: Assessment | None = None       # the newest assessment the runner has computed
     operator: tuple = ()                       # operator words since the last tick
-    interrupted: bool = False                  # Ctrl-C
+    interrupted: bool = False                  # Ctrl-C or another stop signal
+    # added with issue 9 (safety): see procedures/machine.py "SAFE means at rest"
+    rpm_bound: float | None = None             # upper bound of the rotor speed the tachometer proves (None: unknown)
+    pwm_output_off: bool | None = None         # the controller's read-back after the STOP: off / on / not read
+    signals: int = 0                           # stop signals received (SIGINT, SIGTERM, SIGHUP, SIGQUIT)
+    signal_number: int = 0                     # the first of them (0: none, or a Ctrl-C from the keyboard handler)
+    accel_flagged: int = 0                     # samples with fault / FIFO-overflow / unsync status bits since the last tick
+    accel_flags: str = ""                      # which bits
+    accel_activity: Mapping | None = None      # newest window's standard deviation per accelerometer channel
+    accel_activity_ns: int = -1                # end of that window (device time)
+    accel_constant: tuple = ()                 # channels whose value did not change at all over that window
+    recording_error: str = ""                  # the recording failed (disk full, permissions, queue overflow)
+    internal_errors: tuple = ()                # software faults (a thread died, a sink failed) since the last tick

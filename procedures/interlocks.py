@@ -22,6 +22,9 @@ in order before anything else.
 from __future__ import annotations
 
 import math
+import signal
+import statistics
+from collections import deque
 from dataclasses import dataclass
 from typing import Iterable
 
@@ -31,7 +34,8 @@ from .commands import Assessment, Observations, PredictionSummary
 __all__ = [
     "Trip", "InterlockContext", "Interlock", "AccelerationLimit", "Overspeed", "RpmBand", "TachLost",
     "AccelStale", "DeviceFault", "TunnelOverspeed", "DampingLimit", "VcritMargin", "OperatorInterrupt",
-    "default_interlocks", "WHIRL_MODES",
+    "AccelStatus", "FrozenSensor", "RecordingFailure", "InternalFault",
+    "default_interlocks", "WHIRL_MODES", "INTERLOCK_NAMES",
 ]
 
 #: The tracked whirl modes the damping limit applies to.
@@ -39,7 +43,7 @@ WHIRL_MODES = ("backward", "forward")
 
 # states in which the rotor is held at speed (the rpm band and tach loss are armed)
 _AT_SPEED = frozenset({"SET_SPEED", "SETTLE", "EXCITE", "ACQUIRE", "ASSESS", "PAUSED"})
-_TERMINAL = frozenset({"SAFE", "DONE"})
+_TERMINAL = frozenset({"SAFE", "DONE", "UNSAFE_UNCONFIRMED"})
 
 
 @dataclass(frozen=True)
@@ -373,20 +377,160 @@ class VcritMargin(Interlock):
 
 
 class OperatorInterrupt(Interlock):
-    """Ctrl-C (SIGINT) in the runner: the operator wants the rig safe now."""
+    """Ctrl-C or another stop signal (SIGINT, SIGTERM, SIGHUP, SIGQUIT): the rig goes safe now."""
 
     name = "interrupt"
-    description = "Ctrl-C"
+    description = "Ctrl-C or a stop signal"
 
     def condition(self, now_ns, obs, ctx):
-        return "interrupted by the operator (Ctrl-C)" if obs.interrupted else None
+        if not (obs.interrupted or obs.signals):
+            return None
+        if obs.signal_number:
+            try:
+                what = signal.Signals(obs.signal_number).name
+            except ValueError:
+                what = f"signal {obs.signal_number}"
+            return f"stop signal {what} received" + (" (Ctrl-C)" if what == "SIGINT" else "")
+        return "interrupted by the operator (Ctrl-C)"
 
     def cleared(self, now_ns, obs, ctx):
-        return not obs.interrupted
+        return not (obs.interrupted or obs.signals)
+
+
+class AccelStatus(Interlock):
+    """Accelerometer samples flagged by their own status bits (sensor fault, FIFO overflow,
+    not synchronised) in every tick for ``persistence_s``: the sensor says it cannot be believed."""
+
+    name = "accel_status"
+    description = "accelerometer status bits (fault, FIFO overflow, not synchronised)"
+
+    def armed(self, ctx):
+        return ctx.state not in _TERMINAL | {"IDLE"}
+
+    def condition(self, now_ns, obs, ctx):
+        if obs.accel_flagged > 0:
+            return (f"{obs.accel_flagged} accelerometer samples flagged by the sensors ({obs.accel_flags or 'status'}) "
+                    "in the last tick")
+        return None
+
+
+class FrozenSensor(Interlock):
+    """A frozen or dead accelerometer channel while the rotor turns.
+
+    Judged once per window of :class:`~whirlrig.procedures.health.ActivityMonitor`:
+
+    * a channel whose value did not change at all over the window is frozen;
+    * a sensor axis moving less than ``ratio`` times the same axis of another node (both
+      carry the support's rotor vibration) has collapsed (the cross-check between channels);
+    * a channel moving less than ``ratio`` times its own level over the first windows at
+      this rotor speed has collapsed: the rotor's 1P/3P lines scale with rpm^2 and the rpm is
+      held in its band, so at an unchanged rpm the level cannot fall tenfold (the cross-check
+      against the rpm lines; the reference restarts if the rpm moves by more than 5 %).
+    """
+
+    name = "frozen_sensor"
+    description = "frozen or dead accelerometer channel while the rotor turns"
+
+    def __init__(self, ratio: float = 0.1, min_windows: int = 3, history: int = 10):
+        super().__init__(0.0)
+        if not 0 < ratio < 1:
+            raise ValueError(f"ratio must be in (0, 1), got {ratio}")
+        self.ratio = float(ratio)
+        self.min_windows = int(min_windows)
+        self._ref: dict[str, deque] = {}
+        self._ref_rpm: float | None = None
+        self._history = int(history)
+        self._seen_ns = -1
+        self._verdict: str | None = None
+
+    def armed(self, ctx):
+        return ctx.spun_up and ctx.state in _AT_SPEED
+
+    def condition(self, now_ns, obs, ctx):
+        if obs.accel_activity_ns != self._seen_ns:
+            self._seen_ns = obs.accel_activity_ns
+            self._verdict = self._judge(obs)
+        return self._verdict
+
+    def _judge(self, obs) -> str | None:
+        act = dict(obs.accel_activity or {})
+        rpm = obs.rpm
+        if not act or rpm is None:
+            return None                         # no data (accel_stale) or no rpm (tach_lost)
+        at = f"while the rotor turns at {rpm:.0f} rpm"
+        if obs.accel_constant:
+            return f"accelerometer channel(s) {', '.join(obs.accel_constant)} constant over the last window {at}: frozen"
+        low = self._cross_node(act)
+        if low is not None:
+            return low + f" {at}: frozen or dead sensor"
+        if self._ref_rpm is None or abs(rpm - self._ref_rpm) > 0.05 * self._ref_rpm:
+            self._ref.clear()
+            self._ref_rpm = float(rpm)
+        if all(len(self._ref.get(c, ())) >= self.min_windows for c in act):
+            ref = {c: statistics.median(self._ref[c]) for c in act}
+            low = [c for c in act if ref[c] > 0 and act[c] < self.ratio * ref[c]]
+            if low:
+                alive = [c for c in act if c not in low]
+                cross = (f"; {', '.join(alive[:3])}{' ...' if len(alive) > 3 else ''} kept their level" if alive
+                         else "; every channel collapsed together")
+                c = low[0]
+                return (f"accelerometer activity of {c} collapsed to {act[c]:.3g} from {ref[c]:.3g} {at}{cross}: "
+                        "frozen or dead sensor")
+        for c, v in act.items():
+            self._ref.setdefault(c, deque(maxlen=self._history)).append(v)
+        return None
+
+    def _cross_node(self, act: dict) -> str | None:
+        """Same axis on different nodes: ``node<i>_<ax>_m_s2``."""
+        by_axis: dict[str, list] = {}
+        for c, v in act.items():
+            parts = c.split("_")
+            if len(parts) == 4 and parts[0].startswith("node") and parts[2:] == ["m", "s2"]:
+                by_axis.setdefault(parts[1], []).append((c, v))
+        for ax, chans in sorted(by_axis.items()):
+            if len(chans) < 2:
+                continue
+            top = max(v for _, v in chans)
+            for c, v in chans:
+                if top > 0 and v < self.ratio * top:
+                    other = next(o for o, w in chans if w == top)
+                    return f"accelerometer {c} moves {v:.3g} m/s2, less than {self.ratio:g} x {other} ({top:.3g} m/s2)"
+        return None
+
+
+class RecordingFailure(Interlock):
+    """The recording failed (disk full, permissions, its queue overflowed): the run stops,
+    what was recorded stays readable (``whirl recover``)."""
+
+    name = "recording"
+    description = "recording failed"
+
+    def condition(self, now_ns, obs, ctx):
+        return f"recording failed: {obs.recording_error}" if obs.recording_error else None
+
+
+class InternalFault(Interlock):
+    """A software fault outside the loop: a thread died, a sink failed. Cannot be switched off."""
+
+    name = "internal_fault"
+    description = "a thread or sink of the run failed"
+
+    def condition(self, now_ns, obs, ctx):
+        if obs.internal_errors:
+            return "software fault: " + "; ".join(str(e) for e in obs.internal_errors)
+        return None
+
+
+#: Interlocks a plan may switch off explicitly (``interlocks.<name>.enabled: false``, recorded in the
+#: run); the operator's stop and the software-fault interlock cannot be switched off.
+INTERLOCK_NAMES = ("acceleration", "overspeed", "rpm_band", "tach_lost", "accel_stale", "device_fault",
+                   "tunnel_overspeed", "damping", "margin_predicted_v_crit", "margin_extrapolated_v_crit",
+                   "accel_status", "frozen_sensor", "recording")
 
 
 def default_interlocks(plan) -> list[Interlock]:
-    """The interlocks every run installs, with the plan's limits (order = priority in a tick)."""
+    """The interlocks every run installs, with the plan's limits (order = priority in a tick),
+    less those the plan switched off (``plan.disabled_interlocks``)."""
     lim = plan.limits
     locks: list[Interlock] = [
         OperatorInterrupt(),
@@ -403,4 +547,7 @@ def default_interlocks(plan) -> list[Interlock]:
         locks.append(VcritMargin("predicted", lim.margin_predicted_v_crit_m_s, lim.tunnel_persistence_s))
     if lim.margin_extrapolated_v_crit_m_s is not None:
         locks.append(VcritMargin("extrapolated", lim.margin_extrapolated_v_crit_m_s, lim.tunnel_persistence_s))
-    return locks
+    locks += [AccelStatus(getattr(lim, "accel_status_persistence_s", 0.1)),
+              FrozenSensor(getattr(lim, "frozen_ratio", 0.1)), RecordingFailure(), InternalFault()]
+    off = set(getattr(plan, "disabled_interlocks", ()))
+    return [lk for lk in locks if lk.name not in off]

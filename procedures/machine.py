@@ -13,7 +13,31 @@ The campaign::
                                       ^____________________ go (next step) ______________|
                                                                   hold: ASSESS -> EXCITE (same step)
     PAUSE / RESUME from the at-speed states (the rig holds its condition), SKIP to the next step,
-    ABORT from any state, and SAFE (terminal) on any interlock trip.
+    ABORT from any state, and STOPPING on any interlock trip, abort or stop signal:
+
+    STOPPING -> SAFE                  the rig confirmed at rest (terminal)
+             -> UNSAFE_UNCONFIRMED    not confirmed within safety.rest_timeout_s (terminal)
+
+SAFE means at rest
+------------------
+STOPPING commands the motor off first (:class:`~whirlrig.procedures.commands.MotorOff`:
+STOP at once, or a ramp of ``safety.motor_ramp_down_s`` <= 2 s ended by
+:class:`~whirlrig.procedures.commands.StopHeartbeat`, after which the runner stops
+talking to the controller so its watchdog drops the PWM too), then the tunnel to
+zero. It then waits for the rig to come to rest, and only then is the state SAFE:
+
+* the rotor below ``safety.stopped_rpm``, *proven by the tachometer*: its estimate,
+  or its bound from a silence after a slowing revolution
+  (:attr:`Observations.rpm_bound`); a missing reading is unknown, never at rest;
+* the tunnel below ``safety.rest_tunnel_m_s``, read by the pitot (a stale or
+  missing reading is unknown);
+* the controller not reporting its output on (when it can be read back).
+
+If that is not confirmed within ``safety.rest_timeout_s`` (a stuck output stage, a
+propeller windmilling in a tunnel that stays up, a lost tachometer), or the operator
+stops the wait (a third stop signal), the state is UNSAFE_UNCONFIRMED, with exit
+code 5 and the reason, and nothing claims the rig is safe. DONE (the end of the
+campaign) needs the same confirmation. A second stop signal skips the ramp.
 
 Each tick does, in this order:
 
@@ -36,13 +60,13 @@ from ..base.clock import NS_PER_S
 from ..base.errors import RigError
 from .commands import (Assessment, Command, ComputePrediction, Excite, Finish, MotorOff, Observations,
                        PredictionSummary, Prompt, RequestAssessment, SetRotorSpeed, SetTunnelSpeed,
-                       StopHeartbeat, TunnelToMinimum)
-from .events import Event, EventKind, EventLog, ExitCode
+                       StopHeartbeat, TunnelStop)
+from .events import Event, EventKind, EventLevel, EventLog, ExitCode, signal_exit_code
 from .interlocks import Interlock, InterlockContext, Trip, default_interlocks
 from .plan import Plan, Step
 
 __all__ = ["State", "TRANSITIONS", "RESUME_TARGET", "SKIPPABLE", "OPERATOR_WORDS", "Decision",
-           "IllegalTransition", "check_transition", "ProcedureMachine"]
+           "IllegalTransition", "check_transition", "ProcedureMachine", "rest_state"]
 
 
 class State(str, enum.Enum):
@@ -57,7 +81,9 @@ class State(str, enum.Enum):
     PAUSED = "PAUSED"
     SPIN_DOWN = "SPIN_DOWN"
     DONE = "DONE"
+    STOPPING = "STOPPING"
     SAFE = "SAFE"
+    UNSAFE_UNCONFIRMED = "UNSAFE_UNCONFIRMED"
 
     def __str__(self) -> str:
         return self.value
@@ -65,20 +91,23 @@ class State(str, enum.Enum):
 
 S = State
 
-#: The legal transitions, as data. SAFE is reachable from every non-terminal state (trip or abort).
+#: The legal transitions, as data. STOPPING is reachable from every state but the terminal ones
+#: (trip, abort, stop signal); it ends SAFE (confirmed at rest) or UNSAFE_UNCONFIRMED.
 TRANSITIONS: Mapping[State, frozenset] = {
-    S.IDLE: frozenset({S.PREFLIGHT, S.SAFE}),
-    S.PREFLIGHT: frozenset({S.SPIN_UP, S.SAFE}),
-    S.SPIN_UP: frozenset({S.SET_SPEED, S.PAUSED, S.SAFE}),
-    S.SET_SPEED: frozenset({S.SETTLE, S.SET_SPEED, S.PAUSED, S.SPIN_DOWN, S.SAFE}),   # SET_SPEED->SET_SPEED: skip
-    S.SETTLE: frozenset({S.EXCITE, S.SET_SPEED, S.PAUSED, S.SPIN_DOWN, S.SAFE}),
-    S.EXCITE: frozenset({S.ACQUIRE, S.SET_SPEED, S.PAUSED, S.SPIN_DOWN, S.SAFE}),
-    S.ACQUIRE: frozenset({S.ASSESS, S.SET_SPEED, S.PAUSED, S.SPIN_DOWN, S.SAFE}),
-    S.ASSESS: frozenset({S.SET_SPEED, S.EXCITE, S.SPIN_DOWN, S.PAUSED, S.SAFE}),
-    S.PAUSED: frozenset({S.SPIN_UP, S.SET_SPEED, S.SETTLE, S.ASSESS, S.SPIN_DOWN, S.SAFE}),
-    S.SPIN_DOWN: frozenset({S.DONE, S.SAFE}),
+    S.IDLE: frozenset({S.PREFLIGHT, S.STOPPING}),
+    S.PREFLIGHT: frozenset({S.SPIN_UP, S.STOPPING}),
+    S.SPIN_UP: frozenset({S.SET_SPEED, S.PAUSED, S.STOPPING}),
+    S.SET_SPEED: frozenset({S.SETTLE, S.SET_SPEED, S.PAUSED, S.SPIN_DOWN, S.STOPPING}),   # SET_SPEED->SET_SPEED: skip
+    S.SETTLE: frozenset({S.EXCITE, S.SET_SPEED, S.PAUSED, S.SPIN_DOWN, S.STOPPING}),
+    S.EXCITE: frozenset({S.ACQUIRE, S.SET_SPEED, S.PAUSED, S.SPIN_DOWN, S.STOPPING}),
+    S.ACQUIRE: frozenset({S.ASSESS, S.SET_SPEED, S.PAUSED, S.SPIN_DOWN, S.STOPPING}),
+    S.ASSESS: frozenset({S.SET_SPEED, S.EXCITE, S.SPIN_DOWN, S.PAUSED, S.STOPPING}),
+    S.PAUSED: frozenset({S.SPIN_UP, S.SET_SPEED, S.SETTLE, S.ASSESS, S.SPIN_DOWN, S.STOPPING}),
+    S.SPIN_DOWN: frozenset({S.DONE, S.STOPPING}),
+    S.STOPPING: frozenset({S.SAFE, S.UNSAFE_UNCONFIRMED}),
     S.DONE: frozenset(),
     S.SAFE: frozenset(),
+    S.UNSAFE_UNCONFIRMED: frozenset(),
 }
 
 #: Where RESUME goes, by the state PAUSE interrupted. A step interrupted while settling, exciting or
@@ -100,7 +129,7 @@ OPERATOR_WORDS = ("pause", "resume", "skip", "abort", "ack")
 _ALIASES = {"p": "pause", "r": "resume", "s": "skip", "a": "abort", "ok": "ack", "tap": "ack",
             "tapped": "ack", "y": "ack", "yes": "ack", "continue": "resume", "stop": "abort", "q": "abort"}
 
-_TERMINAL = frozenset({S.DONE, S.SAFE})
+_TERMINAL = frozenset({S.DONE, S.SAFE, S.UNSAFE_UNCONFIRMED})
 
 
 class IllegalTransition(RigError):
@@ -118,6 +147,24 @@ def check_transition(source: State | str, target: State | str) -> None:
     source, target = State(source), State(target)
     if target not in TRANSITIONS[source]:
         raise IllegalTransition(source, target)
+
+
+def rest_state(plan: Plan, o: Observations) -> tuple[bool, str]:
+    """(at rest, why) from one tick's observations (module docstring, "SAFE means at rest")."""
+    speed = o.rpm if o.rpm is not None else o.rpm_bound
+    if speed is None:
+        return False, "rotor speed unknown (the tachometer proves nothing: no reading, or its signal was lost)"
+    if not speed < plan.stopped_rpm:
+        return False, f"rotor at {speed:.0f} rpm (at rest below {plan.stopped_rpm:g} rpm)"
+    v = o.tunnel_speed_m_s
+    if v is None or not math.isfinite(v):
+        return False, "tunnel speed unknown (no fresh pitot reading)"
+    if not v < plan.rest_tunnel_m_s:
+        return False, f"tunnel at {v:.2f} m/s (at rest below {plan.rest_tunnel_m_s:g} m/s)"
+    if o.pwm_output_off is False:
+        return False, "the speed controller reports its output still on"
+    how = f"below {speed:.0f} rpm" if o.rpm is None else f"at {speed:.0f} rpm"
+    return True, f"rotor {how} (tachometer), tunnel at {v:.2f} m/s (pitot)"
 
 
 class Decision(str, enum.Enum):
@@ -174,7 +221,10 @@ class ProcedureMachine:
         self.outcome = ""
         self.reason = ""
         self.trip: Trip | None = None
-        self.safe_since_ns: int | None = None
+        self.safe_since_ns: int | None = None         # STOPPING entered (trip, abort, signal, end of campaign)
+        self.rest_ns: int | None = None               # the rig confirmed at rest
+        self.rest_reason = ""                         # what was confirmed, or why it could not be
+        self.failed_identifications = 0               # in a row
         self._now = 0
         self._obs = Observations()
         self._entered_ns = 0
@@ -235,10 +285,12 @@ class ProcedureMachine:
             for t in trips:
                 self._event(EventKind.INTERLOCK, f"interlock '{t.interlock}' tripped: {t.reason}",
                             {"interlock": t.interlock, "tripped": True, "reason": t.reason,
-                             "since_ns": t.since_ns})
+                             "since_ns": t.since_ns}, level=EventLevel.ERROR)
             if trips:
                 first = trips[0]
-                code = ExitCode.INTERRUPTED if first.interlock == "interrupt" else ExitCode.TRIPPED
+                code = ExitCode.TRIPPED
+                if first.interlock == "interrupt":
+                    code = signal_exit_code(obs.signal_number) if obs.signal_number else ExitCode.INTERRUPTED
                 self._go_safe(f"interlock '{first.interlock}': {first.reason}", code, first)
         # 3. operator
         for word in obs.operator:
@@ -258,8 +310,10 @@ class ProcedureMachine:
         return self._out
 
     # ------------------------------------------------------------------ helpers
-    def _event(self, kind: EventKind, message: str, data: dict | None = None) -> Event:
-        return self.events.append(Event(self._now, kind, self.state.value, self.step_index, message, data or {}))
+    def _event(self, kind: EventKind, message: str, data: dict | None = None,
+               level: EventLevel = EventLevel.INFO) -> Event:
+        return self.events.append(Event(self._now, kind, self.state.value, self.step_index, message, data or {},
+                                        level))
 
     def _emit(self, cmd: Command) -> None:
         self._out.append(cmd)
@@ -272,8 +326,10 @@ class ProcedureMachine:
         source = self.state
         self.state = target
         self._entered_ns = self._now
+        level = {S.STOPPING: EventLevel.ERROR if self._exit_on_safe != ExitCode.DONE else EventLevel.INFO,
+                 S.UNSAFE_UNCONFIRMED: EventLevel.FATAL, S.SAFE: EventLevel.WARNING}.get(target, EventLevel.INFO)
         self._event(EventKind.TRANSITION, f"{source.value} -> {target.value}: {reason}",
-                    {"from": source.value, "to": target.value, "reason": reason})
+                    {"from": source.value, "to": target.value, "reason": reason}, level=level)
         try:
             getattr(self, f"_enter_{target.value.lower()}")()
         finally:
@@ -290,23 +346,25 @@ class ProcedureMachine:
         v, st = self._obs.tunnel_speed_m_s, self.step
         return v is not None and st is not None and abs(v - st.v_m_s) <= self.plan.tunnel_tolerance_m_s
 
-    def _at_rest(self) -> bool:
-        rpm = self._obs.rpm
-        return (rpm is None or rpm < self.plan.stopped_rpm) and self._obs.duty_percent <= 0.5
+    def rest_state(self) -> tuple[bool, str]:
+        """(at rest, why): the confirmation SAFE and DONE need (module docstring)."""
+        return rest_state(self.plan, self._obs)
 
-    def _go_safe(self, reason: str, exit_code: ExitCode, trip: Trip | None = None) -> None:
-        if self.state in _TERMINAL:
+    def _go_safe(self, reason: str, exit_code: int, trip: Trip | None = None) -> None:
+        """Stop the rig (STOPPING); it ends SAFE once confirmed at rest, else UNSAFE_UNCONFIRMED."""
+        if self.state in _TERMINAL or self.state is S.STOPPING:
             return
         self.trip = trip
         self.reason = reason
         self._exit_on_safe = exit_code
-        self._go(S.SAFE, reason)
+        self._go(S.STOPPING, reason)
 
     def _fail(self, name: str, reason: str) -> None:
         """A procedural failure (timeout, preflight) trips like an interlock named ``name``."""
         trip = Trip(name, reason, self._now, self._now)
         self._event(EventKind.INTERLOCK, f"'{name}' tripped: {reason}",
-                    {"interlock": name, "tripped": True, "reason": reason, "since_ns": self._now})
+                    {"interlock": name, "tripped": True, "reason": reason, "since_ns": self._now},
+                    level=EventLevel.ERROR)
         self._go_safe(f"{name}: {reason}", ExitCode.TRIPPED, trip)
 
     def _next_step_or_spin_down(self, reason: str) -> None:
@@ -332,6 +390,8 @@ class ProcedureMachine:
             return reject("unknown command; use one of " + ", ".join(OPERATOR_WORDS))
         if self.state in _TERMINAL:
             return reject(f"the run is over ({self.state.value})")
+        if self.state is S.STOPPING:
+            return reject("the rig is stopping (waiting for it to come to rest)")
         if word == "abort":
             accept("abort: rig to SAFE")
             return self._go_safe("operator abort", ExitCode.ABORTED)
@@ -373,6 +433,10 @@ class ProcedureMachine:
     # PREFLIGHT
     def _enter_preflight(self) -> None:
         lo = min(s.v_m_s for s in self.plan.steps)
+        for name in getattr(self.plan, "disabled_interlocks", ()):
+            self._event(EventKind.INTERLOCK, f"interlock '{name}' switched off by the plan "
+                                             f"(interlocks.{name}.enabled: false)",
+                        {"interlock": name, "enabled": False}, level=EventLevel.WARNING)
         self._emit(ComputePrediction(v_m_s=(max(0.5, lo - 1.0), self.plan.max_speed_m_s + 1.0),
                                      rpm=self.plan.rotor_speed_rpm))
 
@@ -386,8 +450,11 @@ class ProcedureMachine:
             p.append("recording not open")
         if self.prediction is None:
             p.append("prediction not computed" + (f" ({o.prediction_error})" if o.prediction_error else ""))
-        if o.rpm is not None and o.rpm >= self.plan.stopped_rpm:
-            p.append(f"rotor already turning at {o.rpm:.0f} rpm")
+        speed = o.rpm if o.rpm is not None else o.rpm_bound
+        if speed is None:
+            p.append("rotor not proven at rest (the tachometer proves nothing yet)")
+        elif speed >= self.plan.stopped_rpm:
+            p.append(f"rotor already turning at {speed:.0f} rpm")
         if o.duty_percent > 0.5:
             p.append(f"PWM duty {o.duty_percent:.1f} %, expected 0 before spin-up")
         if not o.heartbeat_ok:
@@ -565,9 +632,20 @@ class ProcedureMachine:
             else:
                 return
         self._pending_request = None
-        decision, why = self._decide(self, a)
-        decision = Decision(decision)
-        self._event(EventKind.DECISION, f"{decision.value}: {why}", {"decision": decision.value, "reason": why})
+        failed = bool(a.error) or a.mode("backward") is None
+        self.failed_identifications = self.failed_identifications + 1 if failed else 0
+        n, limit = self.failed_identifications, self.plan.identification_failures_max
+        if n >= limit:
+            why = (f"identification failed at {n} consecutive assessments (last: "
+                   f"{a.error or 'backward mode not identified'}); not stepping up on predictions alone")
+            if self.plan.on_identification_failure == "trip":
+                return self._fail("identification", why)
+            decision = Decision.HOLD
+        else:
+            decision, why = self._decide(self, a)
+            decision = Decision(decision)
+        self._event(EventKind.DECISION, f"{decision.value}: {why}", {"decision": decision.value, "reason": why},
+                    level=EventLevel.WARNING if n >= limit else EventLevel.INFO)
         if decision is Decision.HOLD:
             self.holds += 1
             return self._go(S.EXCITE, f"hold {self.holds}/{self.plan.max_holds}: {why}")
@@ -616,33 +694,52 @@ class ProcedureMachine:
     # SPIN_DOWN
     def _enter_spin_down(self) -> None:
         self._spin_down_phase = 1
-        self._emit(TunnelToMinimum("end of the campaign"))
+        self._emit(TunnelStop("end of the campaign"))
         if self.manual_tunnel:
-            self._emit(Prompt("Bring the tunnel down to its minimum speed"))
+            self._emit(Prompt("Stop the tunnel (set-point zero)"))
 
     def _tick_spin_down(self) -> None:
         o = self._obs
         if self._spin_down_phase == 1:
+            # the rotor stays under speed control while the tunnel comes down, so it never windmills
             v = o.tunnel_speed_m_s
-            down = v is None or v <= o.tunnel_minimum_m_s + self.plan.tunnel_tolerance_m_s + 0.2
+            down = v is not None and v < self.plan.rest_tunnel_m_s
             if down or self._elapsed(self._entered_ns) > self.plan.rest_timeout_s:
                 if not down:
-                    self._event(EventKind.INFO, f"tunnel still at {v:.2f} m/s after {self.plan.rest_timeout_s:g} s; "
-                                                "stopping the rotor anyway")
+                    self._event(EventKind.INFO, f"tunnel still at {'?' if v is None else f'{v:.2f}'} m/s after "
+                                                f"{self.plan.rest_timeout_s:g} s; stopping the rotor anyway",
+                                level=EventLevel.WARNING)
                 self._spin_down_phase = 2
                 self._phase_ns = self._now
-                self._emit(MotorOff("end of the campaign", self.plan.motor_ramp_down_s))
+                self._start_motor_off("end of the campaign")
             return
-        if self._at_rest():
-            return self._go(S.DONE, "rotor stopped")
+        self._stop_heartbeat_when_due("end of the campaign")
+        if self.heartbeat_on:
+            return
+        rest, why = self.rest_state()
+        if rest:
+            self.rest_ns, self.rest_reason = self._now, why
+            return self._go(S.DONE, f"rig at rest: {why}")
         if self._elapsed(self._phase_ns) > self.plan.rest_timeout_s:
-            self._fail("spin_down_timeout", f"rotor still at {o.rpm:.0f} rpm {self.plan.rest_timeout_s:g} s after "
-                                            "the motor was switched off")
+            self._fail("spin_down_timeout", f"not at rest {self.plan.rest_timeout_s:g} s after the motor was "
+                                            f"switched off: {why}")
+
+    def _start_motor_off(self, reason: str) -> None:
+        """MotorOff first; the heartbeat stops at the end of the ramp (at once without one)."""
+        self._emit(MotorOff(reason, self.plan.motor_ramp_down_s))
+        self._heartbeat_stop_ns = self._now + _ns(self.plan.motor_ramp_down_s)
+
+    def _stop_heartbeat_when_due(self, reason: str) -> None:
+        """StopHeartbeat at the end of the ramp, or at once on a second stop signal."""
+        if not self.heartbeat_on or self._heartbeat_stop_ns is None:
+            return
+        skip = self._obs.signals >= 2 and self._now < self._heartbeat_stop_ns
+        if self._now >= self._heartbeat_stop_ns or skip:
+            self.heartbeat_on = False
+            self._emit(StopHeartbeat(("second stop signal, ramp skipped: " if skip else "") + reason))
 
     # DONE
     def _enter_done(self) -> None:
-        self.heartbeat_on = False
-        self._emit(StopHeartbeat("run complete"))
         self.outcome = "done"
         self.reason = self.reason or "campaign complete"
         self.exit_code = int(ExitCode.DONE)
@@ -652,31 +749,49 @@ class ProcedureMachine:
     def _tick_done(self) -> None:
         pass
 
-    # SAFE
-    def _enter_safe(self) -> None:
+    # STOPPING: the motor first, then the tunnel; then wait for the rig to come to rest
+    def _enter_stopping(self) -> None:
         self.safe_since_ns = self._now
         # the motor first: nothing may come between a trip and the motor command
-        self._emit(MotorOff(self.reason, self.plan.motor_ramp_down_s))
-        self._emit(TunnelToMinimum(self.reason))
+        self._start_motor_off(self.reason)
+        self._emit(TunnelStop(self.reason))
         if self.manual_tunnel:
-            self._emit(Prompt(f"SAFE: bring the tunnel down to its minimum now ({self.reason})"))
-        # second line: once the ramp is over, stop the heartbeat so the controller's watchdog drops the PWM
-        self._heartbeat_stop_ns = self._now + _ns(self.plan.motor_ramp_down_s)
-        self.outcome = {ExitCode.ABORTED: "aborted", ExitCode.INTERRUPTED: "interrupted"}.get(self._exit_on_safe, "safe")
+            self._emit(Prompt(f"STOPPING: stop the tunnel now (set-point zero) ({self.reason})"))
+        self.outcome = {ExitCode.ABORTED: "aborted", ExitCode.INTERRUPTED: "interrupted"}.get(
+            self._exit_on_safe, "interrupted" if self._exit_on_safe > 128 else "safe")
+
+    def _tick_stopping(self) -> None:
+        self._stop_heartbeat_when_due(self.reason)
+        rest, why = self.rest_state()
+        if rest and not self.heartbeat_on:
+            self.rest_ns, self.rest_reason = self._now, why
+            return self._go(S.SAFE, f"rig at rest: {why}")
+        waited = self._elapsed(self.safe_since_ns)
+        if self._obs.signals >= 3:
+            self.rest_reason = f"the operator stopped the wait after {waited:.1f} s (third stop signal); {why}"
+            return self._go(S.UNSAFE_UNCONFIRMED, self.rest_reason)
+        if waited > self.plan.rest_timeout_s:
+            self.rest_reason = f"not confirmed at rest {self.plan.rest_timeout_s:g} s after the stop: {why}"
+            self._go(S.UNSAFE_UNCONFIRMED, self.rest_reason)
+
+    # SAFE (terminal): the rig confirmed at rest
+    def _enter_safe(self) -> None:
+        self.exit_code = int(self._exit_on_safe)
+        self._emit(Finish(self.exit_code, self.outcome, self.reason))
+        self.finished = True
 
     def _tick_safe(self) -> None:
-        if self.heartbeat_on and self._heartbeat_stop_ns is not None and self._now >= self._heartbeat_stop_ns:
-            self.heartbeat_on = False
-            self._emit(StopHeartbeat(self.reason))
-        if self.finished or self.heartbeat_on:
-            return
-        rest = self._at_rest()
-        if rest or self._elapsed(self.safe_since_ns) > self.plan.rest_timeout_s:
-            if not rest:
-                rpm = self._obs.rpm
-                self._event(EventKind.INFO, f"rig not confirmed at rest {self.plan.rest_timeout_s:g} s after SAFE "
-                                            f"(rotor {'?' if rpm is None else f'{rpm:.0f}'} rpm, duty "
-                                            f"{self._obs.duty_percent:.1f} %)")
-            self.exit_code = int(self._exit_on_safe)
-            self._emit(Finish(self.exit_code, self.outcome, self.reason))
-            self.finished = True
+        pass
+
+    # UNSAFE_UNCONFIRMED (terminal): nothing claims the rig is safe
+    def _enter_unsafe_unconfirmed(self) -> None:
+        self._event(EventKind.INFO, f"UNSAFE_UNCONFIRMED: the rig is NOT confirmed at rest ({self.rest_reason}); "
+                                    f"stopped because {self.reason}", {"reason": self.rest_reason},
+                    level=EventLevel.FATAL)
+        self.outcome = "unconfirmed"
+        self.exit_code = int(ExitCode.UNCONFIRMED)
+        self._emit(Finish(self.exit_code, self.outcome, self.reason))
+        self.finished = True
+
+    def _tick_unsafe_unconfirmed(self) -> None:
+        pass

@@ -25,12 +25,17 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
+import difflib
+
 from ..base.config import apply_overrides, load_yaml, packaged_file
 from ..base.errors import ConfigError
 from ..base.schema import Field, ListOf, Section, validate
+from .interlocks import INTERLOCK_NAMES
 
 __all__ = [
     "PLAN_SCHEMA",
+    "ACCEL_LIMIT_MAX_RAD_S2",
+    "OVERSPEED_MAX_FACTOR",
     "EXCITATION_KINDS",
     "Excitation",
     "Step",
@@ -42,6 +47,35 @@ __all__ = [
 ]
 
 F, S = Field, Section
+
+#: Largest acceleration limit [rad/s2] (the limits section's comment says why).
+ACCEL_LIMIT_MAX_RAD_S2 = 50.0
+#: The overspeed limit stays within this factor of the plan's rotor speed: the blades' centrifugal
+#: load goes with rpm^2, so 1.25 x rpm is 1.56 x the design load; above that the interlock no
+#: longer protects the propeller.
+OVERSPEED_MAX_FACTOR = 1.25
+
+
+def _one_of(key: str, choices) -> "callable":
+    """A ``Field.check`` for a text that must be one of ``choices``, with "did you mean"."""
+    allowed = tuple(choices)
+
+    def check(v) -> str | None:
+        if v in allowed:
+            return None
+        close = difflib.get_close_matches(str(v), [str(c) for c in allowed], n=1)
+        hint = f" (did you mean '{close[0]}'?)" if close else ""
+        return "one of " + ", ".join(repr(c) for c in allowed) + hint
+
+    check.__name__ = f"one_of_{key}"
+    return check
+
+
+def _identification_method(v) -> str | None:
+    """``acquisition.method`` against the identification registry (``whirlrig.analysis.identify.METHODS``)."""
+    from ..analysis.identify import METHODS
+
+    return _one_of("method", METHODS)(v)
 
 #: ``ambient``: no excitation, turbulence only; ``operator_tap``: the operator is prompted to tap
 #: the pylon tip and confirms; ``sim_tap``: an automatic exciter (the digital twin's tap hook, or a
@@ -104,50 +138,85 @@ PLAN_SCHEMA = S({
                        doc="repeats of a step whose identification was not good enough"),
         "max_damping_std": F("float", positive=True, required=False, default=0.01,
                              doc="hold (repeat the step) when the backward mode's damping-ratio std is above"),
-        "method": F("str", required=False, default="auto", doc="identification method (whirl identify --method)"),
+        "method": F("str", required=False, default="auto", check=_identification_method,
+                    doc="identification method (whirl identify --method)"),
+        "identification_failures_max": F("int", minimum=1, maximum=10, required=False, default=3,
+                                         doc="this many failed identifications in a row stop the stepping up "
+                                             "(the campaign would otherwise go on on predictions alone)"),
+        "on_identification_failure": F("str", required=False, default="trip",
+                                       check=_one_of("on_identification_failure", ("trip", "hold")),
+                                       doc="trip: the rig goes SAFE; hold: repeat the step until it identifies "
+                                           "(the operator may skip or abort)"),
         "band_hz": F("float_list", required=False, nullable=True, doc="[low, high] identification band in Hz"),
     }),
     "steps": ListOf(_step_override, required=False, doc="per-step overrides (dwell, settle, excitation)"),
     "limits": S({
-        "accel_rms_rad_s2": F("float", positive=True, doc="trip: RMS of the pylon angular acceleration"),
-        "accel_peak_rad_s2": F("float", positive=True, doc="trip: peak of the pylon angular acceleration"),
-        "accel_window_s": F("float", positive=True, required=False, default=1.0, doc="RMS/peak window"),
+        # upper bounds: an interlock cannot be switched off by a huge number (interlocks.<name>.enabled
+        # does that, recorded in the run). 50 rad/s2 at the ~2 Hz backward whirl is a pylon-tip swing of
+        # 0.3 rad (18 deg), far past any safe deflection of the clamped PVC tube.
+        "accel_rms_rad_s2": F("float", positive=True, maximum=ACCEL_LIMIT_MAX_RAD_S2,
+                              doc="trip: RMS of the pylon angular acceleration"),
+        "accel_peak_rad_s2": F("float", positive=True, maximum=ACCEL_LIMIT_MAX_RAD_S2,
+                               doc="trip: peak of the pylon angular acceleration"),
+        "accel_window_s": F("float", minimum=0.1, maximum=10.0, required=False, default=1.0, doc="RMS/peak window"),
         "accel_band_hz": F("float_list", required=False, nullable=True,
                            doc="[low, high] band the RMS/peak are taken in (whirl band, rotor lines out)"),
         "accel_reset_fraction": F("float", positive=True, maximum=1.0, required=False, default=0.7,
                                   doc="hysteresis: clear below this fraction of the trip level"),
         "rpm_band_rpm": F("float_list", doc="[low, high] allowed rotor speed once spun up"),
-        "overspeed_rpm": F("float", positive=True, doc="trip in every state"),
-        "rpm_persistence_s": F("float", nonneg=True, required=False, default=0.5,
+        # 9000 rpm: the tachometer's range (Section 5.6), beyond it an overspeed cannot even be measured;
+        # the plan also keeps it within OVERSPEED_MAX_FACTOR of the rotor speed (see plan_from_dict)
+        "overspeed_rpm": F("float", positive=True, maximum=9000.0, doc="trip in every state"),
+        "rpm_persistence_s": F("float", nonneg=True, maximum=5.0, required=False, default=0.5,
                                doc="out of band this long before tripping"),
-        "tach_timeout_s": F("float", positive=True, required=False, default=0.5,
+        "tach_timeout_s": F("float", positive=True, maximum=2.0, required=False, default=0.5,
                             doc="tachometer lost this long while spinning trips"),
-        "accel_stale_s": F("float", positive=True, required=False, default=0.25,
+        "accel_stale_s": F("float", positive=True, maximum=1.0, required=False, default=0.25,
                            doc="no accelerometer frame for this long trips"),
-        "accel_lost_samples_max": F("int", nonneg=True, required=False, default=0,
+        "accel_lost_samples_max": F("int", nonneg=True, maximum=1000, required=False, default=0,
                                     doc="lost accelerometer samples tolerated over the run"),
-        "tunnel_over_plan_m_s": F("float", nonneg=True, required=False, default=0.5,
+        "accel_status_persistence_s": F("float", nonneg=True, maximum=2.0, required=False, default=0.1,
+                                        doc="accelerometer samples flagged faulty (sensor fault, FIFO overflow, "
+                                            "not synchronised) in every tick for this long trip"),
+        "frozen_window_s": F("float", minimum=0.2, maximum=5.0, required=False, default=1.0,
+                             doc="window of the frozen-sensor check (activity of each accelerometer channel)"),
+        "frozen_ratio": F("float", minimum=0.01, maximum=0.5, required=False, default=0.1,
+                          doc="a channel whose activity falls below this fraction of its level at speed "
+                              "is frozen (the rotor lines alone keep it well above)"),
+        "tunnel_over_plan_m_s": F("float", nonneg=True, maximum=3.0, required=False, default=0.5,
                                   doc="trip when the measured speed exceeds the highest step by this"),
-        "tunnel_persistence_s": F("float", nonneg=True, required=False, default=1.0),
+        "tunnel_persistence_s": F("float", nonneg=True, maximum=10.0, required=False, default=1.0),
         "min_damping_ratio": F("float", minimum=-0.05, maximum=0.2,
                                doc="trip when a tracked whirl mode's identified damping ratio is below"),
         "damping_reset_ratio": F("float", minimum=-0.05, maximum=0.2, required=False, nullable=True,
                                  doc="clear above this (default min_damping_ratio + 0.002)"),
-        "margin_predicted_v_crit_m_s": F("float", required=False, nullable=True,
+        # -2 m/s: at the demonstrator's damping slope (about -0.27 %/(m/s)) 2 m/s past V_crit the
+        # backward mode doubles its amplitude every ~9 s; farther lets a divergent oscillation build up
+        "margin_predicted_v_crit_m_s": F("float", minimum=-2.0, maximum=10.0, required=False, nullable=True,
                                          doc="trip when V_crit(predicted) - V_tunnel falls below; "
-                                             "negative lets the run go that far past V_crit; null: off"),
-        "margin_extrapolated_v_crit_m_s": F("float", required=False, nullable=True,
+                                             "negative lets the run go that far past V_crit; null: off "
+                                             "(recorded in the run)"),
+        "margin_extrapolated_v_crit_m_s": F("float", minimum=-2.0, maximum=10.0, required=False, nullable=True,
                                             doc="as margin_predicted_v_crit_m_s, for the extrapolated V_crit"),
     }),
+    "interlocks": S({name: S({"enabled": F("bool", required=False, default=True,
+                                           doc="false switches the interlock off (recorded in the run)")},
+                             required=False) for name in INTERLOCK_NAMES},
+                    required=False, doc="switch an interlock off explicitly: interlocks.<name>.enabled: false"),
     "safety": S({
-        "tick_s": F("float", positive=True, maximum=0.5, required=False, default=0.02,
+        # 5 ms: the loop's own work is 1-3 ms per tick; 0.1 s: half the PWM heartbeat period (0.2 s),
+        # so every heartbeat is sent on time, and the trip-to-motor bound (tick + persistence) stays short
+        "tick_s": F("float", minimum=0.005, maximum=0.1, required=False, default=0.02,
                     doc="procedure tick period; with the persistence it bounds trip-to-motor time"),
-        "motor_ramp_down_s": F("float", nonneg=True, required=False, default=1.0,
-                               doc="duty ramp to 0 on SAFE and at the end"),
-        "stopped_rpm": F("float", positive=True, required=False, default=150.0,
-                         doc="the rotor counts as stopped below this"),
-        "rest_timeout_s": F("float", positive=True, required=False, default=30.0,
-                            doc="longest wait for the rig to come to rest in SAFE or SPIN_DOWN"),
+        "motor_ramp_down_s": F("float", nonneg=True, maximum=2.0, required=False, default=0.0,
+                               doc="duty ramp to 0 on a stop (0: STOP at once); at most 2 s"),
+        "stopped_rpm": F("float", minimum=5.0, maximum=120.0, required=False, default=60.0,
+                         doc="the rotor counts as at rest below this, proven by the tachometer"),
+        "rest_tunnel_m_s": F("float", minimum=0.3, maximum=2.0, required=False, default=1.0,
+                             doc="the tunnel counts as at rest below this, read by the pitot"),
+        "rest_timeout_s": F("float", minimum=5.0, maximum=600.0, required=False, default=60.0,
+                            doc="longest wait for the rig to come to rest after a stop; beyond it the "
+                                "state is UNSAFE_UNCONFIRMED"),
         "preflight_timeout_s": F("float", positive=True, required=False, default=5.0,
                                  doc="devices alive and plausible, recording open within this time"),
         "prediction_timeout_s": F("float", positive=True, required=False, default=300.0,
@@ -203,6 +272,9 @@ class Limits:
     damping_reset_ratio: float
     margin_predicted_v_crit_m_s: float | None
     margin_extrapolated_v_crit_m_s: float | None
+    accel_status_persistence_s: float = 0.1
+    frozen_window_s: float = 1.0
+    frozen_ratio: float = 0.1
 
 
 @dataclass(frozen=True)
@@ -224,9 +296,13 @@ class Plan:
     band_hz: tuple | None
     limits: Limits
     tick_s: float = 0.02
-    motor_ramp_down_s: float = 1.0
-    stopped_rpm: float = 150.0
-    rest_timeout_s: float = 30.0
+    motor_ramp_down_s: float = 0.0
+    stopped_rpm: float = 60.0
+    rest_tunnel_m_s: float = 1.0
+    rest_timeout_s: float = 60.0
+    identification_failures_max: int = 3
+    on_identification_failure: str = "trip"
+    disabled_interlocks: tuple = ()
     preflight_timeout_s: float = 5.0
     prediction_timeout_s: float = 300.0
     assess_timeout_s: float = 60.0
@@ -341,6 +417,11 @@ def plan_from_dict(data: Any, source: str = "<dict>", overrides: Iterable[str] =
     if lim["overspeed_rpm"] <= band[1]:
         raise ConfigError(file, "limits.overspeed_rpm", f"a speed above the rpm band's top ({band[1]} rpm)",
                           lim["overspeed_rpm"])
+    if lim["overspeed_rpm"] > OVERSPEED_MAX_FACTOR * rpm:
+        raise ConfigError(file, "limits.overspeed_rpm",
+                          f"a speed within {OVERSPEED_MAX_FACTOR:g} x the rotor speed ({OVERSPEED_MAX_FACTOR * rpm:g} rpm): "
+                          "above it the interlock no longer protects the blades (switch it off explicitly with "
+                          "interlocks.overspeed.enabled: false)", lim["overspeed_rpm"])
     if lim["accel_peak_rad_s2"] < lim["accel_rms_rad_s2"]:
         raise ConfigError(file, "limits.accel_peak_rad_s2",
                           f"a peak >= accel_rms_rad_s2 ({lim['accel_rms_rad_s2']})", lim["accel_peak_rad_s2"])
@@ -370,7 +451,10 @@ def plan_from_dict(data: Any, source: str = "<dict>", overrides: Iterable[str] =
         damping_reset_ratio=float(reset),
         margin_predicted_v_crit_m_s=lim["margin_predicted_v_crit_m_s"],
         margin_extrapolated_v_crit_m_s=lim["margin_extrapolated_v_crit_m_s"],
+        accel_status_persistence_s=lim["accel_status_persistence_s"], frozen_window_s=lim["frozen_window_s"],
+        frozen_ratio=lim["frozen_ratio"],
     )
+    disabled = tuple(name for name, sec in (d["interlocks"] or {}).items() if sec is not None and not sec["enabled"])
 
     # -- steps with their overrides
     base_exc = _excitation(acq["excitation"])
@@ -407,9 +491,13 @@ def plan_from_dict(data: Any, source: str = "<dict>", overrides: Iterable[str] =
         max_holds=acq["max_holds"], max_damping_std=acq["max_damping_std"], method=acq["method"],
         band_hz=tuple(acq["band_hz"]) if acq["band_hz"] else None, limits=limits,
         tick_s=safety["tick_s"], motor_ramp_down_s=safety["motor_ramp_down_s"], stopped_rpm=safety["stopped_rpm"],
+        rest_tunnel_m_s=safety["rest_tunnel_m_s"],
         rest_timeout_s=safety["rest_timeout_s"], preflight_timeout_s=safety["preflight_timeout_s"],
         prediction_timeout_s=safety["prediction_timeout_s"],
-        assess_timeout_s=safety["assess_timeout_s"], source=source, raw=d,
+        assess_timeout_s=safety["assess_timeout_s"],
+        identification_failures_max=acq["identification_failures_max"],
+        on_identification_failure=acq["on_identification_failure"], disabled_interlocks=disabled,
+        source=source, raw=d,
     )
 
 

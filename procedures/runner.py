@@ -2,60 +2,80 @@
 
 One loop, one tick every ``plan.tick_s`` on the run's clock:
 
-1. poll every device and publish what arrived on the acquisition bus
-   (recorder, live view, signal monitor, analysis window buffer);
-2. read the tachometer, tunnel and PWM states into
-   :class:`~whirlrig.procedures.commands.Observations` (plus the monitor's
-   acceleration figures, the operator's words, Ctrl-C);
-3. ``machine.tick(now, observations)``;
-4. execute the commands **in order** (``MotorOff`` is always first on a trip);
-5. update the rotor-speed loop (PI on the tachometer) while it is engaged;
-6. flush the recording's chunk if it is a second old; show the status.
+1. a stop signal received since the last tick starts the motor-off sequence at once;
+2. poll every device and publish what arrived on the acquisition bus;
+3. read the tachometer, tunnel and PWM states into
+   :class:`~whirlrig.procedures.commands.Observations` (plus the monitors' figures,
+   the operator's words, the signals, the sinks' and threads' failures);
+4. ``machine.tick(now, observations)`` and the commands it returns, **in order**
+   through a dispatch table (command type -> handler), with the event delivery held:
+   on a trip the motor-off sequence (:mod:`whirlrig.procedures.safestop`) runs first
+   and alone, and only then do the sinks see the events;
+5. the rotor-speed loop (PI on the tachometer) while it is engaged.
+
+Sinks subscribe; the runner pushes into none of them. Samples come from the drivers
+(the PWM driver's ``pwm.command``, the speed loop's ``speed_loop``), and everything
+the procedure produces (events, states, windows, assessments, the prediction, the
+outcome) goes on the same bus as :class:`~whirlrig.base.bus.Record` items, so the
+recorder sees the whole run through one door. The recorder, the live view and the
+console sit behind a :class:`~whirlrig.base.bus.ThreadedSink` (their I/O never runs
+in the safety loop); a recording failure or overflow trips the rig (``recording``),
+a viewer or console failure is reported and the run goes on.
 
 With a :class:`~whirlrig.base.clock.SimClock` the sleep between ticks advances
-simulated time at once (the digital twin steps with it): a whole campaign runs
-in seconds (``whirl run --fast``). With a real clock the loop sleeps to the
-next tick deadline.
+simulated time at once (the digital twin steps with it): a whole campaign runs in
+seconds (``whirl run --fast``); there the threaded sinks apply back-pressure instead
+of dropping (simulated time waits for them: deterministic, lossless). With a real
+clock the loop sleeps to the next tick deadline.
 
-Safety paths
-------------
-* Interlock trip: the machine goes SAFE and returns ``MotorOff`` first; the
-  runner opens the speed loop and commands duty 0 (the driver's slew limit
-  ramps it) in the same tick, then the tunnel to its minimum. After
-  ``motor_ramp_down_s`` it sends ``stop()`` and stops talking to the
-  controller, whose heartbeat watchdog then latches the PWM off (second line).
-* If the duty command fails, ``pwm.stop()`` is tried at once, and the
-  heartbeat stops regardless.
-* Ctrl-C: the motor is commanded to 0 immediately in the handler, then the
-  ``interrupt`` interlock takes the machine SAFE on the next tick. A second
-  Ctrl-C stops waiting for the rig to come to rest.
-* Any unexpected exception: motor off, heartbeat off, recording closed, then re-raised.
+Every way out goes through the motor-off sequence: a trip, an abort, the end of the
+campaign (the machine's commands); a stop signal (the latch of
+:mod:`whirlrig.base.signals`, or a ``KeyboardInterrupt``); an exception anywhere in
+the tick (the sequence at once, then the machine is tripped ``internal_fault`` and
+waits for rest; a loop that keeps failing falls back to a bare rest watch); an
+exception in another thread (``threading.excepthook``: ``internal_fault``); and the
+interpreter's exit (``atexit``).
 """
 
 from __future__ import annotations
 
+import atexit
 import math
+import signal as _signal
+import threading
+from collections import deque
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any, Callable, Protocol
 
-from ..base.bus import PROCEDURE_TOPICS, AcquisitionBus, BusStats, SignalMonitor, WindowBuffer
+from ..base.bus import (PROCEDURE_TOPICS, AcquisitionBus, BusStats, Record, RecorderSink, SignalMonitor,
+                        ThreadedSink, WindowBuffer)
 from ..base.clock import NS_PER_S, Clock, MonotonicClock, SimClock
 from ..base.errors import DeviceError, RigError
-from ..base.samples import Sample
 from .commands import (Assessment, Command, ComputePrediction, Excite, Finish, MotorOff, Observations,
                        PredictionSummary, Prompt, RequestAssessment, SetRotorSpeed, SetTunnelSpeed, StopHeartbeat,
-                       TunnelToMinimum)
+                       TunnelStop)
 from .display import RunStatus, StatusDisplay
-from .events import Event, EventKind, EventLog
+from .events import Event, EventKind, EventLevel, ExitCode
+from .health import ActivityMonitor
 from .interlocks import Trip
-from .machine import ProcedureMachine
+from .machine import ProcedureMachine, rest_state
 from .operator import NullOperator, Operator
+from .safestop import MotorOffSequence
+from .sinks import PREDICTION_ATTACHMENT, DisplaySink, LiveSink
 
 __all__ = ["SpeedLoop", "Runner", "RunResult"]
 
-#: Read-back period of the speed controller's status (duty applied, enabled, watchdog) [ns].
+#: Read-back period of the speed controller's status for devices without their own [ns].
 _PWM_STATUS_PERIOD_NS = 100_000_000
+#: A tunnel reading older than this is no reading [ns] (the pitot is read every 0.1 s).
+_TUNNEL_STALE_NS = 1_000_000_000
+#: Status records on the bus at most this often [ns] (the console prints every second or more).
+_STATUS_PERIOD_NS = 100_000_000
+#: Accelerometer status bits that make a sample unbelievable (drivers/accel.py STATUS_BITS).
+_FAULT_BITS = ("sensor_fault", "fifo_overflow", "not_synchronised")
+#: Fraction of the tick a blocked device request may wait (PWM, tunnel): together below one tick.
+_PWM_BUDGET, _TUNNEL_BUDGET = 0.4, 0.3
 
 
 class SpeedLoop(Protocol):
@@ -76,43 +96,57 @@ class SpeedLoop(Protocol):
 class RunResult:
     """How a run ended, and the figures worth reporting."""
 
-    outcome: str                     # done | safe | aborted | interrupted
+    outcome: str                     # done | safe | aborted | interrupted | unconfirmed
     exit_code: int
     reason: str
     final_state: str
     trip: Trip | None
-    trip_to_motor_s: float | None    # run clock: interlock trip -> duty-0 command at the driver [s]
+    trip_to_motor_s: float | None    # run clock: stop request -> first motor command (reduced, or STOP) [s]
     trip_to_motor_wall_s: float | None   # host time of the same path (machine tick + command execution) [s]
     duration_s: float                # run clock [s]
     wall_s: float
     ticks: int
     assessments: list
-    events: EventLog
+    events: Any
     recording: str | None
     bus: BusStats
     max_abs_accel: float | None = None    # largest |pylon acceleration| seen (monitor band) [rad/s2]
     messages: list = field(default_factory=list)
+    stop: dict = field(default_factory=dict)     # StopTimeline.seconds(): first_reduced_s, zero_s, rest_s, ...
+    rest_reason: str = ""                        # what confirmed the rest, or why it could not be
 
     @property
     def sim_speedup(self) -> float:
         return self.duration_s / self.wall_s if self.wall_s > 0 else float("inf")
+
+    @property
+    def at_rest(self) -> bool:
+        return self.final_state in ("SAFE", "DONE")
+
+    @property
+    def trip_to_zero_s(self) -> float | None:
+        return self.stop.get("zero_s")
+
+    @property
+    def trip_to_rest_s(self) -> float | None:
+        return self.stop.get("rest_s")
 
     def summary(self) -> dict:
         last = self.assessments[-1] if self.assessments else None
         return {"outcome": self.outcome, "exit_code": self.exit_code, "reason": self.reason,
                 "final_state": self.final_state, "trip": None if self.trip is None else self.trip.interlock,
                 "trip_to_motor_s": self.trip_to_motor_s, "trip_to_motor_wall_s": self.trip_to_motor_wall_s,
+                "stop": dict(self.stop), "rest": self.rest_reason,
                 "duration_s": self.duration_s, "wall_s": self.wall_s, "ticks": self.ticks,
                 "steps_assessed": len(self.assessments),
                 "last_v_m_s": None if last is None else last.v_m_s,
                 "recording": self.recording, "samples": self.bus.total_published, "lost": self.bus.total_lost}
 
 
-def _health_alive(dev) -> bool:
-    try:
-        return bool(dev.health().connected)
-    except DeviceError:
-        return False
+def _describe_error(what: str, err: BaseException) -> str:
+    if isinstance(err, DeviceError):
+        return f"{what}: {err}"
+    return f"{what}: {type(err).__name__}: {err} (a driver fault)"
 
 
 class Runner:
@@ -128,6 +162,7 @@ class Runner:
     speed_loop : SpeedLoop
     bus : AcquisitionBus, optional
     recorder : whirlrig.rig.recording.Recorder, optional
+        Subscribed to the bus behind a ThreadedSink (its chunk flush never runs in the loop).
     live : whirlrig.rig.live.LiveView, optional
     assessor : callable ``(RequestAssessment, WindowBuffer, PredictionSummary|None) -> Assessment``
     predictor : callable ``(ComputePrediction) -> PredictionSummary``
@@ -136,11 +171,15 @@ class Runner:
     pace : Clock, optional
         With a SimClock, also sleep on this (real) clock so simulated time runs at wall speed.
     max_duration_s : float, optional
-        Safety net for tests: trip to SAFE ("watchdog") after this much run time.
+        Safety net for tests: trip ("run_watchdog") after this much run time.
     background : bool, optional
         Run the prediction and the identifications in a worker thread so the loop keeps
         ticking (heartbeat, interlocks) while they compute. Default: yes with a real clock,
         no with a SimClock (simulated time stands still while they compute: deterministic).
+    signals : object with ``count`` and ``first`` (:class:`whirlrig.base.signals.SignalLatch`), optional
+        The stop signals received (the CLI installs the latch before the devices open).
+    sinks : iterable of (name, callable), optional
+        More bus consumers (each behind its own ThreadedSink; a failure is reported, not fatal).
     """
 
     def __init__(self, machine: ProcedureMachine, devices: Any, *, clock: Clock, speed_loop: SpeedLoop,
@@ -148,7 +187,8 @@ class Runner:
                  assessor: Callable | None = None, predictor: Callable | None = None,
                  operator: Operator | None = None, display: StatusDisplay | None = None,
                  pace: Clock | None = None, wall: Clock | None = None, max_duration_s: float | None = None,
-                 window_horizon_s: float | None = None, background: bool | None = None):
+                 window_horizon_s: float | None = None, background: bool | None = None,
+                 signals: Any = None, sinks=()):
         self.machine = machine
         self.plan = machine.plan
         self.devices = devices
@@ -166,111 +206,147 @@ class Runner:
         self.pace = pace
         self.wall = wall if wall is not None else MonotonicClock()
         self.max_duration_s = max_duration_s
+        self.signals = signals
+        self.extra_sinks = list(sinks)
         lim = self.plan.limits
         self.monitor = SignalMonitor(lim.accel_window_s, lim.accel_band_hz)
+        self.activity = ActivityMonitor(getattr(lim, "frozen_window_s", 1.0))
         horizon = window_horizon_s or (max(s.dwell_s for s in self.plan.steps) + 30.0)
         self.windows = WindowBuffer(horizon)
+        self.safestop = MotorOffSequence(self.pwm, self._call, self._report,
+                                         heartbeat_timeout_s=float(getattr(self.pwm, "heartbeat_timeout_s", 1.0)))
+        self._simulated = isinstance(clock, SimClock)
+        self._handlers: dict[type, Callable[[Any, int], None]] = {
+            MotorOff: self._do_motor_off, StopHeartbeat: self._do_stop_heartbeat, TunnelStop: self._do_tunnel_stop,
+            SetRotorSpeed: self._do_set_rotor_speed, SetTunnelSpeed: self._do_set_tunnel_speed,
+            Excite: self._do_excite, Prompt: self._do_prompt, ComputePrediction: self._do_compute_prediction,
+            RequestAssessment: self._do_request_assessment, Finish: self._do_finish,
+        }
         # run state
         self._loop_engaged = False
         self._target_rpm = 0.0
-        self._pwm_talk = True                 # False after StopHeartbeat: the watchdog takes over
         self._prediction: PredictionSummary | None = None
         self._prediction_error = ""
         self._assessment: Assessment | None = None
         self._new_errors: list[str] = []
-        self._interrupts = 0
-        self._interrupted = False
+        self._thread_errors: deque = deque()
+        self._reported: set = set()
+        self._kbd_interrupts = 0
+        self._signals_seen = 0
         self._trip_wall_ns: int | None = None
-        self._motor_cmd_ns: int | None = None
         self._motor_cmd_wall_ns: int | None = None
         self._tach_reading = None
         self._tunnel_reading = None
         self._pwm_status = None
         self._pwm_status_ns = -(1 << 62)
+        self._status_ns = -(1 << 62)
         self._duty_cmd = 0.0
-        self._tunnel_min = 0.0
+        self._tunnel_stop_tries = 0
+        self._tunnel_stopped = False
+        self._flag_total = 0
         self._max_abs_accel: float | None = None
-        self._seq = 0
+        self._crashes = 0
+        self._forced: tuple | None = None       # (state, exit code, outcome, reason) when the machine could not finish
         self.messages: list[str] = []
         self._t_start_ns = 0
         self._pace0_ns = 0
         self._ticks = 0
+        self._running = False
+        self._threaded: dict[str, ThreadedSink] = {}
         # prediction and identification off the loop in real time; inline (deterministic) in simulated time
         if background is None:
-            background = not isinstance(clock, SimClock)
+            background = not self._simulated
         self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="whirl-assess") if background else None
         self._pending_prediction = None
         self._pending_assessment = None
 
-    # ------------------------------------------------------------------ setup
+    # ------------------------------------------------------------------ wiring: sinks subscribe
     def _describe_channels(self) -> None:
         """Name the values of the drivers' Sample channels from their class constants."""
-        for dev in (self.pwm, self.tach, self.accel, self.tunnel):
-            for attr, channel in (("STATUS_NAMES", "pwm.status"), ("NAMES", None)):
+        for dev in (self.pwm, self.tach, self.accel, self.tunnel, self.speed_loop):
+            for attr, channel in (("STATUS_NAMES", "pwm.status"), ("COMMAND_NAMES", "pwm.command"), ("NAMES", None)):
                 names = getattr(dev, attr, None)
-                if not names:
+                if not names or not isinstance(names, tuple):
                     continue
                 ch = channel or {"tach": "tach.rpm", "tunnel": "tunnel"}.get(getattr(dev, "name", ""), None)
+                if ch is None and dev is self.speed_loop:
+                    ch = "speed_loop"
                 if ch:
                     self.bus.describe(ch, names)
-        self.bus.describe("pwm.command", ("duty_percent", "target_rpm", "loop_engaged"))
         # the accelerometers' seq is the device sample counter: a gap is a lost sample
         self.bus.describe(getattr(self.accel, "CHANNEL", "accel"), contiguous=True)
 
+    def _threaded_sink(self, name: str, consumer, close=None) -> ThreadedSink:
+        sink = ThreadedSink(consumer, name=name, close=close, block_s=30.0 if self._simulated else None)
+        self._threaded[name] = sink
+        self.bus.subscribe(sink, name=name)
+        return sink
+
     def _wire(self) -> None:
         self._describe_channels()
-        if self.recorder is not None:
-            if hasattr(self.recorder, "set_fields"):
-                self.recorder.set_fields(self.bus.fields)
-            self.bus.subscribe(self.recorder, name="recorder")
         self.bus.subscribe(self.windows, name="windows")
         self.bus.subscribe(self.monitor, name="monitor")
+        self.bus.subscribe(self.activity, name="activity")
+        if self.recorder is not None:
+            rs = RecorderSink(self.recorder, fields=self.bus.fields)
+            self._threaded_sink("recorder", rs, close=rs.close)
         if self.live is not None:
-            if hasattr(self.live, "set_fields"):
-                self.live.set_fields(self.bus.fields)
-            self.bus.subscribe(self.live, name="live", critical=False)
-            self.machine.events.subscribe(self._live_event)
-        self.machine.events.subscribe(self._record_event)
+            ls = LiveSink(self.live, fields=self.bus.fields)
+            self._threaded_sink("live", ls, close=ls.close)
         if self.display is not None:
-            self.machine.events.subscribe(self.display.on_event)
+            self._threaded_sink("display", DisplaySink(self.display))
+        for name, consumer in self.extra_sinks:
+            self._threaded_sink(name, consumer, close=getattr(consumer, "close", None))
+        self.machine.events.subscribe(self._event_to_bus)
 
-    def _live_event(self, e: Event) -> None:
-        try:
-            self.live.on_event(e)
-        except Exception as err:  # noqa: BLE001 - the viewer must never stop the safety loop
-            self.messages.append(f"live view: {type(err).__name__}: {err}")
+    def _publish(self, record: Record) -> None:
+        self.bus.publish(record)
 
-    def _record_event(self, e: Event) -> None:
-        if self.recorder is None or not self.recorder.is_open:
-            return
-        self.recorder.write_json(PROCEDURE_TOPICS["events"], e.t_ns, e.to_json())
+    def _event_to_bus(self, e: Event) -> None:
+        self._publish(Record("message", PROCEDURE_TOPICS["events"], e.t_ns, e.to_json(), payload=e))
         if e.kind is EventKind.TRANSITION:
-            self.recorder.write_json(PROCEDURE_TOPICS["state"], e.t_ns,
-                                     {"state": e.data.get("to"), "from": e.data.get("from"), "step": e.step,
-                                      "reason": e.data.get("reason", "")},
-                                     schema={"title": "whirlrig.procedure.state", "type": "object",
-                                             "properties": {"state": {"type": "string"}, "from": {"type": "string"},
-                                                            "step": {"type": "integer"},
-                                                            "reason": {"type": "string"}}})
+            self._publish(Record("message", PROCEDURE_TOPICS["state"], e.t_ns,
+                                 {"state": e.data.get("to"), "from": e.data.get("from"), "step": e.step,
+                                  "reason": e.data.get("reason", "")},
+                                 schema={"title": "whirlrig.procedure.state", "type": "object",
+                                         "properties": {"state": {"type": "string"}, "from": {"type": "string"},
+                                                        "step": {"type": "integer"},
+                                                        "reason": {"type": "string"}}}))
 
-    def _event(self, kind: EventKind, message: str, data: dict | None = None) -> None:
+    def _event(self, kind: EventKind, message: str, data: dict | None = None,
+               level: EventLevel = EventLevel.INFO) -> None:
         m = self.machine
-        self.machine.events.append(Event(self.clock.now_ns(), kind, m.state.value, m.step_index, message, data or {}))
+        m.events.append(Event(self.clock.now_ns(), kind, m.state.value, m.step_index, message, data or {}, level))
+
+    def _report(self, message: str, data: dict, level: str) -> None:
+        self._event(EventKind.DEVICE, message, data, EventLevel[level])
+
+    def _report_once(self, key: str, message: str, level: EventLevel = EventLevel.WARNING) -> None:
+        if key not in self._reported:
+            self._reported.add(key)
+            self.messages.append(message)
+            self._event(EventKind.INFO, message, {"key": key}, level)
 
     # ------------------------------------------------------------------ device access
-    def _guard(self, what: str, fn, *args):
-        """Call a device method; a DeviceError becomes an observation (device_fault interlock), not a crash."""
+    def _call(self, what: str, fn, *args) -> tuple[bool, Any]:
+        """Call a device method; any exception (a DeviceError, or a driver's bug) becomes a device
+        error observation (the ``device_fault`` interlock trips), never a crash of the loop."""
         try:
-            return fn(*args)
-        except DeviceError as err:
-            msg = f"{what}: {err}"
+            return True, fn(*args)
+        except Exception as err:  # noqa: BLE001 - a driver's bug must trip the rig, not end the safety loop
+            msg = _describe_error(what, err)
             self._new_errors.append(msg)
-            self._event(EventKind.DEVICE, msg, {"what": what, "error": str(err)})
-            return None
+            self._event(EventKind.DEVICE, msg, {"what": what, "error": f"{type(err).__name__}: {err}"},
+                        EventLevel.WARNING)
+            return False, None
 
-    def _poll_devices(self) -> None:
+    def _guard(self, what: str, fn, *args):
+        ok, value = self._call(what, fn, *args)
+        return value if ok else None
+
+    def _poll_devices(self, now: int) -> None:
         for dev in (self.accel, self.tach, self.tunnel, self.pwm):
-            if dev is self.pwm and not self._pwm_talk:
+            if dev is self.pwm and not self.safestop.talking:
                 continue
             items = self._guard(f"{getattr(dev, 'name', 'device')}.poll", dev.poll)
             if items:
@@ -278,106 +354,145 @@ class Runner:
         # a reading that failed is no reading (never a stale one); the device error trips device_fault
         self._tach_reading = self._guard("tach.reading", self.tach.reading)
         self._tunnel_reading = self._guard("tunnel.reading", self.tunnel.reading)
-        now = self.clock.now_ns()
-        if self._pwm_talk and now - self._pwm_status_ns >= _PWM_STATUS_PERIOD_NS:
+        if not self.safestop.talking:
+            return
+        if hasattr(self.pwm, "last_status"):
+            self._pwm_status = self.pwm.last_status or self._pwm_status       # read by the driver's poll
+        elif now - self._pwm_status_ns >= _PWM_STATUS_PERIOD_NS:
             # STAT is a request/reply on the controller's serial line: not every tick
             self._pwm_status_ns = now
-            r = self._guard("pwm.status", self.pwm.status)
-            self._pwm_status = r if r is not None else self._pwm_status
+            self._pwm_status = self._guard("pwm.status", self.pwm.status) or self._pwm_status
+
+    def _accel_flags(self) -> tuple[int, str]:
+        """Samples flagged by the accelerometers' own status bits since the last tick."""
+        try:
+            c = self.accel.health().counters
+        except Exception:  # noqa: BLE001 - a health read never stops the loop (the poll reports the device)
+            return 0, ""
+        total = sum(int(c.get(k, 0)) for k in _FAULT_BITS)
+        new, self._flag_total = max(total - self._flag_total, 0), total
+        return new, ", ".join(k for k in _FAULT_BITS if c.get(k, 0)) if new else ""
+
+    def _sink_faults(self) -> tuple[str, list[str]]:
+        """(recording error, internal errors) from the threaded sinks, the threads and the event log."""
+        rec_err = ""
+        rs = self._threaded.get("recorder")
+        if rs is not None:
+            if rs.failed:
+                rec_err = rs.error_text
+            elif rs.dropped:
+                rec_err = f"recording queue full: {rs.dropped} items dropped (the disk cannot keep up)"
+            if rec_err:
+                self._report_once("recording", f"recording failed: {rec_err}", EventLevel.ERROR)
+        for name, sink in self._threaded.items():
+            if name == "recorder":
+                continue
+            if sink.failed:
+                self._report_once(f"sink:{name}", f"{name} failed ({sink.error_text}): the run goes on without it")
+            if sink.dropped:
+                self._report_once(f"drop:{name}", f"{name} cannot keep up: {sink.dropped} items dropped so far")
+        ev = self.machine.events
+        if ev.sink_errors:
+            self._report_once(f"events:{ev.sink_errors}", f"an event sink failed: {ev.last_sink_error}")
+        internal = []
+        while self._thread_errors:
+            internal.append(self._thread_errors.popleft())
+        return rec_err, internal
+
+    def _signal_state(self) -> tuple[int, int]:
+        n = self._kbd_interrupts + (int(self.signals.count) if self.signals is not None else 0)
+        first = int(getattr(self.signals, "first", 0) or 0) if self.signals is not None else 0
+        if not first and self._kbd_interrupts:
+            first = int(_signal.SIGINT)
+        return n, first
 
     def _observations(self, now: int) -> Observations:
         tr, tu, st = self._tach_reading, self._tunnel_reading, self._pwm_status
+        if not self.safestop.talking:
+            st = None                  # nothing read since the STOP: show the duty commanded (0 once acknowledged)
+            if self.safestop.timeline.zero_acked:
+                self._duty_cmd = 0.0
         rms, peak = self.monitor.figures()
         if peak is not None and math.isfinite(peak):
             self._max_abs_accel = peak if self._max_abs_accel is None else max(self._max_abs_accel, peak)
         lost = self.bus.lost("accel")
         try:
             lost = max(lost, int(self.accel.health().lost_samples))
-        except DeviceError:
+        except Exception:  # noqa: BLE001 - the poll reports the device; a health read never stops the loop
             pass
-        words = tuple(self.operator.poll())
-        alive = {"pwm": _health_alive(self.pwm) if self._pwm_talk else True, "tach": _health_alive(self.tach),
+        words = tuple(self._guard("operator.poll", self.operator.poll) or ())
+        talking = self.safestop.talking
+        alive = {"pwm": _health_alive(self.pwm) if talking else True, "tach": _health_alive(self.tach),
                  "accel": _health_alive(self.accel), "tunnel": _health_alive(self.tunnel)}
         errors, self._new_errors = tuple(self._new_errors), []
         rpm = None
         if tr is not None and tr.state == "ok" and tr.rpm is not None and math.isfinite(tr.rpm):
             rpm = float(tr.rpm)
+        bound = getattr(tr, "rpm_bound", None) if tr is not None else None
+        v = None
+        if tu is not None and tu.t_ns >= 0 and now - tu.t_ns <= _TUNNEL_STALE_NS and math.isfinite(tu.speed_m_s):
+            v = float(tu.speed_m_s)
+        flagged, flags = self._accel_flags()
+        rec_err, internal = self._sink_faults()
+        n_sig, sig = self._signal_state()
         return Observations(
             rpm=rpm, tach_state="lost" if tr is None else tr.state, tach_last_ns=-1 if tr is None else tr.t_ns,
             duty_percent=self._duty_cmd if st is None else float(st.duty_percent),
             pwm_enabled=False if st is None else bool(st.enabled),
-            heartbeat_ok=True if (st is None or not self._pwm_talk) else bool(st.heartbeat_ok),
-            tunnel_speed_m_s=None if tu is None else float(tu.speed_m_s),
-            tunnel_setpoint_m_s=None if tu is None else float(tu.setpoint_m_s),
-            tunnel_minimum_m_s=self._tunnel_min,
+            heartbeat_ok=True if (st is None or not talking) else bool(st.heartbeat_ok),
+            tunnel_speed_m_s=v, tunnel_setpoint_m_s=None if tu is None else float(tu.setpoint_m_s),
+            tunnel_minimum_m_s=0.0,
             accel_rms=rms, accel_peak=peak, accel_last_ns=self.monitor.accel_last_ns, accel_lost_samples=lost,
             device_errors=errors, devices_alive=alive,
-            recording_open=self.recorder is None or self.recorder.is_open,
+            recording_open=self.recorder is None or bool(getattr(self.recorder, "is_open", True)),
             prediction=self._prediction, prediction_error=self._prediction_error,
-            assessment=self._assessment, operator=words, interrupted=self._interrupted)
+            assessment=self._assessment, operator=words, interrupted=n_sig > 0,
+            rpm_bound=None if bound is None else float(bound), pwm_output_off=self.safestop.output_off,
+            signals=n_sig, signal_number=sig, accel_flagged=flagged, accel_flags=flags,
+            accel_activity=dict(self.activity.activity), accel_activity_ns=self.activity.window_end_ns,
+            accel_constant=self.activity.constant, recording_error=rec_err, internal_errors=tuple(internal))
 
-    # ------------------------------------------------------------------ commands
-    def _set_duty(self, duty: float, now: int, target_rpm: float) -> None:
-        duty = min(max(float(duty), 0.0), 100.0)
-        ok = self._guard("pwm.set_duty", self.pwm.set_duty, duty)
-        self._duty_cmd = duty
-        self._seq += 1
-        self.bus.publish(Sample("pwm.command", now, (duty, float(target_rpm), float(self._loop_engaged)), self._seq))
-        return ok
-
-    def _motor_off(self, now: int, why: str) -> None:
-        """Open the loop and command duty 0 (slew-limited by the driver); fall back to stop()."""
-        self._loop_engaged = False
-        if self._motor_cmd_ns is None:
-            self._motor_cmd_ns = now
-            self._motor_cmd_wall_ns = self.wall.now_ns()
-        if not self._pwm_talk:
-            return
-        n_err = len(self._new_errors)
-        self._set_duty(0.0, now, 0.0)
-        if len(self._new_errors) > n_err:              # the duty command failed: immediate stop, then the watchdog
-            n_err = len(self._new_errors)
-            self._guard("pwm.stop", self.pwm.stop)
-            if len(self._new_errors) > n_err:
-                self._pwm_talk = False
-                self._event(EventKind.DEVICE, "PWM unreachable: heartbeat stopped, the controller's watchdog "
-                                              "drops the PWM", {"why": why})
-
+    # ------------------------------------------------------------------ commands: the dispatch table
     def _execute(self, cmd: Command, now: int) -> None:
-        if isinstance(cmd, MotorOff):
-            self._motor_off(now, cmd.reason)
-        elif isinstance(cmd, SetRotorSpeed):
-            self._target_rpm = float(cmd.rpm)
-            n = len(self._new_errors)
-            self._guard("speed_loop.start", self.speed_loop.start, self._target_rpm)
-            self._loop_engaged = len(self._new_errors) == n
-        elif isinstance(cmd, StopHeartbeat):
-            if self._pwm_talk:
-                n = len(self._new_errors)
-                self._guard("pwm.stop", self.pwm.stop)
-                if len(self._new_errors) == n:         # stopped: the duty is 0 now, whatever the last status said
-                    self._duty_cmd = 0.0
-                    self._pwm_status = None
-            self._pwm_talk = False
-        elif isinstance(cmd, SetTunnelSpeed):
-            self._guard("tunnel.set_speed", self.tunnel.set_speed, float(cmd.v_m_s))
-        elif isinstance(cmd, TunnelToMinimum):
-            self._guard("tunnel.set_speed", self.tunnel.set_speed, float(self._tunnel_min))
-        elif isinstance(cmd, Excite):
-            self._excite(cmd)
-        elif isinstance(cmd, Prompt):
-            self.operator.prompt(cmd.text)
-            self._event(EventKind.PROMPT, cmd.text, {"expects": cmd.expects})
-        elif isinstance(cmd, ComputePrediction):
-            self._compute_prediction(cmd, now)
-        elif isinstance(cmd, RequestAssessment):
-            self._assess(cmd, now)
-        elif isinstance(cmd, Finish):
-            pass
-        else:  # pragma: no cover - a new command type without a handler is a programming error
-            raise RigError(f"runner has no handler for command {cmd!r}")
+        for cls in type(cmd).__mro__:
+            handler = self._handlers.get(cls)
+            if handler is not None:
+                return handler(cmd, now)
+        raise RigError(f"runner has no handler for command {cmd!r}")     # a programming error
 
-    def _excite(self, cmd: Excite) -> None:
+    def _duty_now(self) -> float:
+        c = getattr(self.pwm, "commanded_percent", None)
+        if isinstance(c, (int, float)):
+            return float(c)
+        return float(self._duty_cmd if self._pwm_status is None else self._pwm_status.duty_percent)
+
+    def _do_motor_off(self, cmd: MotorOff, now: int) -> None:
+        self._loop_engaged = False
+        if self._motor_cmd_wall_ns is None:
+            self._motor_cmd_wall_ns = self.wall.now_ns()
+        self.safestop.motor_off(now, cmd.reason, cmd.ramp_s, self._duty_now())
+
+    def _do_stop_heartbeat(self, cmd: StopHeartbeat, now: int) -> None:
+        self._loop_engaged = False
+        self.safestop.end_ramp(now, cmd.reason)
+
+    def _do_tunnel_stop(self, cmd: TunnelStop | None, now: int) -> None:
+        self._tunnel_stop_tries += 1
+        ok, _ = self._call("tunnel.set_speed", self.tunnel.set_speed, 0.0)
+        self._tunnel_stopped = ok
+
+    def _do_set_rotor_speed(self, cmd: SetRotorSpeed, now: int) -> None:
+        if self.safestop.engaged:                  # never again once the motor was switched off
+            return
+        self._target_rpm = float(cmd.rpm)
+        ok, _ = self._call("speed_loop.start", self.speed_loop.start, self._target_rpm)
+        self._loop_engaged = ok
+
+    def _do_set_tunnel_speed(self, cmd: SetTunnelSpeed, now: int) -> None:
+        self._tunnel_stopped = False
+        self._guard("tunnel.set_speed", self.tunnel.set_speed, float(cmd.v_m_s))
+
+    def _do_excite(self, cmd: Excite, now: int) -> None:
         tap = getattr(self.exciter, "tap", None)
         if tap is None:
             self._event(EventKind.DEVICE, "no automatic exciter on this rig: tap skipped (ambient data)", {})
@@ -387,11 +502,18 @@ class Runner:
         try:
             _tap(tap, pitch, yaw, cmd)
         except (RigError, TypeError, ValueError) as err:
-            self._event(EventKind.DEVICE, f"exciter tap failed: {err}", {})
+            self._event(EventKind.DEVICE, f"exciter tap failed: {err}", {}, EventLevel.WARNING)
+
+    def _do_prompt(self, cmd: Prompt, now: int) -> None:
+        self._guard("operator.prompt", self.operator.prompt, cmd.text)
+        self._event(EventKind.PROMPT, cmd.text, {"expects": cmd.expects}, EventLevel.WARNING)
+
+    def _do_finish(self, cmd: Finish, now: int) -> None:
+        pass                                    # the loop ends; the shutdown closes the sinks
 
     # -- PREFLIGHT's prediction and ASSESS's identification: inline in simulated time (deterministic),
     # -- in a worker thread in real time (the loop keeps ticking: heartbeat, interlocks, recording)
-    def _compute_prediction(self, cmd: ComputePrediction, now: int) -> None:
+    def _do_compute_prediction(self, cmd: ComputePrediction, now: int) -> None:
         if self.predictor is None:
             self._prediction_error = "no predictor configured"
             return
@@ -405,19 +527,13 @@ class Runner:
 
     def _prediction_done(self, prediction: PredictionSummary, now: int) -> None:
         self._prediction = prediction
-        if self.recorder is not None and self.recorder.is_open:
-            self.recorder.add_attachment("prediction.json", _json_bytes(prediction.to_json()), "application/json", now)
-        if self.live is not None:
-            try:
-                self.live.set_prediction(prediction)
-            except Exception as err:  # noqa: BLE001 - the viewer must never stop the safety loop
-                self.messages.append(f"live view: {type(err).__name__}: {err}")
+        self._publish(Record("attachment", PREDICTION_ATTACHMENT, now, _json_bytes(prediction.to_json()),
+                             payload=prediction))
 
-    def _assess(self, req: RequestAssessment, now: int) -> None:
-        if self.recorder is not None and self.recorder.is_open:
-            self.recorder.write_json(PROCEDURE_TOPICS["windows"], now,
-                                     {"request_id": req.request_id, "step_index": req.step_index,
-                                      "v_set_m_s": req.v_set_m_s, "t0_ns": req.t0_ns, "t1_ns": req.t1_ns})
+    def _do_request_assessment(self, req: RequestAssessment, now: int) -> None:
+        self._publish(Record("message", PROCEDURE_TOPICS["windows"], now,
+                             {"request_id": req.request_id, "step_index": req.step_index,
+                              "v_set_m_s": req.v_set_m_s, "t0_ns": req.t0_ns, "t1_ns": req.t1_ns}, payload=req))
         if self.assessor is None:
             return self._assessment_done(Assessment(req.request_id, req.step_index, req.v_set_m_s, None, req.t0_ns,
                                                     req.t1_ns, error="no assessor configured"), now)
@@ -436,15 +552,9 @@ class Runner:
 
     def _assessment_done(self, a: Assessment, now: int) -> None:
         if a.error.startswith("assessment failed"):
-            self._event(EventKind.INFO, a.error, {})
+            self._event(EventKind.INFO, a.error, {}, EventLevel.WARNING)
         self._assessment = a
-        if self.recorder is not None and self.recorder.is_open:
-            self.recorder.write_json(PROCEDURE_TOPICS["assessment"], now, a.to_json())
-        if self.live is not None:
-            try:
-                self.live.add_assessment(a)
-            except Exception as err:  # noqa: BLE001 - the viewer must never stop the safety loop
-                self.messages.append(f"live view: {type(err).__name__}: {err}")
+        self._publish(Record("message", PROCEDURE_TOPICS["assessment"], now, a.to_json(), payload=a))
 
     def _collect_background(self, now: int) -> None:
         f = self._pending_prediction
@@ -460,28 +570,62 @@ class Runner:
             self._assessment_done(fut.result(), now)
 
     # ------------------------------------------------------------------ the loop
+    def _check_signals(self, now: int) -> None:
+        """A stop signal starts the motor-off sequence here, before anything else of the tick
+        (the machine follows in the same tick: ``interrupt`` trips, a second signal ends the ramp)."""
+        n, first = self._signal_state()
+        if n <= self._signals_seen:
+            return
+        self._signals_seen, prev = n, self._signals_seen
+        name = _signal.Signals(first).name if first else "signal"
+        if name == "SIGINT":
+            name = "Ctrl-C (SIGINT)"
+        if prev == 0:
+            self._loop_engaged = False
+            self.safestop.motor_off(now, f"{name}: stop", self.plan.motor_ramp_down_s, self._duty_now())
+            self._event(EventKind.OPERATOR, f"{name}: motor off, rig STOPPING (a second signal sends STOP at once; "
+                                            "a third stops the wait for the rig to come to rest)",
+                        {"word": "interrupt", "accepted": True, "signal": first}, EventLevel.WARNING)
+        if n >= 2 and prev < 2:
+            self.safestop.end_ramp(now, f"second {name}")
+            self._event(EventKind.OPERATOR, f"second {name}: STOP at once (any ramp skipped); still waiting for the "
+                                            "rig to come to rest", {"word": "interrupt", "accepted": True},
+                        EventLevel.WARNING)
+        if n >= 3 and prev < 3:
+            self._event(EventKind.OPERATOR, "third stop signal: not waiting for the rig to come to rest "
+                                            "(it will be reported UNSAFE_UNCONFIRMED unless already at rest)",
+                        {"word": "interrupt", "accepted": True}, EventLevel.ERROR)
+
     def _tick(self) -> None:
         now = self.clock.now_ns()
+        self._check_signals(now)
         if self._executor is not None:
             self._collect_background(now)
-        self._poll_devices()
+        self._poll_devices(now)
         obs = self._observations(now)
         t_wall = self.wall.now_ns()
-        cmds = self.machine.tick(now, obs)
-        if self.machine.trip is not None and self._trip_wall_ns is None:
-            self._trip_wall_ns = t_wall
-        for c in cmds:
-            self._execute(c, now)
-        if self._loop_engaged and self._pwm_talk:
-            st = self._guard("speed_loop.update", self.speed_loop.update)
-            if st is not None:
-                self._duty_cmd = float(getattr(st, "duty_percent", self._duty_cmd))
-                self._seq += 1
-                self.bus.publish(Sample("pwm.command", now, (self._duty_cmd, self._target_rpm, 1.0), self._seq))
-        if self.recorder is not None and self.recorder.is_open:
-            self.recorder.tick(now)
-        if self.display is not None:
-            self.display.update(self.status(now, obs))
+        m = self.machine
+        with m.events.held():                  # the motor-off sequence first and alone; sinks after
+            cmds = m.tick(now, obs)
+            if m.safe_since_ns is not None and self._trip_wall_ns is None:
+                self._trip_wall_ns = t_wall
+            for c in cmds:
+                self._execute(c, now)
+            self.safestop.tick(now)
+            if self.safestop.engaged and not self._tunnel_stopped and 0 < self._tunnel_stop_tries < 3:
+                self._do_tunnel_stop(None, now)                     # retry the tunnel's zero set-point
+            if self._loop_engaged and not self.safestop.engaged and self.safestop.talking:
+                st = self._guard("speed_loop.update", self.speed_loop.update)
+                if st is not None:
+                    self._duty_cmd = float(getattr(st, "duty_percent", self._duty_cmd))
+            drain = getattr(self.speed_loop, "samples", None)
+            if callable(drain):
+                self.bus.publish_many(drain())
+        if m.rest_ns is not None and self.safestop.timeline.rest_ns is None:
+            self.safestop.timeline.rest_ns = m.rest_ns
+        if now - self._status_ns >= _STATUS_PERIOD_NS or m.finished:
+            self._status_ns = now
+            self._publish_status(now, obs)
         self._ticks += 1
 
     def status(self, now: int, obs: Observations) -> RunStatus:
@@ -491,16 +635,12 @@ class Runner:
                          None if st is None else st.v_m_s, obs.rpm, obs.duty_percent, obs.accel_rms,
                          m.last_assessment, None if m.prediction is None else m.prediction.v_crit_m_s)
 
-    def _on_interrupt(self) -> None:
-        self._interrupts += 1
-        now = self.clock.now_ns()
-        self._interrupted = True
-        # the motor first, right here: the machine's SAFE entry follows on the next tick
-        self._motor_off(now, "Ctrl-C")
-        if self._interrupts == 1:
-            self._event(EventKind.OPERATOR, "Ctrl-C: motor commanded to 0, rig going SAFE "
-                                            "(Ctrl-C again to stop waiting for the rig to come to rest)",
-                        {"word": "interrupt", "accepted": True})
+    def _publish_status(self, now: int, obs: Observations) -> None:
+        s = self.status(now, obs)
+        data = {"state": s.state, "step": s.step_index, "v_m_s": s.v_m_s, "v_set_m_s": s.v_set_m_s, "rpm": s.rpm,
+                "rpm_bound": obs.rpm_bound, "duty_percent": s.duty_percent, "accel_rms_rad_s2": s.accel_rms,
+                "v_crit_predicted_m_s": s.v_crit_predicted_m_s}
+        self._publish(Record("message", PROCEDURE_TOPICS["status"], now, data, payload=s))
 
     def _sleep(self, deadline_ns: int) -> int:
         """Sleep to the next tick deadline; returns the deadline actually used.
@@ -521,86 +661,193 @@ class Runner:
                 self.pace.sleep((target - w) / NS_PER_S)
         return deadline_ns
 
-    def run(self) -> RunResult:
-        """Run the plan to its end (DONE or SAFE) and return how it ended."""
-        self._wire()
-        wall0 = self.wall.now_ns()
-        for dev in (self.pwm, self.tach, self.accel, self.tunnel):
-            self._guard(f"{getattr(dev, 'name', 'device')}.open", dev.open)
-        mn = self._guard("tunnel.minimum_speed_m_s", self.tunnel.minimum_speed_m_s)
-        self._tunnel_min = float(mn) if mn is not None else 0.0
-        self._t_start_ns = self.clock.now_ns()
-        self._pace0_ns = self.pace.now_ns() if self.pace is not None else 0
-        tick_ns = int(round(self.plan.tick_s * NS_PER_S))
-        deadline = self._t_start_ns
-        clean = False
+    def _watchdog(self) -> None:
+        if (self.max_duration_s is not None and self._signals_seen == 0
+                and self.clock.now_ns() - self._t_start_ns > self.max_duration_s * NS_PER_S):
+            now = self.clock.now_ns()
+            with self.machine.events.held():
+                for c in self.machine.external_trip(now, "run_watchdog", f"run longer than {self.max_duration_s:g} s"):
+                    self._execute(c, now)
+
+    def _crash(self, err: BaseException) -> bool:
+        """An exception in the tick: the motor-off sequence at once, then the machine trips and
+        waits for rest. Returns False when the loop keeps failing (the rest watch takes over)."""
+        now = self.clock.now_ns()
+        msg = f"software fault in the safety loop: {type(err).__name__}: {err}"
+        self.safestop.emergency(now, msg)
+        if not self._tunnel_stopped:
+            self._do_tunnel_stop(None, now)
+        self._loop_engaged = False
+        self._crashes += 1
+        self.messages.append(msg)
         try:
+            with self.machine.events.held():
+                self._event(EventKind.INFO, msg, {"error": f"{type(err).__name__}: {err}"}, EventLevel.FATAL)
+                for c in self.machine.external_trip(now, "internal_fault", msg):
+                    self._execute(c, now)
+        except Exception as err2:  # noqa: BLE001 - the motor is already off; the rest watch decides
+            self.messages.append(f"after the fault: {type(err2).__name__}: {err2}")
+            return False
+        return self._crashes < 3
+
+    def _rest_watch(self) -> None:
+        """The loop failed for good: poll only what proves rest, until rest or the plan's timeout."""
+        t_end = self.clock.now_ns() + int(self.plan.rest_timeout_s * NS_PER_S)
+        tick_ns = int(round(self.plan.tick_s * NS_PER_S))
+        why = "rest not checked"
+        while True:
+            now = self.clock.now_ns()
+            self.safestop.tick(now)
+            self._poll_devices(now)
+            try:
+                rest, why = rest_state(self.plan, self._observations(now))
+            except Exception as err:  # noqa: BLE001 - nothing can be confirmed then
+                rest, why = False, f"rest cannot be checked: {type(err).__name__}: {err}"
+            if rest and not self.safestop.talking:
+                self.safestop.timeline.rest_ns = now
+                self._forced = ("SAFE", int(ExitCode.TRIPPED), "safe", why)
+                return
+            if now >= t_end:
+                self._forced = ("UNSAFE_UNCONFIRMED", int(ExitCode.UNCONFIRMED), "unconfirmed",
+                                f"not confirmed at rest {self.plan.rest_timeout_s:g} s after the stop: {why}")
+                return
+            self.clock.sleep(tick_ns / NS_PER_S)
+
+    def _set_asynchronous(self, on: bool) -> None:
+        """Device requests that fit in one tick, retried across ticks (drivers/pwm.py)."""
+        for dev, share in ((self.pwm, _PWM_BUDGET), (self.tunnel, _TUNNEL_BUDGET)):
+            if hasattr(dev, "asynchronous") and hasattr(dev, "request_budget_s"):
+                dev.asynchronous = bool(on)
+                if on:
+                    dev.request_budget_s = share * self.plan.tick_s
+
+    def _thread_hook(self, args) -> None:
+        self._thread_errors.append(f"thread {getattr(args.thread, 'name', '?')}: "
+                                   f"{getattr(args.exc_type, '__name__', args.exc_type)}: {args.exc_value}")
+        prev = self._prev_hook
+        if prev is not None:
+            prev(args)
+
+    def _atexit(self) -> None:
+        """The interpreter is exiting with the run still going: the motor-off sequence first."""
+        if self._running:
+            now = self.clock.now_ns()
+            self.safestop.emergency(now, "interpreter exit")
+            if not self._tunnel_stopped:
+                self._do_tunnel_stop(None, now)
+
+    def run(self) -> RunResult:
+        """Run the plan to its end (DONE, SAFE or UNSAFE_UNCONFIRMED) and return how it ended."""
+        self._wire()
+        self._prev_hook = threading.excepthook
+        threading.excepthook = self._thread_hook
+        atexit.register(self._atexit)
+        self._running = True
+        wall0 = self.wall.now_ns()
+        try:
+            for dev in (self.pwm, self.tach, self.accel, self.tunnel):
+                self._guard(f"{getattr(dev, 'name', 'device')}.open", dev.open)
+            self._set_asynchronous(True)
+            self._t_start_ns = self.clock.now_ns()
+            self._pace0_ns = self.pace.now_ns() if self.pace is not None else 0
+            tick_ns = int(round(self.plan.tick_s * NS_PER_S))
+            deadline = self._t_start_ns
             while not self.machine.finished:
                 try:
                     self._tick()
-                    if (self.max_duration_s is not None and not self._interrupted
-                            and self.clock.now_ns() - self._t_start_ns > self.max_duration_s * NS_PER_S
-                            and self.machine.state.value not in ("SAFE", "DONE")):
-                        for c in self.machine.external_trip(self.clock.now_ns(), "run_watchdog",
-                                                            f"run longer than {self.max_duration_s:g} s"):
-                            self._execute(c, self.clock.now_ns())
+                    self._watchdog()
                     deadline = self._sleep(deadline + tick_ns)
                 except KeyboardInterrupt:
-                    if self._interrupts >= 1 and self.machine.state.value == "SAFE":
-                        self._on_interrupt()
-                        self._event(EventKind.OPERATOR, "second Ctrl-C: not waiting for the rig to come to rest",
-                                    {"word": "interrupt", "accepted": True})
+                    self._kbd_interrupts += 1          # a Ctrl-C without the signal latch (tests, notebooks)
+                    self._check_signals(self.clock.now_ns())
+                except Exception as err:  # noqa: BLE001 - every exit goes through the motor-off sequence
+                    if not self._crash(err):
+                        self._rest_watch()
                         break
-                    self._on_interrupt()
-            clean = True
+        except BaseException as err:
+            # anything else (SystemExit, an error opening the devices): the motor first, then re-raise
+            self.safestop.emergency(self.clock.now_ns(), f"{type(err).__name__}: {err}")
+            raise
         finally:
-            self._shutdown(clean)
+            self._shutdown()
         return self._result(wall0)
 
-    def _shutdown(self, clean: bool) -> None:
+    def _shutdown(self) -> None:
+        """The motor and the tunnel first; then the sinks, each wrapped; the devices stay the caller's."""
         now = self.clock.now_ns()
-        if not clean or not self.machine.finished:
-            self._motor_off(now, "run ended abnormally" if not clean else "run ended")
-        if self._pwm_talk:
-            self._guard("pwm.stop", self.pwm.stop)
-            self._pwm_talk = False
-        if self.recorder is not None and self.recorder.is_open:
-            m = self.machine
-            self.recorder.add_metadata("outcome", {
-                "outcome": m.outcome or "unfinished", "exit_code": str(m.exit_code), "reason": m.reason,
-                "final_state": m.state.value, "trip": "" if m.trip is None else m.trip.interlock,
-                "trip_to_motor_s": "" if self._trip_to_motor() is None else f"{self._trip_to_motor():.6f}",
-                "steps_assessed": str(len(m.assessments)), "lost_samples": str(self.bus.lost())})
-            self.recorder.close()
-        if self.live is not None:
-            try:
-                self.live.close()
-            except Exception as err:  # noqa: BLE001 - closing the viewer must not hide the run's result
-                self.messages.append(f"live view close: {type(err).__name__}: {err}")
-        self.operator.close()
+        if not self.safestop.engaged:
+            self.safestop.emergency(now, "run ended")
+        if not self._tunnel_stopped and self.safestop.timeline.requested_ns is not None:
+            self._do_tunnel_stop(None, now)
+        self._set_asynchronous(False)
+        self._running = False
+        try:
+            self._publish(Record("metadata", "outcome", now, self._outcome_metadata()))
+        except Exception as err:  # noqa: BLE001 - the outcome is also in the RunResult
+            self.messages.append(f"outcome metadata: {type(err).__name__}: {err}")
+        for name, sink in self._threaded.items():
+            if not sink.close():
+                self.messages.append(f"{name} did not finish closing: {sink.close_error}")
+            elif sink.close_error:
+                self.messages.append(f"{name} close: {sink.close_error}")
+        try:
+            self.operator.close()
+        except Exception as err:  # noqa: BLE001 - closing the operator input must not hide the result
+            self.messages.append(f"operator close: {type(err).__name__}: {err}")
         if self._executor is not None:
             self._executor.shutdown(wait=False, cancel_futures=True)
+        if threading.excepthook == self._thread_hook:
+            threading.excepthook = self._prev_hook
+        atexit.unregister(self._atexit)
 
-    def _trip_to_motor(self) -> float | None:
-        t = self.machine.trip
-        if t is None or self._motor_cmd_ns is None:
-            return None
-        return max(self._motor_cmd_ns - t.t_ns, 0) / NS_PER_S
+    def _final(self) -> tuple[str, int, str, str]:
+        """(state, exit code, outcome, reason) of the run."""
+        m = self.machine
+        if self._forced is not None:
+            state, code, outcome, rest = self._forced
+            return state, code, outcome, m.reason or rest
+        code = m.exit_code
+        if code is None:                     # the loop ended without the machine's verdict
+            code = int(ExitCode.UNCONFIRMED)
+        return m.state.value, int(code), m.outcome or "unconfirmed", m.reason
+
+    def _outcome_metadata(self) -> dict:
+        m = self.machine
+        state, code, outcome, reason = self._final()
+        t = self.safestop.timeline.seconds()
+        return {"outcome": outcome, "exit_code": str(code), "reason": reason, "final_state": state,
+                "trip": "" if m.trip is None else m.trip.interlock,
+                "trip_to_motor_s": "" if t["first_reduced_s"] is None else f"{t['first_reduced_s']:.6f}",
+                "trip_to_zero_s": "" if t["zero_s"] is None else f"{t['zero_s']:.6f}",
+                "zero_acknowledged": str(bool(t["zero_acked"])).lower(),
+                "trip_to_rest_s": "" if t["rest_s"] is None else f"{t['rest_s']:.6f}",
+                "rest": m.rest_reason or (self._forced[3] if self._forced else ""),
+                "interlocks_disabled": ",".join(getattr(self.plan, "disabled_interlocks", ())),
+                "steps_assessed": str(len(m.assessments)), "lost_samples": str(self.bus.lost())}
 
     def _result(self, wall0: int) -> RunResult:
         m = self.machine
+        state, code, outcome, reason = self._final()
         wall = (self.wall.now_ns() - wall0) / NS_PER_S
         tw = None
         if self._trip_wall_ns is not None and self._motor_cmd_wall_ns is not None:
             tw = max(self._motor_cmd_wall_ns - self._trip_wall_ns, 0) / NS_PER_S
+        stop = self.safestop.timeline.seconds()
         return RunResult(
-            outcome=m.outcome or ("interrupted" if self._interrupted else "unfinished"),
-            exit_code=m.exit_code if m.exit_code is not None else (130 if self._interrupted else 3),
-            reason=m.reason, final_state=m.state.value, trip=m.trip, trip_to_motor_s=self._trip_to_motor(),
+            outcome=outcome, exit_code=code, reason=reason, final_state=state, trip=m.trip,
+            trip_to_motor_s=stop["first_reduced_s"] if m.trip is not None or m.safe_since_ns is not None else None,
             trip_to_motor_wall_s=tw, duration_s=(self.clock.now_ns() - self._t_start_ns) / NS_PER_S, wall_s=wall,
             ticks=self._ticks, assessments=list(m.assessments), events=m.events,
-            recording=None if self.recorder is None else str(self.recorder.path), bus=self.bus.stats(),
-            max_abs_accel=self._max_abs_accel, messages=list(self.messages))
+            recording=None if self.recorder is None else str(getattr(self.recorder, "path", "")), bus=self.bus.stats(),
+            max_abs_accel=self._max_abs_accel, messages=list(self.messages), stop=stop,
+            rest_reason=m.rest_reason or (self._forced[3] if self._forced else ""))
+
+
+def _health_alive(dev) -> bool:
+    try:
+        return bool(dev.health().connected)
+    except Exception:  # noqa: BLE001 - a failing health read means not alive
+        return False
 
 
 def _tap(tap, pitch: float, yaw: float, cmd: Excite) -> None:

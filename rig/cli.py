@@ -20,6 +20,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 from ..base.errors import RigError
+from ..base.signals import SignalLatch
 
 __all__ = ["main", "COMMANDS"]
 
@@ -59,6 +60,19 @@ def _build_parser(only: str | None = None) -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    # stop signals (SIGINT, SIGTERM, SIGHUP, SIGQUIT) are handled from here on, before any device
+    # opens: `whirl run` defers them to its runner (the rig goes SAFE), anything else just ends
+    latch = SignalLatch()
+    with latch.installed():
+        try:
+            return _main(argv, latch)
+        except KeyboardInterrupt as err:
+            signum = getattr(err, "signum", 2)
+            print("whirl: interrupted", file=sys.stderr)
+            return 128 + signum
+
+
+def _main(argv: list[str] | None, latch: SignalLatch) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     # import only the chosen command's module (fast help, isolated failures)
     only = next((a for a in argv if not a.startswith("-")), None)
@@ -67,14 +81,15 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "command", None):
         parser.print_help()
         return 0
+    args._signals = latch
     try:
         return int(args._run(args) or 0)
     except RigError as err:
         print(f"whirl {args.command}: error: {err}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as err:
         print(f"whirl {args.command}: interrupted", file=sys.stderr)
-        return 130
+        return 128 + getattr(err, "signum", 2)
     except BrokenPipeError:
         return 0
 

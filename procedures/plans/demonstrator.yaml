@@ -57,11 +57,20 @@ limits:
   margin_predicted_v_crit_m_s: -0.5   # may go up to 0.5 m/s past the predicted V_crit
   margin_extrapolated_v_crit_m_s: -0.5
 
+# interlocks:                      # every interlock is on; switching one off is explicit and recorded:
+#   margin_extrapolated_v_crit: {enabled: false}
+
 safety:
   tick_s: 0.02                     # trip-to-motor-command <= tick_s + persistence of the interlock
-  motor_ramp_down_s: 1.0
-  stopped_rpm: 300                 # a windmilling propeller below this counts as at rest
-  rest_timeout_s: 30
+  motor_ramp_down_s: 0.0           # STOP at once: the rotor's inertia already makes the thrust fade
+                                   # smoothly (omega = omega0 / (1 + t / 1 s) from 2000 rpm), so a ramp
+                                   # would only keep the motor driving longer
+  stopped_rpm: 60                  # SAFE = rotor below 60 rpm, proven by the tachometer: 0.02 J of kinetic
+                                   # energy (1/1000 of the 20 J at 2000 rpm), blade tips at walking pace
+                                   # (1.3 m/s), and the bearing friction stops it within about a second
+  rest_tunnel_m_s: 1.0             # and the tunnel below 1 m/s by the pitot: above its 0.3 m/s noise floor,
+                                   # and too slow to windmill the propeller against its bearing friction
+  rest_timeout_s: 60               # coast-down from 2000 rpm with the tunnel coming down: ~20 s on the twin
   preflight_timeout_s: 5
   prediction_timeout_s: 300        # the flexible-blade prediction takes a few seconds
   assess_timeout_s: 60

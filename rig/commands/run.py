@@ -9,14 +9,16 @@ starting with ``plan.`` overrides a plan key (``plan.limits.min_damping_ratio=0.
 ``--backend sim`` without ``--fast`` paces the twin at wall-clock speed.
 
 Exit codes: 0 done, 2 configuration error, 3 an interlock tripped (SAFE),
-4 operator abort (SAFE), 130 Ctrl-C (SAFE).
+4 operator abort (SAFE), 5 UNSAFE_UNCONFIRMED (the rig was not confirmed at rest),
+128 + n a stop signal n (SAFE: 130 Ctrl-C, 143 SIGTERM, 129 SIGHUP, 131 SIGQUIT).
+SAFE always means the rotor and the tunnel were confirmed at rest.
 """
 
 from __future__ import annotations
 
 import json
-import signal
 import sys
+from contextlib import nullcontext
 from datetime import datetime
 from pathlib import Path
 
@@ -108,16 +110,6 @@ def _parse_script(items) -> list[tuple[float, str]]:
     return out
 
 
-def _speed_loop(devs):
-    from ...drivers.speed_control import RotorSpeedControl, duty_map_from_motor
-
-    ff = None
-    twin = devs.twin
-    if twin is not None and hasattr(twin, "motor_constants"):
-        ff = duty_map_from_motor(twin.motor_constants, float(twin.pwm_cfg.supply_V))
-    return RotorSpeedControl(devs.pwm, devs.tach, devs.clock, feedforward=ff)
-
-
 def _print_steps(result, out) -> None:
     if not result.assessments:
         return
@@ -138,17 +130,80 @@ def _print_steps(result, out) -> None:
         print(row, file=out)
 
 
-def run(args) -> int:
+def _open_recorder(record: Path, rig, plan, args, clock):
+    """The recording, before any device opens: a path that cannot be written is an error (exit 2)."""
     from whirlrig import __version__
-    from ...drivers.rigset import open_rig_devices
-    from ...procedures.assess import Assessor, predict_summary
-    from ...procedures.display import StatusDisplay
-    from ...procedures.machine import ProcedureMachine
+    from ...procedures.plan import plan_path
+    from ..recording import Recorder, RecordingError
+
+    recorder = None
+    try:
+        recorder = Recorder(record)
+        recorder.add_metadata("run", {
+            "software": f"whirl-rig {__version__}", "plan": plan.name, "plan_file": plan.source,
+            "rig": rig.name, "rig_file": str(rig.get("_source", "")), "backend": args.backend,
+            "fast": str(bool(args.fast)).lower(), "seed": "" if args.seed is None else str(args.seed),
+            "command": " ".join(sys.argv), "started": datetime.now().isoformat(timespec="seconds"),
+            "clock": type(clock).__name__, "tick_s": str(plan.tick_s),
+            "interlocks_disabled": ",".join(plan.disabled_interlocks)})
+        recorder.add_attachment("rig.yaml", yaml.safe_dump(rig.to_dict(), sort_keys=False), "application/yaml")
+        recorder.add_attachment("plan.yaml", yaml.safe_dump(plan.to_dict(), sort_keys=False), "application/yaml")
+        try:
+            recorder.add_attachment("plan_source.yaml", plan_path(args.plan).read_text(encoding="utf-8"),
+                                    "application/yaml")
+        except (OSError, ConfigError):
+            pass
+        recorder.flush()
+    except OSError as err:
+        if recorder is not None:
+            try:
+                recorder.close()
+            except OSError:
+                pass                               # the file cannot even be finished: it was never usable
+        raise RecordingError(record, f"cannot be written: {err.strerror or err}") from err
+    return recorder
+
+
+def _open_live(args, plan, viewer: bool):
+    if not (args.rrd or viewer):
+        return None
+    from ..live import LiveView
+
+    v_range = (min(plan.speeds_m_s) - 1, plan.max_speed_m_s + 1)
+    if args.rrd:
+        return LiveView.to_rrd(args.rrd, v_range_m_s=v_range)
+    try:
+        return LiveView.spawn(v_range_m_s=v_range)
+    except (RuntimeError, OSError) as err:       # no display, no viewer binary: run without it
+        print(f"whirl run: warning: no live viewer ({err}); use --rrd FILE to save the stream", file=sys.stderr)
+        return None
+
+
+def _operator(args, clock, script, real_time: bool):
     from ...procedures.operator import NullOperator, ScriptedOperator, StdinOperator
-    from ...procedures.plan import load_plan, plan_path
-    from ...procedures.runner import Runner
+
+    op_kind = args.operator or ("stdin" if (real_time and sys.stdin is not None and sys.stdin.isatty()) else "auto")
+    if op_kind == "stdin":
+        return StdinOperator()
+    if op_kind == "auto":
+        return ScriptedOperator(clock, script, auto_ack_s=3.0)
+    return ScriptedOperator(clock, script) if script else NullOperator()
+
+
+def _close_quietly(what: str, fn, notes: list) -> None:
+    """Close one thing; a failure is noted, never skips the next close (the devices last)."""
+    try:
+        fn()
+    except Exception as err:  # noqa: BLE001 - closing must go on: the devices are closed after this
+        notes.append(f"{what} close: {type(err).__name__}: {err}")
+
+
+def run(args) -> int:
+    from ...drivers.rigset import open_rig_devices
+    from ...procedures.display import StatusDisplay
+    from ...procedures.plan import load_plan
     from ...base.clock import MonotonicClock, SimClock
-    from ..recording import Recorder
+    from ..wiring import build_runner
 
     rig_over, plan_over = split_overrides(args.overrides)
     rig = load_rig(args.config, rig_over)
@@ -164,6 +219,10 @@ def run(args) -> int:
     pace = MonotonicClock() if (args.backend != "hardware" and not args.fast) else None
     record = Path(args.record) if args.record else default_recording_path(plan.name)
     viewer = args.viewer if args.viewer is not None else (args.backend == "hardware")
+    latch = getattr(args, "_signals", None)
+    out = sys.stdout
+    every = args.status_every if args.status_every is not None else (1.0 if real_time else 10.0)
+    display = StatusDisplay(out, every_s=every, verbose=args.verbose)
 
     # a manual:// tunnel prompts through the operator channel and must never block the safety loop
     # on input(): its prompt prints and returns at once (the pitot tells the loop when the speed is set)
@@ -177,79 +236,51 @@ def run(args) -> int:
             print(text, file=sys.stderr, flush=True)
         return ""
 
-    devs = open_rig_devices(rig, args.backend, clock=clock, seed=args.seed, prompt=_prompt)
-    recorder = live = None
-    out = sys.stdout
-    try:
-        recorder = Recorder(record)
-        recorder.add_metadata("run", {
-            "software": f"whirl-rig {__version__}", "plan": plan.name, "plan_file": plan.source,
-            "rig": rig.name, "rig_file": str(rig.get("_source", "")), "backend": args.backend,
-            "fast": str(bool(args.fast)).lower(), "seed": "" if args.seed is None else str(args.seed),
-            "command": " ".join(sys.argv), "started": datetime.now().isoformat(timespec="seconds"),
-            "clock": type(clock).__name__, "tick_s": str(plan.tick_s)})
-        recorder.add_attachment("rig.yaml", yaml.safe_dump(rig.to_dict(), sort_keys=False), "application/yaml")
-        recorder.add_attachment("plan.yaml", yaml.safe_dump(plan.to_dict(), sort_keys=False), "application/yaml")
+    recorder = _open_recorder(record, rig, plan, args, clock)
+    live = devs = None
+    notes: list = []
+    with latch.deferred() if latch is not None else nullcontext():
         try:
-            recorder.add_attachment("plan_source.yaml", plan_path(args.plan).read_text(encoding="utf-8"),
-                                    "application/yaml")
-        except (OSError, ConfigError):
-            pass
-        if args.rrd:
-            from ..live import LiveView
-
-            live = LiveView.to_rrd(args.rrd, v_range_m_s=(min(plan.speeds_m_s) - 1, plan.max_speed_m_s + 1))
-        elif viewer:
-            from ..live import LiveView
-
-            try:
-                live = LiveView.spawn(v_range_m_s=(min(plan.speeds_m_s) - 1, plan.max_speed_m_s + 1))
-            except (RuntimeError, OSError) as err:       # no display, no viewer binary: run without it
-                print(f"whirl run: warning: no live viewer ({err}); use --rrd FILE to save the stream",
-                      file=sys.stderr)
-
-        op_kind = args.operator or ("stdin" if (real_time and sys.stdin is not None and sys.stdin.isatty()) else "auto")
-        if op_kind == "stdin":
-            operator = StdinOperator()
-        elif op_kind == "auto":
-            operator = ScriptedOperator(clock, script, auto_ack_s=3.0)
-        else:
-            operator = ScriptedOperator(clock, script) if script else NullOperator()
-        holder["operator"] = operator
-        every = args.status_every if args.status_every is not None else (1.0 if real_time else 10.0)
-        display = StatusDisplay(out, every_s=every, verbose=args.verbose)
-        manual = str(devs.urls.get("tunnel", "")).startswith("manual://")
-        machine = ProcedureMachine(plan, manual_tunnel=manual)
-        runner = Runner(machine, devs, clock=clock, speed_loop=_speed_loop(devs), recorder=recorder, live=live,
-                        assessor=Assessor(plan, rotation=rig.operating.rotation,
-                                          air_density_kg_m3=rig.air.density_kg_m3),
-                        predictor=lambda cmd: predict_summary(rig, cmd), operator=operator, display=display,
-                        pace=pace, max_duration_s=args.max_duration)
-        display.message(f"whirl run: plan {plan.name} ({len(plan.steps)} steps, {plan.speeds_m_s[0]:g}-"
-                        f"{plan.max_speed_m_s:g} m/s at {plan.rotor_speed_rpm:g} rpm) on rig {rig.name}, "
-                        f"backend {args.backend}{' (fast, simulated time)' if args.fast else ''}; "
-                        f"recording {record}")
-        previous = signal.getsignal(signal.SIGTERM)
-
-        def _sigterm(signum, frame):          # a `kill` goes SAFE like Ctrl-C
-            raise KeyboardInterrupt
-
-        try:
-            signal.signal(signal.SIGTERM, _sigterm)
-        except ValueError:                    # not the main thread (tests): no handler
-            previous = None
-        try:
+            devs = open_rig_devices(rig, args.backend, clock=clock, seed=args.seed, prompt=_prompt)
+            live = _open_live(args, plan, viewer)
+            operator = holder["operator"] = _operator(args, clock, script, real_time)
+            runner = build_runner(rig, plan, devs, recorder=recorder, live=live, display=display, operator=operator,
+                                  pace=pace, max_duration_s=args.max_duration, signals=latch)
+            display.message(f"whirl run: plan {plan.name} ({len(plan.steps)} steps, {plan.speeds_m_s[0]:g}-"
+                            f"{plan.max_speed_m_s:g} m/s at {plan.rotor_speed_rpm:g} rpm) on rig {rig.name}, "
+                            f"backend {args.backend}{' (fast, simulated time)' if args.fast else ''}; "
+                            f"recording {record}")
             result = runner.run()
         finally:
-            if previous is not None:
-                signal.signal(signal.SIGTERM, previous)
-    finally:
-        if recorder is not None and recorder.is_open:
-            recorder.close()
-        if live is not None:
-            live.close()
-        devs.close()
+            # the runner already stopped the motor and closed its sinks; whatever fails here, the
+            # devices are closed last and always
+            if recorder.is_open:
+                _close_quietly("recording", recorder.close, notes)
+            if live is not None:
+                _close_quietly("live view", live.close, notes)
+            if devs is not None:
+                _close_quietly("devices", devs.close, notes)
+    try:
+        _report(args, result, record, notes, out)
+    except OSError:                               # the terminal is gone (SIGHUP): the recording has it all
+        pass
+    return int(result.exit_code)
 
+
+def _stop_line(result) -> str:
+    """trip -> first reduced command -> zero command -> rotor at rest, with their times."""
+    st = result.stop
+
+    def ms(x):
+        return "--" if x is None else (f"{1000 * x:.0f} ms" if x < 10 else f"{x:.1f} s")
+
+    zero = "zero command (STOP" + (", acknowledged)" if st.get("zero_acked") else ", NOT acknowledged)")
+    rest = "rotor at rest" if result.at_rest else "rest NOT confirmed"
+    return (f"stop: trip -> first reduced command {ms(st.get('first_reduced_s'))} -> {zero} "
+            f"{ms(st.get('zero_s'))} -> {rest} {ms(st.get('rest_s'))}")
+
+
+def _report(args, result, record, notes, out) -> None:
     _print_steps(result, out)
     s = result.summary()
     print(f"\nwhirl run: {result.outcome.upper()} after {result.duration_s:.1f} s of run time "
@@ -257,10 +288,18 @@ def run(args) -> int:
           f"{s['samples']} samples recorded, {s['lost']} lost; recording {record}", file=out)
     if args.rrd:
         print(f"live-view stream saved to {args.rrd} (open with: rerun {args.rrd})", file=out)
-    if result.exit_code != 0:
-        where = "" if result.trip is None else f" (trip-to-motor-command {1000 * (result.trip_to_motor_s or 0):.0f} ms)"
-        print(f"whirl run: rig SAFE: {result.reason}{where}. Bring the tunnel to its minimum if it is not "
-              f"already; the recording is closed and complete.", file=sys.stderr)
+    for note in list(result.messages) + notes:
+        print(f"whirl run: note: {note}", file=sys.stderr)
+    if result.stop.get("zero_s") is not None:
+        print(f"whirl run: {_stop_line(result)}", file=sys.stderr)
+    if result.final_state == "UNSAFE_UNCONFIRMED":
+        bar = "!" * 78
+        print(f"{bar}\nwhirl run: UNSAFE_UNCONFIRMED: the rig is NOT confirmed at rest.\n"
+              f"  why not: {result.rest_reason}\n  stopped because: {result.reason}\n"
+              "  Keep clear of the propeller. Cut the motor supply and stop the tunnel by hand, and check the\n"
+              f"  rotor before going near it. The recording has the whole run: {record}\n{bar}", file=sys.stderr)
+    elif result.exit_code != 0:
+        print(f"whirl run: rig SAFE: {result.reason}; at rest: {result.rest_reason}. The recording is closed and "
+              "complete.", file=sys.stderr)
     if args.json:
         print(json.dumps(s | {"steps": [a.to_json() for a in result.assessments]}, default=str))
-    return int(result.exit_code)

@@ -137,6 +137,7 @@ class _Dev:
 class FakePwm(_Dev):
     name = "pwm"
     STATUS_NAMES = ("duty_percent", "enabled", "supply_V", "current_A", "commanded_percent")
+    COMMAND_NAMES = ("duty_percent", "enabled", "target_percent")
 
     def __init__(self, twin, faults, slew_percent_s: float = 100.0, watchdog_s: float = 1.0):
         super().__init__(twin, faults)
@@ -148,7 +149,15 @@ class FakePwm(_Dev):
         self.watchdog_tripped = False
         self._t = twin.clock.now_ns()
         self.seq = 0
+        self.cmd_seq = 0
+        self.commands: list = []           # pwm.command samples since the last poll (as the real driver makes them)
         twin.clock.on_advance(lambda now: self._service())      # the controller runs on its own
+
+    def _command(self):
+        self.cmd_seq += 1
+        self.commands.append(Sample("pwm.command", self.twin.clock.now_ns(),
+                                    (self.target if self.enabled else 0.0, float(self.enabled), self.target),
+                                    self.cmd_seq))
 
     def _rx(self, what, *args):
         now = self.twin.clock.now_ns()
@@ -175,12 +184,14 @@ class FakePwm(_Dev):
         if self.faults.pwm_set_duty_fail:
             raise DeviceTimeout(self.name, "set_duty: timeout (injected)")
         self.target = float(duty)
+        self._command()
 
     def enable(self, on):
         self._rx("enable", on)
         self.enabled = bool(on)
         if on:
             self.watchdog_tripped = False
+        self._command()
 
     def heartbeat(self):
         self._rx("heartbeat")
@@ -190,6 +201,7 @@ class FakePwm(_Dev):
         self.target = 0.0
         self.enabled = False
         self.twin.duty = 0.0
+        self._command()
 
     def status(self):
         self._rx("status")
@@ -201,8 +213,9 @@ class FakePwm(_Dev):
         self._rx("poll")       # the real driver sends its heartbeat from poll()
         self._service()
         self.seq += 1
-        return [Sample("pwm.status", self.twin.clock.now_ns(),
-                       (self.twin.duty, float(self.enabled), 24.0, 1.0, self.target), self.seq)]
+        out, self.commands = self.commands, []
+        return out + [Sample("pwm.status", self.twin.clock.now_ns(),
+                             (self.twin.duty, float(self.enabled), 24.0, 1.0, self.target), self.seq)]
 
     def duty_zero_commanded_at(self) -> int | None:
         """Clock time of the first set_duty(0) or stop() after a non-zero duty."""
@@ -226,9 +239,13 @@ class FakeTach(_Dev):
     def reading(self):
         now = self.twin.clock.now_ns()
         rpm = self.twin.rpm + self.faults.tach_rpm_offset
-        if self.faults.tach_lost or rpm < 100:
-            return TachReading(now, None, "lost")
-        return TachReading(now, rpm + 0.3 * self.twin.rng.standard_normal(), "ok")
+        if self.faults.tach_lost:
+            return TachReading(now, None, "lost")             # a lost signal proves nothing (rpm_bound None)
+        if rpm < 100:
+            # below its range the fake proves an upper bound, as the real one does after a slowing revolution
+            return TachReading(now, None, "lost", rpm_bound=max(rpm, 0.0) + 1.0)
+        r = rpm + 0.3 * self.twin.rng.standard_normal()
+        return TachReading(now, r, "ok", rpm_bound=r)
 
     def poll(self):
         r = self.reading()

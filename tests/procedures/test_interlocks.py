@@ -8,7 +8,7 @@ import pytest
 from fakerig import fake_prediction
 from world import World, drive, small_plan, transitions
 
-from whirlrig.procedures.commands import Assessment, ModeEstimate, MotorOff, Observations, TunnelToMinimum
+from whirlrig.procedures.commands import Assessment, ModeEstimate, MotorOff, Observations, TunnelStop
 from whirlrig.procedures.interlocks import (AccelerationLimit, AccelStale, DampingLimit, DeviceFault,
                                             InterlockContext, OperatorInterrupt, Overspeed, RpmBand, TachLost,
                                             TunnelOverspeed, VcritMargin, default_interlocks)
@@ -145,7 +145,9 @@ def test_default_interlocks_follow_the_plan():
     plan = small_plan()
     names = [lk.name for lk in default_interlocks(plan)]
     assert names == ["interrupt", "acceleration", "overspeed", "rpm_band", "tach_lost", "accel_stale", "device_fault",
-                     "tunnel_overspeed", "damping", "margin_predicted_v_crit", "margin_extrapolated_v_crit"]
+                     "tunnel_overspeed", "damping", "margin_predicted_v_crit", "margin_extrapolated_v_crit",
+                     # issue 9: sensor health, recording and software faults
+                     "accel_status", "frozen_sensor", "recording", "internal_fault"]
     plan2 = small_plan("limits.margin_predicted_v_crit_m_s=null")
     assert "margin_predicted_v_crit" not in [lk.name for lk in default_interlocks(plan2)]
 
@@ -184,12 +186,16 @@ def test_each_interlock_trips_the_machine_to_safe_motor_first_within_the_bound(n
     t_fault = (m._now + 20 * MS) / NS_PER_S
     for k, v in forced.items():
         w.overrides[k] = (t_fault, (t_fault * NS_PER_S - 10 ** 9) if k == "accel_last_ns" else v)
-    cmds = drive(m, w, 600)
+    cmds = drive(m, w, 600, stop=lambda mm: mm.state in (State.STOPPING, State.SAFE))
+    # issue 9: SAFE needs the rig confirmed at rest; a reading forced for ever (2500 rpm, 11 m/s) would
+    # rightly end UNSAFE_UNCONFIRMED, so the faulty reading goes once the machine stops the rig
+    w.overrides.clear()
+    cmds += drive(m, w, 600)
     assert m.state is State.SAFE, f"{name} did not trip"
     assert m.trip.interlock == name
     first = next((t, cs) for t, cs in cmds if any(isinstance(c, MotorOff) for c in cs))
     assert isinstance(first[1][0], MotorOff), "the motor command comes first in the trip tick"
-    assert any(isinstance(c, TunnelToMinimum) for c in first[1])
+    assert any(isinstance(c, TunnelStop) for c in first[1])
     delay = first[0] / NS_PER_S - t_fault
     bound = (0.0 if name == "accel_stale" and "accel_last_ns" in forced else persistence) + plan.tick_s + 1e-9
     if "accel_last_ns" in forced:
@@ -197,7 +203,7 @@ def test_each_interlock_trips_the_machine_to_safe_motor_first_within_the_bound(n
     assert delay <= bound, f"{name}: trip to motor command {delay:.3f} s > bound {bound:.3f} s"
     assert delay >= persistence - plan.tick_s - 1e-9 or "accel_last_ns" in forced
     assert m.exit_code == (130 if name == "interrupt" else 3)
-    assert (state.value, "SAFE") in transitions(m)
+    assert (state.value, "STOPPING") in transitions(m) and ("STOPPING", "SAFE") in transitions(m)
 
 
 def test_damping_interlock_trips_at_assess():
@@ -206,7 +212,7 @@ def test_damping_interlock_trips_at_assess():
     m = ProcedureMachine(plan)
     drive(m, w, 600)
     assert m.state is State.SAFE and m.trip.interlock == "damping"
-    assert m.assessments[-1].step_index == 2 and ("ASSESS", "SAFE") in transitions(m)
+    assert m.assessments[-1].step_index == 2 and ("ASSESS", "STOPPING") in transitions(m)
 
 
 def test_extrapolated_margin_interlock_trips():

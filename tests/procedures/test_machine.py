@@ -8,7 +8,7 @@ from world import World, drive, small_plan, transitions
 
 from whirlrig.procedures.commands import (ComputePrediction, Excite, Finish, MotorOff, Observations, Prompt,
                                           RequestAssessment, SetRotorSpeed, SetTunnelSpeed, StopHeartbeat,
-                                          TunnelToMinimum)
+                                          TunnelStop)
 from whirlrig.procedures.events import EventKind, ExitCode
 from whirlrig.procedures.machine import (RESUME_TARGET, SKIPPABLE, TRANSITIONS, IllegalTransition,
                                          ProcedureMachine, State, check_transition)
@@ -35,11 +35,15 @@ def all_commands(cmds):
 
 def test_transition_table_is_data_and_consistent():
     assert set(TRANSITIONS) == set(State)
+    terminal = (S.DONE, S.SAFE, S.UNSAFE_UNCONFIRMED)
     for s, targets in TRANSITIONS.items():
         assert all(isinstance(t, State) for t in targets)
-        if s not in (S.DONE, S.SAFE):
-            assert S.SAFE in targets, f"{s} must reach SAFE (trip or abort from any state)"
-    assert TRANSITIONS[S.DONE] == frozenset() and TRANSITIONS[S.SAFE] == frozenset()
+        if s not in terminal + (S.STOPPING,):
+            # issue 9: a trip or abort stops the rig (STOPPING); SAFE only once it is confirmed at rest
+            assert S.STOPPING in targets, f"{s} must reach STOPPING (trip or abort from any state)"
+            assert S.SAFE not in targets, f"{s} must not claim SAFE before the rig is at rest"
+    assert TRANSITIONS[S.STOPPING] == frozenset({S.SAFE, S.UNSAFE_UNCONFIRMED})
+    assert all(TRANSITIONS[t] == frozenset() for t in terminal)
     assert set(RESUME_TARGET.values()) <= TRANSITIONS[S.PAUSED]
     for s in RESUME_TARGET:
         assert S.PAUSED in TRANSITIONS[s]
@@ -97,7 +101,7 @@ def test_full_campaign_runs_every_step_and_ends_done():
         assert (r.t1_ns - r.t0_ns) / NS_PER_S == pytest.approx(plan.steps[0].dwell_s, abs=0.03)
     assert isinstance(c[-1], Finish) and c[-1].exit_code == 0
     order = [type(x) for x in c[-4:]]
-    assert order == [TunnelToMinimum, MotorOff, StopHeartbeat, Finish] or MotorOff in order
+    assert order == [TunnelStop, MotorOff, StopHeartbeat, Finish] or MotorOff in order
     seq = [s for _, s in transitions(m)]
     assert seq[:3] == ["PREFLIGHT", "SPIN_UP", "SET_SPEED"] and seq[-2:] == ["SPIN_DOWN", "DONE"]
     assert seq.count("ASSESS") == 3
@@ -179,7 +183,7 @@ def test_manual_tunnel_prompts_at_every_step_and_on_safe():
     m, w, cmds = run_machine(plan, w, manual_tunnel=True)
     texts = [c.text for c in all_commands(cmds) if isinstance(c, Prompt)]
     assert any("Set the tunnel to 9.00 m/s" in t for t in texts)
-    assert any(t.startswith("SAFE: bring the tunnel down") for t in texts)
+    assert any(t.startswith("STOPPING: stop the tunnel now") for t in texts)
 
 
 # ---------------------------------------------------------------------------------------- operator
@@ -199,7 +203,7 @@ def test_pause_holds_the_rig_and_resume_returns_per_the_table(state):
         w.apply(now, m.tick(now, w.obs(now)))
     assert m.state is S.PAUSED
     new = [c for _, c in w.commands[n_before:]]
-    assert not any(isinstance(c, (SetTunnelSpeed, SetRotorSpeed, MotorOff, TunnelToMinimum, Excite)) for c in new), \
+    assert not any(isinstance(c, (SetTunnelSpeed, SetRotorSpeed, MotorOff, TunnelStop, Excite)) for c in new), \
         "the rig holds its condition while paused"
     drive(m, w, 600, stop=lambda mm: mm.state is not S.PAUSED)
     assert (S.PAUSED.value, RESUME_TARGET[state].value) in transitions(m)
@@ -295,7 +299,7 @@ def test_abort_from_any_state_goes_safe_motor_first(state):
     assert m.reason == "operator abort"
     safe_tick = next(cs for _, cs in cmds if any(isinstance(c, MotorOff) for c in cs))
     assert isinstance(safe_tick[0], MotorOff)
-    assert any(isinstance(c, TunnelToMinimum) for c in safe_tick)
+    assert any(isinstance(c, TunnelStop) for c in safe_tick)
     assert isinstance(all_commands(cmds)[-1], Finish)
 
 
@@ -358,15 +362,31 @@ def test_spin_down_timeout_trips():
     w.overrides["tach_state"] = (m._now / NS_PER_S, "ok")
     drive(m, w, 600)
     SEEN.update(transitions(m))
-    assert m.state is S.SAFE and m.trip.interlock == "spin_down_timeout"
+    # issue 9: a rotor that never stops is never SAFE: the stop is reported UNSAFE_UNCONFIRMED
+    assert m.state is S.UNSAFE_UNCONFIRMED and m.trip.interlock == "spin_down_timeout"
+    assert m.exit_code == ExitCode.UNCONFIRMED and "1500 rpm" in m.rest_reason
 
 
 def test_assessment_timeout_counts_as_a_failed_identification():
     plan = small_plan("safety.assess_timeout_s=2", "acquisition.max_holds=0")
     w = World(plan, assess_delay_ticks=10 ** 9)      # the analysis never answers
     m, _, _ = run_machine(plan, w)
-    assert m.state is S.DONE
     assert all("no assessment within 2 s" in a.error for a in m.assessments) and len(m.assessments) == 3
+    # issue 9: three failed identifications in a row (acquisition.identification_failures_max) stop the
+    # stepping up: the campaign does not go on on predictions alone (it used to end DONE here)
+    assert m.state is S.SAFE and m.trip.interlock == "identification"
+    assert "identification failed at 3 consecutive assessments" in m.reason
+
+
+def test_failed_identifications_hold_the_step_when_the_plan_says_hold():
+    plan = small_plan("safety.assess_timeout_s=2", "acquisition.max_holds=0",
+                      "acquisition.identification_failures_max=2", "acquisition.on_identification_failure=hold")
+    w = World(plan, assess_delay_ticks=10 ** 9)
+    m, _, cmds = run_machine(plan, w, until_s=150.0)
+    steps = [c.step_index for c in all_commands(cmds) if isinstance(c, RequestAssessment)]
+    assert steps[:2] == [0, 1] and len(steps) >= 4 and set(steps[2:]) == {1}     # never past the second step
+    holds = [e for e in m.events if e.kind is EventKind.DECISION and e.data["decision"] == "hold"]
+    assert holds and all("not stepping up on predictions alone" in e.message for e in holds)
 
 
 def test_safe_waits_for_rest_then_finishes_with_heartbeat_stopped_after_the_ramp():

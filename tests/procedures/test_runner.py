@@ -19,7 +19,8 @@ MEASURED: dict = {}       # fault -> motor-command delays [s], for the report (p
 
 def make_runner(plan=None, *, rig=None, record=None, operator=None, prediction=None, decide=None,
                 loop_gains=(0.01, 0.02), assessor=None, max_duration_s=900.0):
-    plan = plan or small_plan()
+    # STOP at once (the plans' default since issue 9); the ramp has its own test
+    plan = plan or small_plan("safety.motor_ramp_down_s=0")
     rig = rig or make_rig()
     m = ProcedureMachine(plan, decide=decide)
     rec = Recorder(record) if record else None
@@ -102,6 +103,10 @@ def test_each_interlock_on_the_rig_commands_the_motor_to_zero_within_the_bound(n
     apply, kw, extra = FAULTS[name]
     r, m, rig = make_runner(**kw)
     fired = at_state(r, "ACQUIRE", step=1, fn=lambda t: apply(rig))
+    # issue 9: SAFE needs the rotor proven at rest; a tachometer still off by 400 rpm or lost would rightly
+    # end UNSAFE_UNCONFIRMED (tests/rig/test_fault_matrix.py), so here the sensor is repaired once the rig stops
+    at_state(r, "STOPPING", fn=lambda t: (setattr(rig.faults, "tach_rpm_offset", 0.0),
+                                          setattr(rig.faults, "tach_lost", False)))
     res = r.run()
     expect = "accel_stale" if name == "accel_lost" else name
     assert res.trip is not None and res.trip.interlock == expect, res.reason
@@ -178,8 +183,9 @@ def test_second_ctrl_c_stops_waiting_for_rest():
         n = 0
 
         def poll(self):
-            if self.clock.now_ns() > 20 * NS_PER_S and self.n < 2 and m.state.value in ("ACQUIRE", "SAFE"):
-                if self.n == 0 or m.state.value == "SAFE":
+            # issue 9: the rig waits for rest in STOPPING (SAFE is only the confirmed end)
+            if self.clock.now_ns() > 20 * NS_PER_S and self.n < 2 and m.state.value in ("ACQUIRE", "STOPPING"):
+                if self.n == 0 or m.state.value == "STOPPING":
                     self.n += 1
                     raise KeyboardInterrupt
             return super().poll()

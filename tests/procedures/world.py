@@ -13,7 +13,7 @@ from fakerig import fake_prediction
 
 from whirlrig.procedures.commands import (Assessment, ComputePrediction, Excite, Finish, ModeEstimate, MotorOff,
                                           Observations, Prompt, RequestAssessment, SetRotorSpeed, SetTunnelSpeed,
-                                          StopHeartbeat, TunnelToMinimum)
+                                          StopHeartbeat, TunnelStop)
 from whirlrig.procedures.plan import load_plan
 from whirlrig.base.clock import NS_PER_S
 
@@ -70,7 +70,7 @@ class World:
                 self.duty = 0.0
             elif isinstance(c, SetTunnelSpeed):
                 self.v_from, self.v_target, self.v_since = self.v(now), c.v_m_s, now
-            elif isinstance(c, TunnelToMinimum):
+            elif isinstance(c, TunnelStop):
                 self.v_from, self.v_target, self.v_since = self.v(now), 0.0, now
             elif isinstance(c, ComputePrediction):
                 self.prediction = self.prediction_obj
@@ -102,6 +102,7 @@ class World:
         rpm = self.rpm(now)
         o = Observations(
             rpm=rpm if rpm >= 100 else None, tach_state="ok" if rpm >= 100 else "lost", tach_last_ns=now,
+            rpm_bound=rpm,                                       # an ideal tachometer proves the true speed
             duty_percent=self.duty, pwm_enabled=self.duty > 0, tunnel_speed_m_s=self.v(now),
             tunnel_setpoint_m_s=self.v_target, accel_rms=0.2, accel_peak=0.6, accel_last_ns=now,
             devices_alive={"pwm": True, "tach": True, "accel": True, "tunnel": True},
