@@ -301,16 +301,22 @@ class PwmDriver(DriverBase):
     def status(self) -> PwmStatus:
         """Read back what the controller applies (duty, enabled, supply V, current A, watchdog), checked.
 
-        In asynchronous mode an unanswered STAT returns the last status read (its ``t_ns`` says
-        when); raises :class:`ControllerFault` when the controller does not do what it was told.
+        Always a fresh reading: in asynchronous mode an unanswered STAT raises
+        :class:`DeviceTimeout` (its retry is pending), never an old status. Raises
+        :class:`ControllerFault` when the controller does not do what it was told.
         """
         self._require_open()
+        st = self._read_status()
+        if st is None:
+            raise DeviceTimeout(self.name, "STAT unanswered (retried at the next call)")
+        return st
+
+    def _read_status(self) -> PwmStatus | None:
+        """STAT, parsed and checked; None if unanswered (asynchronous mode)."""
         now = self.clock.now_ns()
         fields = self._request("STAT")
         if fields is None:
-            if self._status is None:
-                raise DeviceTimeout(self.name, "no status read back yet")
-            return self._status
+            return None
         try:
             st, flags, t_ms = parse_status(self.name, fields, now)
         except ControllerFault as err:
@@ -460,7 +466,10 @@ class PwmDriver(DriverBase):
             now = self.clock.now_ns()
             if self._pending is None and now - self._last_status_ns >= int(self.status_period_s * 1e9):
                 self._last_status_ns = now
-                st = self.status()
+                st = self._read_status()
+                if st is None:
+                    out, self._out = self._out, []
+                    return out
                 self._seq += 1
                 self._out.append(Sample("pwm.status", st.t_ns,
                                         (st.duty_percent, float(st.enabled),

@@ -714,12 +714,18 @@ class Runner:
             self.clock.sleep(tick_ns / NS_PER_S)
 
     def _set_asynchronous(self, on: bool) -> None:
-        """Device requests that fit in one tick, retried across ticks (drivers/pwm.py)."""
+        """Device requests that fit in one tick, retried across ticks (drivers/pwm.py).
+
+        In real time a request may wait its share of the tick; in simulated time the tick is not
+        wall time, so a request waits its device's own per-attempt timeout (the wire emulators
+        answer in wall time, a few ms late on a busy machine) and the retries work the same way.
+        """
         for dev, share in ((self.pwm, _PWM_BUDGET), (self.tunnel, _TUNNEL_BUDGET)):
             if hasattr(dev, "asynchronous") and hasattr(dev, "request_budget_s"):
                 dev.asynchronous = bool(on)
                 if on:
-                    dev.request_budget_s = share * self.plan.tick_s
+                    own = getattr(getattr(dev, "link", None), "timeout_s", None)
+                    dev.request_budget_s = (own or 0.05) if self._simulated else share * self.plan.tick_s
 
     def _thread_hook(self, args) -> None:
         self._thread_errors.append(f"thread {getattr(args.thread, 'name', '?')}: "

@@ -73,13 +73,14 @@ class MotorOffSequence:
     """
 
     def __init__(self, pwm: Any, call: Callable, report: Callable, *, heartbeat_timeout_s: float = 1.0,
-                 stop_attempts: int = 4):
+                 stop_attempts: int = 4, readback_attempts: int = 5):
         self.pwm = pwm
         self._call = call
         self._report = report
         self.silence_s = 1.25 * float(heartbeat_timeout_s) + 0.1
         self.stop_attempts = int(stop_attempts)
-        self.phase = "running"          # running | ramp | stopping | silent | done
+        self.readback_attempts = int(readback_attempts)
+        self.phase = "running"          # running | ramp | stopping | silent | readback | done
         self.timeline = StopTimeline()
         self.output_off: bool | None = None
         self._ramp_t0 = 0
@@ -133,6 +134,9 @@ class MotorOffSequence:
         elif self.phase == "stopping":
             self._try_stop(now)
         elif self.phase == "silent" and now >= self._silent_until:
+            self.phase, self._tries = "readback", 0
+            self._readback(now)
+        elif self.phase == "readback":
             self._readback(now)
 
     def _ramp_step(self, now: int, lead_s: float) -> None:
@@ -175,16 +179,21 @@ class MotorOffSequence:
         self._silent_until = int(now) + int(round(self.silence_s * NS_PER_S))
 
     def _readback(self, now: int) -> None:
-        """After the silence: the output must be off. Read once (it feeds the watchdog, which no
-        longer matters: the output is off, or the controller is beyond the host's reach)."""
-        self.phase = "done"
-        self.timeline.readback_ns = int(now)
+        """After the silence: the output must be off. One fresh status, tried in successive ticks
+        (it feeds the watchdog, which no longer matters: the output is off, or the controller is
+        beyond the host's reach)."""
+        self._tries += 1
         ok, st = self._call("pwm.status", self.pwm.status)
         if not ok or st is None:
+            if self._tries < self.readback_attempts:
+                return
+            self.phase = "done"
             self.output_off = None
             self._report("speed controller not read back after the STOP (unreachable): the rotor and the "
                          "tunnel decide whether the rig is at rest", {}, "WARNING")
             return
+        self.phase = "done"
+        self.timeline.readback_ns = int(now)
         self.output_off = (not st.enabled) and st.duty_percent <= 0.0
         if not self.output_off:
             self._report(f"speed controller still reports its output on after the STOP (duty {st.duty_percent:.2f} %, "

@@ -25,7 +25,7 @@ def speed_loop_for(devs):
 
 
 def build_runner(rig, plan, devs, *, recorder=None, live=None, display=None, operator=None, pace=None,
-                 max_duration_s: float | None = None, signals: Any = None, sinks=()):
+                 max_duration_s: float | None = None, signals: Any = None, sinks=(), predictor=None):
     """The runner of ``plan`` on the open devices ``devs`` of ``rig``.
 
     Parameters
@@ -38,6 +38,7 @@ def build_runner(rig, plan, devs, *, recorder=None, live=None, display=None, ope
     max_duration_s : run watchdog (optional)
     signals : the CLI's :class:`~whirlrig.base.signals.SignalLatch` (optional)
     sinks : more (name, consumer) bus sinks (optional)
+    predictor : ``ComputePrediction -> PredictionSummary`` (default: the rig's whirl prediction)
     """
     from ..procedures.assess import Assessor, predict_summary
     from ..procedures.machine import ProcedureMachine
@@ -47,5 +48,5 @@ def build_runner(rig, plan, devs, *, recorder=None, live=None, display=None, ope
     machine = ProcedureMachine(plan, manual_tunnel=manual)
     assessor = Assessor(plan, rotation=rig.operating.rotation, air_density_kg_m3=rig.air.density_kg_m3)
     return Runner(machine, devs, clock=devs.clock, speed_loop=speed_loop_for(devs), recorder=recorder, live=live,
-                  assessor=assessor, predictor=lambda cmd: predict_summary(rig, cmd), operator=operator,
+                  assessor=assessor, predictor=predictor or (lambda cmd: predict_summary(rig, cmd)), operator=operator,
                   display=display, pace=pace, max_duration_s=max_duration_s, signals=signals, sinks=sinks)

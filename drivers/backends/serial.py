@@ -156,6 +156,7 @@ class SerialTunnel(_SerialMixin, TunnelDriver):
         self._ms_wrap = 0
         self._last_ms: int | None = None
         self._get_failures = 0
+        self._get_seq: int | None = None
 
     def _open_internal(self) -> None:
         self.link.open()
@@ -177,16 +178,21 @@ class SerialTunnel(_SerialMixin, TunnelDriver):
         if self.asynchronous:
             # one attempt within the tick's budget; an unanswered GET is simply asked again next
             # period (it is idempotent); DeviceTimeout after retries + 1 unanswered in a row
+            if self._get_seq is None:
+                self._get_seq = self.client.next_seq()
             try:
-                fields = self._link_request(("GET",), attempts=1, timeout_s=self.request_budget_s)
+                fields = self._link_request(("GET",), seq=self._get_seq, attempts=1, timeout_s=self.request_budget_s)
             except DeviceTimeout:
                 self._get_failures += 1
                 self._count("retries")
                 if self._get_failures > self.retries:
                     self._get_failures = 0
+                    self._get_seq = None
                     raise
+                self._next_get_ns = now                 # the same GET (same number) again at the next poll
                 return []
             self._get_failures = 0
+            self._get_seq = None
         else:
             fields = self._link_request(("GET",))
         if len(fields) != 4:

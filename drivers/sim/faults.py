@@ -46,6 +46,7 @@ class SimFaults:
         self._frozen_counts: dict[int, np.ndarray] = {}     # rows path: the held counts (3,)
         self._frozen_bytes: dict[int, np.ndarray] = {}      # frame path: the held payload bytes 2-7
         self.driver_errors: dict[str, BaseException] = {}   # "tach.poll", "pwm.stat", ... -> raised on each call
+        self._once: set[str] = set()
 
     # -- controller ------------------------------------------------------------------------------
     def stuck_output(self, duty_percent: float | None) -> None:
@@ -88,18 +89,25 @@ class SimFaults:
             self._frozen_counts.pop(int(node_id), None)
             self._frozen_bytes.pop(int(node_id), None)
 
-    def driver_error(self, where: str, error: BaseException | None) -> None:
+    def driver_error(self, where: str, error: BaseException | None, once: bool = False) -> None:
         """Make the sim backend's ``where`` (``tach.poll``, ``accel.poll``, ``tunnel.poll``,
-        ``pwm.<command>`` such as ``pwm.stat``) raise ``error`` on every call (None: clear)."""
+        ``pwm.<command>`` such as ``pwm.stat``) raise ``error`` on every call, or on the next
+        one only (``once``); None clears it."""
+        self._once.discard(where)
         if error is None:
             self.driver_errors.pop(where, None)
-        else:
-            self.driver_errors[where] = error
+            return
+        self.driver_errors[where] = error
+        if once:
+            self._once.add(where)
 
     # -- applied by the backends -------------------------------------------------------------------
     def raise_if(self, where: str) -> None:
         err = self.driver_errors.get(where)
         if err is not None:
+            if where in self._once:
+                self._once.discard(where)
+                del self.driver_errors[where]
             raise err
 
     @property
