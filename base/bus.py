@@ -453,7 +453,8 @@ class ThreadedSink:
         of a stalled consumer.
     on_overflow : callable(ThreadedSink), optional
     close : callable(), optional
-        Called in the worker thread after the last item (the recorder's ``close``).
+        Called in the worker thread after the last item (default: the consumer's own ``close``,
+        if it has one: the recorder's).
     block_s : float, optional
         Wait up to this long for room in a full queue instead of dropping at once: for
         simulated time, where the loop may wait for its sinks (the run stays lossless and
@@ -469,7 +470,7 @@ class ThreadedSink:
         self.name = name
         self.maxsize = int(maxsize)
         self.on_overflow = on_overflow
-        self._close_fn = close
+        self._close_fn = close if close is not None else getattr(consumer, "close", None)
         self.block_s = block_s
         self._q: queue.Queue = queue.Queue(maxsize=self.maxsize)
         self.delivered = 0

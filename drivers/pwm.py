@@ -31,9 +31,9 @@ Safety contract (written for the firmware in docs/protocols.md):
   is raised and the driver stays faulty: the procedure's ``device_fault``
   interlock trips the rig.
 * **Asynchronous retries** (:attr:`PwmDriver.asynchronous`, set by the runner):
-  one request waits at most the wait budget that :meth:`poll` refills once per
-  safety tick (``request_budget_s``, below the tick), so a controller that does
-  not answer never stalls the loop beyond one tick. An unanswered request is
+  the requests of one safety tick (``budget_period_s`` of the run clock) wait at
+  most ``request_budget_s`` of wall time together (below the tick), so a
+  controller that does not answer never stalls the loop beyond one tick. An unanswered request is
   repeated with the *same sequence number* at the next call (the device executes
   it at most once), and :class:`DeviceTimeout` is raised after ``retries + 1``
   consecutive unanswered attempts. Without it (``whirl devices``, the contract
@@ -153,8 +153,10 @@ class PwmDriver(DriverBase):
         self.identity: tuple = ()
         # asynchronous retries (set by the runner)
         self.asynchronous = False
-        self.request_budget_s = 0.015
+        self.request_budget_s = 0.015          # wall time requests may wait per budget period
+        self.budget_period_s = 0.02            # the safety tick (set by the runner)
         self._wait_left_s = self.request_budget_s
+        self._budget_t0 = -(1 << 62)
         self._pending: _Pending | None = None
         self._failures = 0
         self._wall = MonotonicClock()       # the wait budget is wall time: a serial line answers in real time
@@ -198,6 +200,9 @@ class PwmDriver(DriverBase):
             if p is not None:
                 self._count("abandoned_requests")
             p = self._pending = _Pending(fields, self._next_seq())
+        now = self.clock.now_ns()
+        if now - self._budget_t0 >= int(self.budget_period_s * 1e9):
+            self._budget_t0, self._wait_left_s = now, self.request_budget_s     # a new tick: a new budget
         if self._wait_left_s <= 0.0:
             return None                       # no wait budget left in this tick: next call
         wait = min(self._wait_left_s, self.request_budget_s)
@@ -460,7 +465,6 @@ class PwmDriver(DriverBase):
             self._request("HB")
 
     def _poll(self) -> list:
-        self._wait_left_s = self.request_budget_s       # one wait budget per safety tick
         try:
             self._service()
             now = self.clock.now_ns()

@@ -213,7 +213,7 @@ class Runner:
         self.activity = ActivityMonitor(getattr(lim, "frozen_window_s", 1.0))
         horizon = window_horizon_s or (max(s.dwell_s for s in self.plan.steps) + 30.0)
         self.windows = WindowBuffer(horizon)
-        self.safestop = MotorOffSequence(self.pwm, self._call, self._report,
+        self.safestop = MotorOffSequence(self.pwm, self._call, self._report, tick_s=self.plan.tick_s,
                                          heartbeat_timeout_s=float(getattr(self.pwm, "heartbeat_timeout_s", 1.0)))
         self._simulated = isinstance(clock, SimClock)
         self._handlers: dict[type, Callable[[Any, int], None]] = {
@@ -288,15 +288,13 @@ class Runner:
         self.bus.subscribe(self.monitor, name="monitor")
         self.bus.subscribe(self.activity, name="activity")
         if self.recorder is not None:
-            rs = RecorderSink(self.recorder, fields=self.bus.fields)
-            self._threaded_sink("recorder", rs, close=rs.close)
+            self._threaded_sink("recorder", RecorderSink(self.recorder, fields=self.bus.fields))
         if self.live is not None:
-            ls = LiveSink(self.live, fields=self.bus.fields)
-            self._threaded_sink("live", ls, close=ls.close)
+            self._threaded_sink("live", LiveSink(self.live, fields=self.bus.fields))
         if self.display is not None:
             self._threaded_sink("display", DisplaySink(self.display))
         for name, consumer in self.extra_sinks:
-            self._threaded_sink(name, consumer, close=getattr(consumer, "close", None))
+            self._threaded_sink(name, consumer)
         self.machine.events.subscribe(self._event_to_bus)
 
     def _publish(self, record: Record) -> None:
@@ -344,12 +342,12 @@ class Runner:
         ok, value = self._call(what, fn, *args)
         return value if ok else None
 
-    def _poll_devices(self, now: int) -> None:
+    def _poll_devices(self, now: int, publish: bool = True) -> None:
         for dev in (self.accel, self.tach, self.tunnel, self.pwm):
             if dev is self.pwm and not self.safestop.talking:
                 continue
             items = self._guard(f"{getattr(dev, 'name', 'device')}.poll", dev.poll)
-            if items:
+            if items and publish:
                 self.bus.publish_many(items)
         # a reading that failed is no reading (never a stale one); the device error trips device_fault
         self._tach_reading = self._guard("tach.reading", self.tach.reading)
@@ -698,7 +696,7 @@ class Runner:
         while True:
             now = self.clock.now_ns()
             self.safestop.tick(now)
-            self._poll_devices(now)
+            self._poll_devices(now, publish=False)         # the bus's consumers are what failed
             try:
                 rest, why = rest_state(self.plan, self._observations(now))
             except Exception as err:  # noqa: BLE001 - nothing can be confirmed then
@@ -726,6 +724,8 @@ class Runner:
                 if on:
                     own = getattr(getattr(dev, "link", None), "timeout_s", None)
                     dev.request_budget_s = (own or 0.05) if self._simulated else share * self.plan.tick_s
+                    if hasattr(dev, "budget_period_s"):
+                        dev.budget_period_s = self.plan.tick_s
 
     def _thread_hook(self, args) -> None:
         self._thread_errors.append(f"thread {getattr(args.thread, 'name', '?')}: "

@@ -73,13 +73,15 @@ class MotorOffSequence:
     """
 
     def __init__(self, pwm: Any, call: Callable, report: Callable, *, heartbeat_timeout_s: float = 1.0,
-                 stop_attempts: int = 4, readback_attempts: int = 5):
+                 stop_attempts: int = 4, readback_attempts: int = 5, tick_s: float = 0.02):
         self.pwm = pwm
         self._call = call
         self._report = report
         self.silence_s = 1.25 * float(heartbeat_timeout_s) + 0.1
         self.stop_attempts = int(stop_attempts)
         self.readback_attempts = int(readback_attempts)
+        self.ramp_lead_s = float(tick_s)
+        self._last_ramp_ns: int | None = None
         self.phase = "running"          # running | ramp | stopping | silent | readback | done
         self.timeline = StopTimeline()
         self.output_off: bool | None = None
@@ -111,7 +113,8 @@ class MotorOffSequence:
             return self._stop(now, reason)
         self.phase = "ramp"
         self._ramp_t0, self._ramp_s, self._duty0 = int(now), float(ramp_s), float(duty_now)
-        self._ramp_step(now, lead_s=min(0.02, self._ramp_s))
+        self._last_ramp_ns = None
+        self._ramp_step(now)
 
     def end_ramp(self, now: int, reason: str) -> None:
         """``StopHeartbeat``: the ramp is over (or skipped by a second signal): STOP, then silence."""
@@ -130,7 +133,7 @@ class MotorOffSequence:
     # -- every tick --------------------------------------------------------------------------------
     def tick(self, now: int) -> None:
         if self.phase == "ramp":
-            self._ramp_step(now, lead_s=0.0)
+            self._ramp_step(now)
         elif self.phase == "stopping":
             self._try_stop(now)
         elif self.phase == "silent" and now >= self._silent_until:
@@ -139,10 +142,13 @@ class MotorOffSequence:
         elif self.phase == "readback":
             self._readback(now)
 
-    def _ramp_step(self, now: int, lead_s: float) -> None:
-        """One command of the straight line duty0 -> 0 over the ramp (``lead_s`` ahead, so the very
-        first command is already a reduced one)."""
-        frac = 1.0 - ((now - self._ramp_t0) / NS_PER_S + lead_s) / self._ramp_s
+    def _ramp_step(self, now: int) -> None:
+        """One command per tick of the straight line duty0 -> 0 over the ramp, one tick
+        (``ramp_lead_s``) ahead, so the very first command is already a reduced one."""
+        if now == self._last_ramp_ns:
+            return
+        self._last_ramp_ns = now
+        frac = 1.0 - ((now - self._ramp_t0) / NS_PER_S + self.ramp_lead_s) / self._ramp_s
         duty = max(self._duty0 * frac, 0.0)
         if duty <= 0.0:
             return                                   # at zero: STOP comes with StopHeartbeat

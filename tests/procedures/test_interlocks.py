@@ -237,3 +237,65 @@ def test_a_tripped_interlock_keeps_the_next_run_from_starting_until_it_resets():
     m = ProcedureMachine(plan, interlocks=locks)
     drive(m, w, 600)
     assert m.trip.interlock == "preflight" and "interlock 'acceleration' not clear" in m.reason
+
+
+# ------------------------------------------------------------------ issue 9: sensors believed only when healthy
+
+def test_accelerometer_status_bits_trip_after_their_persistence():
+    from whirlrig.procedures.interlocks import AccelStatus
+
+    lk = AccelStatus(persistence_s=0.1)
+    assert lk.check(0, ok_obs(accel_flagged=3, accel_flags="fifo_overflow"), AT_SPEED) is None
+    assert lk.check(20 * MS, ok_obs(), AT_SPEED) is None                    # a lone FIFO hiccup: no trip
+    trips = [lk.check((100 + 20 * k) * MS, ok_obs(accel_flagged=10, accel_flags="sensor_fault"), AT_SPEED)
+             for k in range(6)]
+    assert trips[:5] == [None] * 5                                          # flagged in every tick for 0.1 s
+    t = trips[5]
+    assert t is not None and "sensor_fault" in t.reason and t.t_ns - t.since_ns == 100 * MS
+
+
+def _act(ns, **chan):
+    base = {"pitch_acc_rad_s2": 0.5, "yaw_acc_rad_s2": 0.5, "node1_z_m_s2": 0.02, "node2_z_m_s2": 0.03}
+    return {"accel_activity": base | chan, "accel_activity_ns": ns}
+
+
+def test_a_frozen_channel_trips_when_constant_or_collapsed():
+    from whirlrig.procedures.interlocks import FrozenSensor
+
+    lk = FrozenSensor(ratio=0.1)
+    t = lk.check(0, ok_obs(**_act(1), accel_constant=("node1_z_m_s2",)), AT_SPEED)
+    assert t is not None and "node1_z_m_s2 constant" in t.reason and "2000 rpm" in t.reason
+    # the other node's same axis cross-checks: node 1 moves 100 x less
+    t = FrozenSensor().check(0, ok_obs(**_act(1, node1_z_m_s2=0.0003)), AT_SPEED)
+    assert t is not None and "node1_z_m_s2" in t.reason and "node2_z_m_s2" in t.reason
+    # every channel collapses together at the same rpm: the rotor lines say the sensors died
+    lk = FrozenSensor(ratio=0.1)
+    for k in range(4):
+        assert lk.check(k, ok_obs(**_act(k + 1)), AT_SPEED) is None
+    t = lk.check(10, ok_obs(**_act(10, pitch_acc_rad_s2=0.01, yaw_acc_rad_s2=0.01, node1_z_m_s2=0.0004,
+                                   node2_z_m_s2=0.0006)), AT_SPEED)
+    assert t is not None and "collapsed" in t.reason and "every channel collapsed together" in t.reason
+    # not while the rotor is not at speed (nothing moves a sensor on a rig at rest)
+    idle = InterlockContext(state="PREFLIGHT")
+    assert FrozenSensor().check(0, ok_obs(**_act(1), accel_constant=("node1_z_m_s2",)), idle) is None
+
+
+def test_a_lower_rpm_restarts_the_reference_instead_of_tripping():
+    from whirlrig.procedures.interlocks import FrozenSensor
+
+    lk = FrozenSensor(ratio=0.1)
+    for k in range(4):
+        lk.check(k, ok_obs(**_act(k + 1)), AT_SPEED)
+    quiet = _act(10, pitch_acc_rad_s2=0.01, yaw_acc_rad_s2=0.01, node1_z_m_s2=0.0004, node2_z_m_s2=0.0006)
+    assert lk.check(10, ok_obs(rpm=1000.0, **quiet), AT_SPEED) is None
+
+
+def test_recording_and_software_faults_trip_and_a_signal_is_named():
+    from whirlrig.procedures.interlocks import InternalFault, RecordingFailure
+
+    t = RecordingFailure().check(0, ok_obs(recording_error="OSError: [Errno 28] No space left on device"), AT_SPEED)
+    assert t is not None and "No space left" in t.reason
+    t = InternalFault().check(0, ok_obs(internal_errors=("thread whirl-x: RuntimeError: boom",)), AT_SPEED)
+    assert t is not None and "boom" in t.reason
+    t = OperatorInterrupt().check(0, ok_obs(signals=1, signal_number=15), AT_SPEED)
+    assert t is not None and "SIGTERM" in t.reason

@@ -437,3 +437,84 @@ def test_zz_every_transition_of_the_table_was_exercised():
     legal = {(a.value, b.value) for a, bs in TRANSITIONS.items() for b in bs}
     missing = legal - SEEN
     assert not missing, f"transitions never taken: {sorted(missing)}"
+
+
+# ------------------------------------------------------------------ issue 9: SAFE means at rest
+
+def _stopping(plan, **world_kw):
+    w = World(plan, **world_kw)
+    m = ProcedureMachine(plan)
+    drive(m, w, 600, stop=lambda mm: mm.state is S.ACQUIRE)
+    w.operator.append((m._now / NS_PER_S, "abort"))
+    return m, w
+
+
+@pytest.mark.parametrize("forced,why", [
+    ({"rpm": None, "tach_state": "lost", "rpm_bound": None}, "rotor speed unknown"),      # a missing reading
+    ({"tunnel_speed_m_s": None}, "tunnel speed unknown"),
+    ({"tunnel_speed_m_s": 12.0}, "tunnel at 12.00 m/s"),                                   # a tunnel held high
+    ({"rpm": None, "rpm_bound": 250.0}, "rotor at 250 rpm"),
+    ({"pwm_output_off": False}, "output still on"),
+])
+def test_a_rig_not_proven_at_rest_is_unsafe_unconfirmed(forced, why):
+    plan = small_plan("safety.rest_timeout_s=8")
+    m, w = _stopping(plan)
+    for k, v in forced.items():
+        w.overrides[k] = (0.0, v)
+    drive(m, w, 600)
+    SEEN.update(transitions(m))
+    assert m.state is S.UNSAFE_UNCONFIRMED and m.exit_code == ExitCode.UNCONFIRMED and m.outcome == "unconfirmed"
+    assert why in m.rest_reason and "not confirmed at rest 8 s after the stop" in m.rest_reason
+    fatal = [e for e in m.events if e.level.name == "FATAL"]
+    assert fatal and "NOT confirmed at rest" in fatal[-1].message
+
+
+def test_safe_comes_with_the_proof_and_its_time():
+    plan = small_plan()
+    m, w = _stopping(plan)
+    drive(m, w, 600)
+    assert m.state is S.SAFE and m.exit_code == ExitCode.ABORTED and "rotor at" not in m.rest_reason
+    assert "(tachometer)" in m.rest_reason and "(pitot)" in m.rest_reason
+    assert m.rest_ns > m.safe_since_ns
+
+
+def test_a_second_signal_skips_the_ramp_and_a_third_stops_the_wait():
+    plan = small_plan("safety.motor_ramp_down_s=2.0", "safety.rest_timeout_s=60")
+    w = World(plan, lag_s=30.0)                                  # a rotor that takes long to stop
+    m = ProcedureMachine(plan)
+    drive(m, w, 600, stop=lambda mm: mm.state is S.SET_SPEED)
+    t0 = m._now / NS_PER_S
+    w.overrides["signals"] = (t0, 1)
+    w.overrides["interrupted"] = (t0, True)
+    cmds = drive(m, w, 600, stop=lambda mm: mm.state is S.STOPPING)
+    w.overrides["signals"] = (t0 + 0.5, 2)
+    cmds += drive(m, w, t0 + 1.0)
+    t_off = next(t for t, cs in cmds if any(isinstance(c, MotorOff) for c in cs))
+    t_hb = next(t for t, cs in cmds if any(isinstance(c, StopHeartbeat) for c in cs))
+    assert (t_hb - t_off) / NS_PER_S == pytest.approx(0.5, abs=0.03)          # not the 2 s ramp
+    w.overrides["signals"] = (t0 + 2.0, 3)
+    drive(m, w, 600)
+    assert m.state is S.UNSAFE_UNCONFIRMED and "third stop signal" in m.rest_reason
+
+
+def test_a_stop_signal_ends_with_its_own_exit_code():
+    plan = small_plan()
+    w = World(plan)
+    m = ProcedureMachine(plan)
+    drive(m, w, 600, stop=lambda mm: mm.state is S.SETTLE)
+    w.overrides["signals"] = (0.0, 1)
+    w.overrides["signal_number"] = (0.0, 1)                     # SIGHUP: the terminal went away
+    drive(m, w, 600)
+    assert m.state is S.SAFE and m.exit_code == 129 and m.outcome == "interrupted" and "SIGHUP" in m.reason
+
+
+def test_done_also_needs_the_rig_at_rest():
+    plan = small_plan("safety.rest_timeout_s=6")
+    w = World(plan)
+    m = ProcedureMachine(plan)
+    drive(m, w, 600, stop=lambda mm: mm.state is S.SPIN_DOWN)
+    w.overrides["rpm_bound"] = (0.0, None)                      # the tach stops proving anything
+    w.overrides["rpm"] = (0.0, None)
+    w.overrides["tach_state"] = (0.0, "lost")
+    drive(m, w, 600)
+    assert m.state is S.UNSAFE_UNCONFIRMED and m.trip.interlock == "spin_down_timeout"

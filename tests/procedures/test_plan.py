@@ -96,3 +96,42 @@ def test_steps_beyond_the_rigs_operating_range_are_refused(raw):
 def test_unknown_plan_file():
     with pytest.raises(ConfigError, match=r"test plan YAML file or a packaged name \(demonstrator\)"):
         load_plan("no_such_plan")
+
+
+# ------------------------------------------------------------------ issue 9: safety keys with physical bounds
+
+@pytest.mark.parametrize("override,key,words", [
+    ("safety.tick_s=1e-9", "safety.tick_s", "in [0.005, 0.1]"),                 # used to hang the loop
+    ("safety.motor_ramp_down_s=1e6", "safety.motor_ramp_down_s", "<= 2.0"),      # used to drive for 2900 s
+    ("limits.overspeed_rpm=1e12", "limits.overspeed_rpm", "<= 9000"),            # used to switch it off
+    ("limits.accel_peak_rad_s2=1e300", "limits.accel_peak_rad_s2", "<= 50"),
+    ("limits.overspeed_rpm=3000", "limits.overspeed_rpm", "within 1.25 x the rotor speed"),
+    ("safety.stopped_rpm=300", "safety.stopped_rpm", "in [5.0, 120.0]"),
+    ("safety.rest_timeout_s=1", "safety.rest_timeout_s", "in [5.0, 600.0]"),
+    ("limits.margin_predicted_v_crit_m_s=-50", "limits.margin_predicted_v_crit_m_s", "in [-2.0, 10.0]"),
+    ("acquisition.method=erra", "acquisition.method", "did you mean 'era'"),     # used to fail 19 assessments
+    ("acquisition.on_identification_failure=hols", "acquisition.on_identification_failure",
+     "did you mean 'hold'"),
+    ("interlocks.overspeeed.enabled=false", "interlocks.overspeeed", "did you mean 'overspeed'"),
+])
+def test_safety_keys_have_bounds_and_enumerations_say_did_you_mean(override, key, words):
+    with pytest.raises(ConfigError) as err:
+        load_plan("demonstrator", [override])
+    assert err.value.key == key and words in str(err.value), str(err.value)
+
+
+def test_the_safety_defaults_come_from_physics():
+    plan = load_plan("demonstrator")
+    assert plan.stopped_rpm == 60.0 and plan.rest_tunnel_m_s == 1.0 and plan.motor_ramp_down_s == 0.0
+    assert plan.identification_failures_max == 3 and plan.on_identification_failure == "trip"
+    assert plan.disabled_interlocks == ()
+
+
+def test_an_interlock_is_switched_off_only_explicitly():
+    from whirlrig.procedures.interlocks import default_interlocks
+
+    plan = load_plan("demonstrator", ["interlocks.overspeed.enabled=false"])
+    assert plan.disabled_interlocks == ("overspeed",)
+    assert "overspeed" not in [lk.name for lk in default_interlocks(plan)]
+    with pytest.raises(ConfigError, match="interlocks.interrupt"):      # the stop signal cannot be switched off
+        load_plan("demonstrator", ["interlocks.interrupt.enabled=false"])
