@@ -16,6 +16,15 @@ Run: ``python benchmarks/acquisition.py [--seconds 120] [--channels 8] [--no-cam
 2. **Simulated campaign speed**: the default plan on the digital twin
    (``whirl run demonstrator --fast`` without the CLI), simulated seconds per wall second,
    with and without the one-off prediction, and the trip-to-motor-command time.
+3. **Safety-loop load** (``--load-factor 5``, real time): a 20 ms tick loop paced on the wall
+   clock publishes ``load_factor`` x the nominal rate of (1) into the recorder, the window
+   buffer and the signal monitor, and counts the ticks whose work ended after the next
+   deadline (an overrun). Baseline in the same run: the recorder as a synchronous consumer
+   with its chunk flush in the loop (how the runner did it before issue 9); against it the
+   recorder behind the bus's ThreadedSink (how the runner does it now).
+4. **A blocked PWM request** (real time): the wire-level PWM emulator stops answering; the
+   longest wall time of one ``pwm.poll()`` with the runner's asynchronous retries (a wait
+   budget of 0.4 tick) against the synchronous driver (4 attempts of 50 ms), same run.
 """
 
 from __future__ import annotations
@@ -29,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from whirlrig.base.bus import AcquisitionBus, SignalMonitor, WindowBuffer
+from whirlrig.base.bus import AcquisitionBus, RecorderSink, SignalMonitor, ThreadedSink, WindowBuffer
 from whirlrig.base.clock import MonotonicClock
 from whirlrig.rig.recording import Recorder, RecordingReader
 from whirlrig.base.samples import Sample, SampleBatch
@@ -199,11 +208,124 @@ def bench_campaign(folder: Path) -> dict:
     }
 
 
+def _tick_items(k: int, rate_hz: float, n_channels: int, rng) -> list:
+    """One 20 ms tick of data at ``rate_hz`` accelerometer rows (plus the slow streams)."""
+    per = int(round(rate_hz * 0.02))
+    names = ("pitch_acc_rad_s2", "yaw_acc_rad_s2") + tuple(f"node{1 + i // 3}_{'xyz'[i % 3]}_m_s2"
+                                                             for i in range(max(n_channels - 2, 0)))
+    idx = np.arange(per * k, per * (k + 1))
+    t = (idx * (1e9 / rate_hz)).astype(np.int64)
+    t0 = int(t[0])
+    out = [SampleBatch("accel", t, rng.normal(size=(per, len(names))), idx, names),
+           SampleBatch("tach.rpm", np.array([t0, t0 + 10_000_000]), 2000 + rng.normal(size=(2, 1)),
+                       np.array([2 * k, 2 * k + 1]), ("rotor_speed_rpm",)),
+           Sample("pwm.command", t0, (41.0, 1.0, 41.0), k)]
+    if k % 5 == 0:
+        out.append(Sample("pwm.status", t0, (41.0, 1.0, 24.0, 1.2, 41.0), k // 5))
+    if k % 2 == 0:
+        out.append(Sample("tunnel", t0, (9.0, 9.0, 49.6, 1.225), k // 2))
+    return out
+
+
+def _loop(seconds: float, rate_hz: float, n_channels: int, path: Path, threaded: bool) -> dict:
+    """The safety loop's share of the acquisition at a 20 ms tick on the wall clock."""
+    rng = np.random.default_rng(1)
+    ticks = int(round(seconds / 0.02))
+    items = [_tick_items(k, rate_hz, n_channels, rng) for k in range(ticks)]       # generated beforehand
+    bus = AcquisitionBus()
+    describe(bus)
+    rec = Recorder(path, fields=bus.fields)
+    sink = None
+    if threaded:
+        sink = ThreadedSink(RecorderSink(rec), name="recorder")
+        bus.subscribe(sink, name="recorder")
+    else:
+        bus.subscribe(rec, name="recorder")
+    bus.subscribe(WindowBuffer(60.0), name="windows")
+    bus.subscribe(SignalMonitor(1.0, (0.5, 8.0)), name="monitor")
+    tick_ns = 20_000_000
+    work, late = [], 0
+    deadline = WALL.now_ns()
+    for k in range(ticks):
+        start = WALL.now_ns()
+        for it in items[k]:
+            bus.publish(it)
+        if not threaded:
+            rec.tick(int(items[k][0].t_ns[-1]))              # the old runner's chunk flush, in the loop
+        end = WALL.now_ns()
+        work.append((end - start) / 1e6)
+        if end > deadline + tick_ns:                          # this tick's work ran into the next one
+            late += 1
+        deadline += tick_ns
+        if deadline > WALL.now_ns():
+            WALL.sleep((deadline - WALL.now_ns()) / 1e9)
+        else:
+            deadline = WALL.now_ns()
+    if sink is not None:
+        sink.close()
+    else:
+        rec.close()
+    w = np.asarray(work)
+    t, _ = RecordingReader(path).batch("/accel")
+    return {"ticks": ticks, "overruns": late, "overrun_fraction": round(late / ticks, 4),
+            "tick_work_ms_max": round(float(w.max()), 2), "tick_work_ms_p99": round(float(np.percentile(w, 99)), 3),
+            "tick_work_ms_median": round(float(np.median(w)), 3), "accel_rows_recorded": int(t.size),
+            "dropped": 0 if sink is None else sink.dropped,
+            "queue_high_water": None if sink is None else sink.high_water}
+
+
+def bench_load(seconds: float, factor: float, n_channels: int, folder: Path) -> dict:
+    rate = 2000.0 * factor
+    base = _loop(seconds, rate, n_channels, folder / "sync.mcap", threaded=False)
+    ours = _loop(seconds, rate, n_channels, folder / "threaded.mcap", threaded=True)
+    return {"load_factor": factor, "accel_rate_hz": rate, "accel_channels": n_channels, "tick_s": 0.02,
+            "seconds_each": seconds, "baseline_flush_in_the_loop": base, "threaded_sink": ours,
+            "overruns_ratio_to_baseline": round(ours["overruns"] / max(base["overruns"], 1), 3),
+            "max_tick_work_ratio_to_baseline": round(ours["tick_work_ms_max"] / base["tick_work_ms_max"], 3)}
+
+
+def bench_blocked_pwm() -> dict:
+    """Longest pwm.poll() [ms] against a PWM controller that stopped answering."""
+    from whirlrig.base.config import load_rig
+    from whirlrig.base.errors import DeviceTimeout
+    from whirlrig.drivers.rigset import open_rig_devices
+    from whirlrig.rig.commands.run import _with_sim_devices
+
+    out = {}
+    for mode in ("synchronous", "asynchronous"):
+        devs = open_rig_devices(_with_sim_devices(load_rig("flexible_pylon")), "wire", seed=1)
+        try:
+            pwm = devs.pwm
+            devs.wire.pwm.faults.silent = True
+            if mode == "asynchronous":
+                pwm.asynchronous, pwm.request_budget_s, pwm.budget_period_s = True, 0.4 * 0.02, 0.02
+            worst, raised_after = 0.0, None
+            for k in range(30):
+                devs.clock.sleep(0.2)                          # a heartbeat due at every poll
+                t0 = WALL.now_ns()
+                try:
+                    pwm.poll()
+                except DeviceTimeout:
+                    raised_after = raised_after or k + 1
+                worst = max(worst, (WALL.now_ns() - t0) / 1e6)
+                if mode == "synchronous" and raised_after:
+                    break
+            out[mode] = {"worst_poll_ms": round(worst, 1), "raised_after_polls": raised_after}
+        finally:
+            devs.wire.pwm.faults.silent = False
+            devs.close()
+    out["tick_ms"] = 20.0
+    out["ratio_async_to_sync"] = round(out["asynchronous"]["worst_poll_ms"] / out["synchronous"]["worst_poll_ms"], 3)
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=120.0, help="seconds of data through the acquisition path")
     ap.add_argument("--channels", type=int, default=8, help="accelerometer values per sample (pitch, yaw + raw axes)")
     ap.add_argument("--no-campaign", action="store_true", help="skip the simulated campaign")
+    ap.add_argument("--load-factor", type=float, default=5.0, help="safety-loop load: x the nominal rate (0: skip)")
+    ap.add_argument("--load-seconds", type=float, default=20.0, help="wall seconds of each load run")
     args = ap.parse_args(argv)
     out = {"benchmark": "acquisition", "python": sys.version.split()[0], "cpus": os.cpu_count()}
     with tempfile.TemporaryDirectory() as d:
@@ -211,8 +333,14 @@ def main(argv=None) -> int:
         out["acquisition"] = bench_acquisition(args.seconds, args.channels, folder)
         if not args.no_campaign:
             out["campaign"] = bench_campaign(folder)
+        if args.load_factor > 0:
+            out["safety_loop_load"] = bench_load(args.load_seconds, args.load_factor, args.channels, folder)
+            out["blocked_pwm_request"] = bench_blocked_pwm()
     print(json.dumps(out, indent=1))
-    return 0 if out["acquisition"]["lost"] == 0 else 1
+    ok = out["acquisition"]["lost"] == 0
+    if "safety_loop_load" in out:
+        ok = ok and out["safety_loop_load"]["threaded_sink"]["overruns"] == 0
+    return 0 if ok else 1
 
 
 if __name__ == "__main__":

@@ -57,6 +57,13 @@ def test_whirl_run_dry_run_stops_just_past_the_onset(tmp_path, capsys):
     assert "rig SAFE" in out.err and "interlock" in out.err
     assert "[ACQUIRE" in out.out and "V_crit pred" in out.out
     _check_dry_run(tmp_path, rc, out.out, rec, rrd)
+    # issue 9: SAFE is the rig confirmed at rest, with the stop reported step by step
+    summary = json.loads(out.out.strip().splitlines()[-1])
+    assert summary["final_state"] == "SAFE" and summary["stop"]["zero_s"] == 0.0 and summary["stop"]["zero_acked"]
+    assert 2.0 < summary["stop"]["rest_s"] < 60.0 and "(tachometer)" in summary["rest"]
+    assert "stop: trip -> first reduced command 0 ms -> zero command (STOP, acknowledged) 0 ms -> rotor at rest" in out.err
+    md = RecordingReader(rec).metadata["outcome"]
+    assert md["final_state"] == "SAFE" and float(md["trip_to_rest_s"]) == pytest.approx(summary["stop"]["rest_s"])
 
 
 @pytest.mark.slow
@@ -87,3 +94,13 @@ def test_default_recording_path_names_plan_and_time():
     p = default_recording_path("demonstrator")
     assert p.parent.name == "recordings" and p.name.startswith("demonstrator-") and p.suffix == ".mcap"
     assert len(p.stem.split("-", 1)[1]) == len("20260101-120000")
+
+
+@pytest.mark.parametrize("target", ["/dev/full", "FILE/inside.mcap"])
+def test_a_recording_that_cannot_be_written_is_a_clear_error_before_any_device_opens(tmp_path, capsys, target):
+    (tmp_path / "FILE").write_text("a file, not a folder")
+    path = target if target.startswith("/") else str(tmp_path / target)
+    rc = whirl(["run", "demonstrator", "--rig", "flexible_pylon", "--fast", "--record", path])
+    err = capsys.readouterr().err
+    assert rc == 2 and "recording" in err and "cannot" in err and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1
