@@ -151,30 +151,36 @@ def test_not_an_mcap_file(tmp_path):
 CHILD = textwrap.dedent("""
     import sys
     import numpy as np
+    from whirlrig.base.bus import RecorderSink, ThreadedSink
     from whirlrig.rig.recording import Recorder
     from whirlrig.base.samples import SampleBatch, Sample
     names = ("pitch_acc_rad_s2", "yaw_acc_rad_s2", "node1_z_m_s2", "node2_z_m_s2")
     rec = Recorder(sys.argv[1])
     rec.add_metadata("run", {"plan": "killed"})
+    threaded = sys.argv[2] == "threaded"           # behind the bus's threaded sink, as in a run (issue 9)
+    write = ThreadedSink(RecorderSink(rec), name="recorder") if threaded else rec
     k = 0
     while True:                       # 2 kHz, 4 channels, 20 ms batches, data time only
         idx = np.arange(k * 40, (k + 1) * 40)
         t = (idx * 500_000).astype(np.int64)
-        rec(SampleBatch("accel", t, np.random.default_rng(k).normal(size=(40, 4)), idx, names))
-        rec(Sample("tach.rpm", int(t[0]), (2000.0,), k))
+        write(SampleBatch("accel", t, np.random.default_rng(k).normal(size=(40, 4)), idx, names))
+        write(Sample("tach.rpm", int(t[0]), (2000.0,), k))
         k += 1
+        while threaded and write.stats()["queued"]:  # the writer thread has it (as in a quiet run)
+            pass
         print((k * 40) / 2000.0, flush=True)        # seconds of data written
         if sys.stdin.readline() != "go\\n":          # lock-step with the parent, which kills us at some point
             break
 """)
 
 
-def test_a_recording_process_killed_with_sigkill_is_recovered(tmp_path):
+@pytest.mark.parametrize("mode", ["direct", "threaded"])
+def test_a_recording_process_killed_with_sigkill_is_recovered(tmp_path, mode):
     p = tmp_path / "killed.mcap"
     script = tmp_path / "child.py"
     script.write_text(CHILD)
-    proc = subprocess.Popen([sys.executable, str(script), str(p)], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                            text=True, bufsize=1)
+    proc = subprocess.Popen([sys.executable, str(script), str(p), mode], stdin=subprocess.PIPE,
+                            stdout=subprocess.PIPE, text=True, bufsize=1)
     written = 0.0
     try:
         while written < 3.3:

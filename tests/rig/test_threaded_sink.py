@@ -2,11 +2,6 @@
 
 from __future__ import annotations
 
-import os
-import signal
-import subprocess
-import sys
-import textwrap
 import threading
 
 import numpy as np
@@ -88,50 +83,3 @@ def test_the_recorder_sees_samples_and_records_through_one_door(tmp_path):
     assert len(rd.messages(PROCEDURE_TOPICS["status"])) == 3                  # once per second of run time
     assert len(rd.events()) == 1 and rd.batch("/accel")[0].size == 300 and rd.report.chunks >= 3
     assert bus.stats().records[PROCEDURE_TOPICS["status"]] == 300 and bus.stats().total_published == 301
-
-
-CHILD = textwrap.dedent("""
-    import sys
-    import numpy as np
-    from whirlrig.base.bus import RecorderSink, ThreadedSink
-    from whirlrig.rig.recording import Recorder
-    from whirlrig.base.samples import SampleBatch
-    names = ("pitch_acc_rad_s2", "yaw_acc_rad_s2", "node1_z_m_s2", "node2_z_m_s2")
-    sink = ThreadedSink(RecorderSink(Recorder(sys.argv[1])), name="recorder")
-    k = 0
-    while True:                       # 2 kHz, 4 channels, 20 ms batches, through the threaded sink
-        idx = np.arange(k * 40, (k + 1) * 40)
-        t = (idx * 500_000).astype(np.int64)
-        sink(SampleBatch("accel", t, np.random.default_rng(k).normal(size=(40, 4)), idx, names))
-        k += 1
-        while sink.stats()["queued"]:             # lock-step: the writer thread has it (as in a quiet run)
-            pass
-        print((k * 40) / 2000.0, flush=True)
-        if sys.stdin.readline() != "go\\n":
-            break
-""")
-
-
-def test_kill_9_through_the_threaded_recorder_loses_at_most_about_a_second(tmp_path):
-    p = tmp_path / "killed.mcap"
-    script = tmp_path / "child.py"
-    script.write_text(CHILD)
-    proc = subprocess.Popen([sys.executable, str(script), str(p)], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                            text=True, bufsize=1)
-    written = 0.0
-    try:
-        while written < 3.3:
-            line = proc.stdout.readline()
-            assert line, "the child died early"
-            written = float(line)
-            if written < 3.3:
-                proc.stdin.write("go\n")
-                proc.stdin.flush()
-        os.kill(proc.pid, signal.SIGKILL)
-    finally:
-        proc.wait(timeout=30)
-    rd = RecordingReader(p)
-    t, cols = rd.batch("/accel")
-    lost = written - (t[-1] + 500_000) / 1e9
-    assert 0.0 <= lost <= 1.02, f"lost {lost:.3f} s of data"
-    assert np.array_equal(cols["seq"], np.arange(t.size))
