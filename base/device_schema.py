@@ -75,6 +75,11 @@ PWM_SCHEMA = S({
     "status_period_s": F("float", positive=True, required=False, default=0.1),
     "timeout_s": F("float", positive=True, required=False, default=0.05, doc="per request attempt"),
     "retries": F("int", nonneg=True, maximum=10, required=False, default=3),
+    # the read-back check (drivers/pwm.py): STAT's applied duty within this of the command, within this time
+    "follow_tolerance_percent": F("float", minimum=0.1, maximum=10.0, required=False, default=1.0,
+                                  doc="STAT's applied duty may differ this much from the commanded duty"),
+    "follow_time_s": F("float", minimum=0.1, maximum=2.0, required=False, default=0.3,
+                       doc="for at most this long (then the controller is faulty and the rig trips)"),
     "motor": _motor,
 }, required=False, doc="PWM speed controller (Section 5.4.3)")
 
