@@ -18,13 +18,14 @@ Run: ``python benchmarks/acquisition.py [--seconds 120] [--channels 8] [--no-cam
    with and without the one-off prediction, and the trip-to-motor-command time.
 3. **Safety-loop load** (``--load-factor 5``, real time): a 20 ms tick loop paced on the wall
    clock publishes ``load_factor`` x the nominal rate of (1) into the recorder, the window
-   buffer and the signal monitor, and counts the ticks whose work ended after the next
-   deadline (an overrun). Baseline in the same run: the recorder as a synchronous consumer
+   buffer and the signal monitor, and counts the ticks whose own work took longer than the
+   tick (an overrun; ``late_ticks`` also counts those finished after the next deadline for
+   any reason, the OS not running the process on a busy machine included). Baseline in the same run: the recorder as a synchronous consumer
    with its chunk flush in the loop (how the runner did it before issue 9); against it the
    recorder behind the bus's ThreadedSink (how the runner does it now).
 4. **A blocked PWM request** (real time): the wire-level PWM emulator stops answering; the
    longest wall time of one ``pwm.poll()`` with the runner's asynchronous retries (a wait
-   budget of 0.4 tick) against the synchronous driver (4 attempts of 50 ms), same run.
+   budget of 0.55 tick) against the synchronous driver (4 attempts of 50 ms), same run.
 """
 
 from __future__ import annotations
@@ -254,8 +255,8 @@ def _loop(seconds: float, rate_hz: float, n_channels: int, path: Path, threaded:
             rec.tick(int(items[k][0].t_ns[-1]))              # the old runner's chunk flush, in the loop
         end = WALL.now_ns()
         work.append((end - start) / 1e6)
-        if end > deadline + tick_ns:                          # this tick's work ran into the next one
-            late += 1
+        if end > deadline + tick_ns:                          # finished after the next deadline, any cause
+            late += 1                                         # (also the OS not running us on a busy machine)
         deadline += tick_ns
         if deadline > WALL.now_ns():
             WALL.sleep((deadline - WALL.now_ns()) / 1e9)
@@ -267,7 +268,8 @@ def _loop(seconds: float, rate_hz: float, n_channels: int, path: Path, threaded:
         rec.close()
     w = np.asarray(work)
     t, _ = RecordingReader(path).batch("/accel")
-    return {"ticks": ticks, "overruns": late, "overrun_fraction": round(late / ticks, 4),
+    over = int(np.sum(w > tick_ns / 1e6))                    # the tick's own work longer than the tick
+    return {"ticks": ticks, "overruns": over, "overrun_fraction": round(over / ticks, 4), "late_ticks": late,
             "tick_work_ms_max": round(float(w.max()), 2), "tick_work_ms_p99": round(float(np.percentile(w, 99)), 3),
             "tick_work_ms_median": round(float(np.median(w)), 3), "accel_rows_recorded": int(t.size),
             "dropped": 0 if sink is None else sink.dropped,
@@ -298,7 +300,7 @@ def bench_blocked_pwm() -> dict:
             pwm = devs.pwm
             devs.wire.pwm.faults.silent = True
             if mode == "asynchronous":
-                pwm.asynchronous, pwm.request_budget_s, pwm.budget_period_s = True, 0.4 * 0.02, 0.02
+                pwm.asynchronous, pwm.request_budget_s, pwm.budget_period_s = True, 0.55 * 0.02, 0.02
             worst, raised_after = 0.0, None
             for k in range(30):
                 devs.clock.sleep(0.2)                          # a heartbeat due at every poll

@@ -75,7 +75,7 @@ _STATUS_PERIOD_NS = 100_000_000
 #: Accelerometer status bits that make a sample unbelievable (drivers/accel.py STATUS_BITS).
 _FAULT_BITS = ("sensor_fault", "fifo_overflow", "not_synchronised")
 #: Fraction of the tick a blocked device request may wait (PWM, tunnel): together below one tick.
-_PWM_BUDGET, _TUNNEL_BUDGET = 0.4, 0.3
+_PWM_BUDGET, _TUNNEL_BUDGET = 0.55, 0.25
 
 
 class SpeedLoop(Protocol):
