@@ -272,7 +272,7 @@ def _stop_line(result) -> str:
     st = result.stop
 
     def ms(x):
-        return "--" if x is None else (f"{1000 * x:.0f} ms" if x < 10 else f"{x:.1f} s")
+        return "--" if x is None else (f"{1000 * x:.0f} ms" if x < 1 else f"{x:.1f} s")
 
     zero = "zero command (STOP" + (", acknowledged)" if st.get("zero_acked") else ", NOT acknowledged)")
     rest = "rotor at rest" if result.at_rest else "rest NOT confirmed"

@@ -83,8 +83,11 @@ def test_fault_matrix_entry(name, tmp_path, twin_model, prediction):
 
 # ------------------------------------------------------------------ real signals and a full disk: subprocesses
 
+# short, and the prediction on rigid blades (no shape functions): these processes test the stop, not the model
 SHORT = ["--set", "plan.tunnel.steps.range.start_m_s=7.0", "--set", "plan.tunnel.steps.range.stop_m_s=8.0",
-         "--set", "plan.rotor.settle_time_s=1", "--set", "plan.safety.rest_timeout_s=20"]
+         "--set", "plan.rotor.settle_time_s=1", "--set", "plan.safety.rest_timeout_s=20",
+         *[x for k in ("in_plane_h", "traction_w", "out_of_plane_v", "torsion_t")
+           for x in ("--set", f"model.shape_functions.{k}=0")]]
 
 
 def _whirl_run(tmp_path, tag, backend, *extra, preexec=None):
