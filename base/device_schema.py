@@ -95,6 +95,13 @@ PWM_SCHEMA = S({
                          why="the controller's STAT rate: 1-200 Hz"),
     "timeout_s": F("float", required=False, default=0.05, doc="per request attempt", **_TIMEOUT),
     "retries": F("int", required=False, default=3, **_RETRIES),
+    # the read-back check (drivers/pwm.py): STAT's applied duty within this of the command, within this time
+    "follow_tolerance_percent": F("float", minimum=0.1, maximum=10.0, required=False, default=1.0,
+                                  doc="STAT's applied duty may differ this much from the commanded duty",
+                                  why="the duty's quantisation and a slew step are well below 1 %; 10 % is a fault"),
+    "follow_time_s": F("float", minimum=0.1, maximum=2.0, required=False, default=0.3,
+                       doc="for at most this long (then the controller is faulty and the rig trips)",
+                       why="a few STAT periods; past 2 s a runaway motor gains hundreds of rpm"),
     "motor": _motor,
 }, required=False, doc="PWM speed controller (Section 5.4.3)")
 

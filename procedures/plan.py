@@ -30,9 +30,12 @@ from ..base.config import ROTOR_SPEED_RANGE, apply_overrides, load_yaml, overrid
 from ..base.device_schema import device_settings
 from ..base.errors import ConfigError
 from ..base.schema import Field, ListOf, Section, validate
+from .interlocks import INTERLOCK_NAMES
 
 __all__ = [
     "PLAN_SCHEMA",
+    "ACCEL_LIMIT_MAX_RAD_S2",
+    "OVERSPEED_MAX_FACTOR",
     "EXCITATION_KINDS",
     "Excitation",
     "Step",
@@ -45,6 +48,14 @@ __all__ = [
 
 F, S = Field, Section
 
+#: Largest acceleration limit [rad/s2] (the limits section's comment says why).
+ACCEL_LIMIT_MAX_RAD_S2 = 50.0
+#: The overspeed limit stays within this factor of the plan's rotor speed: the blades' centrifugal
+#: load goes with rpm^2, so 1.25 x rpm is 1.56 x the design load; above that the interlock no
+#: longer protects the propeller.
+OVERSPEED_MAX_FACTOR = 1.25
+
+
 #: ``ambient``: no excitation, turbulence only; ``operator_tap``: the operator is prompted to tap
 #: the pylon tip and confirms; ``sim_tap``: an automatic exciter (the digital twin's tap hook, or a
 #: hardware exciter driver that offers ``tap()``).
@@ -56,16 +67,17 @@ _SETTLE = dict(nonneg=True, maximum=600.0, why="a tunnel or a rotor settles with
 _DWELL = dict(minimum=1.0, maximum=3600.0, why="a few cycles of the 2 Hz whirl modes to an hour; thesis-style 30 s")
 _BAND = dict(minimum=0.01, maximum=2000.0, why="whirl modes of tunnel models: 0.1-100 Hz; the accelerometers sample "
                                                "at up to 4 kHz")
-_ACCEL = dict(minimum=0.01, maximum=1000.0,
-              why="above 1000 rad/s2 (16 g at 0.15 m from the pivot) the accelerometers saturate: a higher limit "
-                  "could never trip")
+_ACCEL = dict(minimum=0.01, maximum=ACCEL_LIMIT_MAX_RAD_S2,
+              why="50 rad/s2 at the ~2 Hz backward whirl is a pylon-tip swing of 0.3 rad (18 deg), far past any "
+                  "safe deflection of the clamped PVC tube: a higher limit would switch the interlock off")
 _PERSIST = dict(nonneg=True, maximum=5.0, why="a fault persisting this long trips; beyond 5 s the rig runs unsupervised")
 _STALE = dict(minimum=0.01, maximum=5.0, why="a sensor silent this long trips; beyond 5 s the rig runs unsupervised")
 _DAMPING = dict(minimum=-0.05, maximum=0.2,
                 why="at -5 % the whirl mode's amplitude doubles every 2.2 cycles (ln 2 / (2 pi zeta)); 20 % is a "
                     "heavily damped pylon")
-_MARGIN = dict(minimum=-3.0, maximum=100.0,
-               why="negative lets the run go past V_crit: at most 3 m/s (25 % of the demonstrator's V_crit)")
+_MARGIN = dict(minimum=-2.0, maximum=10.0,
+               why="past V_crit: at the demonstrator's damping slope (about -0.27 %/(m/s)) "
+                   "2 m/s past V_crit the backward mode doubles every ~9 s; 10 m/s keeps the whole range")
 _PLAN_SPEED = dict(positive=True, maximum=300.0, why="subsonic tunnels; the rig's operating range is cross-checked")
 
 _excitation = S({
@@ -141,10 +153,19 @@ PLAN_SCHEMA = S({
                              why="a damping-ratio std; 0.5 would accept any estimate"),
         "method": F("enum", choices=METHODS, required=False, default="auto",
                     doc="identification method (whirl identify --method)"),
+        "identification_failures_max": F("int", minimum=1, maximum=10, required=False, default=3,
+                                         doc="this many failed identifications in a row stop the stepping up "
+                                             "(the campaign would otherwise go on on predictions alone)",
+                                         why="one failure can be bad luck; beyond 10 the campaign runs blind"),
+        "on_identification_failure": F("enum", choices=("trip", "hold"), required=False, default="trip",
+                                       doc="trip: the rig goes SAFE; hold: repeat the step until it identifies "
+                                           "(the operator may skip or abort)"),
         "band_hz": F("float_list", required=False, nullable=True, doc="[low, high] identification band", **_BAND),
     }),
     "steps": ListOf(_step_override, required=False, doc="per-step overrides (dwell, settle, excitation)"),
     "limits": S({
+        # upper bounds: an interlock cannot be switched off by a huge number (interlocks.<name>.enabled
+        # does that, recorded in the run)
         "accel_rms_rad_s2": F("float", doc="trip: RMS of the pylon angular acceleration", **_ACCEL),
         "accel_peak_rad_s2": F("float", doc="trip: peak of the pylon angular acceleration", **_ACCEL),
         "accel_window_s": F("float", minimum=0.05, maximum=5.0, required=False, default=1.0, doc="RMS/peak window",
@@ -156,22 +177,36 @@ PLAN_SCHEMA = S({
                                   why="the reset level lies below the trip level"),
         "rpm_band_rpm": F("float_list", nonneg=True, maximum=ROTOR_SPEED_RANGE["maximum"],
                           doc="[low, high] allowed rotor speed once spun up", why=ROTOR_SPEED_RANGE["why"]),
+        # also within OVERSPEED_MAX_FACTOR of the rotor speed and the tachometer's max_rpm (plan_from_dict)
         "overspeed_rpm": F("float", minimum=ROTOR_SPEED_RANGE["minimum"], maximum=ROTOR_SPEED_RANGE["maximum"],
                            doc="trip in every state",
-                           why="the rig's rotor-speed range; at most the tachometer's max_rpm (cross-checked with "
-                               "the rig): a higher limit could never trip"),
+                           why="the rig's rotor-speed range; at most the tachometer's max_rpm and 1.25 x the rotor "
+                               "speed (cross-checked): a higher limit could never trip"),
         "rpm_persistence_s": F("float", required=False, default=0.5, doc="out of band this long before tripping",
                                **_PERSIST),
-        "tach_timeout_s": F("float", required=False, default=0.5,
-                            doc="tachometer lost this long while spinning trips", **_STALE),
-        "accel_stale_s": F("float", required=False, default=0.25, doc="no accelerometer frame for this long trips",
-                           **_STALE),
-        "accel_lost_samples_max": F("int", nonneg=True, maximum=100_000, required=False, default=0,
+        "tach_timeout_s": F("float", minimum=0.01, maximum=2.0, required=False, default=0.5,
+                            doc="tachometer lost this long while spinning trips",
+                            why="a few revolutions at 2000 rpm; beyond 2 s a runaway rotor is unsupervised"),
+        "accel_stale_s": F("float", minimum=0.01, maximum=1.0, required=False, default=0.25,
+                           doc="no accelerometer frame for this long trips",
+                           why="at most two whirl cycles without a pylon measurement"),
+        "accel_lost_samples_max": F("int", nonneg=True, maximum=1000, required=False, default=0,
                                     doc="lost accelerometer samples tolerated over the run",
-                                    why="100000 is about a minute of samples at 2 kHz: more switches the check off"),
-        "tunnel_over_plan_m_s": F("float", nonneg=True, maximum=5.0, required=False, default=0.5,
+                                    why="half a second of samples at 2 kHz: more switches the check off"),
+        "accel_status_persistence_s": F("float", nonneg=True, maximum=2.0, required=False, default=0.1,
+                                        doc="accelerometer samples flagged faulty (sensor fault, FIFO overflow, "
+                                            "not synchronised) in every tick for this long trip",
+                                        why="one FIFO hiccup must not stop a run; 2 s is four whirl cycles"),
+        "frozen_window_s": F("float", minimum=0.2, maximum=5.0, required=False, default=1.0,
+                             doc="window of the frozen-sensor check (activity of each accelerometer channel)",
+                             why="several 1P periods (30 ms) to 10 whirl cycles"),
+        "frozen_ratio": F("float", minimum=0.01, maximum=0.5, required=False, default=0.1,
+                          doc="a channel whose activity falls below this fraction of its level at speed "
+                              "is frozen (the rotor lines alone keep it well above)",
+                          why="the rotor lines keep a live sensor well above a tenth of its level at speed"),
+        "tunnel_over_plan_m_s": F("float", nonneg=True, maximum=3.0, required=False, default=0.5,
                                   doc="trip when the measured speed exceeds the highest step by this",
-                                  why="beyond 5 m/s the tunnel could run far past V_crit before a trip"),
+                                  why="beyond 3 m/s the tunnel could run far past V_crit before a trip"),
         "tunnel_persistence_s": F("float", nonneg=True, maximum=10.0, required=False, default=1.0,
                                   why="the tunnel's time constant is about 4 s; beyond 10 s an overspeed is unsupervised"),
         "min_damping_ratio": F("float", doc="trip when a tracked whirl mode's identified damping ratio is below",
@@ -180,23 +215,35 @@ PLAN_SCHEMA = S({
                                  doc="clear above this (default min_damping_ratio + 0.002)", **_DAMPING),
         "margin_predicted_v_crit_m_s": F("float", required=False, nullable=True,
                                          doc="trip when V_crit(predicted) - V_tunnel falls below; "
-                                             "negative lets the run go that far past V_crit; null: off", **_MARGIN),
+                                             "negative lets the run go that far past V_crit; null: off "
+                                             "(recorded in the run)", **_MARGIN),
         "margin_extrapolated_v_crit_m_s": F("float", required=False, nullable=True,
                                             doc="as margin_predicted_v_crit_m_s, for the extrapolated V_crit",
                                             **_MARGIN),
     }),
+    "interlocks": S({name: S({"enabled": F("bool", required=False, default=True,
+                                           doc="false switches the interlock off (recorded in the run)")},
+                             required=False) for name in INTERLOCK_NAMES},
+                    required=False, doc="switch an interlock off explicitly: interlocks.<name>.enabled: false"),
     "safety": S({
-        "tick_s": F("float", minimum=0.001, maximum=0.5, required=False, default=0.02,
+        "tick_s": F("float", minimum=0.005, maximum=0.1, required=False, default=0.02,
                     doc="procedure tick period; with the persistence it bounds trip-to-motor time",
-                    why="a PC loop cannot tick faster than about 1 ms; 0.5 s bounds the trip-to-motor time"),
-        "motor_ramp_down_s": F("float", nonneg=True, maximum=2.0, required=False, default=1.0,
-                               doc="duty ramp to 0 on SAFE and at the end",
-                               why="a stop reaches zero duty within 2 s"),
-        "stopped_rpm": F("float", minimum=1.0, maximum=600.0, required=False, default=150.0,
-                         doc="the rotor counts as stopped below this",
-                         why="above 600 rpm a spinning propeller would count as stopped"),
-        "rest_timeout_s": F("float", required=False, default=30.0,
-                            doc="longest wait for the rig to come to rest in SAFE or SPIN_DOWN", **_WAIT),
+                    why="the loop's own work is 1-3 ms per tick; at most half the PWM heartbeat period (0.2 s), "
+                        "so every heartbeat is sent on time and the trip-to-motor bound stays short"),
+        "motor_ramp_down_s": F("float", nonneg=True, maximum=2.0, required=False, default=0.0,
+                               doc="duty ramp to 0 on a stop (0: STOP at once)",
+                               why="the rotor's inertia already makes the thrust fade; a stop reaches zero within 2 s"),
+        "stopped_rpm": F("float", minimum=5.0, maximum=120.0, required=False, default=60.0,
+                         doc="the rotor counts as at rest below this, proven by the tachometer",
+                         why="at 60 rpm the propeller holds 0.02 J and its tips move at 1.3 m/s; below 5 rpm the "
+                             "proof would need 4 s of pulse silence"),
+        "rest_tunnel_m_s": F("float", minimum=0.3, maximum=2.0, required=False, default=1.0,
+                             doc="the tunnel counts as at rest below this, read by the pitot",
+                             why="above the pitot's 0.3 m/s noise floor, too slow to windmill the propeller"),
+        "rest_timeout_s": F("float", minimum=5.0, maximum=600.0, required=False, default=60.0,
+                            doc="longest wait for the rig to come to rest after a stop; beyond it the "
+                                "state is UNSAFE_UNCONFIRMED",
+                            why="the coast-down from 2000 rpm takes about 10 s on the twin"),
         "preflight_timeout_s": F("float", minimum=0.1, maximum=120.0, required=False, default=5.0,
                                  doc="devices alive and plausible, recording open within this time",
                                  why="devices answer within seconds"),
@@ -253,6 +300,9 @@ class Limits:
     damping_reset_ratio: float
     margin_predicted_v_crit_m_s: float | None
     margin_extrapolated_v_crit_m_s: float | None
+    accel_status_persistence_s: float = 0.1
+    frozen_window_s: float = 1.0
+    frozen_ratio: float = 0.1
 
 
 @dataclass(frozen=True)
@@ -274,9 +324,13 @@ class Plan:
     band_hz: tuple | None
     limits: Limits
     tick_s: float = 0.02
-    motor_ramp_down_s: float = 1.0
-    stopped_rpm: float = 150.0
-    rest_timeout_s: float = 30.0
+    motor_ramp_down_s: float = 0.0
+    stopped_rpm: float = 60.0
+    rest_tunnel_m_s: float = 1.0
+    rest_timeout_s: float = 60.0
+    identification_failures_max: int = 3
+    on_identification_failure: str = "trip"
+    disabled_interlocks: tuple = ()
     preflight_timeout_s: float = 5.0
     prediction_timeout_s: float = 300.0
     assess_timeout_s: float = 60.0
@@ -398,6 +452,11 @@ def plan_from_dict(data: Any, source: str = "<dict>", overrides: Iterable[str] =
     if lim["overspeed_rpm"] <= band[1]:
         raise ConfigError(file, "limits.overspeed_rpm", f"a speed above the rpm band's top ({band[1]} rpm)",
                           lim["overspeed_rpm"])
+    if lim["overspeed_rpm"] > OVERSPEED_MAX_FACTOR * rpm:
+        raise ConfigError(file, "limits.overspeed_rpm",
+                          f"a speed within {OVERSPEED_MAX_FACTOR:g} x the rotor speed ({OVERSPEED_MAX_FACTOR * rpm:g} rpm): "
+                          "above it the interlock no longer protects the blades (switch it off explicitly with "
+                          "interlocks.overspeed.enabled: false)", lim["overspeed_rpm"])
     if lim["accel_peak_rad_s2"] < lim["accel_rms_rad_s2"]:
         raise ConfigError(file, "limits.accel_peak_rad_s2",
                           f"a peak >= accel_rms_rad_s2 ({lim['accel_rms_rad_s2']})", lim["accel_peak_rad_s2"])
@@ -427,7 +486,10 @@ def plan_from_dict(data: Any, source: str = "<dict>", overrides: Iterable[str] =
         damping_reset_ratio=float(reset),
         margin_predicted_v_crit_m_s=lim["margin_predicted_v_crit_m_s"],
         margin_extrapolated_v_crit_m_s=lim["margin_extrapolated_v_crit_m_s"],
+        accel_status_persistence_s=lim["accel_status_persistence_s"], frozen_window_s=lim["frozen_window_s"],
+        frozen_ratio=lim["frozen_ratio"],
     )
+    disabled = tuple(name for name, sec in (d["interlocks"] or {}).items() if sec is not None and not sec["enabled"])
 
     # -- steps with their overrides
     base_exc = _excitation(acq["excitation"])
@@ -464,9 +526,13 @@ def plan_from_dict(data: Any, source: str = "<dict>", overrides: Iterable[str] =
         max_holds=acq["max_holds"], max_damping_std=acq["max_damping_std"], method=acq["method"],
         band_hz=tuple(acq["band_hz"]) if acq["band_hz"] else None, limits=limits,
         tick_s=safety["tick_s"], motor_ramp_down_s=safety["motor_ramp_down_s"], stopped_rpm=safety["stopped_rpm"],
+        rest_tunnel_m_s=safety["rest_tunnel_m_s"],
         rest_timeout_s=safety["rest_timeout_s"], preflight_timeout_s=safety["preflight_timeout_s"],
         prediction_timeout_s=safety["prediction_timeout_s"],
-        assess_timeout_s=safety["assess_timeout_s"], source=source, raw=d,
+        assess_timeout_s=safety["assess_timeout_s"],
+        identification_failures_max=acq["identification_failures_max"],
+        on_identification_failure=acq["on_identification_failure"], disabled_interlocks=disabled,
+        source=source, raw=d,
     )
 
 

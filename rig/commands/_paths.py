@@ -75,14 +75,15 @@ def output_dir(path: str | os.PathLike, option: str) -> Path:
     return p
 
 
-def output_file(path: str | os.PathLike, option: str, *, mkdir: bool = False, later: bool = False) -> Path:
+def output_file(path: str | os.PathLike, option: str, *, mkdir: bool = False, later: bool = False,
+                what: str = "file") -> Path:
     """The file ``path`` for ``option`` (``--record``): a regular file or a new one, in a writable
     directory that exists (or is created when ``mkdir``; or, with ``later``, that its writer will
     create, below the nearest existing directory, which must be writable: nothing is created now)."""
     p = Path(path)
     kind = _kind(p)
     if kind not in (None, "a regular file", "a path through a file"):    # the last: said of the directory
-        raise _error(p, option, f"{kind}, not a regular file", "a new file or a regular one to overwrite")
+        raise _error(p, option, f"cannot write the {what} there: {kind}, not a regular file", "a new file or a regular one to overwrite")
     parent = p.parent
     pkind = _kind(parent)
     if pkind is None and later:

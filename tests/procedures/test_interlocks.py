@@ -8,7 +8,7 @@ import pytest
 from fakerig import fake_prediction
 from world import World, drive, small_plan, transitions
 
-from whirlrig.procedures.commands import Assessment, ModeEstimate, MotorOff, Observations, TunnelToMinimum
+from whirlrig.procedures.commands import Assessment, ModeEstimate, MotorOff, Observations, TunnelStop
 from whirlrig.procedures.interlocks import (AccelerationLimit, AccelStale, DampingLimit, DeviceFault,
                                             InterlockContext, OperatorInterrupt, Overspeed, RpmBand, TachLost,
                                             TunnelOverspeed, VcritMargin, default_interlocks)
@@ -145,7 +145,9 @@ def test_default_interlocks_follow_the_plan():
     plan = small_plan()
     names = [lk.name for lk in default_interlocks(plan)]
     assert names == ["interrupt", "acceleration", "overspeed", "rpm_band", "tach_lost", "accel_stale", "device_fault",
-                     "tunnel_overspeed", "damping", "margin_predicted_v_crit", "margin_extrapolated_v_crit"]
+                     "tunnel_overspeed", "damping", "margin_predicted_v_crit", "margin_extrapolated_v_crit",
+                     # issue 9: sensor health, recording and software faults
+                     "accel_status", "frozen_sensor", "recording", "internal_fault"]
     plan2 = small_plan("limits.margin_predicted_v_crit_m_s=null")
     assert "margin_predicted_v_crit" not in [lk.name for lk in default_interlocks(plan2)]
 
@@ -184,12 +186,16 @@ def test_each_interlock_trips_the_machine_to_safe_motor_first_within_the_bound(n
     t_fault = (m._now + 20 * MS) / NS_PER_S
     for k, v in forced.items():
         w.overrides[k] = (t_fault, (t_fault * NS_PER_S - 10 ** 9) if k == "accel_last_ns" else v)
-    cmds = drive(m, w, 600)
+    cmds = drive(m, w, 600, stop=lambda mm: mm.state in (State.STOPPING, State.SAFE))
+    # issue 9: SAFE needs the rig confirmed at rest; a reading forced for ever (2500 rpm, 11 m/s) would
+    # rightly end UNSAFE_UNCONFIRMED, so the faulty reading goes once the machine stops the rig
+    w.overrides.clear()
+    cmds += drive(m, w, 600)
     assert m.state is State.SAFE, f"{name} did not trip"
     assert m.trip.interlock == name
     first = next((t, cs) for t, cs in cmds if any(isinstance(c, MotorOff) for c in cs))
     assert isinstance(first[1][0], MotorOff), "the motor command comes first in the trip tick"
-    assert any(isinstance(c, TunnelToMinimum) for c in first[1])
+    assert any(isinstance(c, TunnelStop) for c in first[1])
     delay = first[0] / NS_PER_S - t_fault
     bound = (0.0 if name == "accel_stale" and "accel_last_ns" in forced else persistence) + plan.tick_s + 1e-9
     if "accel_last_ns" in forced:
@@ -197,7 +203,7 @@ def test_each_interlock_trips_the_machine_to_safe_motor_first_within_the_bound(n
     assert delay <= bound, f"{name}: trip to motor command {delay:.3f} s > bound {bound:.3f} s"
     assert delay >= persistence - plan.tick_s - 1e-9 or "accel_last_ns" in forced
     assert m.exit_code == (130 if name == "interrupt" else 3)
-    assert (state.value, "SAFE") in transitions(m)
+    assert (state.value, "STOPPING") in transitions(m) and ("STOPPING", "SAFE") in transitions(m)
 
 
 def test_damping_interlock_trips_at_assess():
@@ -206,7 +212,7 @@ def test_damping_interlock_trips_at_assess():
     m = ProcedureMachine(plan)
     drive(m, w, 600)
     assert m.state is State.SAFE and m.trip.interlock == "damping"
-    assert m.assessments[-1].step_index == 2 and ("ASSESS", "SAFE") in transitions(m)
+    assert m.assessments[-1].step_index == 2 and ("ASSESS", "STOPPING") in transitions(m)
 
 
 def test_extrapolated_margin_interlock_trips():
@@ -231,3 +237,65 @@ def test_a_tripped_interlock_keeps_the_next_run_from_starting_until_it_resets():
     m = ProcedureMachine(plan, interlocks=locks)
     drive(m, w, 600)
     assert m.trip.interlock == "preflight" and "interlock 'acceleration' not clear" in m.reason
+
+
+# ------------------------------------------------------------------ issue 9: sensors believed only when healthy
+
+def test_accelerometer_status_bits_trip_after_their_persistence():
+    from whirlrig.procedures.interlocks import AccelStatus
+
+    lk = AccelStatus(persistence_s=0.1)
+    assert lk.check(0, ok_obs(accel_flagged=3, accel_flags="fifo_overflow"), AT_SPEED) is None
+    assert lk.check(20 * MS, ok_obs(), AT_SPEED) is None                    # a lone FIFO hiccup: no trip
+    trips = [lk.check((100 + 20 * k) * MS, ok_obs(accel_flagged=10, accel_flags="sensor_fault"), AT_SPEED)
+             for k in range(6)]
+    assert trips[:5] == [None] * 5                                          # flagged in every tick for 0.1 s
+    t = trips[5]
+    assert t is not None and "sensor_fault" in t.reason and t.t_ns - t.since_ns == 100 * MS
+
+
+def _act(ns, **chan):
+    base = {"pitch_acc_rad_s2": 0.5, "yaw_acc_rad_s2": 0.5, "node1_z_m_s2": 0.02, "node2_z_m_s2": 0.03}
+    return {"accel_activity": base | chan, "accel_activity_ns": ns}
+
+
+def test_a_frozen_channel_trips_when_constant_or_collapsed():
+    from whirlrig.procedures.interlocks import FrozenSensor
+
+    lk = FrozenSensor(ratio=0.1)
+    t = lk.check(0, ok_obs(**_act(1), accel_constant=("node1_z_m_s2",)), AT_SPEED)
+    assert t is not None and "node1_z_m_s2 constant" in t.reason and "2000 rpm" in t.reason
+    # the other node's same axis cross-checks: node 1 moves 100 x less
+    t = FrozenSensor().check(0, ok_obs(**_act(1, node1_z_m_s2=0.0003)), AT_SPEED)
+    assert t is not None and "node1_z_m_s2" in t.reason and "node2_z_m_s2" in t.reason
+    # every channel collapses together at the same rpm: the rotor lines say the sensors died
+    lk = FrozenSensor(ratio=0.1)
+    for k in range(4):
+        assert lk.check(k, ok_obs(**_act(k + 1)), AT_SPEED) is None
+    t = lk.check(10, ok_obs(**_act(10, pitch_acc_rad_s2=0.01, yaw_acc_rad_s2=0.01, node1_z_m_s2=0.0004,
+                                   node2_z_m_s2=0.0006)), AT_SPEED)
+    assert t is not None and "collapsed" in t.reason and "every channel collapsed together" in t.reason
+    # not while the rotor is not at speed (nothing moves a sensor on a rig at rest)
+    idle = InterlockContext(state="PREFLIGHT")
+    assert FrozenSensor().check(0, ok_obs(**_act(1), accel_constant=("node1_z_m_s2",)), idle) is None
+
+
+def test_a_lower_rpm_restarts_the_reference_instead_of_tripping():
+    from whirlrig.procedures.interlocks import FrozenSensor
+
+    lk = FrozenSensor(ratio=0.1)
+    for k in range(4):
+        lk.check(k, ok_obs(**_act(k + 1)), AT_SPEED)
+    quiet = _act(10, pitch_acc_rad_s2=0.01, yaw_acc_rad_s2=0.01, node1_z_m_s2=0.0004, node2_z_m_s2=0.0006)
+    assert lk.check(10, ok_obs(rpm=1000.0, **quiet), AT_SPEED) is None
+
+
+def test_recording_and_software_faults_trip_and_a_signal_is_named():
+    from whirlrig.procedures.interlocks import InternalFault, RecordingFailure
+
+    t = RecordingFailure().check(0, ok_obs(recording_error="OSError: [Errno 28] No space left on device"), AT_SPEED)
+    assert t is not None and "No space left" in t.reason
+    t = InternalFault().check(0, ok_obs(internal_errors=("thread whirl-x: RuntimeError: boom",)), AT_SPEED)
+    assert t is not None and "boom" in t.reason
+    t = OperatorInterrupt().check(0, ok_obs(signals=1, signal_number=15), AT_SPEED)
+    assert t is not None and "SIGTERM" in t.reason

@@ -8,7 +8,7 @@ from world import World, drive, small_plan, transitions
 
 from whirlrig.procedures.commands import (ComputePrediction, Excite, Finish, MotorOff, Observations, Prompt,
                                           RequestAssessment, SetRotorSpeed, SetTunnelSpeed, StopHeartbeat,
-                                          TunnelToMinimum)
+                                          TunnelStop)
 from whirlrig.procedures.events import EventKind, ExitCode
 from whirlrig.procedures.machine import (RESUME_TARGET, SKIPPABLE, TRANSITIONS, IllegalTransition,
                                          ProcedureMachine, State, check_transition)
@@ -35,11 +35,15 @@ def all_commands(cmds):
 
 def test_transition_table_is_data_and_consistent():
     assert set(TRANSITIONS) == set(State)
+    terminal = (S.DONE, S.SAFE, S.UNSAFE_UNCONFIRMED)
     for s, targets in TRANSITIONS.items():
         assert all(isinstance(t, State) for t in targets)
-        if s not in (S.DONE, S.SAFE):
-            assert S.SAFE in targets, f"{s} must reach SAFE (trip or abort from any state)"
-    assert TRANSITIONS[S.DONE] == frozenset() and TRANSITIONS[S.SAFE] == frozenset()
+        if s not in terminal + (S.STOPPING,):
+            # issue 9: a trip or abort stops the rig (STOPPING); SAFE only once it is confirmed at rest
+            assert S.STOPPING in targets, f"{s} must reach STOPPING (trip or abort from any state)"
+            assert S.SAFE not in targets, f"{s} must not claim SAFE before the rig is at rest"
+    assert TRANSITIONS[S.STOPPING] == frozenset({S.SAFE, S.UNSAFE_UNCONFIRMED})
+    assert all(TRANSITIONS[t] == frozenset() for t in terminal)
     assert set(RESUME_TARGET.values()) <= TRANSITIONS[S.PAUSED]
     for s in RESUME_TARGET:
         assert S.PAUSED in TRANSITIONS[s]
@@ -97,7 +101,7 @@ def test_full_campaign_runs_every_step_and_ends_done():
         assert (r.t1_ns - r.t0_ns) / NS_PER_S == pytest.approx(plan.steps[0].dwell_s, abs=0.03)
     assert isinstance(c[-1], Finish) and c[-1].exit_code == 0
     order = [type(x) for x in c[-4:]]
-    assert order == [TunnelToMinimum, MotorOff, StopHeartbeat, Finish] or MotorOff in order
+    assert order == [TunnelStop, MotorOff, StopHeartbeat, Finish] or MotorOff in order
     seq = [s for _, s in transitions(m)]
     assert seq[:3] == ["PREFLIGHT", "SPIN_UP", "SET_SPEED"] and seq[-2:] == ["SPIN_DOWN", "DONE"]
     assert seq.count("ASSESS") == 3
@@ -179,7 +183,7 @@ def test_manual_tunnel_prompts_at_every_step_and_on_safe():
     m, w, cmds = run_machine(plan, w, manual_tunnel=True)
     texts = [c.text for c in all_commands(cmds) if isinstance(c, Prompt)]
     assert any("Set the tunnel to 9.00 m/s" in t for t in texts)
-    assert any(t.startswith("SAFE: bring the tunnel down") for t in texts)
+    assert any(t.startswith("STOPPING: stop the tunnel now") for t in texts)
 
 
 # ---------------------------------------------------------------------------------------- operator
@@ -199,7 +203,7 @@ def test_pause_holds_the_rig_and_resume_returns_per_the_table(state):
         w.apply(now, m.tick(now, w.obs(now)))
     assert m.state is S.PAUSED
     new = [c for _, c in w.commands[n_before:]]
-    assert not any(isinstance(c, (SetTunnelSpeed, SetRotorSpeed, MotorOff, TunnelToMinimum, Excite)) for c in new), \
+    assert not any(isinstance(c, (SetTunnelSpeed, SetRotorSpeed, MotorOff, TunnelStop, Excite)) for c in new), \
         "the rig holds its condition while paused"
     drive(m, w, 600, stop=lambda mm: mm.state is not S.PAUSED)
     assert (S.PAUSED.value, RESUME_TARGET[state].value) in transitions(m)
@@ -295,7 +299,7 @@ def test_abort_from_any_state_goes_safe_motor_first(state):
     assert m.reason == "operator abort"
     safe_tick = next(cs for _, cs in cmds if any(isinstance(c, MotorOff) for c in cs))
     assert isinstance(safe_tick[0], MotorOff)
-    assert any(isinstance(c, TunnelToMinimum) for c in safe_tick)
+    assert any(isinstance(c, TunnelStop) for c in safe_tick)
     assert isinstance(all_commands(cmds)[-1], Finish)
 
 
@@ -358,15 +362,31 @@ def test_spin_down_timeout_trips():
     w.overrides["tach_state"] = (m._now / NS_PER_S, "ok")
     drive(m, w, 600)
     SEEN.update(transitions(m))
-    assert m.state is S.SAFE and m.trip.interlock == "spin_down_timeout"
+    # issue 9: a rotor that never stops is never SAFE: the stop is reported UNSAFE_UNCONFIRMED
+    assert m.state is S.UNSAFE_UNCONFIRMED and m.trip.interlock == "spin_down_timeout"
+    assert m.exit_code == ExitCode.UNCONFIRMED and "1500 rpm" in m.rest_reason
 
 
 def test_assessment_timeout_counts_as_a_failed_identification():
     plan = small_plan("safety.assess_timeout_s=2", "acquisition.max_holds=0")
     w = World(plan, assess_delay_ticks=10 ** 9)      # the analysis never answers
     m, _, _ = run_machine(plan, w)
-    assert m.state is S.DONE
     assert all("no assessment within 2 s" in a.error for a in m.assessments) and len(m.assessments) == 3
+    # issue 9: three failed identifications in a row (acquisition.identification_failures_max) stop the
+    # stepping up: the campaign does not go on on predictions alone (it used to end DONE here)
+    assert m.state is S.SAFE and m.trip.interlock == "identification"
+    assert "identification failed at 3 consecutive assessments" in m.reason
+
+
+def test_failed_identifications_hold_the_step_when_the_plan_says_hold():
+    plan = small_plan("safety.assess_timeout_s=2", "acquisition.max_holds=0",
+                      "acquisition.identification_failures_max=2", "acquisition.on_identification_failure=hold")
+    w = World(plan, assess_delay_ticks=10 ** 9)
+    m, _, cmds = run_machine(plan, w, until_s=150.0)
+    steps = [c.step_index for c in all_commands(cmds) if isinstance(c, RequestAssessment)]
+    assert steps[:2] == [0, 1] and len(steps) >= 4 and set(steps[2:]) == {1}     # never past the second step
+    holds = [e for e in m.events if e.kind is EventKind.DECISION and e.data["decision"] == "hold"]
+    assert holds and all("not stepping up on predictions alone" in e.message for e in holds)
 
 
 def test_safe_waits_for_rest_then_finishes_with_heartbeat_stopped_after_the_ramp():
@@ -417,3 +437,84 @@ def test_zz_every_transition_of_the_table_was_exercised():
     legal = {(a.value, b.value) for a, bs in TRANSITIONS.items() for b in bs}
     missing = legal - SEEN
     assert not missing, f"transitions never taken: {sorted(missing)}"
+
+
+# ------------------------------------------------------------------ issue 9: SAFE means at rest
+
+def _stopping(plan, **world_kw):
+    w = World(plan, **world_kw)
+    m = ProcedureMachine(plan)
+    drive(m, w, 600, stop=lambda mm: mm.state is S.ACQUIRE)
+    w.operator.append((m._now / NS_PER_S, "abort"))
+    return m, w
+
+
+@pytest.mark.parametrize("forced,why", [
+    ({"rpm": None, "tach_state": "lost", "rpm_bound": None}, "rotor speed unknown"),      # a missing reading
+    ({"tunnel_speed_m_s": None}, "tunnel speed unknown"),
+    ({"tunnel_speed_m_s": 12.0}, "tunnel at 12.00 m/s"),                                   # a tunnel held high
+    ({"rpm": None, "rpm_bound": 250.0}, "rotor at 250 rpm"),
+    ({"pwm_output_off": False}, "output still on"),
+])
+def test_a_rig_not_proven_at_rest_is_unsafe_unconfirmed(forced, why):
+    plan = small_plan("safety.rest_timeout_s=8")
+    m, w = _stopping(plan)
+    for k, v in forced.items():
+        w.overrides[k] = (0.0, v)
+    drive(m, w, 600)
+    SEEN.update(transitions(m))
+    assert m.state is S.UNSAFE_UNCONFIRMED and m.exit_code == ExitCode.UNCONFIRMED and m.outcome == "unconfirmed"
+    assert why in m.rest_reason and "not confirmed at rest 8 s after the stop" in m.rest_reason
+    fatal = [e for e in m.events if e.level.name == "FATAL"]
+    assert fatal and "NOT confirmed at rest" in fatal[-1].message
+
+
+def test_safe_comes_with_the_proof_and_its_time():
+    plan = small_plan()
+    m, w = _stopping(plan)
+    drive(m, w, 600)
+    assert m.state is S.SAFE and m.exit_code == ExitCode.ABORTED and "rotor at" not in m.rest_reason
+    assert "(tachometer)" in m.rest_reason and "(pitot)" in m.rest_reason
+    assert m.rest_ns > m.safe_since_ns
+
+
+def test_a_second_signal_skips_the_ramp_and_a_third_stops_the_wait():
+    plan = small_plan("safety.motor_ramp_down_s=2.0", "safety.rest_timeout_s=60")
+    w = World(plan, lag_s=30.0)                                  # a rotor that takes long to stop
+    m = ProcedureMachine(plan)
+    drive(m, w, 600, stop=lambda mm: mm.state is S.SET_SPEED)
+    t0 = m._now / NS_PER_S
+    w.overrides["signals"] = (t0, 1)
+    w.overrides["interrupted"] = (t0, True)
+    cmds = drive(m, w, 600, stop=lambda mm: mm.state is S.STOPPING)
+    w.overrides["signals"] = (t0 + 0.5, 2)
+    cmds += drive(m, w, t0 + 1.0)
+    t_off = next(t for t, cs in cmds if any(isinstance(c, MotorOff) for c in cs))
+    t_hb = next(t for t, cs in cmds if any(isinstance(c, StopHeartbeat) for c in cs))
+    assert (t_hb - t_off) / NS_PER_S == pytest.approx(0.5, abs=0.03)          # not the 2 s ramp
+    w.overrides["signals"] = (t0 + 2.0, 3)
+    drive(m, w, 600)
+    assert m.state is S.UNSAFE_UNCONFIRMED and "third stop signal" in m.rest_reason
+
+
+def test_a_stop_signal_ends_with_its_own_exit_code():
+    plan = small_plan()
+    w = World(plan)
+    m = ProcedureMachine(plan)
+    drive(m, w, 600, stop=lambda mm: mm.state is S.SETTLE)
+    w.overrides["signals"] = (0.0, 1)
+    w.overrides["signal_number"] = (0.0, 1)                     # SIGHUP: the terminal went away
+    drive(m, w, 600)
+    assert m.state is S.SAFE and m.exit_code == 129 and m.outcome == "interrupted" and "SIGHUP" in m.reason
+
+
+def test_done_also_needs_the_rig_at_rest():
+    plan = small_plan("safety.rest_timeout_s=6")
+    w = World(plan)
+    m = ProcedureMachine(plan)
+    drive(m, w, 600, stop=lambda mm: mm.state is S.SPIN_DOWN)
+    w.overrides["rpm_bound"] = (0.0, None)                      # the tach stops proving anything
+    w.overrides["rpm"] = (0.0, None)
+    w.overrides["tach_state"] = (0.0, "lost")
+    drive(m, w, 600)
+    assert m.state is S.UNSAFE_UNCONFIRMED and m.trip.interlock == "spin_down_timeout"
