@@ -92,7 +92,8 @@ from ..base.errors import ModelError
 from .geometry import Rotor, finite_blade_correction, gauss_stations
 from .sections import SteadyInflow
 
-__all__ = ["OperatingPoint", "BemtResult", "Performance", "solve_bemt", "propeller_performance",
+__all__ = ["OperatingPoint", "BemtResult", "Performance", "solve_bemt", "solve_bemt_many", "propeller_performance",
+           "InflowFunction",
            "options_from_rig", "operating_point_from_rig", "inflow_function", "compressibility_factor"]
 
 _EPS_PHI = 1e-6          # CCBlade's epsilon at the bracket ends [rad]
@@ -191,23 +192,32 @@ def operating_point_from_rig(rig, v_m_s: float, omega_rad_s: float) -> Operating
 # the residual (one labelled block per step)
 # --------------------------------------------------------------------------------------
 class _Stations:
-    """Per-station constants of one BEMT solve (arrays of equal length)."""
+    """Per-entry constants of one BEMT solve.
+
+    An entry is one (operating point, station) pair: a sweep's speeds are solved together
+    by giving each entry its own free stream ``V`` and rotor speed ``omega`` (scalars are
+    broadcast to every entry). All arrays have one value per entry.
+    """
 
     def __init__(self, r, chord, gamma, n_blades, R, r_hub, V, omega, airfoil, tip, hub):
         self.r, self.c, self.g = r, chord, gamma
         with np.errstate(divide="ignore"):
             self.sig = n_blades * chord / (2.0 * np.pi * r)  # local solidity sigma' (r = 0 never solved)
         self.N, self.R, self.rh = n_blades, R, r_hub
-        self.V, self.om = V, omega
+        n = np.shape(r)[0]
+        self.V = np.broadcast_to(np.asarray(V, dtype=float), (n,))
+        self.om = np.broadcast_to(np.asarray(omega, dtype=float), (n,))
         self.af = airfoil
         self.cl_cd = getattr(airfoil, "cl_cd", None)
         self.tip, self.hub = tip, hub
-        self.static = abs(V) < _V_ZERO
+        self.static = np.abs(self.V) < _V_ZERO                # Ning's V = 0 case, per entry
+        self.any_static = bool(self.static.any())
+        self.all_static = bool(self.static.all())
         self.re = None                                        # set per pass
-        self.cc = None                                        # C_compr per station
+        self.cc = None                                        # C_compr per entry
 
     def loads(self, phi, i):
-        """Section coefficients at inflow angle phi for stations i."""
+        """Section coefficients at inflow angle phi for entries i."""
         # angle of attack from the reference line (eq. 3.124 without alpha_0)
         alpha = self.g[i] - phi
         # airfoil look-up at the pass's Reynolds number, compressibility on Cl
@@ -230,25 +240,22 @@ class _Stations:
         return s, c, cn, ct, F
 
     def induction(self, phi, i):
-        """(residual, V_a, V_t) at inflow angle phi for stations i (module notes, eq. (1))."""
+        """(residual, V_a, V_t) at inflow angle phi for entries i (module notes, eq. (1))."""
         s, c, cn, ct, F = self.loads(phi, i)
         sig = self.sig[i]
-        wr = self.om * self.r[i]
+        wr = self.om[i] * self.r[i]
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             kp = sig * ct / (4.0 * F * s * c)
             # tangential induction a' = k' / (1 + k') (momentum of the swirl)
             ap = kp / (1.0 + kp)
             bad = np.abs(1.0 + kp) < 1e-6                    # state of Omega r = 0: any nonzero residual
             Vt = ap * wr
-            if self.static:
-                # Ning's V = 0 case: the axial balance fixes phi alone
-                res = s * np.abs(s) - sig * cn / (4.0 * F)
-                Va = (wr - Vt) * np.tan(phi)
-            else:
+            if not self.all_static:
+                V = self.V[i]
                 k = sig * cn / (4.0 * F * s * s)
                 # turbine-frame loading (CCBlade: V -> -V, phi -> -phi, then its phi < 0 flip)
                 kt = np.where(phi > 0, -k, k)
-                bad |= np.abs(kt + 1.0) < 1e-6               # state of V = 0: any nonzero residual
+                bad_v = np.abs(kt + 1.0) < 1e-6              # state of V = 0: any nonzero residual
                 at_mom = kt / (1.0 + kt)
                 # Buhl's empirical high-loading correction (turbine-frame k > 2/3)
                 g1 = 2.0 * F * kt - (10.0 / 9.0 - F)
@@ -256,8 +263,19 @@ class _Stations:
                 g3 = 2.0 * F * kt - (25.0 / 9.0 - 2.0 * F)
                 at_emp = np.where(np.abs(g3) < 1e-6, 1.0 - 1.0 / (2.0 * np.sqrt(g2)), (g1 - np.sqrt(g2)) / g3)
                 at = np.where(kt <= 2.0 / 3.0, at_mom, at_emp)
-                Va = -at * self.V                             # u = a_t V_x with V_x = -V
-                res = s / (self.V + Va) - c / (wr - Vt)
+                Va = -at * V                                  # u = a_t V_x with V_x = -V
+                res = s / (V + Va) - c / (wr - Vt)
+            if self.any_static:
+                # Ning's V = 0 case: the axial balance fixes phi alone
+                res_0 = s * np.abs(s) - sig * cn / (4.0 * F)
+                Va_0 = (wr - Vt) * np.tan(phi)
+                if self.all_static:
+                    res, Va = res_0, Va_0
+                else:
+                    st = self.static[i]
+                    res, Va, bad_v = np.where(st, res_0, res), np.where(st, Va_0, Va), bad_v & ~st
+            if not self.all_static:
+                bad = bad | bad_v
             res = np.where(bad, 1.0, res)
         return res, Va, Vt
 
@@ -265,21 +283,25 @@ class _Stations:
         return self.induction(phi, i)[0]
 
 
-def _quadrants(V: float, gamma: np.ndarray):
-    """Per-station bracket order (lo, hi) arrays, searched from lo towards hi (CCBlade's order)."""
+def _quadrants(V, gamma):
+    """Per-entry bracket order, four (lo, hi) pairs of arrays, searched from lo towards hi (CCBlade's order).
+
+    ``V`` is a scalar or one free stream per entry. The static case has two quadrants; they are
+    listed twice so that every entry has four (a second search of a quadrant finds what the first did).
+    """
     e, h = _EPS_PHI, 0.5 * np.pi
-    q_prop = (e, h)            # propeller state
-    q_neg = (-e, -h)           # negative inflow (windmilling, reversed flow)
-    q_hi = (h, np.pi - e)
-    q_lo = (-h, -np.pi + e)
-    if abs(V) < _V_ZERO:
-        # static case: CCBlade's order depends on the sign of the blade angle
-        pos = gamma >= 0
-        return [(np.where(pos, qa[0], qb[0]), np.where(pos, qa[1], qb[1]))
-                for qa, qb in ((q_prop, q_neg), (q_neg, q_prop))]
-    seq = (q_prop, q_neg, q_hi, q_lo) if V > 0 else (q_neg, q_prop, q_lo, q_hi)
-    n = len(gamma)
-    return [(np.full(n, q[0]), np.full(n, q[1])) for q in seq]
+    prop, neg, hi, lo = (e, h), (-e, -h), (h, np.pi - e), (-h, -np.pi + e)
+    orders = (
+        (prop, neg, prop, neg),    # static, blade angle >= 0
+        (neg, prop, neg, prop),    # static, blade angle < 0
+        (prop, neg, hi, lo),       # propeller state, V > 0
+        (neg, prop, lo, hi),       # V < 0: windmilling, reversed flow
+    )
+    V = np.broadcast_to(np.asarray(V, dtype=float), np.shape(gamma))
+    static = np.abs(V) < _V_ZERO
+    case = np.where(static, np.where(gamma >= 0, 0, 1), np.where(V > 0, 2, 3))
+    table = np.array(orders)                                   # (case, quadrant, end)
+    return [(table[case, q, 0], table[case, q, 1]) for q in range(4)]
 
 
 def _chandrupatla(f, idx, a, b, fa, fb, xtol=_XTOL, maxiter=80):
@@ -323,18 +345,17 @@ def _chandrupatla(f, idx, a, b, fa, fb, xtol=_XTOL, maxiter=80):
 def _accept(st, idx_rows, x, conv):
     """Reject poles: a true root has a small residual compared with the terms of eq. (1)."""
     fr = st.residual(x, idx_rows)
-    if st.static:
-        scale = 1.0                      # R_0 is dimensionless
-    else:
-        scale = 1.0 / abs(st.V) + 1.0 / np.maximum(st.om * st.r[idx_rows], 1e-3)
+    with np.errstate(divide="ignore"):
+        moving = 1.0 / np.abs(st.V[idx_rows]) + 1.0 / np.maximum(st.om[idx_rows] * st.r[idx_rows], 1e-3)
+    scale = np.where(st.static[idx_rows], 1.0, moving)        # R_0 of the static case is dimensionless
     return conv & np.isfinite(fr) & (np.abs(fr) <= 1e-6 * scale)
 
 
 def _solve_phi(st: _Stations, idx: np.ndarray, guess: np.ndarray | None = None):
-    """Inflow angle at stations idx; returns (phi, ok).
+    """Inflow angle at entries idx; returns (phi, ok).
 
     ``guess`` (previous pass) is tried first on a narrow bracket around it;
-    stations whose narrow bracket holds no sign change get the full search.
+    entries whose narrow bracket holds no sign change get the full search.
     """
     n = len(idx)
     phi = np.full(n, np.nan)
@@ -359,7 +380,7 @@ def _solve_phi(st: _Stations, idx: np.ndarray, guess: np.ndarray | None = None):
                 ok[rows[good]] = True
                 todo = np.setdiff1d(todo, rows[good])
     s_grid = np.linspace(0.0, 1.0, _N_GRID)
-    for lo_all, hi_all in _quadrants(st.V, st.g[idx]):
+    for lo_all, hi_all in _quadrants(st.V[idx], st.g[idx]):
         if len(todo) == 0:
             break
         lo, hi = lo_all[todo], hi_all[todo]
@@ -420,10 +441,32 @@ def solve_bemt(rotor: Rotor, op: OperatingPoint, r_m=None, tip_loss: bool = Fals
     -------
     BemtResult
     """
-    V = float(op.v_m_s)
-    om = float(op.omega_rad_s)
-    if not (math.isfinite(V) and math.isfinite(om)) or om < 0:
-        raise ValueError(f"operating point needs a finite V and Omega >= 0 rad/s; got V={V}, Omega={om}")
+    return solve_bemt_many(rotor, [op], r_m, tip_loss=tip_loss, hub_loss=hub_loss, r_min_fraction=r_min_fraction,
+                           r_max_fraction=r_max_fraction, induced=induced, compressibility=compressibility,
+                           n_quad=n_quad, strict=strict)[0]
+
+
+def solve_bemt_many(rotor: Rotor, ops, r_m=None, tip_loss: bool = False, hub_loss: bool = False,
+                    r_min_fraction: float = 0.3, r_max_fraction: float = 0.98, induced: bool = True,
+                    compressibility: bool = True, n_quad: int = 48, strict: bool = False) -> list:
+    """:func:`solve_bemt` at several operating points at once (one result per point, in order).
+
+    The operating points share the air (density, speed of sound, viscosity); each has its own V and
+    Omega. Every step runs vectorised over all (point, station) pairs, so a sweep's 61 speeds cost
+    about as many numpy calls as one speed. The arithmetic per pair is that of a single solve.
+    """
+    ops = list(ops)
+    if not ops:
+        return []
+    air = {(o.density_kg_m3, o.speed_of_sound_m_s, o.kinematic_viscosity_m2_s) for o in ops}
+    if len(air) > 1:
+        raise ValueError(f"solve_bemt_many needs operating points in the same air; got {sorted(air)}")
+    V = np.array([float(o.v_m_s) for o in ops])
+    om = np.array([float(o.omega_rad_s) for o in ops])
+    bad = ~(np.isfinite(V) & np.isfinite(om)) | (om < 0)
+    if bad.any():
+        j = int(np.argmax(bad))
+        raise ValueError(f"operating point needs a finite V and Omega >= 0 rad/s; got V={V[j]}, Omega={om[j]}")
     R, r0, N = rotor.radius_m, rotor.r_root_m, rotor.n_blades
     key = ("gauss", int(n_quad))
     if key not in rotor._interp:          # per-rotor memo of the quadrature (pure)
@@ -437,85 +480,116 @@ def solve_bemt(rotor: Rotor, op: OperatingPoint, r_m=None, tip_loss: bool = Fals
     # all stations of this solve: requested, quadrature, and the two ends of the BEMT range
     r_all = np.unique(np.concatenate([r_user, rq, [r_lo, r_hi]]))
     chord = rotor.chord(r_all)
-    gamma = rotor.twist_at(r_all, V, om)
-    nu, a_snd = op.kinematic_viscosity_m2_s, op.speed_of_sound_m_s
-    warnings: list[str] = []
-    Va = np.zeros_like(r_all)
-    Vt = np.zeros_like(r_all)
-    ok_all = np.ones(r_all.shape, dtype=bool)
-    failed: tuple = ()
-    solve_mask = (r_all >= r_lo - 1e-12) & (r_all <= r_hi + 1e-12)
-
-    if induced and om > 0:
-        idx = np.nonzero(solve_mask)[0]
-        st = _Stations(r_all, chord, gamma, N, R, r0, V, om, rotor.airfoil, tip_loss, hub_loss)
-        # pass 1: Re and Mach without induction (as CCBlade); pass 2: from the solved u_0 (eq. A.4)
-        u0 = np.hypot(V, om * r_all)
-        guess = None
-        for _ in range(2):
-            st.re = u0 * chord / nu
-            st.cc = compressibility_factor(u0 / a_snd, compressibility)
-            phi_s, ok = _solve_phi(st, idx, guess)
-            _, va_i, vt_i = st.induction(np.where(ok, phi_s, 0.5), idx)
-            Va = np.zeros_like(r_all)
-            Vt = np.zeros_like(r_all)
-            Va[idx] = np.where(ok, va_i, 0.0)
-            Vt[idx] = np.where(ok, vt_i, 0.0)
-            u0 = u0.copy()
-            u0[idx] = np.where(ok, np.hypot(V + Va[idx], om * r_all[idx] - Vt[idx]), u0[idx])
-            guess = np.where(ok, phi_s, np.nan)
-        ok_all = np.ones(r_all.shape, dtype=bool)
-        ok_all[idx] = ok
-        if not ok.all():
-            bad_r = r_all[idx][~ok]
-            failed = tuple(float(x) for x in bad_r)
-            msg = (f"BEMT found no root at {len(bad_r)} of {len(idx)} stations (r = "
-                   + ", ".join(f"{x:.4f}" for x in bad_r[:8]) + (" ..." if len(bad_r) > 8 else "")
-                   + f" m) at V = {V:g} m/s, Omega = {om:g} rad/s")
-            if strict:
-                raise ModelError(msg)
-            good = idx[ok]
-            if len(good):
-                # interpolate the induced velocities of failed stations from converged neighbours
-                Va[idx[~ok]] = np.interp(r_all[idx[~ok]], r_all[good], Va[good])
-                Vt[idx[~ok]] = np.interp(r_all[idx[~ok]], r_all[good], Vt[good])
-            warnings.append(msg + "; their induced velocities are interpolated from converged neighbours"
-                            if len(good) else msg + "; induced velocities set to 0")
-        # thesis Section 3.2.2: hold V_a, V_t outside [r_min, r_max] at the end values
-        i_lo = int(np.searchsorted(r_all, r_lo - 1e-12))
-        i_hi = int(np.searchsorted(r_all, r_hi + 1e-12)) - 1
-        below = r_all < r_lo - 1e-12
-        above = r_all > r_hi + 1e-12
-        Va[below], Vt[below], ok_all[below] = Va[i_lo], Vt[i_lo], ok_all[i_lo]
-        Va[above], Vt[above], ok_all[above] = Va[i_hi], Vt[i_hi], ok_all[i_hi]
-    elif induced and om == 0 and V != 0:
-        warnings.append("rotor not turning (Omega = 0): no momentum balance, V_a = V_t = 0 (blade element only)")
+    gamma = np.vstack([rotor.twist_at(r_all, v, w) for v, w in zip(V, om)])        # (n_op, n_r)
+    op0 = ops[0]
+    warnings: list[list[str]] = [[] for _ in ops]
+    failed: list[tuple] = [() for _ in ops]
+    Va, Vt, ok_all = np.zeros(gamma.shape), np.zeros(gamma.shape), np.ones(gamma.shape, dtype=bool)
+    turning = om > 0
+    if induced:
+        for j in np.flatnonzero(~turning & (V != 0)):
+            warnings[j].append("rotor not turning (Omega = 0): no momentum balance, V_a = V_t = 0 (blade element only)")
+        rows = np.flatnonzero(turning)
+        if len(rows):
+            Va[rows], Vt[rows], ok_all[rows], fails = _induced_velocities(
+                rotor, r_all, chord, gamma[rows], V[rows], om[rows], op0, (r_lo, r_hi), tip_loss, hub_loss,
+                compressibility)
+            for j, (bad_r, n_solved) in zip(rows, fails):
+                if not bad_r:
+                    continue
+                failed[j] = bad_r
+                msg = (f"BEMT found no root at {len(bad_r)} of {n_solved} stations (r = "
+                       + ", ".join(f"{x:.4f}" for x in bad_r[:8]) + (" ..." if len(bad_r) > 8 else "")
+                       + f" m) at V = {V[j]:g} m/s, Omega = {om[j]:g} rad/s")
+                if strict:
+                    raise ModelError(msg)
+                warnings[j].append(msg + "; their induced velocities are interpolated from converged neighbours"
+                                   if len(bad_r) < n_solved else msg + "; induced velocities set to 0")
 
     # -- steady section aerodynamics at every station (eq. 3.118, 3.123, 3.124, A.4-A.6) ---------------
-    sec = _sections(rotor, r_all, chord, gamma, V, om, Va, Vt, op, compressibility)
+    sec = _sections(rotor, r_all[None, :], chord[None, :], gamma, V[:, None], om[:, None], Va, Vt, op0,
+                    compressibility)
     _clamp_warnings(rotor.airfoil, r_all, sec, warnings)
 
     # -- loads: thrust and torque by Gauss quadrature (eq. A.8 f_z, f_x) --------------------------------
     iq = np.searchsorted(r_all, rq)
-    q = 0.5 * op.density_kg_m3 * sec["u0"][iq] ** 2 * chord[iq]
-    s, c = np.sin(sec["phi"][iq]), np.cos(sec["phi"][iq])
-    fz = q * (sec["cl"][iq] * c - sec["cd"][iq] * s)
-    fx = q * (sec["cl"][iq] * s + sec["cd"][iq] * c)
-    T = float(N * np.sum(wq * fz))
-    Q = float(N * np.sum(wq * rq * fx))
+    q = 0.5 * op0.density_kg_m3 * sec["u0"][:, iq] ** 2 * chord[iq]
+    s, c = np.sin(sec["phi"][:, iq]), np.cos(sec["phi"][:, iq])
+    fz = q * (sec["cl"][:, iq] * c - sec["cd"][:, iq] * s)
+    fx = q * (sec["cl"][:, iq] * s + sec["cd"][:, iq] * c)
+    T = N * np.sum(wq * fz, axis=1)
+    Q = N * np.sum(wq * rq * fx, axis=1)
 
     iu = np.searchsorted(r_all, r_user)
-    inflow = SteadyInflow(
-        r_m=r_user.copy(), u_p_m_s=V + Va[iu], u_t_m_s=om * r_user - Vt[iu], phi_rad=sec["phi"][iu],
-        alpha_eff_rad=sec["alpha_eff"][iu], lift_slope_1_rad=sec["a_l"][iu], cl=sec["cl"][iu], cd=sec["cd"][iu],
-        cm=sec["cm"][iu], chord_m=chord[iu], reynolds=sec["re"][iu], mach=sec["mach"][iu],
-        axial_induced_m_s=Va[iu], tangential_induced_m_s=Vt[iu], converged=ok_all[iu].copy(),
-        free_stream_m_s=V, rotor_speed_rad_s=om, density_kg_m3=float(op.density_kg_m3))
-    return BemtResult(inflow=inflow, thrust_N=T, torque_Nm=Q, power_W=Q * om, failed_r_m=failed,
-                      converged=len(failed) == 0, warnings=tuple(warnings))
+    out = []
+    for j in range(len(ops)):
+        inflow = SteadyInflow(
+            r_m=r_user.copy(), u_p_m_s=V[j] + Va[j, iu], u_t_m_s=om[j] * r_user - Vt[j, iu],
+            phi_rad=sec["phi"][j, iu], alpha_eff_rad=sec["alpha_eff"][j, iu], lift_slope_1_rad=sec["a_l"][j, iu],
+            cl=sec["cl"][j, iu], cd=sec["cd"][j, iu], cm=sec["cm"][j, iu], chord_m=chord[iu],
+            reynolds=sec["re"][j, iu], mach=sec["mach"][j, iu], axial_induced_m_s=Va[j, iu],
+            tangential_induced_m_s=Vt[j, iu], converged=ok_all[j, iu].copy(), free_stream_m_s=float(V[j]),
+            rotor_speed_rad_s=float(om[j]), density_kg_m3=float(op0.density_kg_m3))
+        out.append(BemtResult(inflow=inflow, thrust_N=float(T[j]), torque_Nm=float(Q[j]),
+                              power_W=float(Q[j]) * float(om[j]), failed_r_m=failed[j],
+                              converged=len(failed[j]) == 0, warnings=tuple(warnings[j])))
+    return out
+
+
+def _induced_velocities(rotor, r_all, chord, gamma, V, om, air, r_range, tip_loss, hub_loss, compressibility):
+    """V_a, V_t (n_op, n_r), the converged mask and, per point, (failed radii, stations solved).
+
+    Steps 1-3 of the module notes for every (point, station) pair at once; stations without a root
+    get the induced velocities of their converged neighbours, those outside [r_min, r_max] the end values.
+    """
+    n_op, n_r = gamma.shape
+    r_lo, r_hi = r_range
+    cols = np.flatnonzero((r_all >= r_lo - 1e-12) & (r_all <= r_hi + 1e-12))
+    # entry e = (point j, station k) at e = j n_r + k
+    r_f, chord_f = np.tile(r_all, n_op), np.tile(chord, n_op)
+    V_f, om_f = np.repeat(V, n_r), np.repeat(om, n_r)
+    idx = (np.arange(n_op)[:, None] * n_r + cols[None, :]).ravel()
+    st = _Stations(r_f, chord_f, gamma.ravel(), rotor.n_blades, rotor.radius_m, rotor.r_root_m, V_f, om_f,
+                   rotor.airfoil, tip_loss, hub_loss)
+    nu, a_snd = air.kinematic_viscosity_m2_s, air.speed_of_sound_m_s
+    # pass 1: Re and Mach without induction (as CCBlade); pass 2: from the solved u_0 (eq. A.4)
+    u0 = np.hypot(V_f, om_f * r_f)
+    guess = None
+    for _ in range(2):
+        st.re = u0 * chord_f / nu
+        st.cc = compressibility_factor(u0 / a_snd, compressibility)
+        phi_s, ok = _solve_phi(st, idx, guess)
+        _, va_i, vt_i = st.induction(np.where(ok, phi_s, 0.5), idx)
+        Va_f, Vt_f = np.zeros(r_f.shape), np.zeros(r_f.shape)
+        Va_f[idx] = np.where(ok, va_i, 0.0)
+        Vt_f[idx] = np.where(ok, vt_i, 0.0)
+        u0 = u0.copy()
+        u0[idx] = np.where(ok, np.hypot(V_f[idx] + Va_f[idx], om_f[idx] * r_f[idx] - Vt_f[idx]), u0[idx])
+        guess = np.where(ok, phi_s, np.nan)
+    Va, Vt = Va_f.reshape(n_op, n_r), Vt_f.reshape(n_op, n_r)
+    ok_all = np.ones(n_op * n_r, dtype=bool)
+    ok_all[idx] = ok
+    ok_all = ok_all.reshape(n_op, n_r)
+    fails = []
+    for j in range(n_op):
+        okj = ok_all[j, cols]
+        fails.append((tuple(float(x) for x in r_all[cols][~okj]), len(cols)))
+        if not okj.all():
+            good = cols[okj]
+            if len(good):
+                # interpolate the induced velocities of failed stations from converged neighbours
+                Va[j, cols[~okj]] = np.interp(r_all[cols[~okj]], r_all[good], Va[j, good])
+                Vt[j, cols[~okj]] = np.interp(r_all[cols[~okj]], r_all[good], Vt[j, good])
+    # thesis Section 3.2.2: hold V_a, V_t outside [r_min, r_max] at the end values
+    i_lo = int(np.searchsorted(r_all, r_lo - 1e-12))
+    i_hi = int(np.searchsorted(r_all, r_hi + 1e-12)) - 1
+    for mask, i_end in ((r_all < r_lo - 1e-12, i_lo), (r_all > r_hi + 1e-12, i_hi)):
+        Va[:, mask], Vt[:, mask], ok_all[:, mask] = Va[:, [i_end]], Vt[:, [i_end]], ok_all[:, [i_end]]
+    return Va, Vt, ok_all, fails
 
 
 def _sections(rotor, r, chord, gamma, V, om, Va, Vt, op, compressibility) -> dict:
+    """Section aerodynamics from the induced velocities; arrays broadcast (points x stations)."""
     uP = V + Va
     uT = om * r - Vt
     phi = np.arctan2(uP, uT)                                  # eq. 3.123
@@ -528,36 +602,38 @@ def _sections(rotor, r, chord, gamma, V, om, Va, Vt, op, compressibility) -> dic
     a0 = rotor.airfoil.lift_slope(alpha, re)
     a0s = np.where(np.abs(a0) < _A0_FLOOR, np.where(a0 < 0, -_A0_FLOOR, _A0_FLOOR), a0)
     alpha_eff = cl / a0s                                      # Cl/a0-consistent angle from zero lift
-    c3d = finite_blade_correction(rotor.aspect_ratio, mach) if rotor.c3d is None else np.full(r.shape, rotor.c3d)
+    c3d = finite_blade_correction(rotor.aspect_ratio, mach) if rotor.c3d is None else np.full(mach.shape, rotor.c3d)
     return dict(phi=phi, u0=u0, re=re, mach=mach, alpha=alpha, cl=cl * cc, cd=cd, cm=cm * cc,
                 a_l=a0s * c3d * cc, alpha_eff=alpha_eff)
 
 
 def _clamp_warnings(airfoil, r, sec, warnings) -> None:
+    """Append, per operating point (row of ``sec``), a warning where the polar look-up was clamped."""
     for what, fn, val, unit in (("Reynolds number", "re_clamped", sec["re"], None),
                                 ("angle of attack", "alpha_clamped", sec["alpha"], "deg")):
         f = getattr(airfoil, fn, None)
         if f is None:
             continue
-        m = f(val)
-        if m.any():
+        clamped = np.asarray(f(val), dtype=bool).reshape(val.shape)
+        for j in np.flatnonzero(clamped.any(axis=1)):
+            m, v = clamped[j], val[j]
             if unit == "deg":
                 lo, hi = (math.degrees(x) for x in airfoil.alpha_range_rad())
                 rng = f"{lo:g} to {hi:g} deg"
-                got = f"{math.degrees(float(val[m].min())):.1f} to {math.degrees(float(val[m].max())):.1f} deg"
+                got = f"{math.degrees(float(v[m].min())):.1f} to {math.degrees(float(v[m].max())):.1f} deg"
             else:
                 lo, hi = airfoil.re_range()
                 rng = f"{lo:.3g} to {hi:.3g}"
-                got = f"{float(val[m].min()):.3g} to {float(val[m].max()):.3g}"
-            warnings.append(f"{what} outside the polar's {rng} at {int(m.sum())} of {len(r)} stations "
-                            f"(r = {float(r[m].min()):.4f}-{float(r[m].max()):.4f} m, {got}): "
-                            "coefficients clamped to the table edge")
+                got = f"{float(v[m].min()):.3g} to {float(v[m].max()):.3g}"
+            warnings[j].append(f"{what} outside the polar's {rng} at {int(m.sum())} of {len(r)} stations "
+                               f"(r = {float(r[m].min()):.4f}-{float(r[m].max()):.4f} m, {got}): "
+                               "coefficients clamped to the table edge")
 
 
 def propeller_performance(rotor: Rotor, v_m_s, omega_rad_s: float, density_kg_m3: float = 1.225,
                           speed_of_sound_m_s: float = 340.3, kinematic_viscosity_m2_s: float = 1.46e-5,
                           **bemt_options) -> Performance:
-    """Thrust, torque and power against airspeed at one rotor speed.
+    """Thrust, torque and power against airspeed at one rotor speed (all speeds solved at once).
 
     Parameters
     ----------
@@ -569,31 +645,64 @@ def propeller_performance(rotor: Rotor, v_m_s, omega_rad_s: float, density_kg_m3
         r_max_fraction, induced, compressibility, n_quad, strict)
     """
     v = np.atleast_1d(np.asarray(v_m_s, dtype=float))
-    T, Q, conv, warns = [], [], [], []
-    for vi in v:
-        res = solve_bemt(rotor, OperatingPoint(float(vi), float(omega_rad_s), density_kg_m3, speed_of_sound_m_s,
-                                               kinematic_viscosity_m2_s), None, **bemt_options)
-        T.append(res.thrust_N)
-        Q.append(res.torque_Nm)
-        conv.append(res.converged)
-        warns.extend(f"V = {vi:g} m/s: {w}" for w in res.warnings)
-    T, Q = np.array(T), np.array(Q)
+    ops = [OperatingPoint(float(vi), float(omega_rad_s), density_kg_m3, speed_of_sound_m_s, kinematic_viscosity_m2_s)
+           for vi in v]
+    results = solve_bemt_many(rotor, ops, None, **bemt_options)
+    T = np.array([res.thrust_N for res in results])
+    Q = np.array([res.torque_Nm for res in results])
+    warns = [f"V = {vi:g} m/s: {w}" for vi, res in zip(v, results) for w in res.warnings]
     P = Q * omega_rad_s
     n = omega_rad_s / (2 * np.pi)
     D = 2 * rotor.radius_m
     with np.errstate(divide="ignore", invalid="ignore"):
         ct = T / (density_kg_m3 * n**2 * D**4) if n > 0 else np.full(T.shape, np.nan)
         cp = P / (density_kg_m3 * n**3 * D**5) if n > 0 else np.full(T.shape, np.nan)
-    return Performance(v_m_s=v, thrust_N=T, torque_Nm=Q, power_W=P, ct=ct, cp=cp, converged=np.array(conv),
+    return Performance(v_m_s=v, thrust_N=T, torque_Nm=Q, power_W=P, ct=ct, cp=cp,
+                       converged=np.array([res.converged for res in results]),
                        rpm=omega_rad_s * 60 / (2 * np.pi), warnings=tuple(warns))
 
 
-def inflow_function(rig, rotor, stations):
+class InflowFunction:
+    """``inflow(v_m_s, omega_rad_s)``: the BEMT inflow at fixed stations for a rig's air and aero options.
+
+    Solved inflows are remembered per operating point (at most ``max_points``), and
+    :meth:`prefetch` solves all the speeds of a sweep at once, vectorised across speeds
+    (:func:`solve_bemt_many`); the sweep's later calls at those speeds are look-ups.
+    The result at a speed is the same whether it was prefetched or solved alone.
+    """
+
+    def __init__(self, rotor, stations, air: OperatingPoint, options: dict, max_points: int = 1024):
+        self.rotor = rotor
+        self.stations = np.asarray(stations, dtype=float)
+        self.air = air
+        self.options = dict(options)
+        self.max_points = int(max_points)
+        self._memo: dict = {}
+
+    def _op(self, v: float, omega: float) -> OperatingPoint:
+        a = self.air
+        return OperatingPoint(v, omega, a.density_kg_m3, a.speed_of_sound_m_s, a.kinematic_viscosity_m2_s)
+
+    def prefetch(self, v_m_s, omega_rad_s: float) -> None:
+        """Solve the speeds ``v_m_s`` [m/s] at ``omega_rad_s`` [rad/s] that are not remembered yet, at once."""
+        keys = list(dict.fromkeys((float(v), float(omega_rad_s)) for v in np.atleast_1d(v_m_s)))
+        todo = [k for k in keys if k not in self._memo]
+        if not todo:
+            return
+        results = solve_bemt_many(self.rotor, [self._op(*k) for k in todo], self.stations, **self.options)
+        if len(self._memo) + len(todo) > self.max_points:
+            self._memo.clear()
+        self._memo.update((k, res.inflow) for k, res in zip(todo, results))
+
+    def __call__(self, v_m_s: float, omega_rad_s: float) -> SteadyInflow:
+        key = (float(v_m_s), float(omega_rad_s))
+        hit = self._memo.get(key)
+        if hit is None:
+            self.prefetch([key[0]], key[1])
+            hit = self._memo[key]
+        return hit
+
+
+def inflow_function(rig, rotor, stations) -> InflowFunction:
     """``inflow(v_m_s, omega_rad_s)``: the BEMT induced velocities at ``stations`` for the rig's aero options."""
-
-    options = options_from_rig(rig)
-
-    def inflow(v_m_s: float, omega_rad_s: float):
-        return solve_bemt(rotor, operating_point_from_rig(rig, v_m_s, omega_rad_s), stations, **options).inflow
-
-    return inflow
+    return InflowFunction(rotor, stations, operating_point_from_rig(rig, 0.0, 0.0), options_from_rig(rig))

@@ -95,9 +95,21 @@ def find_crossing(solve, v_a: float, sol_a: EigenSolution, k: int, v_b: float, x
     return float(brentq(sigma, v_a, v_b, xtol=xtol))
 
 
+def _prefetch_inflow(model, v_grid: np.ndarray, omega_rad_s: float) -> None:
+    """Solve the BEMT for every speed of the sweep at once (vectorised across speeds,
+    :class:`~.bemt.InflowFunction`), so that the per-speed state matrices only look the inflow up.
+    Models without such an inflow function (or with the aerodynamics off) are left alone."""
+    if not getattr(model, "aero_enabled", True):
+        return
+    prefetch = getattr(getattr(getattr(model, "core", model), "inflow_fn", None), "prefetch", None)
+    if prefetch is not None:
+        prefetch(v_grid, omega_rad_s)
+
+
 def predict(model, v_grid, omega_rad_s: float, *, rpm: float | None = None) -> Prediction:
     """Predict the whirl modes of ``model`` over ``v_grid`` [m/s] at rotor speed ``omega_rad_s``."""
     v_grid = np.asarray(v_grid, dtype=float)
+    _prefetch_inflow(model, v_grid, omega_rad_s)
     cache: dict[float, tuple] = {}
 
     def solve_full(v: float):
