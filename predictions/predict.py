@@ -127,6 +127,9 @@ def predict(model, v_grid, omega_rad_s: float, *, rpm: float | None = None) -> P
     backward, forward = select_whirl_modes(sol0, ss0.system.M, n, model.theta_index, model.psi_index)
     tr = track_modes(solve, v_grid, monitor=[int(backward), int(forward)])
     grid_idx = np.flatnonzero(tr.on_grid)
+    pylon = (model.theta_index, model.psi_index)
+    # pylon share of every mode, once per grid speed (both whirl modes read it)
+    share_all = [pylon_energy_fraction(tr.solutions[i], solve_full(tr.params[i])[0].system.M, pylon) for i in grid_idx]
     modes = []
     for name, k in (("backward", int(backward)), ("forward", int(forward))):
         lam = np.array([tr.solutions[i].eigenvalues[k] for i in grid_idx])
@@ -138,8 +141,7 @@ def predict(model, v_grid, omega_rad_s: float, *, rpm: float | None = None) -> P
             work.append(aero_work_per_cycle(sol.eigenvalues[k], sol.right[n:, k], ss.system,
                                             model.theta_index, model.psi_index))
         work = np.array(work)
-        shares = np.array([pylon_energy_fraction(tr.solutions[i], solve_full(tr.params[i])[0].system.M,
-                                                 (model.theta_index, model.psi_index))[k] for i in grid_idx])
+        shares = np.array([share[k] for share in share_all])
         # V_crit: first stable -> unstable sign change of the tracked real part, then Brent
         sig = np.array([s.eigenvalues[k].real for s in tr.solutions])
         vcrit = None
