@@ -48,6 +48,11 @@ _blade = Variant({
         "geometry_file": F("str", doc="CSV table in predictions/data/ or a path relative to the rig file"),
         "pitch_m": F("float", positive=True, doc="geometric pitch; twist gamma = atan(P / (2 pi r))"),
         "material": _material,
+        # scales on the reconstructed table, for studies of its uncertainty (predictions/propeller_scales.py)
+        "chord_scale": F("float", required=False, default=1.0, minimum=0.5, maximum=2.0,
+                         doc="c(r) and the section area times this factor"),
+        "twist_scale": F("float", required=False, default=1.0, minimum=0.5, maximum=1.5,
+                         doc="tabulated blade angle gamma(r) times this factor"),
     }),
     # uniform beam given by its section properties (de Gaudemaris test case, Table 3.1)
     "uniform_beam": S({
@@ -66,6 +71,11 @@ _blade = Variant({
 _airfoil = Variant({
     "polar": S({
         "polar_file": F("str", doc="CSV of Cl, Cd, Cm vs alpha and Reynolds number in predictions/data/"),
+        # the polar's uncertainty, for studies (predictions/propeller_scales.py): Cl -> s Cl(alpha - d)
+        "lift_slope_scale": F("float", required=False, default=1.0, minimum=0.5, maximum=1.5,
+                              doc="lift slope (and Cl) times this factor, about the zero-lift angle"),
+        "zero_lift_shift_rad": F("float", required=False, default=0.0, minimum=-0.1, maximum=0.1,
+                                 doc="zero-lift angle (the whole polar) shifted by this angle in rad"),
     }),
     "linear": S({
         "lift_slope_1_rad": F("float", positive=True),

@@ -683,24 +683,23 @@ class InflowFunction:
         a = self.air
         return OperatingPoint(v, omega, a.density_kg_m3, a.speed_of_sound_m_s, a.kinematic_viscosity_m2_s)
 
-    def prefetch(self, v_m_s, omega_rad_s: float) -> None:
-        """Solve the speeds ``v_m_s`` [m/s] at ``omega_rad_s`` [rad/s] that are not remembered yet, at once."""
-        keys = list(dict.fromkeys((float(v), float(omega_rad_s)) for v in np.atleast_1d(v_m_s)))
-        todo = [k for k in keys if k not in self._memo]
-        if not todo:
-            return
-        results = solve_bemt_many(self.rotor, [self._op(*k) for k in todo], self.stations, **self.options)
-        if len(self._memo) + len(todo) > self.max_points:
-            self._memo.clear()
-        self._memo.update((k, res.inflow) for k, res in zip(todo, results))
+    def prefetch(self, v_m_s, omega_rad_s: float) -> list:
+        """The inflows at the speeds ``v_m_s`` [m/s] and ``omega_rad_s`` [rad/s]; the ones not remembered
+        yet are solved at once and remembered."""
+        keys = [(float(v), float(omega_rad_s)) for v in np.atleast_1d(v_m_s)]
+        found = {k: self._memo.get(k) for k in keys}
+        todo = list(dict.fromkeys(k for k, hit in found.items() if hit is None))
+        if todo:
+            results = solve_bemt_many(self.rotor, [self._op(*k) for k in todo], self.stations, **self.options)
+            if len(self._memo) + len(todo) > self.max_points:
+                self._memo.clear()
+            for k, res in zip(todo, results):
+                found[k] = self._memo[k] = res.inflow
+        return [found[k] for k in keys]
 
     def __call__(self, v_m_s: float, omega_rad_s: float) -> SteadyInflow:
-        key = (float(v_m_s), float(omega_rad_s))
-        hit = self._memo.get(key)
-        if hit is None:
-            self.prefetch([key[0]], key[1])
-            hit = self._memo[key]
-        return hit
+        hit = self._memo.get((float(v_m_s), float(omega_rad_s)))
+        return hit if hit is not None else self.prefetch([v_m_s], omega_rad_s)[0]
 
 
 def inflow_function(rig, rotor, stations) -> InflowFunction:

@@ -260,12 +260,13 @@ def flexible_from_parts(sections, shapes: ShapeFunctions, damping: BladeDamping,
 
 @dataclass(frozen=True)
 class PropellerParts:
-    """What the flexible model needs from the propeller, computed once per propeller description:
-    the rotor, its centre inertia, the per-blade structure and the BEMT inflow function."""
+    """What the whirl models need from the propeller, computed once per propeller description:
+    the rotor, its centre inertia, the per-blade structure (None for the rigid-blade model)
+    and the BEMT inflow function."""
 
     rotor: object
     inertia: object
-    blade: BladeStructure
+    blade: BladeStructure | None
     inflow_fn: Callable
     prestress: bool
 
@@ -273,16 +274,22 @@ class PropellerParts:
 PROPELLER_SECTIONS = ("propeller", "model", "aero", "air")   # rig sections the parts depend on
 
 
-def propeller_parts(rig, *, basis: str = "jacobi", prestress: bool | None = None) -> PropellerParts:
-    """Rotor, inertia, blade structure (once per rig, eq. 3.44-3.72) and the inflow function."""
+def propeller_parts(rig, *, basis: str = "jacobi", prestress: bool | None = None, rotor=None,
+                    structure: bool = True) -> PropellerParts:
+    """Rotor, inertia, blade structure (once per rig, eq. 3.44-3.72) and the inflow function.
+
+    ``rotor``: the rig's rotor if already built; ``structure=False``: no blade structure (the
+    rigid-blade model's parts)."""
     from .geometry import blade_sections, gauss_stations, propeller_inertia, rotor_from_rig
     from .bemt import inflow_function
 
-    rotor = rotor_from_rig(rig)
-    if rotor.n_blades < 3:
-        raise ModelError(f"the flexible-blade model needs N >= 3 blades (rig has {rotor.n_blades}); use --rigid-blades")
+    rotor = rotor_from_rig(rig) if rotor is None else rotor
     n = int(rig.model.quadrature_points)
     r, _ = gauss_stations(rotor.r_root_m, rotor.radius_m, n)
+    if not structure:
+        return PropellerParts(rotor, propeller_inertia(rotor), None, inflow_function(rig, rotor, r), False)
+    if rotor.n_blades < 3:
+        raise ModelError(f"the flexible-blade model needs N >= 3 blades (rig has {rotor.n_blades}); use --rigid-blades")
     sections = blade_sections(rotor, r)
     shapes = ShapeFunctions.from_rig(rig, basis=basis)
     bd = rig.propeller.blade_damping

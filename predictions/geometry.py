@@ -461,8 +461,12 @@ def load_blade_table(path: str | Path) -> BladeTable:
                       area_m2=data.get("area_m2"), pitch_m=pitch, source=src)
 
 
-def rotor_from_rig(rig) -> Rotor:
+def rotor_from_rig(rig, *, unscaled: Rotor | None = None) -> Rotor:
     """Build the :class:`Rotor` of a validated rig (``rig.propeller``), loading its data files.
+
+    The propeller's chord, twist and polar scales (:mod:`.propeller_scales`) are applied last;
+    ``unscaled`` (from :func:`unscaled_rotor_from_rig` of a rig with the same propeller files)
+    skips the loading, as a study's worker does for its points.
 
     Raises
     ------
@@ -470,6 +474,14 @@ def rotor_from_rig(rig) -> Rotor:
         when a data file is missing or bad, or the geometry table does not cover
         the blade from ``propeller.hub_radius_m`` to ``propeller.radius_m``.
     """
+    from .propeller_scales import scale_rotor
+
+    base = unscaled_rotor_from_rig(rig) if unscaled is None else unscaled
+    return scale_rotor(base, rig.propeller, aspect_ratio)
+
+
+def unscaled_rotor_from_rig(rig) -> Rotor:
+    """The rotor of ``rig`` from its data files, without the propeller scales."""
     pr = rig.propeller
     src = str(getattr(rig, "_source", "<rig>")).split(" (with")[0]
     rig_dir = getattr(rig, "_dir", None)

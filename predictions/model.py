@@ -87,7 +87,7 @@ def uses_flexible_blades(rig) -> bool:
     return sum(int(sf[k]) for k in ("in_plane_h", "traction_w", "out_of_plane_v", "torsion_t")) > 0
 
 
-def build_model(rig, flexible: bool | None = None, aero: bool | None = None) -> ModelView:
+def build_model(rig, flexible: bool | None = None, aero: bool | None = None, *, parts=None) -> ModelView:
     """The whirl model of ``rig``.
 
     Parameters
@@ -96,6 +96,8 @@ def build_model(rig, flexible: bool | None = None, aero: bool | None = None) -> 
     flexible : True for the flexible-blade model (Chapter 3), False for rigid blades;
         None: flexible when the rig asks for shape functions.
     aero : False to drop the aerodynamics (structural model only); None: the rig's ``aero.enabled``.
+    parts : the propeller's :class:`~.flexible.PropellerParts` (with the blade structure for the
+        flexible model) from a rig with the same propeller, to reuse instead of rebuilding them.
     """
     from .bemt import inflow_function
     from .geometry import gauss_stations, propeller_inertia, rotor_from_rig
@@ -108,9 +110,9 @@ def build_model(rig, flexible: bool | None = None, aero: bool | None = None) -> 
             from .flexible import build_flexible_model
         except ImportError as err:  # pragma: no cover - present once the flexible model lands
             raise ModelError(f"the flexible-blade model is not available ({err}); use --rigid-blades") from err
-        return ModelView(build_flexible_model(rig), aero_enabled)
-    rotor = rotor_from_rig(rig)
-    inertia = propeller_inertia(rotor)
+        return ModelView(build_flexible_model(rig, parts=parts), aero_enabled)
+    rotor = rotor_from_rig(rig) if parts is None else parts.rotor
+    inertia = propeller_inertia(rotor) if parts is None else parts.inertia
     py = pylon_figures(rig.pylon)
     r, w = gauss_stations(rotor.r_root_m, rotor.radius_m, int(rig.model.quadrature_points))
     core = RigidBladeModel(
@@ -126,7 +128,7 @@ def build_model(rig, flexible: bool | None = None, aero: bool | None = None) -> 
         n_blades=int(rig.propeller.blades),
         stations_m=r,
         weights_m=w,
-        inflow_fn=inflow_function(rig, rotor, r),
+        inflow_fn=inflow_function(rig, rotor, r) if parts is None else parts.inflow_fn,
         thrust_stiffness=bool(rig.aero.thrust_stiffness),
     )
     return ModelView(core, aero_enabled)

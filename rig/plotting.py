@@ -170,14 +170,17 @@ def plot_sweep(result: dict, outdir, title: str = "") -> list[Path]:
     vc = np.array([np.nan if v is None else v for v in result["v_crit_m_s"]], dtype=float)
     fig, ax = figure(figsize=(7, 4.5))
     ax.plot(x, vc, "o-", color=COLORS["backward"], label="V_crit")
-    stable = np.isnan(vc) & (np.array(result["backward_max_real_part_1_s"]) < 0)
+    sr = np.array([np.nan if v is None else v for v in result["backward_max_real_part_1_s"]], dtype=float)
+    stable = np.isnan(vc) & (sr < 0)           # a missing point (NaN) is neither
     if stable.any():
-        lo, hi = result["v_range_m_s"]
-        ax.scatter(x[stable], np.full(stable.sum(), hi), marker="^", color="0.4",
-                   label=f"stable up to {hi:g} m/s")
+        ranges = result.get("v_range_m_s_per_point") or [result["v_range_m_s"]] * len(x)
+        hi = np.array([r[1] if r is not None else np.nan for r in ranges], dtype=float)
+        ax.scatter(x[stable], hi[stable], marker="^", color="0.4", label="stable up to the top of the range")
     ax.set_xlabel(result["param"])
     ax.set_ylabel("flutter speed V_crit [m/s]")
-    ax.set_title(f"{title}: V_crit against {result['param']} ({result['model']}, {result['rotor_speed_rpm']:g} rpm)")
+    rpm = result["rotor_speed_rpm"]
+    speed = f"{rpm:g} rpm" if rpm is not None else "rotor speed per point"
+    ax.set_title(f"{title}: V_crit against {result['param']} ({result['model']}, {speed})")
     ax.grid(alpha=0.3)
     ax.legend()
     return [_save(fig, Path(outdir) / "vcrit_sweep.png")]
