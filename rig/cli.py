@@ -1,3 +1,4 @@
+# PYTHON_ARGCOMPLETE_OK (shell completion with argcomplete: see the README)
 """The operator CLI ``whirl``: thin. Each subcommand parses its arguments,
 loads the rig (and plan), calls one function of a core package and formats
 the result as a table, JSON or plots.
@@ -30,6 +31,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "predict": ("predict", "predict the whirl modes and the flutter speed V_crit over an airspeed range"),
     "sweep": ("sweep", "flutter speed V_crit against one rig parameter (e.g. pylon length)"),
     "map": ("map", "stability map over two rig parameters at one airspeed"),
+    "uq": ("uq", "Monte-Carlo uncertainty of the flutter speed V_crit, with Sobol' sensitivities"),
     "devices": ("devices", "list the rig's devices and stream a few seconds of readings"),
     "run": ("run", "run a test plan on the rig (or its simulation): the tunnel campaign"),
     "identify": ("identify", "identify frequency and damping of the whirl modes in a recording or CSV"),
@@ -51,18 +53,36 @@ def _build_parser(only: str | None = None) -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, (module, help_text) in COMMANDS.items():
         sp = sub.add_parser(name, help=help_text, description=help_text[0].upper() + help_text[1:] + ".")
-        if only is None or only == name:
+        if only == name:   # only the chosen command is imported: `whirl --help` imports none
             mod = importlib.import_module(f"{__package__}.commands.{module}")
             mod.configure(sp)
             sp.set_defaults(_run=mod.run)
     return parser
 
 
+def _command_in(words: list[str]) -> str | None:
+    only = next((a for a in words if not a.startswith("-")), None)
+    return only if only in COMMANDS else None
+
+
+def _complete_if_asked() -> None:
+    """Shell completion (argcomplete): when the shell asks, answer for the command being typed and exit."""
+    if "_ARGCOMPLETE" not in os.environ:
+        return
+    import argcomplete
+
+    line = os.environ.get("COMP_LINE", "")
+    line = line[: int(os.environ.get("COMP_POINT") or len(line))]
+    words = line.split()[1:]
+    typed = words if line.endswith(" ") else words[:-1]          # the last word may be a command half-typed
+    argcomplete.autocomplete(_build_parser(_command_in(typed)))
+
+
 def main(argv: list[str] | None = None) -> int:
+    _complete_if_asked()
     argv = list(sys.argv[1:] if argv is None else argv)
     # import only the chosen command's module (fast help, isolated failures)
-    only = next((a for a in argv if not a.startswith("-")), None)
-    parser = _build_parser(only if only in COMMANDS else None)
+    parser = _build_parser(_command_in(argv))
     args = parser.parse_args(argv)
     if not getattr(args, "command", None):
         parser.print_help()

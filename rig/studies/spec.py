@@ -279,12 +279,20 @@ def _number(text: str, where: str, key: str, expected: str) -> float:
 
 @dataclass(frozen=True)
 class UncertainInput:
-    """A rig key with its distribution; ``spec`` is how it was written, ``nominal`` the rig's value."""
+    """A rig key (or several joined by commas, set to the same value) with its distribution; ``spec``
+    is how it was written, ``nominal`` the rig's value."""
 
     key: str
     distribution: Distribution
     nominal: float | None
     spec: str = ""
+
+    @property
+    def keys(self) -> tuple:
+        return tuple(k.strip() for k in self.key.split(","))
+
+    def at(self, value: float) -> dict:
+        return {k: float(value) for k in self.keys}
 
 
 @dataclass(frozen=True)
@@ -311,4 +319,7 @@ class MonteCarlo:
             raise ConfigError("--samples", "samples", "at least 2 base samples", self.base_samples)
         if not self.inputs:
             raise ConfigError("--vary", "KEY=DIST", "at least one uncertain input (--vary or --inputs FILE)", None)
-        _check_keys(self.base, {u.key: u.distribution.ppf(0.5) for u in self.inputs}, "--vary")
+        values: dict = {}
+        for u in self.inputs:
+            values.update(u.at(u.distribution.ppf(0.5)))
+        _check_keys(self.base, values, "--vary")

@@ -46,7 +46,14 @@ def resolve_inputs(base, specs: dict, where: str) -> list[UncertainInput]:
     """``{key: "normal:5%", ...}`` -> inputs with their distributions about the base rig's values."""
     out = []
     for key, text in specs.items():
-        nominal = base.nominal(key, where)
+        keys = [k.strip() for k in key.split(",")]
+        if not all(keys):
+            raise ConfigError(where, key, "one dotted key or several joined by commas", key)
+        nominals = [base.nominal(k, where) for k in keys]
+        nominal = nominals[0]
+        if any(n != nominal for n in nominals[1:]):
+            raise ConfigError(where, key, "keys joined by commas with the same value in the rig (they are set "
+                              "together)", nominals)
         dist = Distribution.parse(text, nominal, where, key)
         out.append(UncertainInput(key, dist, None if nominal is None or isinstance(nominal, bool)
                                   else _float_or_none(nominal), str(text)))
@@ -165,10 +172,16 @@ def sample_inputs(study: MonteCarlo) -> tuple[np.ndarray, list[dict]]:
             L = _copula_factor(corr[np.ix_(coupled, coupled)])
             U[:, coupled] = ndtr(ndtri(np.clip(U[:, coupled], 1e-12, 1 - 1e-12)) @ L.T)
     X = np.column_stack([u.distribution.ppf(U[:, i]) for i, u in enumerate(study.inputs)])
-    keys = [u.key for u in study.inputs]
-    runs = [dict(zip(keys, map(float, row))) for row in X]
-    nominal = {u.key: (u.nominal if u.nominal is not None else u.distribution.mean) for u in study.inputs}
+    runs = [_point(study.inputs, row) for row in X]
+    nominal = _point(study.inputs, [u.nominal if u.nominal is not None else u.distribution.mean for u in study.inputs])
     return X, runs + [nominal]
+
+
+def _point(inputs, values) -> dict:
+    out: dict = {}
+    for u, v in zip(inputs, values):
+        out.update(u.at(float(v)))
+    return out
 
 
 def _censored(run: dict, v_range: list) -> float:
@@ -217,8 +230,23 @@ def _sobol(study: MonteCarlo, vc: np.ndarray, ok: np.ndarray, v_range: list) -> 
                     "they lie beyond"}
 
 
+def json_safe(x):
+    """``x`` with every non-finite float as None (strict JSON)."""
+    if isinstance(x, dict):
+        return {k: json_safe(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [json_safe(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
 def uq_result(study: MonteCarlo, run, X: np.ndarray) -> dict:
     """The JSON of ``whirl uq`` from the runs (``run.results``: the design's runs, then the nominal run)."""
+    return json_safe(_uq_result(study, run, X))
+
+
+def _uq_result(study: MonteCarlo, run, X: np.ndarray) -> dict:
     results, nominal = run.results[:-1], run.results[-1]
     done = [r for r in results if r is not None]
     v_range = next((r["v_range_m_s"] for r in done), None) or [math.nan, math.nan]
