@@ -183,7 +183,7 @@ class DaskExecutor(Executor):
         from distributed.scheduler import KilledWorker
 
         futures = {self.client.submit(fn, chunk, pure=False): chunk for chunk in chunks}
-        pending = as_completed(list(futures))
+        pending = as_completed(list(futures), loop=self.client.loop)
         try:
             for fut in pending:
                 chunk = futures.pop(fut)

@@ -244,6 +244,8 @@ class Distribution:
         parts = [p.strip() for p in rest.split(":")] if rest else []
         if kind not in _KINDS or not 1 <= len(parts) <= 2 or (len(parts) == 2 and kind != "uniform"):
             raise ConfigError(where, key, expected, text)
+        if isinstance(nominal, Mapping):
+            raise ConfigError(where, key, "a numeric rig key, not a section", f"the section '{key}'")
         if len(parts) == 2:
             lo, hi = (_number(p, where, key, expected) for p in parts)
             if not hi > lo:
