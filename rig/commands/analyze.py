@@ -739,7 +739,9 @@ def analyze_recording(path: str | Path, *, rig=None, overrides: Sequence[str] = 
             res.band_hz = auto
             res.notes.append(f"identification band {auto[0]:.2f}-{auto[1]:.2f} Hz from the predicted pylon "
                              f"modes (no band in the recording's plan; --band to choose)")
-    for rec, predicted in zip(records, predicted_of):
+    from ..progress import tracked
+
+    for rec, predicted in tracked(list(zip(records, predicted_of)), "whirl analyze: identifying steps"):
         ident, err = identify_step(rec, method=res.method, band_hz=res.band_hz or None, rotation=rotation)
         modes = () if ident is None else ident.modes
         sel = _select(ident, predicted, rec.rpm)

@@ -171,8 +171,10 @@ def ground_test_points(steps, model_fn: PylonModel, x0: dict, *, method: str = "
     """
     from ...analysis.calibrate import GroundTestPoint
 
+    from ..progress import tracked
+
     points, identified, notes = [], [], []
-    for rec in steps:
+    for rec in tracked(steps, "whirl calibrate: identifying steps"):
         if rec.held:
             continue
         if rec.v_m_s >= TUNNEL_OFF_M_S:

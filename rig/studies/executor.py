@@ -93,7 +93,8 @@ def _ignore_sigint() -> None:
 
 
 class PoolExecutor(Executor):
-    """A local process pool (forkserver: workers start from a clean process with the engine imported)."""
+    """A local process pool (forkserver: workers fork from a clean process with the engine imported, not
+    from this one with its threads; spawn where there is no forkserver)."""
 
     name = "local-pool"
 
@@ -104,6 +105,9 @@ class PoolExecutor(Executor):
         self._pool: ProcessPoolExecutor | None = None
 
     def _start(self) -> ProcessPoolExecutor:
+        if "forkserver" not in mp.get_all_start_methods():     # e.g. Windows: a clean start by spawn
+            return ProcessPoolExecutor(max_workers=self.workers, mp_context=mp.get_context("spawn"),
+                                       initializer=_ignore_sigint)
         ctx = mp.get_context("forkserver")
         ctx.set_forkserver_preload(["whirlrig.rig.studies.points"])
         return ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx, initializer=_ignore_sigint)

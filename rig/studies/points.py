@@ -12,8 +12,8 @@ always validated and read whole: the rotor speed and the airspeed grid come from
 from __future__ import annotations
 
 import json
-from collections import OrderedDict
-from collections import Counter
+import threading
+from collections import Counter, OrderedDict
 from typing import Any
 
 import numpy as np
@@ -41,17 +41,25 @@ class ModelCache:
         self.size = int(size)
         self._stores: dict[str, OrderedDict] = {"model": OrderedDict(), "parts": OrderedDict(), "rotor": OrderedDict()}
         self.builds: Counter = Counter()          # what was built, per kind (tests and benchmarks read it)
+        self._lock = threading.Lock()
+
+    def clear(self) -> None:
+        for store in self._stores.values():
+            store.clear()
+        self.builds.clear()
 
     def _get(self, kind: str, key: str, build):
         store = self._stores[kind]
-        if key in store:
-            store.move_to_end(key)
-            return store[key]
+        with self._lock:                          # a Dask worker may run several threads
+            if key in store:
+                store.move_to_end(key)
+                return store[key]
         value = build()
-        self.builds[kind] += 1
-        store[key] = value
-        if len(store) > self.size:
-            store.popitem(last=False)
+        with self._lock:
+            self.builds[kind] += 1
+            store[key] = value
+            if len(store) > self.size:
+                store.popitem(last=False)
         return value
 
     def model(self, rig, *, rigid_blades: bool = False, aero: bool | None = None):
@@ -96,11 +104,12 @@ def _mode_frequency_at(mode, v: float) -> float | None:
     return float(np.interp(v, mode.v_m_s, mode.frequency_hz))
 
 
-def predict_point(base, options, values: dict, cache: ModelCache = WORKER_CACHE) -> dict:
+def predict_point(base, options, values: dict, cache: ModelCache | None = None) -> dict:
     """V_crit, the critical mode and the whirl frequencies of the base rig with ``values`` set."""
     from ...predictions.model import rpm_to_rad_s
     from ...predictions.predict import predict
 
+    cache = WORKER_CACHE if cache is None else cache
     rig = base.rig(values)
     model = cache.model(rig, rigid_blades=options.rigid_blades, aero=options.aero)
     grid = options.grid(rig)
@@ -115,7 +124,7 @@ def predict_point(base, options, values: dict, cache: ModelCache = WORKER_CACHE)
             "f_critical_hz": _mode_frequency_at(crit, pred.v_crit_m_s) if crit else None}
 
 
-def map_column(base, options, v_m_s, x_values: dict, y, cache: ModelCache = WORKER_CACHE) -> dict:
+def map_column(base, options, v_m_s, x_values: dict, y, cache: ModelCache | None = None) -> dict:
     """One column of a stability map (fixed x, all y values of the :class:`~.spec.Parameter` ``y``).
 
     The two whirl modes (the two oscillatory modes of largest pylon share of the kinetic-energy
@@ -130,6 +139,7 @@ def map_column(base, options, v_m_s, x_values: dict, y, cache: ModelCache = WORK
     from ...predictions.modes import pylon_energy_fraction, pylon_shape
     from ...predictions.tracking import track_modes
 
+    cache = WORKER_CACHE if cache is None else cache
     solved: dict = {}
 
     def solve_full(yv: float):
@@ -179,8 +189,9 @@ def map_column(base, options, v_m_s, x_values: dict, y, cache: ModelCache = WORK
             n_c = min(n_c, float(tr.column_index[:, [backward, forward]].min()))
         refinements += int(tr.refinements)
     out = {"sigma_backward": [], "sigma_forward": [], "f_backward_hz": [], "f_forward_hz": [], "sigma_max": [],
-           "v_m_s": [], "rotor_speed_rpm": [], "model": m0.name, "aero": bool(m0.aero_enabled), "n_dof": int(ss0.n_dof), "min_row_index": n_r,
-           "min_column_index": n_c, "refinements": refinements, "identified_at": float(ys[start])}
+           "v_m_s": [], "rotor_speed_rpm": [], "model": m0.name, "aero": bool(m0.aero_enabled),
+           "n_dof": int(ss0.n_dof), "min_row_index": n_r, "min_column_index": n_c, "refinements": refinements,
+           "identified_at": float(ys[start])}
     for iy, yv in enumerate(ys):
         lb, lf = tracked[iy].eigenvalues[backward], tracked[iy].eigenvalues[forward]
         _, ss, sol = solve_full(float(yv))

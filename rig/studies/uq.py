@@ -100,7 +100,8 @@ def calibration_inputs(path) -> tuple[list[UncertainInput], np.ndarray]:
     """Correlated normal inputs from a calibration's JSON (``whirl calibrate --json``).
 
     Reads ``fitted`` (key -> value) and either ``covariance: {keys: [...], matrix: [[...]]}``
-    or ``fitted_std`` (independent). Keys without a dot are pylon keys (``pylon.`` is added).
+    or ``fitted_std`` (independent, except that a ``symmetric`` fit's pitch and yaw values are one
+    parameter: correlation 1). Keys without a dot are pylon keys (``pylon.`` is added).
     Returns the inputs and their correlation matrix.
     """
     src = str(path)
@@ -123,7 +124,14 @@ def calibration_inputs(path) -> tuple[list[UncertainInput], np.ndarray]:
     else:
         std = data.get("fitted_std") or {}
         keys = [k for k in fitted if float(std.get(k, 0.0) or 0.0) > 0]
-        cov = np.diag([float(std[k]) ** 2 for k in keys])
+        sd = np.array([float(std[k]) for k in keys])
+        corr = np.eye(len(keys))
+        if data.get("symmetric"):       # one stiffness and one damping fitted for both planes: the same value
+            for i, a in enumerate(keys):
+                for j, b in enumerate(keys):
+                    if a.replace("pitch", "yaw") == b.replace("pitch", "yaw"):
+                        corr[i, j] = 1.0
+        cov = corr * np.outer(sd, sd)
     missing = [k for k in keys if k not in fitted]
     if missing:
         raise ConfigError(src, f"fitted.{missing[0]}", "a fitted value for every covariance key", None, missing=True)

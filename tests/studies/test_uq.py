@@ -121,6 +121,11 @@ def test_calibration_covariance_gives_correlated_inputs(tmp_path):
     assert [u.key for u in inputs] == ["pylon.stiffness_pitch_Nm_rad", "pylon.damping_pitch_N_m_s_rad"]
     assert inputs[0].distribution.std == pytest.approx(2.0) and inputs[1].distribution.std == pytest.approx(0.004)
     assert corr[0, 1] == pytest.approx(0.006 / (2.0 * 0.004))
+    symmetric = {"symmetric": True, "fitted": {"stiffness_pitch_Nm_rad": 20.0, "stiffness_yaw_Nm_rad": 20.0},
+                 "fitted_std": {"stiffness_pitch_Nm_rad": 1.0, "stiffness_yaw_Nm_rad": 1.0}}
+    path.write_text(json.dumps(symmetric))
+    _, corr = calibration_inputs(path)
+    np.testing.assert_array_equal(corr, np.ones((2, 2)))          # one fitted value for both planes
     bad = dict(cal, covariance={"keys": ["stiffness_pitch_Nm_rad"], "matrix": [[1.0, 0.0]]})
     path.write_text(json.dumps(bad))
     with pytest.raises(ConfigError, match="covariance.matrix"):
