@@ -64,9 +64,6 @@ def bench(config: str, flexible: bool | None, repeat: int) -> dict:
     grid = np.round(np.arange(7.0, 13.0 + 1e-9, 0.1), 10)
     omega = rpm_to_rad_s(rig.operating.rotor_speed_rpm)
     t_build, model = best_of(lambda: build_model(rig, flexible=flexible), 1)
-    # each timed sweep on a freshly built model, as a user's `whirl predict` runs it (nothing remembered)
-    models = [build_model(rig, flexible=flexible) for _ in range(repeat)]
-    t_sweep, pred = best_of(lambda: predict(models.pop(), grid, omega), repeat)
     n_state = 2 * model.n_dof
     n_solves = count_eigen_solves(build_model(rig, flexible=flexible), grid, omega)
     A = model.state_space(10.0, omega).A
@@ -75,7 +72,14 @@ def bench(config: str, flexible: bool | None, repeat: int) -> dict:
         for _ in range(n_solves):
             sla.eig(A, left=True, right=True)
 
-    t_eig, _ = best_of(eig_only, repeat)
+    # sweep and baseline alternate (best of each), so that the load of a shared machine hits both alike;
+    # each timed sweep on a freshly built model, as a user's `whirl predict` runs it (nothing remembered)
+    t_sweep = t_eig = np.inf
+    for _ in range(repeat):
+        fresh = build_model(rig, flexible=flexible)
+        t, pred = best_of(lambda: predict(fresh, grid, omega), 1)
+        t_sweep = min(t_sweep, t)
+        t_eig = min(t_eig, best_of(eig_only, 1)[0])
     return {
         "config": config, "model": pred.model, "n_dof": model.n_dof, "state_size": n_state,
         "speeds": len(grid), "eigen_solves": n_solves, "tracking_points": len(pred.tracking_params),
@@ -154,7 +158,7 @@ def in_child(setting: str, argv: list[str]) -> dict:
 def main():
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--config", default="flexible_pylon")
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--rigid-only", action="store_true")
     ap.add_argument("--threads", choices=("cli", "blas_default"),
                     help="one thread setting in this process (default: both, each in its own process)")

@@ -67,7 +67,7 @@ def _print(out: dict, args, values) -> None:
     speed = f"{rpm:g} rpm" if rpm is not None else "rotor speed per point"
     span = f"{rng[0]:g}-{rng[1]:g} m/s" if rng is not None else "airspeed range per point"
     print(f"V_crit against {key} ({out['model']} model, {speed}, {span})")
-    per_rpm = rpm is None
+    per_rpm = rpm is None and key != ROTOR_SPEED_KEY       # the rotor speed varies, and is not the parameter
     print(f"{key:>24} | {'V_crit m/s':>10} | mode" + (" | rpm" if per_rpm else ""))
     for i, v in enumerate(values):
         vc, cm, sr = out["v_crit_m_s"][i], out["critical_mode"][i], out["backward_max_real_part_1_s"][i]
