@@ -444,9 +444,20 @@ def load_blade_table(path: str | Path) -> BladeTable:
                       area_m2=data.get("area_m2"), pitch_m=pitch, source=src)
 
 
-def rotor_from_rig(rig) -> Rotor:
-    """The :class:`Rotor` of a validated rig: :func:`~whirlrig.predictions.inputs.rotor_source` (the adapter,
-    which resolves the data files against the rig file) then :func:`rotor_from_source`."""
+def rotor_from_rig(rig, *, unscaled: Rotor | None = None) -> Rotor:
+    """The :class:`Rotor` of a validated rig, with the propeller's chord, twist and polar scales
+    (:mod:`.propeller_scales`) applied last. ``unscaled`` (from :func:`unscaled_rotor_from_rig` of a rig
+    with the same propeller files) skips the loading, as a study's worker does for its points."""
+    from .propeller_scales import scale_rotor
+
+    base = unscaled_rotor_from_rig(rig) if unscaled is None else unscaled
+    return scale_rotor(base, rig.propeller, aspect_ratio)
+
+
+def unscaled_rotor_from_rig(rig) -> Rotor:
+    """The rotor of ``rig`` from its data files, without the propeller scales:
+    :func:`~whirlrig.predictions.inputs.rotor_source` (the adapter, which resolves the data files
+    against the rig file) then :func:`rotor_from_source`."""
     from .inputs import rotor_source
 
     return rotor_from_source(rotor_source(rig))

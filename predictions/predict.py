@@ -95,9 +95,21 @@ def find_crossing(solve, v_a: float, sol_a: EigenSolution, k: int, v_b: float, x
     return float(brentq(sigma, v_a, v_b, xtol=xtol))
 
 
+def _prefetch_inflow(model, v_grid: np.ndarray, omega_rad_s: float) -> None:
+    """Solve the BEMT for every speed of the sweep at once (vectorised across speeds,
+    :class:`~.bemt.InflowFunction`), so that the per-speed state matrices only look the inflow up.
+    Models without such an inflow function (or with the aerodynamics off) are left alone."""
+    if not getattr(model, "aero_enabled", True):
+        return
+    prefetch = getattr(getattr(getattr(model, "core", model), "inflow_fn", None), "prefetch", None)
+    if prefetch is not None:
+        prefetch(v_grid, omega_rad_s)
+
+
 def predict(model, v_grid, omega_rad_s: float, *, rpm: float | None = None) -> Prediction:
     """Predict the whirl modes of ``model`` over ``v_grid`` [m/s] at rotor speed ``omega_rad_s``."""
     v_grid = np.asarray(v_grid, dtype=float)
+    _prefetch_inflow(model, v_grid, omega_rad_s)
     cache: dict[float, tuple] = {}
 
     def solve_full(v: float):
@@ -116,6 +128,9 @@ def predict(model, v_grid, omega_rad_s: float, *, rpm: float | None = None) -> P
                                            getattr(model, "pylon_indices", None))
     tr = track_modes(solve, v_grid, monitor=[int(backward), int(forward)])
     grid_idx = np.flatnonzero(tr.on_grid)
+    pylon = (model.theta_index, model.psi_index)
+    # pylon share of every mode, once per grid speed (both whirl modes read it)
+    share_all = [pylon_energy_fraction(tr.solutions[i], solve_full(tr.params[i])[0].system.M, pylon) for i in grid_idx]
     modes = []
     for name, k in (("backward", int(backward)), ("forward", int(forward))):
         lam = np.array([tr.solutions[i].eigenvalues[k] for i in grid_idx])
@@ -127,8 +142,7 @@ def predict(model, v_grid, omega_rad_s: float, *, rpm: float | None = None) -> P
             work.append(aero_work_per_cycle(sol.eigenvalues[k], sol.right[n:, k], ss.system,
                                             model.theta_index, model.psi_index))
         work = np.array(work)
-        shares = np.array([pylon_energy_fraction(tr.solutions[i], solve_full(tr.params[i])[0].system.M,
-                                                 (model.theta_index, model.psi_index))[k] for i in grid_idx])
+        shares = np.array([share[k] for share in share_all])
         # V_crit: first stable -> unstable sign change of the tracked real part, then Brent
         sig = np.array([s.eigenvalues[k].real for s in tr.solutions])
         vcrit = None
