@@ -83,9 +83,11 @@ _blade = Variant({
         "material": _material,
         # scales on the reconstructed table, for studies of its uncertainty (predictions/propeller_scales.py)
         "chord_scale": F("float", required=False, default=1.0, minimum=0.5, maximum=2.0,
-                         doc="c(r) and the section area times this factor"),
+                         doc="c(r) and the section area times this factor",
+                         why="a reconstructed chord: within a factor 2 of the APC data"),
         "twist_scale": F("float", required=False, default=1.0, minimum=0.5, maximum=1.5,
-                         doc="tabulated blade angle gamma(r) times this factor"),
+                         doc="tabulated blade angle gamma(r) times this factor",
+                         why="a reconstructed twist: within 50 % of the tabulated blade angle"),
     }),
     # uniform beam given by its section properties (de Gaudemaris test case, Table 3.1)
     "uniform_beam": S({
@@ -108,9 +110,11 @@ _airfoil = Variant({
         "polar_file": F("str", doc="CSV of Cl, Cd, Cm vs alpha and Reynolds number in predictions/data/"),
         # the polar's uncertainty, for studies (predictions/propeller_scales.py): Cl -> s Cl(alpha - d)
         "lift_slope_scale": F("float", required=False, default=1.0, minimum=0.5, maximum=1.5,
-                              doc="lift slope (and Cl) times this factor, about the zero-lift angle"),
+                              doc="lift slope (and Cl) times this factor, about the zero-lift angle",
+                         why="2-D lift slopes of real sections lie within 50 % of thin-airfoil theory"),
         "zero_lift_shift_rad": F("float", required=False, default=0.0, minimum=-0.1, maximum=0.1,
-                                 doc="zero-lift angle (the whole polar) shifted by this angle in rad"),
+                                 doc="zero-lift angle (the whole polar) shifted by this angle in rad",
+                         why="a few degrees (0.1 rad = 5.7 deg) of zero-lift angle error"),
     }),
     "linear": S({
         "lift_slope_1_rad": F("float", minimum=0.5, maximum=8.0,
