@@ -16,7 +16,7 @@ Two tables, identical but for the transition criterion n_crit (e^n method):
   29 % short of APC's Table D.2, with n_crit 7 10 % (predictions/data/README.md).
 * ``clarky_polars_ncrit9.csv``: n_crit = 9, the clean-tunnel value of the
   Airfoil Tools XFOIL polars the thesis used; it is the one compared with
-  ``../shared/reference/clarky_xfoil_re50000.txt`` (same method settings).
+  ``tests/data/clarky_xfoil_re50000.txt`` (same method settings).
 
 Method: NeuralFoil (Sharpe & Hansman, a physics-informed neural network trained
 on XFOIL; pure numpy, ships its weights), model size ``xlarge``, free transition,
@@ -28,8 +28,7 @@ Why not XFOIL: Debian's ``xfoil`` package crashed with a floating-point
 exception on every analysis on the machine where this table was made.
 NeuralFoil reproduces the Airfoil Tools XFOIL polar at Re 50 000 closely (see
 ``README.md`` in this folder for the numbers; ``tests/predictions/test_polars.py``
-repeats the comparison whenever ``../shared/reference/clarky_xfoil_re50000.txt``
-is present).
+repeats the comparison against ``tests/data/clarky_xfoil_re50000.txt``).
 
 Reynolds numbers: the demonstrator at 2000 rpm sees about 7e3 (root, at rest)
 to 6.5e4 (0.6-0.8 R at 13 m/s); at the motor's 6000 rpm up to about 2e5. The

@@ -20,7 +20,7 @@ from whirlrig.base.errors import ModelError
 
 REPO = Path(__file__).resolve().parents[2]
 DATA = REPO / "predictions" / "data"
-THESIS_VALUES = REPO.parent / "shared" / "reference" / "thesis_values.yaml"
+THESIS_VALUES = REPO / "tests" / "data" / "thesis_values.yaml"     # vendored, with provenance
 OMEGA_2000 = 2000 * 2 * math.pi / 60
 
 
@@ -46,14 +46,14 @@ def perf2000(rotor, rig, apc2000):
 
 def test_performance_table_is_the_thesis_table_d2(apc2000):
     assert apc2000["rpm"] == 2000 and len(apc2000["v_m_s"]) == 30
-    if THESIS_VALUES.is_file():
-        import yaml
+    import yaml
 
-        rows = np.array(yaml.safe_load(THESIS_VALUES.read_text())["propeller_performance_2000rpm"]["rows"])
-        for v, ct, cp, T, Q in rows:
-            i = int(np.argmin(np.abs(apc2000["v_m_s"] - v)))
-            assert apc2000["v_m_s"][i] == pytest.approx(v)
-            assert (apc2000["ct"][i], apc2000["thrust_N"][i], apc2000["torque_Nm"][i]) == pytest.approx((ct, T, Q))
+    rows = np.array(yaml.safe_load(THESIS_VALUES.read_text(encoding="utf-8"))["propeller_performance_2000rpm"]["rows"])
+    assert len(rows) == 23                     # every 0.92 m/s row of Table D.2 is compared, never fewer
+    for v, ct, cp, T, Q in rows:
+        i = int(np.argmin(np.abs(apc2000["v_m_s"] - v)))
+        assert apc2000["v_m_s"][i] == pytest.approx(v)
+        assert (apc2000["ct"][i], apc2000["thrust_N"][i], apc2000["torque_Nm"][i]) == pytest.approx((ct, T, Q))
     assert packaged_performance("APC 15.75x13-3", 2000.0)["thrust_N"][0] == pytest.approx(5.966)
     assert packaged_performance("APC 15.75x13-3", 3000.0) is None
 

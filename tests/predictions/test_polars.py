@@ -14,7 +14,7 @@ from whirlrig.base.errors import ConfigError
 
 REPO = Path(__file__).resolve().parents[2]
 DATA = REPO / "predictions" / "data"
-XFOIL_50K = REPO.parent / "shared" / "reference" / "clarky_xfoil_re50000.txt"
+XFOIL_50K = REPO / "tests" / "data" / "clarky_xfoil_re50000.txt"     # vendored (tests/data/README.md)
 
 
 @pytest.fixture(scope="module")
@@ -120,8 +120,6 @@ def test_polar_class_rejects_inconsistent_tables():
 
 
 def _xfoil_reference():
-    if not XFOIL_50K.is_file():
-        pytest.skip(f"{XFOIL_50K} not present (shared reference folder)")
     return np.loadtxt(XFOIL_50K, comments="#", skiprows=9)
 
 

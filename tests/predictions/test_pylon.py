@@ -9,14 +9,13 @@ import yaml
 from whirlrig.predictions.pylon import cantilever_tip_mass_frequency_hz, pylon_figures, static_tip
 from whirlrig.base.config import load_rig
 
-REF = Path(__file__).resolve().parents[3] / "shared" / "reference" / "thesis_values.yaml"
+# the thesis figures, vendored with their provenance (tests/data/README.md)
+REF = Path(__file__).resolve().parents[1] / "data" / "thesis_values.yaml"
 
 
 @pytest.fixture(scope="module")
 def thesis():
-    if not REF.exists():
-        pytest.skip("shared/reference/thesis_values.yaml not beside the checkout")
-    return yaml.safe_load(REF.read_text())
+    return yaml.safe_load(REF.read_text(encoding="utf-8"))
 
 
 def rel(a, b):

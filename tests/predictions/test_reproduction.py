@@ -1,9 +1,11 @@
 """Reproduction of the thesis's demonstrator predictions (Chapter 4) with the flexible-blade model,
-the default of ``whirl predict``. Thesis values: shared/reference/thesis_values.yaml."""
+the default of ``whirl predict``. Thesis values: tests/data/thesis_values.yaml (vendored, with provenance)."""
 
 import json
+from pathlib import Path
 
 import numpy as np
+import yaml
 import pytest
 
 from whirlrig.predictions.deformation import whirl_mode_deformation
@@ -13,7 +15,10 @@ from whirlrig.rig.cli import main
 from whirlrig.base.config import load_rig
 
 OMEGA = rpm_to_rad_s(2000)
-THESIS = {"v_crit": 11.4, "backward_hz": (1.74, 2.10), "forward_hz": (3.51, 3.74)}
+REPO = Path(__file__).resolve().parents[2]
+_FLEX = yaml.safe_load((REPO / "tests" / "data" / "thesis_values.yaml").read_text(encoding="utf-8"))["flexible_pylon"]
+THESIS = {"v_crit": _FLEX["v_crit_m_s"], "backward_hz": tuple(_FLEX["backward_frequency_range_hz"]),
+          "forward_hz": tuple(_FLEX["forward_frequency_range_hz"])}
 
 
 @pytest.fixture(scope="module")
@@ -24,7 +29,7 @@ def prediction():
 
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
-        rc = main(["predict", "rig/configs/flexible_pylon.yaml", "--json"])
+        rc = main(["predict", str(REPO / "rig" / "configs" / "flexible_pylon.yaml"), "--json"])
     assert rc == 0
     out = json.loads(buf.getvalue())
     return out, {m["name"]: m for m in out["modes"]}

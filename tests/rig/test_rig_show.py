@@ -8,14 +8,13 @@ import yaml
 
 from whirlrig.rig.cli import main
 
-REF = Path(__file__).resolve().parents[3] / "shared" / "reference" / "thesis_values.yaml"
+# the thesis figures, vendored with their provenance (tests/data/README.md)
+REF = Path(__file__).resolve().parents[1] / "data" / "thesis_values.yaml"
 
 
 @pytest.fixture(scope="module")
 def thesis():
-    if not REF.exists():
-        pytest.skip("shared/reference/thesis_values.yaml not beside the checkout")
-    return yaml.safe_load(REF.read_text())
+    return yaml.safe_load(REF.read_text(encoding="utf-8"))
 
 
 def show(capsys, name, *extra):
