@@ -12,9 +12,13 @@ from __future__ import annotations
 import time
 from typing import Protocol, runtime_checkable
 
-__all__ = ["Clock", "MonotonicClock", "SimClock", "NS_PER_S"]
+__all__ = ["Clock", "MonotonicClock", "SimClock", "NS_PER_S", "SIM_EPOCH_NS"]
 
 NS_PER_S = 1_000_000_000
+
+#: Unix time of a simulated clock's zero [ns]: 2025-01-01T00:00:00Z. A fixed date keeps simulated
+#: recordings deterministic while their log times are still Unix-epoch nanoseconds.
+SIM_EPOCH_NS = 1_735_689_600 * NS_PER_S
 
 
 @runtime_checkable
@@ -40,6 +44,11 @@ class MonotonicClock:
     def sleep(self, seconds: float) -> None:
         if seconds > 0:
             time.sleep(seconds)
+
+    def epoch_ns(self) -> int:
+        """Unix time of this clock's zero [ns] (the host's calendar clock, read now): what dates a
+        recording, so that runs of two machines line up. Never used for timing."""
+        return time.time_ns() - time.monotonic_ns()
 
 
 class SimClock:
@@ -78,6 +87,10 @@ class SimClock:
     def sleep(self, seconds: float) -> None:
         if seconds > 0:
             self.advance(seconds)
+
+    def epoch_ns(self) -> int:
+        """Unix time of this clock's zero [ns]: the fixed :data:`SIM_EPOCH_NS` (deterministic)."""
+        return SIM_EPOCH_NS
 
     def on_advance(self, fn) -> None:
         """Call ``fn(now_ns)`` after every advance of simulated time."""

@@ -181,7 +181,7 @@ def run(args) -> int:
     recorder = live = None
     out = sys.stdout
     try:
-        recorder = Recorder(record)
+        recorder = Recorder(record, clock=clock)          # log times: Unix epoch of the run clock
         recorder.add_metadata("run", {
             "software": f"whirl-rig {__version__}", "plan": plan.name, "plan_file": plan.source,
             "rig": rig.name, "rig_file": str(rig.get("_source", "")), "backend": args.backend,

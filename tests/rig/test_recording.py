@@ -60,7 +60,8 @@ def test_round_trip_every_sample_with_counters_and_metadata(tmp_path):
 
     with open(p, "rb") as f:
         s = make_reader(f).get_summary()
-    assert s.statistics.message_count == rd.report.messages == 2 * 150 + 1
+    # 150 accel batches + 150 rpm samples + 1 window, and one Plot message per accelerometer sample
+    assert s.statistics.message_count == rd.report.messages == 2 * 150 + 1 + 6000
     assert s.statistics.chunk_count >= 3                       # closed at least every second of data
 
 
