@@ -6,8 +6,9 @@ Channels (JSON schema, JSON messages)
     ========================  =============================================================  ==========
     ``/accel``, ``/tach/rpm``  one message per driver batch: arrays ``t_ns``, ``seq`` and one  analysis
                               array per value (full float64 precision)                        (batched)
-    ``/plot/accel``,          one message per sample: ``t_ns``, ``seq`` and one number per    Foxglove's
-    ``/plot/tach/rpm``        value (6 significant digits), log time = the sample's time      Plot panel
+    ``/plot/accel``,          one message per sample: ``t_ns`` and one number per value (6     Foxglove's
+    ``/plot/tach/rpm``        significant digits), log time = the sample's time, MCAP         Plot panel
+                              sequence = the device sample counter
     ``/tunnel``,              one message per sample (these devices report one at a time)     both
     ``/pwm/status``,
     ``/pwm/command``
@@ -128,12 +129,13 @@ def _batch_schema(channel: str, names: tuple) -> dict:
 
 
 def _plot_schema(channel: str, names: tuple) -> dict:
-    props: dict[str, Any] = {"t_ns": {"type": "integer", "description": "device timestamp [ns] (the run clock)"},
-                             "seq": {"type": "integer", "description": "device sample counter"}}
+    props: dict[str, Any] = {"t_ns": {"type": "integer", "description": "device timestamp [ns] (the run clock)"}}
     for n in names:
         props[n] = {"type": ["number", "null"], "description": f"{PLOT_DIGITS} significant digits"}
-    return {"title": f"whirlrig.plot.{channel}", "description": "one sample of a batched channel, for plotting",
-            "type": "object", "properties": props, "required": ["t_ns", "seq", *names]}
+    return {"title": f"whirlrig.plot.{channel}",
+            "description": "one sample of a batched channel, for plotting (the device sample counter is the "
+                           "message's MCAP sequence number)",
+            "type": "object", "properties": props, "required": ["t_ns", *names]}
 
 
 def _sample_schema(channel: str, names: tuple) -> dict:
@@ -372,7 +374,7 @@ class Recorder:
         cid_fmt = self._plot_fmt.get(topic)
         if cid_fmt is None:
             cid = self._channel(topic, _plot_schema(channel, names), {"kind": "plot", "fields": ",".join(names)})
-            fmt = '{"t_ns":%d,"seq":%d' + "".join(f',"{n}":%.{PLOT_DIGITS}g' for n in names) + "}"
+            fmt = '{"t_ns":%d' + "".join(f',"{n}":%.{PLOT_DIGITS}g' for n in names) + "}"
             cid_fmt = self._plot_fmt[topic] = (cid, fmt)
         cid, fmt = cid_fmt
         rows = v.tolist()
@@ -381,10 +383,10 @@ class Recorder:
         for ti, si, row in zip(t.tolist(), seq.tolist(), rows):
             ti = max(ti, 0)
             if finite:
-                data = (fmt % (ti, si, *row)).encode()
+                data = (fmt % (ti, *row)).encode()
             else:                          # NaN/inf are not JSON numbers: null
-                data = _dumps({"t_ns": ti, "seq": si, **{n: (float(f"{x:.{PLOT_DIGITS}g}") if math.isfinite(x)
-                                                           else None) for n, x in zip(names, row)}})
+                data = _dumps({"t_ns": ti, **{n: (float(f"{x:.{PLOT_DIGITS}g}") if math.isfinite(x) else None)
+                                              for n, x in zip(names, row)}})
             add(cid, epoch + ti, data, epoch + ti, si & 0xFFFFFFFF)
         self.messages += len(rows)
         self._after_add(int(t[-1]))
