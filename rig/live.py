@@ -3,34 +3,49 @@
 Layout (a blueprint, so the viewer is right on first open):
 
 * left, time series on the ``time`` timeline (device time, s): pylon
-  accelerations, rotor speed, tunnel speed measured and set, PWM duty, and the
-  procedure state (a state timeline) with its event log;
+  accelerations, rotor speed measured and targeted, tunnel speed measured and
+  set, PWM duty, and the procedure state (a state timeline);
 * right, the campaign: damping ratio and frequency of the backward and forward
   whirl modes against tunnel speed, the measured points with their error bars
   (±1 std) over the predicted curves, and V_crit predicted and extrapolated as
-  vertical lines.
+  vertical lines; and the event log.
 
 A time-series view plots against a timeline, not against tunnel speed, so the
 campaign plots are drawn in 2-D views as a small x-y chart (frame, ticks with
 labels, curves, points, error bars); their entity coordinates are chart
 pixels and every point carries its values in its label.
 
-Samples arrive as a bus consumer (``bus.subscribe(live, name="live", critical=False)``):
-batches go in with ``send_columns`` (one call per batch, not one ``log`` per sample).
+The stream is batched: samples of one sensor are gathered for ``batch_s``
+(0.5 s) of device time and sent as one set of columns, and the values of a
+channel that share a unit are one multi-series entity
+(``/timeseries/accel/rad_s2`` holds pitch and yaw, ``/timeseries/tunnel/m_s``
+the measured and set speeds). The live view can never hurt the run: every
+rerun call goes through a :class:`~whirlrig.rig.live_link.RerunLink` (a worker
+thread, bounded queue, flushes with timeouts, a watchdog that notices a dead or
+silent viewer); on a failure it reports once through ``notify`` and the run
+goes on without it.
+
+Samples arrive as a bus consumer (``bus.subscribe(live, name="live", critical=False)``);
+procedure events through :meth:`LiveView.on_event`.
+
+Reading an ``.rrd`` back needs only rerun-sdk (its chunk reader,
+:func:`read_rrd_series`); rerun's DataFrame queries (``rerun.server``,
+``rerun.catalog``) need the extra ``rerun-sdk[catalog]`` (datafusion, pandas).
 """
 
 from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Iterable
+from typing import Callable, Iterable
 
 import numpy as np
 
 from ..base.clock import NS_PER_S
 from ..base.samples import Sample, SampleBatch
+from .live_link import DEFAULT_BIND, DEFAULT_PORT, RerunLink, ViewerProcess
 
-__all__ = ["LiveView", "blueprint", "TIMELINE"]
+__all__ = ["LiveView", "blueprint", "TIMELINE", "read_rrd_series", "series_entity"]
 
 TIMELINE = "time"
 
@@ -38,10 +53,24 @@ _BACKWARD = (220, 60, 50)
 _FORWARD = (40, 110, 220)
 _GREY = (150, 150, 150)
 _EXTRAP = (230, 150, 0)
+#: Unit suffixes of value names (the unit is in every name): values of one channel sharing one are one entity.
+_UNITS = ("rad_s2", "m_s2", "m_s", "rpm", "percent", "kg_m3", "Pa", "V", "A", "Hz", "N_m", "deg", "rad")
+_LEVELS = {0: "TRACE", 1: "DEBUG", 2: "INFO", 3: "WARN", 4: "ERROR", 5: "CRITICAL"}
 
 
 def _path(channel: str) -> str:
     return channel.strip("/").replace(".", "/")
+
+
+def _unit(name: str) -> str:
+    return next((u for u in _UNITS if name == u or name.endswith("_" + u)), "")
+
+
+def series_entity(channel: str, name: str) -> str:
+    """Entity of a value: ``timeseries/<channel>/<unit>`` (``timeseries/tach/rpm`` for ``tach.rpm``)."""
+    base = "timeseries/" + _path(channel)
+    unit = _unit(name) or "value"
+    return base if base.rsplit("/", 1)[-1] == unit else f"{base}/{unit}"
 
 
 def blueprint():
@@ -49,12 +78,12 @@ def blueprint():
     import rerun.blueprint as rrb
 
     series = rrb.Vertical(
-        rrb.TimeSeriesView(origin="/timeseries/accel", name="Pylon accelerations [rad/s2]"),
-        rrb.TimeSeriesView(origin="/timeseries/tach", name="Rotor speed [rpm]"),
-        rrb.TimeSeriesView(origin="/timeseries/tunnel", name="Tunnel speed measured / set [m/s]",
-                           contents=["$origin/speed_m_s", "$origin/setpoint_m_s", "$origin/speed/**"]),
-        rrb.TimeSeriesView(origin="/timeseries/pwm", name="PWM duty [%]",
-                           contents=["$origin/status/duty_percent", "$origin/command/duty_percent"]),
+        rrb.TimeSeriesView(origin="/timeseries/accel/rad_s2", name="Pylon accelerations [rad/s2]"),
+        rrb.TimeSeriesView(origin="/timeseries", name="Rotor speed measured / target [rpm]",
+                           contents=["/timeseries/tach/rpm", "/timeseries/pwm/command/rpm"]),
+        rrb.TimeSeriesView(origin="/timeseries/tunnel/m_s", name="Tunnel speed measured / set [m/s]"),
+        rrb.TimeSeriesView(origin="/timeseries/pwm", name="PWM duty applied / commanded [%]",
+                           contents=["/timeseries/pwm/status/percent", "/timeseries/pwm/command/percent"]),
         rrb.StateTimelineView(origin="/procedure/state", name="Procedure state"),
         row_shares=[3, 2, 2, 2, 1],
     )
@@ -121,6 +150,33 @@ def _ticks(a: float, b: float, n: int = 6) -> list[float]:
     return [round(first + i * step, 10) for i in range(int((b - first) / step + 1e-9) + 1)]
 
 
+class _Series:
+    """The columns of one entity gathered until they span ``batch_s`` of device time."""
+
+    __slots__ = ("names", "t", "v", "t0", "sent")
+
+    def __init__(self, names: tuple):
+        self.names = names
+        self.t: list = []
+        self.v: list = []
+        self.t0: float | None = None
+        self.sent = False
+
+    def add(self, t: np.ndarray, v: np.ndarray) -> None:
+        if self.t0 is None:
+            self.t0 = float(t[0])
+        self.t.append(t)
+        self.v.append(v)
+
+    def span_s(self) -> float:
+        return float(self.t[-1][-1]) - self.t0 if self.t else 0.0
+
+    def take(self) -> tuple[np.ndarray, np.ndarray]:
+        t, v = np.concatenate(self.t), np.concatenate(self.v)
+        self.t, self.v, self.t0 = [], [], None
+        return t, v
+
+
 class LiveView:
     """Stream a run to rerun. Build with :meth:`spawn` (a viewer) or :meth:`to_rrd` (a file, headless).
 
@@ -131,36 +187,66 @@ class LiveView:
         ``fields(channel, n) -> names`` for :class:`Sample` channels (the bus's ``fields``).
     v_range_m_s : (low, high)
         Tunnel-speed axis of the campaign charts.
+    batch_s : float
+        Device time gathered per sensor before one ``send_columns`` [s] (0.25-1 s keeps the
+        stream small; the viewer lags by as much).
+    viewer : ViewerProcess, optional
+        The spawned viewer (watched for its exit).
+    notify : callable, optional
+        ``notify(reason)`` once when the live view fails (the run records a WARNING event).
+    link_options : dict, optional
+        Watchdog figures for :class:`~whirlrig.rig.live_link.RerunLink`.
     """
 
-    def __init__(self, rec, *, fields=None, v_range_m_s=(6.0, 14.0)):
-        self.rec = rec
+    def __init__(self, rec, *, fields=None, v_range_m_s=(6.0, 14.0), batch_s: float = 0.5,
+                 viewer: ViewerProcess | None = None, notify: Callable[[str], object] | None = None,
+                 link_options: dict | None = None):
+        if not 0 < batch_s <= 5:
+            raise ValueError(f"batch_s must be in (0, 5] s, got {batch_s}")
+        self.link = RerunLink(rec, viewer=viewer, notify=notify, **(link_options or {}))
         self._fields = fields
         self.v_range = (float(v_range_m_s[0]), float(v_range_m_s[1]))
+        self.batch_s = float(batch_s)
         self.prediction = None
         self.points: dict[str, list] = {"backward": [], "forward": []}
         self.v_crit_extrapolated: tuple | None = None
         self._charts: dict[str, _Chart] = {}
+        self._series: dict[str, _Series] = {}
+        self._routes: dict[tuple, list] = {}
         self.batches = 0
         self.samples = 0
         self._closed = False
         self._make_charts(y_damping=(-1.0, 4.0), y_freq=(0.0, 5.0))
-        rec.send_blueprint(blueprint())
+        self.link.submit(lambda r: r.send_blueprint(blueprint()))
 
     def set_fields(self, fields) -> None:
         """Set ``fields(channel, n) -> names`` for Sample channels (unless one was given)."""
         if self._fields is None:
             self._fields = fields
 
+    def set_notify(self, notify: Callable[[str], object]) -> None:
+        """Where a failure is reported (``notify(reason)``), unless one was given."""
+        if self.link.notify is None:
+            self.link.set_notify(notify)
+
+    @property
+    def failed(self) -> str | None:
+        """Why the live view stopped (None while it streams)."""
+        return self.link.failed
+
     # -- construction ----------------------------------------------------------------------
     @classmethod
-    def spawn(cls, application_id: str = "whirl-rig", recording_id: str | None = None, **kw) -> "LiveView":
-        """Start (or connect to) a rerun viewer and stream to it."""
+    def spawn(cls, application_id: str = "whirl-rig", recording_id: str | None = None, *,
+              port: int = DEFAULT_PORT, bind: str = DEFAULT_BIND, executable: str | None = None,
+              **kw) -> "LiveView":
+        """Start a rerun viewer listening on ``bind:port`` (localhost by default), or use the one
+        already listening there, and stream to it. Neither step waits for the viewer."""
         import rerun as rr
 
+        viewer = ViewerProcess(port, bind, executable)
         rec = rr.RecordingStream(application_id, recording_id=recording_id)
-        rec.spawn(default_blueprint=blueprint())
-        return cls(rec, **kw)
+        rec.connect_grpc(viewer.url, default_blueprint=blueprint())
+        return cls(rec, viewer=viewer, **kw)
 
     @classmethod
     def to_rrd(cls, path: str | Path, application_id: str = "whirl-rig", recording_id: str | None = None,
@@ -175,12 +261,13 @@ class LiveView:
         return cls(rec, **kw)
 
     def close(self) -> None:
-        """Flush and disconnect. Safe to call twice."""
+        """Send what is gathered, flush and disconnect, within the link's close timeout. Safe twice."""
         if self._closed:
             return
         self._closed = True
-        self.rec.flush()
-        self.rec.disconnect()
+        for entity in list(self._series):
+            self._send(entity)
+        self.link.close()
 
     # -- charts ------------------------------------------------------------------------------
     def _make_charts(self, y_damping, y_freq) -> None:
@@ -188,13 +275,11 @@ class LiveView:
                                          "damping ratio [%]", y_scale=100.0, y_fmt="{:.1f}")
         self._charts["frequency"] = _Chart("campaign/frequency", self.v_range, y_freq, "tunnel speed [m/s]",
                                            "frequency [Hz]", y_fmt="{:.1f}")
-        for c in self._charts.values():
-            c.draw_axes(self.rec)
+        charts = list(self._charts.values())
+        self.link.submit(lambda r: [c.draw_axes(r) for c in charts])
 
     def set_prediction(self, prediction) -> None:
         """Draw the predicted curves and V_crit (a PredictionSummary)."""
-        import rerun as rr
-
         self.prediction = prediction
         zs = np.concatenate([m.damping_ratio for m in prediction.modes]) if prediction.modes else np.zeros(1)
         fs = np.concatenate([m.frequency_hz for m in prediction.modes]) if prediction.modes else np.ones(1)
@@ -203,29 +288,43 @@ class LiveView:
                max(1.0, 100 * float(zs.max()) * 1.15) if zs.size else 4.0)
         y_f = (0.0, max(1.0, float(fs.max()) * 1.2) if fs.size else 5.0)
         self._make_charts(y_d, y_f)
+        curves = []
         for m in prediction.modes:
             color = _BACKWARD if m.name == "backward" else _FORWARD
             sel = (m.v_m_s >= self.v_range[0]) & (m.v_m_s <= self.v_range[1])
             for key, y in (("damping", m.damping_ratio), ("frequency", m.frequency_hz)):
                 ch = self._charts[key]
-                self.rec.log(f"{ch.entity}/predicted/{m.name}",
-                             rr.LineStrips2D([ch.xy(m.v_m_s[sel], y[sel])], colors=[color], radii=[1.2],
-                                             labels=[f"{m.name} (predicted)"]), static=True)
-        if prediction.v_crit_m_s is not None:
-            self._vline("v_crit_predicted", prediction.v_crit_m_s, f"V_crit predicted {prediction.v_crit_m_s:.2f} m/s",
-                        _BACKWARD)
-        self.rec.log("procedure/log", rr.TextLog(
-            "prediction: V_crit " + (f"{prediction.v_crit_m_s:.2f} m/s" if prediction.v_crit_m_s else "none in range"),
-            level="INFO"), static=True)
+                curves.append((f"{ch.entity}/predicted/{m.name}", ch.xy(m.v_m_s[sel], y[sel]), color,
+                               f"{m.name} (predicted)"))
+        vc = prediction.v_crit_m_s
+        text = "prediction: V_crit " + (f"{vc:.2f} m/s" if vc else "none in range")
+
+        def draw(rec) -> None:
+            import rerun as rr
+
+            for entity, xy, color, label in curves:
+                rec.log(entity, rr.LineStrips2D([xy], colors=[color], radii=[1.2], labels=[label]), static=True)
+            rec.log("procedure/log", rr.TextLog(text, level="INFO"), static=True)
+
+        self.link.submit(draw)
+        if vc is not None:
+            self._vline("v_crit_predicted", vc, f"V_crit predicted {vc:.2f} m/s", _BACKWARD)
         self._redraw_points()
 
     def _vline(self, name: str, v: float, label: str, color) -> None:
-        import rerun as rr
-
+        lines = []
         for ch in self._charts.values():
             x = (v - ch.x0) / (ch.x1 - ch.x0) * ch.W
-            self.rec.log(f"{ch.entity}/{name}", rr.LineStrips2D([[[x, 0], [x, ch.H]]], colors=[color], radii=[0.8],
-                                                                 labels=[label], show_labels=True), static=True)
+            lines.append((f"{ch.entity}/{name}", [[x, 0], [x, ch.H]]))
+
+        def draw(rec) -> None:
+            import rerun as rr
+
+            for entity, xy in lines:
+                rec.log(entity, rr.LineStrips2D([xy], colors=[color], radii=[0.8], labels=[label], show_labels=True),
+                        static=True)
+
+        self.link.submit(draw)
 
     def add_assessment(self, assessment) -> None:
         """Add a step's identified modes (an Assessment) to the campaign charts."""
@@ -242,8 +341,7 @@ class LiveView:
         self._redraw_points()
 
     def _redraw_points(self) -> None:
-        import rerun as rr
-
+        draws = []
         for name, pts in self.points.items():
             if not pts:
                 continue
@@ -255,64 +353,141 @@ class LiveView:
                 scale = 100.0 if key == "damping" else 1.0
                 labels = [f"{vi:.2f} m/s: {scale * yi:.3g}" + (f" ± {scale * si:.2g}" if np.isfinite(si) else "")
                           + f" {unit}" for vi, yi, si in zip(v, y, ystd)]
-                self.rec.log(f"{ch.entity}/measured/{name}",
-                             rr.Points2D(ch.xy(v, y), colors=[color], radii=[4.0], labels=labels), static=True)
                 bars = [np.vstack([ch.xy(vi, yi - si)[0], ch.xy(vi, yi + si)[0]])
                         for vi, yi, si in zip(v, y, ystd) if np.isfinite(si)]
+                draws.append((f"{ch.entity}/measured/{name}", ch.xy(v, y), color, labels, bars))
+
+        def draw(rec) -> None:
+            import rerun as rr
+
+            for entity, xy, color, labels, bars in draws:
+                rec.log(entity, rr.Points2D(xy, colors=[color], radii=[4.0], labels=labels), static=True)
                 if bars:
-                    self.rec.log(f"{ch.entity}/measured/{name}_std",
-                                 rr.LineStrips2D(bars, colors=[color], radii=[1.0]), static=True)
+                    rec.log(f"{entity}_std", rr.LineStrips2D(bars, colors=[color], radii=[1.0]), static=True)
+
+        if draws:
+            self.link.submit(draw)
 
     # -- time series -------------------------------------------------------------------------
-    def __call__(self, item: Sample | SampleBatch) -> None:
-        import rerun as rr
+    def _route(self, channel: str, names: tuple) -> list:
+        """``[(entity, column indices, names)]`` of a channel: its values grouped by unit."""
+        key = (channel, names)
+        r = self._routes.get(key)
+        if r is None:
+            groups: dict[str, list] = {}
+            for j, n in enumerate(names):
+                groups.setdefault(series_entity(channel, str(n)), []).append(j)
+            r = self._routes[key] = [(e, idx, tuple(names[j] for j in idx)) for e, idx in groups.items()]
+        return r
 
+    def _gather(self, channel: str, names: tuple, t_s: np.ndarray, v: np.ndarray) -> None:
+        for entity, idx, sub in self._route(channel, names):
+            s = self._series.get(entity)
+            if s is None:
+                s = self._series[entity] = _Series(sub)
+            s.add(t_s, v[:, idx])
+            if s.span_s() >= self.batch_s:
+                self._send(entity)
+
+    def _send(self, entity: str) -> None:
+        s = self._series.get(entity)
+        if s is None or not s.t:
+            return
+        t, v = s.take()
+        names, first = s.names, not s.sent
+        s.sent = True
+
+        def send(rec) -> None:
+            import rerun as rr
+
+            if first:
+                rec.log(entity, rr.SeriesLines(names=list(names)), static=True)
+            rec.send_columns(entity, indexes=[rr.TimeColumn(TIMELINE, duration=t)],
+                             columns=rr.Scalars.columns(scalars=v))
+
+        if self.link.submit(send):
+            self.batches += 1
+
+    def __call__(self, item: Sample | SampleBatch) -> None:
+        if self._closed:
+            return
+        if not self.link.alive:
+            self.link.check()                 # reports a failure once, then nothing more is done
+            return
         if isinstance(item, SampleBatch):
             n = len(item)
             if n == 0:
                 return
-            t = np.asarray(item.t_ns, dtype=np.int64) / NS_PER_S
             v = np.asarray(item.values, dtype=float).reshape(n, -1)
             names = tuple(item.names) or tuple(f"value_{i}" for i in range(v.shape[1]))
-            base = "timeseries/" + _path(item.channel)
-            for j, name in enumerate(names):
-                # the pylon's angular accelerations in the main view; raw sensor axes (m/s2) beside it
-                path = f"{base}/{name}" if not str(name).endswith("_m_s2") else f"{base}_raw/{name}"
-                self.rec.send_columns(path, indexes=[rr.TimeColumn(TIMELINE, duration=t)],
-                                      columns=rr.Scalars.columns(scalars=v[:, j]))
-            self.batches += 1
+            self._gather(item.channel, names, np.asarray(item.t_ns, dtype=np.int64) / NS_PER_S, v)
             self.samples += n
             return
         vals = tuple(item.values)
         names = self._fields(item.channel, len(vals)) if self._fields else tuple(f"value_{i}" for i in range(len(vals)))
-        self.rec.set_time(TIMELINE, duration=item.t_ns / NS_PER_S)
-        for name, x in zip(names, vals):
-            if x is None or isinstance(x, bool):
-                continue
-            x = float(x)
-            if math.isfinite(x):
-                self.rec.log(f"timeseries/{_path(item.channel)}/{name}", rr.Scalars([x]))
+        row = np.array([[np.nan if x is None else float(x) for x in vals]])
+        self._gather(item.channel, tuple(names), np.array([item.t_ns / NS_PER_S]), row)
         self.samples += 1
 
     def on_event(self, event) -> None:
-        """Procedure events: state changes to the state timeline, everything to the log."""
-        import rerun as rr
-
-        self.rec.set_time(TIMELINE, duration=event.t_ns / NS_PER_S)
+        """Procedure events: state changes to the state timeline, everything but commands to the log."""
         kind = getattr(event.kind, "value", str(event.kind))
-        if kind == "transition":
-            self.rec.log("procedure/state", rr.StateChange(state=[event.data.get("to", event.state)]))
-        if kind == "command":
+        if kind == "command" or self.link.failed is not None:
             return                         # the commands are in the recording; the log shows what matters
-        level = {"interlock": "ERROR", "device": "WARN", "operator": "WARN", "prompt": "WARN"}.get(kind, "INFO")
-        self.rec.log("procedure/log", rr.TextLog(f"[{event.state}] {event.message}", level=level))
+        t_s = event.t_ns / NS_PER_S
+        state = event.data.get("to", event.state) if kind == "transition" else None
+        level = _LEVELS.get(int(getattr(event, "level", 2)), "INFO")
+        text = f"[{event.state}] {event.message}"
+
+        def log(rec) -> None:
+            import rerun as rr
+
+            rec.set_time(TIMELINE, duration=t_s)
+            if state is not None:
+                rec.log("procedure/state", rr.StateChange(state=[state]))
+            rec.log("procedure/log", rr.TextLog(text, level=level))
+
+        self.link.submit(log)
 
     def log_text(self, t_ns: int, text: str, level: str = "INFO") -> None:
-        import rerun as rr
+        def log(rec) -> None:
+            import rerun as rr
 
-        self.rec.set_time(TIMELINE, duration=t_ns / NS_PER_S)
-        self.rec.log("procedure/log", rr.TextLog(text, level=level))
+            rec.set_time(TIMELINE, duration=t_ns / NS_PER_S)
+            rec.log("procedure/log", rr.TextLog(text, level=level))
+
+        self.link.submit(log)
 
     def feed(self, items: Iterable[Sample | SampleBatch]) -> None:
         for it in items:
             self(it)
+
+
+def read_rrd_series(path: str | Path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """The time series of an ``.rrd`` file: ``{entity: (t_s (n,), values (n, k))}``.
+
+    Uses rerun-sdk's chunk reader (``rerun.chunk.RrdReader``), which needs nothing beyond
+    rerun-sdk itself (pyarrow); rerun's DataFrame queries need ``rerun-sdk[catalog]``.
+    """
+    import pyarrow as pa
+    from rerun.chunk import RrdReader
+
+    parts: dict[str, list] = {}
+    for chunk in RrdReader(str(path)).stream():
+        if chunk.is_static:
+            continue
+        rb = chunk.to_record_batch()
+        names = rb.schema.names
+        if TIMELINE not in names or "Scalars:scalars" not in names:
+            continue
+        t = rb.column(TIMELINE).cast(pa.int64()).to_numpy(zero_copy_only=False) / NS_PER_S
+        col = rb.column("Scalars:scalars")
+        flat = col.flatten().to_numpy(zero_copy_only=False).astype(float)
+        parts.setdefault(chunk.entity_path, []).append((t, flat.reshape(len(t), -1)))
+    out = {}
+    for entity, ps in parts.items():
+        t = np.concatenate([p[0] for p in ps])
+        v = np.concatenate([p[1] for p in ps])
+        order = np.argsort(t, kind="stable")
+        out[entity] = (t[order], v[order])
+    return out

@@ -51,6 +51,11 @@ def configure(p):
                    help="stream to a rerun viewer (default on hardware)")
     g.add_argument("--no-viewer", dest="viewer", action="store_false", help="no live viewer (default with sim)")
     p.add_argument("--rrd", metavar="FILE.rrd", help="save the live-view stream to FILE.rrd instead (headless)")
+    p.add_argument("--viewer-bind", metavar="ADDR", default="127.0.0.1",
+                   help="address the spawned viewer's gRPC server listens on (default 127.0.0.1: this computer "
+                        "only; 0.0.0.0 opens the live stream to the whole network)")
+    p.add_argument("--viewer-port", metavar="PORT", type=int, default=9876,
+                   help="port of the viewer's gRPC server (default 9876; a viewer already listening there is used)")
     p.add_argument("--fast", action="store_true",
                    help="with --backend sim: run in simulated time, as fast as the computer goes (rehearsal)")
     p.add_argument("--seed", type=int, default=None, help="seed of the digital twin (default: the rig file's sim.seed)")
@@ -143,6 +148,7 @@ def run(args) -> int:
     from ...drivers.rigset import open_rig_devices
     from ...procedures.assess import Assessor, predict_summary
     from ...procedures.display import StatusDisplay
+    from ...procedures.events import Event, EventKind, EventLevel
     from ...procedures.machine import ProcedureMachine
     from ...procedures.operator import NullOperator, ScriptedOperator, StdinOperator
     from ...procedures.plan import load_plan, plan_path
@@ -203,7 +209,8 @@ def run(args) -> int:
             from ..live import LiveView
 
             try:
-                live = LiveView.spawn(v_range_m_s=(min(plan.speeds_m_s) - 1, plan.max_speed_m_s + 1))
+                live = LiveView.spawn(v_range_m_s=(min(plan.speeds_m_s) - 1, plan.max_speed_m_s + 1),
+                                      bind=args.viewer_bind, port=args.viewer_port)
             except (RuntimeError, OSError) as err:       # no display, no viewer binary: run without it
                 print(f"whirl run: warning: no live viewer ({err}); use --rrd FILE to save the stream",
                       file=sys.stderr)
@@ -220,6 +227,10 @@ def run(args) -> int:
         display = StatusDisplay(out, every_s=every, verbose=args.verbose)
         manual = str(devs.urls.get("tunnel", "")).startswith("manual://")
         machine = ProcedureMachine(plan, manual_tunnel=manual)
+        if live is not None:                   # a live-view failure: a WARNING event, and the run goes on
+            live.set_notify(lambda text: machine.events.append(Event(
+                clock.now_ns(), EventKind.DEVICE, machine.state.value, machine.step_index, text,
+                {"device": "live view"}, EventLevel.WARNING)))
         runner = Runner(machine, devs, clock=clock, speed_loop=_speed_loop(devs), recorder=recorder, live=live,
                         assessor=Assessor(plan, rotation=rig.operating.rotation,
                                           air_density_kg_m3=rig.air.density_kg_m3),

@@ -1,20 +1,28 @@
-"""The rerun live view, headless: an .rrd file with the time series, the campaign charts and the blueprint."""
+"""The rerun live view: a batched headless .rrd stream read back, a link whose every operation is
+bounded (watchdog on simulated wall time), and ``whirl run --viewer`` in a real subprocess with a
+viewer that dies or never answers: the run ends SAFE on time and the process exits."""
 
 from __future__ import annotations
 
+import json
 import os
-import shutil
 import subprocess
 import sys
+import threading
+import time
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from whirlrig.procedures.commands import Assessment, ModeEstimate, PredictedMode, PredictionSummary
-from whirlrig.procedures.events import Event, EventKind
 from whirlrig.base.bus import AcquisitionBus
-from whirlrig.rig.live import LiveView, _ticks, blueprint
+from whirlrig.base.clock import SimClock
 from whirlrig.base.samples import Sample, SampleBatch
+from whirlrig.procedures.commands import Assessment, ModeEstimate, PredictedMode, PredictionSummary
+from whirlrig.procedures.events import Event, EventKind, EventLevel
+from whirlrig.rig.live import LiveView, _ticks, blueprint, read_rrd_series, series_entity
+from whirlrig.rig.live_link import RerunLink
+from whirlrig.rig.recording import RecordingReader
 
 
 def prediction():
@@ -29,22 +37,22 @@ def _rerun(*args):
     return subprocess.run([sys.executable, "-m", "rerun", *args], capture_output=True, text=True, env=env, timeout=120)
 
 
-def test_headless_rrd_stream_is_written_and_readable(tmp_path):
+def test_headless_rrd_stream_is_batched_written_and_read_back(tmp_path):
     path = tmp_path / "run.rrd"
     bus = AcquisitionBus()
     bus.describe("tach.rpm", ("rotor_speed_rpm",))
     bus.describe("tunnel", ("speed_m_s", "setpoint_m_s"))
     live = LiveView.to_rrd(path, fields=bus.fields)
     bus.subscribe(live, name="live", critical=False)
+    names = ("pitch_acc_rad_s2", "yaw_acc_rad_s2", "node1_z_m_s2")
     for k in range(100):                                      # 2 s at 2 kHz
         idx = np.arange(40 * k, 40 * k + 40)
         t = (idx * 500_000).astype(np.int64)
-        bus.publish(SampleBatch("accel", t, np.column_stack([np.sin(t / 1e8), np.cos(t / 1e8), t * 0.0]), idx,
-                                ("pitch_acc_rad_s2", "yaw_acc_rad_s2", "node1_z_m_s2")))
+        bus.publish(SampleBatch("accel", t, np.column_stack([np.sin(t / 1e8), np.cos(t / 1e8), t * 0.0]), idx, names))
         bus.publish(Sample("tach.rpm", int(t[0]), (2000.0,), k))
         bus.publish(Sample("tunnel", int(t[0]), (9.0, 9.0), k))
     live.on_event(Event(0, EventKind.TRANSITION, "SPIN_UP", -1, "PREFLIGHT -> SPIN_UP", {"from": "PREFLIGHT", "to": "SPIN_UP"}))
-    live.on_event(Event(10, EventKind.INTERLOCK, "SAFE", 3, "interlock 'damping' tripped", {}))
+    live.on_event(Event(10, EventKind.INTERLOCK, "SAFE", 3, "interlock 'damping' tripped", {}, EventLevel.ERROR))
     live.set_prediction(prediction())
     for i, v in enumerate((8.0, 9.0, 10.0)):
         live.add_assessment(Assessment(i + 1, i, v, 2000.0, 0, 1,
@@ -52,20 +60,37 @@ def test_headless_rrd_stream_is_written_and_readable(tmp_path):
                                         ModeEstimate("forward", 3.6, 0.02, 0.01, 0.002)), 11.3, (11.0, 11.6)))
     live.close()
     live.close()                                              # safe twice
+    assert live.failed is None and live.link.dropped == 0
     assert bus.stats().consumers["live"]["errors"] == 0
-    data = path.read_bytes()
-    assert data[:4] == b"RRF2" and len(data) > 20_000
+    assert path.read_bytes()[:4] == b"RRF2"
     assert live.samples == 100 * 40 + 200 and live.points["backward"][-1][0] == 10.0
-    if shutil.which("rerun") is None and _rerun("--version").returncode != 0:  # pragma: no cover
-        pytest.skip("rerun CLI not available")
+    # batched: one set of columns per 0.5 s of data per entity, not one per driver batch
+    assert live.batches <= 4 * 4 + 4
     ver = _rerun("rrd", "verify", str(path))
     assert ver.returncode == 0, ver.stderr
     out = _rerun("rrd", "print", str(path)).stdout
-    for entity in ("/timeseries/accel/pitch_acc_rad_s2", "/timeseries/accel_raw/node1_z_m_s2", "/timeseries/tach/rpm",
-                   "/procedure/state", "/campaign/damping/measured/backward", "/campaign/damping/predicted/backward",
-                   "/campaign/frequency/v_crit_extrapolated", "/campaign/damping/v_crit_predicted"):
+    # values sharing a unit are one multi-series entity (was one entity per value, and accel_raw)
+    for entity in ("/timeseries/accel/rad_s2", "/timeseries/accel/m_s2", "/timeseries/tach/rpm", "/timeseries/tunnel/m_s",
+                   "/procedure/state", "/procedure/log", "/campaign/damping/measured/backward",
+                   "/campaign/damping/predicted/backward", "/campaign/frequency/v_crit_extrapolated",
+                   "/campaign/damping/v_crit_predicted"):
         assert entity in out, f"{entity} missing from the stream"
     assert "Blueprint" in out
+    # read back with rerun-sdk alone (its chunk reader): every sample, at its time
+    series = read_rrd_series(path)
+    t, v = series["/timeseries/accel/rad_s2"]
+    t_ref = np.arange(4000) * 500_000
+    assert v.shape == (4000, 2) and np.allclose(t, t_ref / 1e9)
+    assert np.allclose(v[:, 0], np.sin(t_ref / 1e8)) and np.allclose(v[:, 1], np.cos(t_ref / 1e8))
+    assert series["/timeseries/tunnel/m_s"][1].shape == (100, 2)
+
+
+def test_series_entities_group_values_by_unit():
+    assert series_entity("accel", "pitch_acc_rad_s2") == series_entity("accel", "yaw_acc_rad_s2") == "timeseries/accel/rad_s2"
+    assert series_entity("accel", "node2_y_m_s2") == "timeseries/accel/m_s2"
+    assert series_entity("tach.rpm", "rotor_speed_rpm") == "timeseries/tach/rpm"
+    assert series_entity("pwm.command", "target_rpm") == "timeseries/pwm/command/rpm"
+    assert series_entity("pwm.status", "enabled") == "timeseries/pwm/status/value"
 
 
 def test_blueprint_and_ticks():
@@ -73,3 +98,155 @@ def test_blueprint_and_ticks():
     assert bp is not None
     assert _ticks(6.0, 14.0) == [6.0, 7.0, 8.0, 9.0, 10.0, 11.0, 12.0, 13.0, 14.0] or _ticks(6.0, 14.0)[0] == 6.0
     assert _ticks(-1.0, 4.0)[0] == -1.0 and _ticks(1.0, 1.0) == [1.0]
+
+
+# ---------------------------------------------------------------------------- the link's watchdog
+
+class StuckStream:
+    """A rerun stream whose calls never return (a viewer that accepts and never reads), or fail."""
+
+    def __init__(self, flush_fails=False):
+        self.entered = threading.Event()
+        self.release = threading.Event()
+        self.flush_fails = flush_fails
+        self.flushes = 0
+        self.flushed = threading.Semaphore(0)
+
+    def send_blueprint(self, bp):
+        pass
+
+    def block(self, rec):
+        self.entered.set()
+        self.release.wait()
+
+    def flush(self, timeout_sec):
+        self.flushes += 1
+        self.flushed.release()
+        if self.flush_fails:
+            raise RuntimeError("Flush timed out - not all log messages were sent")
+
+    def disconnect(self):
+        self.block(self)
+
+
+class DeadViewer:
+    def __init__(self):
+        self.code = None
+
+    def exit_code(self):
+        return self.code
+
+
+def _link(rec, wall, **kw):
+    told = []
+    link = RerunLink(rec, notify=told.append, wall=wall, stall_s=2.0, close_timeout_s=0.5, **kw)
+    return link, told
+
+
+def test_a_viewer_that_never_answers_is_dropped_and_reported_once():
+    wall = SimClock()
+    rec = StuckStream()
+    link, told = _link(rec, wall)
+    assert link.submit(rec.block)
+    assert rec.entered.wait(10)                          # the worker is stuck inside rerun now
+    assert link.check()                                  # not yet: 0 s of the 2 s
+    wall.advance(2.0)
+    assert not link.check() and not link.submit(lambda r: None)
+    assert len(told) == 1 and "has not answered for 2 s" in told[0] and "goes on" in told[0]
+    t0 = time.monotonic()
+    link.close()                                         # never waits for a stuck viewer
+    assert time.monotonic() - t0 < 0.5 and len(told) == 1
+    rec.release.set()
+
+
+def test_a_dead_viewer_process_flush_timeouts_and_a_full_queue_fail_the_link():
+    wall = SimClock()
+    viewer = DeadViewer()
+    link, told = _link(StuckStream(), wall, viewer=viewer)
+    assert link.submit(lambda r: None)
+    viewer.code = 1
+    assert not link.submit(lambda r: None) and "exited (code 1)" in told[0]
+    # flushes that time out (the stream is not taken)
+    rec = StuckStream(flush_fails=True)
+    link, told = _link(rec, wall, flush_every_s=0.5, max_flush_failures=2)
+    for _ in range(2):
+        wall.advance(1.0)                                # a flush is due after the next task
+        assert link.submit(lambda r: None)
+        assert rec.flushed.acquire(timeout=10)
+    assert not link.check() and "flushes in a row" in told[0]
+    # a queue that stays full
+    rec = StuckStream()
+    link, told = _link(rec, wall, queue_tasks=2)
+    link.submit(rec.block)
+    assert rec.entered.wait(10)
+    link.submit(lambda r: None)
+    link.submit(lambda r: None)
+    assert not link.submit(lambda r: None) and link.dropped == 1
+    wall.advance(2.0)
+    assert not link.check() and told
+    rec.release.set()
+
+
+# ---------------------------------------------------------------------------- whirl run --viewer, for real
+
+DEAD = "import sys\nsys.exit(1)\n"          # like rerun without a display: it dies at once
+SILENT = """import socket, sys, os, time
+port = int(sys.argv[sys.argv.index("--port") + 1])
+open(os.environ["FAKE_VIEWER_PID"], "w").write(str(os.getpid()))
+s = socket.socket(); s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+s.bind((sys.argv[sys.argv.index("--bind") + 1], port)); s.listen(8)
+held = []
+while True:                                 # accept every connection and never read or answer
+    c, _ = s.accept(); held.append(c)
+"""
+RUN = ["demonstrator", "--rig", "flexible_pylon", "--backend", "sim", "--fast", "--seed", "3", "--status-every", "0",
+       "--set", "plan.tunnel.steps.range.start_m_s=12.0", "--set", "plan.acquisition.dwell_s=20",
+       "--set", "plan.safety.tick_s=0.05", "--set", "plan.tunnel.settle_time_s=3", "--json"]
+
+
+def _start(tmp_path, name, viewer_script=None, port=None):
+    """``whirl run`` in its own process (with ``--viewer`` when a fake viewer program is given)."""
+    env = dict(os.environ, RERUN_ANALYTICS="false", FAKE_VIEWER_PID=str(tmp_path / f"{name}.pid"))
+    argv = [sys.executable, "-c", "import sys; from whirlrig.rig.cli import main; sys.exit(main())", "run", *RUN,
+            "--record", str(tmp_path / f"{name}.mcap")]
+    if viewer_script is not None:
+        exe = tmp_path / f"{name}_viewer"
+        exe.write_text(f"#!{sys.executable}\n{viewer_script}")
+        exe.chmod(0o755)
+        env["WHIRL_VIEWER"] = str(exe)
+        argv += ["--viewer", "--viewer-port", str(port)]
+    return subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path)
+
+
+def _finish(tmp_path, name, proc, t0):
+    try:
+        out, err = proc.communicate(timeout=300)       # the process exits by itself, or this fails
+    finally:
+        pid = tmp_path / f"{name}.pid"
+        if pid.exists():                               # the silent fake viewer stays up like a real one: stop it
+            os.kill(int(pid.read_text()), 9)
+    wall = time.monotonic() - t0
+    rd = RecordingReader(tmp_path / f"{name}.mcap")
+    states = [(t, json.loads(d)["state"]) for _, t, d in rd.raw_messages(["/procedure/state"])]
+    safe_s = next(t for t, s in states if s == "SAFE") / 1e9
+    return {"rc": proc.returncode, "out": out + err, "summary": json.loads(out.strip().splitlines()[-1]),
+            "safe_s": safe_s, "wall_s": wall}
+
+
+def test_whirl_run_with_a_viewer_that_dies_or_never_answers_ends_safe_and_exits(tmp_path):
+    """Three runs side by side: no viewer (the reference), a viewer that dies at once, one that
+    accepts the connection and never answers."""
+    t0 = time.monotonic()
+    procs = {"ref": _start(tmp_path, "ref"), "dead": _start(tmp_path, "dead", DEAD, 19970),
+             "silent": _start(tmp_path, "silent", SILENT, 19971)}
+    res = {k: _finish(tmp_path, k, p, t0) for k, p in procs.items()}
+    ref = res["ref"]
+    assert ref["rc"] == 3 and ref["summary"]["final_state"] == "SAFE", ref["out"][-2000:]
+    assert "live view" not in ref["out"]
+    for kind in ("dead", "silent"):
+        r = res[kind]
+        assert r["rc"] == ref["rc"] and r["summary"]["final_state"] == "SAFE", r["out"][-2000:]
+        assert abs(r["safe_s"] - ref["safe_s"]) <= 2.0, kind       # SAFE not delayed (simulated time)
+        assert r["out"].count("live view stopped") == 1, r["out"][-2000:]   # one WARNING event, then without it
+        assert r["wall_s"] < ref["wall_s"] + 15.0, kind            # and the process exits (bounded teardown)
+    assert "exited (code 1)" in res["dead"]["out"]
