@@ -352,10 +352,10 @@ class ProcedureMachine:
         if word == "skip":
             if self.state not in SKIPPABLE:
                 return reject(f"no step to skip in {self.state.value}")
-            accept(f"skip step {self.step_index} ({self.step.v_m_s:g} m/s)")
+            accept(f"skip step {self.step_index + 1} ({self.step.v_m_s:g} m/s)")
             self._pending_request = None
             self._paused_from = None
-            return self._next_step_or_spin_down(f"operator skipped step {self.step_index}")
+            return self._next_step_or_spin_down(f"operator skipped step {self.step_index + 1}")
         if word == "ack":
             if (self.state is S.EXCITE and self.step.excitation.kind == "operator_tap") or self.state is S.SET_SPEED:
                 self._acked = True
@@ -547,7 +547,7 @@ class ProcedureMachine:
             parts.append(s)
         if a.v_crit_extrapolated_m_s is not None:
             parts.append(f"V_crit extrapolated {a.v_crit_extrapolated_m_s:.2f} m/s")
-        msg = f"step {a.step_index} at {a.v_m_s:.2f} m/s: " + ("; ".join(parts) if parts else "no mode identified")
+        msg = f"step {a.step_index + 1} at {a.v_m_s:.2f} m/s: " + ("; ".join(parts) if parts else "no mode identified")
         if a.error:
             msg += f" ({a.error})"
         self._event(EventKind.ASSESSMENT, msg, a.to_json())

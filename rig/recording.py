@@ -810,8 +810,9 @@ def read_channels(path: str | os.PathLike | RecordingReader, channels: Iterable[
     if step is not None:
         wins = [w for w in reader.steps() if w.step_index == int(step)]
         if not wins:
-            have = sorted({w.step_index for w in reader.steps()})
-            raise RecordingError(reader.path, f"no acquisition window for step {step} (steps recorded: {have})")
+            have = sorted({w.step_index + 1 for w in reader.steps()})
+            raise RecordingError(reader.path, f"no acquisition window for step {int(step) + 1} (step_index {step}; "
+                                              f"steps recorded: {have})")
         lo, hi = wins[-1].t0_s, wins[-1].t1_s
     if window is not None:
         lo, hi = max(lo, float(window[0])), min(hi, float(window[1]))

@@ -17,8 +17,9 @@ Figures of ``whirl analyze`` (what a test engineer looks at after a run)
 * ``whirl_orbits.png`` - the pylon-tip orbit (pitch against yaw, seen from the
   front) over a few cycles of each mode, band-passed around it, with the sense
   of motion;
-* ``run_overview.png`` - rotor speed, tunnel speed (and set point) and the
-  whirl-band pylon accelerations against time.
+* ``run_overview.png`` - the procedure's states as coloured bands, the
+  interlock trip and the SAFE moment as vertical lines, rotor speed, tunnel
+  speed (and set point) and the whirl-band pylon accelerations against time.
 
 Figures of ``whirl calibrate``: ``calibration.png`` (ground-test frequencies
 and damping against rotor speed, model before and after the fit).
@@ -28,6 +29,7 @@ from __future__ import annotations
 
 import html as _html
 import math
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Sequence
 
@@ -36,7 +38,8 @@ import numpy as np
 from .plotting import COLORS, figure
 
 __all__ = [
-    "plot_modes_vs_speed", "plot_spectrogram", "plot_orbits", "plot_run_overview", "write_analysis_report",
+    "plot_modes_vs_speed", "plot_spectrogram", "plot_orbits", "plot_run_overview", "run_timeline", "RunTimeline",
+    "write_analysis_report",
     "plot_calibration", "write_calibration_report", "render_markdown", "render_html", "orbit_sense",
 ]
 
@@ -367,14 +370,93 @@ def plot_orbits(res, path, n_steps: int = 4, cycles: float = 3.0) -> Path | None
 
 # ============================================================================ run overview
 
+#: Colours of the procedure's states in the run overview (any other state: grey).
+STATE_COLORS = {"IDLE": "0.85", "PREFLIGHT": "#d5dbdb", "SPIN_UP": "#f5cba7", "SET_SPEED": "#aed6f1",
+                "SETTLE": "#a9cce3", "EXCITE": "#f9e79f", "ACQUIRE": "#a9dfbf", "ASSESS": "#d2b4de",
+                "PAUSED": "#fad7a0", "HOLD": "#fad7a0", "SPIN_DOWN": "#e6b0aa", "SAFE": "#58d68d", "DONE": "#7fb3d5",
+                "UNSAFE_UNCONFIRMED": "#e74c3c"}
+TRIP_COLOR = "#c0392b"
+
+
+@dataclass(frozen=True)
+class RunTimeline:
+    """What the procedure did, from a recording: state bands, the trip and the SAFE moment [s, run clock].
+
+    Attributes
+    ----------
+    bands : list of (t0_s, t1_s, state)
+    trip_s : float or None
+        First interlock trip.
+    trip_text : str
+        Its event message ("interlock 'damping' tripped: ...").
+    safe_s : float or None
+        Entry into SAFE.
+    """
+
+    bands: list
+    trip_s: float | None
+    trip_text: str
+    safe_s: float | None
+
+
+def run_timeline(reader, t_end_s: float) -> RunTimeline:
+    """The procedure's timeline from ``/procedure/state`` and ``/procedure/events`` (empty without them)."""
+    import json
+
+    from ..base.bus import PROCEDURE_TOPICS
+
+    entries = []
+    for _, t_ns, data in reader.raw_messages([PROCEDURE_TOPICS["state"]]):
+        try:
+            entries.append((t_ns / 1e9, str(json.loads(data).get("state"))))
+        except (ValueError, UnicodeDecodeError, AttributeError):
+            continue
+    bands = [(t0, entries[i + 1][0] if i + 1 < len(entries) else max(t_end_s, t0), st)
+             for i, (t0, st) in enumerate(entries)]
+    trip = next((e for e in reader.events() if e.get("kind") == "interlock" and (e.get("data") or {}).get("tripped")),
+                None)
+    safe = next((t0 for t0, _, st in bands if st == "SAFE"), None)
+    return RunTimeline(bands, None if trip is None else trip["t_ns"] / 1e9, "" if trip is None else str(trip["message"]),
+                       safe)
+
+
+def _mark_timeline(axes, tl: RunTimeline, t0: float) -> None:
+    ax_s = axes[0]
+    seen = {}
+    for a, b, st in tl.bands:
+        color = STATE_COLORS.get(st, "0.7")
+        ax_s.axvspan(a - t0, b - t0, color=color, lw=0)
+        seen.setdefault(st, color)
+        if b - a > 0.04 * max(tl.bands[-1][1] - tl.bands[0][0], 1e-9):
+            ax_s.text((a + b) / 2 - t0, 0.5, st.replace("_", " ").lower(), ha="center", va="center", fontsize=6,
+                      rotation=90 if b - a < 0.08 * (tl.bands[-1][1] - tl.bands[0][0]) else 0, clip_on=True)
+    ax_s.set_yticks([])
+    ax_s.set_ylabel("state", rotation=0, ha="right", va="center")
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    handles = [Patch(color=c, label=st) for st, c in seen.items()]
+    for t, color, ls, label in ((tl.trip_s, TRIP_COLOR, "--", "trip"), (tl.safe_s, "#1e8449", "-", "SAFE")):
+        if t is None:
+            continue
+        for ax in axes:
+            ax.axvline(t - t0, color=color, ls=ls, lw=1.4)
+        handles.append(Line2D([], [], color=color, ls=ls, label=f"{label} at {t - t0:.1f} s"))
+    ax_s.legend(handles=handles, fontsize=6, ncol=min(len(handles), 7), loc="lower center",
+                bbox_to_anchor=(0.5, 1.02), frameon=False)
+
+
 def plot_run_overview(res, path) -> Path:
-    """Rotor speed, tunnel speed and whirl-band pylon accelerations against time, windows shaded."""
+    """The procedure's states as bands, the trip and SAFE moments, rotor speed, tunnel speed and the
+    whirl-band pylon accelerations against time, the acquisition windows shaded and numbered."""
     from scipy.signal import butter, sosfiltfilt
 
     d = res.data
     t0 = d.t_origin_s
-    fig, axes = figure(3, 1, figsize=(10, 8), sharex=True)
-    ax_r, ax_v, ax_a = axes
+    t_end = float(d.accel_t_s[-1]) if d.accel_t_s.size else t0
+    tl = run_timeline(d.reader, t_end)
+    fig, axes = figure(4, 1, figsize=(10, 9), sharex=True, gridspec_kw={"height_ratios": [0.35, 1, 1, 1]})
+    ax_s, ax_r, ax_v, ax_a = axes
     if d.tach_t_s.size:
         ax_r.plot(d.tach_t_s - t0, d.rpm, color="k", lw=1.0, label="measured (tachometer)")
     else:
@@ -400,15 +482,22 @@ def plot_run_overview(res, path) -> Path:
     ax_a.legend(fontsize=8, loc="upper left")
     for k, s in enumerate(res.steps):
         r = s.record
-        for ax in axes:
+        for ax in axes[1:]:
             ax.axvspan(r.t0_s - t0, r.t1_s - t0, color=WINDOW_SHADES[k % 2], alpha=0.25, lw=0)
-        ax_r.annotate(f"step {r.step_index}" + (" (held)" if r.held else ""), ((r.t0_s + r.t1_s) / 2 - t0, 1.0),
+        ax_r.annotate(f"step {r.step_index + 1}" + (" (held)" if r.held else ""), ((r.t0_s + r.t1_s) / 2 - t0, 1.0),
                       xycoords=("data", "axes fraction"), ha="center", va="bottom", fontsize=7,
                       annotation_clip=False)
-    for ax in axes:
+    if tl.bands:
+        _mark_timeline(axes, tl, t0)
+    else:
+        ax_s.text(0.5, 0.5, "no procedure states in the recording", transform=ax_s.transAxes, ha="center",
+                  va="center", fontsize=8)
+        ax_s.set_yticks([])
+    for ax in axes[1:]:
         ax.grid(alpha=0.3)
     state = "" if d.complete else " - UNFINISHED recording (recovered)"
-    ax_r.set_title(f"run overview: acquisition windows shaded{state}", fontsize=10, pad=14)
+    trip = f"\n{tl.trip_text}" if tl.trip_text else ""
+    ax_s.set_title(f"run overview: procedure states, acquisition windows shaded{state}{trip}", fontsize=9, pad=28)
     return _save(fig, path)
 
 
@@ -545,7 +634,7 @@ def analysis_blocks(res, figures: dict) -> list[tuple]:
     for s in res.steps:
         r = s.record
         run_modes = {m.get("name"): m for m in (s.run or {}).get("modes", [])}
-        label = f"{r.step_index}" + (" (held)" if r.held else "") + (f" ({r.source})" if r.source != "window" else "")
+        label = f"{r.step_index + 1}" + (" (held)" if r.held else "") + (f" ({r.source})" if r.source != "window" else "")
         if not s.modes:
             rows.append([label, _f(r.v_m_s, ".2f"), _f(r.rpm, ".0f"), s.error or "no mode identified",
                          "", "", "", "", "", ""])
@@ -578,7 +667,9 @@ def analysis_blocks(res, figures: dict) -> list[tuple]:
         "spectrogram": "Spectrogram of the pitch and yaw accelerations; identified modes as coloured bars over "
                        "their windows.",
         "whirl_orbits": "Pylon-tip orbits seen from the front, per mode band, a few cycles after the tap.",
-        "run_overview": "Rotor speed, tunnel speed and whirl-band pylon accelerations; windows shaded.",
+        "run_overview": "The procedure's states (bands), the interlock trip (red dashed) and the SAFE moment (green), "
+                        "rotor speed, tunnel speed and whirl-band pylon accelerations; acquisition windows shaded "
+                        "and numbered.",
     }
     blocks.append(("h2", "Figures"))
     for key in ("modes_vs_speed", "spectrogram", "whirl_orbits", "run_overview"):

@@ -291,7 +291,7 @@ def step_records(data: RecordingData, min_window_s: float = MIN_WINDOW_S) -> lis
     for step, rid, v_set, t0, t1, src in wins:
         m = (data.accel_t_s >= t0) & (data.accel_t_s < t1)
         if t1 - t0 < min_window_s or np.count_nonzero(m) < 64:
-            data.notes.append(f"step {step} window {rid}: {t1 - t0:.1f} s, {np.count_nonzero(m)} samples: too short, skipped")
+            data.notes.append(f"step {step + 1} window {rid}: {t1 - t0:.1f} s, {np.count_nonzero(m)} samples: too short, skipped")
             continue
         v = _mean_in(data.tunnel_t_s, data.tunnel_v_m_s, t0, t1)
         if v is None:
@@ -521,7 +521,7 @@ class StepAnalysis:
         r = self.record
         ident = self.identification
         return {
-            "step": r.step_index, "request_id": r.request_id, "source": r.source, "held": r.held,
+            "step": r.step_index, "step_number": r.step_index + 1, "request_id": r.request_id, "source": r.source, "held": r.held,
             "v_set_m_s": _num(r.v_set_m_s), "v_m_s": _num(r.v_m_s), "rpm": _num(r.rpm),
             "air_density_kg_m3": _num(r.air_density_kg_m3), "t0_s": r.t0_s, "t1_s": r.t1_s,
             "method": None if ident is None else ident.method,
@@ -730,7 +730,7 @@ def analyze_recording(path: str | Path, *, rig=None, overrides: Sequence[str] = 
             try:
                 predicted = predicted_modes_at(model, rec.v_m_s, rec.rpm)
             except (ModelError, ValueError, ArithmeticError, np.linalg.LinAlgError) as e:
-                res.notes.append(f"step {rec.step_index}: no prediction at {rec.v_m_s:.2f} m/s, "
+                res.notes.append(f"step {rec.step_index + 1}: no prediction at {rec.v_m_s:.2f} m/s, "
                                  f"{rec.rpm:.0f} rpm: {e}")
         predicted_of.append(predicted)
     if not res.band_hz:
@@ -748,7 +748,7 @@ def analyze_recording(path: str | Path, *, rig=None, overrides: Sequence[str] = 
             try:
                 comp = compare_with_prediction(modes, predicted)
             except ValueError as e:
-                res.notes.append(f"step {rec.step_index}: comparison failed: {e}")
+                res.notes.append(f"step {rec.step_index + 1}: comparison failed: {e}")
         res.steps.append(StepAnalysis(rec, ident, err, tuple(predicted), sel, comp, assessments.get(rec.request_id)))
 
     # --- extrapolation: the last window of each step in the tunnel, at the run's main rotor speed
@@ -839,7 +839,7 @@ def print_table(res: RecordingAnalysis) -> None:
           f" {'pred f':>7} {'pred z%':>7} | {'run f':>7} {'run z%':>7}")
     for s in res.steps:
         r = s.record
-        head = f"{r.step_index:>4} {r.v_m_s:6.2f} {r.rpm:6.0f}"
+        head = f"{r.step_index + 1:>4} {r.v_m_s:6.2f} {r.rpm:6.0f}"
         if s.error or not s.modes:
             print(f"{head} | {s.error or 'no mode identified'}")
             continue

@@ -176,12 +176,12 @@ def ground_test_points(steps, model_fn: PylonModel, x0: dict, *, method: str = "
         if rec.held:
             continue
         if rec.v_m_s >= TUNNEL_OFF_M_S:
-            notes.append(f"step {rec.step_index}: tunnel at {rec.v_m_s:.2f} m/s: not a ground-test point, left out")
+            notes.append(f"step {rec.step_index + 1}: tunnel at {rec.v_m_s:.2f} m/s: not a ground-test point, left out")
             continue
         ident, err = identify_step(rec, method=method, band_hz=band_hz, rotation=rotation)
         identified.append((rec, ident, err))
         if ident is None or not ident.modes:
-            notes.append(f"step {rec.step_index} ({rec.rpm:.0f} rpm): {err or 'no mode identified'}")
+            notes.append(f"step {rec.step_index + 1} ({rec.rpm:.0f} rpm): {err or 'no mode identified'}")
             continue
         chosen = []
         free = ident.excitation == "free_decay"
@@ -195,7 +195,7 @@ def ground_test_points(steps, model_fn: PylonModel, x0: dict, *, method: str = "
                 chosen.append(m)
         left = len(ident.modes) - len(chosen)
         if left:
-            notes.append(f"step {rec.step_index} ({rec.rpm:.0f} rpm): {left} identified pole(s) away from the "
+            notes.append(f"step {rec.step_index + 1} ({rec.rpm:.0f} rpm): {left} identified pole(s) away from the "
                          f"model's pylon modes left out")
         if chosen:
             points.append(GroundTestPoint(float(rec.rpm), tuple(sorted(chosen, key=lambda m: m.frequency_hz))))

@@ -149,7 +149,7 @@ def _load_mcap(path: str, channels, step, window) -> tuple[np.ndarray, dict]:
         raise SignalFileError(path, "no such file")
     names = list(channels) if channels else ["pitch", "yaw"]
     try:
-        t, sig = read_channels(path, names, step=step, window=window)
+        t, sig = read_channels(path, names, step=None if step is None else step - 1, window=window)
     except RigError:
         raise
     except (ValueError, KeyError) as err:
@@ -242,7 +242,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--excitation", choices=("auto", "free_decay", "ambient"), default="auto",
                         help="auto (default): free decay if a tap or release is found, else ambient")
     parser.add_argument("--step", type=int, metavar="N", default=None,
-                        help="MCAP: identify on the acquisition window of procedure step N")
+                        help="MCAP: identify on the acquisition window of procedure step N (numbered from 1, "
+                             "as on the console and in the report)")
     parser.add_argument("--window", nargs=2, type=float, metavar=("T0", "T1"), default=None,
                         help="identify on this time window only, in seconds")
     parser.add_argument("--json", action="store_true",

@@ -60,7 +60,8 @@ def configure(p):
                    help="with --backend sim: run in simulated time, as fast as the computer goes (rehearsal)")
     p.add_argument("--seed", type=int, default=None, help="seed of the digital twin (default: the rig file's sim.seed)")
     p.add_argument("--status-every", type=float, default=None, metavar="S",
-                   help="status line period in run time (default 1 s, 10 s with --fast; 0: none)")
+                   help="status period in run time (default on a terminal, updated in place: 1 s, 10 s with "
+                        "--fast; elsewhere, plain lines: 10 s, 100 s with --fast; 0: none)")
     p.add_argument("--operator", choices=("auto", "stdin", "none"), default=None,
                    help="operator input: stdin (default in real time), auto (--fast default: prompts are "
                         "answered by themselves after 3 s) or none")
@@ -147,7 +148,7 @@ def run(args) -> int:
     from whirlrig import __version__
     from ...drivers.rigset import open_rig_devices
     from ...procedures.assess import Assessor, predict_summary
-    from ...procedures.display import StatusDisplay
+    from ...procedures.display import StatusDisplay, default_every_s
     from ...procedures.events import Event, EventKind, EventLevel
     from ...procedures.machine import ProcedureMachine
     from ...procedures.operator import NullOperator, ScriptedOperator, StdinOperator
@@ -184,7 +185,7 @@ def run(args) -> int:
         return ""
 
     devs = open_rig_devices(rig, args.backend, clock=clock, seed=args.seed, prompt=_prompt)
-    recorder = live = None
+    recorder = live = display = None
     out = sys.stdout
     try:
         recorder = Recorder(record, clock=clock)          # log times: Unix epoch of the run clock
@@ -223,7 +224,7 @@ def run(args) -> int:
         else:
             operator = ScriptedOperator(clock, script) if script else NullOperator()
         holder["operator"] = operator
-        every = args.status_every if args.status_every is not None else (1.0 if real_time else 10.0)
+        every = args.status_every if args.status_every is not None else default_every_s(out, real_time)
         display = StatusDisplay(out, every_s=every, verbose=args.verbose)
         manual = str(devs.urls.get("tunnel", "")).startswith("manual://")
         machine = ProcedureMachine(plan, manual_tunnel=manual)
@@ -255,6 +256,8 @@ def run(args) -> int:
             if previous is not None:
                 signal.signal(signal.SIGTERM, previous)
     finally:
+        if display is not None:
+            display.close()                   # leaves the last status on the terminal
         if recorder is not None and recorder.is_open:
             recorder.close()
         if live is not None:

@@ -138,7 +138,7 @@ def test_read_channels_resolves_names_steps_and_windows(tmp_path):
     assert t2.size == 1000
     with pytest.raises(RecordingError, match="channel 'roll' not found"):
         read_channels(p, ["roll"])
-    with pytest.raises(RecordingError, match="no acquisition window for step 3"):
+    with pytest.raises(RecordingError, match="no acquisition window for step 4 \\(step_index 3"):
         read_channels(p, ["pitch"], step=3)
 
 
