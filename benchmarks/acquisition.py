@@ -6,7 +6,8 @@ Run: ``python benchmarks/acquisition.py [--seconds 120] [--channels 8] [--no-cam
    values at 2 kHz in 20 ms batches (pitch, yaw and raw sensor axes), the tachometer's
    rpm (100 Hz), the tunnel (20 Hz), the PWM status (10 Hz) and duty commands (50 Hz),
    published on one :class:`~whirlrig.base.bus.AcquisitionBus` to the MCAP
-   :class:`~whirlrig.rig.recording.Recorder` (zstd, a chunk per second of data), the
+   :class:`~whirlrig.rig.recording.Recorder` (zstd, a chunk per second of data; once with the
+   per-sample Plot channels, the default, and once with the batched channels only), the
    :class:`~whirlrig.base.bus.WindowBuffer` and the
    :class:`~whirlrig.base.bus.SignalMonitor`. The samples are generated
    beforehand, so only the path is timed. Then the file is read back and every
@@ -70,22 +71,27 @@ def bench_acquisition(seconds: float, n_channels: int, folder: Path) -> dict:
     n_samples = sum(len(i) if isinstance(i, SampleBatch) else 1 for i in items)
     n_accel = sum(len(i) for i in items if i.channel == "accel")
 
-    # -- the real path: bus -> recorder + window buffer + monitor
+    # -- the real path: bus -> recorder + window buffer + monitor; without and with the Plot channels
+    def real_path(path: Path, plot: bool):
+        bus = AcquisitionBus()
+        describe(bus)
+        rec = Recorder(path, fields=bus.fields, plot_channels=plot)
+        bus.subscribe(rec, name="recorder")
+        bus.subscribe(WindowBuffer(60.0), name="windows")
+        bus.subscribe(SignalMonitor(1.0, (0.5, 8.0)), name="monitor")
+        t0 = WALL.now_ns()
+        for it in items:
+            bus.publish(it)
+            if it.channel == "accel":
+                rec.tick(int(it.t_ns[-1]))
+        rec.close()
+        return (WALL.now_ns() - t0) / 1e9, bus, rec.messages
+
+    flat_s, _, flat_messages = real_path(folder / "batched_only.mcap", plot=False)
     path = folder / "bench.mcap"
-    bus = AcquisitionBus()
-    describe(bus)
-    rec = Recorder(path, fields=bus.fields)
-    bus.subscribe(rec, name="recorder")
-    bus.subscribe(WindowBuffer(60.0), name="windows")
-    bus.subscribe(SignalMonitor(1.0, (0.5, 8.0)), name="monitor")
-    t0 = WALL.now_ns()
-    for it in items:
-        bus.publish(it)
-        if it.channel == "accel":
-            rec.tick(int(it.t_ns[-1]))
-    rec.close()
-    ours_s = (WALL.now_ns() - t0) / 1e9
+    ours_s, bus, messages = real_path(path, plot=True)
     size = path.stat().st_size
+    flat_size = (folder / "batched_only.mcap").stat().st_size
 
     # -- read back: lost = samples published - samples in the file (and counter gaps)
     rd = RecordingReader(path)
@@ -142,6 +148,10 @@ def bench_acquisition(seconds: float, n_channels: int, folder: Path) -> dict:
         "wall_s": round(ours_s, 3), "samples_per_s": round(n_samples / ours_s),
         "accel_values_per_s": round(n_accel * n_channels / ours_s),
         "realtime_factor": round(seconds / ours_s, 1), "lost": int(lost), "file_MB": round(size / 1e6, 2),
+        "mcap_messages": messages, "file_MB_per_hour": round(size / 1e6 * 3600 / seconds),
+        "without_plot_channels": {"wall_s": round(flat_s, 3), "file_MB": round(flat_size / 1e6, 2),
+                                  "mcap_messages": flat_messages},
+        "plot_channels_size_ratio": round(size / flat_size, 2), "plot_channels_time_ratio": round(ours_s / flat_s, 2),
         "baseline_raw_mcap_same_bytes_s": round(base_s, 3), "ratio_to_baseline": round(ours_s / base_s, 2),
         "json_encoding_of_the_batches_s": round(encode_s, 3),
         "ratio_to_encode_plus_raw_write": round(ours_s / (base_s + encode_s), 2),

@@ -229,10 +229,10 @@ class RerunLink:
                 rec.disconnect()
 
             try:
-                self._q.put(_finish, timeout=timeout)
-                self._q.put(_STOP, timeout=timeout)
-            except queue.Full:
-                pass
+                self._q.put_nowait(_finish)
+                self._q.put_nowait(_STOP)
+            except queue.Full:                   # the worker is behind: what is queued is lost
+                self.dropped += 1
             self._thread.join(timeout + 0.5)
             if self._thread.is_alive() and self.failed is None:
                 self.failed = f"not closed within {timeout:g} s (abandoned)"

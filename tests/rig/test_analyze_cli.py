@@ -209,7 +209,7 @@ def test_report_files(analyzed):
     for n in ("modes_vs_speed.png", "spectrogram.png", "whirl_orbits.png", "run_overview.png"):
         assert f"]({n})" in md
     assert "extrapolated (re-identified" in md and "predicted (rigid-blade, 2000 rpm)" in md
-    assert md.count("\n| 0 |") == 1 and "| backward |" in md
+    assert md.count("\n| 1 |") == 1 and "| backward |" in md       # steps numbered from 1, as on the console
     html = (rep / "report.html").read_text()
     assert html.count("<img ") == 4 and "<table>" in html
 
