@@ -547,11 +547,11 @@ class RecordingReader:
                     in_summary = True          # the summary repeats schemas and channels: nothing new there
                 elif not in_summary:
                     self._scan_record(f, rec)
-        for md in (self.metadata.get("clock") or {},):
-            try:
-                self.epoch_ns = int(md.get("epoch_ns", 0))
-            except ValueError:
-                rep.problems.append(f"metadata 'clock': epoch_ns {md.get('epoch_ns')!r} is not an integer")
+        epoch = (self.metadata.get("clock") or {}).get("epoch_ns", "0")
+        try:
+            self.epoch_ns = int(epoch)
+        except ValueError:
+            rep.problems.append(f"metadata 'clock': epoch_ns {epoch[:40]!r} is not an integer (log times used as they are)")
         if not rep.complete:
             rep.problems.append("no footer: the file was not finished (recovered every complete record)")
 
@@ -563,23 +563,26 @@ class RecordingReader:
         if op == ms.Op.CHUNK:
             self.report.chunks += 1
             try:
-                start, buf = ms.chunk_payload(body)
-                for iop, a, b in ms.inner_records(buf):
-                    self._inner_record(iop, buf, a, b)
-            except ms.ScanError as err:        # CRC, zstd or lz4 errors of a damaged chunk
+                _, buf = ms.chunk_payload(body)
+                inner = list(ms.inner_records(buf))
+            except ms.ScanError as err:        # CRC, zstd or lz4 errors of a damaged chunk: all of it skipped
                 self.report.bad_chunks += 1
                 self.report.problems.append(f"chunk at offset {rec.offset} skipped: {err}")
                 return
             self._data_records.append(rec)
+            for iop, a, b in inner:
+                self._inner_record_or_note(iop, buf, a, b, rec.offset)
             return
-        try:
-            self._inner_record(op, body, 0, len(body))
-        except (ms.ScanError, *_RECORD_ERRORS) as err:
-            self.report.problems.append(f"unreadable record (opcode 0x{op:02x}) at offset {rec.offset}: "
-                                        f"{type(err).__name__}: {err}")
-            return
-        if op == ms.Op.MESSAGE:
+        if self._inner_record_or_note(op, body, 0, len(body), rec.offset) and op == ms.Op.MESSAGE:
             self._data_records.append(rec)
+
+    def _inner_record_or_note(self, op: int, buf: bytes, a: int, b: int, offset: int) -> bool:
+        try:
+            self._inner_record(op, buf, a, b)
+        except ms.ScanError as err:
+            self.report.problems.append(f"unreadable record (opcode 0x{op:02x}) at offset {offset}: {err}")
+            return False
+        return True
 
     def _inner_record(self, op: int, buf: bytes, a: int, b: int) -> None:
         if op == ms.Op.MESSAGE:
@@ -661,10 +664,6 @@ class RecordingReader:
             return
         for cid, _seq, lt, _pt, data in self._iter(cids):
             yield self.channels[cid].topic, lt - self.epoch_ns, data
-
-    def message_log_times(self, topic: str) -> np.ndarray:
-        """Unix-epoch log times [ns] of every message of ``topic``, file order."""
-        return np.array([lt for _, _, lt, _, _ in self._iter(self._cids([topic]))], dtype=np.int64)
 
     def messages(self, topic: str) -> list[dict]:
         """Decoded JSON messages of ``topic`` in file order."""
