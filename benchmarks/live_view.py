@@ -8,7 +8,9 @@ and ``--rrd`` (the live-view stream saved headless), alternately, ``repeat`` tim
 load of the machine falls on both alike. Figures:
 
 * ``rrd_over_mcap`` = size of the ``.rrd`` / size of the MCAP of the same run (target <= 2);
-* ``slowdown`` = median wall time with ``--rrd`` / median wall time without (target <= 1.2);
+* ``slowdown`` = median wall time with ``--rrd`` / median wall time without (target <= 1.2), and
+  ``cpu_time_ratio``, the same for the CPU time of the process (all threads), which the rest of the
+  machine's load disturbs less;
 * ``rrd_chunks``: rerun chunks in the file (the unbatched stream had 222,971), and the figures of the
   runs themselves (simulated seconds, speed-up over real time).
 """
@@ -20,6 +22,7 @@ import contextlib
 import io
 import json
 import os
+import resource
 import statistics
 import sys
 import tempfile
@@ -44,16 +47,25 @@ def one_run(folder: Path, name: str, rrd: bool, extra: list) -> dict:
         argv += ["--no-viewer"]
     out = io.StringIO()
     t0 = WALL.now_ns()
+    cpu0 = _cpu_s()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(io.StringIO()):
         rc = whirl(argv)
     wall = (WALL.now_ns() - t0) / 1e9
+    cpu = _cpu_s() - cpu0
     summary = json.loads(out.getvalue().strip().splitlines()[-1])
-    res = {"rc": rc, "wall_s": round(wall, 2), "simulated_s": round(summary["duration_s"], 1),
+    res = {"rc": rc, "wall_s": round(wall, 2), "cpu_s": round(cpu, 2), "simulated_s": round(summary["duration_s"], 1),
            "speedup": round(summary["duration_s"] / wall, 1), "mcap_MB": round(mcap.stat().st_size / 1e6, 2)}
     if rrd:
         res["rrd_MB"] = round((folder / f"{name}.rrd").stat().st_size / 1e6, 2)
         res["rrd_chunks"] = count_chunks(folder / f"{name}.rrd")
     return res
+
+
+def _cpu_s() -> float:
+    """CPU time of this process, every thread (rerun's encoder threads too) [s]: less sensitive than
+    wall time to what else the machine runs."""
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
 
 
 def count_chunks(path: Path) -> int:
@@ -78,11 +90,13 @@ def main(argv=None) -> int:
             runs["with_rrd"].append(one_run(folder, f"rrd{i}", True, extra))
     base = statistics.median(r["wall_s"] for r in runs["without_rrd"])
     live = statistics.median(r["wall_s"] for r in runs["with_rrd"])
+    cpu_ratio = statistics.median(r["cpu_s"] for r in runs["with_rrd"]) / statistics.median(
+        r["cpu_s"] for r in runs["without_rrd"])
     ratio = [r["rrd_MB"] / r["mcap_MB"] for r in runs["with_rrd"]]
     out = {"benchmark": "live_view", "plan": args.plan, "python": sys.version.split()[0], "cpus": os.cpu_count(),
            "load_avg_1min_start_end": [round(load0, 2), round(os.getloadavg()[0], 2)], "runs": runs,
            "median_wall_without_rrd_s": base, "median_wall_with_rrd_s": live,
-           "slowdown": round(live / base, 3), "slowdown_target": 1.2,
+           "slowdown": round(live / base, 3), "cpu_time_ratio": round(cpu_ratio, 3), "slowdown_target": 1.2,
            "rrd_over_mcap": round(max(ratio), 3), "rrd_over_mcap_target": 2.0}
     print(json.dumps(out, indent=1))
     return 0 if out["slowdown"] <= 1.2 and out["rrd_over_mcap"] <= 2.0 else 1

@@ -194,19 +194,24 @@ class LiveView:
         The spawned viewer (watched for its exit).
     notify : callable, optional
         ``notify(reason)`` once when the live view fails (the run records a WARNING event).
+    raw_axes : bool
+        Also stream the accelerometers' raw sensor axes (values in m/s2). Off by default: the
+        blueprint shows the pylon's angular accelerations, and the raw axes are in the recording
+        (batched and per sample); streaming them would triple the live stream.
     link_options : dict, optional
         Watchdog figures for :class:`~whirlrig.rig.live_link.RerunLink`.
     """
 
     def __init__(self, rec, *, fields=None, v_range_m_s=(6.0, 14.0), batch_s: float = 0.5,
                  viewer: ViewerProcess | None = None, notify: Callable[[str], object] | None = None,
-                 link_options: dict | None = None):
+                 raw_axes: bool = False, link_options: dict | None = None):
         if not 0 < batch_s <= 5:
             raise ValueError(f"batch_s must be in (0, 5] s, got {batch_s}")
         self.link = RerunLink(rec, viewer=viewer, notify=notify, **(link_options or {}))
         self._fields = fields
         self.v_range = (float(v_range_m_s[0]), float(v_range_m_s[1]))
         self.batch_s = float(batch_s)
+        self.raw_axes = bool(raw_axes)
         self.prediction = None
         self.points: dict[str, list] = {"backward": [], "forward": []}
         self.v_crit_extrapolated: tuple | None = None
@@ -376,7 +381,8 @@ class LiveView:
         if r is None:
             groups: dict[str, list] = {}
             for j, n in enumerate(names):
-                groups.setdefault(series_entity(channel, str(n)), []).append(j)
+                if self.raw_axes or _unit(str(n)) != "m_s2":
+                    groups.setdefault(series_entity(channel, str(n)), []).append(j)
             r = self._routes[key] = [(e, idx, tuple(names[j] for j in idx)) for e, idx in groups.items()]
         return r
 
