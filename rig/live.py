@@ -45,7 +45,7 @@ from ..base.clock import NS_PER_S
 from ..base.samples import Sample, SampleBatch
 from .live_link import DEFAULT_BIND, DEFAULT_PORT, RerunLink, ViewerProcess
 
-__all__ = ["LiveView", "blueprint", "TIMELINE", "read_rrd_series", "series_entity"]
+__all__ = ["LiveView", "blueprint", "TIMELINE", "read_rrd_series", "series_entity", "STREAMED_UNITS"]
 
 TIMELINE = "time"
 
@@ -55,6 +55,8 @@ _GREY = (150, 150, 150)
 _EXTRAP = (230, 150, 0)
 #: Unit suffixes of value names (the unit is in every name): values of one channel sharing one are one entity.
 _UNITS = ("rad_s2", "m_s2", "m_s", "rpm", "percent", "kg_m3", "Pa", "V", "A", "Hz", "N_m", "deg", "rad")
+#: Units of the values the live view streams (what its blueprint shows); the rest stays in the recording.
+STREAMED_UNITS = frozenset({"rad_s2", "rpm", "m_s", "percent"})
 _LEVELS = {0: "TRACE", 1: "DEBUG", 2: "INFO", 3: "WARN", 4: "ERROR", 5: "CRITICAL"}
 
 
@@ -194,24 +196,25 @@ class LiveView:
         The spawned viewer (watched for its exit).
     notify : callable, optional
         ``notify(reason)`` once when the live view fails (the run records a WARNING event).
-    raw_axes : bool
-        Also stream the accelerometers' raw sensor axes (values in m/s2). Off by default: the
-        blueprint shows the pylon's angular accelerations, and the raw axes are in the recording
-        (batched and per sample); streaming them would triple the live stream.
+    units : iterable of str
+        Units of the values streamed (default :data:`STREAMED_UNITS`: pylon accelerations, rotor
+        speeds, tunnel speeds, duties: what the blueprint shows). Every other value (the raw
+        sensor axes in m/s2, pressures, supply voltage, flags) is in the recording, batched and
+        per sample; each streamed entity costs the worker about 0.3 ms per batch.
     link_options : dict, optional
         Watchdog figures for :class:`~whirlrig.rig.live_link.RerunLink`.
     """
 
     def __init__(self, rec, *, fields=None, v_range_m_s=(6.0, 14.0), batch_s: float = 0.5,
                  viewer: ViewerProcess | None = None, notify: Callable[[str], object] | None = None,
-                 raw_axes: bool = False, link_options: dict | None = None):
+                 units: Iterable[str] = STREAMED_UNITS, link_options: dict | None = None):
         if not 0 < batch_s <= 5:
             raise ValueError(f"batch_s must be in (0, 5] s, got {batch_s}")
         self.link = RerunLink(rec, viewer=viewer, notify=notify, **(link_options or {}))
         self._fields = fields
         self.v_range = (float(v_range_m_s[0]), float(v_range_m_s[1]))
         self.batch_s = float(batch_s)
-        self.raw_axes = bool(raw_axes)
+        self.units = frozenset(units)
         self.prediction = None
         self.points: dict[str, list] = {"backward": [], "forward": []}
         self.v_crit_extrapolated: tuple | None = None
@@ -381,7 +384,7 @@ class LiveView:
         if r is None:
             groups: dict[str, list] = {}
             for j, n in enumerate(names):
-                if self.raw_axes or _unit(str(n)) != "m_s2":
+                if _unit(str(n)) in self.units:
                     groups.setdefault(series_entity(channel, str(n)), []).append(j)
             r = self._routes[key] = [(e, idx, tuple(names[j] for j in idx)) for e, idx in groups.items()]
         return r
@@ -408,8 +411,9 @@ class LiveView:
 
             if first:
                 rec.log(entity, rr.SeriesLines(names=list(names)), static=True)
+            # flat values partitioned into rows: ten times cheaper than handing rerun a 2-D array
             rec.send_columns(entity, indexes=[rr.TimeColumn(TIMELINE, duration=t)],
-                             columns=rr.Scalars.columns(scalars=v))
+                             columns=rr.Scalars.columns(scalars=v.ravel()).partition(np.full(len(t), v.shape[1])))
 
         if self.link.submit(send):
             self.batches += 1

@@ -42,7 +42,7 @@ def test_headless_rrd_stream_is_batched_written_and_read_back(tmp_path):
     bus = AcquisitionBus()
     bus.describe("tach.rpm", ("rotor_speed_rpm",))
     bus.describe("tunnel", ("speed_m_s", "setpoint_m_s"))
-    live = LiveView.to_rrd(path, fields=bus.fields, raw_axes=True)
+    live = LiveView.to_rrd(path, fields=bus.fields, units={"rad_s2", "m_s2", "rpm", "m_s"})
     bus.subscribe(live, name="live", critical=False)
     names = ("pitch_acc_rad_s2", "yaw_acc_rad_s2", "node1_z_m_s2")
     for k in range(100):                                      # 2 s at 2 kHz
@@ -83,7 +83,7 @@ def test_headless_rrd_stream_is_batched_written_and_read_back(tmp_path):
     assert v.shape == (4000, 2) and np.allclose(t, t_ref / 1e9)
     assert np.allclose(v[:, 0], np.sin(t_ref / 1e8)) and np.allclose(v[:, 1], np.cos(t_ref / 1e8))
     assert series["/timeseries/tunnel/m_s"][1].shape == (100, 2)
-    # by default the raw sensor axes (m/s2) stay in the recording only
+    # by default only what the blueprint shows is streamed: the raw sensor axes (m/s2) stay in the recording
     lean = LiveView.to_rrd(tmp_path / "lean.rrd")
     lean(SampleBatch("accel", np.arange(3), np.ones((3, 3)), np.arange(3), names))
     lean.close()
