@@ -12,7 +12,10 @@ load of the machine falls on both alike. Figures:
   ``cpu_time_ratio``, the same for the CPU time of the process (all threads), which the rest of the
   machine's load disturbs less;
 * ``rrd_chunks``: rerun chunks in the file (the unbatched stream had 222,971), and the figures of the
-  runs themselves (simulated seconds, speed-up over real time).
+  runs themselves (simulated seconds, speed-up over real time);
+* ``replay``: the baseline recording's samples fed again, as the bus delivered them, through a
+  :class:`~whirlrig.rig.live.LiveView` to an ``.rrd``: the live view's own CPU time (all threads)
+  over the whole run's, a figure that another job's load on the machine hardly moves.
 """
 
 from __future__ import annotations
@@ -74,6 +77,42 @@ def count_chunks(path: Path) -> int:
     return sum(1 for _ in RrdReader(str(path)).stream())
 
 
+def replay(mcap: Path, rrd: Path) -> dict:
+    """The live view's CPU time for the samples of a recorded run (batches and samples in time order)."""
+    import numpy as np
+
+    from whirlrig.base.samples import Sample, SampleBatch
+    from whirlrig.rig.live import LiveView
+    from whirlrig.rig.recording import RecordingReader
+
+    rd = RecordingReader(mcap)
+    items, fields = [], {}
+    for topic in rd.topics():
+        kind = rd.topic_kind(topic)
+        if kind not in ("batch", "sample"):
+            continue
+        ch, names = topic.strip("/").replace("/", "."), rd.channel_fields(topic)
+        t, c = rd.batch(topic)
+        if kind == "batch":
+            per = 10 if ch == "accel" else 1                      # the simulated drivers' batch sizes
+            for k in range(0, t.size, per):
+                sl = slice(k, k + per)
+                items.append((int(t[k]), SampleBatch(ch, t[sl], np.column_stack([c[n][sl] for n in names]),
+                                                      c["seq"][sl], names)))
+        else:
+            fields[ch] = names
+            cols = [c[n] for n in names]
+            items += [(int(t[i]), Sample(ch, int(t[i]), tuple(float(x[i]) for x in cols), i)) for i in range(t.size)]
+    items.sort(key=lambda it: it[0])
+    cpu0 = _cpu_s()
+    live = LiveView.to_rrd(rrd, fields=lambda ch, n: fields.get(ch, tuple(f"value_{i}" for i in range(n))))
+    for _, it in items:
+        live(it)
+    live.close()
+    return {"items": len(items), "cpu_s": round(_cpu_s() - cpu0, 2), "failed": live.failed,
+            "dropped": live.link.dropped}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--plan", choices=("full", "short"), default="full",
@@ -88,6 +127,7 @@ def main(argv=None) -> int:
         for i in range(args.repeat):
             runs["without_rrd"].append(one_run(folder, f"base{i}", False, extra))
             runs["with_rrd"].append(one_run(folder, f"rrd{i}", True, extra))
+        rep = replay(folder / "base0.mcap", folder / "replay.rrd")
     base = statistics.median(r["wall_s"] for r in runs["without_rrd"])
     live = statistics.median(r["wall_s"] for r in runs["with_rrd"])
     cpu_ratio = statistics.median(r["cpu_s"] for r in runs["with_rrd"]) / statistics.median(
@@ -97,7 +137,9 @@ def main(argv=None) -> int:
            "load_avg_1min_start_end": [round(load0, 2), round(os.getloadavg()[0], 2)], "runs": runs,
            "median_wall_without_rrd_s": base, "median_wall_with_rrd_s": live,
            "slowdown": round(live / base, 3), "cpu_time_ratio": round(cpu_ratio, 3), "slowdown_target": 1.2,
-           "rrd_over_mcap": round(max(ratio), 3), "rrd_over_mcap_target": 2.0}
+           "rrd_over_mcap": round(max(ratio), 3), "rrd_over_mcap_target": 2.0,
+           "replay": rep | {"live_view_cpu_over_run_cpu": round(
+               rep["cpu_s"] / statistics.median(r["cpu_s"] for r in runs["without_rrd"]), 3)}}
     print(json.dumps(out, indent=1))
     return 0 if out["slowdown"] <= 1.2 and out["rrd_over_mcap"] <= 2.0 else 1
 
