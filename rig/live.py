@@ -153,27 +153,51 @@ def _ticks(a: float, b: float, n: int = 6) -> list[float]:
 
 
 class _Series:
-    """The columns of one entity gathered until they span ``batch_s`` of device time."""
+    """The columns of one entity gathered until they span ``batch_s`` of device time.
 
-    __slots__ = ("names", "t", "v", "t0", "sent")
+    Batches arrive as arrays, single samples as rows (Python lists: a small array per sample
+    would cost more than the sample)."""
+
+    __slots__ = ("names", "t", "v", "rows_t", "rows_v", "t0", "t1", "sent")
 
     def __init__(self, names: tuple):
         self.names = names
         self.t: list = []
         self.v: list = []
+        self.rows_t: list = []
+        self.rows_v: list = []
         self.t0: float | None = None
+        self.t1 = 0.0
         self.sent = False
 
     def add(self, t: np.ndarray, v: np.ndarray) -> None:
+        self._rows_to_arrays()
         if self.t0 is None:
             self.t0 = float(t[0])
         self.t.append(t)
         self.v.append(v)
+        self.t1 = float(t[-1])
+
+    def add_row(self, t: float, row: list) -> None:
+        if self.t0 is None:
+            self.t0 = t
+        self.rows_t.append(t)
+        self.rows_v.append(row)
+        self.t1 = t
+
+    def _rows_to_arrays(self) -> None:
+        if self.rows_t:
+            self.t.append(np.asarray(self.rows_t, dtype=float))
+            self.v.append(np.asarray(self.rows_v, dtype=float))
+            self.rows_t, self.rows_v = [], []
 
     def span_s(self) -> float:
-        return float(self.t[-1][-1]) - self.t0 if self.t else 0.0
+        return self.t1 - self.t0 if self.t0 is not None else 0.0
 
-    def take(self) -> tuple[np.ndarray, np.ndarray]:
+    def take(self) -> tuple[np.ndarray, np.ndarray] | None:
+        self._rows_to_arrays()
+        if not self.t:
+            return None
         t, v = np.concatenate(self.t), np.concatenate(self.v)
         self.t, self.v, self.t0 = [], [], None
         return t, v
@@ -266,6 +290,8 @@ class LiveView:
         path.parent.mkdir(parents=True, exist_ok=True)
         rec = rr.RecordingStream(application_id, recording_id=recording_id)
         rec.save(str(path), default_blueprint=blueprint())
+        # a file never stops answering: it only needs the time to take a backlog at the end
+        kw["link_options"] = {"close_timeout_s": 10.0} | dict(kw.get("link_options") or {})
         return cls(rec, **kw)
 
     def close(self) -> None:
@@ -389,20 +415,32 @@ class LiveView:
             r = self._routes[key] = [(e, idx, tuple(names[j] for j in idx)) for e, idx in groups.items()]
         return r
 
+    def _series_of(self, entity: str, names: tuple) -> _Series:
+        s = self._series.get(entity)
+        if s is None:
+            s = self._series[entity] = _Series(names)
+        return s
+
     def _gather(self, channel: str, names: tuple, t_s: np.ndarray, v: np.ndarray) -> None:
         for entity, idx, sub in self._route(channel, names):
-            s = self._series.get(entity)
-            if s is None:
-                s = self._series[entity] = _Series(sub)
+            s = self._series_of(entity, sub)
             s.add(t_s, v[:, idx])
+            if s.span_s() >= self.batch_s:
+                self._send(entity)
+
+    def _gather_row(self, channel: str, names: tuple, t_s: float, row: list) -> None:
+        for entity, idx, sub in self._route(channel, names):
+            s = self._series_of(entity, sub)
+            s.add_row(t_s, [row[j] for j in idx])
             if s.span_s() >= self.batch_s:
                 self._send(entity)
 
     def _send(self, entity: str) -> None:
         s = self._series.get(entity)
-        if s is None or not s.t:
+        tv = None if s is None else s.take()
+        if tv is None:
             return
-        t, v = s.take()
+        t, v = tv
         names, first = s.names, not s.sent
         s.sent = True
 
@@ -435,8 +473,8 @@ class LiveView:
             return
         vals = tuple(item.values)
         names = self._fields(item.channel, len(vals)) if self._fields else tuple(f"value_{i}" for i in range(len(vals)))
-        row = np.array([[np.nan if x is None else float(x) for x in vals]])
-        self._gather(item.channel, tuple(names), np.array([item.t_ns / NS_PER_S]), row)
+        row = [math.nan if x is None else float(x) for x in vals]
+        self._gather_row(item.channel, tuple(names), item.t_ns / NS_PER_S, row)
         self.samples += 1
 
     def on_event(self, event) -> None:

@@ -110,7 +110,7 @@ class RerunLink:
     """
 
     def __init__(self, rec, *, viewer: ViewerProcess | None = None, notify: Callable[[str], object] | None = None,
-                 wall: Clock | None = None, queue_tasks: int = 512, stall_s: float = 3.0,
+                 wall: Clock | None = None, queue_tasks: int = 4096, stall_s: float = 3.0,
                  flush_every_s: float = 2.0, flush_timeout_s: float = 1.0, close_timeout_s: float = 2.0,
                  max_flush_failures: int = 2):
         import rerun as rr
@@ -228,13 +228,17 @@ class RerunLink:
                 rec.flush(timeout_sec=timeout)
                 rec.disconnect()
 
+            real = MonotonicClock()                 # queue and thread timeouts are real time
+            end = real.now_s() + timeout            # the whole close, whatever the backlog: bounded
             try:
-                self._q.put_nowait(_finish)
-                self._q.put_nowait(_STOP)
-            except queue.Full:                   # the worker is behind: what is queued is lost
-                self.dropped += 1
-            self._thread.join(timeout + 0.5)
+                self._q.put(_finish, timeout=timeout)
+                self._q.put(_STOP, timeout=max(end - real.now_s(), 0.01))
+            except queue.Full:                   # the worker is that far behind: it is left behind
+                pass
+            self._thread.join(max(end - real.now_s(), 0.0) + 0.5)
             if self._thread.is_alive() and self.failed is None:
                 self.failed = f"not closed within {timeout:g} s (abandoned)"
-        self.check()                             # a failure of the last flush is reported too
+        if self.check() and self.dropped and self.notify is not None:
+            self.notify(f"live view: {self.dropped} batches dropped (the viewer fell behind); the recording has "
+                        f"every sample")
         self._closed = True

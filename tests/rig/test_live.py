@@ -192,6 +192,19 @@ def test_a_dead_viewer_process_flush_timeouts_and_a_full_queue_fail_the_link():
     rec.release.set()
 
 
+def test_batches_dropped_behind_a_slow_viewer_are_reported_at_close():
+    rec = StuckStream()
+    link, told = _link(rec, SimClock(), queue_tasks=1)
+    link.submit(rec.block)
+    assert rec.entered.wait(10)
+    link.submit(lambda r: None)                          # fills the queue
+    assert not link.submit(lambda r: None) and link.dropped == 1
+    rec.release.set()                                    # the viewer catches up before the stall limit
+    link.close()
+    assert link.failed is None and told == ["live view: 1 batches dropped (the viewer fell behind); the "
+                                            "recording has every sample"]
+
+
 # ---------------------------------------------------------------------------- whirl run --viewer, for real
 
 DEAD = "import sys\nsys.exit(1)\n"          # like rerun without a display: it dies at once
