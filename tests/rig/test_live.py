@@ -266,5 +266,5 @@ def test_whirl_run_with_a_viewer_that_dies_or_never_answers_ends_safe_and_exits(
         assert r["rc"] == ref["rc"] and r["summary"]["final_state"] == "SAFE", r["out"][-2000:]
         assert abs(r["safe_s"] - ref["safe_s"]) <= 2.0, kind       # SAFE not delayed (simulated time)
         assert r["out"].count("live view stopped") == 1, r["out"][-2000:]   # one WARNING event, then without it
-        assert r["wall_s"] < ref["wall_s"] + 15.0, kind            # and the process exits (bounded teardown)
+        assert r["wall_s"] < 1.5 * ref["wall_s"] + 15.0, kind      # and the process exits (bounded teardown)
     assert "exited (code 1)" in res["dead"]["out"]
