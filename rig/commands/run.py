@@ -57,11 +57,17 @@ def configure(p):
                    help="stream to a rerun viewer (default on hardware)")
     g.add_argument("--no-viewer", dest="viewer", action="store_false", help="no live viewer (default with sim)")
     p.add_argument("--rrd", metavar="FILE.rrd", help="save the live-view stream to FILE.rrd instead (headless)")
+    p.add_argument("--viewer-bind", metavar="ADDR", default="127.0.0.1",
+                   help="address the spawned viewer's gRPC server listens on (default 127.0.0.1: this computer "
+                        "only; 0.0.0.0 opens the live stream to the whole network)")
+    p.add_argument("--viewer-port", metavar="PORT", type=int, default=9876,
+                   help="port of the viewer's gRPC server (default 9876; a viewer already listening there is used)")
     p.add_argument("--fast", action="store_true",
                    help="with --backend sim: run in simulated time, as fast as the computer goes (rehearsal)")
     p.add_argument("--seed", type=int, default=None, help="seed of the digital twin (default: the rig file's sim.seed)")
     p.add_argument("--status-every", type=float, default=None, metavar="S",
-                   help="status line period in run time (default 1 s, 10 s with --fast; 0: none)")
+                   help="status period in run time (default on a terminal, updated in place: 1 s, 10 s with "
+                        "--fast; elsewhere, plain lines: 10 s, 100 s with --fast; 0: none)")
     p.add_argument("--operator", choices=("auto", "stdin", "none"), default=None,
                    help="operator input: stdin (default in real time), auto (--fast default: prompts are "
                         "answered by themselves after 3 s) or none")
@@ -147,7 +153,7 @@ def _open_recorder(record: Path, rig, plan, args, clock):
 
     recorder = None
     try:
-        recorder = Recorder(record)
+        recorder = Recorder(record, clock=clock)          # log times: Unix epoch of the run clock
         recorder.add_metadata("run", {
             "software": f"whirl-rig {__version__}", "plan": plan.name, "plan_file": plan.source,
             "rig": rig.name, "rig_file": str(rig.get("_source", "")), "backend": args.backend,
@@ -182,7 +188,7 @@ def _open_live(args, plan, viewer: bool):
     if args.rrd:
         return LiveView.to_rrd(args.rrd, v_range_m_s=v_range)
     try:
-        return LiveView.spawn(v_range_m_s=v_range)
+        return LiveView.spawn(v_range_m_s=v_range, bind=args.viewer_bind, port=args.viewer_port)
     except (RuntimeError, OSError) as err:       # no display, no viewer binary: run without it
         print(f"whirl run: warning: no live viewer ({err}); use --rrd FILE to save the stream", file=sys.stderr)
         return None
@@ -209,7 +215,8 @@ def _close_quietly(what: str, fn, notes: list) -> None:
 
 def run(args) -> int:
     from ...drivers.rigset import open_rig_devices
-    from ...procedures.display import StatusDisplay
+    from ...procedures.display import StatusDisplay, default_every_s
+    from ...procedures.events import Event, EventKind, EventLevel
     from ...procedures.plan import load_plan
     from ...base.clock import MonotonicClock, SimClock
     from ..wiring import build_runner
@@ -237,7 +244,7 @@ def run(args) -> int:
     viewer = args.viewer if args.viewer is not None else (args.backend == "hardware")
     latch = getattr(args, "_signals", None)
     out = sys.stdout
-    every = args.status_every if args.status_every is not None else (1.0 if real_time else 10.0)
+    every = args.status_every if args.status_every is not None else default_every_s(out, real_time)
     display = StatusDisplay(out, every_s=every, verbose=args.verbose)
 
     # a manual:// tunnel prompts through the operator channel and must never block the safety loop
@@ -262,6 +269,11 @@ def run(args) -> int:
             operator = holder["operator"] = _operator(args, clock, script, real_time)
             runner = build_runner(rig, plan, devs, recorder=recorder, live=live, display=display, operator=operator,
                                   pace=pace, max_duration_s=args.max_duration, signals=latch)
+            if live is not None:               # a live-view failure: a WARNING event, and the run goes on
+                m = runner.machine
+                live.set_notify(lambda text: m.events.append(Event(
+                    clock.now_ns(), EventKind.DEVICE, m.state.value, m.step_index, text, {"device": "live view"},
+                    EventLevel.WARNING)))
             display.message(f"whirl run: plan {plan.name} ({len(plan.steps)} steps, {plan.speeds_m_s[0]:g}-"
                             f"{plan.max_speed_m_s:g} m/s at {plan.rotor_speed_rpm:g} rpm) on rig {rig.name}, "
                             f"backend {args.backend}{' (fast, simulated time)' if args.fast else ''}; "
@@ -270,6 +282,8 @@ def run(args) -> int:
         finally:
             # the runner already stopped the motor and closed its sinks; whatever fails here, the
             # devices are closed last and always
+            if display is not None:
+                _close_quietly("console", display.close, notes)     # leaves the last status on the terminal
             if recorder.is_open:
                 _close_quietly("recording", recorder.close, notes)
             if live is not None:
