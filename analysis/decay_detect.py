@@ -1,26 +1,29 @@
-"""Find the taps (or releases) in a recording and the free-decay window after each.
+"""Find the free responses in a record: taps and releases anywhere, records that start decaying,
+records that grow, and the window to identify each on.
 
-Algorithm
----------
-1. Band-limit every channel to the modal band (zero phase) and take the
-   Hilbert envelope; the record's envelope is the root-sum-square over the
-   channels, smoothed over ``smooth_s``.
-2. Noise floor: the in-band level of the white measurement noise, from the
-   raw record's PSD above the band (:func:`~whirlrig.analysis.preprocess.noise_psd_level`);
-   without a usable band above, the 5th percentile of the envelope.
-3. A tap is a rise of the envelope by a factor ``rise_factor`` within
-   ``rise_time_s`` to above ``min_snr`` times the floor. A record that starts
-   at its largest envelope and then decays (a release at t = 0, or a record
-   cut at the tap) counts as a tap at its first sample.
-4. The decay window runs from the envelope peak after the tap plus
-   ``settle_s`` (the tap's impulse and the filter's smearing of it; from
-   ``start_skip_s`` for a record that starts decaying) to the earliest of: the envelope falling below ``stop_snr`` times the floor, the
-   next tap, the end of the record.
-5. A window is kept only if it decays, and exponentially: the mean envelope
-   over its first tenth is at least ``min_decay_factor`` times that over its
-   last tenth (or it ends on the noise floor), and the log of the smoothed
-   envelope fits a falling straight line with ``R^2 >= min_r2``. A
-   stationary (ambient) record gives no window.
+A free response is recognised by what starts it or by its shape, never by how fast it decays: a
+0.05 %-damped tap response hardly decays in a minute, and a growing mode does not decay at all.
+
+Algorithm (:func:`find_events`, on the prepared, decimated and line-free channels)
+-----------------------------------------------------------------------------------
+1. Envelope: the channels band-passed to the modal band (zero phase), the root-sum-square of
+   their Hilbert envelopes, smoothed over ``smooth_s``. Floors: the white measurement noise's
+   in-band envelope ``sqrt(2 sum_c P_c (hi - lo))`` from the raw record's PSD above the band;
+   the ambient level before an event is the median envelope over the ``pre_s`` before it.
+2. Onsets (taps, releases inside the record, including its first samples): the envelope rises by
+   ``rise_factor`` within ``rise_time_s`` over its running minimum, to above ``min_snr`` times the
+   noise floor and ``tap_over_ambient`` times the ambient level before. The tap time is where the
+   rise passes 10 % of its height.
+3. Window: from the tap plus ``settle_s[kind]`` (the filters smear the tap over a few tenths of a
+   second; an accelerometer sees the force itself, a spike or a jump, hence the longer settling)
+   to the earliest of the next onset, the envelope falling to the noise floor (``stop_snr``) or to
+   ``stop_over_ambient`` times the ambient level before the tap, and the record's end.
+4. No onset: the record is a free response from its start (a release at or before the first
+   sample) when it starts well above its later level and decays, or when it grows (the log of
+   the envelope rises along a straight line by a factor ``min_growth``), or when its envelope is
+   smooth (a straight line in log with a scatter below ``max_log_scatter``, which a turbulence
+   response's wandering envelope is not) and above the noise. Otherwise: no free response (an
+   ambient record).
 """
 
 from __future__ import annotations
@@ -30,21 +33,26 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy import signal as _sig
+from scipy import stats as _stats
 
-from .preprocess import bandpass, noise_psd_level
+from .preprocess import bandpass, lowpass_decimate, noise_psd_level
 
-__all__ = ["DecayWindow", "envelope", "find_decays"]
+__all__ = ["DecayWindow", "envelope", "find_events", "find_decays", "SETTLE_S"]
+
+#: settling after a tap [s] by channel kind (displacement is continuous through a tap; an
+#: accelerometer sees the force pulse, which the decimation filter spreads over ~0.25 s)
+SETTLE_S = {"displacement": 0.2, "unknown": 0.2, "velocity": 0.3, "acceleration": 0.45}
 
 
 @dataclass(frozen=True)
 class DecayWindow:
-    """One free decay in a record (times in the record's time base) [s].
+    """One free response in a record (times in the record's time base) [s].
 
     Attributes
     ----------
     tap_s : float
-        Time of the tap (start of the envelope rise; the first sample for a
-        record that starts decaying).
+        Time of the tap (start of the envelope rise; the first sample for a record that is a free
+        response from its start).
     peak_s : float
         Envelope peak after the tap.
     start_s, stop_s : float
@@ -52,7 +60,12 @@ class DecayWindow:
     peak_snr : float
         Envelope peak over the noise floor (amplitude ratio).
     decay_factor : float
-        Envelope at the window start over envelope at its end.
+        Envelope at the window start over envelope at its end (< 1: growing).
+    kind : {"tap", "start", "growth", "smooth"}
+        What starts it: an onset inside the record, a record that starts decaying, grows, or has a
+        smooth (deterministic) envelope from its start.
+    ambient_before_s : (float, float) or None
+        The stretch of ambient response before the tap (None if too short to use).
     """
 
     tap_s: float
@@ -61,6 +74,8 @@ class DecayWindow:
     stop_s: float
     peak_snr: float
     decay_factor: float
+    kind: str = "tap"
+    ambient_before_s: tuple | None = None
 
     @property
     def duration_s(self) -> float:
@@ -71,144 +86,196 @@ def envelope(y: np.ndarray, fs_hz: float, band_hz: tuple[float, float], *, smoot
     """Root-sum-square Hilbert envelope of the band-passed channels, smoothed [signal unit]."""
     y = np.atleast_2d(y)
     lo, hi = band_hz
+    hi = min(hi, 0.45 * fs_hz)
     yb = bandpass(y - y.mean(axis=1, keepdims=True), fs_hz, lo, hi, order=4)
     env = np.sqrt(np.sum(np.abs(_sig.hilbert(yb, axis=-1)) ** 2, axis=0))
     n = min(max(1, int(round(smooth_s * fs_hz))), env.size)
-    if n > 1:
-        env = np.convolve(env, np.ones(n) / n, mode="same")
+    if n > 1:   # a moving mean that averages only the samples it has at the ends
+        k = np.ones(n)
+        env = np.convolve(env, k, mode="same") / np.convolve(np.ones(env.size), k, mode="same")
     return env
 
 
-def find_decays(t_s: np.ndarray, y: np.ndarray, fs_hz: float, band_hz: tuple[float, float], *,
-                rise_factor: float = 4.0, rise_time_s: float = 0.5, min_snr: float = 10.0,
-                stop_snr: float = 3.0, settle_s: float = 0.3, min_duration_s: float = 2.0,
-                min_decay_factor: float = 2.0, tap_over_median: float = 3.0,
-                start_skip_s: float = 0.0, min_r2: float = 0.8) -> list[DecayWindow]:
-    """Free decays in a record (see the module docstring for the steps).
+def _onsets(env: np.ndarray, fs: float, floor: float, rise_factor: float, rise_time_s: float, min_snr: float,
+            tap_over_ambient: float, pre_s: float) -> list[int]:
+    """Sample indices of the taps (step 2)."""
+    N = env.size
+    lag = max(1, int(round(rise_time_s * fs)))
+    pre = max(lag + 1, int(round(pre_s * fs)))
+    cm = np.minimum.accumulate(env)
+    ref = np.empty(N)
+    ref[0] = np.inf
+    if N > lag:
+        run_min = np.lib.stride_tricks.sliding_window_view(env, lag).min(axis=1)   # min(env[j:j+lag])
+        ref[lag:] = run_min[: N - lag]
+    ref[1:lag] = cm[: min(lag, N) - 1]        # the first samples: the minimum so far
+    taps: list[int] = []
+    i = 2
+    while i < N:
+        if env[i] > rise_factor * ref[i] and env[i] > min_snr * floor:
+            j0 = max(0, i - lag)
+            amb = float(np.median(env[max(0, i - pre):max(j0, 1)]))
+            if env[i] > tap_over_ambient * amb:
+                k = i
+                while k + 1 < N and env[k + 1] >= env[k]:
+                    k += 1
+                base = float(env[j0:i + 1].min())
+                below = np.flatnonzero(env[j0:k + 1] < base + 0.1 * (env[k] - base))
+                taps.append(j0 + (int(below[-1]) if below.size else 0))
+                i = k + lag
+                continue
+        i += 1
+    return taps
+
+
+def _log_line(env: np.ndarray, fs: float, keep_above: float) -> tuple[float, float, float] | None:
+    """Straight line through log(envelope) smoothed over 1 s: (slope [1/s], r^2, residual std)."""
+    ns = max(1, int(round(1.0 * fs)))
+    sm = np.convolve(env, np.ones(ns) / ns, mode="valid")
+    x = (np.arange(sm.size) + 0.5 * ns) / fs
+    keep = sm > keep_above
+    if np.count_nonzero(keep) < max(8, int(2 * fs)):
+        return None
+    ly = np.log(sm[keep])
+    cf = np.polyfit(x[keep], ly, 1)
+    r = ly - np.polyval(cf, x[keep])
+    var = float(np.var(ly))
+    r2 = 1.0 - float(np.var(r)) / var if var > 0 else 0.0
+    return float(cf[0]), r2, float(np.std(r))
+
+
+def _window(t, env, fs, tap_i, end_i, floor, settle, stop_snr, stop_over_ambient, amb, min_duration_s, lag):
+    """(start, stop, peak) indices of the window after a tap, or None."""
+    seg = env[tap_i:end_i]
+    if seg.size < 2:
+        return None
+    peak_i = tap_i + int(np.argmax(seg[: max(2, min(seg.size, int(2.0 * fs)))]))
+    start_i = min(end_i - 1, tap_i + int(round(settle * fs)))
+    stop_level = max(stop_snr * floor, stop_over_ambient * amb)
+    below = np.flatnonzero(env[start_i:end_i] < stop_level)
+    stop_i = start_i + int(below[0]) if below.size else end_i - 1
+    if end_i < env.size:
+        stop_i = min(stop_i, end_i - lag)
+    if stop_i - start_i < min_duration_s * fs:
+        return None
+    return start_i, stop_i, peak_i
+
+
+def find_events(t_s: np.ndarray, y: np.ndarray, fs_hz: float, band_hz: tuple[float, float], floor: float, *,
+                kind: str = "displacement", rise_factor: float = 3.0, rise_time_s: float = 0.5,
+                min_snr: float = 10.0, tap_over_ambient: float = 3.0, pre_s: float = 10.0, stop_snr: float = 2.5,
+                stop_over_ambient: float = 1.5, min_duration_s: float = 2.0, min_growth: float = 3.0,
+                max_log_scatter: float = 0.08, min_ambient_s: float = 20.0) -> list[DecayWindow]:
+    """Free responses in a prepared record (module docstring for the steps).
 
     Parameters
     ----------
     t_s : ndarray (N,)
-        Sample times [s].
+        Times of the (decimated) samples [s].
     y : ndarray (L, N)
-        Raw channels (offsets and rotor lines allowed).
+        Line-free, low-passed channels.
     fs_hz : float
-        Sample rate [Hz].
+        Their sample rate [Hz].
     band_hz : (float, float)
         Modal band [Hz].
-    rise_factor, rise_time_s : float
-        A tap raises the envelope by ``rise_factor`` within ``rise_time_s``.
-    min_snr : float
-        Minimum envelope peak over the noise floor for a tap.
-    stop_snr : float
-        The window ends where the envelope falls below ``stop_snr`` x floor.
-    settle_s : float
-        Skipped after the envelope peak [s].
-    min_duration_s : float
-        Shorter windows are dropped [s].
-    min_decay_factor : float
-        Minimum drop of the mean envelope from the first to the last tenth of
-        the window (unless the window ends on the noise floor).
-    start_skip_s : float
-        Skipped at the start of a record that starts decaying [s] (the identification
-        itself drops the filtered edge samples).
-    min_r2 : float
-        Minimum coefficient of determination of a straight-line fit to the log
-        of the (2 s smoothed) envelope over the window: a free decay is an
-        exponential, an ambient response is not.
-    tap_over_median : float
-        A tap must also exceed this multiple of the record's median envelope
-        (so that fades of an ambient response are not taken for taps).
+    floor : float
+        In-band envelope of the white measurement noise (step 1) [signal unit].
+    kind : str
+        Channel kind (:mod:`whirlrig.analysis.channels`), for the settling after a tap.
 
     Returns
     -------
     list of DecayWindow in time order (empty for an ambient record).
     """
-    y = np.atleast_2d(np.asarray(y, float))
-    N = y.shape[1]
-    lo, hi = band_hz
     env = envelope(y, fs_hz, band_hz, smooth_s=0.25)
-    psd = noise_psd_level(y - y.mean(axis=1, keepdims=True), fs_hz, above_hz=1.5 * hi)
-    if psd is not None:
-        # narrow-band noise of variance v per channel has E[envelope^2] = 2 v; v = P (hi - lo)
-        floor = float(math.sqrt(2.0 * np.sum(psd) * (hi - lo)))
-    else:
-        floor = float(np.percentile(env, 5))
-    floor = max(floor, 1e-300)
-    median_env = float(np.median(env))
-    # --- 3. tap candidates: envelope rising by rise_factor within rise_time_s
+    N = env.size
+    floor = max(float(floor), 1e-300)
     lag = max(1, int(round(rise_time_s * fs_hz)))
-    ref = np.full(N, np.inf)
-    if N > lag:
-        run_min = np.lib.stride_tricks.sliding_window_view(env, lag).min(axis=1)  # min(env[j:j+lag])
-        ref[lag:] = run_min[: N - lag]
-    rising = (env > rise_factor * ref) & (env > min_snr * floor) & (env > tap_over_median * median_env)
-    taps = []
-    i = lag
-    while i < N:
-        if rising[i]:
-            j0 = max(0, i - lag)
-            k = i  # climb to the peak of this event
-            while k + 1 < N and env[k + 1] >= env[k]:
-                k += 1
-            # tap: where the rise passes 10 % of its height (the centred smoothing
-            # makes the envelope start rising half a window early, so this is close)
-            base = float(env[j0:i + 1].min())
-            pre = np.flatnonzero(env[j0:k + 1] < base + 0.1 * (env[k] - base))
-            cross = j0 + (int(pre[-1]) if pre.size else 0)
-            taps.append(cross)
-            i = k + lag
-        else:
-            i += 1
-    head = max(1, int(round(1.0 * fs_hz)))
-    taps_found_at_start = bool(taps) and taps[0] == 0
-    if (not taps or taps[0] > head) and env[:head].max() > min_snr * floor:
-        taps.insert(0, 0)  # a record that starts decaying (release at t = 0)
-    # --- 4. windows
-    windows = []
+    settle = SETTLE_S.get(kind, 0.2)
+    taps = _onsets(env, fs_hz, floor, rise_factor, rise_time_s, min_snr, tap_over_ambient, pre_s)
+    out = []
     for n_tap, tap_i in enumerate(taps):
         end_i = taps[n_tap + 1] if n_tap + 1 < len(taps) else N
-        seg = env[tap_i:end_i]
-        if seg.size < 2:
+        pre_lo = int(max(0, tap_i - pre_s * fs_hz))
+        amb = float(np.median(env[pre_lo:tap_i])) if tap_i - pre_lo >= 2 else 0.0
+        w = _window(t_s, env, fs_hz, tap_i, end_i, floor, settle, stop_snr, stop_over_ambient, amb, min_duration_s, lag)
+        if w is None:
             continue
-        peak_i = tap_i + int(np.argmax(seg[: max(2, min(seg.size, int(2.0 * fs_hz)))]))
-        if tap_i == 0 and not (n_tap == 0 and taps_found_at_start):
-            # the record starts decaying: no impulse to skip, only the filters' edge
-            start_i = min(end_i - 1, int(round(start_skip_s * fs_hz)))
-        else:
-            start_i = min(end_i - 1, peak_i + int(round(settle_s * fs_hz)))
-        below = np.flatnonzero(env[start_i:end_i] < stop_snr * floor)
-        stop_i = start_i + int(below[0]) if below.size else end_i - 1
-        if n_tap + 1 < len(taps):  # leave the next tap's rise out
-            stop_i = min(stop_i, end_i - lag)
-        if stop_i - start_i < min_duration_s * fs_hz:
+        start_i, stop_i, peak_i = w
+        first = env[start_i:min(start_i + int(2 * fs_hz), stop_i)].mean()
+        if amb > 0 and first < tap_over_ambient * amb:
             continue
-        # --- 5. decaying, not stationary: mean envelope over the first and last tenth (>= 1 s)
-        m = max(int(0.1 * (stop_i - start_i)), int(fs_hz))
-        m = min(m, (stop_i - start_i) // 2)
+        prev_end = 0 if n_tap == 0 else taps[n_tap - 1]
+        amb_win = None
+        if t_s[tap_i] - t_s[prev_end] - 0.5 >= min_ambient_s and n_tap == 0:
+            amb_win = (float(t_s[prev_end]), float(t_s[max(tap_i - lag, 0)]))
+        m = max(1, min(int(fs_hz), (stop_i - start_i) // 4))
         decay = float(env[start_i:start_i + m].mean() / max(env[stop_i - m:stop_i].mean(), 1e-300))
-        if not (decay >= min_decay_factor or below.size > 0):
-            continue
-        # ... and decaying like an exponential: the log of the envelope, smoothed over the beats of
-        # neighbouring modes, follows a straight line (an ambient response's envelope wanders
-        # randomly and can drop by 2 between two stretches by chance; it does not follow a line)
-        seg_env = env[start_i:stop_i]
-        ns = max(1, int(min(2.0, 0.125 * (stop_i - start_i) / fs_hz) * fs_hz))
-        sm = np.convolve(seg_env, np.ones(ns) / ns, mode="valid")
-        if sm.size >= 8:
-            x = np.arange(sm.size, dtype=float)
-            ly = np.log(np.maximum(sm, 1e-300))
-            if below.size:  # stop the straight-line test where the envelope reaches the noise floor
-                keep = sm > 2 * stop_snr * floor
-                if keep.sum() >= 8:
-                    x, ly = x[keep], ly[keep]
-            cf = np.polyfit(x, ly, 1)
-            res = ly - np.polyval(cf, x)
-            r2 = 1.0 - float(np.var(res) / max(np.var(ly), 1e-300))
-            if not (cf[0] < 0 and r2 >= min_r2):
-                continue
-        windows.append(DecayWindow(
-            tap_s=float(t_s[tap_i]), peak_s=float(t_s[peak_i]), start_s=float(t_s[start_i]),
-            stop_s=float(t_s[stop_i]), peak_snr=float(env[peak_i] / floor), decay_factor=decay,
-        ))
-    return windows
+        out.append(DecayWindow(float(t_s[tap_i]), float(t_s[peak_i]), float(t_s[start_i]), float(t_s[stop_i]),
+                               float(env[peak_i] / floor), decay, "tap", amb_win))
+    if out:
+        return out
+    return _from_start(t_s, env, fs_hz, floor, settle, stop_snr, min_snr, min_growth, max_log_scatter,
+                       min_duration_s)
+
+
+def _from_start(t_s, env, fs, floor, settle, stop_snr, min_snr, min_growth, max_log_scatter, min_duration_s):
+    """Step 4: the whole record as a free response from its start, or nothing.
+
+    Decaying and growing are judged by the rank correlation of the (1 s smoothed) envelope with
+    time, which a sum of modes decaying at different rates keeps near -1 although its log is not
+    a straight line; a turbulence response's wandering envelope does not.
+    """
+    N = env.size
+    head = max(1, int(round(1.0 * fs)))
+    if N < 4 * head or env.max() < min_snr * floor:
+        return []
+    line = _log_line(env, fs, 2 * stop_snr * floor)
+    if line is None:
+        return []
+    _slope, _r2, scatter = line
+    ns = max(1, int(round(1.0 * fs)))
+    sm = np.convolve(env, np.ones(ns) / ns, mode="valid")
+    keep = sm > 2 * stop_snr * floor
+    rho = float(_stats.spearmanr(np.flatnonzero(keep), sm[keep])[0]) if np.count_nonzero(keep) > 8 else 0.0
+    m = max(1, sm.size // 10)
+    change = float(sm[-m:].mean() / max(sm[:m].mean(), 1e-300))
+    starts_high = env[:head].mean() > 3.0 * float(np.median(env[head:]))
+    if starts_high and rho <= -0.7:
+        kind = "start"
+    elif rho >= 0.7 and change >= min_growth:
+        kind = "growth"
+    elif scatter <= max_log_scatter and float(np.median(env)) > min_snr * floor:
+        kind = "smooth"
+    else:
+        return []
+    below = np.flatnonzero(env < stop_snr * floor)
+    below = below[below > head]
+    stop_i = int(below[0]) if (kind == "start" and below.size) else N - 1
+    peak_i = int(np.argmax(env[:head]))
+    # the filters lower the envelope's first samples; a tap in the first second is a rise from far
+    # below the peak (then the window starts after it)
+    start_i = 0 if env[0] >= 0.3 * env[peak_i] else min(stop_i, peak_i + int(round(settle * fs)))
+    if stop_i - start_i < min_duration_s * fs:
+        return []
+    m = max(1, min(int(fs), (stop_i - start_i) // 4))
+    decay = float(env[start_i:start_i + m].mean() / max(env[stop_i - m:stop_i].mean(), 1e-300))
+    return [DecayWindow(float(t_s[0]), float(t_s[peak_i]), float(t_s[start_i]), float(t_s[stop_i]),
+                        float(env.max() / floor), decay, kind, None)]
+
+
+def find_decays(t_s: np.ndarray, y: np.ndarray, fs_hz: float, band_hz: tuple[float, float], *,
+                kind: str = "displacement", **kwargs) -> list[DecayWindow]:
+    """Free responses in a raw record: :func:`find_events` after removing the mean, estimating
+    the noise floor above the band and decimating to about 8 samples per cycle of the band's top."""
+    y = np.atleast_2d(np.asarray(y, float))
+    lo, hi = band_hz
+    yc = y - y.mean(axis=1, keepdims=True)
+    psd = noise_psd_level(yc, fs_hz, above_hz=1.5 * hi)
+    yd, fsd, q = lowpass_decimate(yc, fs_hz, hi, samples_per_cycle=6.0)
+    td = np.asarray(t_s, float)[::q][: yd.shape[1]]
+    if psd is not None:
+        floor = math.sqrt(2.0 * float(np.sum(psd)) * (hi - lo))
+    else:
+        floor = float(np.percentile(envelope(yd, fsd, band_hz), 5))
+    return find_events(td, yd, fsd, band_hz, floor, kind=kind, **kwargs)

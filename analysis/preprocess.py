@@ -142,20 +142,23 @@ def bandpass(y: np.ndarray, fs_hz: float, lo_hz: float, hi_hz: float, *, order: 
 def noise_psd_level(y: np.ndarray, fs_hz: float, *, above_hz: float, nperseg: int | None = None) -> np.ndarray | None:
     """White-noise floor of each channel: median one-sided PSD above ``above_hz`` [unit^2/Hz].
 
-    The median over frequency ignores narrow rotor lines; the estimate assumes
-    the measurement noise is white (accelerometer and quantisation noise).
-    Returns None when there is no usable band above ``above_hz``.
+    One Hann-windowed periodogram of the whole record (``2 |X_j|^2 / (fs sum w^2)``; the window
+    keeps the leakage of strong lines off the floor); the median of its ordinates, exponential
+    variables for white noise, is ``ln 2`` times their mean, hence the division.
+    The median over frequency ignores narrow rotor lines; the estimate assumes the measurement
+    noise is white (accelerometer and quantisation noise). ``nperseg`` is accepted for
+    compatibility and ignored. Returns None when there is no usable band above ``above_hz``.
     """
     y = np.atleast_2d(y)
     n = y.shape[-1]
-    nperseg = int(min(n, nperseg or max(256, int(fs_hz * 2))))
-    f, p = _sig.welch(y, fs=fs_hz, nperseg=nperseg, axis=-1)
+    f = np.fft.rfftfreq(n, 1.0 / fs_hz)
     sel = (f > above_hz) & (f < 0.9 * fs_hz / 2)
-    if np.count_nonzero(sel) < 8:
+    if np.count_nonzero(sel) < 64:
         return None
-    # the median of a chi2(2 K) periodogram average is slightly below its mean; with
-    # Welch averaging (K >= 8 here) the bias is under 5 %, acceptable for a floor.
-    return np.median(p[:, sel], axis=1)
+    w = np.hanning(n)
+    yw = (y - y.mean(axis=-1, keepdims=True)) * w
+    p = 2.0 * np.abs(np.fft.rfft(yw, axis=-1)[:, sel]) ** 2 / (fs_hz * float(w @ w))
+    return np.median(p, axis=1) / math.log(2.0)
 
 
 def remove_lines(y: np.ndarray, fs_hz: float, *, above_hz: float, max_lines: int = 6,
@@ -167,10 +170,11 @@ def remove_lines(y: np.ndarray, fs_hz: float, *, above_hz: float, max_lines: int
     rings there for a few tenths of a second - right where a free decay is
     largest. Subtracting the lines first removes that edge transient.
 
-    Steps: peaks of the channel-summed Welch PSD above ``above_hz`` with at
-    least ``min_prominence_db`` prominence; each frequency refined by parabolic
-    interpolation of a Hann-windowed, 4x zero-padded FFT; then one joint
-    least-squares fit of a cosine and a sine per line and channel, subtracted.
+    Steps: peaks of the channel-summed, Hann-windowed, 2x zero-padded spectrum
+    above ``above_hz`` rising ``min_prominence_db`` above its median over +-64
+    bins, each frequency refined by parabolic interpolation of the log spectrum;
+    then one joint least-squares fit of a cosine and a sine per line and
+    channel, subtracted.
 
     Returns
     -------
@@ -179,26 +183,21 @@ def remove_lines(y: np.ndarray, fs_hz: float, *, above_hz: float, max_lines: int
     """
     y = np.atleast_2d(y)
     L, N = y.shape
-    nper = int(min(N, max(256, 2 * fs_hz)))
-    f, p = _sig.welch(y, fs=fs_hz, nperseg=nper, axis=-1)
-    ps = 10 * np.log10(np.sum(p, axis=0) + 1e-300)
-    sel = np.flatnonzero((f > above_hz) & (f < 0.98 * fs_hz / 2))
-    if sel.size < 5:
-        return y, []
-    pk, props = _sig.find_peaks(ps[sel], prominence=min_prominence_db)
-    if pk.size == 0:
-        return y, []
-    order = np.argsort(props["prominences"])[::-1][:max_lines]
-    nfft = 1 << int(math.ceil(math.log2(4 * N)))
+    nfft = 2 * N
     spec = np.sum(np.abs(np.fft.rfft(y * np.hanning(N)[None, :], nfft, axis=1)) ** 2, axis=0)
     df = fs_hz / nfft
+    i0, i1 = int(math.ceil(above_hz / df)), int(0.98 * (spec.size - 1))
+    if i1 - i0 < 32:
+        return y, []
+    seg = np.log10(spec[i0:i1] + 1e-300) * 10
+    base = _sig.medfilt(seg, 129) if seg.size > 129 else np.full(seg.size, np.median(seg))
+    pk, props = _sig.find_peaks(seg - base, height=min_prominence_db, distance=8)
+    if pk.size == 0:
+        return y, []
+    pk = pk[np.argsort(props["peak_heights"])[::-1][:max_lines]]
     freqs = []
-    for j in order:
-        f0 = f[sel[pk[j]]]
-        i0 = int(round(f0 / df))
-        w = int(math.ceil((f[1] - f[0]) / df))  # search within one Welch bin
-        lo, hi = max(1, i0 - w), min(spec.size - 2, i0 + w)
-        i = lo + int(np.argmax(spec[lo:hi + 1]))
+    for j in pk:
+        i = i0 + int(j)
         a, b, c = np.log(spec[i - 1:i + 2] + 1e-300)
         den = a - 2 * b + c
         d = 0.5 * (a - c) / den if den != 0 else 0.0
@@ -218,7 +217,7 @@ class Prepared:
     t_s : ndarray
         Times of the decimated samples [s].
     y : ndarray (n_channels, n)
-        Offset-free, low-passed (and optionally high-passed), decimated signals.
+        Offset-free, line-free, low-passed, decimated signals.
     fs_hz : float
         Decimated sample rate [Hz].
     factor : int
@@ -232,7 +231,12 @@ class Prepared:
     fs_raw_hz : float
         Raw sample rate [Hz].
     lines_hz : tuple of float
-        Spectral lines subtracted before the low-pass (:func:`remove_lines`).
+        Spectral lines above the band subtracted before the low-pass (:func:`remove_lines`).
+    rotor_orders : tuple of (int, float)
+        Rotor orders (order, mean frequency [Hz]) subtracted with the measured rotor speed.
+    line_tests : tuple of LineTest
+        Narrow peaks in the band and the stationarity test of each
+        (:func:`whirlrig.analysis.lines.stationary_line_test`); those that are lines were subtracted.
     """
 
     t_s: np.ndarray
@@ -244,29 +248,55 @@ class Prepared:
     noise_psd: np.ndarray | None
     fs_raw_hz: float
     lines_hz: tuple = ()
+    rotor_orders: tuple = ()
+    line_tests: tuple = ()
+
+    @property
+    def noise_floor(self) -> float | None:
+        """In-band envelope of the white measurement noise, ``sqrt(2 sum_c P_c (hi - lo))`` [unit]."""
+        if self.noise_psd is None:
+            return None
+        lo, hi = self.band_hz
+        return math.sqrt(2.0 * float(np.sum(self.noise_psd)) * (hi - lo))
 
 
 def prepare(t_s: np.ndarray, y: np.ndarray, fs_hz: float, band_hz: tuple[float, float], *,
-            highpass: bool = False, strip_lines: bool = True, samples_per_cycle: float = 2.5) -> Prepared:
-    """Remove the mean (and the spectral lines above the band), low-pass and decimate to the band.
+            highpass: bool = False, strip_lines: bool = True, samples_per_cycle: float = 2.5,
+            rpm=None, in_band_lines: bool = True) -> Prepared:
+    """Remove the mean and the lines, low-pass and decimate to the band.
 
-    Optionally high-pass at the band's lower edge.
-
-    The high-pass is off by default: on a free decay it would add a filter
-    transient at the start of the decay, where the signal is largest. The
-    identification models the residual offset instead (a real pole in ERA, a
-    constant in the least-squares refinement).
+    Steps: the mean; the white floor above the band (:func:`noise_psd_level`); with the measured
+    rotor speed ``rpm`` (a number or one value per sample) the rotor orders above the band, then
+    (after decimation) those in and near the band with an amplitude that may drift
+    (:func:`whirlrig.analysis.lines.remove_rotor_orders`); the other lines above the band
+    (:func:`remove_lines`); the zero-phase low-pass and decimation; the stationary narrow lines in
+    the band (:func:`whirlrig.analysis.lines.remove_stationary_lines`). Optionally a high-pass at
+    the band's lower edge: off by default, since on a free decay it would add a filter transient at
+    the start of the decay, where the signal is largest (the free-response fit models a drift).
     """
+    from .lines import remove_rotor_orders, remove_stationary_lines
+
     lo, hi = band_hz
     offsets = y.mean(axis=-1)
     yc = y - offsets[:, None]
     noise = noise_psd_level(yc, fs_hz, above_hz=1.5 * hi)
+    orders: list = []
+    if rpm is not None:
+        yc, orders = remove_rotor_orders(t_s, yc, fs_hz, rpm, f_range_hz=(1.5 * hi, 0.45 * fs_hz))
     lines: list[float] = []
     if strip_lines:
         yc, lines = remove_lines(yc, fs_hz, above_hz=1.5 * hi)
     yd, fsd, q = lowpass_decimate(yc, fs_hz, hi, samples_per_cycle=samples_per_cycle)
+    td = t_s[::q][: yd.shape[-1]]
+    if rpm is not None:
+        r = np.asarray(rpm, float)
+        r = r[::q][: yd.shape[-1]] if r.ndim else r
+        yd, near = remove_rotor_orders(td, yd, fsd, r, f_range_hz=(0.3 * lo, 1.5 * hi), amplitude_degree=2)
+        orders = sorted(orders + near, key=lambda o: o[1])
+    tests: list = []
+    if in_band_lines:
+        yd, tests = remove_stationary_lines(yd, fsd, (lo, hi))
     if highpass and lo > 0:
         sos = _sig.butter(4, lo, btype="high", fs=fsd, output="sos")
         yd = _sig.sosfiltfilt(sos, yd, axis=-1)
-    td = t_s[::q][: yd.shape[-1]]
-    return Prepared(td, yd, fsd, q, (lo, hi), offsets, noise, fs_hz, tuple(lines))
+    return Prepared(td, yd, fsd, q, (lo, hi), offsets, noise, fs_hz, tuple(lines), tuple(orders), tuple(tests))

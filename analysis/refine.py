@@ -25,7 +25,7 @@ import numpy as np
 from scipy import optimize as _opt
 from scipy import signal as _sig
 
-from .uncertainty import fisher_damped_sinusoids, modal_std_from_covariance
+from .uncertainty import fisher_damped_sinusoids, modal_std_from_covariance, n_poly, poly_columns
 
 __all__ = ["SinusoidFit", "basis", "fit_damped_sinusoids"]
 
@@ -40,8 +40,8 @@ class SinusoidFit:
         Poles [1/s].
     amplitudes : ndarray (K, L) complex
         Complex amplitude of each mode on each channel at the first sample.
-    offsets : ndarray (L,)
-        Constant per channel.
+    offsets : ndarray (L,) or (L, k)
+        Constant per channel, or the Legendre coefficients of its drift (``offset`` = k > 1).
     noise_var : ndarray (L,)
         White-equivalent residual variance per channel on the fit grid
         (from the residual PSD in ``band_hz``).
@@ -68,15 +68,16 @@ class SinusoidFit:
     nfev: int
 
 
-def basis(t: np.ndarray, lambdas: np.ndarray, offset: bool = True) -> np.ndarray:
-    """Columns ``Re e^{lambda t}, -Im e^{lambda t}`` per mode (+ a constant)."""
+def basis(t: np.ndarray, lambdas: np.ndarray, offset=True) -> np.ndarray:
+    """Columns ``Re e^{lambda t}, -Im e^{lambda t}`` per mode, then the polynomial nuisance terms
+    (``offset``: :func:`~whirlrig.analysis.uncertainty.n_poly`; True is a constant)."""
     E = np.exp(np.outer(t, lambdas))
-    cols = [E.real, -E.imag]
-    B = np.empty((t.size, 2 * lambdas.size + (1 if offset else 0)))
-    B[:, 0:2 * lambdas.size:2] = cols[0]
-    B[:, 1:2 * lambdas.size:2] = cols[1]
-    if offset:
-        B[:, -1] = 1.0
+    kp = n_poly(offset)
+    B = np.empty((t.size, 2 * lambdas.size + kp))
+    B[:, 0:2 * lambdas.size:2] = E.real
+    B[:, 1:2 * lambdas.size:2] = -E.imag
+    if kp:
+        B[:, 2 * lambdas.size:] = poly_columns(t, kp)
     return B
 
 
@@ -84,7 +85,7 @@ def _unpack(p):
     return p[0::2] + 1j * p[1::2]
 
 
-def fit_damped_sinusoids(t_s: np.ndarray, y: np.ndarray, lambdas0, *, offset: bool = True,
+def fit_damped_sinusoids(t_s: np.ndarray, y: np.ndarray, lambdas0, *, offset=True,
                          band_hz: tuple[float, float] | None = None, max_nfev: int = 200) -> SinusoidFit:
     """Variable-projection least-squares fit of K damped sinusoids to L channels.
 
@@ -96,8 +97,8 @@ def fit_damped_sinusoids(t_s: np.ndarray, y: np.ndarray, lambdas0, *, offset: bo
         Signals (band-limited free decay).
     lambdas0 : sequence of complex
         Starting poles [1/s] (e.g. ERA's), positive imaginary parts.
-    offset : bool
-        Fit a constant per channel.
+    offset : bool or int
+        Fit a constant per channel (True), or a drift: ``k`` Legendre polynomials over the window.
     band_hz : (float, float), optional
         Band over which the residual PSD sets the white-equivalent noise
         variance (default: the band spanned by the poles, +-50 %).
@@ -139,7 +140,8 @@ def fit_damped_sinusoids(t_s: np.ndarray, y: np.ndarray, lambdas0, *, offset: bo
     coef, *_ = np.linalg.lstsq(B, Yt, rcond=None)
     r = Yt - B @ coef
     amps = (coef[0:2 * K:2] + 1j * coef[1:2 * K:2])  # (K, L): Re(a e^{lt}) = alpha Re - beta Im
-    offs = coef[-1] if offset else np.zeros(L)
+    kp = n_poly(offset)
+    offs = (coef[2 * K:].T if kp > 1 else coef[-1]) if kp else np.zeros(L)
     # white-equivalent noise variance from the residual PSD over the modal band
     if band_hz is None:
         f = lam.imag / (2 * np.pi)

@@ -163,13 +163,31 @@ class ModalStd:
     decay_rate_std_1_s: float
 
 
-def _jacobian(t: np.ndarray, lam: np.ndarray, amps: np.ndarray, offset: bool) -> np.ndarray:
+def n_poly(offset) -> int:
+    """Number of polynomial nuisance terms per channel: ``True`` one (a constant), ``False`` none,
+    an integer ``k`` the Legendre polynomials ``P_0 .. P_{k-1}`` over the window (a slow drift)."""
+    return int(offset) if not isinstance(offset, (bool, np.bool_)) else (1 if offset else 0)
+
+
+def poly_columns(t: np.ndarray, k: int) -> np.ndarray:
+    """``(N, k)`` Legendre polynomials ``P_0 .. P_{k-1}`` of ``t`` mapped onto [-1, 1]."""
+    t = np.asarray(t, float)
+    if k <= 0:
+        return np.zeros((t.size, 0))
+    span = float(t[-1] - t[0]) if t.size > 1 else 1.0
+    x = 2.0 * (t - t[0]) / (span if span > 0 else 1.0) - 1.0
+    return np.polynomial.legendre.legvander(x, k - 1)
+
+
+def _jacobian(t: np.ndarray, lam: np.ndarray, amps: np.ndarray, offset) -> np.ndarray:
     """Jacobian of the damped-sinusoid model, ``(L, N, P)``, parameters ordered as in
-    :func:`fisher_damped_sinusoids` (module docstring for the columns)."""
+    :func:`fisher_damped_sinusoids` (module docstring for the columns); ``offset``: :func:`n_poly`."""
     K, L = amps.shape
     E = np.exp(np.outer(t, lam))  # (N, K)
     n_nl = 2 * K
-    P = n_nl + 2 * K * L + (L if offset else 0)
+    kp = n_poly(offset)
+    Pc = poly_columns(t, kp)
+    P = n_nl + 2 * K * L + L * kp
     J = np.zeros((L, t.size, P))
     for c in range(L):
         ae = E * amps[:, c][None, :]
@@ -178,8 +196,8 @@ def _jacobian(t: np.ndarray, lam: np.ndarray, amps: np.ndarray, offset: bool) ->
         base = n_nl + 2 * K * c
         J[c, :, base:base + 2 * K:2] = E.real
         J[c, :, base + 1:base + 2 * K:2] = -E.imag
-        if offset:
-            J[c, :, n_nl + 2 * K * L + c] = 1.0
+        if kp:
+            J[c, :, n_nl + 2 * K * L + c * kp:n_nl + 2 * K * L + (c + 1) * kp] = Pc
     return J
 
 
@@ -369,8 +387,8 @@ def forced_decay_std(t_s: np.ndarray, y: np.ndarray, lambdas: Sequence[complex],
         Fitted poles [1/s].
     amplitudes : ndarray (K, L) complex
         Fitted complex amplitudes (``y_c ~ d_c + sum_k Re(a_ck e^{lambda_k (t - t_0)})``).
-    offsets : ndarray (L,) or None
-        Fitted constants (None: the model has no offset).
+    offsets : ndarray (L,) or (L, k), or None
+        Fitted constants, or Legendre coefficients of a fitted drift (None: the model has no offset).
     noise_var : sequence of float (L,)
         White-equivalent in-band noise variance per channel on this grid (the
         fit's ``noise_var``) [signal unit^2].
@@ -419,14 +437,16 @@ def forced_decay_std(t_s: np.ndarray, y: np.ndarray, lambdas: Sequence[complex],
         raise ValueError(f"alpha must be in (0, 1), got {alpha!r}")
     if not (band_halfwidth > 0):
         raise ValueError(f"band_halfwidth must be positive, got {band_halfwidth!r}")
-    offset = offsets is not None
+    offset = 0
     tt = t - t[0]
     dt = float(np.median(np.diff(tt)))
     T = N * dt
     E = np.exp(np.outer(tt, lam))  # (N, K)
     r = y - np.real(amps.T @ E.T)
-    if offset:
-        r = r - np.asarray(offsets, float).reshape(L, 1)
+    if offsets is not None:     # constants (L,) or Legendre coefficients (L, k) of a drift
+        c = np.asarray(offsets, float).reshape(L, -1)
+        offset = c.shape[1]
+        r = r - c @ poly_columns(tt, offset).T
 
     # the fit's Jacobian, its normal matrix and an orthonormal basis of its columns (projector P)
     J = _jacobian(tt, lam, amps, offset)

@@ -1,0 +1,121 @@
+"""Ambient (turbulence-driven) records: SSI-cov, NExT-ERA or random decrement, checked over halves.
+
+Steps of :func:`ambient_modes` on the prepared (decimated, line-free) record:
+
+1. Drift: a zero-phase high-pass at the band's lower edge (a stationary response needs no
+   transient at its start).
+2. Stabilization diagram of the chosen method (orders 2 .. ``max_order``); clusters present at
+   30 % of the orders with the ambient tolerances (damping within 20 %), damping signed: a
+   slightly growing mode that the event detection did not call a free response comes back
+   negative, nothing is clipped at zero.
+3. Record halves: where each half holds at least 20 s and 40 periods of a mode, the same diagram
+   on each half must find it (frequency within 3 % and 4 times its std); a pole that comes and
+   goes with the record's half is a feature of that stretch of forcing, not of the structure.
+4. Std: the Whittle Fisher information of the mode's neighbourhood
+   (:func:`whirlrig.analysis.whittle.ambient_mode_std`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Sequence
+
+import numpy as np
+from scipy import signal as _sig
+
+from .era import era, next_era
+from .free_response import selected_order
+from .modes import Mode, whirl_fields
+from .preprocess import Prepared
+from .rdt import random_decrement
+from .ssi import ssi_cov
+from .stabilization import Cluster, cluster_poles
+from .whittle import ambient_mode_std
+
+__all__ = ["ambient_clusters", "ambient_modes", "highpassed"]
+
+LABEL = {"ssi": "ssi", "era": "next-era", "rdt": "rdt"}
+
+
+def highpassed(p: Prepared) -> Prepared:
+    """Step 1: the record high-passed at the band's lower edge (zero phase, 4th order)."""
+    lo = p.band_hz[0]
+    if lo <= 0:
+        return p
+    sos = _sig.butter(4, lo, btype="high", fs=p.fs_hz, output="sos")
+    return dataclasses.replace(p, y=_sig.sosfiltfilt(sos, p.y, axis=-1))
+
+
+def ambient_clusters(y: np.ndarray, fs: float, band: tuple[float, float], method: str, orders: Sequence[int],
+                     damping_limits: tuple[float, float]) -> list[Cluster]:
+    """Step 2: the persistent clusters of the method's stabilization diagram."""
+    if method == "ssi":
+        # about 1 s of lags (1.5-4.5 periods of the rig's modes), enough rows for the largest order
+        n_rows = int(max(np.ceil(max(orders) / y.shape[0]) + 1, round(1.0 * fs)))
+        n_rows = min(n_rows, max(2, (y.shape[1] // 4 - 2) // 2))
+        orders = [o for o in orders if o <= n_rows * y.shape[0]]
+        ps = ssi_cov(y, fs, orders, n_block_rows=n_rows)
+    elif method == "era":  # NExT-ERA
+        ps = next_era(y, fs, orders, n_lags=int(round(2.0 * fs)))
+    else:  # rdt
+        rd = random_decrement(y, fs, length_s=min(3.0, y.shape[1] / fs / 8))
+        ps = era(rd.signature, fs, orders)
+    # ambient estimates wander more from order to order than free-decay ones: looser damping
+    # tolerance, and a cluster needs 30 % of the orders (no missed and no spurious mode in 80
+    # whirl modes of the synthetic ambient records)
+    return cluster_poles(ps, band_hz=band, damping_limits=damping_limits, tol_damping=0.2, min_fraction=0.3)
+
+
+def _halves_check(p: Prepared, clusters, method, orders, damping_limits, stds, rejected) -> list[int]:
+    """Step 3: indices of the clusters kept (present in both halves where the halves can tell)."""
+    N = p.y.shape[1]
+    half = N // 2
+    T_half = half / p.fs_hz
+    found = []
+    for part in (p.y[:, :half], p.y[:, half:2 * half]):
+        try:
+            found.append([c.frequency_hz for c in ambient_clusters(part, p.fs_hz, p.band_hz, method, orders,
+                                                                    damping_limits)])
+        except ValueError:           # a half too short for the method
+            return list(range(len(clusters)))
+    keep = []
+    for i, c in enumerate(clusters):
+        if T_half < max(20.0, 40.0 / c.frequency_hz):
+            keep.append(i)
+            continue
+        tol = max(0.03 * c.frequency_hz, 4 * stds[i])
+        if all(any(abs(f - c.frequency_hz) <= tol for f in fl) for fl in found):
+            keep.append(i)
+        else:
+            rejected.append(dict(frequency_hz=c.frequency_hz, damping_ratio=c.damping_ratio,
+                                 reason="not found in both halves of the record"))
+    return keep
+
+
+def ambient_modes(p: Prepared, names: Sequence[str], rotation: str, method: str, *, max_order: int,
+                  damping_limits: tuple[float, float], diag: dict, halves: bool = True) -> tuple[list[Mode], int | None]:
+    """Modes of an ambient record (module docstring); fills ``diag``."""
+    p = highpassed(p)
+    diag["fs_dec_hz"] = p.fs_hz
+    orders = list(range(2, max_order + 1, 2))
+    clusters = ambient_clusters(p.y, p.fs_hz, p.band_hz, method, orders, damping_limits)
+    diag["n_clusters"] = len(clusters)
+    rejected: list = diag.setdefault("rejected", [])
+    if not clusters:
+        return [], None
+    stds = [ambient_mode_std(p.y, p.fs_hz, c.lam, c.shape) for c in clusters]
+    f_std = [s.frequency_std_hz if s is not None else math.inf for s in stds]
+    keep = _halves_check(p, clusters, method, orders, damping_limits, f_std, rejected) if halves else \
+        list(range(len(clusters)))
+    modes = []
+    for i in keep:
+        c, s = clusters[i], stds[i]
+        if s is None:
+            rejected.append(dict(frequency_hz=c.frequency_hz, damping_ratio=c.damping_ratio,
+                                 reason="too few bins around the peak for a std"))
+            continue
+        whirl, ph, rr = whirl_fields(c.shape, names, rotation)
+        modes.append(Mode(c.frequency_hz, c.damping_ratio, tuple(complex(x) for x in c.shape), tuple(names), whirl,
+                          LABEL[method], float(s.frequency_std_hz), float(s.damping_ratio_std), None, ph, rr))
+    return modes, selected_order([clusters[i] for i in keep])

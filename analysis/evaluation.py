@@ -1,0 +1,245 @@
+"""The near-flutter evaluation set: seeded records of the issue's categories, their bounds, a score.
+
+Each case is drawn from a seed (:func:`make_case`): a linear pylon with a backward and a forward
+whirl mode in the rig's range (backward 1.6-2.6 Hz at -1 to +1.5 % damping, forward 3.2-4.6 Hz at
+1.5-6 %; the thesis's demonstrator has 1.7-2.2 and 3.5-3.9 Hz), an excitation (a free decay, an
+ambient record or a tap on the ambient response) and what the category stresses:
+
+=====================  ===========================================================================
+category               what the record has
+=====================  ===========================================================================
+non_circular           anisotropic pylon (stiffness +-10-35 %): elliptical whirl, R 0.3-0.7
+close_modes            a planar mode 3-8 % from the backward mode, or whirl modes 15-30 % apart
+low_negative_damping   backward damping -1 % to +0.5 % (taps and ambient; growing ambient records)
+record_length          30-600 s
+coloured_forcing       low-pass turbulence (corner 0.8-4 Hz) or a broad bump (8-20 % damped)
+rotor_lines_drift      rotor orders of a drifting rpm (some in band), narrow lines in 1-6 Hz,
+                       sensor drift
+tap_on_ambient         a tap 5-20x the ambient level anywhere (also in the first 0.5 s)
+sample_rate            200 Hz to 2 kHz
+acceleration           acceleration channels with the accelerometer's feed-through
+=====================  ===========================================================================
+
+Bounds: :func:`whirlrig.analysis.simulate.record_bounds` (exact Cramer-Rao bound of the damped
+exponentials on a free decay; the Whittle Fisher information of the stationary and tap parts on
+ambient and tap-on-ambient records). Targets (:func:`score`, the issue's): every true mode found
+(frequency within 2 % or 5 bounds); damping error within ``max(3 b, 5 % |zeta|, 2e-4)`` on free
+decays and ``max(4 b, 2e-4)`` on ambient and tap-on-ambient records; the damping sign right where
+the truth is more than 3 bounds (and 2e-4) from zero (nearer, no record can tell the sign and the
+error target is what applies); the whirl tag right; no identified mode in 1-6 Hz that is not a
+true mode.
+
+Development and evaluation use different seeds: :data:`DEV_SEEDS` for tuning, :data:`EVAL_SEEDS`
+(the tests and the benchmark) kept apart.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .simulate import CHANNEL_UNITS, Forcing, LinearPylon, Lines, SimRecord, Tap, record_bounds, simulate
+
+__all__ = ["CATEGORIES", "DEV_SEEDS", "EVAL_SEEDS", "Case", "ModeScore", "CaseScore", "make_case", "score"]
+
+CATEGORIES = ("non_circular", "close_modes", "low_negative_damping", "record_length", "coloured_forcing",
+              "rotor_lines_drift", "tap_on_ambient", "sample_rate", "acceleration")
+#: seeds for development (tuning); the evaluation seeds are never used while tuning
+DEV_SEEDS = range(1000, 1100)
+EVAL_SEEDS = range(90000, 90100)
+
+
+@dataclass(frozen=True, eq=False)
+class Case:
+    """One record of the set: category, excitation, the record, the bound of each true mode, and
+    the keyword arguments ``identify`` gets besides the signals (rpm)."""
+
+    category: str
+    seed: int
+    excitation: str
+    record: SimRecord
+    bounds: tuple
+    kwargs: dict = field(default_factory=dict)
+
+    @property
+    def free_decay(self) -> bool:
+        return self.excitation == "free_decay"
+
+
+@dataclass(frozen=True)
+class ModeScore:
+    frequency_hz: float
+    damping_ratio: float
+    whirl: str
+    bound: float
+    found: bool
+    error: float            # identified minus true damping ratio (nan if not found)
+    tolerance: float
+    ratio: float            # |error| / bound
+    sign_ok: bool
+    whirl_ok: bool
+
+    @property
+    def ok(self) -> bool:
+        return self.found and abs(self.error) <= self.tolerance and self.sign_ok and self.whirl_ok
+
+
+@dataclass(frozen=True)
+class CaseScore:
+    case: Case
+    modes: tuple
+    spurious: tuple         # (frequency_hz, damping_ratio) of identified modes in 1-6 Hz that are not true modes
+
+    @property
+    def ok(self) -> bool:
+        return all(m.ok for m in self.modes) and not self.spurious
+
+
+def _whirl_pair(rng, category: str):
+    fb = rng.uniform(1.6, 2.6)
+    ff = rng.uniform(max(3.2, 1.45 * fb), 4.6)
+    zb = float(np.exp(rng.uniform(np.log(0.002), np.log(0.015))))
+    zf = float(np.exp(rng.uniform(np.log(0.015), np.log(0.06))))
+    if category == "low_negative_damping":
+        zb = float(rng.choice([-0.01, -0.005, -0.002, -0.0005, 0.0005, 0.001, 0.002, 0.005]))
+    if category == "close_modes" and rng.uniform() < 0.5:
+        ff = fb * rng.uniform(1.15, 1.3)   # low rotor speed: the gyroscopic split is small
+    return (fb, zb), (ff, zf)
+
+
+def _system(rng, category: str) -> LinearPylon:
+    b, f = _whirl_pair(rng, category)
+    aniso = rng.choice([-1, 1]) * rng.uniform(0.1, 0.35) if category == "non_circular" else rng.uniform(-0.03, 0.03)
+    sysm = LinearPylon.whirl(b, f, anisotropy=float(aniso))
+    if category == "close_modes" and f[0] > 1.4 * b[0]:
+        sysm = sysm.with_planar_mode(b[0] * (1 + rng.choice([-1, 1]) * rng.uniform(0.03, 0.08)),
+                                     float(rng.uniform(0.005, 0.02)), float(rng.uniform(0.02, 0.06)))
+    return sysm
+
+
+def _excitation(rng, category: str, zb: float) -> str:
+    if category == "tap_on_ambient":
+        return "tap_on_ambient"
+    if category == "coloured_forcing":
+        return str(rng.choice(["ambient", "tap_on_ambient"]))
+    if category == "low_negative_damping" and zb < 0:
+        return str(rng.choice(["free_decay", "ambient"]))
+    return str(rng.choice(["free_decay", "ambient", "tap_on_ambient"]))
+
+
+def _forcing(rng, category: str, excitation: str) -> Forcing:
+    if excitation == "free_decay":
+        return Forcing(psd=0.0, spectrum="none")
+    if category == "coloured_forcing":
+        if rng.uniform() < 0.5:
+            return Forcing(psd=1e-6, spectrum="lowpass", corner_hz=float(rng.uniform(0.8, 4.0)))
+        return Forcing(psd=1e-6, spectrum="bump", bump_hz=float(rng.uniform(1.5, 4.5)),
+                       bump_damping=float(rng.uniform(0.08, 0.2)), bump_gain=float(rng.uniform(2.0, 5.0)))
+    if category == "acceleration" and rng.uniform() < 0.5:
+        return Forcing(psd=1e-6, spectrum="lowpass", corner_hz=3.2)   # the twin's turbulence time scale
+    return Forcing(psd=1e-6)
+
+
+def _record_shape(rng, category: str, excitation: str, zb: float) -> tuple[float, float]:
+    """(fs [Hz], duration [s])."""
+    fs = 200.0
+    dur = float(rng.choice([60.0, 120.0])) if excitation == "free_decay" else float(rng.choice([120.0, 300.0]))
+    if category == "record_length":
+        dur = float(np.exp(rng.uniform(np.log(30.0), np.log(600.0))))
+    if category == "sample_rate":
+        fs = float(rng.choice([200.0, 500.0, 1000.0, 2000.0]))
+        dur = min(dur, 150000 / fs)
+    if category == "low_negative_damping" and zb < 0:
+        dur = min(dur, 5.0 / (abs(zb) * 2 * math.pi * 2.6))   # at most e^5 of growth
+        dur = max(dur, 30.0)
+    return fs, dur
+
+
+def _lines(rng, category: str, fs: float) -> Lines:
+    if category != "rotor_lines_drift":
+        rpm = 2000.0
+        orders = ((1, 0.3), (3, 0.2)) if fs > 250 else ((1, 0.3),)
+        return Lines(rpm=rpm, orders=orders, offsets=(0.5, -0.3))
+    rpm = float(rng.choice([float(rng.uniform(150, 350)), float(rng.uniform(1800, 2400))]))
+    orders = tuple((o, float(rng.uniform(0.1, 1.5))) for o in (1, 2, 3, 6) if o * rpm / 60 < 0.45 * fs)
+    other = tuple((float(rng.uniform(1.0, 6.0)), float(rng.uniform(0.1, 0.8))) for _ in range(int(rng.integers(1, 3))))
+    return Lines(rpm=rpm, rpm_drift=float(rng.uniform(0.002, 0.01)), orders=orders, other=other,
+                 sensor_drift=float(rng.uniform(0.5, 3.0)), offsets=(0.5, -0.3))
+
+
+def make_case(category: str, seed: int) -> Case:
+    """The case of this category drawn from ``seed`` (module docstring), with its bounds."""
+    if category not in CATEGORIES:
+        raise ValueError(f"category must be one of {CATEGORIES}, got {category!r}")
+    rng = np.random.default_rng([seed, CATEGORIES.index(category)])
+    sysm = _system(rng, category)
+    zb = sysm.modes()[0].damping_ratio
+    excitation = _excitation(rng, category, zb)
+    forcing = _forcing(rng, category, excitation)
+    fs, dur = _record_shape(rng, category, excitation, zb)
+    kind = "acceleration" if category == "acceleration" else "displacement"
+    lines = _lines(rng, category, fs)
+    snr = float(rng.uniform(25.0, 40.0))
+    taps: list[Tap] = []
+    if excitation != "ambient":
+        early = rng.uniform() < 0.3
+        t_tap = float(rng.uniform(0.0, 0.5)) if early else float(rng.uniform(0.1, 0.4) * dur)
+        direction = np.array([1.0, rng.uniform(-1.0, 1.0)])
+        if excitation == "free_decay" and rng.uniform() < 0.3:
+            taps = [Tap(t_tap if early else 0.0, tuple(0.01 * direction), release=True)]
+        else:
+            taps = [Tap(t_tap, tuple(0.01 * direction), duration_s=float(rng.uniform(0.005, 0.02)))]
+    if excitation != "tap_on_ambient":
+        rec = simulate(sysm, kind=kind, fs_hz=fs, duration_s=dur, forcing=forcing, taps=taps, snr_db=snr,
+                       lines=lines, seed=int(rng.integers(2**31)))
+    else:
+        # scale the tap to 5-20 times the ambient response RMS: simulate the ambient alone, then the tap
+        ratio = float(rng.uniform(5.0, 20.0))
+        amb = simulate(sysm, kind=kind, fs_hz=fs, duration_s=dur, forcing=forcing, snr_db=snr, lines=lines,
+                       seed=int(rng.integers(2**31)))
+        tap = simulate(sysm, kind=kind, fs_hz=fs, duration_s=dur, forcing=Forcing(psd=0.0, spectrum="none"),
+                       taps=taps, snr_db=200.0, lines=Lines(), seed=0)
+        i0 = int(taps[0].time_s * fs)
+        tap_rms = np.sqrt(np.mean(tap.clean[:, i0:i0 + int(5 * fs)] ** 2, axis=1))
+        gain = ratio * float(np.sqrt(np.mean(amb.clean**2))) / float(np.sqrt(np.mean(tap_rms**2)))
+        unit = CHANNEL_UNITS[kind]
+        sig = {k: amb.signals[k] + gain * tap.clean[i] for i, k in enumerate((f"pitch_{unit}", f"yaw_{unit}"))}
+        rec = SimRecord(amb.t_s, sig, amb.rpm, kind, amb.modes, sysm, forcing, tuple(taps), fs, amb.noise_std, snr,
+                        lines, amb.unstable_amplitudes,
+                        [(t0, [tuple(gain * np.asarray(a)) for a in amps]) for t0, amps in tap.tap_amplitudes],
+                        amb.clean + gain * tap.clean)
+    bounds = tuple(record_bounds(rec))
+    kwargs = {"rpm": rec.rpm} if rec.rpm is not None else {}
+    return Case(category, int(seed), excitation, rec, bounds, kwargs)
+
+
+def score(case: Case, modes) -> CaseScore:
+    """Score the identified ``modes`` (objects with frequency_hz, damping_ratio, whirl) of a case."""
+    modes = list(modes)
+    used: set[int] = set()
+    out = []
+    for tm, b in zip(case.record.modes, case.bounds):
+        zb, fb = b.damping_ratio_std, b.frequency_std_hz
+        tol_f = max(0.02 * tm.frequency_hz, 5 * fb)
+        cands = [m for m in modes if abs(m.frequency_hz - tm.frequency_hz) <= tol_f and id(m) not in used]
+        if case.free_decay:
+            tol = max(3 * zb, 0.05 * abs(tm.damping_ratio), 2e-4)
+        else:
+            tol = max(4 * zb, 2e-4)
+        if not cands:
+            out.append(ModeScore(tm.frequency_hz, tm.damping_ratio, tm.whirl, zb, False, math.nan, tol, math.nan,
+                                 False, False))
+            continue
+        m = min(cands, key=lambda m: abs(m.frequency_hz - tm.frequency_hz) / tol_f
+                + abs(m.damping_ratio - tm.damping_ratio) / tol)
+        used.add(id(m))
+        err = float(m.damping_ratio - tm.damping_ratio)
+        decidable = abs(tm.damping_ratio) > max(3 * zb, 2e-4)
+        sign_ok = (not decidable) or (np.sign(m.damping_ratio) == np.sign(tm.damping_ratio))
+        out.append(ModeScore(tm.frequency_hz, tm.damping_ratio, tm.whirl, zb, True, err, tol,
+                             abs(err) / zb if zb > 0 else math.inf, bool(sign_ok), m.whirl == tm.whirl))
+    spurious = tuple((float(m.frequency_hz), float(m.damping_ratio)) for m in modes
+                     if id(m) not in used and 1.0 <= m.frequency_hz <= 6.0)
+    return CaseScore(case, tuple(out), spurious)

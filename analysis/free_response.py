@@ -1,0 +1,301 @@
+"""Free responses (taps, releases, growing modes): ERA, a least-squares polish, an honest std.
+
+Steps of :func:`free_response_modes` on one window of the prepared (decimated, line-free) record:
+
+1. Drift: ``k`` Legendre polynomials over the window (``k = 1`` a constant; one more per 15 s,
+   at most 5: below 0.2 / T Hz, far under the modal band) are removed before ERA and fitted
+   jointly in the polish.
+2. ERA stabilization diagram (orders 2 .. ``max_order``), persistent clusters with damping in the
+   plausible range ``damping_limits`` (signed: a growing mode is a free response too).
+3. A cheap screen: the energy of each cluster's pole over the white noise floor (linear
+   amplitudes at the ERA poles) above a quarter of ``min_energy_snr``.
+4. Polish: the variable-projection least-squares fit of the damped exponentials
+   (:mod:`whirlrig.analysis.refine`), repeated after dropping what the fit does not support:
+   outside the band or the damping range, detection statistic below ``min_energy_snr``, damping
+   std above half the damping (plus 2e-4), a weaker duplicate.
+5. Std: the white-noise Fisher std, or - when the residual is coloured by turbulence (a Whittle
+   likelihood-ratio test) - the larger of it and the sandwich std of the same fit with the
+   fitted forced levels (:func:`whirlrig.analysis.uncertainty.forced_decay_std`); the Cramer-Rao
+   bound from the raw record's white floor for ``crb_ratio``.
+
+Without ``refine`` the ERA cluster poles are reported with their spread over the orders (floored
+at the bound). :func:`logdec_modes` is the logarithmic-decrement alternative.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Sequence
+
+import numpy as np
+
+from .era import era
+from .logdec import logdec, spectral_peaks
+from .modes import Mode, whirl_fields
+from .preprocess import Prepared
+from .refine import basis, fit_damped_sinusoids
+from .stabilization import Cluster, cluster_poles
+from .uncertainty import ModalStd, crb_damped_sinusoids, forced_decay_std, poly_columns
+
+__all__ = ["crop", "drift_terms", "free_response_modes", "logdec_modes", "selected_order"]
+
+
+def crop(p: Prepared, window: tuple[float, float]) -> Prepared:
+    """The decimated samples inside ``window``, never the first or last sample of the record (filter edge)."""
+    m = (p.t_s >= window[0]) & (p.t_s <= window[1])
+    m[0] = m[-1] = False
+    return dataclasses.replace(p, t_s=p.t_s[m], y=p.y[:, m])
+
+
+def drift_terms(duration_s: float) -> int:
+    """Legendre terms of the drift model over a window of this length (module docstring, step 1)."""
+    return 1 + min(4, int(duration_s // 15.0))
+
+
+def selected_order(clusters: Sequence[Cluster]) -> int | None:
+    """The lowest model order at which every cluster has a member (the median order if none)."""
+    if not clusters:
+        return None
+    common = set.intersection(*[{ps.order for ps, _ in c.members} for c in clusters])
+    if common:
+        return min(common)
+    return int(np.median([ps.order for c in clusters for ps, _ in c.members]))
+
+
+# ------------------------------------------------------------------------------------------------
+# the honest std of a fit (step 5)
+
+
+def _forced_std(t_s, y, fit):
+    """:func:`forced_decay_std` of a fit, or None on a window too short for the whiteness test."""
+    L = y.shape[0]
+    n_par = 2 * fit.lambdas.size * (L + 1) + L
+    if y.shape[1] < 16 or y.size < 4 * n_par:
+        return None
+    return forced_decay_std(t_s, y, fit.lambdas, fit.amplitudes, fit.offsets, fit.noise_var)
+
+
+def honest_std(own: Sequence[tuple[float, float]], forced) -> tuple[list[tuple[float, float]], dict]:
+    """The std to report for each free-decay mode, and the ``diagnostics["uncertainty"]`` entry.
+
+    ``own`` are the method's (frequency_std_hz, damping_ratio_std) under the white-noise
+    assumption, ``forced`` the :func:`forced_decay_std` of the same poles. A white residual keeps
+    the method's std; a coloured one (Whittle likelihood-ratio test; 0.5 % false alarms measured
+    on white-noise decays) gets per mode the larger of the two, frequency and damping separately
+    (with a small forced part the white floor still dominates, and the two differ only by the
+    sandwich's unweighted channel average). ``forced`` None (window too short): the method's std.
+    """
+    if forced is None:
+        return list(own), dict(residual="white", test="not applied (window too short)", lr_statistic=None,
+                               lr_threshold=None, n_bins=0,
+                               modes=[dict(white_damping_ratio_std=float(z), forced_damping_ratio_std=None,
+                                           forced_variance=None, forced_to_white=None, used="white")
+                                      for _f, z in own])
+    out, modes = [], []
+    for (fs_own, zs_own), c, q, r in zip(own, forced.std, forced.forced_variance, forced.forced_to_white):
+        use = forced.coloured and c.damping_ratio_std > zs_own
+        if forced.coloured:
+            out.append((max(fs_own, c.frequency_std_hz), max(zs_own, c.damping_ratio_std)))
+        else:
+            out.append((fs_own, zs_own))
+        modes.append(dict(white_damping_ratio_std=float(zs_own), forced_damping_ratio_std=float(c.damping_ratio_std),
+                          forced_variance=q, forced_to_white=r, used="forced" if use else "white"))
+    unc = dict(residual="coloured" if forced.coloured else "white", test="whittle likelihood ratio",
+               lr_statistic=forced.lr_statistic, lr_threshold=forced.lr_threshold, n_bins=forced.n_bins,
+               modes=modes)
+    return out, unc
+
+
+def _fit_with_honest_std(p, lambdas, band, k_poly):
+    """Least-squares polish of the poles and the std of each (step 5); (fit, [ModalStd], diagnostics)."""
+    fit = fit_damped_sinusoids(p.t_s, p.y, lambdas, band_hz=band, offset=k_poly)
+    forced = _forced_std(p.t_s, p.y, fit)
+    got, unc = honest_std([(w.frequency_std_hz, w.damping_ratio_std) for w in fit.std], forced)
+    if forced is None or not forced.coloured:
+        stds = list(fit.std)
+    else:
+        stds = [ModalStd(fs_, zs_, max(w.decay_rate_std_1_s, c.decay_rate_std_1_s))
+                for (fs_, zs_), w, c in zip(got, fit.std, forced.std)]
+    for m, lam in zip(unc["modes"], fit.lambdas):
+        m["frequency_hz"] = float(lam.imag / (2 * np.pi))
+    return fit, stds, unc
+
+
+# ------------------------------------------------------------------------------------------------
+# ERA + polish
+
+
+def _prescreen(p, clusters, noise_var, min_energy_snr, k_poly, rejected):
+    """Step 3: clusters whose pole carries energy above a quarter of ``min_energy_snr``."""
+    tt = p.t_s - p.t_s[0]
+    lams = np.array([c.lam for c in clusters])
+    B = basis(tt, lams, k_poly)
+    coef, *_ = np.linalg.lstsq(B, p.y.T, rcond=None)
+    nv = noise_var if noise_var is not None else (p.y.T - B @ coef).var(axis=0)
+    E = np.exp(np.outer(tt, lams))
+    amps = coef[0:2 * lams.size:2] + 1j * coef[1:2 * lams.size:2]
+    energy = np.sum(np.real(amps[:, None, :] * E.T[:, :, None]) ** 2, axis=1) / nv[None, :]
+    energy = energy.sum(axis=1)
+    keep = []
+    for c, e in zip(clusters, energy):
+        if e >= 0.25 * min_energy_snr:
+            keep.append(c)
+        else:
+            rejected.append(dict(frequency_hz=c.frequency_hz, damping_ratio=c.damping_ratio,
+                                 reason=f"detection statistic {e:.0f} at the ERA pole"))
+    return keep
+
+
+def _why_not(k, f, z, zs, snr, band, zlim, min_energy_snr):
+    if not (band[0] <= f[k] <= band[1]):
+        return "outside the band after the fit"
+    if not (zlim[0] <= z[k] <= zlim[1]):
+        return f"damping ratio {z[k]:.4f} outside the plausible range {zlim}"
+    if snr[k] < min_energy_snr:
+        return f"detection statistic {snr[k]:.0f} < {min_energy_snr:g}"
+    if not (zs <= 0.5 * abs(z[k]) + 2e-4):
+        return f"damping std {zs:.2g} too large for zeta {z[k]:.4f}"
+    if any(abs(f[k] - f[j]) < 0.005 * f[k] and snr[j] > snr[k] for j in range(f.size) if j != k):
+        return "duplicate of a stronger pole"
+    return None
+
+
+def _polish(p, cand, band, zlim, min_energy_snr, k_poly, rejected):
+    """Step 4: refit until every pole is supported; (fit, stds, unc, cand) or None."""
+    for _ in range(4):
+        fit, stds, unc = _fit_with_honest_std(p, [c.lam for c in cand], band, k_poly)
+        f = fit.lambdas.imag / (2 * np.pi)
+        z = -fit.lambdas.real / np.abs(fit.lambdas)
+        why = [_why_not(k, f, z, stds[k].damping_ratio_std, fit.energy_snr, band, zlim, min_energy_snr)
+               for k in range(len(cand))]
+        if all(w is None for w in why):
+            return fit, stds, unc, cand
+        for c, w in zip(cand, why):
+            if w is not None:
+                rejected.append(dict(frequency_hz=c.frequency_hz, damping_ratio=c.damping_ratio, reason=w))
+        cand = [c for c, w in zip(cand, why) if w is None]
+        if not cand:
+            return None
+    fit, stds, unc = _fit_with_honest_std(p, [c.lam for c in cand], band, k_poly)
+    return fit, stds, unc, cand
+
+
+def free_response_modes(p: Prepared, window: tuple[float, float], names: Sequence[str], rotation: str,
+                        noise_psd, *, max_order: int, refine: bool, min_energy_snr: float,
+                        damping_limits: tuple[float, float], diag: dict) -> tuple[list[Mode], int | None]:
+    """Modes of the free response in ``window`` (module docstring); fills ``diag``."""
+    band = p.band_hz
+    p = crop(p, window)
+    k_poly = drift_terms(float(p.t_s[-1] - p.t_s[0]))
+    tt = p.t_s - p.t_s[0]
+    P = poly_columns(tt, k_poly)
+    y_era = p.y - (P @ np.linalg.lstsq(P, p.y.T, rcond=None)[0]).T
+    pole_sets = era(y_era, p.fs_hz, list(range(2, max_order + 1, 2)))
+    clusters = cluster_poles(pole_sets, band_hz=band, damping_limits=damping_limits)
+    diag.update(fs_dec_hz=p.fs_hz, n_clusters=len(clusters), drift_terms=k_poly)
+    rejected: list = []
+    diag["rejected"] = rejected
+    noise_var = None if noise_psd is None else np.asarray(noise_psd) * p.fs_hz / 2
+    cand = _prescreen(p, clusters, noise_var, min_energy_snr, k_poly, rejected) if clusters else []
+    if not cand:
+        return [], None
+    order = selected_order(cand)
+    if refine:
+        got = _polish(p, cand, band, damping_limits, min_energy_snr, k_poly, rejected)
+        if got is None:
+            return [], order
+        fit, stds, unc, cand = got
+        lam, amps = fit.lambdas, fit.amplitudes
+        diag.update(energy_snr=[float(x) for x in fit.energy_snr], refined=True, uncertainty=unc)
+    else:
+        lam = np.array([c.lam for c in cand])
+        B = basis(tt, lam, k_poly)
+        coef, *_ = np.linalg.lstsq(B, p.y.T, rcond=None)
+        amps = coef[0:2 * lam.size:2] + 1j * coef[1:2 * lam.size:2]
+        stds = None
+        diag["refined"] = False
+    crb = None if noise_var is None else crb_damped_sinusoids(tt, lam, amps, np.sqrt(noise_var), offset=k_poly)
+    return [_mode(k, lam, amps, stds, cand, crb, names, rotation) for k in range(lam.size)], order
+
+
+def _mode(k, lam, amps, stds, cand, crb, names, rotation) -> Mode:
+    f = lam[k].imag / (2 * np.pi)
+    z = -lam[k].real / abs(lam[k])
+    if stds is not None:
+        fstd, zstd = stds[k].frequency_std_hz, stds[k].damping_ratio_std
+    else:  # raw ERA: the spread over the orders, floored at the CRB
+        n = max(cand[k].n_orders, 1)
+        fstd = cand[k].frequency_spread_hz / math.sqrt(n)
+        zstd = cand[k].damping_spread / math.sqrt(n)
+        if crb is not None:
+            fstd = max(fstd, crb[k].frequency_std_hz)
+            zstd = max(zstd, crb[k].damping_ratio_std)
+    ratio = None if crb is None or crb[k].damping_ratio_std <= 0 else zstd / crb[k].damping_ratio_std
+    whirl, ph, rr = whirl_fields(amps[k], names, rotation)
+    return Mode(float(f), float(z), tuple(complex(x) for x in amps[k]), tuple(names), whirl, "era",
+                float(fstd), float(zstd), None if ratio is None else float(ratio), ph, rr)
+
+
+# ------------------------------------------------------------------------------------------------
+# log decrement
+
+
+def _logdec_honest_std(td, yd, est, band):
+    """The log-decrement std, widened like the ERA fit's when the residual is forced.
+
+    The log decrement's own std comes from the scatter of the log peaks about their line. Under
+    a forced response the peaks wander together and that scatter says little. The noise model is
+    therefore taken from a least-squares fit of the whole window started at the logdec poles (its
+    residual and white floor; the logdec estimates themselves are reported), and
+    :func:`honest_std` decides with the forced-residual std of that fit. The log decrement is less
+    efficient than the fit and its stop criterion, set on the white floor, keeps fitting peaks into
+    the forced tail (a bias towards low damping), so under forcing its errors still run above this
+    std: normalised rms 2.7 on the synthetic forced records, against 11-13 before (its white-noise
+    std gives 1.9 on white records).
+    """
+    est = list(est)
+    if not est:
+        return est, None
+    fit = fit_damped_sinusoids(td, yd, [e.lam for e in est], band_hz=band)
+    forced = _forced_std(td, yd, fit)
+    got, unc = honest_std([(e.frequency_std_hz, e.damping_ratio_std) for e in est], forced)
+    out = [dataclasses.replace(e, frequency_std_hz=fs_, damping_ratio_std=zs_) for e, (fs_, zs_) in zip(est, got)]
+    for m, e in zip(unc["modes"], est):
+        m["frequency_hz"] = float(e.frequency_hz)
+    return out, unc
+
+
+def logdec_modes(p: Prepared, window: tuple[float, float], names: Sequence[str], rotation: str, noise_psd,
+                 damping_limits: tuple[float, float], diag: dict) -> tuple[list[Mode], None]:
+    """Log-decrement modes of the free decay in ``window`` (``p`` prepared at 8 samples per cycle)."""
+    band = p.band_hz
+    p = crop(p, window)
+    td, yd, fsd = p.t_s, p.y, p.fs_hz
+    diag["fs_dec_hz"] = fsd
+    peaks = spectral_peaks(yd, fsd, band)
+    diag["spectral_peaks_hz"] = peaks
+    est, unc = _logdec_honest_std(td, yd, logdec(td, yd, fsd, peaks, noise_psd=noise_psd), band)
+    if unc is not None:
+        diag["uncertainty"] = unc
+    rejected, good = [], []
+    for e in est:
+        if not (damping_limits[0] <= e.damping_ratio <= damping_limits[1]):
+            rejected.append(dict(frequency_hz=e.frequency_hz, damping_ratio=e.damping_ratio,
+                                 reason="damping outside the plausible range"))
+        elif not (e.damping_ratio_std <= 0.5 * abs(e.damping_ratio) + 2e-4):
+            rejected.append(dict(frequency_hz=e.frequency_hz, damping_ratio=e.damping_ratio, reason="damping std too large"))
+        else:
+            good.append(e)
+    crb = None
+    if good and noise_psd is not None:
+        crb = crb_damped_sinusoids(td - td[0], [e.lam for e in good], np.array([e.shape for e in good]),
+                                   np.sqrt(np.asarray(noise_psd) * fsd / 2))
+    modes = []
+    for k, e in enumerate(good):
+        whirl, ph, rr = whirl_fields(e.shape, names, rotation)
+        ratio = None if crb is None else e.damping_ratio_std / crb[k].damping_ratio_std
+        modes.append(Mode(e.frequency_hz, e.damping_ratio, tuple(complex(x) for x in e.shape), tuple(names), whirl,
+                          "logdec", e.frequency_std_hz, e.damping_ratio_std, ratio, ph, rr))
+    diag["rejected"] = rejected
+    return modes, None

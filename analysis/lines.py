@@ -1,0 +1,237 @@
+"""Spectral lines are never modes: rotor orders from the measured rpm, other narrow lines by a test.
+
+Rotor orders
+------------
+The rotor's unbalance (1P), the blade passage (3P for the thesis's 3-bladed propeller) and their
+harmonics are sinusoids locked to the rotor angle. With the measured rotor speed ``rpm(t)`` the
+angle is ``phi(t) = 2 pi int rpm / 60 dt``, and each order ``n`` is ``Re(c_n(t) e^{i n phi(t)})``
+with a slowly varying complex amplitude. :func:`remove_rotor_orders` fits and subtracts
+``cos(n phi) P_k(t)``, ``sin(n phi) P_k(t)`` (``P_k`` Legendre polynomials over the record, degree
+``amplitude_degree``) for every order whose line stands out of the spectrum, by linear least
+squares: a drifting rotor speed moves the line, the model follows it.
+
+Other narrow lines: a stationary sinusoid against a mode
+--------------------------------------------------------
+A line (an electrical pickup, a fan, a forcing at a fixed frequency) is a sinusoid of constant
+amplitude and phase over the record. A lightly damped mode's spectral peak can be just as narrow,
+but the mode is not stationary in that sense: in ambient data its complex amplitude diffuses (the
+modal coordinate is an Ornstein-Uhlenbeck process with correlation time ``1 / |sigma|``), after a
+tap it decays (or grows), and it jumps at the tap. :func:`stationary_line_test` asks exactly that:
+
+1. the record is cut into ``J`` segments of length ``T_s``; on each, the complex amplitude
+   ``a_jc`` at the candidate frequency ``f0`` (its least-squares sinusoid, the DFT at ``f0``) on
+   each channel ``c``; a common frequency error is removed by de-rotating the segments by the mean
+   phase step between neighbours;
+2. the scatter a stationary background would give: the same amplitudes at ``f0 +- k / T_s``,
+   k = 2..5 (where a line at ``f0`` has exactly no leakage), ``v_c`` the median over these eight
+   frequencies of the mean ``|a|^2`` (the median: one of them may fall on another line or mode);
+3. ``Q = sum_jc |a_jc - mean_j a_jc|^2 / v_c``; for a line in a smooth stationary background
+   ``2 Q`` is chi-square with ``2 L (J - 1) - 1`` degrees of freedom. The candidate is a line when
+   ``Q`` is below the ``1 - alpha`` quantile (``alpha = 1e-3``) and it stands out of the background.
+
+Where the boundary lies. For a mode driven by turbulence, with segment amplitude variance ``q``
+(the peak) over the background ``v``, ``E[Q] ~ L (J - 1) + J q / v (1 - rho)`` with ``rho`` the
+mean correlation of the modal amplitude between segments, ``~ 1 - |sigma| T / 3`` for
+``|sigma| T << 1``. A 0.1 % mode at 2 Hz in 60 s (``|sigma| T = 0.75``, ``1 - rho ~ 0.25``) with
+its peak 20 dB above the background gives ``Q ~ 200`` against a threshold of 28.5 (L = 2, J = 8):
+a mode. After a tap the amplitude decays by ``e^{sigma T}`` (0.05 % at 2 Hz over 60 s: by 32 %),
+far beyond the noise of a tap response. The test cannot tell a line from a mode whose amplitude
+does not change over the record: exactly zero damping, no turbulence and no tap inside the record
+(a release at the first sample of an undamped mode), which a tunnel does not produce.
+``tests/analysis/test_lines.py`` pins both sides.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import stats as _stats
+
+__all__ = ["rotor_angle", "remove_rotor_orders", "LineTest", "stationary_line_test", "line_candidates",
+           "remove_stationary_lines"]
+
+
+def rotor_angle(t_s: np.ndarray, rpm) -> np.ndarray:
+    """Rotor angle [rad] at ``t_s`` from a constant or sampled rotor speed [rpm] (trapezoidal integral)."""
+    t = np.asarray(t_s, float)
+    r = np.broadcast_to(np.asarray(rpm, float), t.shape)
+    w = r * (2 * math.pi / 60.0)
+    return np.concatenate([[0.0], np.cumsum(0.5 * (w[1:] + w[:-1]) * np.diff(t))])
+
+
+def _legendre_basis(n: int, degree: int) -> np.ndarray:
+    x = np.linspace(-1.0, 1.0, n)
+    return np.polynomial.legendre.legvander(x, degree)       # (n, degree + 1)
+
+
+def _order_present(spec: np.ndarray, df: float, f: float, spread_hz: float, min_db: float) -> bool:
+    """A rotor order at ``f`` [Hz] stands ``min_db`` above the spectrum's local median."""
+    i0 = int(round(f / df))
+    w = max(2, int(math.ceil(spread_hz / df)))
+    lo, hi = max(i0 - 40 * w, 1), min(i0 + 40 * w, spec.size - 1)
+    if hi - lo < 8 or i0 >= spec.size - 1:
+        return False
+    peak = float(np.max(spec[max(i0 - w, 1):min(i0 + w + 1, spec.size)]))
+    return peak > 10 ** (min_db / 10) * float(np.median(spec[lo:hi]))
+
+
+def remove_rotor_orders(t_s: np.ndarray, y: np.ndarray, fs_hz: float, rpm, *, f_range_hz: tuple[float, float],
+                        max_order: int = 40, amplitude_degree: int = 0, min_db: float = 8.0):
+    """Subtract the rotor orders ``n rpm / 60`` inside ``f_range_hz`` that stand out (module docstring).
+
+    Returns
+    -------
+    y_clean : ndarray (L, N)
+    orders : list of (order, mean frequency [Hz])
+    """
+    y = np.atleast_2d(np.asarray(y, float))
+    L, N = y.shape
+    phi = rotor_angle(t_s, rpm)
+    rpm_arr = np.broadcast_to(np.asarray(rpm, float), (N,))
+    f1 = float(np.mean(rpm_arr)) / 60.0
+    if not (f1 > 0):
+        return y, []
+    spread = (float(np.max(rpm_arr)) - float(np.min(rpm_arr))) / 60.0 + fs_hz / N
+    spec = np.sum(np.abs(np.fft.rfft(y * np.hanning(N)[None, :], axis=1)) ** 2, axis=0)
+    df = fs_hz / N
+    found = []
+    for n in range(1, max_order + 1):
+        f = n * f1
+        if f > min(f_range_hz[1], 0.45 * fs_hz):
+            break
+        if f >= f_range_hz[0] and _order_present(spec, df, f, n * spread, min_db):
+            found.append(n)
+    if not found:
+        return y, []
+    P = _legendre_basis(N, amplitude_degree)
+    cols = [g(n * phi)[:, None] * P for n in found for g in (np.cos, np.sin)]
+    B = np.hstack(cols)
+    coef, *_ = np.linalg.lstsq(B, y.T, rcond=None)
+    return y - (B @ coef).T, [(n, n * f1) for n in found]
+
+
+@dataclass(frozen=True)
+class LineTest:
+    """Result of :func:`stationary_line_test` (module docstring).
+
+    ``statistic`` Q, ``threshold`` its critical value, ``dof``; ``is_line``: stationary and above
+    the background (``power_over_background`` = |mean amplitude|^2 / v summed over channels).
+    """
+
+    frequency_hz: float
+    statistic: float
+    threshold: float
+    dof: int
+    power_over_background: float
+    n_segments: int
+    is_line: bool
+
+    def to_dict(self) -> dict:
+        return {k: (float(v) if isinstance(v, (float, np.floating)) else v) for k, v in self.__dict__.items()}
+
+
+def _segment_amplitudes(y: np.ndarray, fs: float, f: np.ndarray, J: int) -> np.ndarray:
+    """Complex amplitudes (len(f), J, L) of the sinusoids at ``f`` on J equal segments."""
+    L, N = y.shape
+    ns = N // J
+    seg = y[:, : ns * J].reshape(L, J, ns)
+    seg = seg - seg.mean(axis=2, keepdims=True)
+    t = np.arange(ns * J).reshape(J, ns) / fs
+    E = np.exp(-2j * np.pi * f[:, None, None] * t[None, :, :])          # (F, J, ns)
+    return (2.0 / ns) * np.einsum("ljn,fjn->fjl", seg, E)
+
+
+def stationary_line_test(y: np.ndarray, fs_hz: float, f0_hz: float, *, n_segments: int = 8,
+                         alpha: float = 1e-3, min_power_over_background: float = 10.0) -> LineTest | None:
+    """Is the component at ``f0_hz`` a stationary line? (module docstring). None: too short to test."""
+    y = np.atleast_2d(np.asarray(y, float))
+    L, N = y.shape
+    T = N / fs_hz
+    J = int(min(n_segments, math.floor(T / max(4.0, 10.0 / f0_hz))))
+    if J < 3:
+        return None
+    Ts = (N // J) / fs_hz
+    offs = np.array([0.0, -5.0, -4.0, -3.0, -2.0, 2.0, 3.0, 4.0, 5.0]) / Ts
+    a = _segment_amplitudes(y, fs_hz, f0_hz + offs, J)                    # (9, J, L)
+    a0 = a[0]
+    step = np.sum(a0[1:] * np.conj(a0[:-1]))
+    rot = np.angle(step) if abs(step) > 0 else 0.0
+    a0 = a0 * np.exp(-1j * rot * np.arange(J))[:, None]
+    ref = a[1:] - a[1:].mean(axis=1, keepdims=True)
+    # the median over the reference frequencies: one of them may sit on another line or mode;
+    # the median of a mean of J exponential ordinates is close to its mean for J >= 3
+    v = np.median(np.mean(np.abs(ref) ** 2, axis=1), axis=0) * J / (J - 1)
+    v = np.maximum(v, 1e-300)
+    mean = a0.mean(axis=0)
+    Q = float(np.sum(np.abs(a0 - mean[None, :]) ** 2 / v[None, :]))
+    dof = 2 * L * (J - 1) - 1
+    thr = float(_stats.chi2.ppf(1 - alpha, dof) / 2)
+    pob = float(np.sum(np.abs(mean) ** 2 / v))
+    return LineTest(float(f0_hz + rot / (2 * np.pi * Ts)), Q, thr, dof, pob, J,
+                    bool(Q <= thr and pob >= min_power_over_background))
+
+
+def line_candidates(y: np.ndarray, fs_hz: float, band_hz: tuple[float, float], *, max_lines: int = 6,
+                    min_prominence_db: float = 12.0, max_width_bins: float = 3.0) -> list[float]:
+    """Narrow peaks of the channel-summed spectrum in the band [Hz] (Hann window, 4x zero padding).
+
+    A candidate rises ``min_prominence_db`` above the median of the spectrum within +-40 bins and
+    falls to half its height within ``max_width_bins`` bins of the record (1 / T) on both sides.
+    """
+    y = np.atleast_2d(np.asarray(y, float))
+    L, N = y.shape
+    pad = 4
+    nfft = pad * N
+    spec = np.sum(np.abs(np.fft.rfft((y - y.mean(axis=1, keepdims=True)) * np.hanning(N)[None, :], nfft, axis=1)) ** 2,
+                  axis=0)
+    df = fs_hz / nfft
+    i_lo, i_hi = max(int(band_hz[0] / df), 2), min(int(band_hz[1] / df), spec.size - 2)
+    if i_hi - i_lo < 16:
+        return []
+    seg = spec[i_lo:i_hi]
+    is_max = (seg[1:-1] > seg[:-2]) & (seg[1:-1] >= seg[2:])
+    peaks = np.flatnonzero(is_max) + 1 + i_lo
+    out = []
+    w = int(math.ceil(max_width_bins * pad))
+    for i in peaks:
+        lo, hi = max(i - 40 * pad, 1), min(i + 40 * pad, spec.size - 1)
+        med = float(np.median(spec[lo:hi]))
+        if spec[i] < 10 ** (min_prominence_db / 10) * med:
+            continue
+        left, right = spec[max(i - w, 1):i], spec[i + 1:i + w + 1]
+        if left.size == 0 or right.size == 0 or left.min() > 0.5 * spec[i] or right.min() > 0.5 * spec[i]:
+            continue
+        a, b, c = np.log(spec[i - 1:i + 2] + 1e-300)
+        den = a - 2 * b + c
+        d = 0.5 * (a - c) / den if den != 0 else 0.0
+        out.append((float(spec[i] / med), float((i + d) * df)))
+    out.sort(reverse=True)
+    kept: list[float] = []
+    for _p, f in out:               # a weaker peak within 8 / T of a stronger one is its sidelobe
+        if all(abs(f - g) > 8.0 * fs_hz / N for g in kept):
+            kept.append(f)
+    return kept[:max_lines]
+
+
+def remove_stationary_lines(y: np.ndarray, fs_hz: float, band_hz: tuple[float, float], *,
+                            alpha: float = 1e-3) -> tuple[np.ndarray, list[LineTest]]:
+    """Test each narrow peak in the band; subtract those that are stationary lines (least squares).
+
+    Returns the cleaned signals and every test made (lines and modes).
+    """
+    y = np.atleast_2d(np.asarray(y, float))
+    tests = []
+    for f0 in line_candidates(y, fs_hz, band_hz):
+        res = stationary_line_test(y, fs_hz, f0, alpha=alpha)
+        if res is None:
+            continue
+        tests.append(res)
+    lines = [r.frequency_hz for r in tests if r.is_line]
+    if lines:
+        t = np.arange(y.shape[1]) / fs_hz
+        B = np.column_stack([g(2 * np.pi * f * t) for f in lines for g in (np.cos, np.sin)] + [np.ones(t.size)])
+        coef, *_ = np.linalg.lstsq(B, y.T, rcond=None)
+        y = y - (B[:, :-1] @ coef[:-1]).T
+    return y, tests
