@@ -7,12 +7,16 @@ Steps of :func:`ambient_modes` on the prepared (decimated, line-free) record:
 2. Stabilization diagram of the chosen method (orders 2 .. ``max_order``); clusters present at
    30 % of the orders with the ambient tolerances (damping within 20 %), damping signed: a
    slightly growing mode that the event detection did not call a free response comes back
-   negative, nothing is clipped at zero.
+   negative, nothing is clipped at zero. SSI uses 2 s of lags (block rows): with 1 s a weakly
+   excited, strongly damped forward mode was often missed.
 3. Record halves: where each half holds at least 20 s and 40 periods of a mode, the same diagram
    on each half must find it (frequency within 3 % and 4 times its std); a pole that comes and
    goes with the record's half is a feature of that stretch of forcing, not of the structure.
-4. Std: the Whittle Fisher information of the mode's neighbourhood
-   (:func:`whirlrig.analysis.whittle.ambient_mode_std`).
+4. Polish and std: the Whittle fit of each mode's spectral peak along its shape, and its inverse
+   Fisher information (:func:`whirlrig.analysis.whittle.fit_ambient_mode`). On the synthetic
+   ambient records it took the damping error from 1.3-2.1 to 1.1-1.5 times the bound in rms (the
+   subspace estimate of a strongly damped, weakly excited forward mode runs low). A mode the
+   subspace method finds growing keeps that signed estimate (the stationary fit cannot grow).
 """
 
 from __future__ import annotations
@@ -31,11 +35,13 @@ from .preprocess import Prepared
 from .rdt import random_decrement
 from .ssi import ssi_cov
 from .stabilization import Cluster, cluster_poles
-from .whittle import ambient_mode_std
+from .whittle import fit_ambient_mode
 
 __all__ = ["ambient_clusters", "ambient_modes", "highpassed"]
 
 LABEL = {"ssi": "ssi", "era": "next-era", "rdt": "rdt"}
+#: time lags of the SSI block rows [s] (1.5-9 periods of the rig's modes)
+LAGS_S = 2.0
 
 
 def highpassed(p: Prepared) -> Prepared:
@@ -52,7 +58,7 @@ def ambient_clusters(y: np.ndarray, fs: float, band: tuple[float, float], method
     """Step 2: the persistent clusters of the method's stabilization diagram."""
     if method == "ssi":
         # about 1 s of lags (1.5-4.5 periods of the rig's modes), enough rows for the largest order
-        n_rows = int(max(np.ceil(max(orders) / y.shape[0]) + 1, round(1.0 * fs)))
+        n_rows = int(max(np.ceil(max(orders) / y.shape[0]) + 1, round(LAGS_S * fs)))
         n_rows = min(n_rows, max(2, (y.shape[1] // 4 - 2) // 2))
         orders = [o for o in orders if o <= n_rows * y.shape[0]]
         ps = ssi_cov(y, fs, orders, n_block_rows=n_rows)
@@ -84,13 +90,22 @@ def _halves_check(p: Prepared, clusters, method, orders, damping_limits, stds, r
         if T_half < max(20.0, 40.0 / c.frequency_hz):
             keep.append(i)
             continue
-        tol = max(0.03 * c.frequency_hz, 4 * stds[i])
+        tol = max(0.03 * c.frequency_hz, min(4 * stds[i], 0.05 * c.frequency_hz))
         if all(any(abs(f - c.frequency_hz) <= tol for f in fl) for fl in found):
             keep.append(i)
         else:
             rejected.append(dict(frequency_hz=c.frequency_hz, damping_ratio=c.damping_ratio,
                                  reason="not found in both halves of the record"))
     return keep
+
+
+def _polished(p: Prepared, c: Cluster):
+    """Step 4: the Whittle fit of the cluster's peak, or its std at the cluster's pole when the fit
+    wanders off (more than 2 % in frequency); None if there are too few bins."""
+    fit = fit_ambient_mode(p.y, p.fs_hz, c.lam, c.shape)
+    if fit is not None and abs(fit.lam.imag / c.lam.imag - 1) <= 0.02:
+        return fit
+    return fit_ambient_mode(p.y, p.fs_hz, c.lam, c.shape, max_iter=0)
 
 
 def ambient_modes(p: Prepared, names: Sequence[str], rotation: str, method: str, *, max_order: int,
@@ -104,18 +119,23 @@ def ambient_modes(p: Prepared, names: Sequence[str], rotation: str, method: str,
     rejected: list = diag.setdefault("rejected", [])
     if not clusters:
         return [], None
-    stds = [ambient_mode_std(p.y, p.fs_hz, c.lam, c.shape) for c in clusters]
-    f_std = [s.frequency_std_hz if s is not None else math.inf for s in stds]
+    fits = [_polished(p, c) for c in clusters]
+    f_std = [f.std.frequency_std_hz if f is not None else math.inf for f in fits]
     keep = _halves_check(p, clusters, method, orders, damping_limits, f_std, rejected) if halves else \
         list(range(len(clusters)))
     modes = []
     for i in keep:
-        c, s = clusters[i], stds[i]
-        if s is None:
-            rejected.append(dict(frequency_hz=c.frequency_hz, damping_ratio=c.damping_ratio,
-                                 reason="too few bins around the peak for a std"))
+        c, fit = clusters[i], fits[i]
+        if fit is None or not (fit.std.damping_ratio_std <= max(abs(c.damping_ratio), 0.005)):
+            why = "too few bins around the peak for a std" if fit is None else \
+                f"damping std {fit.std.damping_ratio_std:.2g} larger than the damping (and 0.5 %)"
+            rejected.append(dict(frequency_hz=c.frequency_hz, damping_ratio=c.damping_ratio, reason=why))
             continue
         whirl, ph, rr = whirl_fields(c.shape, names, rotation)
-        modes.append(Mode(c.frequency_hz, c.damping_ratio, tuple(complex(x) for x in c.shape), tuple(names), whirl,
-                          LABEL[method], float(s.frequency_std_hz), float(s.damping_ratio_std), None, ph, rr))
+        f, z = fit.lam.imag / (2 * math.pi), -fit.lam.real / abs(fit.lam)
+        if c.damping_ratio < 0:        # the stationary fit cannot say that a mode grows: the subspace sign stands
+            f, z = c.frequency_hz, c.damping_ratio
+        modes.append(Mode(float(f), float(z), tuple(complex(x) for x in c.shape), tuple(names), whirl,
+                          LABEL[method], float(fit.std.frequency_std_hz), float(fit.std.damping_ratio_std), None, ph,
+                          rr))
     return modes, selected_order([clusters[i] for i in keep])

@@ -13,7 +13,8 @@ Algorithm (:func:`find_events`, on the prepared, decimated and line-free channel
 2. Onsets (taps, releases inside the record, including its first samples): the envelope rises by
    ``rise_factor`` within ``rise_time_s`` over its running minimum, to above ``min_snr`` times the
    noise floor and ``tap_over_ambient`` times the ambient level before. The tap time is where the
-   rise passes 10 % of its height.
+   rise passes 10 % of its height on the smoothed envelope, refined to where the unsmoothed
+   envelope first reaches half the peak that follows.
 3. Window: from the tap plus ``settle_s[kind]`` (the filters smear the tap over a few tenths of a
    second; an accelerometer sees the force itself, a spike or a jump, hence the longer settling)
    to the earliest of the next onset, the envelope falling to the noise floor (``stop_snr``) or to
@@ -128,6 +129,18 @@ def _onsets(env: np.ndarray, fs: float, floor: float, rise_factor: float, rise_t
     return taps
 
 
+def _refined_onset(y, fs, band_hz, i, lag) -> int:
+    """The tap time from the unsmoothed envelope: its first passage through half the peak that
+    follows the coarse onset ``i`` (the smoothed envelope starts rising up to 0.3 s early)."""
+    lo, hi = max(0, i - lag), min(y.shape[1], i + 4 * lag)
+    raw = envelope(y[:, max(0, lo - 4 * lag):hi], fs, band_hz, smooth_s=0.0)[lo - max(0, lo - 4 * lag):]
+    if raw.size < 3:
+        return i
+    k = int(np.argmax(raw))
+    cross = np.flatnonzero(raw[:k + 1] >= 0.5 * raw[k])
+    return lo + int(cross[0]) if cross.size else i
+
+
 def _log_line(env: np.ndarray, fs: float, keep_above: float) -> tuple[float, float, float] | None:
     """Straight line through log(envelope) smoothed over 1 s: (slope [1/s], r^2, residual std)."""
     ns = max(1, int(round(1.0 * fs)))
@@ -193,6 +206,7 @@ def find_events(t_s: np.ndarray, y: np.ndarray, fs_hz: float, band_hz: tuple[flo
     lag = max(1, int(round(rise_time_s * fs_hz)))
     settle = SETTLE_S.get(kind, 0.2)
     taps = _onsets(env, fs_hz, floor, rise_factor, rise_time_s, min_snr, tap_over_ambient, pre_s)
+    taps = [_refined_onset(y, fs_hz, band_hz, i, lag) for i in taps]
     out = []
     for n_tap, tap_i in enumerate(taps):
         end_i = taps[n_tap + 1] if n_tap + 1 < len(taps) else N
@@ -236,12 +250,14 @@ def _from_start(t_s, env, fs, floor, settle, stop_snr, min_snr, min_growth, max_
     _slope, _r2, scatter = line
     ns = max(1, int(round(1.0 * fs)))
     sm = np.convolve(env, np.ones(ns) / ns, mode="valid")
-    keep = sm > 2 * stop_snr * floor
-    rho = float(_stats.spearmanr(np.flatnonzero(keep), sm[keep])[0]) if np.count_nonzero(keep) > 8 else 0.0
+    low = np.flatnonzero(sm < 2 * stop_snr * floor)
+    n_dec = int(low[0]) if low.size else sm.size          # the decay until it first reaches the noise
+    rho_dec = float(_stats.spearmanr(np.arange(n_dec), sm[:n_dec])[0]) if n_dec > 8 else 0.0
+    rho = float(_stats.spearmanr(np.arange(sm.size), sm)[0]) if sm.size > 8 else 0.0
     m = max(1, sm.size // 10)
     change = float(sm[-m:].mean() / max(sm[:m].mean(), 1e-300))
     starts_high = env[:head].mean() > 3.0 * float(np.median(env[head:]))
-    if starts_high and rho <= -0.7:
+    if starts_high and rho_dec <= -0.7:
         kind = "start"
     elif rho >= 0.7 and change >= min_growth:
         kind = "growth"

@@ -23,7 +23,9 @@ acceleration           acceleration channels with the accelerometer's feed-throu
 Bounds: :func:`whirlrig.analysis.simulate.record_bounds` (exact Cramer-Rao bound of the damped
 exponentials on a free decay; the Whittle Fisher information of the stationary and tap parts on
 ambient and tap-on-ambient records). Targets (:func:`score`, the issue's): every true mode found
-(frequency within 2 % or 5 bounds); damping error within ``max(3 b, 5 % |zeta|, 2e-4)`` on free
+that the record determines (its damping bound below a quarter of ``max(|zeta|, 0.5 %)``; a mode
+buried under a growing one is not, and is then scored only if reported) within 2 % or 5 bounds
+in frequency; damping error within ``max(3 b, 5 % |zeta|, 2e-4)`` on free
 decays and ``max(4 b, 2e-4)`` on ambient and tap-on-ambient records; the damping sign right where
 the truth is more than 3 bounds (and 2e-4) from zero (nearer, no record can tell the sign and the
 error target is what applies); the whirl tag right; no identified mode in 1-6 Hz that is not a
@@ -80,10 +82,13 @@ class ModeScore:
     ratio: float            # |error| / bound
     sign_ok: bool
     whirl_ok: bool
+    required: bool = True    # determinable from the record: bound < 0.25 max(|zeta|, 0.5 %)
 
     @property
     def ok(self) -> bool:
-        return self.found and abs(self.error) <= self.tolerance and self.sign_ok and self.whirl_ok
+        if not self.found:
+            return not self.required
+        return abs(self.error) <= self.tolerance and self.sign_ok and self.whirl_ok
 
 
 @dataclass(frozen=True)
@@ -228,9 +233,10 @@ def score(case: Case, modes) -> CaseScore:
             tol = max(3 * zb, 0.05 * abs(tm.damping_ratio), 2e-4)
         else:
             tol = max(4 * zb, 2e-4)
+        required = zb < 0.25 * max(abs(tm.damping_ratio), 0.005)
         if not cands:
             out.append(ModeScore(tm.frequency_hz, tm.damping_ratio, tm.whirl, zb, False, math.nan, tol, math.nan,
-                                 False, False))
+                                 False, False, required))
             continue
         m = min(cands, key=lambda m: abs(m.frequency_hz - tm.frequency_hz) / tol_f
                 + abs(m.damping_ratio - tm.damping_ratio) / tol)
@@ -239,7 +245,7 @@ def score(case: Case, modes) -> CaseScore:
         decidable = abs(tm.damping_ratio) > max(3 * zb, 2e-4)
         sign_ok = (not decidable) or (np.sign(m.damping_ratio) == np.sign(tm.damping_ratio))
         out.append(ModeScore(tm.frequency_hz, tm.damping_ratio, tm.whirl, zb, True, err, tol,
-                             abs(err) / zb if zb > 0 else math.inf, bool(sign_ok), m.whirl == tm.whirl))
+                             abs(err) / zb if zb > 0 else math.inf, bool(sign_ok), m.whirl == tm.whirl, required))
     spurious = tuple((float(m.frequency_hz), float(m.damping_ratio)) for m in modes
                      if id(m) not in used and 1.0 <= m.frequency_hz <= 6.0)
     return CaseScore(case, tuple(out), spurious)

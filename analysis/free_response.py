@@ -2,11 +2,15 @@
 
 Steps of :func:`free_response_modes` on one window of the prepared (decimated, line-free) record:
 
-1. Drift: ``k`` Legendre polynomials over the window (``k = 1`` a constant; one more per 15 s,
-   at most 5: below 0.2 / T Hz, far under the modal band) are removed before ERA and fitted
-   jointly in the polish.
+1. Drift: ``k`` cosines over the window (:func:`~whirlrig.analysis.uncertainty.poly_columns`;
+   a constant and enough to span the frequencies below a quarter of the band's lower edge, at most
+   24) are removed before ERA and fitted jointly in the polish: a sensor drift left in the
+   window leaks into the band (in the fit and in the test of the residual for a forced part).
+   Only a constant is kept when the cosines explain no more than 10 times the white noise's
+   share of the window.
 2. ERA stabilization diagram (orders 2 .. ``max_order``), persistent clusters with damping in the
-   plausible range ``damping_limits`` (signed: a growing mode is a free response too).
+   plausible range ``damping_limits`` (signed: a growing mode is a free response too), on the
+   whole window and on its first 8 s (for the strongly damped modes), merged.
 3. A cheap screen: the energy of each cluster's pole over the white noise floor (linear
    amplitudes at the ERA poles) above a quarter of ``min_energy_snr``.
 4. Polish: the variable-projection least-squares fit of the damped exponentials
@@ -48,9 +52,24 @@ def crop(p: Prepared, window: tuple[float, float]) -> Prepared:
     return dataclasses.replace(p, t_s=p.t_s[m], y=p.y[:, m])
 
 
-def drift_terms(duration_s: float) -> int:
-    """Legendre terms of the drift model over a window of this length (module docstring, step 1)."""
-    return 1 + min(4, int(duration_s // 15.0))
+def drift_terms(duration_s: float, band_lo_hz: float) -> int:
+    """Drift terms over a window of this length (module docstring, step 1)."""
+    return int(min(24, 1 + math.ceil(2 * 0.25 * band_lo_hz * duration_s)))
+
+
+def _drift_model(tt, y, k_max, noise_psd, fs) -> tuple[int, np.ndarray]:
+    """(k, basis): the drift terms kept - all ``k_max`` when they explain more than 10 times the
+    white noise's share of the window (an F-like test on the cosines beyond the constant), else
+    a constant only (a drift basis the record does not need costs precision and time)."""
+    P = poly_columns(tt, k_max)
+    if k_max <= 1 or noise_psd is None:
+        return k_max, P
+    coef = np.linalg.lstsq(P, y.T, rcond=None)[0]
+    explained = float(np.sum((P[:, 1:] @ coef[1:]) ** 2))
+    white = float(np.sum(np.asarray(noise_psd) * fs / 2)) * (k_max - 1)
+    if explained > 10.0 * white:
+        return k_max, P
+    return 1, P[:, :1]
 
 
 def selected_order(clusters: Sequence[Cluster]) -> int | None:
@@ -181,18 +200,30 @@ def _polish(p, cand, band, zlim, min_energy_snr, k_poly, rejected):
     return fit, stds, unc, cand
 
 
+def _era_clusters(y, fs, band, max_order, damping_limits) -> list[Cluster]:
+    """Step 2 on the whole window and on its first 8 s (a strongly damped mode has decayed into the
+    noise long before a lightly damped one: over a long window the diagram loses it), merged."""
+    orders = list(range(2, max_order + 1, 2))
+    clusters = cluster_poles(era(y, fs, orders), band_hz=band, damping_limits=damping_limits)
+    n_head = int(round(8.0 * fs))
+    if y.shape[1] >= 2 * n_head:
+        head = [o for o in orders if o <= 24]
+        for c in cluster_poles(era(y[:, :n_head], fs, head), band_hz=band, damping_limits=damping_limits):
+            if all(abs(c.frequency_hz - d.frequency_hz) > 0.01 * c.frequency_hz for d in clusters):
+                clusters.append(c)
+    return sorted(clusters, key=lambda c: c.frequency_hz)
+
+
 def free_response_modes(p: Prepared, window: tuple[float, float], names: Sequence[str], rotation: str,
                         noise_psd, *, max_order: int, refine: bool, min_energy_snr: float,
                         damping_limits: tuple[float, float], diag: dict) -> tuple[list[Mode], int | None]:
     """Modes of the free response in ``window`` (module docstring); fills ``diag``."""
     band = p.band_hz
     p = crop(p, window)
-    k_poly = drift_terms(float(p.t_s[-1] - p.t_s[0]))
     tt = p.t_s - p.t_s[0]
-    P = poly_columns(tt, k_poly)
+    k_poly, P = _drift_model(tt, p.y, drift_terms(float(tt[-1]), band[0]), noise_psd, p.fs_hz)
     y_era = p.y - (P @ np.linalg.lstsq(P, p.y.T, rcond=None)[0]).T
-    pole_sets = era(y_era, p.fs_hz, list(range(2, max_order + 1, 2)))
-    clusters = cluster_poles(pole_sets, band_hz=band, damping_limits=damping_limits)
+    clusters = _era_clusters(y_era, p.fs_hz, band, max_order, damping_limits)
     diag.update(fs_dec_hz=p.fs_hz, n_clusters=len(clusters), drift_terms=k_poly)
     rejected: list = []
     diag["rejected"] = rejected

@@ -285,6 +285,13 @@ def _free(t, Y, fs, p, events, method, rpm, opts, warnings, diag):
                                            max_order=opts["max_order"] or 40, refine=opts["refine"],
                                            min_energy_snr=opts["min_energy_snr"],
                                            damping_limits=opts["damping_limits"], diag=diag)
+        p_clean = _lines_among_free_modes(p, window, modes, diag)
+        if p_clean is not None:
+            p = p_clean
+            modes, order = free_response_modes(p, window, opts["names"], opts["rotation"], p.noise_psd,
+                                               max_order=opts["max_order"] or 40, refine=opts["refine"],
+                                               min_energy_snr=opts["min_energy_snr"],
+                                               damping_limits=opts["damping_limits"], diag=diag)
         if best is not None and best.ambient_before_s is not None and modes:
             modes = _with_ambient_before(p, best.ambient_before_s, modes, opts, diag)
     else:  # ssi on a free decay: what was asked, with the warning
@@ -294,6 +301,48 @@ def _free(t, Y, fs, p, events, method, rpm, opts, warnings, diag):
                                      diag=diag, halves=False)
     pw = crop(p, window)
     return modes, order, (float(pw.t_s[0]), float(pw.t_s[-1]))
+
+
+def _lines_among_free_modes(p, window, modes, diag):
+    """The record without the stationary lines among the undamped-looking free-response poles, or None.
+
+    A pole whose damping is within 3 std (and 1e-4) of zero may be a line the tap did not touch.
+    The other modes' fitted responses are subtracted from the window and the stationarity test
+    (:func:`whirlrig.analysis.lines.stationary_line_test`) is run at the pole's frequency on the
+    whole record: a line keeps its amplitude and phase through the tap, a mode of the structure
+    jumps at it (a release at the first sample of an undamped mode is the one case it cannot tell).
+    """
+    import dataclasses
+
+    from .lines import stationary_line_test
+
+    suspects = [m for m in modes if abs(m.damping_ratio) <= 3 * m.damping_ratio_std + 1e-4]
+    if not suspects:
+        return None
+    pw = crop(p, window)
+    t0 = float(pw.t_s[0])
+    on = p.t_s >= t0
+    r = p.y.copy()
+    for m in modes:
+        if m in suspects:
+            continue
+        e = np.exp(m.lam * (p.t_s[on] - t0))
+        r[:, on] -= np.real(np.outer(np.asarray(m.shape, complex), e))
+    lines, tests = [], []
+    for m in suspects:
+        res = stationary_line_test(r, p.fs_hz, m.frequency_hz)
+        if res is not None:
+            tests.append(dict(res.to_dict(), where="free-response residual"))
+            if res.is_line:
+                lines.append(res.frequency_hz)
+    diag.setdefault("line_tests", []).extend(tests)
+    if not lines:
+        return None
+    tt = p.t_s - p.t_s[0]
+    B = np.column_stack([g(2 * np.pi * f * tt) for f in lines for g in (np.cos, np.sin)])
+    coef, *_ = np.linalg.lstsq(B, r.T, rcond=None)
+    diag.setdefault("residual_lines_hz", []).extend(lines)
+    return dataclasses.replace(p, y=p.y - (B @ coef).T)
 
 
 def _with_ambient_before(p, span, modes, opts, diag) -> list[Mode]:
@@ -349,7 +398,7 @@ def _screen(modes, p, damping_limits, diag) -> list[Mode]:
     """Drop what is not a mode of the structure (module docstring)."""
     rejected = diag.setdefault("rejected", [])
     T = float(p.t_s[-1] - p.t_s[0]) if p.t_s.size > 1 else 1.0
-    lines = [x.frequency_hz for x in p.line_tests if x.is_line]
+    lines = [x.frequency_hz for x in p.line_tests if x.is_line] + list(diag.get("residual_lines_hz", []))
     out = []
     for m in modes:
         tol = max(3 * (m.frequency_std_hz if math.isfinite(m.frequency_std_hz) else 0.0), 0.003 * m.frequency_hz,

@@ -47,6 +47,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import signal as _sig
 from scipy import stats as _stats
 
 __all__ = ["rotor_angle", "remove_rotor_orders", "LineTest", "stationary_line_test", "line_candidates",
@@ -190,9 +191,10 @@ def line_candidates(y: np.ndarray, fs_hz: float, band_hz: tuple[float, float], *
     i_lo, i_hi = max(int(band_hz[0] / df), 2), min(int(band_hz[1] / df), spec.size - 2)
     if i_hi - i_lo < 16:
         return []
-    seg = spec[i_lo:i_hi]
-    is_max = (seg[1:-1] > seg[:-2]) & (seg[1:-1] >= seg[2:])
-    peaks = np.flatnonzero(is_max) + 1 + i_lo
+    seg = 10 * np.log10(spec[i_lo:i_hi] + 1e-300)
+    # a first cut on the peaks' topographic prominence (cheap), the median test on the survivors
+    pk, _props = _sig.find_peaks(seg, distance=2 * pad, prominence=0.5 * min_prominence_db)
+    peaks = pk + i_lo
     out = []
     w = int(math.ceil(max_width_bins * pad))
     for i in peaks:

@@ -128,12 +128,34 @@ def fit_damped_sinusoids(t_s: np.ndarray, y: np.ndarray, lambdas0, *, offset=Tru
     p0 = np.clip(p0, lo + 1e-9, hi - 1e-9)
     Yt = y.T  # (N, L)
 
-    def resid(p):
-        B = basis(t, _unpack(p), offset)
-        coef, *_ = np.linalg.lstsq(B, Yt, rcond=None)
-        return (Yt - B @ coef).ravel()
+    cache: dict = {}
 
-    sol = _opt.least_squares(resid, p0, bounds=(lo, hi), x_scale="jac", method="trf",
+    def projected(p):
+        key = p.tobytes()
+        if key not in cache:
+            cache.clear()
+            lam_ = _unpack(p)
+            Q, R = np.linalg.qr(basis(t, lam_, offset))
+            coef = np.linalg.lstsq(R, Q.T @ Yt, rcond=None)[0]
+            cache[key] = (lam_, Q, coef, Yt - Q @ (Q.T @ Yt))
+        return cache[key]
+
+    def resid(p):
+        return projected(p)[3].ravel()
+
+    def jac(p):
+        # variable projection, Kaufman's form: J = -(I - P) dB/dtheta c; for mode k,
+        # d/dsigma Re(a e^{lambda t}) = t Re(a e^{lambda t}), d/domega = -t Im(a e^{lambda t})
+        lam_, Q, coef, _r = projected(p)
+        a = coef[0:2 * K:2] + 1j * coef[1:2 * K:2]                      # (K, L)
+        d = (t[:, None] * np.exp(np.outer(t, lam_)))[:, None, :] * a.T[None, :, :]     # (N, L, K)
+        V = np.empty((N, L, 2 * K))
+        V[:, :, 0::2], V[:, :, 1::2] = d.real, -d.imag
+        V = V.reshape(N, L * 2 * K)
+        J = -(V - Q @ (Q.T @ V))
+        return J.reshape(N, L, 2 * K).reshape(N * L, 2 * K)
+
+    sol = _opt.least_squares(resid, p0, jac=jac, bounds=(lo, hi), x_scale="jac", method="trf",
                              max_nfev=max_nfev, xtol=1e-10, ftol=1e-12)
     lam = _unpack(sol.x)
     B = basis(t, lam, offset)

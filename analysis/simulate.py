@@ -237,7 +237,8 @@ class Lines:
     other : tuple of (frequency_hz, amplitude)
         Other stationary narrow lines.
     sensor_drift : float
-        Amplitude of a slow random sensor drift (low-passed at 0.03 Hz).
+        Amplitude of a slow random sensor drift (white noise low-passed by four first-order
+        stages at 0.01 Hz: a thermal wander of minutes, -80 dB/decade above).
     offsets : (float, float)
         Offsets of pitch and yaw.
     """
@@ -446,9 +447,11 @@ def simulate(system: LinearPylon, *, kind: str = "displacement", fs_hz: float = 
     for f0, amp in lines.other:
         ph = rng.uniform(0, 2 * np.pi, 2)
         out += amp * rms[:, None] * np.cos(2 * np.pi * f0 * t[None, :] + ph[:, None])
-    if lines.sensor_drift > 0:
-        a = math.exp(-2 * math.pi * 0.03 / fs_hz)
-        d = _sig.lfilter([1 - a], [1, -a], _sig.lfilter([1 - a], [1, -a], rng.standard_normal((2, n)), axis=1), axis=1)
+    if lines.sensor_drift > 0:   # white noise through four first-order stages at 0.01 Hz (thermal drift)
+        a = math.exp(-2 * math.pi * 0.01 / fs_hz)
+        d = rng.standard_normal((2, n))
+        for _ in range(4):
+            d = _sig.lfilter([1 - a], [1, -a], d, axis=1)
         d /= np.maximum(np.std(d, axis=1, keepdims=True), 1e-300)
         out += lines.sensor_drift * rms[:, None] * d
     out += np.asarray(lines.offsets, float)[:, None] * rms[:, None]

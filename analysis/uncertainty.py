@@ -164,19 +164,21 @@ class ModalStd:
 
 
 def n_poly(offset) -> int:
-    """Number of polynomial nuisance terms per channel: ``True`` one (a constant), ``False`` none,
-    an integer ``k`` the Legendre polynomials ``P_0 .. P_{k-1}`` over the window (a slow drift)."""
+    """Number of drift terms per channel: ``True`` one (a constant), ``False`` none, an integer
+    ``k`` the cosines of :func:`poly_columns` (a slow drift)."""
     return int(offset) if not isinstance(offset, (bool, np.bool_)) else (1 if offset else 0)
 
 
 def poly_columns(t: np.ndarray, k: int) -> np.ndarray:
-    """``(N, k)`` Legendre polynomials ``P_0 .. P_{k-1}`` of ``t`` mapped onto [-1, 1]."""
+    """``(N, k)`` drift basis over the window: ``cos(pi j (t - t_0) / T)``, ``j = 0 .. k-1`` (a
+    constant first; the cosine transform's basis spans the smooth signals slower than
+    ``(k - 1) / 2T`` Hz without the end effects of polynomials)."""
     t = np.asarray(t, float)
     if k <= 0:
         return np.zeros((t.size, 0))
     span = float(t[-1] - t[0]) if t.size > 1 else 1.0
-    x = 2.0 * (t - t[0]) / (span if span > 0 else 1.0) - 1.0
-    return np.polynomial.legendre.legvander(x, k - 1)
+    x = (t - t[0]) / (span if span > 0 else 1.0)
+    return np.cos(np.pi * np.outer(x, np.arange(k)))
 
 
 def _jacobian(t: np.ndarray, lam: np.ndarray, amps: np.ndarray, offset) -> np.ndarray:
@@ -468,8 +470,8 @@ def forced_decay_std(t_s: np.ndarray, y: np.ndarray, lambdas: Sequence[complex],
         fk = lam[k].imag / (2 * np.pi)
         h = min(max(band_halfwidth * df, band_halfwidth * abs(lam[k].real) / (2 * np.pi)), 0.5 * abs(fk))
         j = np.arange(max(int(np.ceil((fk - h) / df)), 1), min(int(np.floor((fk + h) / df)), (N - 1) // 2) + 1)
-        if j.size > 128:  # heavily damped mode: a subset of the (independent) ordinates is enough
-            j = j[:: int(np.ceil(j.size / 128))]
+        if j.size > 48:  # a subset of the (independent) ordinates is enough for K levels
+            j = j[:: int(np.ceil(j.size / 48))]
         if j.size == 0:
             continue
         f = j * df

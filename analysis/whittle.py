@@ -1,42 +1,64 @@
-"""The std of an ambient mode from the Whittle Fisher information of its neighbourhood.
+"""Ambient modes from their spectral peak: the Whittle fit of the neighbourhood and its std.
 
 For a mode identified in a stationary (turbulence-driven) record, the information about its
 decay rate and frequency is in the shape of its spectral peak. Along the mode's shape ``phi`` the
 record is a scalar complex process ``z_n = phi^H y_n / |phi|`` whose expected DFT ordinates near
 the peak are, exactly for a finite record of ``N`` samples (:mod:`whirlrig.analysis.bounds`),
 
-    E |Z_j|^2 = N n + q N (1 + 2 Re h(rho e^{-i w_j})),   h(x) = sum_{m=1}^{N-1} (1 - m / N) x^m,
+    E |Z_j|^2 = N (n0 + n1 (f_j - f0)) + N (q + 2 Re((q - i p) h(rho e^{-i w_j}))),
+    h(x) = sum_{m=1}^{N-1} (1 - m / N) x^m,   rho = e^{lambda dt},
 
-with ``rho = e^{lambda dt}``: the modal coordinate an Ornstein-Uhlenbeck process of variance ``q``
-(the mode driven by broadband turbulence) over a locally flat background ``n`` (measurement noise,
-the feed-through of an accelerometer, the skirts of other modes). Steps of :func:`ambient_mode_std`:
+the modal coordinate an Ornstein-Uhlenbeck process of variance ``q`` (the mode driven by
+broadband turbulence) over a locally linear background (measurement noise, the feed-through of
+an accelerometer, the skirts of other modes). ``p`` is the dispersive part of the peak: the
+mode's response correlates with what else the forcing drives at that frequency (the conjugate
+poles, the feed-through), which makes a peak asymmetric; without it the damping of a strongly
+damped mode comes out low. :func:`fit_ambient_mode`:
 
 1. the periodogram of ``z`` over the bins within ``W`` of the peak, ``W`` = 30 half-power
    bandwidths or 40 bins, at most 1 Hz and 40 % of the frequency;
-2. ``q`` and ``n`` by a twice-reweighted least-squares fit with the identified pole fixed (the
-   model is linear in them);
-3. the Fisher information of ``(sigma, omega, q, n)``, ``F_ab = sum_j dE_j/da dE_j/db / E_j^2``
-   (periodogram ordinates exponential with mean ``E_j``), inverted; the frequency and
-   damping-ratio std by the delta method.
+2. ``q``, ``p``, ``n0``, ``n1`` by a reweighted least-squares fit with the starting pole fixed
+   (the model is linear in them);
+3. Fisher scoring of the Whittle likelihood ``sum_j log E_j + |Z_j|^2 / E_j`` in all six
+   parameters (periodogram ordinates exponential with mean ``E_j``), halving a step that does not
+   improve it, the decay rate kept negative (a stationary model);
+4. the std from the inverse Fisher information ``F_ab = sum_j dE_j/da dE_j/db / E_j^2`` at the
+   estimate; frequency and damping ratio by the delta method.
 
-For ``|sigma| T >> 1`` and a peak far above the background this is the Ornstein-Uhlenbeck limit
-``var(sigma) = |sigma| / T``; for a mode narrower than a bin (``|sigma| T < 1``) the finite-record
-expectation makes it smaller (about 0.6 of that at ``|sigma| T = 0.4``), as the bound of the whole
-record is (:func:`whirlrig.analysis.simulate.record_bounds`). The covariance-driven subspace
-estimates scatter at 1.0-1.1 times this bound on the synthetic ambient records
-(``tests/analysis/test_near_flutter_set.py``), so it is reported as their std.
+For ``|sigma| T >> 1`` and a peak far above the background the std is the Ornstein-Uhlenbeck
+limit ``var(sigma) = |sigma| / T``; for a mode narrower than a bin (``|sigma| T < 1``) the
+finite-record expectation makes it smaller (about 0.6 of that at ``|sigma| T = 0.4``), as the
+bound of the whole record is (:func:`whirlrig.analysis.simulate.record_bounds`).
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from .bounds import tapered_geometric
 from .uncertainty import ModalStd, modal_std_from_covariance
 
-__all__ = ["ambient_mode_std", "neighbourhood_hz"]
+__all__ = ["AmbientFit", "fit_ambient_mode", "neighbourhood_hz"]
+
+
+@dataclass(frozen=True)
+class AmbientFit:
+    """Result of :func:`fit_ambient_mode`: the pole [1/s], its std, the modal variance ``q`` and the
+    background at the peak ``n0`` (per sample, along the shape), iterations and convergence."""
+
+    lam: complex
+    std: ModalStd
+    q: float
+    n0: float
+    n_iter: int
+    converged: bool
+
+    @property
+    def peak_over_background(self) -> float:
+        return self.q / max(self.n0, 1e-300) / max(abs(self.lam.real), 1e-12)
 
 
 def neighbourhood_hz(lam: complex, duration_s: float) -> float:
@@ -46,8 +68,37 @@ def neighbourhood_hz(lam: complex, duration_s: float) -> float:
     return float(min(w, 1.0, 0.4 * f))
 
 
-def ambient_mode_std(y: np.ndarray, fs_hz: float, lam: complex, shape) -> ModalStd | None:
-    """Std of a stationary mode's frequency and damping (module docstring); None if it cannot be computed.
+class _Peak:
+    """E_j and its derivatives for theta = (sigma, omega, q, p, n0, n1)."""
+
+    def __init__(self, N: int, dt: float, bins: np.ndarray, f0: float):
+        self.N, self.dt, self.bins = N, dt, bins
+        self.df = bins * (1.0 / (N * dt)) - f0
+
+    def eval(self, th):
+        sig, om, q, pd, n0, n1 = th
+        H, Hd = tapered_geometric(np.array([np.exp(complex(sig, om) * self.dt)]), self.N)
+        h, hd = H[0, self.bins], Hd[0, self.bins]
+        N = self.N
+        c = complex(q, -pd)
+        E = N * (q + 2.0 * np.real(c * h) + n0 + n1 * self.df)
+        dE = np.array([N * 2 * np.real(c * self.dt * hd), N * 2 * np.real(c * 1j * self.dt * hd),
+                       N * (1.0 + 2.0 * np.real(h)), N * 2 * np.imag(h), np.full(self.bins.size, float(N)),
+                       N * self.df])
+        return E, dE
+
+
+def _nll(E, pz):
+    return math.inf if np.any(E <= 0) else float(np.sum(np.log(E) + pz / E))
+
+
+def _cov(F):
+    d = np.sqrt(np.maximum(np.diag(F), 1e-300))
+    return np.linalg.pinv(F / np.outer(d, d), rcond=1e-12, hermitian=True) / np.outer(d, d)
+
+
+def fit_ambient_mode(y: np.ndarray, fs_hz: float, lam: complex, shape, *, max_iter: int = 20) -> AmbientFit | None:
+    """Whittle fit of one stationary mode's peak (module docstring); None if it cannot be made.
 
     Parameters
     ----------
@@ -55,9 +106,11 @@ def ambient_mode_std(y: np.ndarray, fs_hz: float, lam: complex, shape) -> ModalS
         The zero-mean stationary record the mode was identified on (decimated).
     fs_hz : float
     lam : complex
-        The identified pole [1/s] (Im > 0; a growing pole is taken with its mirror decay rate).
+        The starting pole [1/s] (Im > 0; a growing pole starts at its mirror decay rate).
     shape : sequence of complex (L,)
-        The identified mode shape.
+        The mode shape the record is projected on.
+    max_iter : int
+        Fisher-scoring steps (0: the std at the starting pole).
     """
     y = np.atleast_2d(np.asarray(y, float))
     L, N = y.shape
@@ -66,32 +119,57 @@ def ambient_mode_std(y: np.ndarray, fs_hz: float, lam: complex, shape) -> ModalS
         return None
     lam = complex(-max(abs(lam.real), 1e-6 * abs(lam)), abs(lam.imag))
     dt = 1.0 / fs_hz
-    T = N * dt
     f0 = lam.imag / (2 * math.pi)
-    W = neighbourhood_hz(lam, T)
+    W = neighbourhood_hz(lam, N * dt)
     j = np.arange(1, N // 2)
-    fj = j * fs_hz / N
-    bins = j[np.abs(fj - f0) <= W]
-    if bins.size < 8:
+    bins = j[np.abs(j * fs_hz / N - f0) <= W]
+    if bins.size < 10:
         return None
     z = (phi.conj() / np.linalg.norm(phi)) @ y
     pz = np.abs(np.fft.fft(z)[bins]) ** 2
-    H, Hd = tapered_geometric(np.array([np.exp(lam * dt)]), N)
-    h, hd = H[0, bins], Hd[0, bins]                      # at x = e^{-i w_j}
-    ell = N * (1.0 + 2.0 * np.real(h))
-    # step 2: q, n >= 0 by reweighted least squares
-    A = np.column_stack([ell, np.full(bins.size, float(N))])
+    model = _Peak(N, dt, bins, f0)
+    # step 2: the linear parameters with the pole fixed
+    th = np.array([lam.real, lam.imag, 0.0, 0.0, 0.0, 0.0])
+    _E, dE = model.eval(np.array([lam.real, lam.imag, 1.0, 0.0, 0.0, 0.0]))
+    A = dE[2:].T
     w = np.full(bins.size, 1.0 / max(float(np.median(pz)), 1e-300))
-    q = n = 0.0
     for _ in range(3):
         coef, *_ = np.linalg.lstsq(A * w[:, None], pz * w, rcond=None)
-        q, n = max(float(coef[0]), 1e-300), max(float(coef[1]), 1e-12 * float(np.median(pz)) / N)
-        E = q * ell + n * N
-        w = 1.0 / E
-    E = q * ell + n * N
-    # step 3: Fisher information of (sigma, omega, q, n)
-    dE = np.array([q * N * 2 * np.real(dt * hd), q * N * 2 * np.real(-1j * dt * hd), ell, np.full(bins.size, float(N))])
+        th[2:] = coef
+        th[2] = max(th[2], 1e-300)
+        th[4] = max(th[4], 1e-9 * float(np.median(pz)) / N)
+        E = A @ th[2:]
+        if np.any(E <= 0):
+            th[3] = th[5] = 0.0
+            E = A @ th[2:]
+        w = 1.0 / np.maximum(E, 1e-300)
+    E, dE = model.eval(th)
+    nll = _nll(E, pz)
+    n_it, converged = 0, max_iter == 0
+    for n_it in range(1, max_iter + 1):
+        F = (dE / E) @ (dE / E).T
+        g = dE @ ((pz - E) / E**2)
+        step = _cov(F) @ g
+        a, better = 1.0, False
+        for _ in range(10):
+            cand = th + a * step
+            if cand[0] < -1e-6 * abs(cand[1]) and cand[2] > 0 and cand[4] > 0:
+                E2, dE2 = model.eval(cand)
+                nll2 = _nll(E2, pz)
+                if nll2 <= nll:
+                    better = True
+                    break
+            a *= 0.5
+        if not better:
+            converged = True
+            break
+        gain = nll - nll2
+        th, E, dE, nll = cand, E2, dE2, nll2
+        if gain < 1e-7 * max(abs(nll), 1.0):
+            converged = True
+            break
     F = (dE / E) @ (dE / E).T
-    d = np.sqrt(np.maximum(np.diag(F), 1e-300))
-    cov = np.linalg.pinv(F / np.outer(d, d), rcond=1e-12, hermitian=True) / np.outer(d, d)
-    return modal_std_from_covariance([lam], cov[:2, :2])[0]
+    cov = _cov(F)
+    lam_hat = complex(th[0], th[1])
+    std = modal_std_from_covariance([lam_hat], cov[:2, :2])[0]
+    return AmbientFit(lam_hat, std, float(th[2]), float(th[4]), n_it, converged)
