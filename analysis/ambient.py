@@ -10,13 +10,19 @@ Steps of :func:`ambient_modes` on the prepared (decimated, line-free) record:
    negative, nothing is clipped at zero. SSI uses 2 s of lags (block rows): with 1 s a weakly
    excited, strongly damped forward mode was often missed.
 3. Record halves: where each half holds at least 20 s and 40 periods of a mode, the same diagram
-   on each half must find it (frequency within 3 % and 4 times its std); a pole that comes and
-   goes with the record's half is a feature of that stretch of forcing, not of the structure.
+   on one half at least must find it (frequency within 3 % and 4 times its std), unless its
+   fitted spectral peak stands 10 times above its background: a pole of the whole record that
+   neither half shows and that has no clear peak is an artefact of the realisation, not of the
+   structure. (Both halves would be too strict: a weakly excited, strongly damped forward mode
+   that the whole record determines is often missed in one half, or in both.)
 4. Polish and std: the Whittle fit of each mode's spectral peak along its shape, and its inverse
    Fisher information (:func:`whirlrig.analysis.whittle.fit_ambient_mode`). On the synthetic
    ambient records it took the damping error from 1.3-2.1 to 1.1-1.5 times the bound in rms (the
    subspace estimate of a strongly damped, weakly excited forward mode runs low). A mode the
    subspace method finds growing keeps that signed estimate (the stationary fit cannot grow).
+5. One mode per peak: two clusters closer than twice the wider one's half-power bandwidth are
+   one spectral peak split by the diagram; the one present at more model orders is kept (two modes of
+   the structure that close could not be told apart by any method on this record).
 """
 
 from __future__ import annotations
@@ -40,6 +46,10 @@ from .whittle import fit_ambient_mode
 __all__ = ["ambient_clusters", "ambient_modes", "highpassed"]
 
 LABEL = {"ssi": "ssi", "era": "next-era", "rdt": "rdt"}
+#: a mode's fitted spectral peak must stand this far above its background (power ratio)
+MIN_PEAK = 2.0
+#: ... and a peak this clear needs no confirmation by a record half
+CLEAR_PEAK = 10.0
 #: time lags of the SSI block rows [s] (1.5-9 periods of the rig's modes)
 LAGS_S = 2.0
 
@@ -73,8 +83,9 @@ def ambient_clusters(y: np.ndarray, fs: float, band: tuple[float, float], method
     return cluster_poles(ps, band_hz=band, damping_limits=damping_limits, tol_damping=0.2, min_fraction=0.3)
 
 
-def _halves_check(p: Prepared, clusters, method, orders, damping_limits, stds, rejected) -> list[int]:
-    """Step 3: indices of the clusters kept (present in both halves where the halves can tell)."""
+def _halves_check(p: Prepared, clusters, method, orders, damping_limits, stds, clear, rejected) -> list[int]:
+    """Step 3: indices of the clusters kept (present in a half where the halves can tell, or a
+    clear peak)."""
     N = p.y.shape[1]
     half = N // 2
     T_half = half / p.fs_hz
@@ -87,15 +98,15 @@ def _halves_check(p: Prepared, clusters, method, orders, damping_limits, stds, r
             return list(range(len(clusters)))
     keep = []
     for i, c in enumerate(clusters):
-        if T_half < max(20.0, 40.0 / c.frequency_hz):
+        if clear[i] or T_half < max(20.0, 40.0 / c.frequency_hz):
             keep.append(i)
             continue
         tol = max(0.03 * c.frequency_hz, min(4 * stds[i], 0.05 * c.frequency_hz))
-        if all(any(abs(f - c.frequency_hz) <= tol for f in fl) for fl in found):
+        if any(any(abs(f - c.frequency_hz) <= tol for f in fl) for fl in found):
             keep.append(i)
         else:
             rejected.append(dict(frequency_hz=c.frequency_hz, damping_ratio=c.damping_ratio,
-                                 reason="not found in both halves of the record"))
+                                 reason="found in neither half of the record"))
     return keep
 
 
@@ -106,6 +117,27 @@ def _polished(p: Prepared, c: Cluster):
     if fit is not None and abs(fit.lam.imag / c.lam.imag - 1) <= 0.02:
         return fit
     return fit_ambient_mode(p.y, p.fs_hz, c.lam, c.shape, max_iter=0)
+
+
+def _one_per_peak(clusters, fits, keep, rejected) -> list[int]:
+    """Step 5: two clusters closer than twice the wider one's half-power bandwidth are one peak;
+    the one present at more model orders stays (then the stronger peak over its background)."""
+    def strength(i):
+        return (clusters[i].n_orders, fits[i].peak_over_background if fits[i] is not None else 0.0)
+
+    out = sorted(keep, key=strength, reverse=True)
+    kept: list[int] = []
+    for i in out:
+        ci = clusters[i]
+        bw_i = abs(ci.lam.real) / (2 * math.pi)
+        dup = next((j for j in kept if abs(clusters[j].frequency_hz - ci.frequency_hz)
+                    < 2 * max(bw_i, abs(clusters[j].lam.real) / (2 * math.pi))), None)
+        if dup is None:
+            kept.append(i)
+        else:
+            rejected.append(dict(frequency_hz=ci.frequency_hz, damping_ratio=ci.damping_ratio,
+                                 reason=f"the same spectral peak as the mode at {clusters[dup].frequency_hz:.3f} Hz"))
+    return sorted(kept)
 
 
 def ambient_modes(p: Prepared, names: Sequence[str], rotation: str, method: str, *, max_order: int,
@@ -121,8 +153,10 @@ def ambient_modes(p: Prepared, names: Sequence[str], rotation: str, method: str,
         return [], None
     fits = [_polished(p, c) for c in clusters]
     f_std = [f.std.frequency_std_hz if f is not None else math.inf for f in fits]
-    keep = _halves_check(p, clusters, method, orders, damping_limits, f_std, rejected) if halves else \
+    clear = [f is not None and f.peak_ratio >= CLEAR_PEAK for f in fits]
+    keep = _halves_check(p, clusters, method, orders, damping_limits, f_std, clear, rejected) if halves else \
         list(range(len(clusters)))
+    keep = _one_per_peak(clusters, fits, keep, rejected)
     modes = []
     for i in keep:
         c, fit = clusters[i], fits[i]
@@ -130,6 +164,11 @@ def ambient_modes(p: Prepared, names: Sequence[str], rotation: str, method: str,
             why = "too few bins around the peak for a std" if fit is None else \
                 f"damping std {fit.std.damping_ratio_std:.2g} larger than the damping (and 0.5 %)"
             rejected.append(dict(frequency_hz=c.frequency_hz, damping_ratio=c.damping_ratio, reason=why))
+            continue
+        diag.setdefault("peak_ratios", []).append((float(c.frequency_hz), float(fit.peak_ratio)))
+        if not (fit.peak_ratio >= MIN_PEAK):
+            rejected.append(dict(frequency_hz=c.frequency_hz, damping_ratio=c.damping_ratio,
+                                 reason=f"its spectral peak is {fit.peak_ratio:.2g} times its background (< {MIN_PEAK:g})"))
             continue
         whirl, ph, rr = whirl_fields(c.shape, names, rotation)
         f, z = fit.lam.imag / (2 * math.pi), -fit.lam.real / abs(fit.lam)

@@ -23,7 +23,13 @@ narrower than one bin is handled exactly. The Fisher information is
         + sum_j 2 Re(dM_j/da^H Sigma_j^-1 dM_j/db)
 
 (``j`` over the positive frequencies of interest), and the bound on ``(sigma_k, omega_k)`` is the
-corresponding block of ``F^-1``; damping ratio and frequency follow by the delta method
+corresponding block of ``F^-1``. The first sum is the information in the covariance of the
+stationary part, the second that in the mean of the deterministic part; for the latter the Whittle
+sum is an approximation that fails for a mode narrower than a DFT bin (its peak leaks into the
+neighbouring ordinates coherently, which the sum counts as independent noise): given the
+stationary part as a state-space model, the exact ``J^T Cov^-1 J`` is computed instead by Kalman
+whitening of the deterministic Jacobian (``StateSpaceNoise``), as
+:func:`whirlrig.analysis.simulate.record_bounds` does; damping ratio and frequency follow by the delta method
 (:func:`~whirlrig.analysis.uncertainty.modal_std_from_covariance`).
 
 The parameters are every pole (of interest and nuisance: forcing-filter poles), every residue
@@ -52,7 +58,8 @@ import numpy as np
 
 from .uncertainty import ModalStd, modal_std_from_covariance
 
-__all__ = ["StationaryPart", "DeterministicPart", "whittle_fisher", "modal_bounds", "tapered_geometric"]
+__all__ = ["StationaryPart", "DeterministicPart", "StateSpaceNoise", "whittle_fisher", "modal_bounds",
+           "tapered_geometric"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -179,8 +186,48 @@ def _deterministic_columns(parts: Sequence[DeterministicPart], poles: Sequence[c
     return np.array(pole_cols + amp_cols)
 
 
+@dataclass(frozen=True, eq=False)
+class StateSpaceNoise:
+    """The stationary part as a discrete-time state-space model at the bound's rate:
+    ``x_{n+1} = Phi x_n + w_n`` (cov ``Q``), ``y_n = C x_n + v_n`` (cov ``R``), ``x_0 ~ N(0, P0)``."""
+
+    Phi: np.ndarray
+    Q: np.ndarray
+    C: np.ndarray
+    R: np.ndarray
+    P0: np.ndarray
+
+
+def _kalman_whitened_fisher(cols: np.ndarray, ss: StateSpaceNoise) -> np.ndarray:
+    """``J^T Cov^-1 J`` of deterministic columns (p, L, n) in the stationary noise, by Kalman whitening.
+
+    The innovations of each column through the time-varying Kalman filter of the noise model are
+    white with covariances ``S_n``: ``J^T Cov^-1 J = sum_n e_n^T S_n^-1 e_n`` exactly; the Riccati
+    recursion stops once it has converged (steady gain).
+    """
+    p, L, n = cols.shape
+    ns = ss.Phi.shape[0]
+    xh = np.zeros((ns, p))
+    P = ss.P0.copy()
+    F = np.zeros((p, p))
+    steady = False
+    for k in range(n):
+        if not steady:
+            S = ss.C @ P @ ss.C.T + ss.R
+            Si = np.linalg.inv(S)
+            K = P @ ss.C.T @ Si
+            P_new = ss.Phi @ (P - K @ ss.C @ P) @ ss.Phi.T + ss.Q
+            steady = np.allclose(P_new, P, rtol=1e-9, atol=1e-14 * float(np.max(np.abs(P))))
+            P = P_new
+        e = cols[:, :, k].T - ss.C @ xh                                  # (L, p)
+        F += e.T @ Si @ e
+        xh = ss.Phi @ (xh + K @ e)
+    return F
+
+
 def whittle_fisher(n_samples: int, fs_hz: float, stationary: StationaryPart, interest: Sequence[complex],
-                   deterministic: Sequence[DeterministicPart] = (), band_hz: tuple[float, float] | None = None):
+                   deterministic: Sequence[DeterministicPart] = (), band_hz: tuple[float, float] | None = None,
+                   noise_model: StateSpaceNoise | None = None):
     """Fisher information of (sigma, omega) of the poles ``interest`` (module docstring).
 
     Parameters
@@ -243,9 +290,12 @@ def whittle_fisher(n_samples: int, fs_hz: float, stationary: StationaryPart, int
         F[np.ix_(pos, pos)] += Fs
     # deterministic information
     if deterministic:
-        D = np.fft.fft(det_cols, axis=2)[:, :, bins]               # (p, L, nb)
-        W = np.einsum("jab,pbj->paj", Si, D)
-        Fd = 2.0 * np.real(np.einsum("paj,qaj->pq", D.conj(), W))
+        if noise_model is not None:
+            Fd = _kalman_whitened_fisher(det_cols, noise_model)
+        else:
+            D = np.fft.fft(det_cols, axis=2)[:, :, bins]               # (p, L, nb)
+            W = np.einsum("jab,pbj->paj", Si, D)
+            Fd = 2.0 * np.real(np.einsum("paj,qaj->pq", D.conj(), W))
         pos = np.concatenate([np.arange(2 * K), 2 * K + n_other_pole + n_stat_nuis + np.arange(n_amp)])
         F[np.ix_(pos, pos)] += Fd
     return F

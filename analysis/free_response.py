@@ -166,9 +166,13 @@ def _prescreen(p, clusters, noise_var, min_energy_snr, k_poly, rejected):
     return keep
 
 
-def _why_not(k, f, z, zs, snr, band, zlim, min_energy_snr):
+def _why_not(k, f, z, zs, snr, band, zlim, min_energy_snr, sigma, sigma_max):
     if not (band[0] <= f[k] <= band[1]):
         return "outside the band after the fit"
+    if not (math.isfinite(zs) and zs > 0):
+        return "no std (the fit's information is singular for this pole)"
+    if sigma[k] >= 0.95 * sigma_max:
+        return "growth at the limit of the fit (e^10 over the window): not a physical response"
     if not (zlim[0] <= z[k] <= zlim[1]):
         return f"damping ratio {z[k]:.4f} outside the plausible range {zlim}"
     if snr[k] < min_energy_snr:
@@ -186,8 +190,9 @@ def _polish(p, cand, band, zlim, min_energy_snr, k_poly, rejected):
         fit, stds, unc = _fit_with_honest_std(p, [c.lam for c in cand], band, k_poly)
         f = fit.lambdas.imag / (2 * np.pi)
         z = -fit.lambdas.real / np.abs(fit.lambdas)
-        why = [_why_not(k, f, z, stds[k].damping_ratio_std, fit.energy_snr, band, zlim, min_energy_snr)
-               for k in range(len(cand))]
+        sigma_max = 10.0 / float(p.t_s[-1] - p.t_s[0])
+        why = [_why_not(k, f, z, stds[k].damping_ratio_std, fit.energy_snr, band, zlim, min_energy_snr,
+                        fit.lambdas.real, sigma_max) for k in range(len(cand))]
         if all(w is None for w in why):
             return fit, stds, unc, cand
         for c, w in zip(cand, why):

@@ -362,6 +362,8 @@ def _with_ambient_before(p, span, modes, opts, diag) -> list[Mode]:
         ok = a is not None and abs(a.frequency_hz - m.frequency_hz) <= max(0.02 * m.frequency_hz,
                                                                             4 * math.hypot(a.frequency_std_hz,
                                                                                            m.frequency_std_hz))
+        ok = ok and all(math.isfinite(x) and x > 0 for x in (a.damping_ratio_std, m.damping_ratio_std,
+                                                               a.frequency_std_hz, m.frequency_std_hz))
         if ok and abs(a.damping_ratio - m.damping_ratio) <= 3 * math.hypot(a.damping_ratio_std, m.damping_ratio_std):
             w1, w2 = m.damping_ratio_std ** -2, a.damping_ratio_std ** -2
             v1, v2 = m.frequency_std_hz ** -2, a.frequency_std_hz ** -2

@@ -120,10 +120,12 @@ def fit_damped_sinusoids(t_s: np.ndarray, y: np.ndarray, lambdas0, *, offset=Tru
     p0 = np.empty(2 * K)
     p0[0::2] = lam0.real
     p0[1::2] = lam0.imag
-    # keep every pole oscillatory and below Nyquist; sigma within +-(fs/4) 1/s
+    # keep every pole oscillatory and below Nyquist; sigma within -fs/4 .. 10 / T 1/s (no growth
+    # beyond e^10 over the window: a physical response does not, and the basis stays conditioned)
+    T = float(t[-1] - t[0]) if t.size > 1 else 1.0
     lo = np.empty(2 * K)
     hi = np.empty(2 * K)
-    lo[0::2], hi[0::2] = -fs / 4, fs / 4
+    lo[0::2], hi[0::2] = -fs / 4, min(fs / 4, 10.0 / T)
     lo[1::2], hi[1::2] = 1e-3, np.pi * fs * 0.98
     p0 = np.clip(p0, lo + 1e-9, hi - 1e-9)
     Yt = y.T  # (N, L)

@@ -474,7 +474,7 @@ def record_bounds(rec: SimRecord, fs_bound_hz: float | None = None) -> list:
     white noise at the bound grid's rate, and the deterministic parts of the taps and of the
     growing modes, on a grid of ``fs_bound_hz`` (default 3.5 times the highest mode, >= 20 Hz).
     """
-    from .bounds import DeterministicPart, StationaryPart, modal_bounds, whittle_fisher
+    from .bounds import DeterministicPart, StateSpaceNoise, StationaryPart, modal_bounds, whittle_fisher
 
     interest = [m.lam for m in rec.modes]
     fmax = max(m.frequency_hz for m in rec.modes)
@@ -482,6 +482,7 @@ def record_bounds(rec: SimRecord, fs_bound_hz: float | None = None) -> list:
     n = int(round(rec.duration_s * fs_b))
     L = 2
     r0 = np.diag(np.square(rec.noise_std) * fs_b / rec.fs_hz)
+    noise_model = None
     if rec.forcing.spectrum == "none" or rec.forcing.psd == 0:
         st = StationaryPart(np.zeros(0, complex), np.zeros((0, L, L), complex), r0)
     else:
@@ -501,10 +502,35 @@ def record_bounds(rec: SimRecord, fs_bound_hz: float | None = None) -> list:
         first = [int(np.argmin(np.abs(lam - m))) for m in interest]
         order = first + [i for i in range(lam.size) if i not in first]
         st = StationaryPart(lam_s[order], G[order], 0.5 * (r0 + r0.T), np.where(mirror[order], -1.0, 1.0))
+        noise_model = _noise_state_space(V, lam_s, Ba, Ca, Da, psd, fs_b, np.square(rec.noise_std) * fs_b / rec.fs_hz)
     det = []
     for t0, amps in rec.tap_amplitudes:
         det += [DeterministicPart(t0, lam_k, a) for lam_k, a in zip(interest, amps)]
     for j, a in rec.unstable_amplitudes.items():
         det.append(DeterministicPart(0.0, interest[j], a))
-    F = whittle_fisher(n, fs_b, st, interest, det)
+    F = whittle_fisher(n, fs_b, st, interest, det, noise_model=noise_model)
     return modal_bounds(F, interest)
+
+
+def _noise_state_space(V, lam_s, Ba, Ca, Da, psd, fs_b, white_var):
+    """The stationary part at the bound grid's rate (Van Loan's discretisation of the white-driven
+    augmented system with growing modes mirrored; the accelerometer's feed-through counted as
+    white measurement noise of that level)."""
+    from scipy.linalg import expm, solve_discrete_lyapunov
+
+    from .bounds import StateSpaceNoise
+
+    A = np.real(V @ np.diag(lam_s) @ np.linalg.inv(V))
+    n = A.shape[0]
+    dt = 1.0 / fs_b
+    M = np.zeros((2 * n, 2 * n))
+    M[:n, :n] = -A
+    M[:n, n:] = psd * (Ba @ Ba.T)
+    M[n:, n:] = A.T
+    E = expm(M * dt)
+    Phi = E[n:, n:].T
+    Q = Phi @ E[:n, n:]
+    Q = 0.5 * (Q + Q.T)
+    P0 = solve_discrete_lyapunov(Phi, Q)
+    R = np.diag(white_var) + psd * fs_b * (Da @ Da.T)
+    return StateSpaceNoise(Phi, Q, Ca, R, 0.5 * (P0 + P0.T))

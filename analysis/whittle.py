@@ -55,10 +55,11 @@ class AmbientFit:
     n0: float
     n_iter: int
     converged: bool
+    peak_ratio: float = math.nan     # the fitted peak over the background at the mode's frequency
 
     @property
     def peak_over_background(self) -> float:
-        return self.q / max(self.n0, 1e-300) / max(abs(self.lam.real), 1e-12)
+        return self.peak_ratio
 
 
 def neighbourhood_hz(lam: complex, duration_s: float) -> float:
@@ -172,4 +173,7 @@ def fit_ambient_mode(y: np.ndarray, fs_hz: float, lam: complex, shape, *, max_it
     cov = _cov(F)
     lam_hat = complex(th[0], th[1])
     std = modal_std_from_covariance([lam_hat], cov[:2, :2])[0]
-    return AmbientFit(lam_hat, std, float(th[2]), float(th[4]), n_it, converged)
+    i0 = int(np.argmin(np.abs(model.df)))
+    bg = N * (th[4] + th[5] * model.df[i0])
+    ratio = float((E[i0] - bg) / bg) if bg > 0 else math.inf
+    return AmbientFit(lam_hat, std, float(th[2]), float(th[4]), n_it, converged, ratio)
