@@ -221,31 +221,45 @@ def make_case(category: str, seed: int) -> Case:
 
 
 def score(case: Case, modes) -> CaseScore:
-    """Score the identified ``modes`` (objects with frequency_hz, damping_ratio, whirl) of a case."""
+    """Score the identified ``modes`` (objects with frequency_hz, damping_ratio, whirl) of a case.
+
+    True and identified modes are paired by an optimal assignment on the frequency difference
+    over its tolerance (plus the damping difference over its), pairs beyond the frequency
+    tolerance left unpaired.
+    """
+    from scipy.optimize import linear_sum_assignment
+
     modes = list(modes)
-    used: set[int] = set()
+    true = list(zip(case.record.modes, case.bounds))
+    tol_f = [max(0.02 * tm.frequency_hz, 5 * b.frequency_std_hz) for tm, b in true]
+    tol_z = [max(3 * b.damping_ratio_std, 0.05 * abs(tm.damping_ratio), 2e-4) if case.free_decay
+             else max(4 * b.damping_ratio_std, 2e-4) for tm, b in true]
+    pair: dict[int, int] = {}
+    if modes:
+        cost = np.full((len(true), len(modes)), 1e6)
+        for i, (tm, _b) in enumerate(true):
+            for j, m in enumerate(modes):
+                df = abs(m.frequency_hz - tm.frequency_hz) / tol_f[i]
+                if df <= 1:
+                    cost[i, j] = df + min(abs(m.damping_ratio - tm.damping_ratio) / tol_z[i], 10.0)
+        for i, j in zip(*linear_sum_assignment(cost)):
+            if cost[i, j] < 1e6:
+                pair[i] = j
     out = []
-    for tm, b in zip(case.record.modes, case.bounds):
-        zb, fb = b.damping_ratio_std, b.frequency_std_hz
-        tol_f = max(0.02 * tm.frequency_hz, 5 * fb)
-        cands = [m for m in modes if abs(m.frequency_hz - tm.frequency_hz) <= tol_f and id(m) not in used]
-        if case.free_decay:
-            tol = max(3 * zb, 0.05 * abs(tm.damping_ratio), 2e-4)
-        else:
-            tol = max(4 * zb, 2e-4)
+    for i, (tm, b) in enumerate(true):
+        zb = b.damping_ratio_std
         required = zb < 0.25 * max(abs(tm.damping_ratio), 0.005)
-        if not cands:
-            out.append(ModeScore(tm.frequency_hz, tm.damping_ratio, tm.whirl, zb, False, math.nan, tol, math.nan,
+        if i not in pair:
+            out.append(ModeScore(tm.frequency_hz, tm.damping_ratio, tm.whirl, zb, False, math.nan, tol_z[i], math.nan,
                                  False, False, required))
             continue
-        m = min(cands, key=lambda m: abs(m.frequency_hz - tm.frequency_hz) / tol_f
-                + abs(m.damping_ratio - tm.damping_ratio) / tol)
-        used.add(id(m))
+        m = modes[pair[i]]
         err = float(m.damping_ratio - tm.damping_ratio)
         decidable = abs(tm.damping_ratio) > max(3 * zb, 2e-4)
         sign_ok = (not decidable) or (np.sign(m.damping_ratio) == np.sign(tm.damping_ratio))
-        out.append(ModeScore(tm.frequency_hz, tm.damping_ratio, tm.whirl, zb, True, err, tol,
+        out.append(ModeScore(tm.frequency_hz, tm.damping_ratio, tm.whirl, zb, True, err, tol_z[i],
                              abs(err) / zb if zb > 0 else math.inf, bool(sign_ok), m.whirl == tm.whirl, required))
-    spurious = tuple((float(m.frequency_hz), float(m.damping_ratio)) for m in modes
-                     if id(m) not in used and 1.0 <= m.frequency_hz <= 6.0)
+    used = set(pair.values())
+    spurious = tuple((float(m.frequency_hz), float(m.damping_ratio)) for j, m in enumerate(modes)
+                     if j not in used and 1.0 <= m.frequency_hz <= 6.0)
     return CaseScore(case, tuple(out), spurious)

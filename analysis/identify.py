@@ -29,7 +29,8 @@ A tap on the ambient response
 When a tap follows at least 20 s of ambient response, that stretch is identified as ambient too
 and each mode's two estimates are combined by their inverse variances (the tap's dominates: its
 std is several times smaller); the combination is kept only when the two agree within 3 times
-the std of their difference.
+the std of their difference. A mode that only that stretch determines (a strongly damped mode
+whose short tap response is lost in the turbulence) is reported from it.
 
 A growing mode in an ambient record
 -----------------------------------
@@ -375,6 +376,16 @@ def _with_ambient_before(p, span, modes, opts, diag) -> list[Mode]:
                              damping_ratio_std=a.damping_ratio_std, combined=True))
         else:
             out.append(m)
+    # a mode that the stretch before the tap determines and the tap window does not (a strongly
+    # damped mode the tap response has lost in the turbulence) is reported from that stretch
+    paired = {round(u["frequency_hz"], 9) for u in used}
+    for a in amb:
+        if round(a.frequency_hz, 9) in paired:
+            continue
+        if all(abs(a.frequency_hz - m.frequency_hz) > max(0.03 * a.frequency_hz, 3 * a.frequency_std_hz) for m in modes):
+            out.append(dataclasses.replace(a, method="ssi (before the tap)"))
+            used.append(dict(frequency_hz=a.frequency_hz, damping_ratio=a.damping_ratio,
+                             damping_ratio_std=a.damping_ratio_std, combined=False, reported=True))
     diag["ambient_before"] = {"window_s": list(span), "modes": used, "n_ambient_modes": len(amb)}
     return out
 
