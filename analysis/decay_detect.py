@@ -178,7 +178,8 @@ def find_events(t_s: np.ndarray, y: np.ndarray, fs_hz: float, band_hz: tuple[flo
                 kind: str = "displacement", rise_factor: float = 3.0, rise_time_s: float = 0.5,
                 min_snr: float = 10.0, tap_over_ambient: float = 3.0, pre_s: float = 10.0, stop_snr: float = 2.5,
                 stop_over_ambient: float = 1.5, min_duration_s: float = 2.0, min_growth: float = 3.0,
-                max_log_scatter: float = 0.08, min_ambient_s: float = 20.0) -> list[DecayWindow]:
+                max_log_scatter: float = 0.08, min_ambient_s: float = 20.0,
+                taps_s=None) -> list[DecayWindow]:
     """Free responses in a prepared record (module docstring for the steps).
 
     Parameters
@@ -195,6 +196,9 @@ def find_events(t_s: np.ndarray, y: np.ndarray, fs_hz: float, band_hz: tuple[flo
         In-band envelope of the white measurement noise (step 1) [signal unit].
     kind : str
         Channel kind (:mod:`whirlrig.analysis.channels`), for the settling after a tap.
+    taps_s : sequence of float, optional
+        Known tap times [s] (the procedure's excitation): used instead of detecting onsets, and
+        a tap weaker than the ambient response is still a free response.
 
     Returns
     -------
@@ -205,8 +209,12 @@ def find_events(t_s: np.ndarray, y: np.ndarray, fs_hz: float, band_hz: tuple[flo
     floor = max(float(floor), 1e-300)
     lag = max(1, int(round(rise_time_s * fs_hz)))
     settle = SETTLE_S.get(kind, 0.2)
-    taps = _onsets(env, fs_hz, floor, rise_factor, rise_time_s, min_snr, tap_over_ambient, pre_s)
-    taps = [_refined_onset(y, fs_hz, band_hz, i, lag) for i in taps]
+    if taps_s is None:
+        taps = _onsets(env, fs_hz, floor, rise_factor, rise_time_s, min_snr, tap_over_ambient, pre_s)
+        taps = [_refined_onset(y, fs_hz, band_hz, i, lag) for i in taps]
+    else:           # known excitation times (the procedure tapped): no detection, no rise required
+        taps = sorted(int(np.searchsorted(t_s, x)) for x in taps_s if t_s[0] - 1.0 <= x < t_s[-1])
+        tap_over_ambient = 0.0
     out = []
     for n_tap, tap_i in enumerate(taps):
         end_i = taps[n_tap + 1] if n_tap + 1 < len(taps) else N
@@ -219,6 +227,9 @@ def find_events(t_s: np.ndarray, y: np.ndarray, fs_hz: float, band_hz: tuple[flo
         first = env[start_i:min(start_i + int(2 * fs_hz), stop_i)].mean()
         if amb > 0 and first < tap_over_ambient * amb:
             continue
+        if taps_s is not None and amb > 0:
+            # a known tap barely above the ambient level: the window is the dwell after it
+            stop_i = max(stop_i, min(end_i - 1, start_i + int(round(min_duration_s * 5 * fs_hz))))
         prev_end = 0 if n_tap == 0 else taps[n_tap - 1]
         amb_win = None
         if t_s[tap_i] - t_s[prev_end] - 0.5 >= min_ambient_s and n_tap == 0:

@@ -1,20 +1,26 @@
 """Flutter-speed extrapolation from subcritical tunnel steps.
 
 After each tunnel-speed step the procedure has the identified backward and
-forward whirl modes (frequency, damping ratio and their std). Two classical
+forward whirl modes (frequency, damping ratio and their std). Three
 extrapolations predict where the backward mode will cross the stability
 boundary:
+
+(c) Model-informed (the answer when the prediction is given): the measured
+    decay rates fitted with the prediction model's own curve of the backward
+    mode, shifted and scaled, ``sigma(V) = a + b s(V)``, by generalised least
+    squares with every step's std (and correlation), the interval by test
+    inversion (Fieller): :mod:`whirlrig.analysis.model_informed`. It bends the
+    way the physics does; a straight line in V does not (on the twin's truth
+    models it overshot by up to 1.0 m/s).
 
 (a) Decay-rate trend. The backward mode's decay rate ``sigma = Re(lambda) =
     -zeta omega_d / sqrt(1 - zeta^2)`` (thesis eq. 3.128, 3.137) is fitted
     against the tunnel speed ``V`` by weighted least squares (weights
     ``1 / std(sigma)^2``, degree 1 by default); ``V_crit`` is the root where the
-    fit crosses zero upwards. Whirl flutter of a rigid-blade propeller is a
-    single-mode instability (the backward mode's damping falls through zero,
-    thesis Section 2.1), which is what this trend follows.
+    fit crosses zero upwards. Without a prediction this is what is left.
 
-(b) Zimmerman-Weissenburger flutter margin. For the two whirl modes with
-    poles ``lambda_1``, ``lambda_2`` the quartic with roots
+(b) Zimmerman-Weissenburger flutter margin, the independent check: for the two
+    whirl modes with poles ``lambda_1``, ``lambda_2`` the quartic with roots
     ``lambda_1, conj(lambda_1), lambda_2, conj(lambda_2)``,
     ``p^4 + A3 p^3 + A2 p^2 + A1 p + A0``, is Routh-Hurwitz stable while
 
@@ -23,22 +29,19 @@ boundary:
     (``F = 0`` exactly when one of the modes has zero real part). For
     quasi-steady aerodynamics ``F`` is close to a quadratic in dynamic
     pressure ``q = rho V^2 / 2``; the weighted quadratic fit's root gives
-    ``q_crit`` and ``V_crit = sqrt(2 q_crit / rho)``. With few, noisy steps
-    the curvature is not resolved and the quadratic may bend away from zero;
-    by default the quadratic term is kept only when it is significant.
+    ``q_crit`` and ``V_crit = sqrt(2 q_crit / rho)``. It uses both modes and no
+    model: ``margin_agrees`` says whether its interval overlaps the
+    model-informed one.
 
-Intervals come from a parametric bootstrap (deterministic seed): every step's
-frequencies and damping ratios are redrawn from normal distributions with
-their std - inflated by ``sqrt(reduced chi^2)`` when the points scatter more
-about the fit than their std say - the fit and root are recomputed, and the
-interval is the central ``confidence`` percentile range of the roots (a
-bootstrap sample without a crossing counts as +inf).
-
-The combined answer is the inverse-variance mean of the two estimates (the
-variance from each interval), with an interval whose half-width is that of
-the better estimate widened by half the disagreement between them (the two
-use the same data, so their errors are not independent and the interval is
-not shrunk).
+Intervals of (a) and (b) come from a parametric bootstrap (deterministic
+seed): every step's frequencies and damping ratios are redrawn from normal
+distributions with their std - inflated by ``sqrt(reduced chi^2)`` when the
+points scatter more about the fit than their std say - the fit and root are
+recomputed, and the interval is the central ``confidence`` percentile range of
+the roots (a bootstrap sample without a crossing counts as +inf). Without a
+prediction the answer ("combined") is the inverse-variance mean of (a) and
+(b), with an interval whose half-width is that of the better estimate widened
+by half the disagreement between them.
 
 References
 ----------
@@ -57,6 +60,8 @@ from dataclasses import dataclass
 from typing import Mapping, Sequence
 
 import numpy as np
+
+from .model_informed import curve_of, decay_rate_and_std, model_informed_fit
 
 __all__ = [
     "StepModes",
@@ -145,13 +150,13 @@ class TrendFit:
 
     Attributes
     ----------
-    method : {"decay_rate", "zimmerman_weissenburger"}
+    method : {"model_informed", "decay_rate", "zimmerman_weissenburger"}
     v_crit_m_s : float or None
         Predicted flutter speed [m/s]; None if the trend does not cross.
     interval_m_s : (float, float)
         Bootstrap interval [m/s] (``inf`` upper bound when some bootstrap
         samples do not cross).
-    variable : {"speed_m_s", "dynamic_pressure_Pa"}
+    variable : {"speed_m_s", "dynamic_pressure_Pa", "predicted_decay_rate_1_s"}
         Abscissa of the fit.
     coefficients : tuple of float
         Polynomial coefficients, highest power first (numpy.polyval order).
@@ -191,14 +196,17 @@ class FlutterExtrapolation:
     interval_m_s : (float, float)
         Confidence interval [m/s].
     method : str
-        ``"combined"``, ``"decay_rate"``, ``"zimmerman_weissenburger"`` or
-        ``"none"``.
+        ``"model_informed"``, ``"combined"``, ``"decay_rate"``,
+        ``"zimmerman_weissenburger"`` or ``"none"``.
     confidence : float
         Level of the interval.
-    decay_rate, flutter_margin : TrendFit or None
-        The two extrapolations.
+    decay_rate, flutter_margin, model_informed : TrendFit or None
+        The extrapolations (the model-informed one only with a prediction).
     message : str
         Human-readable summary.
+    margin_agrees : bool or None
+        The model-informed and the Zimmerman-Weissenburger intervals overlap (None: one of them
+        has no crossing).
     """
 
     v_crit_m_s: float | None
@@ -208,6 +216,8 @@ class FlutterExtrapolation:
     decay_rate: TrendFit | None = None
     flutter_margin: TrendFit | None = None
     message: str = ""
+    model_informed: TrendFit | None = None
+    margin_agrees: bool | None = None
 
     def to_dict(self) -> dict:
         def fit(t):
@@ -219,6 +229,7 @@ class FlutterExtrapolation:
         return {"v_crit_m_s": self.v_crit_m_s, "interval_m_s": [_j(x) for x in self.interval_m_s],
                 "method": self.method, "confidence": self.confidence,
                 "decay_rate": fit(self.decay_rate), "flutter_margin": fit(self.flutter_margin),
+                "model_informed": fit(self.model_informed), "margin_agrees": self.margin_agrees,
                 "message": self.message}
 
 
@@ -342,52 +353,152 @@ def _interval(roots, confidence):
 # the extrapolation
 
 
-def extrapolate_flutter(
-    steps: Sequence[StepModes],
-    *,
-    method: str = "combined",
-    air_density_kg_m3: float = AIR_DENSITY_KG_M3,
-    decay_rate_degree: int = 1,
-    margin_degree: int | str = "auto",
-    confidence: float = 0.9,
-    n_bootstrap: int = 1000,
-    seed: int = 0,
-    v_max_m_s: float | None = None,
-) -> FlutterExtrapolation:
-    """Extrapolate the flutter speed from the steps so far (module docstring).
+def _decay_rate_trend(steps, degree, v_hi, n_bootstrap, rng, confidence) -> TrendFit | None:
+    """(a) The backward mode's decay rate against V, polynomial of ``degree``, bootstrap interval."""
+    pts = [(st.speed_m_s, _mode_values(st.backward)) for st in steps if st.backward is not None]
+    if len(pts) < 2:
+        return None
+    x = np.array([p[0] for p in pts])
+    f, z, fs_, zs_ = np.array([p[1] for p in pts]).T
+    deg = degree if len(pts) >= degree + 2 else 1
+    note = "" if deg == degree else f"degree lowered to {deg} (only {len(pts)} steps)"
+    fs_ = np.where(np.isfinite(fs_) & (fs_ > 0), fs_, 0.0)
+    have_std = np.isfinite(zs_) & (zs_ > 0)
+    if not have_std.all():
+        note = (note + "; " if note else "") + "some damping std missing: unit weights, scatter-based interval"
+    zs_ = np.where(have_std, zs_, 0.0)
 
-    Parameters
-    ----------
-    steps : sequence of StepModes
-        One entry per tunnel step (any order).
-    method : {"combined", "decay_rate", "zimmerman_weissenburger"}
-        Which answer to return as ``v_crit_m_s`` (both fits are computed when
-        their data allow).
-    air_density_kg_m3 : float
-        Air density for the dynamic pressure [kg/m^3] (steps may override).
-    decay_rate_degree : int
-        Degree of the decay-rate polynomial in V (1, or 2 with >= 4 steps).
-    margin_degree : {"auto", 1, 2}
-        Degree of the flutter-margin polynomial in q. ``"auto"``: the
-        quadratic of Zimmerman and Weissenburger when at least 4 steps resolve
-        its curvature (coefficient beyond 2 std), else a straight line.
-    confidence : float
-        Level of the interval, in (0, 1).
-    n_bootstrap : int
-        Bootstrap samples (>= 100).
-    seed : int
-        Bootstrap seed (the result is deterministic).
-    v_max_m_s : float, optional
-        Search crossings up to this speed [m/s] (default three times the
-        fastest step).
+    def sigma_of(fv, zv):
+        zv = np.clip(zv, -0.99, 0.99)
+        return -zv * 2 * np.pi * fv / np.sqrt(1 - zv * zv)
 
-    Returns
-    -------
-    FlutterExtrapolation
-    """
-    # --- validate
-    if method not in ("combined", "decay_rate", "zimmerman_weissenburger"):
-        raise ValueError(f"method must be 'combined', 'decay_rate' or 'zimmerman_weissenburger', got {method!r}")
+    def y_fn():
+        y = sigma_of(f, z)
+        w = 2 * np.pi * f
+        ds_dz = -w / (1 - z * z) ** 1.5
+        ds_df = -2 * np.pi * z / np.sqrt(1 - z * z)
+        s = np.sqrt((ds_dz * zs_) ** 2 + (ds_df * fs_) ** 2)
+        if not have_std.all():
+            s = _scatter_std(x, y, deg)
+        return y, s
+
+    y0, s0 = y_fn()
+
+    def draw(rng_, infl):
+        if have_std.all():
+            return sigma_of(f + infl * fs_ * rng_.standard_normal(f.size), z + infl * zs_ * rng_.standard_normal(z.size))
+        return y0 + infl * s0 * rng_.standard_normal(y0.size)
+
+    coef, chi2, v_c, roots = _fit_and_bootstrap(x, y_fn, draw, deg, 0.0, v_hi, n_bootstrap, rng, 1.0, lambda r: float(r))
+    return TrendFit("decay_rate", v_c, _interval(roots, confidence), "speed_m_s", tuple(float(c) for c in coef),
+                    tuple(float(v) for v in x), tuple(float(v) for v in y0), tuple(float(v) for v in s0), chi2, note)
+
+
+def _margin_trend(steps, rho_default, margin_degree, v_hi, n_bootstrap, rng, confidence) -> TrendFit | None:
+    """(b) The Zimmerman-Weissenburger margin of the two modes against q, bootstrap interval."""
+    pts = [(st, _mode_values(st.backward), _mode_values(st.forward)) for st in steps
+           if st.backward is not None and st.forward is not None]
+    if len(pts) < 2:
+        return None
+    rho = np.array([st.air_density_kg_m3 or rho_default for st, _, _ in pts], float)
+    v = np.array([st.speed_m_s for st, _, _ in pts])
+    q = 0.5 * rho * v * v
+    rho_ref = float(np.mean(rho))
+    mb = np.array([p[1] for p in pts])
+    mf = np.array([p[2] for p in pts])
+
+    def F_of(b, fw):
+        return np.array([flutter_margin(_pole(b[i, 0], b[i, 1]), _pole(fw[i, 0], fw[i, 1])) for i in range(b.shape[0])])
+
+    def stds(arr):
+        a = arr.copy()
+        for j in (2, 3):
+            a[:, j] = np.where(np.isfinite(a[:, j]) & (a[:, j] > 0), a[:, j], 0.0)
+        return a
+
+    mbs, mfs = stds(mb), stds(mf)
+    have = bool(np.all(mbs[:, 3] > 0) and np.all(mfs[:, 3] > 0))
+    F0 = F_of(mb, mf)
+
+    def y_fn():
+        # std of F by finite differences over the four inputs of each step
+        s = np.zeros(F0.size)
+        for arr, col in ((mb, 0), (mb, 1), (mf, 0), (mf, 1)):
+            sd = (mbs if arr is mb else mfs)[:, col + 2]
+            h = np.where(sd > 0, sd, 1e-6 * np.maximum(np.abs(arr[:, col]), 1e-3))
+            b2, f2 = mb.copy(), mf.copy()
+            (b2 if arr is mb else f2)[:, col] += h
+            s += ((F_of(b2, f2) - F0) / h * sd) ** 2
+        s = np.sqrt(s)
+        if not have or not np.all(s > 0):
+            s = _scatter_std(q, F0, 2 if q.size >= 4 else 1)
+        return F0, s
+
+    def draw(rng_, infl):
+        b2, f2 = mb.copy(), mf.copy()
+        if have:
+            for arr, sarr in ((b2, mbs), (f2, mfs)):
+                arr[:, 0] += infl * sarr[:, 2] * rng_.standard_normal(arr.shape[0])
+                arr[:, 1] = np.clip(arr[:, 1] + infl * sarr[:, 3] * rng_.standard_normal(arr.shape[0]), -0.99, 0.99)
+            return F_of(b2, f2)
+        _, s_ = y_fn()
+        return F0 + infl * s_ * rng_.standard_normal(F0.size)
+
+    # degree: "auto" keeps the quadratic term of Zimmerman-Weissenburger only where the data
+    # resolve it (|c2| > 2 std with >= 4 steps); a poorly resolved curvature makes the quadratic
+    # bend away from zero and predict no crossing at all.
+    F_nom, s_nom = y_fn()
+    if margin_degree == "auto":
+        deg = 1
+        if len(pts) >= 4:
+            c2, c2_std = _quadratic_term(q, F_nom, s_nom)
+            if abs(c2) > 2 * c2_std:
+                deg = 2
+        note = f"degree {deg} (auto)"
+    else:
+        deg = margin_degree if len(pts) >= margin_degree + 1 else 1
+        note = "" if deg == margin_degree else f"degree lowered to {deg} (only {len(pts)} steps)"
+    # F falls to zero: fit -F so that the crossing is upward
+    coef, chi2, v_c, roots = _fit_and_bootstrap(q, y_fn, draw, deg, 0.0, 0.5 * rho_ref * v_hi * v_hi, n_bootstrap,
+                                                 rng, -1.0, lambda r: math.sqrt(2 * max(r, 0.0) / rho_ref))
+    return TrendFit("zimmerman_weissenburger", v_c, _interval(roots, confidence), "dynamic_pressure_Pa",
+                    tuple(float(-c) for c in coef), tuple(float(x) for x in q), tuple(float(x) for x in F0),
+                    tuple(float(x) for x in s_nom), chi2, note)
+
+
+def _model_informed(steps, curve, covariance, confidence, v_hi) -> TrendFit | None:
+    """(c) The backward mode's decay rates on the prediction's curve (:mod:`~whirlrig.analysis.model_informed`)."""
+    pts = [(st.speed_m_s, _mode_values(st.backward)) for st in steps if st.backward is not None]
+    if len(pts) < 2:
+        return None
+    v = np.array([p[0] for p in pts])
+    sig, sd = np.array([decay_rate_and_std(f, z, fs_, zs_) for _v, (f, z, fs_, zs_) in pts]).T
+    if not np.all(np.isfinite(sd) & (sd > 0)):
+        return None
+    cov = np.diag(sd**2)
+    if covariance is not None:
+        cov = np.asarray(covariance, float)
+        if cov.shape != (v.size, v.size):
+            raise ValueError(f"covariance must be ({v.size}, {v.size}) for the steps with a backward mode, "
+                             f"got {cov.shape}")
+    fit = model_informed_fit(v, sig, cov, curve, confidence=confidence, v_max_m_s=v_hi)
+    x = curve.decay_rate_at(v)
+    return TrendFit("model_informed", fit.v_crit_m_s, fit.interval_m_s, "predicted_decay_rate_1_s",
+                    (fit.scale, fit.shift_1_s), tuple(float(a) for a in x), tuple(float(a) for a in sig),
+                    tuple(float(a) for a in np.sqrt(np.diag(cov))), fit.reduced_chi2,
+                    fit.note or f"sigma = {fit.shift_1_s:+.4f} 1/s + {fit.scale:.3f} x predicted")
+
+
+def _agree(a: TrendFit | None, b: TrendFit | None) -> bool | None:
+    """Do two extrapolations' intervals overlap (None when one has no crossing to compare)?"""
+    if a is None or b is None or a.v_crit_m_s is None or b.v_crit_m_s is None:
+        return None
+    return bool(a.interval_m_s[0] <= b.interval_m_s[1] and b.interval_m_s[0] <= a.interval_m_s[1])
+
+
+def _validated(steps, method, air_density_kg_m3, decay_rate_degree, margin_degree, confidence, n_bootstrap):
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
     if not (isinstance(air_density_kg_m3, (int, float)) and air_density_kg_m3 > 0):
         raise ValueError(f"air_density_kg_m3 must be a positive number, got {air_density_kg_m3!r}")
     if decay_rate_degree not in (1, 2):
@@ -404,135 +515,96 @@ def extrapolate_flutter(
             raise ValueError(f"steps[{i}] must be a StepModes, got {type(st).__name__}")
         if not (math.isfinite(st.speed_m_s) and st.speed_m_s >= 0):
             raise ValueError(f"steps[{i}].speed_m_s must be a non-negative number, got {st.speed_m_s!r}")
+    return steps
+
+
+METHODS = ("auto", "model_informed", "combined", "decay_rate", "zimmerman_weissenburger")
+
+
+def extrapolate_flutter(
+    steps: Sequence[StepModes],
+    *,
+    method: str = "auto",
+    prediction=None,
+    covariance=None,
+    air_density_kg_m3: float = AIR_DENSITY_KG_M3,
+    decay_rate_degree: int = 1,
+    margin_degree: int | str = "auto",
+    confidence: float = 0.9,
+    n_bootstrap: int = 1000,
+    seed: int = 0,
+    v_max_m_s: float | None = None,
+) -> FlutterExtrapolation:
+    """Extrapolate the flutter speed from the steps so far (module docstring).
+
+    Parameters
+    ----------
+    steps : sequence of StepModes
+        One entry per tunnel step (any order).
+    method : {"auto", "model_informed", "combined", "decay_rate", "zimmerman_weissenburger"}
+        Which answer to return as ``v_crit_m_s``. ``"auto"``: the model-informed extrapolation
+        when a prediction is given (the Zimmerman-Weissenburger margin as its independent check),
+        else ``"combined"`` (decay-rate trend and margin).
+    prediction : curve-like, optional
+        The predicted critical (backward) mode over speed: an object or mapping with ``v_m_s``,
+        ``frequency_hz`` and ``damping_ratio`` arrays (:class:`~whirlrig.analysis.model_informed.ModelCurve`).
+    covariance : ndarray (n, n), optional
+        Covariance of the backward decay rates [1/s^2] of the steps that have a backward mode, in
+        their order (default: diagonal from each step's std).
+    air_density_kg_m3 : float
+        Air density for the dynamic pressure [kg/m^3] (steps may override).
+    decay_rate_degree : int
+        Degree of the decay-rate polynomial in V (1, or 2 with >= 4 steps).
+    margin_degree : {"auto", 1, 2}
+        Degree of the flutter-margin polynomial in q. ``"auto"``: the quadratic of Zimmerman and
+        Weissenburger when at least 4 steps resolve its curvature (coefficient beyond 2 std).
+    confidence : float
+        Level of the interval, in (0, 1).
+    n_bootstrap : int
+        Bootstrap samples (>= 100) of the trend and margin fits.
+    seed : int
+        Bootstrap seed (the result is deterministic).
+    v_max_m_s : float, optional
+        Search crossings up to this speed [m/s] (default: the prediction's last speed or 1.5 times
+        the fastest step, whichever is higher; three times the fastest step without a prediction).
+
+    Returns
+    -------
+    FlutterExtrapolation
+    """
+    steps = _validated(steps, method, air_density_kg_m3, decay_rate_degree, margin_degree, confidence, n_bootstrap)
     if not steps:
         return FlutterExtrapolation(None, (math.inf, math.inf), "none", confidence, message="no steps yet")
+    curve = curve_of(prediction) if prediction is not None else None
+    if method == "model_informed" and curve is None:
+        raise ValueError("method 'model_informed' needs the prediction of the critical mode (prediction=...)")
     v_all = np.array([st.speed_m_s for st in steps])
-    v_hi = float(v_max_m_s) if v_max_m_s is not None else 3.0 * float(v_all.max())
-    ss = np.random.SeedSequence(seed)
-    rng_a, rng_b = (np.random.default_rng(s) for s in ss.spawn(2))
+    v_hi = float(v_max_m_s) if v_max_m_s is not None else (
+        max(float(curve.v_m_s[-1]), 1.5 * float(v_all.max())) if curve is not None else 3.0 * float(v_all.max()))
+    rng_a, rng_b = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(2))
+    dr = _decay_rate_trend(steps, decay_rate_degree, v_hi, n_bootstrap, rng_a, confidence)
+    zw = _margin_trend(steps, air_density_kg_m3, margin_degree, v_hi, n_bootstrap, rng_b, confidence)
+    mi = _model_informed(steps, curve, covariance, confidence, v_hi) if curve is not None else None
+    if method == "auto":
+        method = "model_informed" if mi is not None else "combined"
+    return _answer(method, dr, zw, mi, confidence, v_hi)
 
-    # --- (a) decay rate of the backward mode against V
-    dr = None
-    pts = [(st.speed_m_s, _mode_values(st.backward)) for st in steps if st.backward is not None]
-    if len(pts) >= 2:
-        x = np.array([p[0] for p in pts])
-        vals = np.array([p[1] for p in pts])  # f, z, fstd, zstd
-        f, z, fs_, zs_ = vals.T
-        deg = decay_rate_degree if len(pts) >= decay_rate_degree + 2 else 1
-        note = "" if deg == decay_rate_degree else f"degree lowered to {deg} (only {len(pts)} steps)"
-        fs_ = np.where(np.isfinite(fs_) & (fs_ > 0), fs_, 0.0)
-        have_std = np.isfinite(zs_) & (zs_ > 0)
-        if not have_std.all():
-            note = (note + "; " if note else "") + "some damping std missing: unit weights, scatter-based interval"
-        zs_ = np.where(have_std, zs_, 0.0)
 
-        def sigma_of(fv, zv):
-            zv = np.clip(zv, -0.99, 0.99)
-            return -zv * 2 * np.pi * fv / np.sqrt(1 - zv * zv)
-
-        def y_fn():
-            y = sigma_of(f, z)
-            w = 2 * np.pi * f
-            ds_dz = -w / (1 - z * z) ** 1.5
-            ds_df = -2 * np.pi * z / np.sqrt(1 - z * z)
-            s = np.sqrt((ds_dz * zs_) ** 2 + (ds_df * fs_) ** 2)
-            if not have_std.all():
-                s = _scatter_std(x, y, deg)
-            return y, s
-
-        y0, s0 = y_fn()
-
-        def draw(rng, infl):
-            if have_std.all():
-                return sigma_of(f + infl * fs_ * rng.standard_normal(f.size),
-                                z + infl * zs_ * rng.standard_normal(z.size))
-            return y0 + infl * s0 * rng.standard_normal(y0.size)
-
-        coef, chi2, v_c, roots = _fit_and_bootstrap(x, y_fn, draw, deg, 0.0, v_hi, n_bootstrap, rng_a,
-                                                     1.0, lambda r: float(r))
-        dr = TrendFit("decay_rate", v_c, _interval(roots, confidence), "speed_m_s", tuple(float(c) for c in coef),
-                      tuple(float(v) for v in x), tuple(float(v) for v in y0), tuple(float(v) for v in s0), chi2, note)
-
-    # --- (b) Zimmerman-Weissenburger margin of the two modes against q
-    zw = None
-    pts = [(st, _mode_values(st.backward), _mode_values(st.forward)) for st in steps
-           if st.backward is not None and st.forward is not None]
-    if len(pts) >= 2:
-        rho = np.array([st.air_density_kg_m3 or air_density_kg_m3 for st, _, _ in pts], float)
-        v = np.array([st.speed_m_s for st, _, _ in pts])
-        q = 0.5 * rho * v * v
-        rho_ref = float(np.mean(rho))
-        mb = np.array([p[1] for p in pts])
-        mf = np.array([p[2] for p in pts])
-        note = ""
-
-        def F_of(b, fw):
-            return np.array([flutter_margin(_pole(b[i, 0], b[i, 1]), _pole(fw[i, 0], fw[i, 1]))
-                             for i in range(b.shape[0])])
-
-        def stds(arr):
-            a = arr.copy()
-            for j in (2, 3):
-                a[:, j] = np.where(np.isfinite(a[:, j]) & (a[:, j] > 0), a[:, j], 0.0)
-            return a
-
-        mbs, mfs = stds(mb), stds(mf)
-        have = bool(np.all(mbs[:, 3] > 0) and np.all(mfs[:, 3] > 0))
-        F0 = F_of(mb, mf)
-
-        def y_fn():
-            # std of F by finite differences over the four inputs of each step
-            s = np.zeros(F0.size)
-            for j, (arr, col) in enumerate(((mb, 0), (mb, 1), (mf, 0), (mf, 1))):
-                sd = (mbs if arr is mb else mfs)[:, col + 2]
-                h = np.where(sd > 0, sd, 1e-6 * np.maximum(np.abs(arr[:, col]), 1e-3))
-                b2, f2 = mb.copy(), mf.copy()
-                (b2 if arr is mb else f2)[:, col] += h
-                dF = (F_of(b2, f2) - F0) / h
-                s += (dF * sd) ** 2
-            s = np.sqrt(s)
-            if not have or not np.all(s > 0):
-                s = _scatter_std(q, F0, 2 if q.size >= 4 else 1)
-            return F0, s
-
-        def draw(rng, infl):
-            b2, f2 = mb.copy(), mf.copy()
-            if have:
-                for arr, sarr in ((b2, mbs), (f2, mfs)):
-                    arr[:, 0] += infl * sarr[:, 2] * rng.standard_normal(arr.shape[0])
-                    arr[:, 1] = np.clip(arr[:, 1] + infl * sarr[:, 3] * rng.standard_normal(arr.shape[0]), -0.99, 0.99)
-                return F_of(b2, f2)
-            _, s = y_fn()
-            return F0 + infl * s * rng.standard_normal(F0.size)
-
-        # degree: "auto" keeps the quadratic term of Zimmerman-Weissenburger only where the
-        # data resolve it (|c2| > 2 std with >= 4 steps); a poorly resolved curvature makes the
-        # quadratic bend away from zero and predict no crossing at all.
-        F_nom, s_nom = y_fn()
-        if margin_degree == "auto":
-            deg = 1
-            if len(pts) >= 4:
-                c2, c2_std = _quadratic_term(q, F_nom, s_nom)
-                if abs(c2) > 2 * c2_std:
-                    deg = 2
-            note = f"degree {deg} (auto)"
-        else:
-            deg = margin_degree if len(pts) >= margin_degree + 1 else 1
-            if deg != margin_degree:
-                note = f"degree lowered to {deg} (only {len(pts)} steps)"
-        # F falls to zero: fit -F so that the crossing is upward
-        coef, chi2, v_c, roots = _fit_and_bootstrap(
-            q, y_fn, draw, deg, 0.0, 0.5 * rho_ref * v_hi * v_hi, n_bootstrap, rng_b, -1.0,
-            lambda r: math.sqrt(2 * max(r, 0.0) / rho_ref))
-        _, s_F = y_fn()
-        zw = TrendFit("zimmerman_weissenburger", v_c, _interval(roots, confidence), "dynamic_pressure_Pa",
-                      tuple(float(-c) for c in coef), tuple(float(x) for x in q), tuple(float(x) for x in F0),
-                      tuple(float(x) for x in s_F), chi2, note)
-
-    # --- the answer
+def _answer(method, dr, zw, mi, confidence, v_hi) -> FlutterExtrapolation:
+    """The extrapolation the method asks for, with the others attached."""
     def usable(t):
         return t is not None and t.v_crit_m_s is not None
 
+    if method == "model_informed":
+        agree = _agree(mi, zw)
+        if not usable(mi):
+            lo = mi.interval_m_s[0] if mi is not None else math.inf
+            return FlutterExtrapolation(None, (lo, math.inf), "none", confidence, dr, zw,
+                                        f"no crossing predicted up to {v_hi:.1f} m/s on the model's curve", mi, agree)
+        check = "" if agree is None else (" (Zimmerman-Weissenburger agrees)" if agree else
+                                          f" (Zimmerman-Weissenburger disagrees: {zw.v_crit_m_s:.2f} m/s)")
+        return FlutterExtrapolation(mi.v_crit_m_s, mi.interval_m_s, "model_informed", confidence, dr, zw,
+                                    f"V_crit {mi.v_crit_m_s:.2f} m/s from the model's curve{check}", mi, agree)
     if method == "decay_rate":
         chosen = [dr] if usable(dr) else []
     elif method == "zimmerman_weissenburger":
@@ -547,11 +619,11 @@ def extrapolate_flutter(
         # the interval lower bound still says how far the data exclude flutter
         lows = [t.interval_m_s[0] for t in (dr, zw) if t is not None]
         lo = min(lows) if lows else math.inf
-        return FlutterExtrapolation(None, (lo, math.inf), "none", confidence, dr, zw, msg)
+        return FlutterExtrapolation(None, (lo, math.inf), "none", confidence, dr, zw, msg, mi)
     if len(chosen) == 1:
         t = chosen[0]
         return FlutterExtrapolation(t.v_crit_m_s, t.interval_m_s, t.method, confidence, dr, zw,
-                                    f"V_crit {t.v_crit_m_s:.2f} m/s from the {t.method.replace('_', ' ')} trend")
+                                    f"V_crit {t.v_crit_m_s:.2f} m/s from the {t.method.replace('_', ' ')} trend", mi)
     z = 1.6448536269514722 if abs(confidence - 0.9) < 1e-12 else _norm_ppf(0.5 + confidence / 2)
     vs, ws, hs = [], [], []
     for t in chosen:
@@ -565,7 +637,7 @@ def extrapolate_flutter(
     h = math.sqrt(min(hs) ** 2 + (0.5 * (max(vs) - min(vs))) ** 2)
     msg = (f"V_crit {v_c:.2f} m/s (decay rate {dr.v_crit_m_s:.2f}, "
            f"Zimmerman-Weissenburger {zw.v_crit_m_s:.2f})")
-    return FlutterExtrapolation(v_c, (v_c - h, v_c + h), "combined", confidence, dr, zw, msg)
+    return FlutterExtrapolation(v_c, (v_c - h, v_c + h), "combined", confidence, dr, zw, msg, mi)
 
 
 def _norm_ppf(p: float) -> float:

@@ -15,8 +15,11 @@ Steps of :func:`free_response_modes` on one window of the prepared (decimated, l
    amplitudes at the ERA poles) above a quarter of ``min_energy_snr``.
 4. Polish: the variable-projection least-squares fit of the damped exponentials
    (:mod:`whirlrig.analysis.refine`), repeated after dropping what the fit does not support:
-   outside the band or the damping range, detection statistic below ``min_energy_snr``, damping
-   std above half the damping (plus 2e-4), a weaker duplicate.
+   outside the band or the damping range, growth at the fit's bound, detection statistic below
+   ``min_energy_snr``, damping std above both half the damping (plus 2e-4) and 0.5 % (a mode at
+   the flutter onset has a damping small against its std and is reported with it), a weaker pole
+   within twice the wider one's half-power bandwidth (the turbulence response of a mode in the
+   window, which an extra pole near zero damping would fit).
 5. Std: the white-noise Fisher std, or - when the residual is coloured by turbulence (a Whittle
    likelihood-ratio test) - the larger of it and the sandwich std of the same fit with the
    fitted forced levels (:func:`whirlrig.analysis.uncertainty.forced_decay_std`); the Cramer-Rao
@@ -166,6 +169,11 @@ def _prescreen(p, clusters, noise_var, min_energy_snr, k_poly, rejected):
     return keep
 
 
+#: a pole is kept with a damping std up to this (whatever its damping): near flutter a real mode's
+#: damping is small against its std, and that is what the procedure must see
+MAX_ABS_DAMPING_STD = 0.005
+
+
 def _why_not(k, f, z, zs, snr, band, zlim, min_energy_snr, sigma, sigma_max):
     if not (band[0] <= f[k] <= band[1]):
         return "outside the band after the fit"
@@ -177,10 +185,12 @@ def _why_not(k, f, z, zs, snr, band, zlim, min_energy_snr, sigma, sigma_max):
         return f"damping ratio {z[k]:.4f} outside the plausible range {zlim}"
     if snr[k] < min_energy_snr:
         return f"detection statistic {snr[k]:.0f} < {min_energy_snr:g}"
-    if not (zs <= 0.5 * abs(z[k]) + 2e-4):
+    if not (zs <= max(0.5 * abs(z[k]) + 2e-4, MAX_ABS_DAMPING_STD)):
         return f"damping std {zs:.2g} too large for zeta {z[k]:.4f}"
-    if any(abs(f[k] - f[j]) < 0.005 * f[k] and snr[j] > snr[k] for j in range(f.size) if j != k):
-        return "duplicate of a stronger pole"
+    bw = np.abs(sigma) / (2 * np.pi)
+    if any(abs(f[k] - f[j]) < max(0.005 * f[k], 2 * max(bw[k], bw[j])) and snr[j] > snr[k]
+           for j in range(f.size) if j != k):
+        return "the same peak as a stronger pole (the forced response of that mode)"
     return None
 
 

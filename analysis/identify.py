@@ -139,7 +139,7 @@ def _record(t_s, signals, channels, band_hz, window_s, rpm):
     return t, names, Y, (lo, hi), fs, r
 
 
-def _events(p, excitation, kind, diag) -> list[DecayWindow]:
+def _events(p, excitation, kind, diag, taps_s=None) -> list[DecayWindow]:
     if excitation == "ambient":
         return []
     floor = p.noise_floor
@@ -147,7 +147,7 @@ def _events(p, excitation, kind, diag) -> list[DecayWindow]:
         from .decay_detect import envelope
 
         floor = float(np.percentile(envelope(p.y, p.fs_hz, p.band_hz), 5))
-    events = find_events(p.t_s, p.y, p.fs_hz, p.band_hz, floor, kind=kind)
+    events = find_events(p.t_s, p.y, p.fs_hz, p.band_hz, floor, kind=kind, taps_s=taps_s)
     diag["decay_windows"] = [dict(tap_s=d.tap_s, start_s=d.start_s, stop_s=d.stop_s, peak_snr=d.peak_snr,
                                   kind=d.kind) for d in events]
     return events
@@ -178,6 +178,7 @@ def identify(
     rpm=None,
     channel_kinds: Mapping[str, str] | None = None,
     prediction: Sequence[object] = (),
+    taps_s: Sequence[float] | None = None,
 ) -> IdentificationResult:
     """Identify frequency, damping (signed) and whirl direction of the modes in a record.
 
@@ -216,6 +217,9 @@ def identify(
     prediction : sequence of mode-like, optional
         Predicted modes (``frequency_hz``, ``damping_ratio``, ``whirl``): ``result.backward``
         and ``.forward`` pick the mode nearest them.
+    taps_s : sequence of float, optional
+        Known tap times [s] (the procedure's excitation): the free responses start there, with no
+        detection (a tap weaker than the ambient response is still used).
 
     Returns
     -------
@@ -244,7 +248,7 @@ def identify(
     diag.update(noise_psd=None if p.noise_psd is None else [float(x) for x in p.noise_psd],
                 lines_hz=list(p.lines_hz), rotor_orders=[dict(order=o, frequency_hz=f) for o, f in p.rotor_orders],
                 line_tests=[x.to_dict() for x in p.line_tests])
-    events = _events(p, excitation, _dominant_kind(kinds), diag)
+    events = _events(p, excitation, _dominant_kind(kinds), diag, taps_s)
     if excitation == "auto":
         excitation = "free_decay" if events else "ambient"
     if method == "auto":

@@ -158,10 +158,21 @@ class Assessor:
             a = Assessment(v_m_s=v, rpm=data.rpm, error=f"only {data.t_s.size} samples in the window", **base)
             self.history.append(a)
             return a
+        predicted = []
+        for name in ("backward", "forward"):
+            pm = None if prediction is None else prediction.mode(name)
+            if pm is not None:
+                pf, pz = pm.at(v)
+                predicted.append(dict(frequency_hz=pf, damping_ratio=pz, whirl=name))
         try:
             identify = self._identify or self._analysis("identify")
+            # the accelerometers' pitch and yaw (their feed-through), the measured rotor speed (its
+            # orders are never modes), the sim taps' times, and the prediction (result.backward is
+            # the mode nearest it)
             result = _call_with_supported(identify, data.t_s, {"pitch": data.pitch, "yaw": data.yaw},
-                                          method=self.plan.method, band_hz=self.plan.band_hz, rotation=self.rotation)
+                                          method=self.plan.method, band_hz=self.plan.band_hz, rotation=self.rotation,
+                                          rpm=data.rpm, channel_kinds={"pitch": "acceleration", "yaw": "acceleration"},
+                                          prediction=predicted or None, taps_s=self._tap_times(req))
         except (RigError, ValueError, np.linalg.LinAlgError, FloatingPointError) as err:
             a = Assessment(v_m_s=v, rpm=data.rpm, error=f"identification failed: {err}", **base)
             self.history.append(a)
@@ -175,9 +186,14 @@ class Assessor:
             pf0 = None
             if prediction is not None and prediction.mode(name) is not None:
                 pf0 = prediction.mode(name).at(v)[0]
-            # one estimate per whirl direction, chosen as whirl analyze does: the strongest pole
-            # near the prediction on a free decay (spurious poles are weak), else the nearest
-            m = pick_mode([x for x in raw if str(_get(x, "whirl", "name", default="unknown")) == name], pf0, free)
+            # one estimate per whirl direction, chosen as whirl analyze does: the mode nearest the
+            # prediction (IdentificationResult.pick), else the strongest pole near it on a free
+            # decay (spurious poles are weak), else the nearest
+            picker = getattr(result, "pick", None)
+            if callable(picker) and name != "unknown" and predicted:
+                m = picker(name)
+            else:
+                m = pick_mode([x for x in raw if str(_get(x, "whirl", "name", default="unknown")) == name], pf0, free)
             if m is None:
                 continue
             pf = pz = None
@@ -194,6 +210,19 @@ class Assessor:
                        v_crit_interval_m_s=interval, error=note, **base)
         self.history.append(a)
         return a
+
+    def _tap_times(self, req: RequestAssessment) -> list[float] | None:
+        """When the twin's exciter tapped [s] (at the window start, then every ``interval_s``);
+        None for operator taps (their time is not known: the identification finds them)."""
+        steps = getattr(self.plan, "steps", ())
+        if not (0 <= req.step_index < len(steps)):
+            return None
+        exc = getattr(steps[req.step_index], "excitation", None)
+        if exc is None or getattr(exc, "kind", None) != "sim_tap":
+            return None
+        n = int(getattr(exc, "taps", 1) or 1)
+        dt = float(getattr(exc, "interval_s", 0.0) or 0.0)
+        return [req.t0_ns / NS_PER_S + k * dt for k in range(n)]
 
     def _extrapolate_with(self, current: Assessment, prediction) -> tuple:
         """V_crit extrapolated from every step so far that identified the backward mode."""
@@ -213,7 +242,8 @@ class Assessor:
                                   a.mode("backward"), a.mode("forward")) for a in steps]
             else:
                 args = steps
-            res = _call_with_supported(fn, args, air_density_kg_m3=self.air_density_kg_m3)
+            curve = None if prediction is None else prediction.mode("backward")   # model-informed
+            res = _call_with_supported(fn, args, air_density_kg_m3=self.air_density_kg_m3, prediction=curve)
         except (RigError, ValueError, ImportError, np.linalg.LinAlgError, FloatingPointError) as err:
             return None, None, f"extrapolation failed: {err}"
         vc = _get(res, "v_crit_m_s")

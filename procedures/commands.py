@@ -9,6 +9,8 @@ so a test checks a tick as ``machine.tick(t, obs) == [SetRotorSpeed(2000.0)]``.
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass, field
 from typing import Mapping
 
@@ -156,7 +158,8 @@ class Assessment:
             "rpm": None if self.rpm is None else float(self.rpm), "t0_ns": int(self.t0_ns), "t1_ns": int(self.t1_ns),
             "modes": [m.to_json() for m in self.modes],
             "v_crit_extrapolated_m_s": None if self.v_crit_extrapolated_m_s is None else float(self.v_crit_extrapolated_m_s),
-            "v_crit_interval_m_s": None if self.v_crit_interval_m_s is None else [float(x) for x in self.v_crit_interval_m_s],
+            "v_crit_interval_m_s": None if self.v_crit_interval_m_s is None else
+            [None if x is None or not math.isfinite(float(x)) else float(x) for x in self.v_crit_interval_m_s],
             "error": self.error,
         }
 

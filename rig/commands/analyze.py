@@ -610,11 +610,20 @@ class RecordingAnalysis:
 
 
 def identify_step(rec: StepRecord, *, method: str = "auto", band_hz: tuple | None = None,
-                  rotation: str = "ccw_from_front"):
-    """Identify the modes of one window: ``(IdentificationResult, "")`` or ``(None, why not)``."""
+                  rotation: str = "ccw_from_front", predicted: Sequence = ()):
+    """Identify the modes of one window: ``(IdentificationResult, "")`` or ``(None, why not)``.
+
+    The window's channels are the accelerometers' pitch and yaw angular accelerations; the mean
+    measured rotor speed has its orders removed; ``predicted`` (the modes predicted at the
+    window's speed) makes ``result.backward``/``.forward`` the modes nearest them.
+    """
     from ...analysis.identify import identify
 
-    kw = {"method": method, "rotation": rotation}
+    kw = {"method": method, "rotation": rotation, "channel_kinds": {"pitch": "acceleration", "yaw": "acceleration"},
+          "prediction": [dict(frequency_hz=p.frequency_hz, damping_ratio=p.damping_ratio, whirl=p.name)
+                         for p in predicted if p.name in ("backward", "forward")]}
+    if rec.rpm >= ROTOR_STILL_RPM:
+        kw["rpm"] = float(rec.rpm)
     if band_hz is not None:
         kw["band_hz"] = tuple(band_hz)
     try:
@@ -634,13 +643,33 @@ def _select(ident, predicted: Sequence[PredictedPoint], rpm: float) -> dict:
     free = ident.excitation == "free_decay"
     for tag in out:
         p = next((x for x in predicted if x.name == tag), None)
-        out[tag] = pick_mode([m for m in modes if m.whirl == tag], None if p is None else p.frequency_hz, free)
+        if ident.prediction:        # the mode nearest the prediction (IdentificationResult.pick)
+            out[tag] = ident.pick(tag)
+        else:
+            out[tag] = pick_mode([m for m in modes if m.whirl == tag], None if p is None else p.frequency_hz, free)
     if out["backward"] is None and out["forward"] is None and rpm >= ROTOR_STILL_RPM:
         from ...analysis.extrapolate import StepModes
 
         sm = StepModes.from_modes(0.0, rpm, modes)
         out = {"backward": sm.backward, "forward": sm.forward}
     return out
+
+
+def _critical_curve(model, steps, rpm: float, step_m_s: float = 0.1):
+    """The predicted backward mode over speed, from the slowest step to well past the fastest
+    (the model-informed extrapolation's curve), or None without a model."""
+    if model is None or not steps:
+        return None
+    from ...predictions.model import rpm_to_rad_s
+    from ...predictions.predict import predict
+
+    v = [s.record.v_m_s for s in steps]
+    grid = np.arange(max(0.0, min(v) - 1.0), 1.6 * max(v) + step_m_s, step_m_s)
+    try:
+        pred = predict(model, grid, rpm_to_rad_s(rpm), rpm=rpm)
+    except (ModelError, ValueError, ArithmeticError, np.linalg.LinAlgError):
+        return None
+    return next((m for m in pred.modes if m.name == "backward"), None)
 
 
 def band_from_predictions(points: Sequence, lo_factor: float = 0.6, hi_factor: float = 1.5,
@@ -740,7 +769,8 @@ def analyze_recording(path: str | Path, *, rig=None, overrides: Sequence[str] = 
             res.notes.append(f"identification band {auto[0]:.2f}-{auto[1]:.2f} Hz from the predicted pylon "
                              f"modes (no band in the recording's plan; --band to choose)")
     for rec, predicted in zip(records, predicted_of):
-        ident, err = identify_step(rec, method=res.method, band_hz=res.band_hz or None, rotation=rotation)
+        ident, err = identify_step(rec, method=res.method, band_hz=res.band_hz or None, rotation=rotation,
+                                   predicted=predicted)
         modes = () if ident is None else ident.modes
         sel = _select(ident, predicted, rec.rpm)
         comp = None
@@ -769,6 +799,9 @@ def analyze_recording(path: str | Path, *, rig=None, overrides: Sequence[str] = 
         kw = {"n_bootstrap": n_bootstrap}
         if rho:
             kw["air_density_kg_m3"] = float(np.mean(rho))
+        curve = _critical_curve(model, wind, rpm_main)
+        if curve is not None:        # model-informed extrapolation on the prediction's own curve
+            kw["prediction"] = curve
         try:
             res.extrapolation = extrapolate_flutter(sm, **kw)
         except ValueError as e:

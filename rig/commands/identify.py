@@ -17,6 +17,7 @@ import csv
 import json
 import math
 import os
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -245,9 +246,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="MCAP: identify on the acquisition window of procedure step N")
     parser.add_argument("--window", nargs=2, type=float, metavar=("T0", "T1"), default=None,
                         help="identify on this time window only, in seconds")
+    parser.add_argument("--rpm", type=float, metavar="RPM", default=None,
+                        help="measured rotor speed [rpm]: its orders (1P, 3P, harmonics) are removed and never "
+                             "reported as modes (a CSV column named rpm is used as the measured rotor speed, sample "
+                             "by sample)")
     parser.add_argument("--json", action="store_true",
-                        help='print {"modes": [{"frequency_hz", "damping_ratio", "whirl", "method", '
-                             '"frequency_std_hz", "damping_ratio_std", ...}]} with only the modes it stands behind')
+                        help='print {"modes": [{"frequency_hz", "damping_ratio", "damping_std", "whirl", "method", '
+                             '"frequency_std_hz", "damping_ratio_std", ...}], "warnings": [...]} with only the modes '
+                             'it stands behind (damping signed: negative for a growing mode)')
 
 
 def run(args) -> int:
@@ -259,11 +265,18 @@ def run(args) -> int:
         if not channels:
             raise SignalFileError(args.file, f"--channels {args.channels!r} names no channel")
     t, sig = load_signals(args.file, channels, step=args.step, window=args.window)
+    rpm = getattr(args, "rpm", None)
+    for name in ("rpm", "rotor_rpm", "rpm_rpm"):
+        if name in sig and len(sig) > 1:          # the measured rotor speed, not a channel to identify
+            rpm = sig.pop(name)
+            break
     try:
         res = identify(t, sig, method=args.method, band_hz=tuple(args.band), rotation=args.rotation,
-                       excitation=args.excitation)
+                       excitation=args.excitation, rpm=rpm)
     except ValueError as err:
         raise RigError(f"{args.file}: {err}") from err
+    for w in res.warnings:
+        print(f"whirl identify: warning: {args.file}: {w}", file=sys.stderr)
     if args.json:
         out = res.to_dict()
         out["file"] = str(args.file)

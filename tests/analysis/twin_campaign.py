@@ -1,0 +1,211 @@
+"""A scripted tunnel campaign on the digital twin, and the V_crit coverage study built on it.
+
+The twin is driven directly through the simulated devices, as ``whirl run --backend sim`` drives it
+but without the procedure runner (being reworked in parallel): spin up to 2000 rpm, then for each
+tunnel speed of the demonstrator plan (7 m/s up in 0.5 m/s steps) settle, tap the pylon with the
+plan's impulse and record the plan's dwell of accelerometer, tachometer and tunnel readings. Each
+window is identified (:func:`whirlrig.analysis.identify.identify` with the measured rpm, the
+accelerometer channels and the nominal model's prediction at the measured speed) and the flutter
+speed extrapolated from the steps so far with the nominal model's curve
+(:func:`whirlrig.analysis.extrapolate.extrapolate_flutter`). The campaign stops, as the plan's
+damping limit does, at the first step whose backward damping is identified at or below 0.2 %.
+
+A twin variant is the packaged ``flexible_pylon`` rig with a ``sim:`` truth the analysis does not
+know: pylon stiffness and damping scales, turbulence intensity, seed. Its true V_crit comes from the
+eigen-analysis of the twin's truth model (:func:`whirlrig.drivers.sim.twin.true_rig`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+PLAN_SPEEDS = tuple(np.round(np.arange(7.0, 13.01, 0.5), 2))
+TAP_N_M_S = 0.004              # the demonstrator plan's sim_tap impulse
+BAND_HZ = (0.8, 6.0)           # the plan's identification band
+STOP_DAMPING = 0.002           # the plan's min_damping_ratio
+NOMINAL_TURBULENCE = 0.0015    # Table 5.1 (sim.tunnel.turbulence_intensity)
+
+
+@dataclass(frozen=True)
+class Variant:
+    stiffness_scale: float
+    damping_scale: float
+    turbulence_scale: float
+    seed: int
+
+
+def variants(n: int, seed: int) -> list[Variant]:
+    """``n`` twin variants drawn from ``seed``: stiffness 0.9-1.1, damping 0.6-1.5, turbulence 1-4 x."""
+    rng = np.random.default_rng(seed)
+    return [Variant(float(rng.uniform(0.9, 1.1)), float(rng.uniform(0.6, 1.5)), float(rng.uniform(1.0, 4.0)),
+                    int(rng.integers(1, 2**31 - 1))) for _ in range(n)]
+
+
+def variant_rig(base, v: Variant):
+    """The rig with this variant's ``sim:`` truth."""
+    from whirlrig.base.config import rig_from_dict
+
+    def strip(x):
+        if isinstance(x, dict):
+            return {k: strip(val) for k, val in x.items() if val is not None}
+        if isinstance(x, list):
+            return [strip(val) for val in x]
+        return x
+
+    d = strip(base.to_dict())
+    src = d.pop("_source", "<rig>")
+    d.pop("_dir", None)
+    sim = d.setdefault("sim", {})
+    sim.update(stiffness_scale=v.stiffness_scale, damping_scale=v.damping_scale, seed=v.seed)
+    sim.setdefault("tunnel", {})["turbulence_intensity"] = NOMINAL_TURBULENCE * v.turbulence_scale
+    return rig_from_dict(d, f"{src} (twin variant)")
+
+
+def true_v_crit(rig, rpm: float = 2000.0) -> float:
+    """V_crit of the twin's truth model (eigen-analysis, the twin's own blade model)."""
+    from whirlrig.base.device_schema import SIM_SCHEMA, settings
+    from whirlrig.drivers.sim.twin import true_rig
+    from whirlrig.predictions.model import build_model, rpm_to_rad_s
+    from whirlrig.predictions.predict import predict
+
+    sim = settings(SIM_SCHEMA, rig.sim)
+    truth = true_rig(rig, sim)
+    model = build_model(truth, flexible=bool(sim.flexible_blades))
+    return float(predict(model, np.arange(6.0, 16.01, 0.1), rpm_to_rad_s(rpm), rpm=rpm).v_crit_m_s)
+
+
+def nominal_prediction(rig, rpm: float = 2000.0):
+    """The nominal model's tracked modes over 6-15 m/s (what the analysis knows)."""
+    from whirlrig.predictions.model import build_model, rpm_to_rad_s
+    from whirlrig.predictions.predict import predict
+
+    pred = predict(build_model(rig, flexible=False), np.arange(6.0, 15.01, 0.1), rpm_to_rad_s(rpm), rpm=rpm)
+    return {m.name: m for m in pred.modes}
+
+
+@dataclass(frozen=True, eq=False)
+class Window:
+    v_m_s: float
+    rpm: float
+    t_s: np.ndarray
+    pitch: np.ndarray
+    yaw: np.ndarray
+    rpm_t: np.ndarray
+    tap_s: float
+
+
+def windows(rig, speeds=PLAN_SPEEDS, *, settle_s: float = 8.0, dwell_s: float = 30.0, seed: int | None = None):
+    """Yield one :class:`Window` per tunnel speed: settle, tap, record ``dwell_s`` (module docstring)."""
+    from whirlrig.drivers.rigset import open_rig_devices
+    from whirlrig.drivers.speed_control import RotorSpeedControl, duty_map_from_motor
+
+    devs = open_rig_devices(rig, "sim", seed=seed)
+    try:
+        for d in (devs.pwm, devs.tach, devs.accel, devs.tunnel):
+            d.open()
+        clk = devs.clock
+        loop = RotorSpeedControl(devs.pwm, devs.tach, clk, feedforward=duty_map_from_motor(devs.twin.motor_constants, 24.0))
+        loop.start(2000.0)
+
+        def run(seconds, keep=None):
+            for _ in range(int(round(seconds / 0.02))):
+                clk.sleep(0.02)
+                got = devs.poll()
+                loop.update()
+                if keep is not None:
+                    keep += got
+
+        run(15.0)
+        for v in speeds:
+            devs.tunnel.set_speed(float(v))
+            run(settle_s)
+            devs.twin.tap(TAP_N_M_S, TAP_N_M_S)
+            t_tap = clk.now_ns() / 1e9
+            got: list = []
+            run(dwell_s, got)
+            acc = [b for b in got if getattr(b, "channel", "") == "accel"]
+            t = np.concatenate([b.t_ns for b in acc]) / 1e9
+            vals = np.concatenate([b.values[:, :2] for b in acc])
+            tt, rr = _column(got, "tach.rpm")
+            _tv, tun = _column(got, "tunnel")
+            if tt.size == 0:
+                tt, rr = np.array([t[0]]), np.array([2000.0])
+            rpm_t = np.interp(t, tt, rr)
+            yield Window(float(np.mean(tun)) if tun.size else float(v), float(np.mean(rr)), t, vals[:, 0], vals[:, 1],
+                         rpm_t, t_tap)
+        loop.stop()
+    finally:
+        devs.close()
+
+
+def _column(samples, channel: str):
+    """Times [s] and first values of the samples and batches of one channel."""
+    ts, vs = [], []
+    for s in samples:
+        if getattr(s, "channel", "") != channel:
+            continue
+        ts.append(np.atleast_1d(np.asarray(s.t_ns, float)) / 1e9)
+        v = np.asarray(s.values, float)
+        vs.append(v[:, 0] if v.ndim == 2 else np.atleast_1d(v)[:1])
+    if not ts:
+        return np.zeros(0), np.zeros(0)
+    return np.concatenate(ts), np.concatenate(vs)
+
+
+@dataclass
+class CampaignResult:
+    variant: Variant
+    v_crit_true: float
+    steps: list = field(default_factory=list)         # StepModes used
+    extrapolations: list = field(default_factory=list)  # after each step
+    identifications: list = field(default_factory=list)
+
+    @property
+    def final(self):
+        return self.extrapolations[-1] if self.extrapolations else None
+
+    @property
+    def covered(self) -> bool:
+        ex = self.final
+        return ex is not None and ex.v_crit_m_s is not None and ex.interval_m_s[0] <= self.v_crit_true <= ex.interval_m_s[1]
+
+    @property
+    def error_m_s(self) -> float:
+        ex = self.final
+        return math.nan if ex is None or ex.v_crit_m_s is None else ex.v_crit_m_s - self.v_crit_true
+
+
+def uniform(t, x):
+    """Device timestamps jitter: the samples on a uniform grid (as ``whirl identify`` reads an MCAP)."""
+    dt = float(np.median(np.diff(t)))
+    tu = t[0] + dt * np.arange(int((t[-1] - t[0]) / dt) + 1)
+    return tu, [np.interp(tu, t, a) for a in x]
+
+
+def run_campaign(base_rig, v: Variant, prediction=None, *, dwell_s: float = 30.0) -> CampaignResult:
+    """One campaign on a twin variant (module docstring)."""
+    from whirlrig.analysis.extrapolate import StepModes, extrapolate_flutter
+    from whirlrig.analysis.identify import identify
+
+    rig = variant_rig(base_rig, v)
+    prediction = prediction or nominal_prediction(base_rig)
+    out = CampaignResult(v, true_v_crit(rig))
+    for w in windows(rig, dwell_s=dwell_s, seed=v.seed):
+        pred_at = [dict(frequency_hz=float(np.interp(w.v_m_s, m.v_m_s, m.frequency_hz)),
+                        damping_ratio=float(np.interp(w.v_m_s, m.v_m_s, m.damping_ratio)), whirl=name)
+                   for name, m in prediction.items()]
+        t, (p, y, r) = uniform(w.t_s, (w.pitch, w.yaw, w.rpm_t))
+        res = identify(t, {"pitch_acc_rad_s2": p, "yaw_acc_rad_s2": y}, band_hz=BAND_HZ, rpm=r, prediction=pred_at,
+                       taps_s=[w.tap_s])
+        out.identifications.append(res)
+        b, f = res.backward, res.forward
+        if b is None:
+            continue
+        out.steps.append(StepModes(w.v_m_s, w.rpm, b, f))
+        out.extrapolations.append(extrapolate_flutter(out.steps, prediction=prediction.get("backward"), n_bootstrap=200))
+        if b.damping_ratio <= STOP_DAMPING:
+            break
+    return out
