@@ -55,13 +55,14 @@ flutter-margin method for flight flutter prediction. J. Aircraft 30(3),
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Mapping, Sequence
 
 import numpy as np
 
-from .model_informed import curve_of, decay_rate_and_std, model_informed_fit
+from .model_informed import curve_of, decay_rate_and_std, frequency_outliers, model_informed_fit
 
 __all__ = [
     "StepModes",
@@ -481,7 +482,19 @@ def _model_informed(steps, curve, covariance, confidence, v_hi) -> TrendFit | No
         if cov.shape != (v.size, v.size):
             raise ValueError(f"covariance must be ({v.size}, {v.size}) for the steps with a backward mode, "
                              f"got {cov.shape}")
-    fit = model_informed_fit(v, sig, cov, curve, confidence=confidence, v_max_m_s=v_hi)
+    f_all = np.array([p[1][0] for p in pts])
+    f_std = np.array([p[1][2] for p in pts])
+    out = frequency_outliers(v, f_all, f_std, curve)
+    if v.size - np.count_nonzero(out) < 2:
+        out[:] = False
+    keep = ~out
+    fit = model_informed_fit(v[keep], sig[keep], cov[np.ix_(keep, keep)], curve, confidence=confidence,
+                             v_max_m_s=v_hi)
+    if np.any(out):
+        dropped = ", ".join(f"{x:.2f}" for x in v[out])
+        fit = dataclasses.replace(fit, note=(fit.note + "; " if fit.note else "") +
+                                  f"left out (frequency off the model's curve by > 4 std): {dropped} m/s")
+    v, sig, sd, cov = v[keep], sig[keep], sd[keep], cov[np.ix_(keep, keep)]
     x = curve.decay_rate_at(v)
     return TrendFit("model_informed", fit.v_crit_m_s, fit.interval_m_s, "predicted_decay_rate_1_s",
                     (fit.scale, fit.shift_1_s), tuple(float(a) for a in x), tuple(float(a) for a in sig),

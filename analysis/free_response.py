@@ -25,6 +25,13 @@ Steps of :func:`free_response_modes` on one window of the prepared (decimated, l
    fitted forced levels (:func:`whirlrig.analysis.uncertainty.forced_decay_std`); the Cramer-Rao
    bound from the raw record's white floor for ``crb_ratio``.
 
+6. A weak tap on turbulence (a mode's tap response under 5 times its fitted turbulence response):
+   the least-squares fit's second-order bias (the turbulence response looks like a slower decay,
+   the damping comes out low) and its scatter are measured by a parametric bootstrap - 12 records
+   of the fitted decay plus the fitted turbulence response of each mode (an Ornstein-Uhlenbeck
+   process at its level) and white noise, refitted - and the estimate is corrected by the mean
+   offset, its std the larger of the sandwich std and the bootstrap scatter.
+
 Without ``refine`` the ERA cluster poles are reported with their spread over the orders (floored
 at the bound). :func:`logdec_modes` is the logarithmic-decrement alternative.
 """
@@ -36,6 +43,7 @@ import math
 from typing import Sequence
 
 import numpy as np
+from scipy import signal as _sig
 
 from .era import era
 from .logdec import logdec, spectral_peaks
@@ -229,6 +237,62 @@ def _era_clusters(y, fs, band, max_order, damping_limits) -> list[Cluster]:
     return sorted(clusters, key=lambda c: c.frequency_hz)
 
 
+#: below this ratio of a mode's tap response (RMS over its first 5 s) to its turbulence response
+#: the least-squares fit's second-order bias matters (module docstring, step 6)
+WEAK_TAP_RATIO = 5.0
+
+
+def _weak_tap_correction(p, fit, stds, unc, band, k_poly, diag, n_boot: int = 12):
+    """Step 6: the parametric-bootstrap bias correction and std of a weak tap on turbulence."""
+    if unc.get("residual") != "coloured":
+        return fit.lambdas, stds
+    tt = p.t_s - p.t_s[0]
+    q = np.array([m.get("forced_variance") or 0.0 for m in unc["modes"]], float)
+    head = tt <= min(5.0, float(tt[-1]))
+    E = np.exp(np.outer(tt[head], fit.lambdas))
+    tap_pow = np.array([np.mean(np.sum(np.real(fit.amplitudes[k][:, None] * E[:, k][None, :]) ** 2, axis=0))
+                        for k in range(fit.lambdas.size)])
+    ratio = np.sqrt(tap_pow / np.maximum(q / 2, 1e-300))
+    if not np.any((q > 0) & (ratio < WEAK_TAP_RATIO)) or np.any(fit.lambdas.real >= 0):
+        return fit.lambdas, stds
+    rng = np.random.default_rng(20240617)          # deterministic: the same record gives the same answer
+    dt = float(np.median(np.diff(tt)))
+    K, L, N = fit.lambdas.size, p.y.shape[0], tt.size
+    model = np.real(np.einsum("kl,kn->ln", fit.amplitudes, np.exp(np.outer(fit.lambdas, tt))))
+    shapes = fit.amplitudes / np.maximum(np.linalg.norm(fit.amplitudes, axis=1, keepdims=True), 1e-300)
+    z_hat = -fit.lambdas.real / np.abs(fit.lambdas)
+    zb, fb = [], []
+    for _ in range(n_boot):
+        y = model + np.sqrt(fit.noise_var)[:, None] * rng.standard_normal((L, N))
+        for k in range(K):
+            if q[k] <= 0:
+                continue
+            rho = np.exp(complex(-abs(fit.lambdas[k].real), fit.lambdas[k].imag) * dt)
+            e = math.sqrt(q[k] * (1 - abs(rho) ** 2) / 2) * (rng.standard_normal(N) + 1j * rng.standard_normal(N))
+            e[0] = math.sqrt(q[k] / 2) * (rng.standard_normal() + 1j * rng.standard_normal())
+            zeta = _sig.lfilter([1.0], [1.0, -rho], e)
+            y = y + np.real(np.outer(shapes[k], zeta))
+        b = fit_damped_sinusoids(p.t_s, y, fit.lambdas, band_hz=band, offset=k_poly)
+        zb.append(-b.lambdas.real / np.abs(b.lambdas))
+        fb.append(b.lambdas.imag / (2 * np.pi))
+    zb, fb = np.array(zb), np.array(fb)
+    z_new = z_hat - (zb.mean(axis=0) - z_hat)
+    f_hat = fit.lambdas.imag / (2 * np.pi)
+    f_new = f_hat - (fb.mean(axis=0) - f_hat)
+    infl = math.sqrt(1 + 1 / n_boot)
+    new = []
+    for k in range(K):
+        zs = max(stds[k].damping_ratio_std, float(np.std(zb[:, k], ddof=1)) * infl)
+        fs = max(stds[k].frequency_std_hz, float(np.std(fb[:, k], ddof=1)) * infl)
+        new.append(ModalStd(fs, zs, stds[k].decay_rate_std_1_s * zs / max(stds[k].damping_ratio_std, 1e-300)))
+    wd = 2 * np.pi * f_new
+    lam = (-z_new * wd / np.sqrt(1 - z_new**2)) + 1j * wd
+    diag["weak_tap_correction"] = dict(ratio=[float(x) for x in ratio], n_bootstrap=n_boot,
+                                       damping_bias=[float(x) for x in zb.mean(axis=0) - z_hat],
+                                       bootstrap_damping_std=[float(x) for x in np.std(zb, axis=0, ddof=1)])
+    return lam, new
+
+
 def free_response_modes(p: Prepared, window: tuple[float, float], names: Sequence[str], rotation: str,
                         noise_psd, *, max_order: int, refine: bool, min_energy_snr: float,
                         damping_limits: tuple[float, float], diag: dict) -> tuple[list[Mode], int | None]:
@@ -254,6 +318,7 @@ def free_response_modes(p: Prepared, window: tuple[float, float], names: Sequenc
         fit, stds, unc, cand = got
         lam, amps = fit.lambdas, fit.amplitudes
         diag.update(energy_snr=[float(x) for x in fit.energy_snr], refined=True, uncertainty=unc)
+        lam, stds = _weak_tap_correction(p, fit, stds, unc, band, k_poly, diag)
     else:
         lam = np.array([c.lam for c in cand])
         B = basis(tt, lam, k_poly)

@@ -17,7 +17,10 @@ Steps of :func:`model_informed_fit`
 -----------------------------------
 1. The measured decay rates ``sigma_i`` with their covariance ``C`` (each step's std on the
    diagonal, from the damping and frequency std by the delta method; a full covariance when the
-   caller has one: steps identified from overlapping data, or a common bias).
+   caller has one: steps identified from overlapping data, or a common bias). A step whose
+   frequency leaves the model's frequency curve by more than 4 std (:func:`frequency_outliers`:
+   the identification took another pole there, typically the turbulence response of a weakly
+   tapped mode) is left out, and the note says so.
 2. Generalised least squares for ``theta = (a, b)``: ``X = [1, s(V_i)]``,
    ``theta = (X^T C^-1 X)^-1 X^T C^-1 sigma``, ``Cov(theta) = (X^T C^-1 X)^-1``; when the points
    scatter about the fit more than their std say (reduced chi-square above 1, a model-form error),
@@ -41,7 +44,8 @@ from typing import Sequence
 import numpy as np
 from scipy import stats as _stats
 
-__all__ = ["ModelCurve", "ModelInformedFit", "model_informed_fit", "curve_of", "decay_rate_and_std"]
+__all__ = ["ModelCurve", "ModelInformedFit", "model_informed_fit", "frequency_outliers", "curve_of",
+           "decay_rate_and_std"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -163,6 +167,31 @@ def _accepted_interval(v, y, s_y, zq, v_hat) -> tuple[float, float]:
     lo_v = float(v[lo]) if lo > 0 else float(v[0])
     hi_v = float(v[hi]) if hi < v.size - 1 else math.inf
     return (min(lo_v, v_hat), max(hi_v, v_hat))
+
+
+def frequency_outliers(v_steps, f_hz, f_std_hz, curve: ModelCurve, *, n_sigma: float = 4.0,
+                       floor_rel: float = 0.003) -> np.ndarray:
+    """Steps whose measured frequency leaves the model's frequency curve (scaled by one fitted
+    factor) by more than ``n_sigma`` std (each step's std floored at ``floor_rel`` of the
+    frequency, for the model's own shape error): the identification took another pole than the
+    mode's there, and its damping is not the mode's either. Returns a boolean mask of the outliers
+    (never more than a third of the steps, the worst first)."""
+    v = np.asarray(v_steps, float)
+    f = np.asarray(f_hz, float)
+    sd = np.maximum(np.where(np.isfinite(f_std_hz), f_std_hz, 0.0), floor_rel * f)
+    g = curve.frequency_at(v)
+    out = np.zeros(v.size, bool)
+    for _ in range(max(0, v.size // 3)):
+        ok = ~out
+        w = 1.0 / sd[ok] ** 2
+        scale = float(np.sum(w * f[ok] * g[ok]) / np.sum(w * g[ok] ** 2))
+        r = np.abs(f - scale * g) / sd
+        r[out] = -1.0
+        i = int(np.argmax(r))
+        if r[i] <= n_sigma:
+            break
+        out[i] = True
+    return out
 
 
 def model_informed_fit(v_steps: Sequence[float], sigma: Sequence[float], covariance, curve: ModelCurve, *,
