@@ -16,8 +16,10 @@ Steps of :func:`free_response_modes` on one window of the prepared (decimated, l
 4. Polish: the variable-projection least-squares fit of the damped exponentials
    (:mod:`whirlrig.analysis.refine`), repeated after dropping what the fit does not support:
    outside the band or the damping range, growth at the fit's bound, detection statistic below
-   ``min_energy_snr``, damping std above both half the damping (plus 2e-4) and 0.5 % (a mode at
-   the flutter onset has a damping small against its std and is reported with it), a weaker pole
+   ``min_energy_snr``, damping std above half the damping (plus 2e-4) - or, within 10 % of a
+   predicted whirl mode, above both that and 0.5 % (a mode at the flutter onset has a damping
+   small against its std and must be reported with it; elsewhere such a pole is the turbulence
+   response the coloured residual holds, not a mode the tap excited) -, a weaker pole
    within twice the wider one's half-power bandwidth (the turbulence response of a mode in the
    window, which an extra pole near zero damping would fit).
 5. Std: the white-noise Fisher std, or - when the residual is coloured by turbulence (a Whittle
@@ -182,7 +184,7 @@ def _prescreen(p, clusters, noise_var, min_energy_snr, k_poly, rejected):
 MAX_ABS_DAMPING_STD = 0.005
 
 
-def _why_not(k, f, z, zs, snr, band, zlim, min_energy_snr, sigma, sigma_max):
+def _why_not(k, f, z, zs, snr, band, zlim, min_energy_snr, sigma, sigma_max, predicted_hz=()):
     if not (band[0] <= f[k] <= band[1]):
         return "outside the band after the fit"
     if not (math.isfinite(zs) and zs > 0):
@@ -193,7 +195,8 @@ def _why_not(k, f, z, zs, snr, band, zlim, min_energy_snr, sigma, sigma_max):
         return f"damping ratio {z[k]:.4f} outside the plausible range {zlim}"
     if snr[k] < min_energy_snr:
         return f"detection statistic {snr[k]:.0f} < {min_energy_snr:g}"
-    if not (zs <= max(0.5 * abs(z[k]) + 2e-4, MAX_ABS_DAMPING_STD)):
+    near = any(abs(f[k] / fp - 1) <= 0.1 for fp in predicted_hz)
+    if not (zs <= (max(0.5 * abs(z[k]) + 2e-4, MAX_ABS_DAMPING_STD) if near else 0.5 * abs(z[k]) + 2e-4)):
         return f"damping std {zs:.2g} too large for zeta {z[k]:.4f}"
     bw = np.abs(sigma) / (2 * np.pi)
     if any(abs(f[k] - f[j]) < max(0.005 * f[k], 2 * max(bw[k], bw[j])) and snr[j] > snr[k]
@@ -202,7 +205,7 @@ def _why_not(k, f, z, zs, snr, band, zlim, min_energy_snr, sigma, sigma_max):
     return None
 
 
-def _polish(p, cand, band, zlim, min_energy_snr, k_poly, rejected):
+def _polish(p, cand, band, zlim, min_energy_snr, k_poly, rejected, predicted_hz=()):
     """Step 4: refit until every pole is supported; (fit, stds, unc, cand) or None."""
     for _ in range(4):
         fit, stds, unc = _fit_with_honest_std(p, [c.lam for c in cand], band, k_poly)
@@ -210,7 +213,7 @@ def _polish(p, cand, band, zlim, min_energy_snr, k_poly, rejected):
         z = -fit.lambdas.real / np.abs(fit.lambdas)
         sigma_max = 10.0 / float(p.t_s[-1] - p.t_s[0])
         why = [_why_not(k, f, z, stds[k].damping_ratio_std, fit.energy_snr, band, zlim, min_energy_snr,
-                        fit.lambdas.real, sigma_max) for k in range(len(cand))]
+                        fit.lambdas.real, sigma_max, predicted_hz) for k in range(len(cand))]
         if all(w is None for w in why):
             return fit, stds, unc, cand
         for c, w in zip(cand, why):
@@ -295,8 +298,10 @@ def _weak_tap_correction(p, fit, stds, unc, band, k_poly, diag, n_boot: int = 12
 
 def free_response_modes(p: Prepared, window: tuple[float, float], names: Sequence[str], rotation: str,
                         noise_psd, *, max_order: int, refine: bool, min_energy_snr: float,
-                        damping_limits: tuple[float, float], diag: dict) -> tuple[list[Mode], int | None]:
-    """Modes of the free response in ``window`` (module docstring); fills ``diag``."""
+                        damping_limits: tuple[float, float], diag: dict,
+                        predicted_hz: Sequence[float] = ()) -> tuple[list[Mode], int | None]:
+    """Modes of the free response in ``window`` (module docstring); fills ``diag``. ``predicted_hz``:
+    the predicted whirl modes' frequencies (the std floor of step 4 applies within 10 % of them)."""
     band = p.band_hz
     p = crop(p, window)
     tt = p.t_s - p.t_s[0]
@@ -312,7 +317,7 @@ def free_response_modes(p: Prepared, window: tuple[float, float], names: Sequenc
         return [], None
     order = selected_order(cand)
     if refine:
-        got = _polish(p, cand, band, damping_limits, min_energy_snr, k_poly, rejected)
+        got = _polish(p, cand, band, damping_limits, min_energy_snr, k_poly, rejected, predicted_hz)
         if got is None:
             return [], order
         fit, stds, unc, cand = got

@@ -153,6 +153,10 @@ def _events(p, excitation, kind, diag, taps_s=None) -> list[DecayWindow]:
     return events
 
 
+def _get_field(m, name):
+    return m[name] if isinstance(m, Mapping) else getattr(m, name)
+
+
 def _dominant_kind(kinds) -> str:
     for k in ("acceleration", "velocity", "displacement"):
         if k in kinds:
@@ -177,7 +181,7 @@ def identify(
     n_windows: int = 4,
     rpm=None,
     channel_kinds: Mapping[str, str] | None = None,
-    prediction: Sequence[object] = (),
+    prediction: Sequence[object] | None = (),
     taps_s: Sequence[float] | None = None,
 ) -> IdentificationResult:
     """Identify frequency, damping (signed) and whirl direction of the modes in a record.
@@ -241,6 +245,7 @@ def identify(
     [(1.9, -0.2, 'backward'), (3.6, 1.5, 'forward')]
     """
     _check_args(method, excitation, rotation, min_energy_snr, n_windows, max_order, damping_limits)
+    prediction = tuple(prediction or ())
     t, names, Y, band, fs, rpm_arr = _record(t_s, signals, channels, band_hz, window_s, rpm)
     kinds = _channel_kinds(names, channel_kinds)
     diag: dict = {"fs_hz": fs, "channels": list(names), "band_hz": list(band), "channel_kinds": list(kinds)}
@@ -261,7 +266,8 @@ def identify(
     diag["excitation"] = excitation
     warnings: list[str] = []
     opts = dict(names=names, rotation=rotation, max_order=max_order, refine=refine, min_energy_snr=min_energy_snr,
-                damping_limits=damping_limits)
+                damping_limits=damping_limits,
+                predicted_hz=[float(_get_field(m, "frequency_hz")) for m in prediction])
     if excitation == "free_decay":
         modes, order, window = _free(t, Y, fs, p, events, method, rpm_arr, opts, warnings, diag)
     else:
@@ -289,14 +295,16 @@ def _free(t, Y, fs, p, events, method, rpm, opts, warnings, diag):
         modes, order = free_response_modes(p, window, opts["names"], opts["rotation"], p.noise_psd,
                                            max_order=opts["max_order"] or 40, refine=opts["refine"],
                                            min_energy_snr=opts["min_energy_snr"],
-                                           damping_limits=opts["damping_limits"], diag=diag)
+                                           damping_limits=opts["damping_limits"], diag=diag,
+                                           predicted_hz=opts["predicted_hz"])
         p_clean = _lines_among_free_modes(p, window, modes, diag)
         if p_clean is not None:
             p = p_clean
             modes, order = free_response_modes(p, window, opts["names"], opts["rotation"], p.noise_psd,
                                                max_order=opts["max_order"] or 40, refine=opts["refine"],
                                                min_energy_snr=opts["min_energy_snr"],
-                                               damping_limits=opts["damping_limits"], diag=diag)
+                                               damping_limits=opts["damping_limits"], diag=diag,
+                                               predicted_hz=opts["predicted_hz"])
         if best is not None and best.ambient_before_s is not None and modes:
             modes = _with_ambient_before(p, best.ambient_before_s, modes, opts, diag)
     else:  # ssi on a free decay: what was asked, with the warning
@@ -404,7 +412,8 @@ def _ambient_or_growing(p, method, opts, diag):
         grown, g_order = free_response_modes(p, window, opts["names"], opts["rotation"], p.noise_psd,
                                              max_order=opts["max_order"] or 40, refine=True,
                                              min_energy_snr=opts["min_energy_snr"],
-                                             damping_limits=opts["damping_limits"], diag=sub)
+                                             damping_limits=opts["damping_limits"], diag=sub,
+                                             predicted_hz=opts["predicted_hz"])
         if grown:
             diag["growing"] = {"subspace_modes": [m.to_dict() for m in modes], "free_response": sub}
             return grown, g_order, window
