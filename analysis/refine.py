@@ -68,16 +68,17 @@ class SinusoidFit:
     nfev: int
 
 
-def basis(t: np.ndarray, lambdas: np.ndarray, offset=True) -> np.ndarray:
+def basis(t: np.ndarray, lambdas: np.ndarray, offset=True, drift: np.ndarray | None = None) -> np.ndarray:
     """Columns ``Re e^{lambda t}, -Im e^{lambda t}`` per mode, then the polynomial nuisance terms
-    (``offset``: :func:`~whirlrig.analysis.uncertainty.n_poly`; True is a constant)."""
+    (``offset``: :func:`~whirlrig.analysis.uncertainty.n_poly`; True is a constant; ``drift``: those
+    columns already computed)."""
     E = np.exp(np.outer(t, lambdas))
     kp = n_poly(offset)
     B = np.empty((t.size, 2 * lambdas.size + kp))
     B[:, 0:2 * lambdas.size:2] = E.real
     B[:, 1:2 * lambdas.size:2] = -E.imag
     if kp:
-        B[:, 2 * lambdas.size:] = poly_columns(t, kp)
+        B[:, 2 * lambdas.size:] = poly_columns(t, kp) if drift is None else drift
     return B
 
 
@@ -131,13 +132,14 @@ def fit_damped_sinusoids(t_s: np.ndarray, y: np.ndarray, lambdas0, *, offset=Tru
     Yt = y.T  # (N, L)
 
     cache: dict = {}
+    drift = poly_columns(t, n_poly(offset))
 
     def projected(p):
         key = p.tobytes()
         if key not in cache:
             cache.clear()
             lam_ = _unpack(p)
-            Q, R = np.linalg.qr(basis(t, lam_, offset))
+            Q, R = np.linalg.qr(basis(t, lam_, offset, drift))
             coef = np.linalg.lstsq(R, Q.T @ Yt, rcond=None)[0]
             cache[key] = (lam_, Q, coef, Yt - Q @ (Q.T @ Yt))
         return cache[key]

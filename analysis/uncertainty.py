@@ -470,8 +470,8 @@ def forced_decay_std(t_s: np.ndarray, y: np.ndarray, lambdas: Sequence[complex],
         fk = lam[k].imag / (2 * np.pi)
         h = min(max(band_halfwidth * df, band_halfwidth * abs(lam[k].real) / (2 * np.pi)), 0.5 * abs(fk))
         j = np.arange(max(int(np.ceil((fk - h) / df)), 1), min(int(np.floor((fk + h) / df)), (N - 1) // 2) + 1)
-        if j.size > 48:  # a subset of the (independent) ordinates is enough for K levels
-            j = j[:: int(np.ceil(j.size / 48))]
+        if j.size > 32:  # a subset of the (independent) ordinates is enough for K levels
+            j = j[:: int(np.ceil(j.size / 32))]
         if j.size == 0:
             continue
         f = j * df

@@ -137,3 +137,47 @@ def test_signal_file_error_is_a_rig_error():
 
     e = SignalFileError("a.csv", "expected a number", line=3, column="yaw")
     assert isinstance(e, RigError) and str(e) == "a.csv, line 3, column 'yaw': expected a number"
+
+
+def test_json_has_the_damping_std_and_ssi_on_a_free_decay_warns(tmp_path, record, capsys):
+    path = _write_csv(tmp_path / "tap.csv", record)
+    assert main(["identify", path, "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["warnings"] == []
+    for m in out["modes"]:
+        assert m["damping_std"] == m["damping_ratio_std"] and m["damping_std"] > 0
+    assert main(["identify", path, "--method", "ssi", "--json"]) == 0
+    got = capsys.readouterr()
+    assert "warning" in got.err and "biased" in got.err and "tap.csv" in got.err
+    assert json.loads(got.out)["warnings"] and "biased" in json.loads(got.out)["warnings"][0]
+
+
+def test_bad_records_are_one_clear_line_and_exit_2(tmp_path, record, capsys):
+    t = record.t_s[:6000]
+    flat = tmp_path / "flat.csv"
+    flat.write_text("time_s,pitch,yaw\n" + "".join(f"{x:.6f},0.25,{np.sin(x):.6f}\n" for x in t))
+    assert main(["identify", str(flat)]) == 2
+    err = capsys.readouterr().err
+    assert "flat.csv" in err and "'pitch' is constant" in err and len(err.strip().splitlines()) == 1
+    short = tmp_path / "short.csv"
+    short.write_text("time_s,pitch,yaw\n" + "".join(f"{x:.6f},{np.sin(9 * x):.6f},{np.cos(9 * x):.6f}\n"
+                                                   for x in t[:1000]))
+    assert main(["identify", str(short)]) == 2
+    err = capsys.readouterr().err
+    assert "too short to decide" in err and "Traceback" not in err
+
+
+def test_rpm_column_is_the_measured_rotor_speed(tmp_path, capsys):
+    from whirlrig.analysis.simulate import Forcing, LinearPylon, Lines, Tap, simulate
+
+    rec = simulate(LinearPylon.whirl((2.0, 0.01), (3.8, 0.02)), fs_hz=200, duration_s=40, forcing=Forcing(0, "none"),
+                   taps=[Tap(1.0, (0.01, 0.0))], snr_db=30, lines=Lines(rpm=180.0, orders=((1, 1.0), (2, 0.5))), seed=2)
+    path = tmp_path / "ground.csv"
+    with open(path, "w") as f:
+        f.write("time_s,pitch,yaw,rpm\n")
+        for i in range(rec.t_s.size):
+            f.write(f"{rec.t_s[i]:.6f},{rec.signals['pitch_rad'][i]:.8e},{rec.signals['yaw_rad'][i]:.8e},"
+                    f"{rec.rpm[i]:.3f}\n")
+    assert main(["identify", str(path), "--json"]) == 0
+    freqs = [m["frequency_hz"] for m in json.loads(capsys.readouterr().out)["modes"]]
+    assert any(abs(f - 2.0) < 0.02 for f in freqs) and not any(abs(f - 3.0) < 0.03 for f in freqs)
