@@ -21,7 +21,8 @@ Steps of :func:`free_response_modes` on one window of the prepared (decimated, l
    small against its std and must be reported with it; elsewhere such a pole is the turbulence
    response the coloured residual holds, not a mode the tap excited) -, a weaker pole
    within twice the wider one's half-power bandwidth (the turbulence response of a mode in the
-   window, which an extra pole near zero damping would fit).
+   window, which an extra pole would fit; an undamped-looking one is left to the line test of
+   :func:`whirlrig.analysis.identify.identify`, which drops it after that test if it is no line).
 5. Std: the white-noise Fisher std, or - when the residual is coloured by turbulence (a Whittle
    likelihood-ratio test) - the larger of it and the sandwich std of the same fit with the
    fitted forced levels (:func:`whirlrig.analysis.uncertainty.forced_decay_std`); the Cramer-Rao
@@ -184,7 +185,8 @@ def _prescreen(p, clusters, noise_var, min_energy_snr, k_poly, rejected):
 MAX_ABS_DAMPING_STD = 0.005
 
 
-def _why_not(k, f, z, zs, snr, band, zlim, min_energy_snr, sigma, sigma_max, predicted_hz=()):
+def _why_not(k, f, z, zs_all, snr, band, zlim, min_energy_snr, sigma, sigma_max, predicted_hz=()):
+    zs = zs_all[k]
     if not (band[0] <= f[k] <= band[1]):
         return "outside the band after the fit"
     if not (math.isfinite(zs) and zs > 0):
@@ -199,8 +201,9 @@ def _why_not(k, f, z, zs, snr, band, zlim, min_energy_snr, sigma, sigma_max, pre
     if not (zs <= (max(0.5 * abs(z[k]) + 2e-4, MAX_ABS_DAMPING_STD) if near else 0.5 * abs(z[k]) + 2e-4)):
         return f"damping std {zs:.2g} too large for zeta {z[k]:.4f}"
     bw = np.abs(sigma) / (2 * np.pi)
-    if any(abs(f[k] - f[j]) < max(0.005 * f[k], 2 * max(bw[k], bw[j])) and snr[j] > snr[k]
-           for j in range(f.size) if j != k):
+    line_like = np.abs(z) <= 3 * np.asarray(zs_all) + 1e-4    # left to the line test (identify), not dropped here
+    if any(abs(f[k] - f[j]) < max(0.005 * f[k], 0.0 if line_like[k] else 2 * max(bw[k], bw[j])) and snr[j] > snr[k]
+           and not line_like[j] for j in range(f.size) if j != k):
         return "the same peak as a stronger pole (the forced response of that mode)"
     return None
 
@@ -212,7 +215,8 @@ def _polish(p, cand, band, zlim, min_energy_snr, k_poly, rejected, predicted_hz=
         f = fit.lambdas.imag / (2 * np.pi)
         z = -fit.lambdas.real / np.abs(fit.lambdas)
         sigma_max = 10.0 / float(p.t_s[-1] - p.t_s[0])
-        why = [_why_not(k, f, z, stds[k].damping_ratio_std, fit.energy_snr, band, zlim, min_energy_snr,
+        zs_all = [s.damping_ratio_std for s in stds]
+        why = [_why_not(k, f, z, zs_all, fit.energy_snr, band, zlim, min_energy_snr,
                         fit.lambdas.real, sigma_max, predicted_hz) for k in range(len(cand))]
         if all(w is None for w in why):
             return fit, stds, unc, cand

@@ -305,6 +305,7 @@ def _free(t, Y, fs, p, events, method, rpm, opts, warnings, diag):
                                                min_energy_snr=opts["min_energy_snr"],
                                                damping_limits=opts["damping_limits"], diag=diag,
                                                predicted_hz=opts["predicted_hz"])
+        modes = _one_per_peak(modes, diag)
         if best is not None and best.ambient_before_s is not None and modes:
             modes = _with_ambient_before(p, best.ambient_before_s, modes, opts, diag)
     else:  # ssi on a free decay: what was asked, with the warning
@@ -358,6 +359,25 @@ def _lines_among_free_modes(p, window, modes, diag):
     return dataclasses.replace(p, y=p.y - (B @ coef).T)
 
 
+def _one_per_peak(modes, diag) -> list[Mode]:
+    """An undamped-looking pole (not a line) on the peak of a stronger, damped mode is that mode's
+    turbulence response in the window: dropped (:mod:`whirlrig.analysis.free_response`, step 4)."""
+    out = []
+    for m in modes:
+        bw = abs(m.lam.real) / (2 * math.pi)
+        host = next((o for o in modes if o is not m and abs(o.damping_ratio) > 3 * o.damping_ratio_std
+                     and abs(o.frequency_hz - m.frequency_hz) < 2 * max(bw, abs(o.lam.real) / (2 * math.pi))
+                     and np.linalg.norm(o.shape) > np.linalg.norm(m.shape)), None)
+        if host is not None and abs(m.damping_ratio) <= 3 * m.damping_ratio_std + 1e-4:
+            diag.setdefault("rejected", []).append(dict(
+                frequency_hz=m.frequency_hz, damping_ratio=m.damping_ratio,
+                reason=f"undamped-looking, on the peak of the mode at {host.frequency_hz:.3f} Hz (its turbulence "
+                       "response in the window, or a line the test could not separate from it)"))
+        else:
+            out.append(m)
+    return out
+
+
 def _with_ambient_before(p, span, modes, opts, diag) -> list[Mode]:
     """Combine each tap mode with its estimate from the ambient stretch before the tap (module docstring)."""
     import dataclasses
@@ -394,7 +414,10 @@ def _with_ambient_before(p, span, modes, opts, diag) -> list[Mode]:
     for a in amb:
         if round(a.frequency_hz, 9) in paired:
             continue
-        if all(abs(a.frequency_hz - m.frequency_hz) > max(0.03 * a.frequency_hz, 3 * a.frequency_std_hz) for m in modes):
+        credible = a.damping_ratio_std <= 0.5 * max(abs(a.damping_ratio), 0.01) and (
+            a.damping_ratio >= 0 or a.damping_ratio < -3 * a.damping_ratio_std)
+        if credible and all(abs(a.frequency_hz - m.frequency_hz) > max(0.03 * a.frequency_hz, 3 * a.frequency_std_hz)
+                            for m in modes):
             out.append(dataclasses.replace(a, method="ssi (before the tap)"))
             used.append(dict(frequency_hz=a.frequency_hz, damping_ratio=a.damping_ratio,
                              damping_ratio_std=a.damping_ratio_std, combined=False, reported=True))
