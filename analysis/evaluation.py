@@ -44,7 +44,8 @@ import numpy as np
 
 from .simulate import CHANNEL_UNITS, Forcing, LinearPylon, Lines, SimRecord, Tap, record_bounds, simulate
 
-__all__ = ["CATEGORIES", "DEV_SEEDS", "EVAL_SEEDS", "Case", "ModeScore", "CaseScore", "make_case", "score"]
+__all__ = ["CATEGORIES", "DEV_SEEDS", "EVAL_SEEDS", "Case", "ModeScore", "CaseScore", "CategorySummary", "make_case",
+           "score", "summarise", "evaluate"]
 
 CATEGORIES = ("non_circular", "close_modes", "low_negative_damping", "record_length", "coloured_forcing",
               "rotor_lines_drift", "tap_on_ambient", "sample_rate", "acceleration")
@@ -263,3 +264,68 @@ def score(case: Case, modes) -> CaseScore:
     spurious = tuple((float(m.frequency_hz), float(m.damping_ratio)) for j, m in enumerate(modes)
                      if j not in used and 1.0 <= m.frequency_hz <= 6.0)
     return CaseScore(case, tuple(out), spurious)
+
+
+@dataclass(frozen=True)
+class CategorySummary:
+    """One category of a scored set: cases, passes, and the damping error over its bound."""
+
+    category: str
+    n_cases: int
+    n_ok: int
+    ratios: tuple          # |error| / bound of every found mode
+    free_decay_ratios: tuple
+    ambient_ratios: tuple  # ambient and tap-on-ambient
+    missed: int            # required modes not found
+    spurious: int
+    wrong_sign: int
+    wrong_whirl: int
+    failures: tuple        # (seed, excitation) of the cases that failed
+
+    def to_dict(self) -> dict:
+        def stats(r):
+            r = np.asarray(r, float)
+            if r.size == 0:
+                return None
+            return {"n": int(r.size), "median": float(np.median(r)), "p90": float(np.percentile(r, 90)),
+                    "max": float(r.max())}
+
+        return {"cases": self.n_cases, "ok": self.n_ok, "error_over_bound": stats(self.ratios),
+                "free_decay_error_over_bound": stats(self.free_decay_ratios),
+                "ambient_error_over_bound": stats(self.ambient_ratios), "missed_modes": self.missed,
+                "spurious_modes": self.spurious, "wrong_sign": self.wrong_sign, "wrong_whirl": self.wrong_whirl,
+                "failures": [list(f) for f in self.failures]}
+
+
+def summarise(scores) -> dict[str, CategorySummary]:
+    """Per-category summary of :class:`CaseScore` objects."""
+    out = {}
+    for cat in CATEGORIES:
+        sc = [s for s in scores if s.case.category == cat]
+        if not sc:
+            continue
+        fr = [m.ratio for s in sc if s.case.free_decay for m in s.modes if m.found]
+        ar = [m.ratio for s in sc if not s.case.free_decay for m in s.modes if m.found]
+        out[cat] = CategorySummary(
+            cat, len(sc), sum(s.ok for s in sc), tuple(fr + ar), tuple(fr), tuple(ar),
+            sum(1 for s in sc for m in s.modes if m.required and not m.found), sum(len(s.spurious) for s in sc),
+            sum(1 for s in sc for m in s.modes if m.found and not m.sign_ok),
+            sum(1 for s in sc for m in s.modes if m.found and not m.whirl_ok),
+            tuple((s.case.seed, s.case.excitation) for s in sc if not s.ok))
+    return out
+
+
+def evaluate(seeds_per_category: int, *, seeds=EVAL_SEEDS, categories=CATEGORIES, identify_fn=None) -> list[CaseScore]:
+    """Generate, identify and score ``seeds_per_category`` cases of each category."""
+    if identify_fn is None:
+        from .identify import identify as identify_fn
+    out = []
+    for cat in categories:
+        for seed in list(seeds)[:seeds_per_category]:
+            case = make_case(cat, seed)
+            try:
+                modes = identify_fn(case.record.t_s, case.record.signals, **case.kwargs).modes
+            except ValueError:
+                modes = ()
+            out.append(score(case, modes))
+    return out

@@ -45,23 +45,12 @@ def variants(n: int, seed: int) -> list[Variant]:
 
 
 def variant_rig(base, v: Variant):
-    """The rig with this variant's ``sim:`` truth."""
-    from whirlrig.base.config import rig_from_dict
+    """The rig with this variant's ``sim:`` truth (the ``--set`` overrides of the rig file)."""
+    from whirlrig.base.config import load_rig
 
-    def strip(x):
-        if isinstance(x, dict):
-            return {k: strip(val) for k, val in x.items() if val is not None}
-        if isinstance(x, list):
-            return [strip(val) for val in x]
-        return x
-
-    d = strip(base.to_dict())
-    src = d.pop("_source", "<rig>")
-    d.pop("_dir", None)
-    sim = d.setdefault("sim", {})
-    sim.update(stiffness_scale=v.stiffness_scale, damping_scale=v.damping_scale, seed=v.seed)
-    sim.setdefault("tunnel", {})["turbulence_intensity"] = NOMINAL_TURBULENCE * v.turbulence_scale
-    return rig_from_dict(d, f"{src} (twin variant)")
+    return load_rig(base.get("_source"), [f"sim.stiffness_scale={v.stiffness_scale!r}",
+                                          f"sim.damping_scale={v.damping_scale!r}", f"sim.seed={v.seed}",
+                                          f"sim.tunnel.turbulence_intensity={NOMINAL_TURBULENCE * v.turbulence_scale!r}"])
 
 
 def true_v_crit(rig, rpm: float = 2000.0) -> float:

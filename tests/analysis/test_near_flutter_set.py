@@ -1,0 +1,44 @@
+"""The near-flutter evaluation set (:mod:`whirlrig.analysis.evaluation`): seeded records of issue 10's
+categories with their Cramer-Rao/Whittle bounds, kept apart from the records the code was tuned on
+(development used ``DEV_SEEDS``; these are ``EVAL_SEEDS``).
+
+Targets (the issue's): every determinable true mode found; damping error within
+``max(3 bound, 5 % |zeta|, 0.02 %)`` on free decays and ``max(4 bound, 0.02 %)`` on ambient and
+tap-on-ambient records; the damping sign and the whirl tag right; no spurious mode in 1-6 Hz.
+The default run checks the first case of every category; the slow test the first ten, of which
+at least 95 % must meet every target (a 4-bound criterion is itself missed now and then by an
+estimator at the bound), and reports per category the error over the bound
+(``benchmarks/near_flutter_set.py`` prints the same as JSON).
+"""
+
+import numpy as np
+import pytest
+
+from whirlrig.analysis.evaluation import CATEGORIES, evaluate, summarise
+
+
+def _report(scores):
+    for cat, s in summarise(scores).items():
+        r = np.asarray(s.ratios)
+        print(f"{cat:22s} {s.n_ok}/{s.n_cases} ok; error/bound median {np.median(r):.2f} max {r.max():.2f}; "
+              f"missed {s.missed}, spurious {s.spurious}, sign {s.wrong_sign}, whirl {s.wrong_whirl}; "
+              f"failed {list(s.failures)}")
+
+
+def test_first_case_of_every_category():
+    scores = evaluate(1)
+    _report(scores)
+    assert len(scores) == len(CATEGORIES)
+    bad = [(s.case.category, s.case.seed, [(m.frequency_hz, m.error, m.tolerance) for m in s.modes if not m.ok],
+            s.spurious) for s in scores if not s.ok]
+    assert not bad, bad
+
+
+@pytest.mark.slow
+def test_ten_cases_of_every_category():
+    scores = evaluate(10)
+    _report(scores)
+    n_ok = sum(s.ok for s in scores)
+    assert n_ok >= 0.95 * len(scores)
+    for cat, s in summarise(scores).items():
+        assert s.n_ok >= 0.8 * s.n_cases, cat
