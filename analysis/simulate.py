@@ -375,27 +375,8 @@ def simulate(system: LinearPylon, *, kind: str = "displacement", fs_hz: float = 
     s_w = math.sqrt(forcing.psd * fs_hz) if ambient else 0.0   # held white noise of this PSD (two-sided)
     w = s_w * rng.standard_normal((Ba.shape[1], n))
 
-    # --- initial state: stationary (mirror image of unstable eigenvalues), or held for a release
-    eta0 = np.zeros(lam.size, complex)
-    if ambient:
-        zm = np.where(np.abs(z) > 1, 1 / np.conj(z), z)
-        Q = (G @ G.conj().T) * s_w**2
-        P = Q / (1 - np.outer(zm, zm.conj()))
-        Px = np.real(V @ P @ V.conj().T)
-        Px = 0.5 * (Px + Px.T)
-        ev, U = np.linalg.eigh(Px)
-        x0 = U @ (np.sqrt(np.clip(ev, 0, None)) * rng.standard_normal(ev.size))
-        eta0 = Vi @ x0
-    # --- taps and releases: tap force input and held intervals
-    p = np.zeros((Bpa.shape[1], n))
-    release = None
-    for tap in taps:
-        imp = np.zeros(system.n_dof)
-        imp[: len(tap.impulse)] = tap.impulse
-        if tap.release:
-            release = tap
-        else:
-            p += np.outer(imp, _half_sine(t, tap.time_s, tap.duration_s, fs_hz))
+    eta0 = _stationary_start(G, s_w, z, V, Vi, rng) if ambient else np.zeros(lam.size, complex)
+    p, release = _tap_input(taps, t, fs_hz, Bpa.shape[1], system.n_dof)
     forced = G @ w                          # (n_eig, N)
     drive = forced + Gp @ p
     eta = np.empty((lam.size, n), complex)
@@ -410,29 +391,69 @@ def simulate(system: LinearPylon, *, kind: str = "displacement", fs_hz: float = 
         held_out = np.real(CV @ eta_r) if kind == "displacement" else np.zeros(2)
         y[:, :i_r] = held_out[:, None]
         y[:, i_r:] += np.real(CV @ (eta_r[:, None] * z[:, None] ** np.arange(n - i_r)[None, :]))
-    # --- truth: the modes, their tap amplitudes and growing parts
     modes = system.modes()
+    tap_amps, unstable = _truth_parts(modes, lam, z, Vi, CV, Bpa, taps, eta0, forced, system.n_dof, Aa.shape[0])
+    out, noise_std, rpm_t = _measured(y, t, fs_hz, snr_db, lines, rng)
+    unit = CHANNEL_UNITS[kind]
+    signals = {f"pitch_{unit}": out[0], f"yaw_{unit}": out[1]}
+    return SimRecord(t, signals, rpm_t, kind, modes, system, forcing, tuple(taps), float(fs_hz), noise_std,
+                     float(snr_db), lines, unstable, tap_amps, y)
+
+
+def _stationary_start(G, s_w, z, V, Vi, rng):
+    """Eigen-coordinates of an initial state drawn from the stationary covariance (the discrete
+    Lyapunov equation element-wise; an unstable eigenvalue by its mirror image 1 / conj(z))."""
+    zm = np.where(np.abs(z) > 1, 1 / np.conj(z), z)
+    P = (G @ G.conj().T) * s_w**2 / (1 - np.outer(zm, zm.conj()))
+    Px = np.real(V @ P @ V.conj().T)
+    ev, U = np.linalg.eigh(0.5 * (Px + Px.T))
+    return Vi @ (U @ (np.sqrt(np.clip(ev, 0, None)) * rng.standard_normal(ev.size)))
+
+
+def _tap_input(taps, t, fs_hz, n_inputs, n_dof):
+    """The taps' force pulses (n_dof, N) and the release (or None)."""
+    p = np.zeros((n_inputs, t.size))
+    release = None
+    for tap in taps:
+        imp = np.zeros(n_dof)
+        imp[: len(tap.impulse)] = tap.impulse
+        if tap.release:
+            release = tap
+        else:
+            p += np.outer(imp, _half_sine(t, tap.time_s, tap.duration_s, fs_hz))
+    return p, release
+
+
+def _truth_parts(modes, lam, z, Vi, CV, Bpa, taps, eta0, forced, n_dof, n_state):
+    """Each tap's complex amplitude per mode (at the pulse's centroid), and the growing modes'
+    deterministic parts (initial state plus the forcing's contribution, which converges)."""
     idx = [int(np.argmin(np.abs(lam - m.lam))) for m in modes]
     tap_amps = []
     for tap in taps:
-        imp = np.zeros(system.n_dof)
+        imp = np.zeros(n_dof)
         imp[: len(tap.impulse)] = tap.impulse
         if tap.release:
-            x_r = np.zeros(Aa.shape[0])
-            x_r[: system.n_dof] = imp
-            e_r = Vi @ x_r
-            tap_amps.append((tap.time_s, [complex_pair(CV[:, k] * e_r[k] * 2) for k in idx]))
+            x_r = np.zeros(n_state)
+            x_r[:n_dof] = imp
+            e = Vi @ x_r
+            t0 = tap.time_s
         else:
-            e_t = Vi @ (Bpa @ imp)         # an impulse: state jump B_p J
-            # the half-sine's centroid delay: the response is that of an impulse at t0 + dur / 2
-            tap_amps.append((tap.time_s + 0.5 * tap.duration_s,
-                             [complex_pair(CV[:, k] * e_t[k] * 2) for k in idx]))
+            e = Vi @ (Bpa @ imp)           # an impulse: state jump B_p J
+            t0 = tap.time_s + 0.5 * tap.duration_s    # a half-sine acts like an impulse at its centroid
+        tap_amps.append((t0, [complex_pair(CV[:, k] * e[k] * 2) for k in idx]))
     unstable = {}
+    n = forced.shape[1]
     for j, k in enumerate(idx):
         if abs(z[k]) > 1:
-            zk = z[k] ** -(np.arange(n) + 1.0)
-            Z = eta0[k] + np.sum(zk * forced[k])
+            Z = eta0[k] + np.sum(z[k] ** -(np.arange(n) + 1.0) * forced[k])
             unstable[j] = complex_pair(CV[:, k] * Z * 2)
+    return tap_amps, unstable
+
+
+def _measured(y, t, fs_hz, snr_db, lines: Lines, rng):
+    """The response as measured: white noise at the SNR, rotor orders of the drifting rpm, other
+    lines, sensor drift, offsets. Returns (signals (2, N), noise std, rpm (N,) or None)."""
+    n = t.size
     rms = np.sqrt(np.mean(y**2, axis=1))
     rms = np.where(rms > 0, rms, 1.0)
     noise_std = rms / 10 ** (snr_db / 20)
@@ -455,10 +476,7 @@ def simulate(system: LinearPylon, *, kind: str = "displacement", fs_hz: float = 
         d /= np.maximum(np.std(d, axis=1, keepdims=True), 1e-300)
         out += lines.sensor_drift * rms[:, None] * d
     out += np.asarray(lines.offsets, float)[:, None] * rms[:, None]
-    unit = CHANNEL_UNITS[kind]
-    signals = {f"pitch_{unit}": out[0], f"yaw_{unit}": out[1]}
-    return SimRecord(t, signals, rpm_t, kind, modes, system, forcing, tuple(taps), float(fs_hz),
-                     tuple(float(x) for x in noise_std), float(snr_db), lines, unstable, tap_amps, y)
+    return out, tuple(float(x) for x in noise_std), rpm_t
 
 
 def complex_pair(v) -> tuple:
