@@ -240,11 +240,13 @@ def find_events(t_s: np.ndarray, y: np.ndarray, fs_hz: float, band_hz: tuple[flo
                                float(env[peak_i] / floor), decay, "tap", amb_win))
     if out:
         return out
+    raw_head = envelope(y[:, : int(round(2.0 * fs_hz))], fs_hz, band_hz, smooth_s=0.0) if N > 4 * fs_hz else None
     return _from_start(t_s, env, fs_hz, floor, settle, stop_snr, min_snr, min_growth, max_log_scatter,
-                       min_duration_s)
+                       min_duration_s, raw_head)
 
 
-def _from_start(t_s, env, fs, floor, settle, stop_snr, min_snr, min_growth, max_log_scatter, min_duration_s):
+def _from_start(t_s, env, fs, floor, settle, stop_snr, min_snr, min_growth, max_log_scatter, min_duration_s,
+                raw_head=None):
     """Step 4: the whole record as a free response from its start, or nothing.
 
     Decaying and growing are judged by the rank correlation of the (1 s smoothed) envelope with
@@ -280,9 +282,14 @@ def _from_start(t_s, env, fs, floor, settle, stop_snr, min_snr, min_growth, max_
     below = below[below > head]
     stop_i = int(below[0]) if (kind == "start" and below.size) else N - 1
     peak_i = int(np.argmax(env[:head]))
-    # the filters lower the envelope's first samples; a tap in the first second is a rise from far
-    # below the peak (then the window starts after it)
-    start_i = 0 if env[0] >= 0.3 * env[peak_i] else min(stop_i, peak_i + int(round(settle * fs)))
+    # a tap in the first second: its rise shows on the unsmoothed envelope, which reaches half its
+    # early peak only after the tap (the filters lower the first samples of both a little)
+    start_i = 0
+    if raw_head is not None and raw_head.size > 2:
+        k = int(np.argmax(raw_head))
+        cross = int(np.flatnonzero(raw_head[:k + 1] >= 0.5 * raw_head[k])[0])
+        if cross > int(round(0.05 * fs)):
+            start_i = min(stop_i, cross + int(round(settle * fs)))
     if stop_i - start_i < min_duration_s * fs:
         return []
     m = max(1, min(int(fs), (stop_i - start_i) // 4))

@@ -31,7 +31,8 @@ boundary:
     pressure ``q = rho V^2 / 2``; the weighted quadratic fit's root gives
     ``q_crit`` and ``V_crit = sqrt(2 q_crit / rho)``. It uses both modes and no
     model: ``margin_agrees`` says whether its interval overlaps the
-    model-informed one.
+    model-informed one; when it does not, the reported interval is the union
+    of the two (the model's shape or an identification is in question).
 
 Intervals of (a) and (b) come from a parametric bootstrap (deterministic
 seed): every step's frequencies and damping ratios are redrawn from normal
@@ -614,9 +615,13 @@ def _answer(method, dr, zw, mi, confidence, v_hi) -> FlutterExtrapolation:
             lo = mi.interval_m_s[0] if mi is not None else math.inf
             return FlutterExtrapolation(None, (lo, math.inf), "none", confidence, dr, zw,
                                         f"no crossing predicted up to {v_hi:.1f} m/s on the model's curve", mi, agree)
+        interval = mi.interval_m_s
+        if agree is False:       # the independent check disagrees: the interval holds both answers
+            interval = (min(mi.interval_m_s[0], zw.interval_m_s[0]), max(mi.interval_m_s[1], zw.interval_m_s[1]))
         check = "" if agree is None else (" (Zimmerman-Weissenburger agrees)" if agree else
-                                          f" (Zimmerman-Weissenburger disagrees: {zw.v_crit_m_s:.2f} m/s)")
-        return FlutterExtrapolation(mi.v_crit_m_s, mi.interval_m_s, "model_informed", confidence, dr, zw,
+                                          f" (Zimmerman-Weissenburger disagrees: {zw.v_crit_m_s:.2f} m/s; "
+                                          f"the interval covers both)")
+        return FlutterExtrapolation(mi.v_crit_m_s, interval, "model_informed", confidence, dr, zw,
                                     f"V_crit {mi.v_crit_m_s:.2f} m/s from the model's curve{check}", mi, agree)
     if method == "decay_rate":
         chosen = [dr] if usable(dr) else []

@@ -37,7 +37,9 @@ A growing mode in an ambient record
 A mode that grows during an ambient record is a free response out of its initial state (plus a
 part the forcing stirs, which decays backwards in time at the mirrored rate), not a stationary
 process. The event detection catches a clear growth; if the subspace method finds a mode with a
-damping significantly below zero (2 std), the whole record is identified as a free response.
+damping significantly below zero (2 std), the whole record is identified as a free response, and
+the modes it does not hold (a stationary forward mode under the growing one) are kept from the
+subspace method.
 
 Which modes are reported (:func:`_screen`)
 -------------------------------------------
@@ -306,6 +308,8 @@ def _free(t, Y, fs, p, events, method, rpm, opts, warnings, diag):
                                                damping_limits=opts["damping_limits"], diag=diag,
                                                predicted_hz=opts["predicted_hz"])
         modes = _one_per_peak(modes, diag)
+        if best is not None and best.kind == "growth":
+            modes = _with_stationary_modes(p, modes, opts, diag)
         if best is not None and best.ambient_before_s is not None and modes:
             modes = _with_ambient_before(p, best.ambient_before_s, modes, opts, diag)
     else:  # ssi on a free decay: what was asked, with the warning
@@ -357,6 +361,22 @@ def _lines_among_free_modes(p, window, modes, diag):
     coef, *_ = np.linalg.lstsq(B, r.T, rcond=None)
     diag.setdefault("residual_lines_hz", []).extend(lines)
     return dataclasses.replace(p, y=p.y - (B @ coef).T)
+
+
+def _with_stationary_modes(p, grown, opts, diag) -> list[Mode]:
+    """A record that grows is a free response of its growing mode; the other modes stay a
+    stationary response there (a forward mode under a growing backward one): the subspace method's
+    modes the free response does not hold are added."""
+    sub: dict = {}
+    try:
+        amb, _ = ambient_modes(p, opts["names"], opts["rotation"], "ssi", max_order=24,
+                               damping_limits=opts["damping_limits"], diag=sub)
+    except ValueError:
+        return grown
+    kept = [m for m in amb if m.damping_ratio >= -2 * m.damping_ratio_std and
+            all(abs(m.frequency_hz - g.frequency_hz) > max(0.02 * m.frequency_hz, 3 * m.frequency_std_hz) for g in grown)]
+    diag["stationary_modes_added"] = [m.to_dict() for m in kept]
+    return list(grown) + kept
 
 
 def _one_per_peak(modes, diag) -> list[Mode]:
@@ -438,8 +458,13 @@ def _ambient_or_growing(p, method, opts, diag):
                                              damping_limits=opts["damping_limits"], diag=sub,
                                              predicted_hz=opts["predicted_hz"])
         if grown:
+            # the growing modes from the free response, the others (stationary, e.g. the forward
+            # mode under a growing backward one) from the subspace method
+            kept = [m for m in modes if m.damping_ratio >= -2 * m.damping_ratio_std and
+                    all(abs(m.frequency_hz - g.frequency_hz) > max(0.02 * m.frequency_hz, 3 * m.frequency_std_hz)
+                        for g in grown)]
             diag["growing"] = {"subspace_modes": [m.to_dict() for m in modes], "free_response": sub}
-            return grown, g_order, window
+            return grown + kept, g_order, window
     return modes, order, window
 
 

@@ -32,7 +32,9 @@ Steps of :func:`model_informed_fit`
 4. Interval: the speeds at which "the decay rate is zero" is not rejected at the level
    ``1 - confidence``: ``|a + b s(V)| <= z sqrt(x(V)^T Cov(theta) x(V))``, ``x(V) = (1, s(V))``
    (Fieller's interval for the root of a linear model; exact for Gaussian errors, and unbounded
-   above when the data do not exclude a curve that never crosses).
+   above when the data do not exclude a curve that never crosses), widened at both ends by the
+   family's own shape error, ``SHAPE_ERROR_M_S`` = 0.05 m/s (the largest miss on the twin's truth
+   models from noise-free steps: a systematic error, so added, not combined in quadrature).
 """
 
 from __future__ import annotations
@@ -194,8 +196,14 @@ def frequency_outliers(v_steps, f_hz, f_std_hz, curve: ModelCurve, *, n_sigma: f
     return out
 
 
+#: the two-parameter family's own shape error in V_crit [m/s]: the largest miss on the twin's truth
+#: models (stiffness 0.9-1.1, damping 0.6-1.5) from noise-free steps, tests/analysis/test_model_informed.py
+SHAPE_ERROR_M_S = 0.05
+
+
 def model_informed_fit(v_steps: Sequence[float], sigma: Sequence[float], covariance, curve: ModelCurve, *,
-                       confidence: float = 0.9, v_max_m_s: float | None = None) -> ModelInformedFit:
+                       confidence: float = 0.9, v_max_m_s: float | None = None,
+                       shape_error_m_s: float = SHAPE_ERROR_M_S) -> ModelInformedFit:
     """Fit ``sigma(V) = a + b s(V)`` to the measured decay rates and extrapolate (module docstring).
 
     Parameters
@@ -243,7 +251,8 @@ def model_informed_fit(v_steps: Sequence[float], sigma: Sequence[float], covaria
     sg = np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", xg, cov, xg), 0.0))
     above = vg >= v.min()
     v_hat = _crossing(vg[above], yg[above])
-    interval = _accepted_interval(vg[above], yg[above], sg[above], zq, v_hat)
+    lo, hi = _accepted_interval(vg[above], yg[above], sg[above], zq, v_hat)
+    interval = (lo - shape_error_m_s, hi + shape_error_m_s)      # a bound on a systematic error: added
     if v_hat is not None and v_hat > float(curve.v_m_s[-1]):
         note = (note + "; " if note else "") + (f"crossing beyond the prediction's range (to "
                                                  f"{float(curve.v_m_s[-1]):.1f} m/s): curve continued linearly")

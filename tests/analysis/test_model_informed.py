@@ -66,26 +66,30 @@ def test_noise_free_steps_of_the_twin_truths(curves):
 
 
 def test_interval_coverage_on_noisy_steps(curves):
-    """200 campaigns per truth with 0.15 % damping noise per step (a good tap's std near flutter):
-    the 90 % intervals cover the truth 85-95 % of the time on the model's family (the nominal
-    curve itself) and at least 80 % on the other truths (their own shape error included)."""
+    """200 campaigns per truth with 0.15 % damping noise per step (a good tap's std near flutter).
+    On the model's own family (the nominal curve itself) Fieller's 90 % interval alone covers the
+    truth 85-95 % of the time; with the shape-error allowance of 0.05 m/s the intervals cover every
+    truth at least 85 % of the time (and the exact family more often than 90 %: the allowance is
+    for the truths' shape error, which the family has not)."""
     from whirlrig.analysis.model_informed import decay_rate_and_std
 
     nominal = curves[(1.0, 1.0)][0]
     rng = np.random.default_rng(11)
     for key, (curve, vc) in curves.items():
-        hit, n = 0, 200
+        hit, bare, n = 0, 0, 200
         for _ in range(n):
             steps = _steps(curve, vc, 0.0015, rng)
             sig, sd = np.array([decay_rate_and_std(s.backward["frequency_hz"], s.backward["damping_ratio"], 1e-3,
                                                    0.0015) for s in steps]).T
-            lo, hi = model_informed_fit([s.speed_m_s for s in steps], sig, sd, nominal).interval_m_s
+            v = [s.speed_m_s for s in steps]
+            lo, hi = model_informed_fit(v, sig, sd, nominal).interval_m_s
             hit += lo <= vc <= hi
-        print(f"truth {key}: coverage {hit / n:.2f}")
+            lo, hi = model_informed_fit(v, sig, sd, nominal, shape_error_m_s=0.0).interval_m_s
+            bare += lo <= vc <= hi
+        print(f"truth {key}: coverage {hit / n:.2f} (Fieller alone {bare / n:.2f})")
         if key == (1.0, 1.0):
-            assert 0.85 <= hit / n <= 0.95
-        else:
-            assert hit / n >= 0.80
+            assert 0.85 <= bare / n <= 0.95
+        assert 0.85 <= hit / n <= 0.995
 
 
 def test_interval_is_open_above_when_the_data_do_not_exclude_no_crossing(curves):
