@@ -610,7 +610,7 @@ class RecordingAnalysis:
 
 
 def identify_step(rec: StepRecord, *, method: str = "auto", band_hz: tuple | None = None,
-                  rotation: str = "ccw_from_front", predicted: Sequence = ()):
+                  rotation: str = "ccw_from_front", predicted: Sequence = (), taps_s: Sequence | None = None):
     """Identify the modes of one window: ``(IdentificationResult, "")`` or ``(None, why not)``.
 
     The window's channels are the accelerometers' pitch and yaw angular accelerations; the mean
@@ -624,6 +624,8 @@ def identify_step(rec: StepRecord, *, method: str = "auto", band_hz: tuple | Non
                          for p in predicted if p.name in ("backward", "forward")]}
     if rec.rpm >= ROTOR_STILL_RPM:
         kw["rpm"] = float(rec.rpm)
+    if taps_s:
+        kw["taps_s"] = list(taps_s)
     if band_hz is not None:
         kw["band_hz"] = tuple(band_hz)
     try:
@@ -686,6 +688,17 @@ def band_from_predictions(points: Sequence, lo_factor: float = 0.6, hi_factor: f
     return (round(max(floor_hz, lo_factor * min(f)), 2), round(hi_factor * max(f), 2))
 
 
+def _sim_tap_times(plan: dict | None, rec: StepRecord) -> list[float] | None:
+    """The twin's exciter taps at the window start, then every ``interval_s`` (the procedure's
+    ``sim_tap``); None for other excitations (the identification finds operator taps)."""
+    exc = ((plan or {}).get("acquisition") or {}).get("excitation") or {}
+    if exc.get("kind") != "sim_tap" or rec.source != "window":
+        return None
+    n = int(exc.get("taps") or 1)
+    dt = float(exc.get("interval_s") or 0.0)
+    return [rec.t0_s + k * dt for k in range(n)]
+
+
 def _plan_settings(plan: dict | None) -> tuple[str | None, tuple | None]:
     if not plan:
         return None, None
@@ -719,7 +732,8 @@ def analyze_recording(path: str | Path, *, rig=None, overrides: Sequence[str] = 
     data = load_recording(path)
     res = RecordingAnalysis(str(path), data, [], notes=data.notes)
     res.outcome = dict(data.reader.metadata.get("outcome", {}))
-    plan_method, plan_band = _plan_settings(plan_from_recording(data.reader))
+    plan = plan_from_recording(data.reader)
+    plan_method, plan_band = _plan_settings(plan)
     res.method = method or plan_method or "auto"
     res.band_hz = tuple(band_hz) if band_hz is not None else (plan_band or ())
 
@@ -770,7 +784,7 @@ def analyze_recording(path: str | Path, *, rig=None, overrides: Sequence[str] = 
                              f"modes (no band in the recording's plan; --band to choose)")
     for rec, predicted in zip(records, predicted_of):
         ident, err = identify_step(rec, method=res.method, band_hz=res.band_hz or None, rotation=rotation,
-                                   predicted=predicted)
+                                   predicted=predicted, taps_s=_sim_tap_times(plan, rec))
         modes = () if ident is None else ident.modes
         sel = _select(ident, predicted, rec.rpm)
         comp = None
