@@ -35,8 +35,13 @@ _MAX_CHARS = 400
 
 
 def _one_line(text: str) -> str:
+    """The message on one line, at most ``_MAX_CHARS``: a long one loses its middle, never its end (where
+    a range error says what it got and "did you mean")."""
     text = " ".join(str(text).split())
-    return text if len(text) <= _MAX_CHARS else text[:_MAX_CHARS - 3] + "..."
+    if len(text) <= _MAX_CHARS:
+        return text
+    tail = _MAX_CHARS // 3
+    return text[:_MAX_CHARS - tail - 5] + " ... " + text[-tail:]
 
 
 def error_exit(err: BaseException) -> tuple[int, str]:

@@ -160,6 +160,16 @@ def test_os_and_value_errors_are_one_line_and_a_documented_code(monkeypatch, cap
     assert err.count("\n") == 1 and text in err and len(err) < 500 and "Traceback" not in err
 
 
+@pytest.mark.parametrize("key, got", [("safety.tick_s=1e-9", "got 1e-09"),
+                                      ("limits.accel_peak_rad_s2=1e300", "got 1e+300")])
+def test_a_long_range_error_keeps_what_it_got(capsys, key, got):
+    """A range error whose reason is long loses its middle, never its end: the operator sees the value."""
+    assert main(["run", "demonstrator", "--rig", "flexible_pylon", "--backend", "sim", "--fast",
+                 "--set", f"plan.{key}"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and got in err and key.split("=")[0] in err and len(err) < 500
+
+
 def test_whirl_traceback_shows_the_traceback(monkeypatch):
     import whirlrig.rig.commands.rig_show as rig_show
 
