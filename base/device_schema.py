@@ -8,35 +8,27 @@ returns a section with all defaults filled in, also for missing sub-sections.
 
 from __future__ import annotations
 
-import difflib
+import re
 from typing import Any, Mapping
 
 from .schema import Field, Frozen, ListOf, Section, freeze, validate
 
-__all__ = ["DEVICES_SCHEMA", "SIM_SCHEMA", "DEVICE_SCHEMAS", "settings", "device_settings", "default_nodes",
-           "KNOWN_SCHEMES"]
+__all__ = ["DEVICES_SCHEMA", "SIM_SCHEMA", "DEVICE_SCHEMAS", "settings", "device_settings", "default_nodes"]
 
 F, S = Field, Section
 
-#: schemes each device kind accepts (kept in step with drivers/registry.py)
-KNOWN_SCHEMES = {
-    "pwm": ("sim", "serial"),
-    "tach": ("sim", "serial"),
-    "accel": ("sim", "can"),
-    "tunnel": ("sim", "serial", "manual"),
-}
+_SCHEME = re.compile(r"^[A-Za-z][A-Za-z0-9+.-]*$")
 
 
 def _url_check(kind: str):
+    """The form of a device URL, ``scheme://...``. Which schemes exist is the driver registry's to say
+    (plug-ins add theirs through entry points), so the scheme itself is checked where the devices are
+    built (``whirlrig.drivers.rigset.check_device_urls``: the file, the key and the registered schemes)."""
     def check(v: str) -> str | None:
-        if "://" not in v:
-            return f"a device URL scheme://... for {kind}, scheme one of {', '.join(KNOWN_SCHEMES[kind])}"
-        scheme = v.split("://", 1)[0].lower()
-        if scheme not in KNOWN_SCHEMES[kind]:
-            close = difflib.get_close_matches(scheme, KNOWN_SCHEMES[kind], n=1, cutoff=0.5)
-            hint = f"; did you mean '{close[0]}://'?" if close else ""
-            return (f"a device URL whose scheme is one of {', '.join(KNOWN_SCHEMES[kind])} for {kind} "
-                    f"(e.g. sim://, serial:///dev/ttyACM0?baud=115200, can://socketcan/can0){hint}")
+        scheme = v.split("://", 1)[0] if "://" in v else ""
+        if not _SCHEME.match(scheme):
+            return (f"a device URL scheme://... for {kind} (e.g. sim://, serial:///dev/ttyACM0?baud=115200, "
+                    "can://socketcan/can0)")
         return None
 
     return check

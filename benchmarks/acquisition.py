@@ -176,11 +176,11 @@ def bench_campaign(folder: Path) -> dict:
     from whirlrig.procedures.operator import ScriptedOperator
     from whirlrig.procedures.plan import load_plan
     from whirlrig.procedures.runner import Runner
-    from whirlrig.rig.commands.run import _with_sim_devices
+    from whirlrig.rig.session import with_sim_devices
     from whirlrig.rig.wiring import speed_loop_for
     from whirlrig.base.config import load_rig
 
-    rig = _with_sim_devices(load_rig("flexible_pylon"))
+    rig = with_sim_devices(load_rig("flexible_pylon"))
     plan = load_plan("demonstrator", rig=rig)
     devs = open_rig_devices(rig, "sim", seed=1)
     pred_s = []
@@ -301,11 +301,11 @@ def bench_blocked_pwm() -> dict:
     from whirlrig.base.config import load_rig
     from whirlrig.base.errors import DeviceTimeout
     from whirlrig.drivers.rigset import open_rig_devices
-    from whirlrig.rig.commands.run import _with_sim_devices
+    from whirlrig.rig.session import with_sim_devices
 
     out = {}
     for mode in ("synchronous", "asynchronous"):
-        devs = open_rig_devices(_with_sim_devices(load_rig("flexible_pylon")), "wire", seed=1)
+        devs = open_rig_devices(with_sim_devices(load_rig("flexible_pylon")), "wire", seed=1)
         try:
             pwm = devs.pwm
             devs.wire.pwm.faults.silent = True

@@ -9,10 +9,9 @@ import numpy as np
 
 from ...base.config import ROTOR_SPEED_RANGE
 from ...base.schema import Field, validate
-from ...base.errors import ConfigError, Verbatim
 
 __all__ = ["add_rig_arguments", "airspeed_grid", "add_speed_arguments", "add_executor_arguments", "model_options",
-           "run_study", "study_exit_code", "require_hardware_urls", "option_number", "rotor_speed_option"]
+           "run_study", "study_exit_code", "option_number", "rotor_speed_option"]
 
 
 def option_number(value, option: str, unit: str, **limits) -> float | None:
@@ -114,26 +113,3 @@ def add_rig_arguments(p: argparse.ArgumentParser, positional: bool = True) -> No
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override one rig value with a dotted key, e.g. --set pylon.length_m=0.12 "
                         "(repeatable; units as in the key name)")
-
-
-def require_hardware_urls(rig, backend: str) -> None:
-    """With ``--backend hardware``, refuse a rig whose devices are simulated (``sim://`` URLs, a
-    ``sim://`` pitot, or no device entry, which defaults to ``sim://``), naming them: the operator
-    asked for the real rig and must never get the digital twin quietly."""
-    if backend != "hardware":
-        return
-    dev = rig.get("devices") or {}
-    simulated = []
-    for kind in ("pwm", "tach", "accel", "tunnel"):
-        sec = dev.get(kind)
-        url = "sim:// (no entry)" if sec is None else str(sec.get("url", ""))
-        if url.lower().startswith("sim://"):
-            simulated.append(f"{kind} {url}")
-        pitot = "" if sec is None else str(sec.get("pitot_url") or "")
-        if pitot.lower().startswith("sim://"):
-            simulated.append(f"{kind}.pitot_url {pitot}")
-    if simulated:
-        raise ConfigError(rig.get("_source", "<rig>"), "devices",
-                          "hardware device URLs for --backend hardware (serial://..., can://socketcan/..., manual://); "
-                          "--backend sim or wire runs the digital twin", Verbatim("simulated: " + ", ".join(simulated)))
-

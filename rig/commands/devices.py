@@ -20,13 +20,14 @@ import math
 
 import numpy as np
 
-from ._common import add_rig_arguments, option_number, require_hardware_urls, rotor_speed_option
+from ._common import add_rig_arguments, option_number, rotor_speed_option
 from ...base.config import load_rig
+from ...drivers.rigset import BACKENDS
 
 
 def configure(p: argparse.ArgumentParser) -> None:
     add_rig_arguments(p)
-    p.add_argument("--backend", choices=("sim", "wire", "hardware"), default="sim",
+    p.add_argument("--backend", choices=BACKENDS, default="sim",
                    help="sim: digital twin in process; wire: the twin behind the real protocols "
                         "(pty + virtual CAN); hardware: the URLs of the rig file (default: sim)")
     p.add_argument("--seconds", type=float, default=3.0, help="how long to stream (simulated time for sim/wire)")
@@ -44,11 +45,12 @@ def _rms(x) -> float:
 
 
 def run(args) -> int:
-    from ...drivers.rigset import open_rig_devices
+    from ...drivers.rigset import check_device_urls, open_rig_devices, refuse_simulated_devices
     from ...drivers.speed_control import RotorSpeedControl, duty_map_from_motor
 
     rig = load_rig(args.config, args.overrides)
-    require_hardware_urls(rig, args.backend)
+    check_device_urls(rig)
+    refuse_simulated_devices(rig, args.backend)
     option_number(args.seconds, "--seconds", "s", minimum=0.001, maximum=3600.0,
                   why="a few seconds of readings; at most an hour")
     option_number(args.interval, "--interval", "s", minimum=0.001, maximum=3600.0,

@@ -1,7 +1,8 @@
 """``whirl run PLAN.yaml --rig RIG.yaml``: run a test plan on the rig or its digital twin.
 
-Thin: it loads the rig and the plan, opens the devices, the recording and the
-live view, and hands everything to :class:`whirlrig.procedures.runner.Runner`.
+Thin: it parses the options, checks the output paths, builds a
+:class:`~whirlrig.rig.session.Session` (the console, the operator input and the live view
+are its sinks) and prints how the run ended.
 
 ``--set KEY=VALUE`` overrides a rig key (``pylon.length_m=0.12``); a key
 starting with ``plan.`` overrides a plan key (``plan.limits.min_damping_ratio=0.003``).
@@ -19,16 +20,15 @@ from __future__ import annotations
 import json
 import re
 import sys
-from contextlib import nullcontext
 from datetime import datetime
 from pathlib import Path
 
-import yaml
-
-from ._common import add_rig_arguments, require_hardware_urls
+from ._common import add_rig_arguments
 from ._paths import output_file
-from ...base.config import load_rig, rig_from_dict
+from ..session import split_overrides
+from ...base.config import load_rig
 from ...base.errors import ConfigError
+from ...drivers.rigset import BACKENDS
 
 __all__ = ["configure", "run", "split_overrides", "default_recording_path"]
 
@@ -45,7 +45,7 @@ def configure(p):
         if action.dest == "overrides":
             action.help = ("override a rig value (--set pylon.length_m=0.12) or, with the prefix 'plan.', a plan "
                            "value (--set plan.limits.min_damping_ratio=0.003); repeatable, units as in the key name")
-    p.add_argument("--backend", choices=("sim", "wire", "hardware"), default="sim",
+    p.add_argument("--backend", choices=BACKENDS, default="sim",
                    help="sim: the digital twin in process (default); wire: the twin behind the real protocols; "
                         "hardware: the device URLs of the rig file")
     p.add_argument("--record", metavar="FILE.mcap",
@@ -79,17 +79,6 @@ def configure(p):
     p.add_argument("-v", "--verbose", action="store_true", help="also print every command and info event")
 
 
-def split_overrides(overrides) -> tuple[list[str], list[str]]:
-    """``--set`` values: (rig overrides, plan overrides without their ``plan.`` prefix)."""
-    rig, plan = [], []
-    for o in overrides:
-        if o.strip().startswith("plan."):
-            plan.append(o.strip()[len("plan."):])
-        else:
-            rig.append(o)
-    return rig, plan
-
-
 def default_recording_path(plan_name: str, folder: str | Path = "recordings") -> Path:
     """``recordings/<plan>-<YYYYmmdd-HHMMSS>.mcap`` (the date only names the file; no timing uses it).
 
@@ -99,17 +88,6 @@ def default_recording_path(plan_name: str, folder: str | Path = "recordings") ->
     stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
     safe = re.sub(r"[^A-Za-z0-9._-]+", "_", plan_name).lstrip(".")[:100] or "plan"
     return Path(folder) / f"{safe}-{stamp}.mcap"
-
-
-def _with_sim_devices(rig):
-    """A rig without a ``devices:`` section gets ``sim://`` devices (sim and wire backends only)."""
-    if rig.get("devices") is not None:
-        return rig
-    d = rig.to_dict()
-    src = d.pop("_source", "<rig>")
-    d.pop("_dir", None)
-    d["devices"] = {k: {"url": "sim://"} for k in ("pwm", "tach", "accel", "tunnel")}
-    return rig_from_dict(d, src.split(" (with")[0])
 
 
 def _parse_script(items) -> list[tuple[float, str]]:
@@ -145,40 +123,6 @@ def _print_steps(result, out) -> None:
         print(row, file=out)
 
 
-def _open_recorder(record: Path, rig, plan, args, clock):
-    """The recording, before any device opens: a path that cannot be written is an error (exit 2)."""
-    from whirlrig import __version__
-    from ...procedures.plan import plan_path
-    from ..recording import Recorder, RecordingError
-
-    recorder = None
-    try:
-        recorder = Recorder(record, clock=clock)          # log times: Unix epoch of the run clock
-        recorder.add_metadata("run", {
-            "software": f"whirl-rig {__version__}", "plan": plan.name, "plan_file": plan.source,
-            "rig": rig.name, "rig_file": str(rig.get("_source", "")), "backend": args.backend,
-            "fast": str(bool(args.fast)).lower(), "seed": "" if args.seed is None else str(args.seed),
-            "command": " ".join(sys.argv), "started": datetime.now().isoformat(timespec="seconds"),
-            "clock": type(clock).__name__, "tick_s": str(plan.tick_s),
-            "interlocks_disabled": ",".join(plan.disabled_interlocks)})
-        recorder.add_attachment("rig.yaml", yaml.safe_dump(rig.to_dict(), sort_keys=False), "application/yaml")
-        recorder.add_attachment("plan.yaml", yaml.safe_dump(plan.to_dict(), sort_keys=False), "application/yaml")
-        try:
-            recorder.add_attachment("plan_source.yaml", plan_path(args.plan).read_text(encoding="utf-8"),
-                                    "application/yaml")
-        except (OSError, ConfigError):
-            pass
-        recorder.flush()
-    except OSError as err:
-        if recorder is not None:
-            try:
-                recorder.close()
-            except OSError:
-                pass                               # the file cannot even be finished: it was never usable
-        raise RecordingError(record, f"cannot be written: {err.strerror or err}") from err
-    return recorder
-
-
 def _open_live(args, plan, viewer: bool):
     if not (args.rrd or viewer):
         return None
@@ -205,28 +149,19 @@ def _operator(args, clock, script, real_time: bool):
     return ScriptedOperator(clock, script) if script else NullOperator()
 
 
-def _close_quietly(what: str, fn, notes: list) -> None:
-    """Close one thing; a failure is noted, never skips the next close (the devices last)."""
-    try:
-        fn()
-    except Exception as err:  # noqa: BLE001 - closing must go on: the devices are closed after this
-        notes.append(f"{what} close: {type(err).__name__}: {err}")
-
-
 def run(args) -> int:
-    from ...drivers.rigset import open_rig_devices
+    from ...drivers.rigset import check_device_urls, refuse_simulated_devices
     from ...procedures.display import StatusDisplay, default_every_s
-    from ...procedures.events import Event, EventKind, EventLevel
     from ...procedures.plan import load_plan
-    from ...base.clock import MonotonicClock, SimClock
-    from ..wiring import build_runner
+    from ..session import build_session
 
     rig_over, plan_over = split_overrides(args.overrides)
     rig = load_rig(args.config, rig_over)
+    check_device_urls(rig)
     plan = load_plan(args.plan, plan_over, rig=rig)
     if args.fast and args.backend == "hardware":
         raise ConfigError("--fast", "backend", "--backend sim or wire (hardware runs in real time)", args.backend)
-    require_hardware_urls(rig, args.backend)
+    refuse_simulated_devices(rig, args.backend)
     # output paths before any work: an explicit folder must exist (or --mkdir); the default
     # recordings/ is ours, and the recorder creates it
     if args.rrd:
@@ -234,64 +169,20 @@ def run(args) -> int:
     record = output_file(args.record or default_recording_path(plan.name), "--record", mkdir=args.mkdir,
                          what="recording",
                          later=not args.record)
-    if args.backend in ("sim", "wire"):
-        rig = _with_sim_devices(rig)
     script = _parse_script(args.script)
-
     real_time = args.backend == "hardware" or not args.fast
-    clock = MonotonicClock() if args.backend == "hardware" else SimClock()
-    pace = MonotonicClock() if (args.backend != "hardware" and not args.fast) else None
     viewer = args.viewer if args.viewer is not None else (args.backend == "hardware")
-    latch = getattr(args, "_signals", None)
     out = sys.stdout
     every = args.status_every if args.status_every is not None else default_every_s(out, real_time)
     display = StatusDisplay(out, every_s=every, verbose=args.verbose)
-
-    # a manual:// tunnel prompts through the operator channel and must never block the safety loop
-    # on input(): its prompt prints and returns at once (the pitot tells the loop when the speed is set)
-    holder: dict = {}
-
-    def _prompt(text: str) -> str:
-        op = holder.get("operator")
-        if op is not None:
-            op.prompt(text)
-        else:
-            print(text, file=sys.stderr, flush=True)
-        return ""
-
-    recorder = _open_recorder(record, rig, plan, args, clock)
-    live = devs = None
-    notes: list = []
-    with latch.deferred() if latch is not None else nullcontext():
-        try:
-            devs = open_rig_devices(rig, args.backend, clock=clock, seed=args.seed, prompt=_prompt)
-            live = _open_live(args, plan, viewer)
-            operator = holder["operator"] = _operator(args, clock, script, real_time)
-            runner = build_runner(rig, plan, devs, recorder=recorder, live=live, display=display, operator=operator,
-                                  pace=pace, max_duration_s=args.max_duration, signals=latch)
-            if live is not None:               # a live-view failure: a WARNING event, and the run goes on
-                m = runner.machine
-                live.set_notify(lambda text: m.events.append(Event(
-                    clock.now_ns(), EventKind.DEVICE, m.state.value, m.step_index, text, {"device": "live view"},
-                    EventLevel.WARNING)))
-            display.message(f"whirl run: plan {plan.name} ({len(plan.steps)} steps, {plan.speeds_m_s[0]:g}-"
-                            f"{plan.max_speed_m_s:g} m/s at {plan.rotor_speed_rpm:g} rpm) on rig {rig.name}, "
-                            f"backend {args.backend}{' (fast, simulated time)' if args.fast else ''}; "
-                            f"recording {record}")
-            result = runner.run()
-        finally:
-            # the runner already stopped the motor and closed its sinks; whatever fails here, the
-            # devices are closed last and always
-            if display is not None:
-                _close_quietly("console", display.close, notes)     # leaves the last status on the terminal
-            if recorder.is_open:
-                _close_quietly("recording", recorder.close, notes)
-            if live is not None:
-                _close_quietly("live view", live.close, notes)
-            if devs is not None:
-                _close_quietly("devices", devs.close, notes)
+    session = build_session(rig, plan, args.backend, record=record, real_time=not args.fast, seed=args.seed,
+                            display=display, operator=lambda clock: _operator(args, clock, script, real_time),
+                            live=lambda: _open_live(args, plan, viewer), max_duration_s=args.max_duration,
+                            signals=getattr(args, "_signals", None), run_info={"command": " ".join(sys.argv)},
+                            plan_file=args.plan)
+    result = session.run(on_start=lambda s: display.message(f"whirl run: {s.describe()}"))
     try:
-        _report(args, result, record, notes, out)
+        _report(args, result, record, out)
     except OSError:                               # the terminal is gone (SIGHUP): the recording has it all
         pass
     return int(result.exit_code)
@@ -310,7 +201,7 @@ def _stop_line(result) -> str:
             f"{ms(st.get('zero_s'))} -> {rest} {ms(st.get('rest_s'))}")
 
 
-def _report(args, result, record, notes, out) -> None:
+def _report(args, result, record, out) -> None:
     _print_steps(result, out)
     s = result.summary()
     print(f"\nwhirl run: {result.outcome.upper()} after {result.duration_s:.1f} s of run time "
@@ -318,7 +209,7 @@ def _report(args, result, record, notes, out) -> None:
           f"{s['samples']} samples recorded, {s['lost']} lost; recording {record}", file=out)
     if args.rrd:
         print(f"live-view stream saved to {args.rrd} (open with: rerun {args.rrd})", file=out)
-    for note in list(result.messages) + notes:
+    for note in result.messages:
         print(f"whirl run: note: {note}", file=sys.stderr)
     if result.stop.get("zero_s") is not None:
         print(f"whirl run: {_stop_line(result)}", file=sys.stderr)

@@ -7,6 +7,8 @@ import pytest
 from whirlrig.base.device_schema import SIM_SCHEMA, TACH_SCHEMA, settings
 from whirlrig.base.config import load_rig
 from whirlrig.base.errors import ConfigError
+from whirlrig.drivers.rigset import check_device_urls, open_rig_devices
+from whirlrig.rig.cli import main as whirl
 
 
 @pytest.mark.parametrize("name", ["flexible_pylon", "rigid_pylon_springs"])
@@ -27,9 +29,22 @@ def test_sections_are_optional():
     assert s.seed == 0 and s.tach.jitter_s == pytest.approx(20e-6) and s.whirl.amplitude_limit_rad == 0.05
 
 
-def test_bad_url_scheme_names_file_and_key():
+def test_bad_url_scheme_names_file_and_key(capsys):
+    # the schema (layer 1) checks the form scheme://...; the scheme is checked against the driver
+    # registry where the devices are built (plug-ins add schemes), with the same message
+    rig = load_rig("flexible_pylon", ["devices.accel.url=serial:///dev/ttyUSB0"])
+    with pytest.raises(ConfigError, match=r"flexible_pylon.yaml.*devices\.accel\.url.*scheme is one of sim, can"):
+        check_device_urls(rig)
     with pytest.raises(ConfigError, match=r"devices\.accel\.url.*scheme is one of sim, can"):
-        load_rig("flexible_pylon", ["devices.accel.url=serial:///dev/ttyUSB0"])
+        open_rig_devices(rig, "sim")
+    with pytest.raises(ConfigError, match=r"devices\.tunnel\.url.*one of sim, serial, manual.*did you mean 'serial://'"):
+        check_device_urls(load_rig("flexible_pylon", ["devices.tunnel.url=serail:///dev/ttyUSB0"]))
+    with pytest.raises(ConfigError, match=r"devices\.pwm\.url.*expected a device URL scheme://"):
+        load_rig("flexible_pylon", ["devices.pwm.url=/dev/ttyACM0"])
+    for argv in (["devices", "flexible_pylon"], ["run", "demonstrator", "--rig", "flexible_pylon", "--fast"]):
+        assert whirl([*argv, "--set", "devices.accel.url=cann://socketcan/can0"]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "key 'devices.accel.url'" in err[0] and "did you mean 'can://'?" in err[0], err
 
 
 def test_typo_and_range_errors():

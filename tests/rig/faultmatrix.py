@@ -17,7 +17,7 @@ from whirlrig.drivers.rigset import open_rig_devices
 from whirlrig.procedures.events import EventKind
 from whirlrig.procedures.operator import ScriptedOperator
 from whirlrig.procedures.plan import load_plan
-from whirlrig.rig.commands.run import _with_sim_devices
+from whirlrig.rig.session import with_sim_devices as _with_sim_devices
 from whirlrig.rig.recording import Recorder, RecordingReader
 from whirlrig.rig.wiring import build_runner
 from whirlrig.base.config import load_rig
