@@ -112,13 +112,21 @@ class Session:
         self._started = False
 
     # ------------------------------------------------------------------ before the run
-    def subscribe(self, consumer: Callable[[Any], None], name: str | None = None) -> None:
-        """Add a bus consumer: it gets every sample batch and every :class:`~whirlrig.base.bus.Record`
-        (events, state, status, windows, assessments, the prediction, the outcome), in its own thread
-        behind a bounded queue; its failure is reported, never stops the run. Only before :meth:`run`."""
+    def subscribe(self, consumer: Callable[[Any], None], name: str | None = None, topic: str | None = None) -> None:
+        """Add a bus consumer (before :meth:`run`). It runs in its own thread behind a bounded queue; its
+        failure is reported (a WARNING event, the result's messages) and never stops the run.
+
+        Without ``topic`` it gets every item of the bus: sample batches (``.channel``: ``accel``,
+        ``tach.rpm``, ...) and :class:`~whirlrig.base.bus.Record` documents (events, state, status,
+        windows, assessments, the prediction, the outcome). With ``topic`` only the typed objects of
+        one procedure topic (``"events"`` -> Event, ``"assessment"`` -> Assessment, ``"status"`` ->
+        RunStatus, ``"windows"``, ``"state"``; or its MCAP topic ``/procedure/...``), or the samples of
+        one channel (``"accel"``).
+        """
         if self._started:
             raise RuntimeError("subscribe before run(): the bus is wired when the run starts")
-        self._sinks.append((name or getattr(consumer, "__name__", None) or f"sink{len(self._sinks) + 1}", consumer))
+        sink = consumer if topic is None else _OneTopic(consumer, topic)
+        self._sinks.append((name or getattr(consumer, "__name__", None) or f"sink{len(self._sinks) + 1}", sink))
 
     def describe(self) -> str:
         """One line: the plan, its steps and speeds, the rig, the backend and the recording."""
@@ -211,6 +219,24 @@ class Session:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+class _OneTopic:
+    """A bus consumer that passes on one topic's typed objects (or one channel's samples)."""
+
+    def __init__(self, consumer, topic: str):
+        from ..base.bus import PROCEDURE_TOPICS
+
+        self.consumer, self.topic = consumer, PROCEDURE_TOPICS.get(topic, topic)
+
+    def __call__(self, item) -> None:
+        from ..base.bus import Record
+
+        if isinstance(item, Record):
+            if item.topic == self.topic:
+                self.consumer(item.payload if item.payload is not None else item.data)
+        elif getattr(item, "channel", None) == self.topic:
+            self.consumer(item)
 
 
 def _close_quietly(what: str, fn, notes: list) -> None:

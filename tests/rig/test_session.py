@@ -1,0 +1,86 @@
+"""The library's run: ``build_session(rig, plan, backend)`` -> ``Session.run()``, with sinks subscribed.
+
+``whirl run`` is one front end of it (its end-to-end test is ``test_run_cli.py``; the fault matrix
+runs it in real processes). Here: the API a notebook uses, that sinks only ever see the bus, that a
+failing sink never stops the run, and that the devices are closed last and always.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from whirlrig.base.bus import Record
+from whirlrig.base.errors import ConfigError
+from whirlrig.base.samples import SampleBatch
+from whirlrig.procedures.commands import Assessment
+from whirlrig.rig.recording import RecordingReader
+from whirlrig.rig.session import build_session
+
+#: two short steps at 7 and 7.5 m/s (below V_crit: the plan is done), rigid blades (fast prediction)
+SHORT = ["plan.tunnel.steps.range.start_m_s=7.0", "plan.tunnel.steps.range.stop_m_s=7.5", "plan.acquisition.dwell_s=10",
+         "plan.tunnel.settle_time_s=2", "plan.rotor.settle_time_s=1", "plan.safety.rest_timeout_s=20",
+         "model.shape_functions={in_plane_h: 0, traction_w: 0, out_of_plane_v: 0, torsion_t: 0}"]
+
+
+def test_a_session_runs_the_plan_and_every_sink_sees_the_bus(tmp_path):
+    session = build_session("flexible_pylon", "demonstrator", "sim", overrides=SHORT, seed=2,
+                            record=tmp_path / "s.mcap")
+    assessments, kinds, opened = [], set(), []
+
+    def broken(item):
+        raise RuntimeError("a user's callback with a bug")
+
+    session.subscribe(assessments.append, topic="assessment")
+    session.subscribe(lambda item: kinds.add(type(item).__name__), name="all")
+    session.subscribe(broken)
+    result = session.run(on_start=lambda s: opened.append((s.devices, s.devices.accel.is_open)))
+    assert result.exit_code == 0 and result.outcome == "done" and result.final_state == "DONE"
+    assert all(isinstance(a, Assessment) for a in assessments) and assessments == result.assessments
+    assert len(assessments) == 2 and all(a.mode("backward") is not None for a in assessments)
+    assert {"SampleBatch", "Sample", "Record"} <= kinds
+    assert any("broken failed" in m and "the run goes on without it" in m for m in result.messages), result.messages
+    devs, was_open = opened[0]
+    assert was_open and not devs.accel.is_open and not devs.pwm.is_open and session.devices is None
+    rd = RecordingReader(tmp_path / "s.mcap")
+    assert rd.complete and rd.metadata["outcome"]["outcome"] == "done" and len(rd.assessments()) == 2
+    assert rd.metadata["run"]["fast"] == "true" and "SimAccelerometers" in rd.metadata["devices"]["accel"]
+    with pytest.raises(RuntimeError, match="runs once"):
+        session.run()
+
+
+def test_the_devices_and_the_recording_are_closed_when_the_run_fails_to_start(tmp_path):
+    session = build_session("flexible_pylon", "demonstrator", "sim", overrides=SHORT, record=tmp_path / "f.mcap")
+    seen = []
+
+    def fail(s):
+        seen.append(s.devices)
+        raise RuntimeError("the front end failed")
+
+    with pytest.raises(RuntimeError, match="front end failed"):
+        session.run(on_start=fail)
+    assert not seen[0].pwm.is_open and not seen[0].tunnel.is_open and not session.recorder.is_open
+    assert RecordingReader(tmp_path / "f.mcap").complete
+
+
+def test_bad_input_fails_before_anything_opens(tmp_path):
+    path = tmp_path / "never.mcap"
+    with pytest.raises(ValueError, match="unknown session hook.*nonsense"):
+        build_session("flexible_pylon", "demonstrator", "sim", record=path, hooks={"nonsense": print})
+    with pytest.raises(ValueError, match="backend must be one of sim, wire, hardware"):
+        build_session("flexible_pylon", "demonstrator", "simulated", record=path)
+    with pytest.raises(ConfigError, match="simulated: pwm sim://"):
+        build_session("flexible_pylon", "demonstrator", "hardware", record=path)
+    with pytest.raises(ConfigError, match="devices.accel.url.*did you mean 'can://'"):
+        build_session("flexible_pylon", "demonstrator", "sim", record=path, overrides=["devices.accel.url=cam://x"])
+    assert not path.exists()
+
+
+def test_a_sink_on_one_channel_gets_its_samples(tmp_path):
+    session = build_session("flexible_pylon", "demonstrator", "sim", overrides=SHORT + ["plan.acquisition.dwell_s=4"],
+                            max_duration_s=12.0)
+    batches = []
+    session.subscribe(batches.append, topic="accel")
+    result = session.run()
+    assert result.trip is not None and result.trip.interlock == "run_watchdog" and result.final_state == "SAFE"
+    assert batches and all(isinstance(b, SampleBatch) and b.channel == "accel" for b in batches)
+    assert not any(isinstance(b, Record) for b in batches) and session.record_path is None
