@@ -78,7 +78,7 @@ def record_ground_test(path, rig, steps_rpm=GROUND_STEPS_RPM, *, tap_N_m_s: floa
 
 def update_on_twin(rig, workdir, *, seed: int = 7, v_grid=None, rpm: float = 2000.0) -> dict:
     """One model-updating case: record a ground test of ``rig``'s twin (its ``sim`` truth), update the rig's
-    model on it (``whirl calibrate``'s pipeline), and compare with the twin's truth.
+    model on it (``whirl calibrate``'s pipeline, :func:`whirlrig.rig.calibration.calibrate`), and compare with the twin's truth.
 
     Returns the true and updated V_crit with the updated one's 90 % interval, and the largest relative error
     of the backward and forward whirl frequencies over the rig's airspeed range (updated vs true model).
@@ -91,13 +91,13 @@ def update_on_twin(rig, workdir, *, seed: int = 7, v_grid=None, rpm: float = 200
     from ..drivers.sim.twin import true_rig
     from ..predictions.model import build_model, rpm_to_rad_s
     from ..predictions.predict import predict
-    from .commands.calibrate import calibrate_recording
+    from .calibration import calibrate
 
     work = Path(workdir)
     work.mkdir(parents=True, exist_ok=True)
     path = work / f"ground_{seed}.mcap"
     record_ground_test(path, rig, seed=seed)
-    cal = calibrate_recording(path, rig, flexible=False, rpm=rpm)
+    cal = calibrate(path, rig, flexible=False, rpm=rpm)
     truth = build_model(true_rig(rig, settings(SIM_SCHEMA, rig.sim)), flexible=False)
     op = rig.operating
     grid = np.arange(float(op.free_stream_min_m_s), float(op.free_stream_max_m_s) + 1e-9, 0.5)

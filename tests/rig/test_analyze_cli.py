@@ -216,10 +216,10 @@ def test_report_files(analyzed):
 
 def test_orbit_sense_agrees_with_whirl_tags(tunnel_run):
     """The orbit figure's sense of motion (from the band-passed signals) against the tags."""
-    from whirlrig.rig.commands.analyze import load_recording, step_records
+    from whirlrig.rig.recorded import Recording
     from whirlrig.rig.report import _band_angle, orbit_sense
 
-    rec = step_records(load_recording(tunnel_run.path))[0]
+    rec = Recording.open(tunnel_run.path).steps()[0]
     k = slice(200, 200 + 3 * 500)                              # 3 s after the tap
     back = orbit_sense(_band_angle(rec.t_s, rec.yaw, 2.21)[k], _band_angle(rec.t_s, rec.pitch, 2.21)[k])
     fwd = orbit_sense(_band_angle(rec.t_s, rec.yaw, 3.94)[k], _band_angle(rec.t_s, rec.pitch, 3.94)[k])

@@ -165,7 +165,7 @@ def test_report_and_table(ground, calibrated, tmp_path):
 
 
 def test_calibrated_yaml_text_edits_only_the_pylon():
-    from whirlrig.rig.commands.calibrate import calibrated_yaml_text
+    from whirlrig.rig.calibration import calibrated_yaml_text
     from whirlrig.base.config import parse_yaml
 
     src = ("name: x   # a rig\npylon:            # the pylon\n  kind: lumped\n  length_m: 0.1\n"
