@@ -443,7 +443,14 @@ class Recording:
 
         if self.plan_data is None:
             raise ConfigError(self.path, "plan.yaml", "a plan attached to the recording", None, missing=True)
-        return plan_from_dict(self.plan_data, f"{self.path} [attachment plan]", rig=rig)
+        source = f"{self.path} [attachment plan]"
+        try:
+            return plan_from_dict(self.plan_data, source, rig=rig)
+        except ConfigError as first:
+            try:       # a dump of a validated plan carries None for absent optional keys: drop them
+                return plan_from_dict(_drop_none(self.plan_data), source, rig=rig)
+            except ConfigError:
+                raise first from None
 
     @cached_property
     def prediction(self):

@@ -7,12 +7,18 @@ failing sink never stops the run, and that the devices are closed last and alway
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
+import numpy as np
 import pytest
 
 from whirlrig.base.bus import Record
 from whirlrig.base.errors import ConfigError
 from whirlrig.base.samples import SampleBatch
 from whirlrig.procedures.commands import Assessment
+from whirlrig.procedures.commands import PredictionSummary
+from whirlrig.rig.offline import analyze
+from whirlrig.rig.recorded import Recording
 from whirlrig.rig.recording import RecordingReader
 from whirlrig.rig.session import build_session
 
@@ -22,9 +28,11 @@ SHORT = ["plan.tunnel.steps.range.start_m_s=7.0", "plan.tunnel.steps.range.stop_
          "model.shape_functions={in_plane_h: 0, traction_w: 0, out_of_plane_v: 0, torsion_t: 0}"]
 
 
-def test_a_session_runs_the_plan_and_every_sink_sees_the_bus(tmp_path):
-    session = build_session("flexible_pylon", "demonstrator", "sim", overrides=SHORT, seed=2,
-                            record=tmp_path / "s.mcap")
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory):
+    """One short campaign through the library, with three sinks: the assessments, every item's type, a bug."""
+    path = tmp_path_factory.mktemp("session") / "s.mcap"
+    session = build_session("flexible_pylon", "demonstrator", "sim", overrides=SHORT, seed=2, record=path)
     assessments, kinds, opened = [], set(), []
 
     def broken(item):
@@ -34,18 +42,54 @@ def test_a_session_runs_the_plan_and_every_sink_sees_the_bus(tmp_path):
     session.subscribe(lambda item: kinds.add(type(item).__name__), name="all")
     session.subscribe(broken)
     result = session.run(on_start=lambda s: opened.append((s.devices, s.devices.accel.is_open)))
+    return SimpleNamespace(path=path, session=session, result=result, assessments=assessments, kinds=kinds,
+                           opened=opened)
+
+
+def test_a_session_runs_the_plan_and_every_sink_sees_the_bus(short_run):
+    session, result, assessments, kinds = short_run.session, short_run.result, short_run.assessments, short_run.kinds
     assert result.exit_code == 0 and result.outcome == "done" and result.final_state == "DONE"
     assert all(isinstance(a, Assessment) for a in assessments) and assessments == result.assessments
     assert len(assessments) == 2 and all(a.mode("backward") is not None for a in assessments)
     assert {"SampleBatch", "Sample", "Record"} <= kinds
     assert any("broken failed" in m and "the run goes on without it" in m for m in result.messages), result.messages
-    devs, was_open = opened[0]
+    devs, was_open = short_run.opened[0]
     assert was_open and not devs.accel.is_open and not devs.pwm.is_open and session.devices is None
-    rd = RecordingReader(tmp_path / "s.mcap")
+    rd = RecordingReader(short_run.path)
     assert rd.complete and rd.metadata["outcome"]["outcome"] == "done" and len(rd.assessments()) == 2
     assert rd.metadata["run"]["fast"] == "true" and "SimAccelerometers" in rd.metadata["devices"]["accel"]
     with pytest.raises(RuntimeError, match="runs once"):
         session.run()
+
+
+def test_the_recording_opens_with_its_steps_channels_rig_plan_and_prediction(short_run):
+    rec = Recording.open(short_run.path)
+    assert rec.complete and rec.outcome["outcome"] == "done" and len(rec.assessments()) == 2
+    steps = rec.steps()
+    assert [s.step_index for s in steps] == [0, 1] and [round(s.v_set_m_s, 1) for s in steps] == [7.0, 7.5]
+    assert abs(steps[1].v_m_s - 7.5) < 0.2 and abs(steps[1].rpm - 2000.0) < 20.0 and steps[1].duration_s == pytest.approx(10, abs=0.1)
+    t, ch = rec.channels("pitch", "yaw", "rpm", step=1)
+    assert np.array_equal(t, steps[1].t_s) and np.array_equal(ch["pitch"], steps[1].pitch)
+    assert abs(np.mean(ch["rpm"]) - 2000.0) < 20.0
+    t_all, cols = rec.arrays("/tunnel")
+    assert t_all.size == cols["speed_m_s"].size > 100 and np.all(np.diff(t_all) >= 0)
+    try:                                       # pandas is optional: a DataFrame when it is there, else a clear error
+        import pandas  # noqa: F401
+    except ImportError:
+        with pytest.raises(ImportError, match="needs pandas"):
+            rec.frame("/tunnel")
+    else:
+        df = rec.frame("/tunnel")
+        assert list(df["speed_m_s"]) == list(cols["speed_m_s"]) and df.index.name == "t_s"
+    assert rec.rig().name == "flexible_pylon" and rec.plan(rec.rig()).name == "demonstrator"
+    pred = rec.prediction
+    assert isinstance(pred, PredictionSummary) and pred == short_run.session.runner._prediction
+    assert 10.5 < pred.v_crit_m_s < 13.0 and pred.mode("backward") is not None
+    res = analyze(rec)                          # the offline analysis re-identifies what the run found
+    assert res.model_name == "rigid-blade" and [s.record.step_index for s in res.steps] == [0, 1]
+    for s, a in zip(res.steps, short_run.result.assessments):
+        assert s.selected["backward"].frequency_hz == pytest.approx(a.mode("backward").frequency_hz, rel=1e-3)
+        assert s.run["request_id"] == a.request_id
 
 
 def test_the_devices_and_the_recording_are_closed_when_the_run_fails_to_start(tmp_path):
