@@ -83,8 +83,10 @@ def test_the_recording_opens_with_its_steps_channels_rig_plan_and_prediction(sho
         assert list(df["speed_m_s"]) == list(cols["speed_m_s"]) and df.index.name == "t_s"
     assert rec.rig().name == "flexible_pylon" and rec.plan(rec.rig()).name == "demonstrator"
     pred = rec.prediction
-    assert isinstance(pred, PredictionSummary) and pred == short_run.session.runner._prediction
-    assert 10.5 < pred.v_crit_m_s < 13.0 and pred.mode("backward") is not None
+    assert isinstance(pred, PredictionSummary) and pred.to_json() == short_run.session.runner._prediction.to_json()
+    # the procedure predicts over the plan's speeds +-1 m/s (6-8.5 m/s here): no onset below 8.5 m/s
+    assert pred.v_crit_m_s is None and pred.mode("backward") is not None
+    assert pred.mode("backward").v_m_s[0] == 6.0 and pred.mode("backward").v_m_s[-1] == 8.5
     res = analyze(rec)                          # the offline analysis re-identifies what the run found
     assert res.model_name == "rigid-blade" and [s.record.step_index for s in res.steps] == [0, 1]
     for s, a in zip(res.steps, short_run.result.assessments):
