@@ -25,7 +25,7 @@ import numpy as np
 from scipy import optimize as _opt
 from scipy import signal as _sig
 
-from .uncertainty import fisher_damped_sinusoids, modal_std_from_covariance
+from .uncertainty import fisher_damped_sinusoids, modal_std_from_covariance, n_poly, poly_columns
 
 __all__ = ["SinusoidFit", "basis", "fit_damped_sinusoids"]
 
@@ -40,8 +40,8 @@ class SinusoidFit:
         Poles [1/s].
     amplitudes : ndarray (K, L) complex
         Complex amplitude of each mode on each channel at the first sample.
-    offsets : ndarray (L,)
-        Constant per channel.
+    offsets : ndarray (L,) or (L, k)
+        Constant per channel, or the Legendre coefficients of its drift (``offset`` = k > 1).
     noise_var : ndarray (L,)
         White-equivalent residual variance per channel on the fit grid
         (from the residual PSD in ``band_hz``).
@@ -68,15 +68,17 @@ class SinusoidFit:
     nfev: int
 
 
-def basis(t: np.ndarray, lambdas: np.ndarray, offset: bool = True) -> np.ndarray:
-    """Columns ``Re e^{lambda t}, -Im e^{lambda t}`` per mode (+ a constant)."""
+def basis(t: np.ndarray, lambdas: np.ndarray, offset=True, drift: np.ndarray | None = None) -> np.ndarray:
+    """Columns ``Re e^{lambda t}, -Im e^{lambda t}`` per mode, then the polynomial nuisance terms
+    (``offset``: :func:`~whirlrig.analysis.uncertainty.n_poly`; True is a constant; ``drift``: those
+    columns already computed)."""
     E = np.exp(np.outer(t, lambdas))
-    cols = [E.real, -E.imag]
-    B = np.empty((t.size, 2 * lambdas.size + (1 if offset else 0)))
-    B[:, 0:2 * lambdas.size:2] = cols[0]
-    B[:, 1:2 * lambdas.size:2] = cols[1]
-    if offset:
-        B[:, -1] = 1.0
+    kp = n_poly(offset)
+    B = np.empty((t.size, 2 * lambdas.size + kp))
+    B[:, 0:2 * lambdas.size:2] = E.real
+    B[:, 1:2 * lambdas.size:2] = -E.imag
+    if kp:
+        B[:, 2 * lambdas.size:] = poly_columns(t, kp) if drift is None else drift
     return B
 
 
@@ -84,7 +86,7 @@ def _unpack(p):
     return p[0::2] + 1j * p[1::2]
 
 
-def fit_damped_sinusoids(t_s: np.ndarray, y: np.ndarray, lambdas0, *, offset: bool = True,
+def fit_damped_sinusoids(t_s: np.ndarray, y: np.ndarray, lambdas0, *, offset=True,
                          band_hz: tuple[float, float] | None = None, max_nfev: int = 200) -> SinusoidFit:
     """Variable-projection least-squares fit of K damped sinusoids to L channels.
 
@@ -96,8 +98,8 @@ def fit_damped_sinusoids(t_s: np.ndarray, y: np.ndarray, lambdas0, *, offset: bo
         Signals (band-limited free decay).
     lambdas0 : sequence of complex
         Starting poles [1/s] (e.g. ERA's), positive imaginary parts.
-    offset : bool
-        Fit a constant per channel.
+    offset : bool or int
+        Fit a constant per channel (True), or a drift: ``k`` Legendre polynomials over the window.
     band_hz : (float, float), optional
         Band over which the residual PSD sets the white-equivalent noise
         variance (default: the band spanned by the poles, +-50 %).
@@ -119,27 +121,53 @@ def fit_damped_sinusoids(t_s: np.ndarray, y: np.ndarray, lambdas0, *, offset: bo
     p0 = np.empty(2 * K)
     p0[0::2] = lam0.real
     p0[1::2] = lam0.imag
-    # keep every pole oscillatory and below Nyquist; sigma within +-(fs/4) 1/s
+    # keep every pole oscillatory and below Nyquist; sigma within -fs/4 .. 10 / T 1/s (no growth
+    # beyond e^10 over the window: a physical response does not, and the basis stays conditioned)
+    T = float(t[-1] - t[0]) if t.size > 1 else 1.0
     lo = np.empty(2 * K)
     hi = np.empty(2 * K)
-    lo[0::2], hi[0::2] = -fs / 4, fs / 4
+    lo[0::2], hi[0::2] = -fs / 4, min(fs / 4, 10.0 / T)
     lo[1::2], hi[1::2] = 1e-3, np.pi * fs * 0.98
     p0 = np.clip(p0, lo + 1e-9, hi - 1e-9)
     Yt = y.T  # (N, L)
 
-    def resid(p):
-        B = basis(t, _unpack(p), offset)
-        coef, *_ = np.linalg.lstsq(B, Yt, rcond=None)
-        return (Yt - B @ coef).ravel()
+    cache: dict = {}
+    drift = poly_columns(t, n_poly(offset))
 
-    sol = _opt.least_squares(resid, p0, bounds=(lo, hi), x_scale="jac", method="trf",
+    def projected(p):
+        key = p.tobytes()
+        if key not in cache:
+            cache.clear()
+            lam_ = _unpack(p)
+            Q, R = np.linalg.qr(basis(t, lam_, offset, drift))
+            coef = np.linalg.lstsq(R, Q.T @ Yt, rcond=None)[0]
+            cache[key] = (lam_, Q, coef, Yt - Q @ (Q.T @ Yt))
+        return cache[key]
+
+    def resid(p):
+        return projected(p)[3].ravel()
+
+    def jac(p):
+        # variable projection, Kaufman's form: J = -(I - P) dB/dtheta c; for mode k,
+        # d/dsigma Re(a e^{lambda t}) = t Re(a e^{lambda t}), d/domega = -t Im(a e^{lambda t})
+        lam_, Q, coef, _r = projected(p)
+        a = coef[0:2 * K:2] + 1j * coef[1:2 * K:2]                      # (K, L)
+        d = (t[:, None] * np.exp(np.outer(t, lam_)))[:, None, :] * a.T[None, :, :]     # (N, L, K)
+        V = np.empty((N, L, 2 * K))
+        V[:, :, 0::2], V[:, :, 1::2] = d.real, -d.imag
+        V = V.reshape(N, L * 2 * K)
+        J = -(V - Q @ (Q.T @ V))
+        return J.reshape(N, L, 2 * K).reshape(N * L, 2 * K)
+
+    sol = _opt.least_squares(resid, p0, jac=jac, bounds=(lo, hi), x_scale="jac", method="trf",
                              max_nfev=max_nfev, xtol=1e-10, ftol=1e-12)
     lam = _unpack(sol.x)
     B = basis(t, lam, offset)
     coef, *_ = np.linalg.lstsq(B, Yt, rcond=None)
     r = Yt - B @ coef
     amps = (coef[0:2 * K:2] + 1j * coef[1:2 * K:2])  # (K, L): Re(a e^{lt}) = alpha Re - beta Im
-    offs = coef[-1] if offset else np.zeros(L)
+    kp = n_poly(offset)
+    offs = (coef[2 * K:].T if kp > 1 else coef[-1]) if kp else np.zeros(L)
     # white-equivalent noise variance from the residual PSD over the modal band
     if band_hz is None:
         f = lam.imag / (2 * np.pi)

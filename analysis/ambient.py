@@ -1,0 +1,180 @@
+"""Ambient (turbulence-driven) records: SSI-cov, NExT-ERA or random decrement, checked over halves.
+
+Steps of :func:`ambient_modes` on the prepared (decimated, line-free) record:
+
+1. Drift: a zero-phase high-pass at the band's lower edge (a stationary response needs no
+   transient at its start).
+2. Stabilization diagram of the chosen method (orders 2 .. ``max_order``); clusters present at
+   30 % of the orders with the ambient tolerances (damping within 20 %), damping signed: a
+   slightly growing mode that the event detection did not call a free response comes back
+   negative, nothing is clipped at zero. SSI uses 2 s of lags (block rows): with 1 s a weakly
+   excited, strongly damped forward mode was often missed.
+3. Record halves: where each half holds at least 20 s and 40 periods of a mode, the same diagram
+   on one half at least must find it (frequency within 3 % and 4 times its std), unless its
+   fitted spectral peak stands 10 times above its background: a pole of the whole record that
+   neither half shows and that has no clear peak is an artefact of the realisation, not of the
+   structure. (Both halves would be too strict: a weakly excited, strongly damped forward mode
+   that the whole record determines is often missed in one half, or in both.)
+4. Polish and std: the Whittle fit of each mode's spectral peak along its shape, and its inverse
+   Fisher information (:func:`whirlrig.analysis.whittle.fit_ambient_mode`). On the synthetic
+   ambient records it took the damping error from 1.3-2.1 to 1.1-1.5 times the bound in rms (the
+   subspace estimate of a strongly damped, weakly excited forward mode runs low). A mode the
+   subspace method finds growing keeps that signed estimate (the stationary fit cannot grow).
+5. One mode per peak: two clusters closer than twice the wider one's half-power bandwidth are
+   one spectral peak split by the diagram; the one present at more model orders is kept (two modes of
+   the structure that close could not be told apart by any method on this record).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Sequence
+
+import numpy as np
+from scipy import signal as _sig
+
+from .era import era, next_era
+from .free_response import selected_order
+from .modes import Mode, whirl_fields
+from .preprocess import Prepared
+from .rdt import random_decrement
+from .ssi import ssi_cov
+from .stabilization import Cluster, cluster_poles
+from .whittle import fit_ambient_mode
+
+__all__ = ["ambient_clusters", "ambient_modes", "highpassed"]
+
+LABEL = {"ssi": "ssi", "era": "next-era", "rdt": "rdt"}
+#: a mode's fitted spectral peak must stand this far above its background (power ratio)
+MIN_PEAK = 2.0
+#: ... and a peak this clear needs no confirmation by a record half
+CLEAR_PEAK = 10.0
+#: time lags of the SSI block rows [s] (1.5-9 periods of the rig's modes)
+LAGS_S = 2.0
+
+
+def highpassed(p: Prepared) -> Prepared:
+    """Step 1: the record high-passed at the band's lower edge (zero phase, 4th order)."""
+    lo = p.band_hz[0]
+    if lo <= 0:
+        return p
+    sos = _sig.butter(4, lo, btype="high", fs=p.fs_hz, output="sos")
+    return dataclasses.replace(p, y=_sig.sosfiltfilt(sos, p.y, axis=-1))
+
+
+def ambient_clusters(y: np.ndarray, fs: float, band: tuple[float, float], method: str, orders: Sequence[int],
+                     damping_limits: tuple[float, float]) -> list[Cluster]:
+    """Step 2: the persistent clusters of the method's stabilization diagram."""
+    if method == "ssi":
+        # about 1 s of lags (1.5-4.5 periods of the rig's modes), enough rows for the largest order
+        n_rows = int(max(np.ceil(max(orders) / y.shape[0]) + 1, round(LAGS_S * fs)))
+        n_rows = min(n_rows, max(2, (y.shape[1] // 4 - 2) // 2))
+        orders = [o for o in orders if o <= n_rows * y.shape[0]]
+        ps = ssi_cov(y, fs, orders, n_block_rows=n_rows)
+    elif method == "era":  # NExT-ERA
+        ps = next_era(y, fs, orders, n_lags=int(round(2.0 * fs)))
+    else:  # rdt
+        rd = random_decrement(y, fs, length_s=min(3.0, y.shape[1] / fs / 8))
+        ps = era(rd.signature, fs, orders)
+    # ambient estimates wander more from order to order than free-decay ones: looser damping
+    # tolerance, and a cluster needs 30 % of the orders (no missed and no spurious mode in 80
+    # whirl modes of the synthetic ambient records)
+    return cluster_poles(ps, band_hz=band, damping_limits=damping_limits, tol_damping=0.2, min_fraction=0.3)
+
+
+def _halves_check(p: Prepared, clusters, method, orders, damping_limits, stds, clear, rejected) -> list[int]:
+    """Step 3: indices of the clusters kept (present in a half where the halves can tell, or a
+    clear peak)."""
+    N = p.y.shape[1]
+    half = N // 2
+    T_half = half / p.fs_hz
+    found = []
+    for part in (p.y[:, :half], p.y[:, half:2 * half]):
+        try:
+            found.append([c.frequency_hz for c in ambient_clusters(part, p.fs_hz, p.band_hz, method, orders,
+                                                                    damping_limits)])
+        except ValueError:           # a half too short for the method
+            return list(range(len(clusters)))
+    keep = []
+    for i, c in enumerate(clusters):
+        if clear[i] or T_half < max(20.0, 40.0 / c.frequency_hz):
+            keep.append(i)
+            continue
+        tol = max(0.03 * c.frequency_hz, min(4 * stds[i], 0.05 * c.frequency_hz))
+        if any(any(abs(f - c.frequency_hz) <= tol for f in fl) for fl in found):
+            keep.append(i)
+        else:
+            rejected.append(dict(frequency_hz=c.frequency_hz, damping_ratio=c.damping_ratio,
+                                 reason="found in neither half of the record"))
+    return keep
+
+
+def _polished(p: Prepared, c: Cluster):
+    """Step 4: the Whittle fit of the cluster's peak, or its std at the cluster's pole when the fit
+    wanders off (more than 2 % in frequency); None if there are too few bins."""
+    fit = fit_ambient_mode(p.y, p.fs_hz, c.lam, c.shape)
+    if fit is not None and abs(fit.lam.imag / c.lam.imag - 1) <= 0.02:
+        return fit
+    return fit_ambient_mode(p.y, p.fs_hz, c.lam, c.shape, max_iter=0)
+
+
+def _one_per_peak(clusters, fits, keep, rejected) -> list[int]:
+    """Step 5: two clusters closer than twice the wider one's half-power bandwidth are one peak;
+    the one present at more model orders stays (then the stronger peak over its background)."""
+    def strength(i):
+        return (clusters[i].n_orders, fits[i].peak_over_background if fits[i] is not None else 0.0)
+
+    out = sorted(keep, key=strength, reverse=True)
+    kept: list[int] = []
+    for i in out:
+        ci = clusters[i]
+        bw_i = abs(ci.lam.real) / (2 * math.pi)
+        dup = next((j for j in kept if abs(clusters[j].frequency_hz - ci.frequency_hz)
+                    < 2 * max(bw_i, abs(clusters[j].lam.real) / (2 * math.pi))), None)
+        if dup is None:
+            kept.append(i)
+        else:
+            rejected.append(dict(frequency_hz=ci.frequency_hz, damping_ratio=ci.damping_ratio,
+                                 reason=f"the same spectral peak as the mode at {clusters[dup].frequency_hz:.3f} Hz"))
+    return sorted(kept)
+
+
+def ambient_modes(p: Prepared, names: Sequence[str], rotation: str, method: str, *, max_order: int,
+                  damping_limits: tuple[float, float], diag: dict, halves: bool = True) -> tuple[list[Mode], int | None]:
+    """Modes of an ambient record (module docstring); fills ``diag``."""
+    p = highpassed(p)
+    diag["fs_dec_hz"] = p.fs_hz
+    orders = list(range(2, max_order + 1, 2))
+    clusters = ambient_clusters(p.y, p.fs_hz, p.band_hz, method, orders, damping_limits)
+    diag["n_clusters"] = len(clusters)
+    rejected: list = diag.setdefault("rejected", [])
+    if not clusters:
+        return [], None
+    fits = [_polished(p, c) for c in clusters]
+    f_std = [f.std.frequency_std_hz if f is not None else math.inf for f in fits]
+    clear = [f is not None and f.peak_ratio >= CLEAR_PEAK for f in fits]
+    keep = _halves_check(p, clusters, method, orders, damping_limits, f_std, clear, rejected) if halves else \
+        list(range(len(clusters)))
+    keep = _one_per_peak(clusters, fits, keep, rejected)
+    modes = []
+    for i in keep:
+        c, fit = clusters[i], fits[i]
+        if fit is None or not (fit.std.damping_ratio_std <= max(abs(c.damping_ratio), 0.005)):
+            why = "too few bins around the peak for a std" if fit is None else \
+                f"damping std {fit.std.damping_ratio_std:.2g} larger than the damping (and 0.5 %)"
+            rejected.append(dict(frequency_hz=c.frequency_hz, damping_ratio=c.damping_ratio, reason=why))
+            continue
+        diag.setdefault("peak_ratios", []).append((float(c.frequency_hz), float(fit.peak_ratio)))
+        if not (fit.peak_ratio >= MIN_PEAK):
+            rejected.append(dict(frequency_hz=c.frequency_hz, damping_ratio=c.damping_ratio,
+                                 reason=f"its spectral peak is {fit.peak_ratio:.2g} times its background (< {MIN_PEAK:g})"))
+            continue
+        whirl, ph, rr = whirl_fields(c.shape, names, rotation)
+        f, z = fit.lam.imag / (2 * math.pi), -fit.lam.real / abs(fit.lam)
+        if c.damping_ratio < 0:        # the stationary fit cannot say that a mode grows: the subspace sign stands
+            f, z = c.frequency_hz, c.damping_ratio
+        modes.append(Mode(float(f), float(z), tuple(complex(x) for x in c.shape), tuple(names), whirl,
+                          LABEL[method], float(fit.std.frequency_std_hz), float(fit.std.damping_ratio_std), None, ph,
+                          rr))
+    return modes, selected_order([clusters[i] for i in keep])
