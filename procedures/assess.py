@@ -3,8 +3,9 @@
 These are the runner's handlers of :class:`~whirlrig.procedures.commands.RequestAssessment`
 and :class:`~whirlrig.procedures.commands.ComputePrediction`. They only glue
 the pure cores together: the window comes from the acquisition bus's
-:class:`~whirlrig.base.bus.WindowBuffer`, the identification and the
-flutter-speed extrapolation from :mod:`whirlrig.analysis`, the prediction from
+:class:`~whirlrig.base.bus.WindowBuffer`, the step assessment (identification, comparison with
+the prediction, flutter-speed extrapolation) is :func:`whirlrig.analysis.step.assess_step`, the
+same function ``whirl analyze`` calls on a recorded window, the prediction comes from
 :mod:`whirlrig.predictions`. Any failure becomes an ``Assessment`` with an
 ``error`` text (the machine then holds or goes on; the acceleration limit still
 guards the rig), never an exception in the safety loop.
@@ -12,19 +13,20 @@ guards the rig), never an exception in the safety loop.
 
 from __future__ import annotations
 
-import inspect
 import math
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
+from ..analysis.step import assess_identified, assess_step
 from ..base.clock import NS_PER_S
 from ..base.errors import RigError
 from .commands import (Assessment, ComputePrediction, ModeEstimate, PredictedMode, PredictionSummary,
                        RequestAssessment)
 
-__all__ = ["StepData", "Assessor", "predict_summary", "prediction_from_result", "window_data"]
+__all__ = ["StepData", "Assessor", "ACCEL_KINDS", "sim_tap_times", "prediction_curves", "predict_summary",
+           "prediction_from_result", "window_data"]
 
 
 @dataclass(frozen=True)
@@ -71,190 +73,121 @@ def window_data(buffer, t0_ns: int, t1_ns: int) -> StepData:
                     rpm=_mean_of(buffer, ("tach.rpm",), 0, t0_ns, t1_ns))
 
 
-def _call_with_supported(fn: Callable, *args, **kwargs):
-    """Call ``fn`` with only the keyword arguments its signature accepts."""
-    try:
-        params = inspect.signature(fn).parameters
-    except (TypeError, ValueError):
-        return fn(*args, **kwargs)
-    kwargs = {k: v for k, v in kwargs.items() if v is not None}      # None: the callee's default
-    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
-        return fn(*args, **kwargs)
-    return fn(*args, **{k: v for k, v in kwargs.items() if k in params})
+#: the channel kinds of the accelerometers' pitch and yaw (their feed-through, for the identification)
+ACCEL_KINDS = {"pitch": "acceleration", "yaw": "acceleration"}
 
 
-def _get(obj, *names, default=None):
-    for n in names:
-        if isinstance(obj, dict) and n in obj:
-            return obj[n]
-        if hasattr(obj, n):
-            return getattr(obj, n)
-    return default
+def sim_tap_times(plan, step_index: int, t0_s: float) -> list[float] | None:
+    """When the twin's exciter tapped in step ``step_index`` [s]: at the window start ``t0_s``, then
+    every ``interval_s``; None for operator taps and ambient steps (their time is not known: the
+    identification finds them). The live run and the offline analysis both take the times from here."""
+    steps = getattr(plan, "steps", ())
+    if not (0 <= step_index < len(steps)):
+        return None
+    exc = getattr(steps[step_index], "excitation", None)
+    if exc is None or getattr(exc, "kind", None) != "sim_tap":
+        return None
+    return [t0_s + k * float(exc.interval_s) for k in range(int(exc.taps))]
+
+
+def prediction_curves(prediction: PredictionSummary | None) -> dict:
+    """``{"backward": PredictedMode, "forward": PredictedMode}`` (the curves :func:`assess_step` reads)."""
+    if prediction is None:
+        return {}
+    return {m.name: m for m in prediction.modes if m.name in ("backward", "forward")}
+
+
+def _estimate(check) -> ModeEstimate | None:
+    m = check.measured
+    if m is None:
+        return None
+
+    def num(x):
+        return None if x is None or not math.isfinite(float(x)) else float(x)
+
+    return ModeEstimate(check.whirl, float(m.frequency_hz), float(m.damping_ratio), num(m.frequency_std_hz),
+                        num(m.damping_ratio_std), num(check.predicted_frequency_hz), num(check.predicted_damping_ratio))
+
+
+def _v_crit(ex) -> tuple:
+    """(V_crit, interval) of a FlutterExtrapolation; an unbounded or undetermined end is None."""
+    if ex is None or ex.v_crit_m_s is None or not math.isfinite(float(ex.v_crit_m_s)):
+        return None, None
+    iv = None if ex.interval_m_s is None else tuple(
+        float(x) if x is not None and math.isfinite(float(x)) else None for x in ex.interval_m_s)
+    return float(ex.v_crit_m_s), iv
 
 
 class Assessor:
-    """Identify the modes of a step's window, compare with the prediction, extrapolate V_crit.
+    """The runner's ASSESS handler: one step's window through :func:`whirlrig.analysis.step.assess_step`.
+
+    It takes the window's pitch and yaw accelerations and mean tunnel and rotor speeds from the
+    :class:`~whirlrig.base.bus.WindowBuffer`, calls ``assess_step`` with the plan's method and band,
+    the rig's rotation sense, the sim taps' times and the run's prediction, then extrapolates V_crit
+    from every step so far (:func:`~whirlrig.analysis.step.assess_identified` on the identified
+    window: a failed extrapolation keeps the step's modes), and returns the procedure's
+    :class:`~whirlrig.procedures.commands.Assessment`. ``whirl analyze`` calls the same function on
+    the recorded windows (:mod:`whirlrig.rig.offline`).
 
     Parameters
     ----------
-    plan : Plan
+    plan : Plan (its ``method``, ``band_hz``, ``steps``)
     rotation : str
         The rig's rotation sense (``operating.rotation``), for the whirl-direction tag.
-    identify : callable, optional
-        ``identify(t_s, signals, method=..., band_hz=..., rotation=...)``; default
-        :func:`whirlrig.analysis.identify`.
-    extrapolate : callable, optional
-        ``extrapolate(assessments, air_density_kg_m3=...)``; default
-        :func:`whirlrig.analysis.extrapolate.extrapolate_flutter` on ``StepModes`` built from
-        the assessments that identified the backward mode.
     air_density_kg_m3 : float, optional
         For the dynamic pressure of the flutter-margin fit (the rig's ``air.density_kg_m3``).
     """
 
-    def __init__(self, plan, rotation: str = "ccw_from_front", identify: Callable | None = None,
-                 extrapolate: Callable | None = None, air_density_kg_m3: float | None = None):
+    def __init__(self, plan, rotation: str = "ccw_from_front", air_density_kg_m3: float | None = None):
         self.plan = plan
         self.rotation = rotation
         self.air_density_kg_m3 = air_density_kg_m3
-        self._identify = identify
-        self._extrapolate = extrapolate
         self.history: list[Assessment] = []
-
-    @staticmethod
-    def _analysis(name: str):
-        """``whirlrig.analysis.<name>`` (a function of the package or of a module of that name)."""
-        import importlib
-
-        fn = None
-        try:
-            an = importlib.import_module("whirlrig.analysis")
-            fn = getattr(an, name, None)
-        except ImportError as err:  # pragma: no cover - the package always exists
-            raise RigError(f"analysis unavailable: {err}") from err
-        if not callable(fn):
-            for modname in (name, "identify" if name == "identify" else "extrapolate", "flutter", "compare"):
-                try:
-                    mod = importlib.import_module(f"whirlrig.analysis.{modname}")
-                except ImportError:
-                    continue
-                cand = getattr(mod, name, None)
-                if callable(cand):
-                    fn = cand
-                    break
-        if not callable(fn):
-            raise RigError(f"analysis unavailable: whirlrig.analysis.{name} not found")
-        return fn
+        self.steps: list = []                    # StepAssessment of every window, in order
 
     def __call__(self, req: RequestAssessment, buffer, prediction: PredictionSummary | None) -> Assessment:
         base = dict(request_id=req.request_id, step_index=req.step_index, t0_ns=req.t0_ns, t1_ns=req.t1_ns)
         try:
             data = window_data(buffer, req.t0_ns, req.t1_ns)
         except RigError as err:
-            a = Assessment(v_m_s=req.v_set_m_s, rpm=None, error=str(err), **base)
-            self.history.append(a)
-            return a
+            return self._keep(Assessment(v_m_s=req.v_set_m_s, rpm=None, error=str(err), **base))
         v = data.v_m_s if data.v_m_s is not None else req.v_set_m_s
         if data.t_s.size < 16:
-            a = Assessment(v_m_s=v, rpm=data.rpm, error=f"only {data.t_s.size} samples in the window", **base)
-            self.history.append(a)
-            return a
-        predicted = []
-        for name in ("backward", "forward"):
-            pm = None if prediction is None else prediction.mode(name)
-            if pm is not None:
-                pf, pz = pm.at(v)
-                predicted.append(dict(frequency_hz=pf, damping_ratio=pz, whirl=name))
+            return self._keep(Assessment(v_m_s=v, rpm=data.rpm, error=f"only {data.t_s.size} samples in the window",
+                                         **base))
+        if data.rpm is None:
+            return self._keep(Assessment(v_m_s=v, rpm=None, error="no rotor speed measured in the window (tachometer)",
+                                         **base))
+        curves = prediction_curves(prediction)
         try:
-            identify = self._identify or self._analysis("identify")
-            # the accelerometers' pitch and yaw (their feed-through), the measured rotor speed (its
-            # orders are never modes), the sim taps' times, and the prediction (result.backward is
-            # the mode nearest it)
-            result = _call_with_supported(identify, data.t_s, {"pitch": data.pitch, "yaw": data.yaw},
-                                          method=self.plan.method, band_hz=self.plan.band_hz, rotation=self.rotation,
-                                          rpm=data.rpm, channel_kinds={"pitch": "acceleration", "yaw": "acceleration"},
-                                          prediction=predicted or None, taps_s=self._tap_times(req))
+            step = assess_step(data.t_s, {"pitch": data.pitch, "yaw": data.yaw}, speed_m_s=v, rpm=data.rpm,
+                               prediction=curves, taps_s=sim_tap_times(self.plan, req.step_index, req.t0_ns / NS_PER_S),
+                               channel_kinds=ACCEL_KINDS, method=self.plan.method, band_hz=self.plan.band_hz,
+                               rotation=self.rotation)
         except (RigError, ValueError, np.linalg.LinAlgError, FloatingPointError) as err:
-            a = Assessment(v_m_s=v, rpm=data.rpm, error=f"identification failed: {err}", **base)
-            self.history.append(a)
-            return a
-        from ..analysis.compare import pick_mode
+            return self._keep(Assessment(v_m_s=v, rpm=data.rpm, error=f"assessment failed: {err}", **base))
+        modes = tuple(e for e in (_estimate(c) for c in step.checks) if e is not None)
+        note = step.error
+        vc = interval = None
+        if step.identification is not None:
+            kw = {} if self.air_density_kg_m3 is None else {"air_density_kg_m3": float(self.air_density_kg_m3)}
+            try:
+                step = assess_identified(step.identification, speed_m_s=v, rpm=data.rpm, previous=self._previous(),
+                                         prediction=curves, **kw)
+                vc, interval = _v_crit(step.extrapolation)
+            except (ValueError, np.linalg.LinAlgError, FloatingPointError) as err:
+                note = f"extrapolation failed: {err}"
+        self.steps.append(step)
+        return self._keep(Assessment(v_m_s=v, rpm=data.rpm, modes=modes, v_crit_extrapolated_m_s=vc,
+                                     v_crit_interval_m_s=interval, error=note, **base))
 
-        free = _get(result, "excitation", default="free_decay") == "free_decay"
-        raw = list(_get(result, "modes", default=()) or ())
-        best: dict[str, ModeEstimate] = {}
-        for name in ("backward", "forward", "unknown"):
-            pf0 = None
-            if prediction is not None and prediction.mode(name) is not None:
-                pf0 = prediction.mode(name).at(v)[0]
-            # one estimate per whirl direction, chosen as whirl analyze does: the mode nearest the
-            # prediction (IdentificationResult.pick), else the strongest pole near it on a free
-            # decay (spurious poles are weak), else the nearest
-            picker = getattr(result, "pick", None)
-            if callable(picker) and name != "unknown" and predicted:
-                m = picker(name)
-            else:
-                m = pick_mode([x for x in raw if str(_get(x, "whirl", "name", default="unknown")) == name], pf0, free)
-            if m is None:
-                continue
-            pf = pz = None
-            if prediction is not None and prediction.mode(name) is not None:
-                pf, pz = prediction.mode(name).at(v)
-            fs = _get(m, "frequency_std_hz")
-            zs = _get(m, "damping_ratio_std")
-            best[name] = ModeEstimate(name, float(_get(m, "frequency_hz")), float(_get(m, "damping_ratio")),
-                                      None if fs is None else float(fs), None if zs is None else float(zs), pf, pz)
-        ordered = tuple(best[k] for k in ("backward", "forward", "unknown") if k in best)
-        a = Assessment(v_m_s=v, rpm=data.rpm, modes=ordered, **base)
-        vc, interval, note = self._extrapolate_with(a, prediction)
-        a = Assessment(v_m_s=v, rpm=data.rpm, modes=ordered, v_crit_extrapolated_m_s=vc,
-                       v_crit_interval_m_s=interval, error=note, **base)
+    def _previous(self) -> list:
+        """The earlier windows with a backward mode, for the extrapolation (``StepModes``)."""
+        return [s.step_modes for s in self.steps if s.step_modes is not None]
+
+    def _keep(self, a: Assessment) -> Assessment:
         self.history.append(a)
         return a
-
-    def _tap_times(self, req: RequestAssessment) -> list[float] | None:
-        """When the twin's exciter tapped [s] (at the window start, then every ``interval_s``);
-        None for operator taps (their time is not known: the identification finds them)."""
-        steps = getattr(self.plan, "steps", ())
-        if not (0 <= req.step_index < len(steps)):
-            return None
-        exc = getattr(steps[req.step_index], "excitation", None)
-        if exc is None or getattr(exc, "kind", None) != "sim_tap":
-            return None
-        n = int(getattr(exc, "taps", 1) or 1)
-        dt = float(getattr(exc, "interval_s", 0.0) or 0.0)
-        return [req.t0_ns / NS_PER_S + k * dt for k in range(n)]
-
-    def _extrapolate_with(self, current: Assessment, prediction) -> tuple:
-        """V_crit extrapolated from every step so far that identified the backward mode."""
-        steps = [h for h in self.history if h.mode("backward") is not None] + (
-            [current] if current.mode("backward") is not None else [])
-        if len(steps) < 2:
-            return None, None, ""
-        try:
-            fn = self._extrapolate or self._analysis("extrapolate_flutter")
-        except RigError:
-            return None, None, ""
-        try:
-            if self._extrapolate is None:
-                from ..analysis.extrapolate import StepModes
-
-                args = [StepModes(a.v_m_s, a.rpm if a.rpm is not None else self.plan.rotor_speed_rpm,
-                                  a.mode("backward"), a.mode("forward")) for a in steps]
-            else:
-                args = steps
-            curve = None if prediction is None else prediction.mode("backward")   # model-informed
-            res = _call_with_supported(fn, args, air_density_kg_m3=self.air_density_kg_m3, prediction=curve)
-        except (RigError, ValueError, ImportError, np.linalg.LinAlgError, FloatingPointError) as err:
-            return None, None, f"extrapolation failed: {err}"
-        vc = _get(res, "v_crit_m_s")
-        interval = _get(res, "interval_m_s")
-        if vc is None or not math.isfinite(float(vc)):
-            return None, None, ""
-        if interval is not None:
-            interval = tuple(float(x) for x in interval)
-            if not all(math.isfinite(x) for x in interval):
-                interval = tuple(x if math.isfinite(x) else None for x in interval)
-        return float(vc), interval, ""
 
 
 def prediction_from_result(pred: Any, rpm: float) -> PredictionSummary:

@@ -5,15 +5,17 @@ step, more when a step was held) :func:`analyze`
 
 1. takes the pylon pitch and yaw accelerations, the tunnel speed and the rotor speed of the
    window (:meth:`Recording.steps`; an unfinished file reads like a finished one);
-2. re-identifies the whirl modes from the raw signals
-   (:func:`whirlrig.analysis.identify.identify`) and keeps the run's own result of that window
-   next to it when the recording holds one (``/procedure/assessment``);
-3. predicts the whirl modes at the measured speed and rpm from the rig description stored in
-   the recording (``rig.yaml`` attachment; ``rig=`` overrides it) and compares
+2. predicts the whirl modes at the measured speed and rpm from the rig description stored in
+   the recording (``rig.yaml`` attachment; ``rig=`` overrides it);
+3. re-assesses the window from the raw signals with the live run's own step assessment
+   (:func:`whirlrig.analysis.step.assess_step`: identification with the measured rpm, the sim
+   taps' times of the recording's plan and the prediction; the mode of each whirl tag nearest
+   it), keeps the run's own result of that window next to it when the recording holds one
+   (``/procedure/assessment``), and compares every mode with the prediction
    (:func:`whirlrig.analysis.compare.compare_with_prediction`);
-4. extrapolates the flutter speed from the steps
-   (:func:`whirlrig.analysis.extrapolate.extrapolate_flutter`: decay-rate trend and
-   Zimmerman-Weissenburger margin, bootstrap interval);
+4. extrapolates the flutter speed from the last window of each step at the run's rotor speed
+   (:func:`whirlrig.analysis.extrapolate.extrapolate_flutter`: model-informed on the predicted
+   backward curve, with the Zimmerman-Weissenburger margin as its check);
 5. predicts the modes over the speed range at the run's rotor speed.
 
 It returns a :class:`RecordingAnalysis` (typed, with ``to_json``); the report is written from it
@@ -31,13 +33,12 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..analysis.compare import pick_mode
 from ..base.errors import ConfigError, ModelError, RigError
 from ..predictions.updating import ModePoint
 from .recorded import MIN_WINDOW_S, Recording, StepRecord
 from .recording import ROTOR_STILL_RPM, TUNNEL_OFF_M_S
 
-__all__ = ["PredictedPoint", "StepAnalysis", "RecordingAnalysis", "analyze", "identify_step", "predicted_modes_at",
+__all__ = ["PredictedPoint", "StepAnalysis", "RecordingAnalysis", "analyze", "assess_window", "identify_step", "predicted_modes_at",
            "pylon_modes", "band_from_predictions", "clean_json"]
 
 
@@ -107,6 +108,7 @@ class StepAnalysis:
     selected: dict = field(default_factory=dict)  # "backward"/"forward" -> Mode used for the extrapolation
     comparison: Any = None                       # analysis.compare.Comparison or None
     run: dict | None = None                      # the run's own assessment (JSON of procedures Assessment)
+    assessment: Any = None                       # analysis.step.StepAssessment (checks against the prediction)
 
     @property
     def modes(self) -> tuple:
@@ -208,22 +210,19 @@ class RecordingAnalysis:
 
 
 def identify_step(rec: StepRecord, *, method: str = "auto", band_hz: tuple | None = None,
-                  rotation: str = "ccw_from_front", predicted: Sequence = (), taps_s: Sequence | None = None):
-    """Identify the modes of one window: ``(IdentificationResult, "")`` or ``(None, why not)``.
+                  rotation: str = "ccw_from_front"):
+    """Identify the modes of one ground-test window (the calibration's; a tunnel step goes through
+    :func:`assess_window`): ``(IdentificationResult, "")`` or ``(None, why not)``.
 
     The window's channels are the accelerometers' pitch and yaw angular accelerations; the mean
-    measured rotor speed has its orders removed; ``predicted`` (the modes predicted at the
-    window's speed) makes ``result.backward``/``.forward`` the modes nearest them.
+    measured rotor speed has its orders removed.
     """
     from ..analysis.identify import identify
+    from ..procedures.assess import ACCEL_KINDS
 
-    kw = {"method": method, "rotation": rotation, "channel_kinds": {"pitch": "acceleration", "yaw": "acceleration"},
-          "prediction": [dict(frequency_hz=p.frequency_hz, damping_ratio=p.damping_ratio, whirl=p.name)
-                         for p in predicted if p.name in ("backward", "forward")]}
+    kw = {"method": method, "rotation": rotation, "channel_kinds": ACCEL_KINDS}
     if rec.rpm >= ROTOR_STILL_RPM:
         kw["rpm"] = float(rec.rpm)
-    if taps_s:
-        kw["taps_s"] = list(taps_s)
     if band_hz is not None:
         kw["band_hz"] = tuple(band_hz)
     try:
@@ -232,25 +231,19 @@ def identify_step(rec: StepRecord, *, method: str = "auto", band_hz: tuple | Non
         return None, f"identification failed: {err}"
 
 
-def _select(ident, predicted: Sequence[PredictedPoint], rpm: float) -> dict:
-    """The backward and forward estimate of a window (:func:`pick_mode` per whirl tag). Without
-    tags (rotor still, or a classification that failed) the lowest mode is called ``backward``
-    and the next ``forward``, as :meth:`StepModes.from_modes` does."""
+def _select(step, rpm: float) -> dict:
+    """The backward and forward estimate of a window: the step assessment's (the mode of each whirl
+    tag nearest the prediction, ``IdentificationResult.pick``). Without tags (rotor still, or a
+    classification that failed) the lowest mode is called ``backward`` and the next ``forward``,
+    as :meth:`StepModes.from_modes` does."""
     out = {"backward": None, "forward": None}
-    if ident is None or not ident.modes:
+    if step is None or step.identification is None or not step.identification.modes:
         return out
-    modes = ident.modes
-    free = ident.excitation == "free_decay"
-    for tag in out:
-        p = next((x for x in predicted if x.name == tag), None)
-        if ident.prediction:        # the mode nearest the prediction (IdentificationResult.pick)
-            out[tag] = ident.pick(tag)
-        else:
-            out[tag] = pick_mode([m for m in modes if m.whirl == tag], None if p is None else p.frequency_hz, free)
+    out = {w: step.check(w).measured for w in out}
     if out["backward"] is None and out["forward"] is None and rpm >= ROTOR_STILL_RPM:
         from ..analysis.extrapolate import StepModes
 
-        sm = StepModes.from_modes(0.0, rpm, modes)
+        sm = StepModes.from_modes(0.0, rpm, step.identification.modes)
         out = {"backward": sm.backward, "forward": sm.forward}
     return out
 
@@ -286,23 +279,23 @@ def band_from_predictions(points: Sequence, lo_factor: float = 0.6, hi_factor: f
     return (round(max(floor_hz, lo_factor * min(f)), 2), round(hi_factor * max(f), 2))
 
 
-def _sim_tap_times(plan: dict | None, rec: StepRecord) -> list[float] | None:
-    """The twin's exciter taps at the window start, then every ``interval_s`` (the procedure's
-    ``sim_tap``); None for other excitations (the identification finds operator taps)."""
-    exc = ((plan or {}).get("acquisition") or {}).get("excitation") or {}
-    if exc.get("kind") != "sim_tap" or rec.source != "window":
-        return None
-    n = int(exc.get("taps") or 1)
-    dt = float(exc.get("interval_s") or 0.0)
-    return [rec.t0_s + k * dt for k in range(n)]
-
-
 def _plan_settings(plan: dict | None) -> tuple[str | None, tuple | None]:
     if not plan:
         return None, None
     acq = plan.get("acquisition") or {}
     band = acq.get("band_hz")
     return acq.get("method"), (tuple(float(x) for x in band) if band else None)
+
+
+def _validated_plan(res: "RecordingAnalysis", recording: Recording):
+    """The recording's plan, validated (its steps' excitation gives the sim taps' times), or None and a note."""
+    if recording.plan_data is None:
+        return None
+    try:
+        return recording.plan(res.rig)
+    except ConfigError as err:
+        res.notes.append(f"sim tap times not used (the identification finds the taps): {err}")
+        return None
 
 
 def _rig_and_model(res: "RecordingAnalysis", recording: Recording, rig, overrides, flexible):
@@ -342,15 +335,52 @@ def _predicted_per_step(res: "RecordingAnalysis", records, model) -> list[list]:
     return out
 
 
+def _point_curves(predicted: Sequence[PredictedPoint], v_m_s: float) -> dict:
+    """The whirl modes predicted at a window's measured speed and rpm, as the curves
+    :func:`~whirlrig.analysis.step.assess_step` reads: constant over a +-1 m/s span, so that they
+    give back exactly the predicted point at ``v_m_s`` (each window has its own rotor speed - the
+    steps of a ground test differ - so one curve over speed at one rpm would not do)."""
+    from ..analysis.model_informed import ModelCurve
+
+    v = np.array([v_m_s - 1.0, v_m_s, v_m_s + 1.0])
+    return {p.name: ModelCurve(v, np.full(3, p.frequency_hz), np.full(3, p.damping_ratio))
+            for p in predicted if p.name in ("backward", "forward")}
+
+
+def _tap_times(plan, rec: StepRecord) -> list[float] | None:
+    """The sim taps of a window of the procedure (``/procedure/windows``), from the recording's plan."""
+    from ..procedures.assess import sim_tap_times
+
+    return sim_tap_times(plan, rec.step_index, rec.t0_s) if plan is not None and rec.source == "window" else None
+
+
+def assess_window(rec: StepRecord, predicted: Sequence[PredictedPoint] = (), *, plan=None, method: str = "auto",
+                  band_hz: tuple | None = None, rotation: str = "ccw_from_front"):
+    """One recorded window through the live run's step assessment
+    (:func:`whirlrig.analysis.step.assess_step`, as :class:`whirlrig.procedures.assess.Assessor`
+    calls it): ``(StepAssessment, "")``, or ``(None, why not)``."""
+    from ..analysis.step import assess_step
+    from ..procedures.assess import ACCEL_KINDS
+
+    try:
+        step = assess_step(rec.t_s, {"pitch": rec.pitch, "yaw": rec.yaw}, speed_m_s=rec.v_m_s, rpm=rec.rpm,
+                           prediction=_point_curves(predicted, rec.v_m_s), taps_s=_tap_times(plan, rec),
+                           channel_kinds=ACCEL_KINDS, method=method, band_hz=band_hz, rotation=rotation)
+    except (ValueError, RigError, np.linalg.LinAlgError, ArithmeticError) as err:
+        return None, f"identification failed: {err}"
+    return step, step.error
+
+
 def _identify_steps(res: "RecordingAnalysis", records, predicted_of, assessments: dict, rotation: str,
-                    plan: dict | None) -> None:
-    """Identify every window and compare it with its prediction (``res.steps``)."""
+                    plan) -> None:
+    """Assess every window and compare it with its prediction (``res.steps``)."""
     from ..analysis.compare import compare_with_prediction
     from .progress import tracked
 
     for rec, predicted in tracked(list(zip(records, predicted_of)), "whirl analyze: identifying steps"):
-        ident, err = identify_step(rec, method=res.method, band_hz=res.band_hz or None, rotation=rotation,
-                                   predicted=predicted, taps_s=_sim_tap_times(plan, rec))
+        step, err = assess_window(rec, predicted, plan=plan, method=res.method, band_hz=res.band_hz or None,
+                                  rotation=rotation)
+        ident = None if step is None else step.identification
         modes = () if ident is None else ident.modes
         comp = None
         if modes and predicted:
@@ -358,8 +388,8 @@ def _identify_steps(res: "RecordingAnalysis", records, predicted_of, assessments
                 comp = compare_with_prediction(modes, predicted)
             except ValueError as e:
                 res.notes.append(f"step {rec.step_index + 1}: comparison failed: {e}")
-        res.steps.append(StepAnalysis(rec, ident, err, tuple(predicted), _select(ident, predicted, rec.rpm), comp,
-                                      assessments.get(rec.request_id)))
+        res.steps.append(StepAnalysis(rec, ident, err, tuple(predicted), _select(step, rec.rpm), comp,
+                                      assessments.get(rec.request_id), step))
 
 
 def _extrapolate(res: "RecordingAnalysis", n_bootstrap: int, model) -> float | None:
@@ -462,7 +492,7 @@ def analyze(recording: Recording | str | Path, *, rig=None, overrides: Sequence[
                              f"modes (no band in the recording's plan; --band to choose)")
     rotation = "ccw_from_front" if res.rig is None else str(res.rig.operating.rotation)
     _identify_steps(res, records, predicted_of, {int(a.get("request_id", -1)): a for a in rec.assessments()},
-                    rotation, rec.plan_data)
+                    rotation, _validated_plan(res, rec))
     rpm_main = _extrapolate(res, n_bootstrap, model)
     if model is not None and predict_curves:
         rpm = rpm_main if rpm_main is not None else float(res.rig.operating.rotor_speed_rpm)

@@ -94,6 +94,22 @@ def test_the_recording_opens_with_its_steps_channels_rig_plan_and_prediction(sho
         assert s.run["request_id"] == a.request_id
 
 
+def test_the_online_and_the_offline_assessment_of_a_step_are_one(short_run):
+    """The run's step assessment and analyze()'s, on the same windows, give the same damping (issue 12)."""
+    res = analyze(Recording.open(short_run.path))
+    online = short_run.result.assessments
+    assert len(res.steps) == len(online) == 2
+    for s, a in zip(res.steps, online):
+        assert (s.record.step_index, s.run["request_id"]) == (a.step_index, a.request_id)
+        assert round(s.record.t0_s * 1e9) == a.t0_ns and round(s.record.t1_s * 1e9) == a.t1_ns   # the same window
+        for whirl in ("backward", "forward"):
+            on, off = a.mode(whirl), s.assessment.check(whirl).measured
+            assert off is s.selected[whirl] and on is not None
+            assert off.damping_ratio == pytest.approx(on.damping_ratio, rel=1e-9, abs=1e-12)
+            assert off.damping_ratio_std == pytest.approx(on.damping_ratio_std, rel=1e-9)
+            assert off.frequency_hz == pytest.approx(on.frequency_hz, rel=1e-12)
+
+
 def test_the_devices_and_the_recording_are_closed_when_the_run_fails_to_start(tmp_path):
     session = build_session("flexible_pylon", "demonstrator", "sim", overrides=SHORT, record=tmp_path / "f.mcap")
     seen = []
