@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from ..analysis.extrapolate import StepModes
 from ..analysis.step import assess_identified, assess_step
 from ..base.clock import NS_PER_S
 from ..base.errors import RigError
@@ -142,8 +143,7 @@ class Assessor:
         self.plan = plan
         self.rotation = rotation
         self.air_density_kg_m3 = air_density_kg_m3
-        self.history: list[Assessment] = []
-        self.steps: list = []                    # StepAssessment of every window, in order
+        self.history: list[Assessment] = []     # every window's Assessment: the V_crit extrapolation's steps
 
     def __call__(self, req: RequestAssessment, buffer, prediction: PredictionSummary | None) -> Assessment:
         base = dict(request_id=req.request_id, step_index=req.step_index, t0_ns=req.t0_ns, t1_ns=req.t1_ns)
@@ -177,13 +177,15 @@ class Assessor:
                 vc, interval = _v_crit(step.extrapolation)
             except (ValueError, np.linalg.LinAlgError, FloatingPointError) as err:
                 note = f"extrapolation failed: {err}"
-        self.steps.append(step)
         return self._keep(Assessment(v_m_s=v, rpm=data.rpm, modes=modes, v_crit_extrapolated_m_s=vc,
                                      v_crit_interval_m_s=interval, error=note, **base))
 
     def _previous(self) -> list:
-        """The earlier windows with a backward mode, for the extrapolation (``StepModes``)."""
-        return [s.step_modes for s in self.steps if s.step_modes is not None]
+        """The earlier windows of :attr:`history` with a backward mode, for the extrapolation
+        (``StepModes``). The runner may edit ``history`` (a ground-test copy of the assessor starts
+        empty; an extended window replaces its step's earlier one)."""
+        return [StepModes(a.v_m_s, a.rpm, a.mode("backward"), a.mode("forward")) for a in self.history
+                if a.mode("backward") is not None and a.rpm is not None]
 
     def _keep(self, a: Assessment) -> Assessment:
         self.history.append(a)
