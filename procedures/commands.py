@@ -9,6 +9,7 @@ so a test checks a tick as ``machine.tick(t, obs) == [SetRotorSpeed(2000.0)]``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Mapping
 
@@ -16,9 +17,14 @@ import numpy as np
 
 __all__ = [
     "Command", "SetRotorSpeed", "MotorOff", "StopHeartbeat", "SetTunnelSpeed", "TunnelStop",
-    "Excite", "Prompt", "ComputePrediction", "RequestAssessment", "Finish",
+    "Excite", "Prompt", "ComputePrediction", "RequestAssessment", "UpdateModel", "Finish",
     "Observations", "ModeEstimate", "Assessment", "PredictedMode", "PredictionSummary",
+    "ModelUpdate", "PredictedTap", "MISMATCH_SIGMA",
 ]
+
+#: A measured whirl mode whose frequency or damping differs from the prediction by more than this many
+#: of the measurement's standard deviations flags a model mismatch (issue 10: the operator must see it).
+MISMATCH_SIGMA = 3.0
 
 
 # --------------------------------------------------------------------------- commands (machine -> runner)
@@ -90,7 +96,10 @@ class Prompt(Command):
 
 @dataclass(frozen=True)
 class ComputePrediction(Command):
-    """Compute the whirl prediction of this rig over ``v_m_s`` at ``rpm`` (PREFLIGHT)."""
+    """Compute the whirl prediction of this rig over ``v_m_s`` at ``rpm`` (PREFLIGHT).
+
+    A predictor that knows the plan also predicts the response of a tap at its test points
+    (:attr:`PredictionSummary.taps`), so that the machine can size its taps in force."""
 
     v_m_s: tuple
     rpm: float
@@ -105,6 +114,21 @@ class RequestAssessment(Command):
     v_set_m_s: float
     t0_ns: int
     t1_ns: int
+    phase: str = "tunnel"                      # "ground" (tunnel off, ground test) | "tunnel"
+    rpm_set: float | None = None               # the step's rotor-speed set-point [rpm]
+    tap_times_ns: tuple = ()                   # when the automatic exciter tapped in the window (run clock)
+    band_hz: tuple | None = None               # identification band (None: the plan's); from the prediction
+    extension: int = 0                         # 0: the step's first window; k: the window extended k times
+
+
+@dataclass(frozen=True)
+class UpdateModel(Command):
+    """Update the structural model from the ground test's assessments (tunnel off, rotor-speed steps),
+    re-predict V_crit with its interval, and hand back a :class:`ModelUpdate` (issue 11)."""
+
+    assessments: tuple                         # the ground test's Assessment of each rotor speed
+    v_m_s: tuple                               # speed range of the re-prediction (low, high)
+    rpm: float                                 # rotor speed of the tunnel steps
 
 
 @dataclass(frozen=True)
@@ -129,10 +153,29 @@ class ModeEstimate:
     damping_ratio_std: float | None = None
     predicted_frequency_hz: float | None = None
     predicted_damping_ratio: float | None = None
+    mismatch: bool | None = None              # set by an assessor that checked it; None: see is_mismatch()
+
+    def diff_sigma(self) -> tuple[float | None, float | None]:
+        """(frequency, damping) measured minus predicted, in the measurement's std (None: not known)."""
+        def d(x, p, s):
+            if p is None or s is None or not (s > 0) or not math.isfinite(x) or not math.isfinite(p):
+                return None
+            return (x - p) / s
+        return (d(self.frequency_hz, self.predicted_frequency_hz, self.frequency_std_hz),
+                d(self.damping_ratio, self.predicted_damping_ratio, self.damping_ratio_std))
+
+    def is_mismatch(self, sigma: float = MISMATCH_SIGMA) -> bool:
+        """The model-mismatch flag: measured and predicted frequency or damping differ by more than
+        ``sigma`` of the measurement's std (the assessor's own verdict when it gave one)."""
+        if self.mismatch is not None:
+            return bool(self.mismatch)
+        return any(x is not None and abs(x) > sigma for x in self.diff_sigma())
 
     def to_json(self) -> dict:
-        return {k: (None if v is None else (float(v) if not isinstance(v, str) else v))
-                for k, v in self.__dict__.items()}
+        out = {k: (None if v is None else (v if isinstance(v, (str, bool)) else float(v)))
+               for k, v in self.__dict__.items()}
+        out["mismatch"] = self.is_mismatch()
+        return out
 
 
 @dataclass(frozen=True)
@@ -149,6 +192,7 @@ class Assessment:
     v_crit_extrapolated_m_s: float | None = None
     v_crit_interval_m_s: tuple | None = None
     error: str = ""                            # why identification failed, "" if it did not
+    phase: str = "tunnel"                      # "ground" (tunnel off) | "tunnel" (RequestAssessment.phase)
 
     def mode(self, name: str) -> ModeEstimate | None:
         for m in self.modes:
@@ -156,14 +200,20 @@ class Assessment:
                 return m
         return None
 
+    @property
+    def mismatch(self) -> bool:
+        """Any identified mode flags a model mismatch (:meth:`ModeEstimate.is_mismatch`)."""
+        return any(m.is_mismatch() for m in self.modes)
+
     def to_json(self) -> dict:
         return {
             "request_id": self.request_id, "step_index": self.step_index, "v_m_s": float(self.v_m_s),
             "rpm": None if self.rpm is None else float(self.rpm), "t0_ns": int(self.t0_ns), "t1_ns": int(self.t1_ns),
             "modes": [m.to_json() for m in self.modes],
             "v_crit_extrapolated_m_s": None if self.v_crit_extrapolated_m_s is None else float(self.v_crit_extrapolated_m_s),
-            "v_crit_interval_m_s": None if self.v_crit_interval_m_s is None else [float(x) for x in self.v_crit_interval_m_s],
-            "error": self.error,
+            "v_crit_interval_m_s": None if self.v_crit_interval_m_s is None else
+            [None if x is None or not math.isfinite(float(x)) else float(x) for x in self.v_crit_interval_m_s],
+            "error": self.error, "phase": self.phase, "mismatch": self.mismatch,
         }
 
 
@@ -183,14 +233,37 @@ class PredictedMode:
 
 
 @dataclass(frozen=True)
+class PredictedTap:
+    """The predicted response of a tap of 1 N.m.s at one test point, as the acceleration interlock sees it
+    (band-passed, ``predictions.taps.predicted_tap_peak``); the response is linear in the impulse."""
+
+    v_m_s: float                               # tunnel speed (0: the ground test, tunnel off)
+    rpm: float
+    peak_per_N_m_s: float                      # largest |pitch/yaw acceleration| [rad/s2 per N.m.s]
+    rms_per_N_m_s: float                       # largest RMS over the interlock's window [rad/s2 per N.m.s]
+    frequencies_hz: tuple = ()                 # the predicted pylon (whirl) mode frequencies there
+
+    def to_json(self) -> dict:
+        return {"v_m_s": float(self.v_m_s), "rpm": float(self.rpm), "peak_per_N_m_s": float(self.peak_per_N_m_s),
+                "rms_per_N_m_s": float(self.rms_per_N_m_s), "frequencies_hz": [float(f) for f in self.frequencies_hz]}
+
+
+@dataclass(frozen=True)
 class PredictionSummary:
-    """The part of the prediction the procedure uses: V_crit and the two tracked whirl modes."""
+    """The part of the prediction the procedure uses: V_crit and the two tracked whirl modes.
+
+    ``v_crit_interval_m_s`` is the 90 % interval of V_crit when the model was updated from measurements
+    (``updated``; propagated from the fitted parameters' covariance); a prior prediction has none.
+    ``taps`` are the predicted tap responses at the planned points (:class:`PredictedTap`)."""
 
     rpm: float
     v_crit_m_s: float | None
     critical_mode: str | None
     modes: tuple = ()
     model: str = ""
+    v_crit_interval_m_s: tuple | None = None
+    updated: bool = False
+    taps: tuple = ()
 
     def mode(self, name: str) -> PredictedMode | None:
         for m in self.modes:
@@ -198,12 +271,64 @@ class PredictionSummary:
                 return m
         return None
 
+    def tap(self, v_m_s: float, rpm: float) -> PredictedTap | None:
+        """The predicted tap response nearest the point (same rotor speed within 2 %, speed within 0.5 m/s)."""
+        near = [t for t in self.taps if abs(t.rpm - rpm) <= max(0.02 * rpm, 20.0)]
+        if not near:
+            return None
+        best = min(near, key=lambda t: abs(t.v_m_s - v_m_s))
+        if abs(best.v_m_s - v_m_s) <= 0.5:
+            return best
+        # between planned points (an inserted step): the larger response of the two neighbours
+        lo = [t for t in near if t.v_m_s <= v_m_s]
+        hi = [t for t in near if t.v_m_s >= v_m_s]
+        if lo and hi:
+            a, b = max(lo, key=lambda t: t.v_m_s), min(hi, key=lambda t: t.v_m_s)
+            return a if a.peak_per_N_m_s >= b.peak_per_N_m_s else b
+        return None
+
     def to_json(self) -> dict:
         return {"rpm": self.rpm, "v_crit_m_s": self.v_crit_m_s, "critical_mode": self.critical_mode,
-                "model": self.model,
+                "model": self.model, "updated": self.updated,
+                "v_crit_interval_m_s": None if self.v_crit_interval_m_s is None else
+                [float(x) for x in self.v_crit_interval_m_s],
+                "taps": [t.to_json() for t in self.taps],
                 "modes": [{"name": m.name, "v_m_s": [float(x) for x in m.v_m_s],
                            "frequency_hz": [float(x) for x in m.frequency_hz],
                            "damping_ratio": [float(x) for x in m.damping_ratio]} for m in self.modes]}
+
+
+@dataclass(frozen=True)
+class ModelUpdate:
+    """What the ground test did to the structural model (the runner's answer to :class:`UpdateModel`).
+
+    ``prior`` is the prediction the campaign started from, ``updated`` the one from the updated model
+    (None when the update failed: ``error`` says why); ``reason`` says in words what the ground test
+    measured against the prior model and what was fitted. ``points`` compare, per rotor speed, the
+    measured modes with the prior and the updated model's; ``rig_yaml`` is the updated rig description.
+    """
+
+    request: int
+    prior: PredictionSummary | None
+    updated: PredictionSummary | None
+    reason: str = ""
+    error: str = ""
+    parameters: Mapping = field(default_factory=dict)
+    parameters_std: Mapping = field(default_factory=dict)
+    points: tuple = ()
+    reduced_chi2: float | None = None
+    rig_yaml: str = ""
+
+    def to_json(self) -> dict:
+        def pred(p):
+            return None if p is None else {"model": p.model, "v_crit_m_s": p.v_crit_m_s, "updated": p.updated,
+                                           "v_crit_interval_m_s": None if p.v_crit_interval_m_s is None
+                                           else [float(x) for x in p.v_crit_interval_m_s]}
+        return {"request": self.request, "prior": pred(self.prior), "updated": pred(self.updated),
+                "reason": self.reason, "error": self.error,
+                "parameters": {k: float(v) for k, v in self.parameters.items()},
+                "parameters_std": {k: float(v) for k, v in self.parameters_std.items()},
+                "points": list(self.points), "reduced_chi2": self.reduced_chi2}
 
 
 @dataclass(frozen=True)
@@ -243,3 +368,5 @@ class Observations:
     accel_constant: tuple = ()                 # channels whose value did not change at all over that window
     recording_error: str = ""                  # the recording failed (disk full, permissions, queue overflow)
     internal_errors: tuple = ()                # software faults (a thread died, a sink failed) since the last tick
+    # added with issues 10, 11, 13 (the campaign): the ground test's model update
+    model_update: ModelUpdate | None = None    # the newest answer to UpdateModel

@@ -31,6 +31,8 @@ class EventKind(str, enum.Enum):
     DECISION = "decision"          # go / hold / stop after ASSESS
     INFO = "info"                  # anything else worth a line in the log (settle restarted, ...)
     DEVICE = "device"              # a device error or timeout seen by the runner
+    NOTE = "note"                  # an operator's note (``note TEXT``): data {note}
+    MODEL = "model"                # the ground test's model update: data {prior, updated, reason}
 
 
 class EventLevel(enum.IntEnum):

@@ -35,14 +35,33 @@ __all__ = [
     "Trip", "InterlockContext", "Interlock", "AccelerationLimit", "Overspeed", "RpmBand", "TachLost",
     "AccelStale", "DeviceFault", "TunnelOverspeed", "DampingLimit", "VcritMargin", "OperatorInterrupt",
     "AccelStatus", "FrozenSensor", "RecordingFailure", "InternalFault",
-    "default_interlocks", "WHIRL_MODES", "INTERLOCK_NAMES",
+    "default_interlocks", "WHIRL_MODES", "INTERLOCK_NAMES", "distinct", "damping_verdict", "one_sided_z",
 ]
 
 #: The tracked whirl modes the damping limit applies to.
 WHIRL_MODES = ("backward", "forward")
 
 # states in which the rotor is held at speed (the rpm band and tach loss are armed)
-_AT_SPEED = frozenset({"SET_SPEED", "SETTLE", "EXCITE", "ACQUIRE", "ASSESS", "PAUSED"})
+_AT_SPEED = frozenset({"SET_SPEED", "SETTLE", "EXCITE", "ACQUIRE", "ASSESS", "PAUSED", "HOLD_POINT", "UPDATE_MODEL"})
+
+
+def distinct(value: float, limit: float, digits: int = 2, scale: float = 1.0, limit_g: bool = False) -> tuple[str, str]:
+    """``value`` and ``limit`` (times ``scale``) printed with ``digits`` decimals, or with as many more as
+    it takes for them to differ (a trip message never reads "0.20 % below the limit 0.20 %").
+    ``limit_g``: the limit as the plan wrote it (``:g``, exact for a plan's number)."""
+    v, lim = scale * float(value), scale * float(limit)
+    for d in range(digits, 10):
+        a, b = f"{v:.{d}f}", f"{lim:.{d}f}"
+        if a != b:
+            return a, (f"{lim:g}" if limit_g and float(f"{lim:g}") == lim else b)
+    return f"{v:.10g}", f"{lim:.10g}"
+
+
+def one_sided_z(confidence: float) -> float:
+    """The one-sided normal quantile of ``confidence`` (1.645 at 0.95)."""
+    from statistics import NormalDist
+
+    return float(NormalDist().inv_cdf(float(confidence)))
 _TERMINAL = frozenset({"SAFE", "DONE", "UNSAFE_UNCONFIRMED"})
 
 
@@ -65,6 +84,7 @@ class InterlockContext:
     heartbeat_on: bool = False                  # the runner is sending heartbeats
     prediction: PredictionSummary | None = None
     assessment: Assessment | None = None        # newest assessment of the run, None before the first
+    rpm_target: float | None = None             # the rotor-speed set-point (the ground test steps it); None: the plan's
 
 
 class Interlock:
@@ -142,11 +162,11 @@ class AccelerationLimit(Interlock):
 
     def condition(self, now_ns, obs, ctx):
         if obs.accel_peak is not None and obs.accel_peak > self.peak:
-            return (f"pylon acceleration peak {obs.accel_peak:.2f} rad/s2 above the limit {self.peak:g} rad/s2 "
-                    "(flutter onset)")
+            a, b = distinct(obs.accel_peak, self.peak, limit_g=True)
+            return f"pylon acceleration peak {a} rad/s2 above the limit {b} rad/s2 (flutter onset)"
         if obs.accel_rms is not None and obs.accel_rms > self.rms:
-            return (f"pylon acceleration RMS {obs.accel_rms:.2f} rad/s2 above the limit {self.rms:g} rad/s2 "
-                    "(flutter onset)")
+            a, b = distinct(obs.accel_rms, self.rms, limit_g=True)
+            return f"pylon acceleration RMS {a} rad/s2 above the limit {b} rad/s2 (flutter onset)"
         return None
 
     def cleared(self, now_ns, obs, ctx):
@@ -168,7 +188,8 @@ class Overspeed(Interlock):
 
     def condition(self, now_ns, obs, ctx):
         if obs.rpm is not None and obs.rpm > self.limit:
-            return f"rotor overspeed: {obs.rpm:.0f} rpm above {self.limit:g} rpm"
+            a, b = distinct(obs.rpm, self.limit, 0, limit_g=True)
+            return f"rotor overspeed: {a} rpm above {b} rpm"
         return None
 
     def cleared(self, now_ns, obs, ctx):
@@ -176,29 +197,44 @@ class Overspeed(Interlock):
 
 
 class RpmBand(Interlock):
-    """Rotor speed out of the plan's band once spun up (the speed loop lost control)."""
+    """Rotor speed out of the plan's band once spun up (the speed loop lost control).
+
+    The band is the plan's ``[low, high]`` around ``rotor.speed_rpm``; at another set-point (a ground-test
+    step, ``InterlockContext.rpm_target``) the same band is shifted to it (``nominal_rpm`` the plan's speed).
+    """
 
     name = "rpm_band"
     description = "rotor speed out of the plan's band"
 
-    def __init__(self, low_rpm: float, high_rpm: float, persistence_s: float = 0.5):
+    def __init__(self, low_rpm: float, high_rpm: float, persistence_s: float = 0.5, nominal_rpm: float | None = None):
         super().__init__(persistence_s)
         self.low, self.high = float(low_rpm), float(high_rpm)
+        self.nominal = None if nominal_rpm is None else float(nominal_rpm)
         margin = 0.25 * (self.high - self.low)
         self.reset_band = (self.low + margin / 2, self.high - margin / 2)
 
+    def _shift(self, ctx) -> float:
+        if self.nominal is None or ctx.rpm_target is None:
+            return 0.0
+        return float(ctx.rpm_target) - self.nominal
+
     def armed(self, ctx):
-        return ctx.spun_up and ctx.state in _AT_SPEED
+        return ctx.spun_up and ctx.state in _AT_SPEED and (ctx.rpm_target is None or ctx.rpm_target > 0)
 
     def condition(self, now_ns, obs, ctx):
         if obs.rpm is None:
             return None                     # that is TachLost's business
-        if not self.low <= obs.rpm <= self.high:
-            return f"rotor speed {obs.rpm:.0f} rpm out of the band [{self.low:g}, {self.high:g}] rpm"
+        d = self._shift(ctx)
+        lo, hi = self.low + d, self.high + d
+        if not lo <= obs.rpm <= hi:
+            near = lo if obs.rpm < lo else hi
+            a, b = distinct(obs.rpm, near, 0)
+            return f"rotor speed {a} rpm out of the band [{lo:g}, {hi:g}] rpm (edge {b})"
         return None
 
     def cleared(self, now_ns, obs, ctx):
-        return obs.rpm is not None and self.reset_band[0] <= obs.rpm <= self.reset_band[1]
+        d = self._shift(ctx)
+        return obs.rpm is not None and self.reset_band[0] + d <= obs.rpm <= self.reset_band[1] + d
 
 
 class TachLost(Interlock):
@@ -211,7 +247,7 @@ class TachLost(Interlock):
         super().__init__(timeout_s)
 
     def armed(self, ctx):
-        return ctx.spun_up and ctx.state in _AT_SPEED
+        return ctx.spun_up and ctx.state in _AT_SPEED and (ctx.rpm_target is None or ctx.rpm_target > 0)
 
     def condition(self, now_ns, obs, ctx):
         if obs.tach_state != "ok" or obs.rpm is None:
@@ -283,55 +319,106 @@ class TunnelOverspeed(Interlock):
     def condition(self, now_ns, obs, ctx):
         v = obs.tunnel_speed_m_s
         if v is not None and v > self.limit:
-            return f"tunnel speed {v:.2f} m/s above the plan's limit {self.limit:.2f} m/s"
+            a, b = distinct(v, self.limit)
+            return f"tunnel speed {a} m/s above the plan's limit {b} m/s"
         return None
 
     def cleared(self, now_ns, obs, ctx):
         return obs.tunnel_speed_m_s is None or obs.tunnel_speed_m_s < self.reset
 
 
-class DampingLimit(Interlock):
-    """Identified damping ratio of a tracked whirl mode below the plan's minimum.
+def damping_verdict(zeta: float, std: float | None, limit: float, z: float, std_fraction: float = 0.5) -> str:
+    """What one damping estimate says against the limit, as flight-flutter practice decides.
 
-    Checked on the newest assessment; a mode that was not identified at a step
-    cannot trip it (the acceleration limit still guards that step), nor can an
-    estimate whose reported standard deviation exceeds ``max_std`` (the plan's
-    ``max_damping_std``: ASSESS repeats such a step instead).
+    With ``s`` the estimate's std (0 when it has none) and ``z`` the one-sided normal quantile of the
+    confidence (1.645 at 95 %):
+
+    * ``"growing"``: ``zeta + z s < 0``, a significantly growing mode (trips at once, whatever the limit);
+    * ``"violated"``: ``zeta + z s < limit``, significantly below the limit (trips);
+    * ``"undecided"``: ``s > std_fraction |zeta - limit|``, too uncertain to decide (the dwell is extended);
+    * ``"clear"`` otherwise.
+    """
+    s = 0.0 if std is None or not math.isfinite(std) else max(float(std), 0.0)
+    if not math.isfinite(zeta):
+        return "undecided"
+    if zeta + z * s < 0.0:
+        return "growing"
+    if zeta + z * s < limit:
+        return "violated"
+    if s > std_fraction * abs(zeta - limit):
+        return "undecided"
+    return "clear"
+
+
+class DampingLimit(Interlock):
+    """Identified damping ratio of a tracked whirl mode significantly below the plan's minimum, or any
+    identified mode significantly growing (:func:`damping_verdict`), checked on the newest assessment.
+
+    The decision uses the estimate *and* its standard deviation: an estimate whose std leaves it
+    undecided never trips (ASSESS extends the dwell instead); a statistically significant violation
+    trips, and a significantly growing mode trips at once, at whichever step it is found. A mode that
+    was not identified at a step cannot trip it (the acceleration limit still guards that step).
+    The reset (hysteresis) needs the least-damped whirl mode above ``reset_damping_ratio``, with a std
+    of at most ``max_std`` (the plan's ``max_damping_std``) when one is given.
     """
 
     name = "damping"
-    description = "damping of a tracked whirl mode below the limit"
+    description = "damping of a tracked whirl mode significantly below the limit, or a growing mode"
 
     def __init__(self, min_damping_ratio: float, reset_damping_ratio: float | None = None,
-                 modes: Iterable[str] = WHIRL_MODES, max_std: float | None = None):
+                 modes: Iterable[str] = WHIRL_MODES, max_std: float | None = None, confidence: float = 0.95):
         super().__init__(0.0)
         self.limit = float(min_damping_ratio)
         self.reset = float(reset_damping_ratio if reset_damping_ratio is not None else min_damping_ratio + 0.002)
         self.modes = tuple(modes)
         self.max_std = max_std
+        self.confidence = float(confidence)
+        self.z = one_sided_z(confidence)
 
-    def _credible(self, m) -> bool:
-        """An estimate counts unless its reported std exceeds ``max_std`` (then ASSESS holds the step)."""
-        return (math.isfinite(m.damping_ratio) and
-                (self.max_std is None or m.damping_ratio_std is None or m.damping_ratio_std <= self.max_std))
-
-    def _lowest(self, ctx):
+    def _verdicts(self, ctx):
         a = ctx.assessment
         if a is None:
-            return None
-        found = [m for m in a.modes if m.name in self.modes and self._credible(m)]
-        return min(found, key=lambda m: m.damping_ratio) if found else None
+            return []
+        out = []
+        for m in a.modes:
+            if not math.isfinite(m.damping_ratio):
+                continue
+            v = damping_verdict(m.damping_ratio, m.damping_ratio_std, self.limit, self.z)
+            if v == "growing" or (v == "violated" and m.name in self.modes):
+                out.append((v, m))
+        return out
+
+    def _describe(self, verdict: str, m, v_m_s: float) -> str:
+        s = m.damping_ratio_std or 0.0
+        upper = m.damping_ratio + self.z * s
+        std = f"std {100 * s:.3f} %, " if m.damping_ratio_std is not None else "no std, "
+        conf = f"{100 * self.confidence:g} %"
+        if verdict == "growing":
+            return (f"{m.name} mode growing: damping ratio {100 * m.damping_ratio:.3f} % at {v_m_s:.2f} m/s "
+                    f"({std}{conf} upper bound {100 * upper:.3f} % < 0)")
+        a, b = distinct(m.damping_ratio, self.limit, 2, 100.0)
+        ua, ub = distinct(upper, self.limit, 3, 100.0)
+        return (f"{m.name} whirl mode damping ratio {a} % below the limit {b} % at {v_m_s:.2f} m/s "
+                f"({std}{conf} upper bound {ua} % < {ub} %)")
 
     def condition(self, now_ns, obs, ctx):
-        m = self._lowest(ctx)
-        if m is not None and m.damping_ratio < self.limit:
-            return (f"{m.name} whirl mode damping ratio {100 * m.damping_ratio:.2f} % below the limit "
-                    f"{100 * self.limit:.2f} % at {ctx.assessment.v_m_s:.2f} m/s")
-        return None
+        found = self._verdicts(ctx)
+        if not found:
+            return None
+        # a growing mode first, then the lowest damping
+        verdict, m = min(found, key=lambda vm: (vm[0] != "growing", vm[1].damping_ratio))
+        return self._describe(verdict, m, ctx.assessment.v_m_s)
 
     def cleared(self, now_ns, obs, ctx):
-        m = self._lowest(ctx)
-        return m is None or m.damping_ratio > self.reset
+        a = ctx.assessment
+        if a is None:
+            return True
+        whirl = [m for m in a.modes if m.name in self.modes and math.isfinite(m.damping_ratio)]
+        if not whirl:
+            return True
+        m = min(whirl, key=lambda x: x.damping_ratio)
+        credible = self.max_std is None or m.damping_ratio_std is None or m.damping_ratio_std <= self.max_std
+        return credible and m.damping_ratio > self.reset and not self._verdicts(ctx)
 
 
 class VcritMargin(Interlock):
@@ -367,8 +454,9 @@ class VcritMargin(Interlock):
     def condition(self, now_ns, obs, ctx):
         margin, vc = self._margin(obs, ctx)
         if margin is not None and margin < self.limit:
-            return (f"margin to the {self.source} V_crit {vc:.2f} m/s is {margin:+.2f} m/s at "
-                    f"{obs.tunnel_speed_m_s:.2f} m/s, below the limit {self.limit:+.2f} m/s")
+            a, b = distinct(margin, self.limit)
+            return (f"margin to the {self.source} V_crit {vc:.2f} m/s is {'+' if margin >= 0 else ''}{a} m/s at "
+                    f"{obs.tunnel_speed_m_s:.2f} m/s, below the limit {'+' if self.limit >= 0 else ''}{b} m/s")
         return None
 
     def cleared(self, now_ns, obs, ctx):
@@ -536,12 +624,13 @@ def default_interlocks(plan) -> list[Interlock]:
         OperatorInterrupt(),
         AccelerationLimit(lim.accel_rms_rad_s2, lim.accel_peak_rad_s2, lim.accel_reset_fraction),
         Overspeed(lim.overspeed_rpm),
-        RpmBand(lim.rpm_band_rpm[0], lim.rpm_band_rpm[1], lim.rpm_persistence_s),
+        RpmBand(lim.rpm_band_rpm[0], lim.rpm_band_rpm[1], lim.rpm_persistence_s, nominal_rpm=plan.rotor_speed_rpm),
         TachLost(lim.tach_timeout_s),
         AccelStale(lim.accel_stale_s, lim.accel_lost_samples_max),
         DeviceFault(),
         TunnelOverspeed(plan.max_speed_m_s + lim.tunnel_over_plan_m_s, lim.tunnel_persistence_s),
-        DampingLimit(lim.min_damping_ratio, lim.damping_reset_ratio, max_std=plan.max_damping_std),
+        DampingLimit(lim.min_damping_ratio, lim.damping_reset_ratio, max_std=plan.max_damping_std,
+                     confidence=getattr(lim, "damping_confidence", 0.95)),
     ]
     if lim.margin_predicted_v_crit_m_s is not None:
         locks.append(VcritMargin("predicted", lim.margin_predicted_v_crit_m_s, lim.tunnel_persistence_s))

@@ -13,7 +13,19 @@ The campaign::
                                       ^____________________ go (next step) ______________|
                                                                   hold: ASSESS -> EXCITE (same step)
     PAUSE / RESUME from the at-speed states (the rig holds its condition), SKIP to the next step,
-    ABORT from any state, and STOPPING on any interlock trip, abort or stop signal:
+    ABORT from any state, and STOPPING on any interlock trip, abort or stop signal.
+
+    With the plan's optional phases (issues 10, 11, 13):
+
+    PREFLIGHT -> CHECKLIST (each item acknowledged) -> GROUND_TEST (tunnel off) ->
+        [ (SPIN_UP to the step's rpm ->) SET_SPEED -> SETTLE -> EXCITE -> ACQUIRE -> ASSESS ]* ground steps
+        -> UPDATE_MODEL (the ground test updates the structural model) -> SPIN_UP -> the tunnel steps;
+    ASSESS -> HOLD_POINT (the operator's 'go' / 'stop') -> SET_SPEED, before each new speed the plan holds;
+    ASSESS -> EXCITE with the window kept: the dwell extended while the damping is too uncertain to decide
+    (:mod:`whirlrig.procedures.decisions`).
+
+    Steps are numbered in the order the run takes them (the ground test's first, then the tunnel's,
+    with any step the step rule inserts); :attr:`ProcedureMachine.steps` holds them.
 
     STOPPING -> SAFE                  the rig confirmed at rest (terminal)
              -> UNSAFE_UNCONFIRMED    not confirmed within safety.rest_timeout_s (terminal)
@@ -58,9 +70,12 @@ from typing import Callable, Iterable, Mapping
 
 from ..base.clock import NS_PER_S
 from ..base.errors import RigError
-from .commands import (Assessment, Command, ComputePrediction, Excite, Finish, MotorOff, Observations,
+from dataclasses import replace
+
+from .commands import (Assessment, Command, ComputePrediction, Excite, Finish, ModelUpdate, MotorOff, Observations,
                        PredictionSummary, Prompt, RequestAssessment, SetRotorSpeed, SetTunnelSpeed,
-                       StopHeartbeat, TunnelStop)
+                       StopHeartbeat, TunnelStop, UpdateModel)
+from .decisions import Decision, band_for, governing_margin, hold_text, step_decision, tap_impulse
 from .events import Event, EventKind, EventLevel, EventLog, ExitCode, signal_exit_code
 from .interlocks import Interlock, InterlockContext, Trip, default_interlocks
 from .plan import Plan, Step
@@ -79,6 +94,10 @@ class State(str, enum.Enum):
     ACQUIRE = "ACQUIRE"
     ASSESS = "ASSESS"
     PAUSED = "PAUSED"
+    CHECKLIST = "CHECKLIST"
+    GROUND_TEST = "GROUND_TEST"
+    UPDATE_MODEL = "UPDATE_MODEL"
+    HOLD_POINT = "HOLD_POINT"
     SPIN_DOWN = "SPIN_DOWN"
     DONE = "DONE"
     STOPPING = "STOPPING"
@@ -95,13 +114,18 @@ S = State
 #: (trip, abort, stop signal); it ends SAFE (confirmed at rest) or UNSAFE_UNCONFIRMED.
 TRANSITIONS: Mapping[State, frozenset] = {
     S.IDLE: frozenset({S.PREFLIGHT, S.STOPPING}),
-    S.PREFLIGHT: frozenset({S.SPIN_UP, S.STOPPING}),
-    S.SPIN_UP: frozenset({S.SET_SPEED, S.PAUSED, S.STOPPING}),
+    S.PREFLIGHT: frozenset({S.SPIN_UP, S.CHECKLIST, S.GROUND_TEST, S.STOPPING}),
+    S.CHECKLIST: frozenset({S.SPIN_UP, S.GROUND_TEST, S.STOPPING}),
+    S.GROUND_TEST: frozenset({S.SET_SPEED, S.SPIN_UP, S.STOPPING}),             # rotor still first, or spin up
+    S.SPIN_UP: frozenset({S.SET_SPEED, S.HOLD_POINT, S.PAUSED, S.STOPPING}),
     S.SET_SPEED: frozenset({S.SETTLE, S.SET_SPEED, S.PAUSED, S.SPIN_DOWN, S.STOPPING}),   # SET_SPEED->SET_SPEED: skip
     S.SETTLE: frozenset({S.EXCITE, S.SET_SPEED, S.PAUSED, S.SPIN_DOWN, S.STOPPING}),
     S.EXCITE: frozenset({S.ACQUIRE, S.SET_SPEED, S.PAUSED, S.SPIN_DOWN, S.STOPPING}),
     S.ACQUIRE: frozenset({S.ASSESS, S.SET_SPEED, S.PAUSED, S.SPIN_DOWN, S.STOPPING}),
-    S.ASSESS: frozenset({S.SET_SPEED, S.EXCITE, S.SPIN_DOWN, S.PAUSED, S.STOPPING}),
+    S.ASSESS: frozenset({S.SET_SPEED, S.EXCITE, S.SPIN_DOWN, S.PAUSED, S.STOPPING,
+                         S.SPIN_UP, S.UPDATE_MODEL, S.HOLD_POINT}),        # next ground rpm, model update, hold
+    S.UPDATE_MODEL: frozenset({S.SPIN_UP, S.STOPPING}),
+    S.HOLD_POINT: frozenset({S.SET_SPEED, S.SPIN_DOWN, S.EXCITE, S.HOLD_POINT, S.STOPPING}),   # go, stop, timeout
     S.PAUSED: frozenset({S.SPIN_UP, S.SET_SPEED, S.SETTLE, S.ASSESS, S.SPIN_DOWN, S.STOPPING}),
     S.SPIN_DOWN: frozenset({S.DONE, S.STOPPING}),
     S.STOPPING: frozenset({S.SAFE, S.UNSAFE_UNCONFIRMED}),
@@ -124,10 +148,11 @@ RESUME_TARGET: Mapping[State, State] = {
 #: States SKIP (go to the next step) is accepted in.
 SKIPPABLE = frozenset({S.SET_SPEED, S.SETTLE, S.EXCITE, S.ACQUIRE, S.ASSESS, S.PAUSED})
 
-#: The operator's words. ``ack`` answers a prompt (tap done, tunnel set).
-OPERATOR_WORDS = ("pause", "resume", "skip", "abort", "ack")
+#: The operator's words. ``ack`` answers a prompt (tap done, tunnel set, a checklist item); ``go`` and
+#: ``stop`` answer a hold point (``stop`` elsewhere means ``abort``); ``note TEXT`` records a note.
+OPERATOR_WORDS = ("pause", "resume", "skip", "abort", "ack", "go", "stop", "note")
 _ALIASES = {"p": "pause", "r": "resume", "s": "skip", "a": "abort", "ok": "ack", "tap": "ack",
-            "tapped": "ack", "y": "ack", "yes": "ack", "continue": "resume", "stop": "abort", "q": "abort"}
+            "tapped": "ack", "y": "ack", "yes": "ack", "continue": "resume", "q": "abort"}
 
 _TERMINAL = frozenset({S.DONE, S.SAFE, S.UNSAFE_UNCONFIRMED})
 
@@ -167,14 +192,12 @@ def rest_state(plan: Plan, o: Observations) -> tuple[bool, str]:
     return True, f"rotor {how} (tachometer), tunnel at {v:.2f} m/s (pitot)"
 
 
-class Decision(str, enum.Enum):
-    GO = "go"        # next step
-    HOLD = "hold"    # excite and acquire again at this step
-    STOP = "stop"    # end the campaign normally (SPIN_DOWN)
-
-
 def _s(ns: int) -> float:
     return ns / NS_PER_S
+
+
+def _fmt(x, spec: str = ".2f") -> str:
+    return "--" if x is None or not math.isfinite(x) else format(x, spec)
 
 
 def _ns(seconds: float) -> int:
@@ -210,8 +233,11 @@ class ProcedureMachine:
         self._decide = decide or ProcedureMachine.default_decision
         self.state = S.IDLE
         self.step_index = -1
+        self.steps: list[Step] = []                       # the steps taken so far, in order (the current last)
         self.holds = 0
         self.prediction: PredictionSummary | None = None
+        self.prior_prediction: PredictionSummary | None = None    # before the ground test updated the model
+        self.model_update: ModelUpdate | None = None
         self.assessments: list[Assessment] = []           # one per ASSESS, in order
         self.last_assessment: Assessment | None = None
         self.spun_up = False
@@ -243,20 +269,45 @@ class ProcedureMachine:
         self._heartbeat_stop_ns: int | None = None
         self._exit_on_safe = ExitCode.TRIPPED
         self._out: list[Command] = []
+        # issues 10, 11, 13: steps as taken, the ground test, extended dwells, hold points, the checklist
+        self._planned = 0                             # index of the next planned tunnel step (plan.steps)
+        self._next: Step | None = None                # the step SET_SPEED enters next
+        self._rpm_target = 0.0                        # the rotor-speed set-point
+        self._segment_t0_ns = 0                       # start of the current dwell of the window
+        self._extensions = 0                          # dwells appended to the current window
+        self._extend = False                          # the next EXCITE extends the window
+        self._tap_times: list[int] = []
+        self._go_word = ""                            # 'go' or 'stop' answering a hold point
+        self._check_item = 0
+        self._update_request = 0
+        self._decision_data: dict = {}
 
     # ------------------------------------------------------------------ public API
     @property
     def step(self) -> Step | None:
-        if 0 <= self.step_index < len(self.plan.steps):
-            return self.plan.steps[self.step_index]
+        """The current step (``steps[step_index]``), None before the first."""
+        if 0 <= self.step_index < len(self.steps):
+            return self.steps[self.step_index]
         return None
+
+    @property
+    def n_steps(self) -> int:
+        """Steps taken plus those still planned (grows when the step rule inserts one)."""
+        ground_left = len(self.plan.ground_steps) - sum(st.phase == "ground" for st in self.steps)
+        return len(self.steps) + max(ground_left, 0) + max(len(self.plan.steps) - self._planned, 0)
+
+    @property
+    def in_ground_test(self) -> bool:
+        st = self.step
+        return st is not None and st.phase == "ground"
 
     def can(self, target: State | str) -> bool:
         return State(target) in TRANSITIONS[self.state]
 
     def context(self) -> InterlockContext:
         return InterlockContext(state=self.state.value, spun_up=self.spun_up, heartbeat_on=self.heartbeat_on,
-                                prediction=self.prediction, assessment=self.last_assessment)
+                                prediction=self.prediction, assessment=self.last_assessment,
+                                rpm_target=self._rpm_target)
 
     def tick(self, now_ns: int, obs: Observations) -> list[Command]:
         """Advance the machine to ``now_ns`` given ``obs``; return the commands to execute, in order."""
@@ -278,6 +329,9 @@ class ProcedureMachine:
         if (a is not None and self._pending_request is not None and a.request_id == self._pending_request.request_id
                 and (self.last_assessment is None or self.last_assessment.request_id != a.request_id)):
             self._record_assessment(a)
+        u = obs.model_update
+        if u is not None and u.request == self._update_request and self.model_update is None and self._update_request:
+            self.model_update = u
         # 2. interlocks, every tick in every non-terminal state
         if self.state not in _TERMINAL:
             ctx = self.context()
@@ -317,7 +371,10 @@ class ProcedureMachine:
 
     def _emit(self, cmd: Command) -> None:
         self._out.append(cmd)
-        data = {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(cmd).items()}
+        if isinstance(cmd, UpdateModel):          # its assessments are events already: name them only
+            data = {"assessments": [a.request_id for a in cmd.assessments], "v_m_s": list(cmd.v_m_s), "rpm": cmd.rpm}
+        else:
+            data = {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(cmd).items()}
         self._event(EventKind.COMMAND, f"{cmd.name} " + ", ".join(f"{k}={v}" for k, v in data.items()),
                     {"command": cmd.name, **data})
 
@@ -339,11 +396,21 @@ class ProcedureMachine:
         return _s(self._now - since_ns)
 
     def _rpm_ok(self) -> bool:
+        """The rotor at its set-point: within the tolerance, or (set-point 0) proven at rest."""
+        if self._rpm_target <= 0:
+            speed = self._obs.rpm if self._obs.rpm is not None else self._obs.rpm_bound
+            return speed is not None and speed < self.plan.stopped_rpm
         rpm = self._obs.rpm
-        return rpm is not None and abs(rpm - self.plan.rotor_speed_rpm) <= self.plan.rotor_tolerance_rpm
+        return rpm is not None and abs(rpm - self._rpm_target) <= self.plan.rotor_tolerance_rpm
+
+    def _tunnel_off(self) -> bool:
+        v = self._obs.tunnel_speed_m_s
+        return v is not None and math.isfinite(v) and v < self.plan.rest_tunnel_m_s
 
     def _tunnel_ok(self) -> bool:
         v, st = self._obs.tunnel_speed_m_s, self.step
+        if st is not None and st.phase == "ground":
+            return self._tunnel_off()
         return v is not None and st is not None and abs(v - st.v_m_s) <= self.plan.tunnel_tolerance_m_s
 
     def rest_state(self) -> tuple[bool, str]:
@@ -367,17 +434,81 @@ class ProcedureMachine:
                     level=EventLevel.ERROR)
         self._go_safe(f"{name}: {reason}", ExitCode.TRIPPED, trip)
 
+    # ------------------------------------------------------------------ the steps, as the run takes them
+    def _take(self, step: Step) -> None:
+        """Make ``step`` the current one (numbered in the order the run takes the steps)."""
+        step = replace(step, index=len(self.steps))
+        self.steps.append(step)
+        self.step_index = step.index
+        self.holds = 0
+        self._extensions = 0
+        self._extend = False
+
+    def _step_rpm(self, step: Step) -> float:
+        return self.plan.rotor_speed_rpm if step.rpm is None else float(step.rpm)
+
+    def _next_step(self) -> Step | None:
+        """The step after the current one: the next ground step, else the next tunnel speed (the planned
+        one, or closer when the step rule shrinks the step as the margin to V_crit falls)."""
+        cur = self.step
+        taken_ground = sum(st.phase == "ground" for st in self.steps)
+        if taken_ground < len(self.plan.ground_steps) and (cur is None or cur.phase == "ground"):
+            return self.plan.ground_steps[taken_ground]
+        if self._planned >= len(self.plan.steps):
+            return None
+        planned = self.plan.steps[self._planned]
+        rule = self.plan.step_rule
+        if rule is None or cur is None or cur.phase != "tunnel":
+            return planned
+        a = self.last_assessment
+        g = governing_margin(cur.v_m_s, self.prediction, None if a is None else a.v_crit_extrapolated_m_s)
+        v = rule.next_speed(cur.v_m_s, planned.v_m_s, None if g is None else g[0])
+        return planned if v == planned.v_m_s else replace(planned, v_m_s=v)
+
+    def _enter_next(self, step: Step, reason: str) -> None:
+        """Go to ``step``: the ground test's via SPIN_UP when its rotor speed changes, a tunnel step's via a
+        hold point when the plan holds there."""
+        if self._planned < len(self.plan.steps) and step is self.plan.steps[self._planned]:
+            self._planned += 1                        # a planned step (an inserted one leaves it ahead)
+        self._take(step)
+        rpm = self._step_rpm(step)
+        if step.phase == "ground" and rpm != self._rpm_target and rpm > 0:
+            self._rpm_target = rpm
+            return self._go(S.SPIN_UP, reason + f"; spinning to {rpm:g} rpm (ground test, tunnel off)")
+        self._go(S.SET_SPEED, reason)
+
     def _next_step_or_spin_down(self, reason: str) -> None:
-        if self.step_index + 1 < len(self.plan.steps):
-            self.step_index += 1
-            self.holds = 0
-            self._go(S.SET_SPEED, reason)
-        else:
-            self._go(S.SPIN_DOWN, reason + "; that was the last step")
+        nxt = self._next_step()
+        cur = self.step
+        if cur is not None and cur.phase == "ground" and (nxt is None or nxt.phase != "ground"):
+            return self._end_ground_test(reason)
+        if nxt is None:
+            return self._go(S.SPIN_DOWN, reason + "; that was the last step")
+        if nxt.phase == "tunnel" and self._holds_before(nxt):
+            self._next = nxt
+            return self._go(S.HOLD_POINT, reason)
+        self._enter_next(nxt, reason)
+
+    def _holds_before(self, step: Step) -> bool:
+        hp = self.plan.hold_points
+        if hp is None:
+            return False
+        vc = None if self.prediction is None else self.prediction.v_crit_m_s
+        return hp.applies(step.v_m_s, vc)
+
+    def _end_ground_test(self, reason: str) -> None:
+        """After the last ground step: update the model (UPDATE_MODEL), then spin up for the tunnel steps."""
+        g = self.plan.ground_test
+        if g is not None and g.update_model:
+            return self._go(S.UPDATE_MODEL, reason + "; ground test done")
+        self._rpm_target = self.plan.rotor_speed_rpm
+        self._go(S.SPIN_UP, reason + "; ground test done (the model is not updated: ground_test.update_model false)")
 
     # ------------------------------------------------------------------ operator
     def _operator(self, raw: str) -> None:
-        word = _ALIASES.get(raw.strip().lower(), raw.strip().lower())
+        text = raw.strip()
+        head = text.split(None, 1)[0].lower() if text else ""
+        word = _ALIASES.get(head, head)
 
         def reject(why: str) -> None:
             self._event(EventKind.OPERATOR, f"operator '{raw}' rejected: {why}",
@@ -386,14 +517,21 @@ class ProcedureMachine:
         def accept(what: str) -> None:
             self._event(EventKind.OPERATOR, f"operator '{word}': {what}", {"word": word, "accepted": True})
 
-        if word not in OPERATOR_WORDS:
+        if word == "note":
+            return self._note(text[len(head):].strip())
+        if word not in OPERATOR_WORDS or (word != head and len(text.split()) > 1):
             return reject("unknown command; use one of " + ", ".join(OPERATOR_WORDS))
         if self.state in _TERMINAL:
             return reject(f"the run is over ({self.state.value})")
         if self.state is S.STOPPING:
             return reject("the rig is stopping (waiting for it to come to rest)")
-        if word == "abort":
-            accept("abort: rig to SAFE")
+        if word in ("go", "stop") and self.state is S.HOLD_POINT:
+            self._go_word = word
+            return accept("step up cleared" if word == "go" else "no-go: end the campaign (spin down)")
+        if word == "go":
+            return reject(f"no hold point to clear in {self.state.value}")
+        if word in ("abort", "stop"):
+            accept("abort: rig to SAFE" + (" ('stop' outside a hold point means abort)" if word == "stop" else ""))
             return self._go_safe("operator abort", ExitCode.ABORTED)
         if word == "pause":
             if self.state not in RESUME_TARGET:
@@ -412,15 +550,30 @@ class ProcedureMachine:
         if word == "skip":
             if self.state not in SKIPPABLE:
                 return reject(f"no step to skip in {self.state.value}")
+            if self.in_ground_test:
+                return reject("the ground test's steps are not skipped (the model update needs them); "
+                              "'abort' ends the run")
             accept(f"skip step {self.step_index + 1} ({self.step.v_m_s:g} m/s)")
             self._pending_request = None
             self._paused_from = None
             return self._next_step_or_spin_down(f"operator skipped step {self.step_index + 1}")
         if word == "ack":
-            if (self.state is S.EXCITE and self.step.excitation.kind == "operator_tap") or self.state is S.SET_SPEED:
+            if (self.state is S.EXCITE and self.step.excitation.kind == "operator_tap") or self.state is S.SET_SPEED \
+                    or self.state is S.CHECKLIST:
                 self._acked = True
                 return accept(f"confirmed in {self.state.value}")
             return reject(f"nothing to confirm in {self.state.value}")
+
+    def _note(self, text: str) -> None:
+        """``note TEXT``: a timestamped operator note, recorded as an event (the recording's Log channel)."""
+        if not text:
+            self._event(EventKind.OPERATOR, "operator 'note' rejected: no text (type: note TEXT)",
+                        {"word": "note", "accepted": False, "why": "no text"})
+            return
+        st = self.step
+        where = "" if st is None else (f" (step {self.step_index + 1}, " + (f"ground {self._step_rpm(st):g} rpm)"
+                                       if st.phase == "ground" else f"{st.v_m_s:g} m/s)"))
+        self._event(EventKind.NOTE, f"operator note{where}: {text}", {"note": text, "word": "note"})
 
     # ------------------------------------------------------------------ state entry and tick
     # IDLE
@@ -479,17 +632,71 @@ class ProcedureMachine:
             return self._fail("preflight", f"prediction failed: {self._obs.prediction_error}")
         problems = self.preflight_problems()
         if not problems:
-            return self._go(S.SPIN_UP, "preflight passed: devices alive, recording open, prediction computed")
+            return self._start(S.CHECKLIST if self.plan.checklist else None,
+                               "preflight passed: devices alive, recording open, prediction computed")
         # waiting for the prediction alone (it may take a while on the flexible-blade model) has its own limit
         only_prediction = all(p.startswith("prediction not computed") for p in problems)
         limit = self.plan.prediction_timeout_s if only_prediction else self.plan.preflight_timeout_s
         if self._elapsed(self._entered_ns) > limit:
             self._fail("preflight", "; ".join(problems))
 
-    # SPIN_UP
+    def _start(self, first: State | None, reason: str) -> None:
+        """After the preflight (and the checklist): the ground test, or the spin-up for the tunnel steps."""
+        if first is not None:
+            return self._go(first, reason)
+        if self.plan.ground_steps:
+            return self._go(S.GROUND_TEST, reason)
+        self._rpm_target = self.plan.rotor_speed_rpm
+        self._go(S.SPIN_UP, reason)
+
+    # CHECKLIST: each item prompted, acknowledged with 'ack' and recorded
+    def _enter_checklist(self) -> None:
+        self._check_item = 0
+        self._acked = False
+        self._prompt_check_item()
+
+    def _prompt_check_item(self) -> None:
+        items = self.plan.checklist
+        self._emit(Prompt(f"Checklist {self._check_item + 1}/{len(items)}: {items[self._check_item]} - "
+                          f"type 'ack' when done", expects="ack"))
+
+    def _tick_checklist(self) -> None:
+        items = self.plan.checklist
+        if self._acked:
+            self._acked = False
+            k = self._check_item
+            self._event(EventKind.OPERATOR, f"checklist {k + 1}/{len(items)} acknowledged: {items[k]}",
+                        {"word": "ack", "accepted": True, "checklist_item": k + 1, "checklist_items": len(items),
+                         "text": items[k]}, level=EventLevel.WARNING)
+            self._check_item += 1
+            if self._check_item >= len(items):
+                return self._start(None, f"checklist of {len(items)} items acknowledged")
+            self._prompt_check_item()
+        if self._elapsed(self._entered_ns) > self.plan.checklist_timeout_s:
+            k = self._check_item
+            self._fail("checklist", f"checklist item {k + 1}/{len(items)} ({items[k]}) not acknowledged within "
+                                    f"{self.plan.checklist_timeout_s:g} s")
+
+    # GROUND_TEST: the tunnel confirmed off, then the ground steps (rotor-speed steps with taps)
+    def _enter_ground_test(self) -> None:
+        rpms = ", ".join(f"{self._step_rpm(st):g}" for st in self.plan.ground_steps)
+        self._event(EventKind.INFO, f"ground test: tunnel off, rotor speeds {rpms} rpm, a tap and "
+                                    f"{self.plan.ground_steps[0].dwell_s:g} s at each; then the model update",
+                    {"rotor_speeds_rpm": [self._step_rpm(st) for st in self.plan.ground_steps]})
+
+    def _tick_ground_test(self) -> None:
+        if self._tunnel_off():
+            return self._enter_next(self._next_step(), f"tunnel off ({self._obs.tunnel_speed_m_s:.2f} m/s)")
+        if self._elapsed(self._entered_ns) > self.plan.settle_timeout_s:
+            v = self._obs.tunnel_speed_m_s
+            self._fail("ground_test", f"the tunnel is not off for the ground test within {self.plan.settle_timeout_s:g}"
+                                      f" s (reads {'nothing' if v is None else f'{v:.2f} m/s'}, off below "
+                                      f"{self.plan.rest_tunnel_m_s:g} m/s)")
+
+    # SPIN_UP: to the plan's rotor speed (or a ground step's)
     def _enter_spin_up(self) -> None:
         self._band_since_ns = None
-        self._emit(SetRotorSpeed(self.plan.rotor_speed_rpm))
+        self._emit(SetRotorSpeed(self._rpm_target))
 
     def _tick_spin_up(self) -> None:
         if self._rpm_ok():
@@ -497,37 +704,53 @@ class ProcedureMachine:
                 self._band_since_ns = self._now
             if self._elapsed(self._band_since_ns) >= self.plan.rotor_settle_time_s:
                 self.spun_up = True
-                self.step_index = 0
-                self.holds = 0
-                return self._go(S.SET_SPEED, f"rotor at {self._obs.rpm:.0f} rpm for {self.plan.rotor_settle_time_s:g} s")
+                why = f"rotor at {self._obs.rpm:.0f} rpm for {self.plan.rotor_settle_time_s:g} s"
+                st = self.step
+                if st is not None and st.phase == "ground" and self._step_rpm(st) == self._rpm_target \
+                        and not self.assessments_of(st.index):
+                    return self._go(S.SET_SPEED, why)          # the ground step this spin-up was for
+                return self._next_step_or_spin_down(why)
         else:
             self._band_since_ns = None
         if self._elapsed(self._entered_ns) > self.plan.spin_up_timeout_s:
             rpm = "no reading" if self._obs.rpm is None else f"{self._obs.rpm:.0f} rpm"
-            self._fail("spin_up_timeout", f"rotor did not reach {self.plan.rotor_speed_rpm:g} +- "
+            self._fail("spin_up_timeout", f"rotor did not reach {self._rpm_target:g} +- "
                                           f"{self.plan.rotor_tolerance_rpm:g} rpm within "
                                           f"{self.plan.spin_up_timeout_s:g} s ({rpm})")
 
-    # SET_SPEED
+    def assessments_of(self, step_index: int) -> list[Assessment]:
+        return [a for a in self.assessments if a.step_index == step_index]
+
+    # SET_SPEED: the tunnel's set-point (a ground step: the tunnel stays off)
     def _enter_set_speed(self) -> None:
         self._step_started_ns = self._now
         self._acked = False
-        self._emit(SetTunnelSpeed(self.step.v_m_s))
+        st = self.step
+        if st.phase == "ground":
+            return
+        self._rpm_target = self._step_rpm(st)
+        self._emit(SetTunnelSpeed(st.v_m_s))
         if self.manual_tunnel:
-            self._emit(Prompt(f"Set the tunnel to {self.step.v_m_s:.2f} m/s (step {self.step_index + 1}/"
-                              f"{len(self.plan.steps)}); the run goes on once the pitot reads it"))
+            self._emit(Prompt(f"Set the tunnel to {st.v_m_s:.2f} m/s (step {self.step_index + 1}/"
+                              f"{self.n_steps}); the run goes on once the pitot reads it"))
 
     def _tick_set_speed(self) -> None:
         if self._tunnel_ok():
+            st = self.step
+            if st.phase == "ground":
+                return self._go(S.SETTLE, f"ground step at {self._step_rpm(st):g} rpm, tunnel off "
+                                          f"({self._obs.tunnel_speed_m_s:.2f} m/s)")
             return self._go(S.SETTLE, f"tunnel at {self._obs.tunnel_speed_m_s:.2f} m/s, within "
-                                      f"{self.plan.tunnel_tolerance_m_s:g} m/s of {self.step.v_m_s:g} m/s")
+                                      f"{self.plan.tunnel_tolerance_m_s:g} m/s of {st.v_m_s:g} m/s")
         self._check_settle_timeout()
 
     def _check_settle_timeout(self) -> None:
         if self._elapsed(self._step_started_ns) > self.plan.settle_timeout_s:
             v = self._obs.tunnel_speed_m_s
-            self._fail("settle_timeout", f"tunnel did not settle at {self.step.v_m_s:g} m/s within "
-                                         f"{self.plan.settle_timeout_s:g} s (reads "
+            st = self.step
+            what = (f"the rig did not settle for the ground step at {self._step_rpm(st):g} rpm with the tunnel off"
+                    if st.phase == "ground" else f"tunnel did not settle at {st.v_m_s:g} m/s")
+            self._fail("settle_timeout", f"{what} within {self.plan.settle_timeout_s:g} s (reads "
                                          + ("nothing" if v is None else f"{v:.2f} m/s") + ")")
 
     # SETTLE
@@ -553,18 +776,34 @@ class ProcedureMachine:
             return self._go(S.EXCITE, f"settled for {self.step.settle_time_s:g} s")
         self._check_settle_timeout()
 
-    # EXCITE
+    # EXCITE: a tap (or the operator's); an extended window keeps its start and adds one more dwell
     def _enter_excite(self) -> None:
         self._acked = False
-        self._window_t0_ns = self._now
+        if self._extend:
+            self._extend = False
+            self._extensions += 1
+        else:
+            self._window_t0_ns = self._now
+            self._extensions = 0
+            self._tap_times = []
+        self._segment_t0_ns = self._now
         self._taps_done = 0
         exc = self.step.excitation
         if exc.kind == "sim_tap":
-            self._emit(Excite(exc.impulse_N_m_s, exc.axis))
-            self._taps_done = 1
+            self._tap()
         elif exc.kind == "operator_tap":
             self._emit(Prompt(f"Tap the pylon tip now (step {self.step_index + 1}, {self.step.v_m_s:g} m/s), "
                               f"then type 'ack'", expects="ack"))
+
+    def _tap(self) -> None:
+        """One automatic tap, sized in force for this test point (:func:`decisions.tap_impulse`)."""
+        st = self.step
+        impulse, why = tap_impulse(st, self.prediction, self.plan.limits, self._step_rpm(st))
+        if why and self._taps_done == 0 and self._extensions == 0:
+            self._event(EventKind.INFO, why, {"impulse_N_m_s": impulse, "planned_N_m_s": st.excitation.impulse_N_m_s})
+        self._emit(Excite(impulse, st.excitation.axis))
+        self._tap_times.append(self._now)
+        self._taps_done += 1
 
     def _tick_excite(self) -> None:
         exc = self.step.excitation
@@ -584,40 +823,57 @@ class ProcedureMachine:
     def _tick_acquire(self) -> None:
         exc = self.step.excitation
         if exc.kind in ("sim_tap", "operator_tap") and 0 < self._taps_done < exc.taps:
-            due = self._window_t0_ns + _ns(self._taps_done * exc.interval_s)
+            due = self._segment_t0_ns + _ns(self._taps_done * exc.interval_s)
             if self._now >= due:
                 if exc.kind == "sim_tap":
-                    self._emit(Excite(exc.impulse_N_m_s, exc.axis))
+                    self._tap()
                 else:
                     self._emit(Prompt(f"Tap the pylon tip again (tap {self._taps_done + 1}/{exc.taps})"))
-                self._taps_done += 1
-        if self._elapsed(self._window_t0_ns) >= self.step.dwell_s:
-            self._go(S.ASSESS, f"acquired {self.step.dwell_s:g} s")
+                    self._taps_done += 1
+        if self._elapsed(self._segment_t0_ns) >= self.step.dwell_s:
+            total = self._elapsed(self._window_t0_ns)
+            self._go(S.ASSESS, f"acquired {self.step.dwell_s:g} s" +
+                     (f" ({total:.0f} s in the extended window)" if self._extensions else ""))
 
     # ASSESS
     def _enter_assess(self) -> None:
         if self._resuming and self._pending_request is not None:
             return                      # resumed: the request stands (its result may have arrived while paused)
         self._request_id += 1
-        req = RequestAssessment(self._request_id, self.step_index, self.step.v_m_s, self._window_t0_ns, self._now)
+        st = self.step
+        rpm = self._step_rpm(st)
+        req = RequestAssessment(self._request_id, self.step_index, st.v_m_s, self._window_t0_ns, self._now,
+                                phase=st.phase, rpm_set=rpm, tap_times_ns=tuple(self._tap_times),
+                                band_hz=band_for(self.plan, st, self.prediction, rpm), extension=self._extensions)
         self._pending_request = req
         self._emit(req)
 
     def _record_assessment(self, a: Assessment) -> None:
         self.last_assessment = a
         self.assessments.append(a)
+        lim = self.plan.limits.min_damping_ratio
         parts = []
         for m in a.modes:
-            s = f"{m.name} {m.frequency_hz:.3f} Hz {100 * m.damping_ratio:.2f} %"
+            pm = "" if m.damping_ratio_std is None else f"±{100 * m.damping_ratio_std:.2f}"
+            s = f"{m.name} {m.frequency_hz:.3f} Hz {100 * m.damping_ratio:.2f}{pm} %"
             if m.predicted_damping_ratio is not None:
                 s += f" (pred {m.predicted_frequency_hz:.3f} Hz {100 * m.predicted_damping_ratio:.2f} %)"
+            if m.name in ("backward", "forward") and a.phase == "tunnel":
+                s += f" [{100 * (m.damping_ratio - lim):+.2f} % from the limit]"
             parts.append(s)
         if a.v_crit_extrapolated_m_s is not None:
-            parts.append(f"V_crit extrapolated {a.v_crit_extrapolated_m_s:.2f} m/s")
-        msg = f"step {a.step_index + 1} at {a.v_m_s:.2f} m/s: " + ("; ".join(parts) if parts else "no mode identified")
+            iv = a.v_crit_interval_m_s
+            parts.append(f"V_crit extrapolated {a.v_crit_extrapolated_m_s:.2f} m/s" +
+                         (f" [{_fmt(iv[0])}, {_fmt(iv[1])}]" if iv else ""))
+        if a.mismatch:
+            parts.append("MODEL MISMATCH (measured and predicted differ by more than 3 std)")
+        where = "ground" if a.phase == "ground" else "at"
+        v = f"{a.rpm:.0f} rpm" if a.phase == "ground" and a.rpm is not None else f"{a.v_m_s:.2f} m/s"
+        msg = f"step {a.step_index + 1} {where} {v}: " + ("; ".join(parts) if parts else "no mode identified")
         if a.error:
             msg += f" ({a.error})"
-        self._event(EventKind.ASSESSMENT, msg, a.to_json())
+        self._event(EventKind.ASSESSMENT, msg, a.to_json() | {"step_number": a.step_index + 1},
+                    level=EventLevel.WARNING if a.mismatch else EventLevel.INFO)
 
     def _tick_assess(self) -> None:
         req = self._pending_request
@@ -627,62 +883,135 @@ class ProcedureMachine:
         if a is None or a.request_id != req.request_id:
             if self._elapsed(self._entered_ns) > self.plan.assess_timeout_s:
                 a = Assessment(req.request_id, req.step_index, self.step.v_m_s, None, req.t0_ns, req.t1_ns,
-                               error=f"no assessment within {self.plan.assess_timeout_s:g} s")
+                               error=f"no assessment within {self.plan.assess_timeout_s:g} s", phase=req.phase)
                 self._record_assessment(a)
             else:
                 return
         self._pending_request = None
+        if self.step.phase == "ground":
+            return self._assess_ground(a)
         failed = bool(a.error) or a.mode("backward") is None
         self.failed_identifications = self.failed_identifications + 1 if failed else 0
         n, limit = self.failed_identifications, self.plan.identification_failures_max
+        self._decision_data = {}
         if n >= limit:
             why = (f"identification failed at {n} consecutive assessments (last: "
                    f"{a.error or 'backward mode not identified'}); not stepping up on predictions alone")
             if self.plan.on_identification_failure == "trip":
                 return self._fail("identification", why)
-            decision = Decision.HOLD
+            decision, self._decision_data = Decision.HOLD, {"window": "fresh"}
         else:
             decision, why = self._decide(self, a)
             decision = Decision(decision)
-        self._event(EventKind.DECISION, f"{decision.value}: {why}", {"decision": decision.value, "reason": why},
-                    level=EventLevel.WARNING if n >= limit else EventLevel.INFO)
+        data = {"decision": decision.value, "reason": why, "step_number": self.step_index + 1} | self._decision_data
+        self._event(EventKind.DECISION, f"{decision.value}: {why}", data,
+                    level=EventLevel.WARNING if n >= limit or decision in (Decision.STOP, Decision.TRIP)
+                    else EventLevel.INFO)
         if decision is Decision.HOLD:
             self.holds += 1
-            return self._go(S.EXCITE, f"hold {self.holds}/{self.plan.max_holds}: {why}")
+            self._extend = self._decision_data.get("window") == "extended"
+            return self._go(S.EXCITE, f"hold {self.holds}/{self.plan.max_holds}"
+                                      + (" (dwell extended)" if self._extend else "") + f": {why}")
+        if decision is Decision.TRIP:
+            return self._fail("damping", why)
         if decision is Decision.STOP:
+            self.reason = f"campaign stopped at step {self.step_index + 1} ({self.step.v_m_s:g} m/s): {why}"
             return self._go(S.SPIN_DOWN, f"stop: {why}")
         self._next_step_or_spin_down(f"go: {why}")
 
+    def _assess_ground(self, a: Assessment) -> None:
+        """A ground step: repeat it (a fresh window) when nothing was identified, else the next one."""
+        if (a.error or not a.modes) and self.holds < self.plan.max_holds:
+            self.holds += 1
+            why = a.error or "no mode identified"
+            self._event(EventKind.DECISION, f"hold: {why}", {"decision": "hold", "reason": why, "window": "fresh",
+                                                             "step_number": self.step_index + 1})
+            return self._go(S.EXCITE, f"hold {self.holds}/{self.plan.max_holds}: {why}")
+        self._next_step_or_spin_down(f"ground step at {self._step_rpm(self.step):g} rpm assessed")
+
     @staticmethod
     def default_decision(machine: "ProcedureMachine", a: Assessment) -> tuple:
-        """Go / hold / stop after a step.
+        """Go / hold / stop after a tunnel step (:func:`whirlrig.procedures.decisions.step_decision`):
 
-        * hold (repeat the step, at most ``max_holds`` times) when the backward mode was not
-          identified or its damping-ratio standard deviation exceeds ``max_damping_std``;
+        * hold with a fresh window (at most ``max_holds`` times) when the backward mode was not identified;
+        * hold with the window extended (one more dwell and tap) while a whirl mode's damping is too
+          uncertain to decide against the limit; still undecided after ``max_holds``: stop (or go, as
+          ``acquisition.on_undecided`` says);
         * stop (normal SPIN_DOWN) when the next step would violate a V_crit margin;
         * otherwise go to the next step (or SPIN_DOWN after the last).
         """
-        plan = machine.plan
-        bw = a.mode("backward")
-        weak = a.error or bw is None or (bw.damping_ratio_std is not None and bw.damping_ratio_std > plan.max_damping_std)
-        if weak:
-            why = a.error or ("backward mode not identified" if bw is None else
-                              f"backward damping std {100 * bw.damping_ratio_std:.2f} % above "
-                              f"{100 * plan.max_damping_std:.2f} %")
-            if machine.holds < plan.max_holds:
-                return Decision.HOLD, why
-            return Decision.GO, f"{why}; going on after {machine.holds} hold(s) (acceleration limit still armed)"
-        nxt = machine.plan.steps[machine.step_index + 1] if machine.step_index + 1 < len(plan.steps) else None
-        if nxt is None:
-            return Decision.GO, "last step assessed"
-        for source, vc, limit in (("predicted", machine.prediction.v_crit_m_s if machine.prediction else None,
-                                   plan.limits.margin_predicted_v_crit_m_s),
-                                  ("extrapolated", a.v_crit_extrapolated_m_s, plan.limits.margin_extrapolated_v_crit_m_s)):
-            if vc is not None and limit is not None and vc - nxt.v_m_s < limit:
-                return Decision.STOP, (f"the next step {nxt.v_m_s:g} m/s would leave a margin of "
-                                       f"{vc - nxt.v_m_s:+.2f} m/s to the {source} V_crit {vc:.2f} m/s "
-                                       f"(limit {limit:+.2f} m/s)")
-        return Decision.GO, f"backward mode {100 * bw.damping_ratio:.2f} % damped at {a.v_m_s:.2f} m/s"
+        nxt = machine._next_step()
+        decision, why, data = step_decision(machine.plan, a, machine.prediction,
+                                            None if nxt is None else nxt.v_m_s, machine.holds)
+        machine._decision_data = data
+        return decision, why
+
+    # UPDATE_MODEL: the ground test's modes update the structural model; the updated prediction then governs
+    def _enter_update_model(self) -> None:
+        ground = []
+        for st in self.steps:
+            if st.phase == "ground":
+                got = self.assessments_of(st.index)
+                if got:
+                    ground.append(got[-1])
+        self._update_request += 1
+        self.model_update = None
+        lo = min(self.plan.speeds_m_s)
+        self._emit(UpdateModel(tuple(ground), (max(0.5, lo - 1.0), self.plan.max_speed_m_s + 1.0),
+                               self.plan.rotor_speed_rpm))
+
+    def _tick_update_model(self) -> None:
+        u = self.model_update
+        if u is None:
+            if self._elapsed(self._entered_ns) > self.plan.prediction_timeout_s:
+                return self._update_failed(f"no model update within {self.plan.prediction_timeout_s:g} s")
+            return
+        if u.updated is None or u.error:
+            return self._update_failed(u.error or "the update gave no prediction")
+        self.prior_prediction, self.prediction = self.prediction, u.updated
+        p, q = self.prior_prediction, u.updated
+        iv = q.v_crit_interval_m_s
+        self._event(EventKind.MODEL, f"model updated from the ground test: V_crit {_fmt(None if p is None else p.v_crit_m_s)}"
+                                     f" m/s (prior, {'' if p is None else p.model}) -> {_fmt(q.v_crit_m_s)} m/s"
+                                     + (f" [{_fmt(iv[0])}, {_fmt(iv[1])}] (90 %)" if iv else "")
+                                     + f" ({q.model}): {u.reason}", u.to_json(), level=EventLevel.WARNING)
+        self._rpm_target = self.plan.rotor_speed_rpm
+        self._go(S.SPIN_UP, "the updated model governs the tunnel steps")
+
+    def _update_failed(self, why: str) -> None:
+        g = self.plan.ground_test
+        if g is None or g.on_update_failure == "trip":
+            return self._fail("model_update", f"the ground test could not update the model: {why}")
+        self._event(EventKind.MODEL, f"the ground test could not update the model ({why}): the prior prediction "
+                                     f"stays (ground_test.on_update_failure: keep_prior)", {"error": why},
+                    level=EventLevel.WARNING)
+        self._rpm_target = self.plan.rotor_speed_rpm
+        self._go(S.SPIN_UP, "prior prediction kept")
+
+    # HOLD_POINT: before a new speed the operator clears the step ('go') or ends the campaign ('stop')
+    def _enter_hold_point(self) -> None:
+        self._go_word = ""
+        nxt = self._next
+        a = self.last_assessment if (self.last_assessment is not None and self.last_assessment.phase == "tunnel") else None
+        self._emit(Prompt(hold_text(len(self.steps) + 1, nxt.v_m_s, a, self.plan, self.prediction), expects="go"))
+
+    def _tick_hold_point(self) -> None:
+        word, self._go_word = self._go_word, ""
+        if word == "go":
+            return self._enter_next(self._next, f"operator cleared {self._next.v_m_s:g} m/s")
+        if word == "stop":
+            self.reason = f"operator no-go at the hold point before {self._next.v_m_s:g} m/s"
+            return self._go(S.SPIN_DOWN, self.reason)
+        hp = self.plan.hold_points
+        if self._elapsed(self._entered_ns) > hp.timeout_s:
+            st = self.step
+            here = "the tunnel off" if st is None or st.phase != "tunnel" else f"{st.v_m_s:g} m/s"
+            self._event(EventKind.INFO, f"hold point: no answer within {hp.timeout_s:g} s: staying at {here} "
+                                        f"(never stepping up without 'go')", {"timeout_s": hp.timeout_s},
+                        level=EventLevel.WARNING)
+            if st is not None and st.phase == "tunnel":
+                return self._go(S.EXCITE, "hold point timed out: acquiring again at the same speed")
+            return self._go(S.HOLD_POINT, "hold point timed out: asking again")
 
     # PAUSED
     def _enter_paused(self) -> None:

@@ -39,6 +39,9 @@ __all__ = [
     "EXCITATION_KINDS",
     "Excitation",
     "Step",
+    "StepRule",
+    "HoldPoints",
+    "GroundTest",
     "Limits",
     "Plan",
     "load_plan",
@@ -92,6 +95,12 @@ _excitation = S({
     "axis": F("enum", choices=("pitch", "yaw", "both"), required=False, default="both"),
     "prompt_timeout_s": F("float", required=False, default=120.0,
                           doc="how long to wait for the operator to confirm a tap", **_WAIT),
+    "max_response_fraction": F("float", minimum=0.05, maximum=1.0, required=False, nullable=True, default=0.5,
+                               doc="taps sized in force: an automatic tap's impulse is lowered, step by step, "
+                                   "until its predicted band-passed response stays below this fraction of the "
+                                   "acceleration limits (peak and RMS); null: the impulse as given",
+                               why="1 would let a tap reach the trip level; near V_crit a tap's ring hardly decays "
+                                   "and its RMS approaches peak / sqrt(2)"),
 }, required=False, doc="how each step is excited")
 
 _step_override = S({
@@ -119,6 +128,53 @@ def _plan_name(v: str) -> str | None:
     return None
 
 
+_ground_test = S({
+    "rotor_speeds_rpm": F("float_list", nonneg=True, maximum=ROTOR_SPEED_RANGE["maximum"],
+                          doc="rotor speeds of the ground test, tunnel off (0: rotor still), in order",
+                          why="0 (the rotor still: the pitch and yaw modes) up to the test speed: the backward / "
+                              "forward split against rpm separates the spin from the transverse inertia (issue 11); "
+                              "a positive speed is cross-checked against the rotor-speed range and the overspeed"),
+    "settle_time_s": F("float", required=False, default=3.0,
+                       doc="time in the rotor's band before the tap", **_SETTLE),
+    "dwell_s": F("float", required=False, default=15.0, doc="acquisition window at each rotor speed", **_DWELL),
+    "excitation": S({k: replace(f, required=False, nullable=True, default=None)
+                     for k, f in _excitation.fields.items()}, required=False,
+                    doc="excitation of the ground test (default: the acquisition's)"),
+    "update_model": F("bool", required=False, default=True,
+                      doc="update the structural model from the ground test before the tunnel steps (the beam "
+                          "pylon with the rig file's tip bodies, fitted: predictions/updating.py)"),
+    "on_update_failure": F("enum", choices=("trip", "keep_prior"), required=False, default="trip",
+                           doc="trip: the rig goes SAFE; keep_prior: go on with the prior prediction (a WARNING)"),
+}, required=False, doc="a ground test before the tunnel steps (tunnel off, rotor-speed steps, taps)")
+
+_step_rule = S({
+    "fraction_of_margin": F("float", minimum=0.05, maximum=1.0,
+                            doc="a step up is at most this fraction of the margin to the lower of the predicted "
+                                "and the extrapolated V_crit",
+                            why="1 would step onto the lower V_crit in one go; 0.05 needs twenty steps to halve "
+                                "the margin"),
+    "min_step_m_s": F("float", minimum=0.05, maximum=5.0, required=False, default=0.2,
+                      doc="the smallest step (also at or past V_crit, where the margin limits govern)",
+                      why="above the tunnel's settle band (0.15 m/s) a step is measurable; 5 m/s is the whole "
+                          "range of a small tunnel"),
+}, required=False, doc="the step size shrinks as the margin to V_crit falls")
+
+_hold_points = S({
+    "above_fraction_of_v_crit": F("float", nonneg=True, maximum=1.5, required=False, default=0.0,
+                                  doc="hold before each new tunnel speed at or above this fraction of the "
+                                      "predicted V_crit (0: before every speed)",
+                                  why="1.5 x V_crit is beyond any planned step; 0 holds everywhere"),
+    "timeout_s": F("float", required=False, default=600.0,
+                   doc="no answer within this: the rig stays at the current speed (never steps up), acquires "
+                       "again and asks again", **_WAIT),
+}, required=False, doc="go/no-go hold points: the operator clears each new speed with 'go' (or ends with 'stop')")
+
+_checklist = S({
+    "items": ListOf(F("str"), min_items=1, doc="the checks, in order, each acknowledged with 'ack'"),
+    "timeout_s": F("float", required=False, default=900.0,
+                   doc="the whole checklist acknowledged within this, or the run ends before spin-up", **_WAIT),
+}, required=False, doc="pre-run checklist, acknowledged item by item and recorded")
+
 PLAN_SCHEMA = S({
     "name": F("str", check=_plan_name),
     "description": F("str", required=False, default=""),
@@ -141,12 +197,18 @@ PLAN_SCHEMA = S({
         "settle_time_s": F("float", doc="time in band before acquiring", **_SETTLE),
         "settle_timeout_s": F("float", required=False, default=120.0,
                               doc="from the setpoint to settled; beyond it the rig goes SAFE", **_WAIT),
+        "step_rule": _step_rule,
     }),
+    "ground_test": _ground_test,
+    "hold_points": _hold_points,
+    "checklist": _checklist,
     "acquisition": S({
         "dwell_s": F("float", doc="length of the acquisition window of one step", **_DWELL),
         "excitation": _excitation,
         "max_holds": F("int", nonneg=True, maximum=10, required=False, default=1,
-                       doc="repeats of a step whose identification was not good enough",
+                       doc="repeats of a step whose identification was not good enough: a fresh window after a "
+                           "failed identification, the window extended by one more dwell (one more tap) when the "
+                           "damping is too uncertain to decide",
                        why="each hold repeats a whole dwell near V_crit"),
         "max_damping_std": F("float", positive=True, maximum=0.5, required=False, default=0.01,
                              doc="hold (repeat the step) when the backward mode's damping-ratio std is above",
@@ -160,7 +222,18 @@ PLAN_SCHEMA = S({
         "on_identification_failure": F("enum", choices=("trip", "hold"), required=False, default="trip",
                                        doc="trip: the rig goes SAFE; hold: repeat the step until it identifies "
                                            "(the operator may skip or abort)"),
-        "band_hz": F("float_list", required=False, nullable=True, doc="[low, high] identification band", **_BAND),
+        "band_hz": F("float_list", required=False, nullable=True,
+                     doc="[low, high] identification band (null: from the prediction, 0.6 x the lowest to 1.5 x "
+                         "the highest predicted whirl frequency; updated with the model)", **_BAND),
+        "undecided_std_fraction": F("float", minimum=0.1, maximum=1.0, required=False, default=0.5,
+                                    doc="a step's damping estimate is too uncertain to decide when its std exceeds "
+                                        "this fraction of its distance to min_damping_ratio: the dwell is extended "
+                                        "(at most max_holds times)",
+                                    why="0.5: the estimate must stand two std clear of the limit (flight-flutter "
+                                        "practice); 1 decides on one std"),
+        "on_undecided": F("enum", choices=("go", "stop"), required=False, default="go",
+                          doc="still undecided after max_holds extensions: go (step up; the damping interlock "
+                              "trips on the first significant violation) or stop (end the campaign, spin down)"),
     }),
     "steps": ListOf(_step_override, required=False, doc="per-step overrides (dwell, settle, excitation)"),
     "limits": S({
@@ -209,8 +282,13 @@ PLAN_SCHEMA = S({
                                   why="beyond 3 m/s the tunnel could run far past V_crit before a trip"),
         "tunnel_persistence_s": F("float", nonneg=True, maximum=10.0, required=False, default=1.0,
                                   why="the tunnel's time constant is about 4 s; beyond 10 s an overspeed is unsupervised"),
-        "min_damping_ratio": F("float", doc="trip when a tracked whirl mode's identified damping ratio is below",
-                               **_DAMPING),
+        "min_damping_ratio": F("float", doc="trip when a tracked whirl mode's identified damping ratio is below "
+                                            "(at the confidence damping_confidence)", **_DAMPING),
+        "damping_confidence": F("float", minimum=0.5, maximum=0.999, required=False, default=0.95,
+                                doc="the damping interlock trips when the damping is below min_damping_ratio, or "
+                                    "a mode grows (damping below 0), at this one-sided confidence",
+                                why="0.5 trips on the point estimate; above 0.999 (3.1 std) a violation could go "
+                                    "unreported for several dwells"),
         "damping_reset_ratio": F("float", required=False, nullable=True,
                                  doc="clear above this (default min_damping_ratio + 0.002)", **_DAMPING),
         "margin_predicted_v_crit_m_s": F("float", required=False, nullable=True,
@@ -266,17 +344,59 @@ class Excitation:
     impulse_N_m_s: float = 0.004
     axis: str = "both"
     prompt_timeout_s: float = 120.0
+    max_response_fraction: float | None = 0.5
 
 
 @dataclass(frozen=True)
 class Step:
-    """One tunnel-speed step of the campaign."""
+    """One step of the campaign: a tunnel speed, or (``phase`` "ground") a rotor speed with the tunnel off.
+
+    ``rpm`` is the step's rotor speed (None: the plan's ``rotor.speed_rpm``)."""
 
     index: int
     v_m_s: float
     dwell_s: float
     settle_time_s: float
     excitation: Excitation
+    phase: str = "tunnel"
+    rpm: float | None = None
+
+
+@dataclass(frozen=True)
+class StepRule:
+    """The step size shrinks as the margin to the lower V_crit falls (``tunnel.step_rule``)."""
+
+    fraction_of_margin: float
+    min_step_m_s: float = 0.2
+
+    def next_speed(self, v_now: float, v_planned: float, margin_m_s: float | None) -> float:
+        """The next tunnel speed: the planned one, or closer when the margin is small."""
+        if margin_m_s is None or not math.isfinite(margin_m_s) or v_planned <= v_now:
+            return v_planned
+        step = max(self.min_step_m_s, self.fraction_of_margin * margin_m_s)
+        return v_planned if v_now + step >= v_planned - 1e-9 else round(v_now + step, 3)
+
+
+@dataclass(frozen=True)
+class HoldPoints:
+    """Go/no-go holds before new tunnel speeds (``hold_points``)."""
+
+    above_fraction_of_v_crit: float = 0.0
+    timeout_s: float = 600.0
+
+    def applies(self, v_next_m_s: float, v_crit_m_s: float | None) -> bool:
+        """A hold before ``v_next``: every speed at fraction 0, and without a predicted V_crit."""
+        if self.above_fraction_of_v_crit <= 0 or v_crit_m_s is None or not math.isfinite(v_crit_m_s):
+            return True
+        return v_next_m_s >= self.above_fraction_of_v_crit * v_crit_m_s - 1e-9
+
+
+@dataclass(frozen=True)
+class GroundTest:
+    """The ground test before the tunnel steps (``ground_test``): its steps are :attr:`Plan.ground_steps`."""
+
+    update_model: bool = True
+    on_update_failure: str = "trip"
 
 
 @dataclass(frozen=True)
@@ -303,6 +423,7 @@ class Limits:
     accel_status_persistence_s: float = 0.1
     frozen_window_s: float = 1.0
     frozen_ratio: float = 0.1
+    damping_confidence: float = 0.95
 
 
 @dataclass(frozen=True)
@@ -334,6 +455,14 @@ class Plan:
     preflight_timeout_s: float = 5.0
     prediction_timeout_s: float = 300.0
     assess_timeout_s: float = 60.0
+    undecided_std_fraction: float = 0.5
+    on_undecided: str = "go"
+    step_rule: StepRule | None = None
+    ground_steps: tuple = ()
+    ground_test: GroundTest | None = None
+    hold_points: HoldPoints | None = None
+    checklist: tuple = ()
+    checklist_timeout_s: float = 900.0
     source: str = "<dict>"
     raw: Mapping = field(default_factory=dict, repr=False, compare=False)
 
@@ -344,7 +473,13 @@ class Plan:
 
     @property
     def speeds_m_s(self) -> list[float]:
+        """The planned tunnel speeds, in order (the ground test's steps are :attr:`ground_steps`)."""
         return [s.v_m_s for s in self.steps]
+
+    @property
+    def max_dwell_s(self) -> float:
+        """The longest acquisition window a step can take, its extensions included [s]."""
+        return max(s.dwell_s for s in self.steps + self.ground_steps) * (1 + self.max_holds)
 
     def to_dict(self) -> dict:
         """The validated plan as plain data (for the recording's attachments)."""
@@ -487,7 +622,7 @@ def plan_from_dict(data: Any, source: str = "<dict>", overrides: Iterable[str] =
         margin_predicted_v_crit_m_s=lim["margin_predicted_v_crit_m_s"],
         margin_extrapolated_v_crit_m_s=lim["margin_extrapolated_v_crit_m_s"],
         accel_status_persistence_s=lim["accel_status_persistence_s"], frozen_window_s=lim["frozen_window_s"],
-        frozen_ratio=lim["frozen_ratio"],
+        frozen_ratio=lim["frozen_ratio"], damping_confidence=lim["damping_confidence"],
     )
     disabled = tuple(name for name, sec in (d["interlocks"] or {}).items() if sec is not None and not sec["enabled"])
 
@@ -517,6 +652,10 @@ def plan_from_dict(data: Any, source: str = "<dict>", overrides: Iterable[str] =
             raise ConfigError(file, "acquisition.excitation.interval_s",
                               f"taps that fit in the dwell ({e.taps} taps every {e.interval_s} s in {s.dwell_s} s)",
                               e.interval_s)
+    ground_steps, ground = _ground_steps(d, file, float(rpm), base_exc, limits, rig)
+    rule = d["tunnel"]["step_rule"]
+    holds = d["hold_points"]
+    checklist = d["checklist"] or {}
     safety = d["safety"] or dict(_SAFETY_DEFAULTS)
     return Plan(
         name=d["name"], description=d["description"], rotor_speed_rpm=float(rpm),
@@ -532,8 +671,50 @@ def plan_from_dict(data: Any, source: str = "<dict>", overrides: Iterable[str] =
         assess_timeout_s=safety["assess_timeout_s"],
         identification_failures_max=acq["identification_failures_max"],
         on_identification_failure=acq["on_identification_failure"], disabled_interlocks=disabled,
+        undecided_std_fraction=acq["undecided_std_fraction"], on_undecided=acq["on_undecided"],
+        step_rule=None if rule is None else StepRule(rule["fraction_of_margin"], rule["min_step_m_s"]),
+        ground_steps=ground_steps, ground_test=ground,
+        hold_points=None if holds is None else HoldPoints(holds["above_fraction_of_v_crit"], holds["timeout_s"]),
+        checklist=tuple(checklist.get("items") or ()), checklist_timeout_s=float(checklist.get("timeout_s") or 900.0),
         source=source, raw=d,
     )
+
+
+def _ground_steps(d: Mapping, file: str, rpm: float, base_exc: Excitation, limits: Limits,
+                  rig) -> tuple[tuple, GroundTest | None]:
+    """The ground test's steps (tunnel off, one per rotor speed), checked against the rotor's limits."""
+    g = d["ground_test"]
+    if g is None:
+        return (), None
+    speeds = list(g["rotor_speeds_rpm"])
+    key = "ground_test.rotor_speeds_rpm"
+    if not any(r > 0 for r in speeds) or len(speeds) < 2:
+        raise ConfigError(file, key, "at least two rotor speeds, one of them turning (a ground test needs "
+                                     "rotor-speed steps: the split against rpm separates the inertias)", speeds)
+    lo_band, hi_band = rpm - limits.rpm_band_rpm[0], limits.rpm_band_rpm[1] - rpm
+    tach_min = float(device_settings(rig, "tach").min_rpm) if rig is not None else 0.0
+    for i, r in enumerate(speeds):
+        if r == 0:
+            continue
+        if r < max(ROTOR_SPEED_RANGE["minimum"], tach_min, lo_band + 1.0):
+            raise ConfigError(file, f"{key}[{i}]", f"0 (rotor still) or a speed the tachometer reads and the speed "
+                                                   f"loop holds (at least {max(ROTOR_SPEED_RANGE['minimum'], tach_min):g} "
+                                                   f"rpm)", r)
+        if r + hi_band >= limits.overspeed_rpm:
+            raise ConfigError(file, f"{key}[{i}]", f"a speed whose rpm band (+{hi_band:g} rpm) stays below the "
+                                                   f"overspeed limit {limits.overspeed_rpm:g} rpm", r)
+    exc = base_exc
+    if g["excitation"]:
+        exc = replace(base_exc, **{k: v for k, v in g["excitation"].items() if v is not None})
+    steps = tuple(Step(index=i, v_m_s=0.0, dwell_s=float(g["dwell_s"]), settle_time_s=float(g["settle_time_s"]),
+                       excitation=exc, phase="ground", rpm=float(r)) for i, r in enumerate(speeds))
+    for s in steps:
+        e = s.excitation
+        if e.taps > 1 and (e.taps - 1) * e.interval_s >= s.dwell_s:
+            raise ConfigError(file, "ground_test.excitation.interval_s",
+                              f"taps that fit in the dwell ({e.taps} taps every {e.interval_s} s in {s.dwell_s} s)",
+                              e.interval_s)
+    return steps, GroundTest(bool(g["update_model"]), g["on_update_failure"])
 
 
 def load_plan(path: str | Path, overrides: Iterable[str] = (), rig=None) -> Plan:

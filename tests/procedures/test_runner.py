@@ -49,9 +49,15 @@ def test_small_campaign_on_the_fake_rig_completes(tmp_path):
     r, m, rig = make_runner(record=tmp_path / "run.mcap")
     res = r.run()
     assert res.outcome == "done" and res.exit_code == 0 and res.final_state == "DONE"
-    assert len(res.assessments) == 3 and res.bus.total_lost == 0
+    # issue 10: at 10 m/s the toy twin's damping, 0.34 +- 0.10 %, stands only 1.4 std above the 0.2 % limit:
+    # too uncertain to decide, so the dwell is extended once (max_holds 1) with one more tap - four
+    # assessments and four taps (three before the go/no-go under uncertainty), the extension's window
+    # starting where the step's first one did
+    assert len(res.assessments) == 4 and res.bus.total_lost == 0
+    a3, a4 = res.assessments[2:]
+    assert a3.step_index == a4.step_index == 2 and a4.t0_ns == a3.t0_ns and a4.t1_ns > a3.t1_ns
     assert rig.twin.duty == 0.0 and rig.twin.rpm < 300
-    assert len(rig.twin.taps) == 3
+    assert len(rig.twin.taps) == 4
     # the rotor was held within +-10 rpm while acquiring
     rd = RecordingReader(tmp_path / "run.mcap")
     assert rd.complete
@@ -151,10 +157,15 @@ def test_margin_to_the_predicted_v_crit_trips_when_the_tunnel_passes_it():
 
 
 def test_damping_and_extrapolated_margin_trip_at_assess():
+    rig = make_rig(v_crit=9.9)
+    # issue 10: the damping interlock trips on a significant violation only; with the toy identification's
+    # 0.1 % std the 0.17 % below would not be one (0.3 std), so this test's identification is given 0.01 %
     r, m, rig = make_runner(small_plan("limits.margin_extrapolated_v_crit_m_s=0.0"),
-                            decide=lambda mm, a: ("go", "always go (test)"), rig=make_rig(v_crit=9.9))
+                            decide=lambda mm, a: ("go", "always go (test)"), rig=rig,
+                            assessor=TruthAssessor(rig.twin, damping_std=0.0001))
     res = r.run()
-    # toy V_crit 9.9: at 9.5 m/s zeta = 0.12 %, below 0.2 %; the extrapolation (9.9) is 0.4 m/s ahead: OK
+    # toy V_crit 9.9: at 9.5 m/s zeta = 0.012 x 0.4 / 2.9 = 0.17 +- 0.01 %, significantly below 0.2 %; the
+    # extrapolation (9.9) is 0.4 m/s ahead: OK
     assert res.trip.interlock == "damping" and res.assessments[-1].step_index == 1
     assert res.trip_to_motor_s == 0.0
 
@@ -222,7 +233,8 @@ def test_prompts_are_answered_by_the_scripted_operator():
     op = ScriptedOperator(rig.clock, auto_ack_s=2.0)
     r, m, _ = make_runner(plan, rig=rig, operator=op)
     res = r.run()
-    assert res.outcome == "done" and len(op.prompts) == 3
+    # three steps and the extension of the third (issue 10: its damping is too close to the limit to decide)
+    assert res.outcome == "done" and len(op.prompts) == 4
     assert all("Tap the pylon tip" in p for _, p in op.prompts)
     assert any(e.kind is EventKind.PROMPT for e in res.events)
 
@@ -293,7 +305,8 @@ def test_background_assessment_keeps_the_loop_ticking():
 
     r._tick = tick
     res = r.run()
-    assert res.outcome == "done" and len(res.assessments) == 3, res
+    # three steps and the extended dwell of the third (issue 10: too close to the limit to decide)
+    assert res.outcome == "done" and len(res.assessments) == 4, res
     steps = [e for e in res.events if e.kind is EventKind.TRANSITION and e.data["from"] == "ASSESS"]
     assess_in = [e for e in res.events if e.kind is EventKind.TRANSITION and e.data["to"] == "ASSESS"]
     # the loop kept ticking (>= 25 ticks = 0.5 s of run time) while the analysis ran
