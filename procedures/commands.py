@@ -129,6 +129,7 @@ class UpdateModel(Command):
     assessments: tuple                         # the ground test's Assessment of each rotor speed
     v_m_s: tuple                               # speed range of the re-prediction (low, high)
     rpm: float                                 # rotor speed of the tunnel steps
+    request_id: int = 0                        # the answer's ModelUpdate.request
 
 
 @dataclass(frozen=True)

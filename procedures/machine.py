@@ -280,6 +280,7 @@ class ProcedureMachine:
         self._go_word = ""                            # 'go' or 'stop' answering a hold point
         self._check_item = 0
         self._update_request = 0
+        self._ground_done = False                     # the ground test's last step assessed
         self._decision_data: dict = {}
 
     # ------------------------------------------------------------------ public API
@@ -372,7 +373,8 @@ class ProcedureMachine:
     def _emit(self, cmd: Command) -> None:
         self._out.append(cmd)
         if isinstance(cmd, UpdateModel):          # its assessments are events already: name them only
-            data = {"assessments": [a.request_id for a in cmd.assessments], "v_m_s": list(cmd.v_m_s), "rpm": cmd.rpm}
+            data = {"assessments": [a.request_id for a in cmd.assessments], "v_m_s": list(cmd.v_m_s), "rpm": cmd.rpm,
+                    "request_id": cmd.request_id}
         else:
             data = {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(cmd).items()}
         self._event(EventKind.COMMAND, f"{cmd.name} " + ", ".join(f"{k}={v}" for k, v in data.items()),
@@ -480,7 +482,8 @@ class ProcedureMachine:
     def _next_step_or_spin_down(self, reason: str) -> None:
         nxt = self._next_step()
         cur = self.step
-        if cur is not None and cur.phase == "ground" and (nxt is None or nxt.phase != "ground"):
+        if (cur is not None and cur.phase == "ground" and (nxt is None or nxt.phase != "ground")
+                and not self._ground_done):
             return self._end_ground_test(reason)
         if nxt is None:
             return self._go(S.SPIN_DOWN, reason + "; that was the last step")
@@ -498,6 +501,7 @@ class ProcedureMachine:
 
     def _end_ground_test(self, reason: str) -> None:
         """After the last ground step: update the model (UPDATE_MODEL), then spin up for the tunnel steps."""
+        self._ground_done = True
         g = self.plan.ground_test
         if g is not None and g.update_model:
             return self._go(S.UPDATE_MODEL, reason + "; ground test done")
@@ -958,7 +962,7 @@ class ProcedureMachine:
         self.model_update = None
         lo = min(self.plan.speeds_m_s)
         self._emit(UpdateModel(tuple(ground), (max(0.5, lo - 1.0), self.plan.max_speed_m_s + 1.0),
-                               self.plan.rotor_speed_rpm))
+                               self.plan.rotor_speed_rpm, self._update_request))
 
     def _tick_update_model(self) -> None:
         u = self.model_update

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import pytest
 from fakerig import fake_prediction
-from world import World, drive, small_plan, transitions
+from world import World, campaign_plan, drive, small_plan, transitions
 
 from whirlrig.procedures.commands import (ComputePrediction, Excite, Finish, MotorOff, Observations, Prompt,
                                           RequestAssessment, SetRotorSpeed, SetTunnelSpeed, StopHeartbeat,
-                                          TunnelStop)
+                                          TunnelStop, UpdateModel)
 from whirlrig.procedures.events import EventKind, ExitCode
 from whirlrig.procedures.machine import (RESUME_TARGET, SKIPPABLE, TRANSITIONS, IllegalTransition,
                                          ProcedureMachine, State, check_transition)
@@ -426,6 +426,172 @@ def test_every_event_has_time_kind_and_reason():
             assert e.data["reason"]
     ts = [e.t_ns for e in m.events]
     assert ts == sorted(ts)
+
+
+# ------------------------------------------------------------------ issues 10, 11, 13: the campaign's phases
+
+GROUND = {"ground_test": {"rotor_speeds_rpm": [0, 1000, 2000], "dwell_s": 4, "settle_time_s": 1}}
+CHECKS = {"checklist": {"items": ["pylon clamp torqued", "exciter armed"], "timeout_s": 60}}
+HOLDS = {"hold_points": {"above_fraction_of_v_crit": 0.0, "timeout_s": 20}}
+
+
+def _updated(v_crit=11.0):
+    from dataclasses import replace
+
+    return replace(fake_prediction(v_crit), model="updated (test)", updated=True,
+                   v_crit_interval_m_s=(v_crit - 0.4, v_crit + 0.4))
+
+
+def drive_answering(m, w, until_s=900.0, delay_s=1.0, go_words=(), dt=0.02):
+    """Drive the machine, answering every prompt that expects 'ack' with 'ack' and every hold point with the
+    next of ``go_words`` ('go' once they run out; None: leave that hold point unanswered) after ``delay_s``."""
+    words = list(go_words)
+    step = int(round(dt * NS_PER_S))
+    now = 0 if w.last_ns is None else w.last_ns + step
+    while now <= until_s * NS_PER_S and not m.finished:
+        cmds = m.tick(now, w.obs(now))
+        w.apply(now, cmds)
+        for c in cmds:
+            if isinstance(c, Prompt) and c.expects in ("ack", "go"):
+                word = (words.pop(0) if words else "go") if c.expects == "go" else "ack"
+                if word:
+                    w.operator.append((now / NS_PER_S + delay_s, word))
+        now += step
+    SEEN.update(transitions(m))
+    return m
+
+
+def test_checklist_ground_test_model_update_and_hold_points_in_one_campaign():
+    plan = campaign_plan(CHECKS | GROUND | HOLDS)
+    m = ProcedureMachine(plan)
+    w = World(plan, updated_prediction=_updated(11.0))
+    drive_answering(m, w)
+    assert m.state is S.DONE and m.exit_code == 0
+    seq = [s for _, s in transitions(m)]
+    assert seq[:3] == ["PREFLIGHT", "CHECKLIST", "GROUND_TEST"]
+    # the checklist: each item acknowledged and recorded, in order
+    acks = [e for e in m.events if e.data.get("checklist_item")]
+    assert [e.data["checklist_item"] for e in acks] == [1, 2] and acks[1].data["text"] == "exciter armed"
+    # the ground test: tunnel never set, rotor 0 -> 1000 -> 2000 rpm, one window each, then the update
+    c = [x for _, x in w.commands]
+    i_update = next(i for i, x in enumerate(c) if isinstance(x, UpdateModel))
+    assert not any(isinstance(x, SetTunnelSpeed) for x in c[:i_update])
+    assert [x.rpm for x in c[:i_update] if isinstance(x, SetRotorSpeed)] == [1000.0, 2000.0]
+    ground = [x for x in c[:i_update] if isinstance(x, RequestAssessment)]
+    assert [(r.phase, r.rpm_set) for r in ground] == [("ground", 0.0), ("ground", 1000.0), ("ground", 2000.0)]
+    upd = c[i_update]
+    assert len(upd.assessments) == 3 and all(a.phase == "ground" for a in upd.assessments)
+    # the updated model governs: the operator sees prior and updated V_crit and the reason
+    assert m.prediction.updated and m.prior_prediction.v_crit_m_s == 11.4 and m.prediction.v_crit_m_s == 11.0
+    model = [e for e in m.events if e.kind is EventKind.MODEL]
+    assert len(model) == 1 and "11.40" in model[0].message and "11.00" in model[0].message
+    assert "[10.60, 11.40]" in model[0].message and "the ground test moved the model" in model[0].message
+    # a hold point before every tunnel speed, each showing the last step's numbers, and cleared by 'go'
+    holds = [x for x in c if isinstance(x, Prompt) and x.expects == "go"]
+    assert len(holds) == 3
+    assert "no tunnel step assessed yet" in holds[0].text
+    assert "backward 1.00±0.05 %" in holds[1].text and "margin" in holds[1].text and "model agrees" in holds[1].text
+    assert [x.v_m_s for x in c if isinstance(x, SetTunnelSpeed)] == [9.0, 9.5, 10.0]
+    # steps numbered in the order the run took them: 3 ground + 3 tunnel
+    assert [st.phase for st in m.steps] == ["ground"] * 3 + ["tunnel"] * 3
+    assert [st.index for st in m.steps] == list(range(6))
+
+
+def test_hold_point_stop_ends_the_campaign_without_stepping_up():
+    plan = campaign_plan(HOLDS)
+    m = ProcedureMachine(plan)
+    w = World(plan)
+    drive_answering(m, w, go_words=["go", "stop"])
+    assert m.state is S.DONE and m.exit_code == 0 and "no-go" in m.reason
+    assert [x.v_m_s for _, x in w.commands if isinstance(x, SetTunnelSpeed)] == [9.0]
+    assert (S.HOLD_POINT.value, S.SPIN_DOWN.value) in transitions(m)
+
+
+def test_hold_point_timeout_keeps_the_speed_and_never_steps_up():
+    plan = campaign_plan(HOLDS)
+    m = ProcedureMachine(plan)
+    w = World(plan)
+    # the first hold (before 9 m/s, after the spin-up) and the second (before 9.5) go unanswered once
+    drive_answering(m, w, go_words=[None, "go", None, "go"])
+    assert m.state is S.DONE
+    c = [(t, x) for t, x in w.commands]
+    speeds = [x.v_m_s for _, x in c if isinstance(x, SetTunnelSpeed)]
+    assert speeds == [9.0, 9.5, 10.0]                       # nothing stepped up without 'go'
+    tr = transitions(m)
+    assert (S.HOLD_POINT.value, S.HOLD_POINT.value) in tr   # no step yet: ask again, the tunnel off
+    assert (S.HOLD_POINT.value, S.EXCITE.value) in tr       # at 9 m/s: acquire again at the same speed
+    timeouts = [e for e in m.events if "no answer within 20 s" in e.message]
+    assert len(timeouts) == 2 and "staying at 9 m/s" in timeouts[1].message
+    # step 1 (9 m/s) was assessed twice: once before its hold point timed out, once after
+    assert [a.step_index for a in m.assessments] == [0, 0, 1, 2]
+    # the time between the 9 m/s set-point and the 9.5 one holds the timeout and a whole second window
+    t9, t95 = [t for t, x in c if isinstance(x, SetTunnelSpeed)][:2]
+    assert (t95 - t9) / NS_PER_S > 20 + plan.steps[0].dwell_s
+
+
+def test_abort_at_a_hold_point_and_in_the_checklist_goes_safe():
+    for sections, state in ((HOLDS, S.HOLD_POINT), (CHECKS, S.CHECKLIST)):
+        plan = campaign_plan(sections)
+        m = ProcedureMachine(plan)
+        w = World(plan)
+        drive(m, w, 600, stop=lambda mm: mm.state is state)
+        w.operator.append((w.last_ns / NS_PER_S + 0.5, "abort"))
+        drive(m, w, 600)
+        SEEN.update(transitions(m))
+        assert m.state is S.SAFE and m.exit_code == ExitCode.ABORTED, state
+        assert (state.value, S.STOPPING.value) in transitions(m)
+
+
+def test_checklist_not_acknowledged_trips_before_the_spin_up():
+    plan = campaign_plan(CHECKS)
+    m, w, cmds = run_machine(plan, World(plan))
+    assert m.state is S.SAFE and m.trip.interlock == "checklist" and "1/2 (pylon clamp torqued)" in m.reason
+    assert not any(isinstance(x, SetRotorSpeed) for x in all_commands(cmds))
+
+
+def test_checklist_then_spin_up_without_a_ground_test():
+    plan = campaign_plan(CHECKS)
+    m = drive_answering(ProcedureMachine(plan), World(plan))
+    assert m.state is S.DONE and (S.CHECKLIST.value, S.SPIN_UP.value) in transitions(m)
+    assert "note" not in [e.kind.value for e in m.events]
+
+
+def test_ground_test_starting_at_speed_spins_up_first_and_waits_for_the_tunnel_off():
+    plan = campaign_plan({"ground_test": {"rotor_speeds_rpm": [1000, 2000], "dwell_s": 4, "settle_time_s": 1}})
+    m = drive_answering(ProcedureMachine(plan), World(plan, updated_prediction=_updated()))
+    assert m.state is S.DONE and (S.GROUND_TEST.value, S.SPIN_UP.value) in transitions(m)
+    # the tunnel still running: the ground test waits for it, then trips
+    plan = campaign_plan(GROUND, "tunnel.settle_timeout_s=5")
+    w = World(plan)
+    w.overrides["tunnel_speed_m_s"] = (0.0, 3.0)
+    m, _, _ = run_machine(plan, w)
+    assert m.state is not S.DONE and m.trip.interlock == "ground_test" and "3.00 m/s" in m.reason
+    assert (S.GROUND_TEST.value, S.STOPPING.value) in transitions(m)
+
+
+@pytest.mark.parametrize("policy", ["trip", "keep_prior"])
+def test_a_failed_model_update_trips_or_keeps_the_prior_as_the_plan_says(policy):
+    plan = campaign_plan({"ground_test": GROUND["ground_test"] | {"on_update_failure": policy}})
+    m, w, _ = run_machine(plan, World(plan, update_error="the fit did not converge"))
+    if policy == "trip":
+        assert m.trip.interlock == "model_update" and "the fit did not converge" in m.reason
+        assert (S.UPDATE_MODEL.value, S.STOPPING.value) in transitions(m)
+    else:
+        assert m.state is S.DONE and not m.prediction.updated and m.prior_prediction is None
+        warn = [e for e in m.events if e.kind is EventKind.MODEL]
+        assert len(warn) == 1 and "prior prediction stays" in warn[0].message
+        assert (S.UPDATE_MODEL.value, S.SPIN_UP.value) in transitions(m)
+
+
+def test_operator_note_is_recorded_with_its_step():
+    plan = small_plan()
+    w = World(plan)
+    w.operator = [(5.0, "note gust at the tunnel inlet"), (6.0, "note")]
+    m, _, _ = run_machine(plan, w)
+    notes = [e for e in m.events if e.kind is EventKind.NOTE]
+    assert len(notes) == 1 and notes[0].data["note"] == "gust at the tunnel inlet"
+    assert notes[0].t_ns == 5 * NS_PER_S and "(step" in notes[0].message
+    assert any("'note' rejected" in e.message for e in m.events)
 
 
 def test_zz_every_transition_of_the_table_was_exercised():

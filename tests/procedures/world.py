@@ -11,10 +11,10 @@ from dataclasses import replace
 
 from fakerig import fake_prediction
 
-from whirlrig.procedures.commands import (Assessment, ComputePrediction, Excite, Finish, ModeEstimate, MotorOff,
-                                          Observations, Prompt, RequestAssessment, SetRotorSpeed, SetTunnelSpeed,
-                                          StopHeartbeat, TunnelStop)
-from whirlrig.procedures.plan import load_plan
+from whirlrig.procedures.commands import (Assessment, ComputePrediction, Excite, Finish, ModeEstimate, ModelUpdate,
+                                          MotorOff, Observations, Prompt, RequestAssessment, SetRotorSpeed,
+                                          SetTunnelSpeed, StopHeartbeat, TunnelStop, UpdateModel)
+from whirlrig.procedures.plan import load_plan, plan_from_dict, plan_path
 from whirlrig.base.clock import NS_PER_S
 
 SMALL = ["tunnel.steps.range.start_m_s=9.0", "tunnel.steps.range.stop_m_s=10.0", "acquisition.dwell_s=4",
@@ -26,11 +26,26 @@ def small_plan(*extra: str):
     return load_plan("demonstrator", SMALL + list(extra))
 
 
+def campaign_plan(sections: dict, *extra: str):
+    """:func:`small_plan` with whole plan sections added or replaced (``ground_test``, ``hold_points``,
+    ``checklist``, ``tunnel.step_rule`` as ``{"tunnel": {"step_rule": ...}}`` merged one level deep)."""
+    import yaml
+
+    d = yaml.safe_load(plan_path("demonstrator").read_text())
+    for k, v in sections.items():
+        if isinstance(v, dict) and isinstance(d.get(k), dict):
+            d[k] = {**d[k], **v}
+        else:
+            d[k] = v
+    return plan_from_dict(d, "demonstrator (test)", SMALL + list(extra))
+
+
 class World:
     """Rotor and tunnel reach their setpoints ``lag_s`` after the command; data always fresh."""
 
     def __init__(self, plan, *, lag_s: float = 0.5, zeta=lambda v: 0.01, zeta_std: float = 0.0005,
-                 v_crit_extrapolated=None, prediction=None, assess_delay_ticks: int = 1):
+                 v_crit_extrapolated=None, prediction=None, assess_delay_ticks: int = 1,
+                 updated_prediction=None, update_error: str = "", modes=None):
         self.plan = plan
         self.lag_ns = int(lag_s * NS_PER_S)
         self.zeta = zeta
@@ -38,6 +53,11 @@ class World:
         self.v_crit_extrapolated = v_crit_extrapolated
         self.prediction_obj = prediction if prediction is not None else fake_prediction()
         self.assess_delay = assess_delay_ticks
+        self.updated_prediction = updated_prediction          # the ground test's answer (None: no answer)
+        self.update_error = update_error
+        self.modes = modes                                      # modes(v, rpm, phase) -> ModeEstimate tuple
+        self.model_update = None
+        self.update_requests: list = []
         self.rpm_target = 0.0
         self.rpm_since = 0
         self.rpm_from = 0.0
@@ -77,11 +97,18 @@ class World:
             elif isinstance(c, RequestAssessment):
                 v = self.v(now)
                 vc = self.v_crit_extrapolated
-                a = Assessment(c.request_id, c.step_index, v, self.rpm(now), c.t0_ns, c.t1_ns,
-                               (ModeEstimate("backward", 1.9, self.zeta(v), 0.01, self.zeta_std),
-                                ModeEstimate("forward", 3.6, 0.02, 0.01, self.zeta_std)),
-                               vc(v) if callable(vc) else vc)
+                modes = (self.modes(v, self.rpm(now), c.phase) if self.modes is not None else
+                         (ModeEstimate("backward", 1.9, self.zeta(v), 0.01, self.zeta_std),
+                          ModeEstimate("forward", 3.6, 0.02, 0.01, self.zeta_std)))
+                a = Assessment(c.request_id, c.step_index, v, self.rpm(now), c.t0_ns, c.t1_ns, modes,
+                               vc(v) if callable(vc) else vc, phase=c.phase)
                 self.pending.append((self.tick_count + self.assess_delay, a))
+            elif isinstance(c, UpdateModel):
+                self.update_requests.append(c)
+                if self.updated_prediction is not None or self.update_error:
+                    self.model_update = ModelUpdate(c.request_id, self.prediction, self.updated_prediction,
+                                                    reason="test: the ground test moved the model",
+                                                    error=self.update_error)
 
     def rpm(self, now):
         return self._ramp(self.rpm_from, self.rpm_target, self.rpm_since, now)
@@ -107,6 +134,7 @@ class World:
             tunnel_setpoint_m_s=self.v_target, accel_rms=0.2, accel_peak=0.6, accel_last_ns=now,
             devices_alive={"pwm": True, "tach": True, "accel": True, "tunnel": True},
             recording_open=self.recording_open, prediction=self.prediction, assessment=self.assessment,
+            model_update=self.model_update,
             operator=words, interrupted=self.interrupt_at_s is not None and t_s >= self.interrupt_at_s)
         forced = {k: v for k, (t0, v) in self.overrides.items() if t_s >= t0}
         return replace(o, **forced) if forced else o
@@ -132,4 +160,4 @@ def transitions(machine) -> list[tuple[str, str]]:
     return [(e.data["from"], e.data["to"]) for e in machine.events if e.kind.value == "transition"]
 
 
-__all__ = ["World", "drive", "transitions", "small_plan", "SMALL", "Finish", "StopHeartbeat", "Excite", "Prompt"]
+__all__ = ["World", "drive", "transitions", "small_plan", "campaign_plan", "SMALL", "Finish", "StopHeartbeat", "Excite", "Prompt"]
