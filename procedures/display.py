@@ -37,7 +37,10 @@ __all__ = ["RunStatus", "StatusDisplay", "format_status", "status_lines", "gover
 #: Columns the status fits in.
 WIDTH = 120
 #: States without a flight point to protect: no margin is shown.
-_NO_MARGIN = frozenset({"SAFE", "UNSAFE_UNCONFIRMED", "DONE", "IDLE"})
+#: (nor while the tunnel comes down, SPIN_DOWN and STOPPING, nor before and around the tunnel steps: the
+#: margin of a falling or a switched-off tunnel speed protects nothing)
+_NO_MARGIN = frozenset({"SAFE", "UNSAFE_UNCONFIRMED", "DONE", "IDLE", "STOPPING", "SPIN_DOWN", "PREFLIGHT",
+                        "CHECKLIST", "GROUND_TEST", "UPDATE_MODEL"})
 #: Wall time between two in-place updates on a terminal [s] (simulated runs go faster than the eye).
 _REFRESH_S = 0.25
 
@@ -55,6 +58,11 @@ class RunStatus:
     accel_rms: float | None
     assessment: object | None = None          # the newest Assessment
     v_crit_predicted_m_s: float | None = None
+    # added with issues 10, 11, 13 (the campaign)
+    min_damping_ratio: float | None = None    # the plan's damping limit (the distance to it is shown)
+    v_crit_predicted_interval_m_s: tuple | None = None   # 90 % interval of an updated prediction
+    prediction_updated: bool = False          # the prediction was updated from the ground test
+    phase: str = "tunnel"                     # the current step's phase: "ground" (tunnel off) | "tunnel"
 
 
 def default_every_s(out, real_time: bool) -> float:
@@ -80,7 +88,7 @@ def _std(obj, *names):
 
 def governing_margin(s: RunStatus) -> tuple[float, str] | None:
     """``(margin [m/s], "predicted"|"extrapolated")``: the smaller margin to V_crit, None without one."""
-    if s.state in _NO_MARGIN:
+    if s.state in _NO_MARGIN or s.phase == "ground":
         return None
     v = s.v_m_s if s.v_m_s is not None else s.v_set_m_s
     if v is None:
@@ -100,31 +108,60 @@ def _zeta(m) -> str:
     return z + (f"±{100 * m.damping_ratio_std:.2f}" if m.damping_ratio_std is not None else "") + " %"
 
 
-def status_lines(s: RunStatus) -> list[str]:
-    """The three lines of the terminal display (each at most :data:`WIDTH` characters)."""
-    step = f"{s.step_index + 1}/{s.n_steps}" if s.step_index >= 0 else f"-/{s.n_steps}"
-    l1 = (f"{s.state:<10} step {step:<6} t {s.t_ns / NS_PER_S:8.1f} s   V {_f(s.v_m_s, '5.2f')} / "
-          f"{_f(s.v_set_m_s, '5.2f')} m/s   {_f(s.rpm, '5.0f')} rpm   duty {s.duty_percent:4.1f} %   "
-          f"acc rms {_f(s.accel_rms, '.2f')} rad/s2")
-    a = s.assessment
-    parts = []
-    for name in ("backward", "forward"):
-        m = None if a is None else a.mode(name)
-        if m is None:
-            parts.append(f"{name} --")
-            continue
+_SHORT = {"backward": "bw", "forward": "fw"}
+
+
+def _mode_text(name: str, m, s: RunStatus, a) -> str:
+    if s.min_damping_ratio is None:         # no limit given: the long form
         p = f"{name} {m.frequency_hz:.3f} Hz  zeta {_zeta(m)}"
         if m.predicted_frequency_hz is not None and m.predicted_damping_ratio is not None:
             p += f"  pred {m.predicted_frequency_hz:.3f} Hz {100 * m.predicted_damping_ratio:.2f} %"
-        parts.append(p)
+        return p
+    p = f"{_SHORT.get(name, name)} {m.frequency_hz:.3f} Hz {_zeta(m)}"
+    if getattr(a, "phase", "tunnel") == "tunnel":
+        p += f" (lim {100 * (m.damping_ratio - s.min_damping_ratio):+.2f})"
+    if m.predicted_frequency_hz is not None and m.predicted_damping_ratio is not None:
+        p += f" pred {m.predicted_frequency_hz:.3f}/{100 * m.predicted_damping_ratio:.2f} %"
+    return p
+
+
+def status_lines(s: RunStatus) -> list[str]:
+    """The three lines of the terminal display (each at most :data:`WIDTH` characters): the state; each
+    whirl mode's damping with its std (and its distance to the plan's limit, in %) from the step named;
+    V_crit predicted (with its interval once updated) and extrapolated, and the governing margin. A model
+    mismatch (measured and predicted differ by more than 3 std) ends the first line."""
+    step = f"{s.step_index + 1}/{s.n_steps}" if s.step_index >= 0 else f"-/{s.n_steps}"
+    a = s.assessment
+    l1 = (f"{s.state:<10} step {step:<6} t {s.t_ns / NS_PER_S:8.1f} s   V {_f(s.v_m_s, '5.2f')} / "
+          f"{_f(s.v_set_m_s, '5.2f')} m/s   {_f(s.rpm, '5.0f')} rpm   duty {s.duty_percent:4.1f} %   "
+          f"acc rms {_f(s.accel_rms, '.2f')} rad/s2")
+    if a is not None and getattr(a, "mismatch", False):
+        l1 = _fit(l1)[: WIDTH - 16] + "  MODEL MISMATCH"
+    parts = []
+    for name in ("backward", "forward"):
+        m = None if a is None else a.mode(name)
+        parts.append(f"{name} --" if m is None else _mode_text(name, m, s, a))
     l2 = " | ".join(parts) if a is not None else "no step assessed yet"
+    if a is not None and s.min_damping_ratio is not None:
+        l2 = f"step {a.step_index + 1}: " + l2
     if a is not None and a.error:
         l2 = f"step {a.step_index + 1}: " + " ".join(a.error.split())
-    l3 = f"V_crit predicted {_f(s.v_crit_predicted_m_s, '.2f')} m/s   " + _extrap(a, " ")
     g = governing_margin(s)
-    if g is not None:
-        l3 += f"   margin {g[0]:+.2f} m/s ({g[1]} governs)"
+    margin = "" if g is None else f"margin {g[0]:+.2f} m/s ({g[1]} governs)"
+    l3 = "   ".join(x for x in (f"V_crit predicted {_f(s.v_crit_predicted_m_s, '.2f')}" + _pred_interval(s)
+                                + " m/s", _extrap(a, " "), margin) if x)
+    if len(l3) > WIDTH:                     # the margin always stays
+        l3 = "  ".join(x for x in (f"V_crit pred {_f(s.v_crit_predicted_m_s, '.2f')}" + _pred_interval(s),
+                                   _extrap(a, " ").replace("extrapolated", "ext"),
+                                   "" if g is None else f"margin {g[0]:+.2f} ({g[1][:4]})") if x)
     return [_fit(x) for x in (l1, l2, l3)]
+
+
+def _pred_interval(s: RunStatus) -> str:
+    iv = s.v_crit_predicted_interval_m_s
+    if not s.prediction_updated:
+        return ""
+    return " [updated]" if not iv else f" [{_f(iv[0], '.2f')}, {_f(iv[1], '.2f')}] updated"
 
 
 def _extrap(a, sep: str) -> str:
@@ -161,6 +198,8 @@ def format_status(s: RunStatus) -> str:
     line = head + zeta + vc + margin
     if len(line) > WIDTH:                       # the damping goes first: the margin always stays
         line = head + vc + margin
+    if a is not None and getattr(a, "mismatch", False) and len(line) + 10 <= WIDTH:
+        line += "  MISMATCH"                    # (else the step's WARNING event has said it)
     return _fit(line)
 
 

@@ -869,6 +869,15 @@ class ProcedureMachine:
             iv = a.v_crit_interval_m_s
             parts.append(f"V_crit extrapolated {a.v_crit_extrapolated_m_s:.2f} m/s" +
                          (f" [{_fmt(iv[0])}, {_fmt(iv[1])}]" if iv else ""))
+        p = self.prediction
+        if a.phase == "tunnel" and p is not None and p.v_crit_m_s is not None:
+            piv = p.v_crit_interval_m_s
+            parts.append(f"V_crit predicted {p.v_crit_m_s:.2f} m/s ("
+                         + (f"updated model [{_fmt(piv[0])}, {_fmt(piv[1])}]" if p.updated and piv else
+                            "updated model" if p.updated else "prior model") + ")")
+        g = governing_margin(a.v_m_s, p, a.v_crit_extrapolated_m_s) if a.phase == "tunnel" else None
+        if g is not None:
+            parts.append(f"margin {g[0]:+.2f} m/s to the {g[1]} V_crit")
         if a.mismatch:
             parts.append("MODEL MISMATCH (measured and predicted differ by more than 3 std)")
         where = "ground" if a.phase == "ground" else "at"

@@ -629,9 +629,14 @@ class Runner:
     def status(self, now: int, obs: Observations) -> RunStatus:
         m = self.machine
         st = m.step
-        return RunStatus(now, m.state.value, m.step_index, len(self.plan.steps), obs.tunnel_speed_m_s,
+        p = m.prediction
+        return RunStatus(now, m.state.value, m.step_index, m.n_steps, obs.tunnel_speed_m_s,
                          None if st is None else st.v_m_s, obs.rpm, obs.duty_percent, obs.accel_rms,
-                         m.last_assessment, None if m.prediction is None else m.prediction.v_crit_m_s)
+                         m.last_assessment, None if p is None else p.v_crit_m_s,
+                         min_damping_ratio=self.plan.limits.min_damping_ratio,
+                         v_crit_predicted_interval_m_s=None if p is None else p.v_crit_interval_m_s,
+                         prediction_updated=bool(p is not None and p.updated),
+                         phase="tunnel" if st is None else st.phase)
 
     def _publish_status(self, now: int, obs: Observations) -> None:
         s = self.status(now, obs)

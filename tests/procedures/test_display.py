@@ -112,3 +112,16 @@ def test_a_console_that_goes_away_never_stops_the_run(terminal):
     d.on_event(Event(0, EventKind.DEVICE, "SAFE", 0, "x", {}, EventLevel.WARNING))
     d.close()
     assert d.broken
+
+
+def test_the_campaign_lines_name_the_step_the_limit_distance_the_updated_prediction_and_a_mismatch():
+    s = status(min_damping_ratio=0.002, v_crit_predicted_interval_m_s=(11.1, 11.7), prediction_updated=True)
+    l1, l2, l3 = status_lines(s)
+    assert l1.endswith("MODEL MISMATCH")                       # 1.912 Hz measured, 1.905 +- 0.001 predicted
+    assert l2.startswith("step 5: bw 1.912 Hz 0.95±0.05 % (lim +0.75) pred 1.905/0.91 %")
+    assert "V_crit pred 11.40 [11.10, 11.70] updated" in l3 and "margin +2.26 (extr)" in l3
+    assert all(len(x) <= WIDTH for x in (l1, l2, l3))
+    # no margin in a ground step (tunnel off), nor while the tunnel comes down
+    for kw in ({"phase": "ground"}, {"state": "SPIN_DOWN"}, {"state": "STOPPING"}, {"state": "GROUND_TEST"}):
+        s = status(**kw)
+        assert governing_margin(s) is None and "margin" not in format_status(s)

@@ -100,8 +100,9 @@ class World:
                 modes = (self.modes(v, self.rpm(now), c.phase) if self.modes is not None else
                          (ModeEstimate("backward", 1.9, self.zeta(v), 0.01, self.zeta_std),
                           ModeEstimate("forward", 3.6, 0.02, 0.01, self.zeta_std)))
-                a = Assessment(c.request_id, c.step_index, v, self.rpm(now), c.t0_ns, c.t1_ns, modes,
-                               vc(v) if callable(vc) else vc, phase=c.phase)
+                vc = vc(v) if callable(vc) else vc
+                a = Assessment(c.request_id, c.step_index, v, self.rpm(now), c.t0_ns, c.t1_ns, modes, vc,
+                               None if vc is None else (vc - 0.3, vc + 0.3), phase=c.phase)
                 self.pending.append((self.tick_count + self.assess_delay, a))
             elif isinstance(c, UpdateModel):
                 self.update_requests.append(c)
