@@ -329,6 +329,8 @@ class ProcedureMachine:
         a = obs.assessment
         if (a is not None and self._pending_request is not None and a.request_id == self._pending_request.request_id
                 and (self.last_assessment is None or self.last_assessment.request_id != a.request_id)):
+            if a.phase != self._pending_request.phase:      # an assessor that does not know the phases
+                a = replace(a, phase=self._pending_request.phase)
             self._record_assessment(a)
         u = obs.model_update
         if u is not None and u.request == self._update_request and self.model_update is None and self._update_request:

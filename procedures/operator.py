@@ -47,13 +47,19 @@ class ScriptedOperator(Operator):
         ``(12.5, "pause")``: say ``pause`` at the first tick at or after 12.5 s.
     auto_ack_s : float or None
         Answer every prompt with ``ack`` this long after it (a simulated operator tapping
-        the pylon); None: never.
+        the pylon, working through the checklist); None: never.
+    auto_go : iterable of str or None, optional
+        Answer the hold points (prompts asking for ``'go'``), ``auto_ack_s`` after each, with these
+        words in turn (``go``, ``stop``, or None: leave that hold point unanswered); ``go`` once they
+        run out. Without it the hold points go unanswered.
     """
 
-    def __init__(self, clock: Clock, script: Iterable[tuple] = (), auto_ack_s: float | None = None):
+    def __init__(self, clock: Clock, script: Iterable[tuple] = (), auto_ack_s: float | None = None,
+                 auto_go: Iterable[str | None] | None = None):
         self.clock = clock
         self._script = sorted(((int(round(float(t) * NS_PER_S)), str(w)) for t, w in script), key=lambda x: x[0])
         self.auto_ack_ns = None if auto_ack_s is None else int(round(auto_ack_s * NS_PER_S))
+        self.auto_go = None if auto_go is None else list(auto_go)
         self.prompts: list[tuple[int, str]] = []
         self.said: list[tuple[int, str]] = []
 
@@ -69,8 +75,15 @@ class ScriptedOperator(Operator):
     def prompt(self, text: str) -> None:
         now = self.clock.now_ns()
         self.prompts.append((now, text))
-        if self.auto_ack_ns is not None and "'ack'" in text:
-            self._script.append((now + self.auto_ack_ns, "ack"))
+        if self.auto_ack_ns is None:
+            return
+        word = None
+        if "'go'" in text and self.auto_go is not None:
+            word = self.auto_go.pop(0) if self.auto_go else "go"
+        elif "'ack'" in text:
+            word = "ack"
+        if word:
+            self._script.append((now + self.auto_ack_ns, word))
             self._script.sort(key=lambda x: x[0])
 
 
@@ -81,7 +94,8 @@ class StdinOperator(Operator):
     so the status display on stdout stays readable when piped).
     """
 
-    HELP = "operator commands: pause | resume | skip | abort | ack (Enter after each; Ctrl-C = SAFE now)"
+    HELP = ("operator commands: pause | resume | skip | abort | ack | go | stop | note TEXT "
+            "(Enter after each; Ctrl-C = SAFE now)")
 
     def __init__(self, stream: IO[str] | None = None, out: IO[str] | None = None):
         self._in = stream if stream is not None else sys.stdin

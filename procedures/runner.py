@@ -45,16 +45,16 @@ import signal as _signal
 import threading
 from collections import deque
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Protocol
 
 from ..base.bus import (PROCEDURE_TOPICS, AcquisitionBus, BusStats, Record, RecorderSink, SignalMonitor,
                         ThreadedSink, WindowBuffer)
 from ..base.clock import NS_PER_S, Clock, MonotonicClock, SimClock
 from ..base.errors import DeviceError, RigError
-from .commands import (Assessment, Command, ComputePrediction, Excite, Finish, MotorOff, Observations,
+from .commands import (Assessment, Command, ComputePrediction, Excite, Finish, ModelUpdate, MotorOff, Observations,
                        PredictionSummary, Prompt, RequestAssessment, SetRotorSpeed, SetTunnelSpeed, StopHeartbeat,
-                       TunnelStop)
+                       TunnelStop, UpdateModel)
 from .display import RunStatus, StatusDisplay
 from .events import Event, EventKind, EventLevel, ExitCode
 from .health import ActivityMonitor
@@ -62,7 +62,7 @@ from .interlocks import Trip
 from .machine import ProcedureMachine, rest_state
 from .operator import NullOperator, Operator
 from .safestop import MotorOffSequence
-from .sinks import PREDICTION_ATTACHMENT, DisplaySink, LiveSink
+from .sinks import PREDICTION_ATTACHMENT, UPDATED_PREDICTION_ATTACHMENT, UPDATED_RIG_ATTACHMENT, DisplaySink, LiveSink
 
 __all__ = ["SpeedLoop", "Runner", "RunResult"]
 
@@ -166,6 +166,10 @@ class Runner:
     live : whirlrig.rig.live.LiveView, optional
     assessor : callable ``(RequestAssessment, WindowBuffer, PredictionSummary|None) -> Assessment``
     predictor : callable ``(ComputePrediction) -> PredictionSummary``
+        A predictor with an ``update(UpdateModel, PredictionSummary) -> ModelUpdate`` method (e.g.
+        :class:`whirlrig.procedures.campaign_model.CampaignModel`) also answers the ground test's model
+        update, unless ``model_updater`` is given.
+    model_updater : callable ``(UpdateModel, PredictionSummary|None) -> ModelUpdate``, optional
     operator : Operator, optional
     display : StatusDisplay, optional
     pace : Clock, optional
@@ -185,7 +189,7 @@ class Runner:
     def __init__(self, machine: ProcedureMachine, devices: Any, *, clock: Clock, speed_loop: SpeedLoop,
                  bus: AcquisitionBus | None = None, recorder=None, live=None,
                  assessor: Callable | None = None, predictor: Callable | None = None,
-                 operator: Operator | None = None, display: StatusDisplay | None = None,
+                 model_updater: Callable | None = None, operator: Operator | None = None, display: StatusDisplay | None = None,
                  pace: Clock | None = None, wall: Clock | None = None, max_duration_s: float | None = None,
                  window_horizon_s: float | None = None, background: bool | None = None,
                  signals: Any = None, sinks=()):
@@ -201,6 +205,7 @@ class Runner:
         self.live = live
         self.assessor = assessor
         self.predictor = predictor
+        self.model_updater = model_updater if model_updater is not None else getattr(predictor, "update", None)
         self.operator = operator if operator is not None else NullOperator()
         self.display = display
         self.pace = pace
@@ -211,7 +216,8 @@ class Runner:
         lim = self.plan.limits
         self.monitor = SignalMonitor(lim.accel_window_s, lim.accel_band_hz)
         self.activity = ActivityMonitor(getattr(lim, "frozen_window_s", 1.0))
-        horizon = window_horizon_s or (max(s.dwell_s for s in self.plan.steps) + 30.0)
+        horizon = window_horizon_s or (getattr(self.plan, "max_dwell_s", max(s.dwell_s for s in self.plan.steps))
+                                       + 30.0)
         self.windows = WindowBuffer(horizon)
         self.safestop = MotorOffSequence(self.pwm, self._call, self._report, tick_s=self.plan.tick_s,
                                          heartbeat_timeout_s=float(getattr(self.pwm, "heartbeat_timeout_s", 1.0)))
@@ -220,7 +226,8 @@ class Runner:
             MotorOff: self._do_motor_off, StopHeartbeat: self._do_stop_heartbeat, TunnelStop: self._do_tunnel_stop,
             SetRotorSpeed: self._do_set_rotor_speed, SetTunnelSpeed: self._do_set_tunnel_speed,
             Excite: self._do_excite, Prompt: self._do_prompt, ComputePrediction: self._do_compute_prediction,
-            RequestAssessment: self._do_request_assessment, Finish: self._do_finish,
+            RequestAssessment: self._do_request_assessment, UpdateModel: self._do_update_model,
+            Finish: self._do_finish,
         }
         # run state
         self._loop_engaged = False
@@ -228,6 +235,8 @@ class Runner:
         self._prediction: PredictionSummary | None = None
         self._prediction_error = ""
         self._assessment: Assessment | None = None
+        self._model_update: ModelUpdate | None = None
+        self._pending_update = None
         self._new_errors: list[str] = []
         self._thread_errors: deque = deque()
         self._reported: set = set()
@@ -444,7 +453,7 @@ class Runner:
             device_errors=errors, devices_alive=alive,
             recording_open=self.recorder is None or bool(getattr(self.recorder, "is_open", True)),
             prediction=self._prediction, prediction_error=self._prediction_error,
-            assessment=self._assessment, operator=words, interrupted=n_sig > 0,
+            assessment=self._assessment, model_update=self._model_update, operator=words, interrupted=n_sig > 0,
             rpm_bound=None if bound is None else float(bound), pwm_output_off=self.safestop.output_off,
             signals=n_sig, signal_number=sig, accel_flagged=flagged, accel_flags=flags,
             accel_activity=dict(self.activity.activity), accel_activity_ns=self.activity.window_end_ns,
@@ -554,7 +563,36 @@ class Runner:
         self._assessment = a
         self._publish(Record("message", PROCEDURE_TOPICS["assessment"], now, a.to_json(), payload=a))
 
+    # -- the ground test's model update (UPDATE_MODEL): like an assessment, inline or in the worker
+    def _do_update_model(self, cmd: UpdateModel, now: int) -> None:
+        if self.model_updater is None:
+            return self._update_done(ModelUpdate(cmd.request_id, self._prediction, None,
+                                                 error="no model updater configured"), now)
+        if self._executor is not None:
+            self._pending_update = self._executor.submit(self._safe_update, cmd, self._prediction)
+            return
+        self._update_done(self._safe_update(cmd, self._prediction), now)
+
+    def _safe_update(self, cmd: UpdateModel, prediction) -> ModelUpdate:
+        try:
+            u = self.model_updater(cmd, prediction)
+        except Exception as err:  # noqa: BLE001 - an updating bug must not kill the safety loop
+            return ModelUpdate(cmd.request_id, prediction, None, error=f"model update failed: {type(err).__name__}: {err}")
+        return u if u.request == cmd.request_id else replace(u, request=cmd.request_id)
+
+    def _update_done(self, u: ModelUpdate, now: int) -> None:
+        self._model_update = u
+        if u.updated is not None:
+            self._publish(Record("attachment", UPDATED_PREDICTION_ATTACHMENT, now, _json_bytes(u.updated.to_json()),
+                                 payload=u.updated))
+        if u.rig_yaml:
+            self._publish(Record("attachment", UPDATED_RIG_ATTACHMENT, now, u.rig_yaml, media_type="application/yaml"))
+
     def _collect_background(self, now: int) -> None:
+        f = self._pending_update
+        if f is not None and f.done():
+            self._pending_update = None
+            self._update_done(f.result(), now)
         f = self._pending_prediction
         if f is not None and f.done():
             self._pending_prediction = None

@@ -13,10 +13,13 @@ from typing import Any
 
 from ..base.bus import PROCEDURE_TOPICS, Record
 
-__all__ = ["DisplaySink", "LiveSink", "PREDICTION_ATTACHMENT"]
+__all__ = ["DisplaySink", "LiveSink", "PREDICTION_ATTACHMENT", "UPDATED_PREDICTION_ATTACHMENT", "UPDATED_RIG_ATTACHMENT"]
 
 #: Attachment name of the prediction in a recording.
 PREDICTION_ATTACHMENT = "prediction.json"
+#: The prediction of the structural model the ground test updated, and the updated rig (issue 11).
+UPDATED_PREDICTION_ATTACHMENT = "prediction.updated.json"
+UPDATED_RIG_ATTACHMENT = "rig.updated.yaml"
 
 
 class DisplaySink:
@@ -53,7 +56,7 @@ class LiveSink:
             self.live.on_event(item.payload)
         elif item.topic == PROCEDURE_TOPICS["assessment"]:
             self.live.add_assessment(item.payload)
-        elif item.kind == "attachment" and item.topic == PREDICTION_ATTACHMENT:
+        elif item.kind == "attachment" and item.topic in (PREDICTION_ATTACHMENT, UPDATED_PREDICTION_ATTACHMENT):
             self.live.set_prediction(item.payload)
 
     def close(self) -> None:

@@ -374,7 +374,8 @@ def plot_orbits(res, path, n_steps: int = 4, cycles: float = 3.0) -> Path | None
 STATE_COLORS = {"IDLE": "0.85", "PREFLIGHT": "#d5dbdb", "SPIN_UP": "#f5cba7", "SET_SPEED": "#aed6f1",
                 "SETTLE": "#a9cce3", "EXCITE": "#f9e79f", "ACQUIRE": "#a9dfbf", "ASSESS": "#d2b4de",
                 "PAUSED": "#fad7a0", "HOLD": "#fad7a0", "SPIN_DOWN": "#e6b0aa", "SAFE": "#58d68d", "DONE": "#7fb3d5",
-                "UNSAFE_UNCONFIRMED": "#e74c3c"}
+                "UNSAFE_UNCONFIRMED": "#e74c3c", "CHECKLIST": "#e8daef", "GROUND_TEST": "#d6eaf8",
+                "UPDATE_MODEL": "#f6ddcc", "HOLD_POINT": "#f8c471"}
 TRIP_COLOR = "#c0392b"
 
 
@@ -583,6 +584,27 @@ _METHOD_NAMES = {"combined": "combined", "decay_rate": "decay-rate", "zimmerman_
                  "none": "no crossing"}
 
 
+#: The events of a run the operator's log of the report lists (issues 11, 13): notes, the checklist, the hold
+#: points' answers, the model update.
+_OPERATOR_LOG_KINDS = ("note", "model")
+
+
+def operator_log_blocks(events) -> list[tuple]:
+    """The report's "Operator log": each operator note, checklist acknowledgement, hold-point answer and the
+    ground test's model update (prior and updated prediction, the reason), timestamped on the run clock."""
+    rows = []
+    for e in events:
+        kind, data = e.get("kind"), e.get("data") or {}
+        hold_answer = kind == "operator" and data.get("word") in ("go", "stop") and data.get("accepted")
+        if kind in _OPERATOR_LOG_KINDS or data.get("checklist_item") or hold_answer:
+            step = e.get("step")
+            rows.append([f"{e.get('t_ns', 0) / 1e9:.1f}", "-" if step is None or step < 0 else str(step + 1),
+                         kind, " ".join(str(e.get("message", "")).split())])
+    if not rows:
+        return []
+    return [("h2", "Operator log"), ("table", ["t [s]", "step", "kind", "entry"], rows)]
+
+
 def analysis_blocks(res, figures: dict) -> list[tuple]:
     """The report of one analysed recording as renderable blocks."""
     d = res.data
@@ -675,6 +697,7 @@ def analysis_blocks(res, figures: dict) -> list[tuple]:
     for key in ("modes_vs_speed", "spectrogram", "whirl_orbits", "run_overview"):
         if figures.get(key) is not None:
             blocks.append(("img", Path(figures[key]).name, captions[key]))
+    blocks += operator_log_blocks(d.reader.events())
     if res.notes or rep.problems:
         blocks.append(("h2", "Notes"))
         blocks.append(("ul", list(res.notes) + [f"reader: {p}" for p in rep.problems]))
