@@ -1,0 +1,421 @@
+"""Free responses (taps, releases, growing modes): ERA, a least-squares polish, an honest std.
+
+Steps of :func:`free_response_modes` on one window of the prepared (decimated, line-free) record:
+
+1. Drift: ``k`` cosines over the window (:func:`~whirlrig.analysis.uncertainty.poly_columns`;
+   a constant and enough to span the frequencies below a quarter of the band's lower edge, at most
+   24) are removed before ERA and fitted jointly in the polish: a sensor drift left in the
+   window leaks into the band (in the fit and in the test of the residual for a forced part).
+   Only a constant is kept when the cosines explain no more than 10 times the white noise's
+   share of the window.
+2. ERA stabilization diagram (orders 2 .. ``max_order``), persistent clusters with damping in the
+   plausible range ``damping_limits`` (signed: a growing mode is a free response too), on the
+   whole window and on its first 8 s (for the strongly damped modes), merged.
+3. A cheap screen: the energy of each cluster's pole over the white noise floor (linear
+   amplitudes at the ERA poles) above a quarter of ``min_energy_snr``.
+4. Polish: the variable-projection least-squares fit of the damped exponentials
+   (:mod:`whirlrig.analysis.refine`), repeated after dropping what the fit does not support:
+   outside the band or the damping range, growth at the fit's bound, detection statistic below
+   ``min_energy_snr``, damping std above half the damping (plus 2e-4) - or, within 10 % of a
+   predicted whirl mode, above both that and 0.5 % (a mode at the flutter onset has a damping
+   small against its std and must be reported with it; elsewhere such a pole is the turbulence
+   response the coloured residual holds, not a mode the tap excited) -, a weaker pole
+   within twice the wider one's half-power bandwidth (the turbulence response of a mode in the
+   window, which an extra pole would fit; an undamped-looking one is left to the line test of
+   :func:`whirlrig.analysis.identify.identify`, which drops it after that test if it is no line).
+5. Std: the white-noise Fisher std, or - when the residual is coloured by turbulence (a Whittle
+   likelihood-ratio test) - the larger of it and the sandwich std of the same fit with the
+   fitted forced levels (:func:`whirlrig.analysis.uncertainty.forced_decay_std`); the Cramer-Rao
+   bound from the raw record's white floor for ``crb_ratio``.
+
+6. A weak tap on turbulence (a mode's tap response under 5 times its fitted turbulence response):
+   the least-squares fit's second-order bias (the turbulence response looks like a slower decay,
+   the damping comes out low) and its scatter are measured by a parametric bootstrap - 12 records
+   of the fitted decay plus the fitted turbulence response of each mode (an Ornstein-Uhlenbeck
+   process at its level) and white noise, refitted - and the estimate is corrected by the mean
+   offset, its std the larger of the sandwich std and the bootstrap scatter.
+
+Without ``refine`` the ERA cluster poles are reported with their spread over the orders (floored
+at the bound). :func:`logdec_modes` is the logarithmic-decrement alternative.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Sequence
+
+import numpy as np
+from scipy import signal as _sig
+
+from .era import era
+from .logdec import logdec, spectral_peaks
+from .modes import Mode, whirl_fields
+from .preprocess import Prepared
+from .refine import basis, fit_damped_sinusoids
+from .stabilization import Cluster, cluster_poles
+from .uncertainty import ModalStd, crb_damped_sinusoids, forced_decay_std, poly_columns
+
+__all__ = ["crop", "drift_terms", "free_response_modes", "logdec_modes", "selected_order"]
+
+
+def crop(p: Prepared, window: tuple[float, float]) -> Prepared:
+    """The decimated samples inside ``window``, never the first or last sample of the record (filter edge)."""
+    m = (p.t_s >= window[0]) & (p.t_s <= window[1])
+    m[0] = m[-1] = False
+    return dataclasses.replace(p, t_s=p.t_s[m], y=p.y[:, m])
+
+
+def drift_terms(duration_s: float, band_lo_hz: float) -> int:
+    """Drift terms over a window of this length (module docstring, step 1)."""
+    return int(min(24, 1 + math.ceil(2 * 0.25 * band_lo_hz * duration_s)))
+
+
+def _drift_model(tt, y, k_max, noise_psd, fs) -> tuple[int, np.ndarray]:
+    """(k, basis): the drift terms kept - all ``k_max`` when they explain more than 10 times the
+    white noise's share of the window (an F-like test on the cosines beyond the constant), else
+    a constant only (a drift basis the record does not need costs precision and time)."""
+    P = poly_columns(tt, k_max)
+    if k_max <= 1 or noise_psd is None:
+        return k_max, P
+    coef = np.linalg.lstsq(P, y.T, rcond=None)[0]
+    explained = float(np.sum((P[:, 1:] @ coef[1:]) ** 2))
+    white = float(np.sum(np.asarray(noise_psd) * fs / 2)) * (k_max - 1)
+    if explained > 10.0 * white:
+        return k_max, P
+    return 1, P[:, :1]
+
+
+def selected_order(clusters: Sequence[Cluster]) -> int | None:
+    """The lowest model order at which every cluster has a member (the median order if none)."""
+    if not clusters:
+        return None
+    common = set.intersection(*[{ps.order for ps, _ in c.members} for c in clusters])
+    if common:
+        return min(common)
+    return int(np.median([ps.order for c in clusters for ps, _ in c.members]))
+
+
+# ------------------------------------------------------------------------------------------------
+# the honest std of a fit (step 5)
+
+
+def _forced_std(t_s, y, fit):
+    """:func:`forced_decay_std` of a fit, or None on a window too short for the whiteness test."""
+    L = y.shape[0]
+    n_par = 2 * fit.lambdas.size * (L + 1) + L
+    if y.shape[1] < 16 or y.size < 4 * n_par:
+        return None
+    return forced_decay_std(t_s, y, fit.lambdas, fit.amplitudes, fit.offsets, fit.noise_var)
+
+
+def honest_std(own: Sequence[tuple[float, float]], forced) -> tuple[list[tuple[float, float]], dict]:
+    """The std to report for each free-decay mode, and the ``diagnostics["uncertainty"]`` entry.
+
+    ``own`` are the method's (frequency_std_hz, damping_ratio_std) under the white-noise
+    assumption, ``forced`` the :func:`forced_decay_std` of the same poles. A white residual keeps
+    the method's std; a coloured one (Whittle likelihood-ratio test; 0.5 % false alarms measured
+    on white-noise decays) gets per mode the larger of the two, frequency and damping separately
+    (with a small forced part the white floor still dominates, and the two differ only by the
+    sandwich's unweighted channel average). ``forced`` None (window too short): the method's std.
+    """
+    if forced is None:
+        return list(own), dict(residual="white", test="not applied (window too short)", lr_statistic=None,
+                               lr_threshold=None, n_bins=0,
+                               modes=[dict(white_damping_ratio_std=float(z), forced_damping_ratio_std=None,
+                                           forced_variance=None, forced_to_white=None, used="white")
+                                      for _f, z in own])
+    out, modes = [], []
+    for (fs_own, zs_own), c, q, r in zip(own, forced.std, forced.forced_variance, forced.forced_to_white):
+        use = forced.coloured and c.damping_ratio_std > zs_own
+        if forced.coloured:
+            out.append((max(fs_own, c.frequency_std_hz), max(zs_own, c.damping_ratio_std)))
+        else:
+            out.append((fs_own, zs_own))
+        modes.append(dict(white_damping_ratio_std=float(zs_own), forced_damping_ratio_std=float(c.damping_ratio_std),
+                          forced_variance=q, forced_to_white=r, used="forced" if use else "white"))
+    unc = dict(residual="coloured" if forced.coloured else "white", test="whittle likelihood ratio",
+               lr_statistic=forced.lr_statistic, lr_threshold=forced.lr_threshold, n_bins=forced.n_bins,
+               modes=modes)
+    return out, unc
+
+
+def _fit_with_honest_std(p, lambdas, band, k_poly):
+    """Least-squares polish of the poles and the std of each (step 5); (fit, [ModalStd], diagnostics)."""
+    fit = fit_damped_sinusoids(p.t_s, p.y, lambdas, band_hz=band, offset=k_poly)
+    forced = _forced_std(p.t_s, p.y, fit)
+    got, unc = honest_std([(w.frequency_std_hz, w.damping_ratio_std) for w in fit.std], forced)
+    if forced is None or not forced.coloured:
+        stds = list(fit.std)
+    else:
+        stds = [ModalStd(fs_, zs_, max(w.decay_rate_std_1_s, c.decay_rate_std_1_s))
+                for (fs_, zs_), w, c in zip(got, fit.std, forced.std)]
+    for m, lam in zip(unc["modes"], fit.lambdas):
+        m["frequency_hz"] = float(lam.imag / (2 * np.pi))
+    return fit, stds, unc
+
+
+# ------------------------------------------------------------------------------------------------
+# ERA + polish
+
+
+def _prescreen(p, clusters, noise_var, min_energy_snr, k_poly, rejected):
+    """Step 3: clusters whose pole carries energy above a quarter of ``min_energy_snr``."""
+    tt = p.t_s - p.t_s[0]
+    lams = np.array([c.lam for c in clusters])
+    B = basis(tt, lams, k_poly)
+    coef, *_ = np.linalg.lstsq(B, p.y.T, rcond=None)
+    nv = noise_var if noise_var is not None else (p.y.T - B @ coef).var(axis=0)
+    E = np.exp(np.outer(tt, lams))
+    amps = coef[0:2 * lams.size:2] + 1j * coef[1:2 * lams.size:2]
+    energy = np.sum(np.real(amps[:, None, :] * E.T[:, :, None]) ** 2, axis=1) / nv[None, :]
+    energy = energy.sum(axis=1)
+    keep = []
+    for c, e in zip(clusters, energy):
+        if e >= 0.25 * min_energy_snr:
+            keep.append(c)
+        else:
+            rejected.append(dict(frequency_hz=c.frequency_hz, damping_ratio=c.damping_ratio,
+                                 reason=f"detection statistic {e:.0f} at the ERA pole"))
+    return keep
+
+
+#: a pole is kept with a damping std up to this (whatever its damping): near flutter a real mode's
+#: damping is small against its std, and that is what the procedure must see
+MAX_ABS_DAMPING_STD = 0.005
+
+
+def _why_not(k, f, z, zs_all, snr, band, zlim, min_energy_snr, sigma, sigma_max, predicted_hz=()):
+    zs = zs_all[k]
+    if not (band[0] <= f[k] <= band[1]):
+        return "outside the band after the fit"
+    if not (math.isfinite(zs) and zs > 0):
+        return "no std (the fit's information is singular for this pole)"
+    if sigma[k] >= 0.95 * sigma_max:
+        return "growth at the limit of the fit (e^10 over the window): not a physical response"
+    if not (zlim[0] <= z[k] <= zlim[1]):
+        return f"damping ratio {z[k]:.4f} outside the plausible range {zlim}"
+    if snr[k] < min_energy_snr:
+        return f"detection statistic {snr[k]:.0f} < {min_energy_snr:g}"
+    near = any(abs(f[k] / fp - 1) <= 0.1 for fp in predicted_hz)
+    if not (zs <= (max(0.5 * abs(z[k]) + 2e-4, MAX_ABS_DAMPING_STD) if near else 0.5 * abs(z[k]) + 2e-4)):
+        return f"damping std {zs:.2g} too large for zeta {z[k]:.4f}"
+    bw = np.abs(sigma) / (2 * np.pi)
+    line_like = np.abs(z) <= 3 * np.asarray(zs_all) + 1e-4    # left to the line test (identify), not dropped here
+    if any(abs(f[k] - f[j]) < max(0.005 * f[k], 0.0 if line_like[k] else 2 * max(bw[k], bw[j])) and snr[j] > snr[k]
+           and not line_like[j] for j in range(f.size) if j != k):
+        return "the same peak as a stronger pole (the forced response of that mode)"
+    return None
+
+
+def _polish(p, cand, band, zlim, min_energy_snr, k_poly, rejected, predicted_hz=()):
+    """Step 4: refit until every pole is supported; (fit, stds, unc, cand) or None."""
+    for _ in range(4):
+        fit, stds, unc = _fit_with_honest_std(p, [c.lam for c in cand], band, k_poly)
+        f = fit.lambdas.imag / (2 * np.pi)
+        z = -fit.lambdas.real / np.abs(fit.lambdas)
+        sigma_max = 10.0 / float(p.t_s[-1] - p.t_s[0])
+        zs_all = [s.damping_ratio_std for s in stds]
+        why = [_why_not(k, f, z, zs_all, fit.energy_snr, band, zlim, min_energy_snr,
+                        fit.lambdas.real, sigma_max, predicted_hz) for k in range(len(cand))]
+        if all(w is None for w in why):
+            return fit, stds, unc, cand
+        for c, w in zip(cand, why):
+            if w is not None:
+                rejected.append(dict(frequency_hz=c.frequency_hz, damping_ratio=c.damping_ratio, reason=w))
+        cand = [c for c, w in zip(cand, why) if w is None]
+        if not cand:
+            return None
+    fit, stds, unc = _fit_with_honest_std(p, [c.lam for c in cand], band, k_poly)
+    return fit, stds, unc, cand
+
+
+def _era_clusters(y, fs, band, max_order, damping_limits) -> list[Cluster]:
+    """Step 2 on the whole window and on its first 8 s (a strongly damped mode has decayed into the
+    noise long before a lightly damped one: over a long window the diagram loses it), merged."""
+    orders = list(range(2, max_order + 1, 2))
+    clusters = cluster_poles(era(y, fs, orders), band_hz=band, damping_limits=damping_limits)
+    n_head = int(round(8.0 * fs))
+    if y.shape[1] >= 2 * n_head:
+        head = [o for o in orders if o <= 24]
+        for c in cluster_poles(era(y[:, :n_head], fs, head), band_hz=band, damping_limits=damping_limits):
+            if all(abs(c.frequency_hz - d.frequency_hz) > 0.01 * c.frequency_hz for d in clusters):
+                clusters.append(c)
+    return sorted(clusters, key=lambda c: c.frequency_hz)
+
+
+#: below this ratio of a mode's tap response (RMS over its first 5 s) to its turbulence response
+#: the least-squares fit's second-order bias matters (module docstring, step 6)
+WEAK_TAP_RATIO = 5.0
+
+
+def _weak_tap_correction(p, fit, stds, unc, band, k_poly, diag, n_boot: int = 12):
+    """Step 6: the parametric-bootstrap bias correction and std of a weak tap on turbulence."""
+    if unc.get("residual") != "coloured":
+        return fit.lambdas, stds
+    tt = p.t_s - p.t_s[0]
+    q = np.array([m.get("forced_variance") or 0.0 for m in unc["modes"]], float)
+    head = tt <= min(5.0, float(tt[-1]))
+    E = np.exp(np.outer(tt[head], fit.lambdas))
+    tap_pow = np.array([np.mean(np.sum(np.real(fit.amplitudes[k][:, None] * E[:, k][None, :]) ** 2, axis=0))
+                        for k in range(fit.lambdas.size)])
+    ratio = np.sqrt(tap_pow / np.maximum(q / 2, 1e-300))
+    if not np.any((q > 0) & (ratio < WEAK_TAP_RATIO)) or np.any(fit.lambdas.real >= 0):
+        return fit.lambdas, stds
+    rng = np.random.default_rng(20240617)          # deterministic: the same record gives the same answer
+    dt = float(np.median(np.diff(tt)))
+    K, L, N = fit.lambdas.size, p.y.shape[0], tt.size
+    model = np.real(np.einsum("kl,kn->ln", fit.amplitudes, np.exp(np.outer(fit.lambdas, tt))))
+    shapes = fit.amplitudes / np.maximum(np.linalg.norm(fit.amplitudes, axis=1, keepdims=True), 1e-300)
+    z_hat = -fit.lambdas.real / np.abs(fit.lambdas)
+    zb, fb = [], []
+    for _ in range(n_boot):
+        y = model + np.sqrt(fit.noise_var)[:, None] * rng.standard_normal((L, N))
+        for k in range(K):
+            if q[k] <= 0:
+                continue
+            rho = np.exp(complex(-abs(fit.lambdas[k].real), fit.lambdas[k].imag) * dt)
+            e = math.sqrt(q[k] * (1 - abs(rho) ** 2) / 2) * (rng.standard_normal(N) + 1j * rng.standard_normal(N))
+            e[0] = math.sqrt(q[k] / 2) * (rng.standard_normal() + 1j * rng.standard_normal())
+            zeta = _sig.lfilter([1.0], [1.0, -rho], e)
+            y = y + np.real(np.outer(shapes[k], zeta))
+        b = fit_damped_sinusoids(p.t_s, y, fit.lambdas, band_hz=band, offset=k_poly)
+        zb.append(-b.lambdas.real / np.abs(b.lambdas))
+        fb.append(b.lambdas.imag / (2 * np.pi))
+    zb, fb = np.array(zb), np.array(fb)
+    z_new = z_hat - (zb.mean(axis=0) - z_hat)
+    f_hat = fit.lambdas.imag / (2 * np.pi)
+    f_new = f_hat - (fb.mean(axis=0) - f_hat)
+    infl = math.sqrt(1 + 1 / n_boot)
+    new = []
+    for k in range(K):
+        zs = max(stds[k].damping_ratio_std, float(np.std(zb[:, k], ddof=1)) * infl)
+        fs = max(stds[k].frequency_std_hz, float(np.std(fb[:, k], ddof=1)) * infl)
+        new.append(ModalStd(fs, zs, stds[k].decay_rate_std_1_s * zs / max(stds[k].damping_ratio_std, 1e-300)))
+    wd = 2 * np.pi * f_new
+    lam = (-z_new * wd / np.sqrt(1 - z_new**2)) + 1j * wd
+    diag["weak_tap_correction"] = dict(ratio=[float(x) for x in ratio], n_bootstrap=n_boot,
+                                       damping_bias=[float(x) for x in zb.mean(axis=0) - z_hat],
+                                       bootstrap_damping_std=[float(x) for x in np.std(zb, axis=0, ddof=1)])
+    return lam, new
+
+
+def free_response_modes(p: Prepared, window: tuple[float, float], names: Sequence[str], rotation: str,
+                        noise_psd, *, max_order: int, refine: bool, min_energy_snr: float,
+                        damping_limits: tuple[float, float], diag: dict,
+                        predicted_hz: Sequence[float] = ()) -> tuple[list[Mode], int | None]:
+    """Modes of the free response in ``window`` (module docstring); fills ``diag``. ``predicted_hz``:
+    the predicted whirl modes' frequencies (the std floor of step 4 applies within 10 % of them)."""
+    band = p.band_hz
+    p = crop(p, window)
+    tt = p.t_s - p.t_s[0]
+    k_poly, P = _drift_model(tt, p.y, drift_terms(float(tt[-1]), band[0]), noise_psd, p.fs_hz)
+    y_era = p.y - (P @ np.linalg.lstsq(P, p.y.T, rcond=None)[0]).T
+    clusters = _era_clusters(y_era, p.fs_hz, band, max_order, damping_limits)
+    diag.update(fs_dec_hz=p.fs_hz, n_clusters=len(clusters), drift_terms=k_poly)
+    rejected: list = []
+    diag["rejected"] = rejected
+    noise_var = None if noise_psd is None else np.asarray(noise_psd) * p.fs_hz / 2
+    cand = _prescreen(p, clusters, noise_var, min_energy_snr, k_poly, rejected) if clusters else []
+    if not cand:
+        return [], None
+    order = selected_order(cand)
+    if refine:
+        got = _polish(p, cand, band, damping_limits, min_energy_snr, k_poly, rejected, predicted_hz)
+        if got is None:
+            return [], order
+        fit, stds, unc, cand = got
+        lam, amps = fit.lambdas, fit.amplitudes
+        diag.update(energy_snr=[float(x) for x in fit.energy_snr], refined=True, uncertainty=unc)
+        lam, stds = _weak_tap_correction(p, fit, stds, unc, band, k_poly, diag)
+    else:
+        lam = np.array([c.lam for c in cand])
+        B = basis(tt, lam, k_poly)
+        coef, *_ = np.linalg.lstsq(B, p.y.T, rcond=None)
+        amps = coef[0:2 * lam.size:2] + 1j * coef[1:2 * lam.size:2]
+        stds = None
+        diag["refined"] = False
+    crb = None if noise_var is None else crb_damped_sinusoids(tt, lam, amps, np.sqrt(noise_var), offset=k_poly)
+    return [_mode(k, lam, amps, stds, cand, crb, names, rotation) for k in range(lam.size)], order
+
+
+def _mode(k, lam, amps, stds, cand, crb, names, rotation) -> Mode:
+    f = lam[k].imag / (2 * np.pi)
+    z = -lam[k].real / abs(lam[k])
+    if stds is not None:
+        fstd, zstd = stds[k].frequency_std_hz, stds[k].damping_ratio_std
+    else:  # raw ERA: the spread over the orders, floored at the CRB
+        n = max(cand[k].n_orders, 1)
+        fstd = cand[k].frequency_spread_hz / math.sqrt(n)
+        zstd = cand[k].damping_spread / math.sqrt(n)
+        if crb is not None:
+            fstd = max(fstd, crb[k].frequency_std_hz)
+            zstd = max(zstd, crb[k].damping_ratio_std)
+    ratio = None if crb is None or crb[k].damping_ratio_std <= 0 else zstd / crb[k].damping_ratio_std
+    whirl, ph, rr = whirl_fields(amps[k], names, rotation)
+    return Mode(float(f), float(z), tuple(complex(x) for x in amps[k]), tuple(names), whirl, "era",
+                float(fstd), float(zstd), None if ratio is None else float(ratio), ph, rr)
+
+
+# ------------------------------------------------------------------------------------------------
+# log decrement
+
+
+def _logdec_honest_std(td, yd, est, band):
+    """The log-decrement std, widened like the ERA fit's when the residual is forced.
+
+    The log decrement's own std comes from the scatter of the log peaks about their line. Under
+    a forced response the peaks wander together and that scatter says little. The noise model is
+    therefore taken from a least-squares fit of the whole window started at the logdec poles (its
+    residual and white floor; the logdec estimates themselves are reported), and
+    :func:`honest_std` decides with the forced-residual std of that fit. The log decrement is less
+    efficient than the fit and its stop criterion, set on the white floor, keeps fitting peaks into
+    the forced tail (a bias towards low damping), so under forcing its errors still run above this
+    std: normalised rms 2.7 on the synthetic forced records, against 11-13 before (its white-noise
+    std gives 1.9 on white records).
+    """
+    est = list(est)
+    if not est:
+        return est, None
+    fit = fit_damped_sinusoids(td, yd, [e.lam for e in est], band_hz=band)
+    forced = _forced_std(td, yd, fit)
+    got, unc = honest_std([(e.frequency_std_hz, e.damping_ratio_std) for e in est], forced)
+    out = [dataclasses.replace(e, frequency_std_hz=fs_, damping_ratio_std=zs_) for e, (fs_, zs_) in zip(est, got)]
+    for m, e in zip(unc["modes"], est):
+        m["frequency_hz"] = float(e.frequency_hz)
+    return out, unc
+
+
+def logdec_modes(p: Prepared, window: tuple[float, float], names: Sequence[str], rotation: str, noise_psd,
+                 damping_limits: tuple[float, float], diag: dict) -> tuple[list[Mode], None]:
+    """Log-decrement modes of the free decay in ``window`` (``p`` prepared at 8 samples per cycle)."""
+    band = p.band_hz
+    p = crop(p, window)
+    td, yd, fsd = p.t_s, p.y, p.fs_hz
+    diag["fs_dec_hz"] = fsd
+    peaks = spectral_peaks(yd, fsd, band)
+    diag["spectral_peaks_hz"] = peaks
+    est, unc = _logdec_honest_std(td, yd, logdec(td, yd, fsd, peaks, noise_psd=noise_psd), band)
+    if unc is not None:
+        diag["uncertainty"] = unc
+    rejected, good = [], []
+    for e in est:
+        if not (damping_limits[0] <= e.damping_ratio <= damping_limits[1]):
+            rejected.append(dict(frequency_hz=e.frequency_hz, damping_ratio=e.damping_ratio,
+                                 reason="damping outside the plausible range"))
+        elif not (e.damping_ratio_std <= 0.5 * abs(e.damping_ratio) + 2e-4):
+            rejected.append(dict(frequency_hz=e.frequency_hz, damping_ratio=e.damping_ratio, reason="damping std too large"))
+        else:
+            good.append(e)
+    crb = None
+    if good and noise_psd is not None:
+        crb = crb_damped_sinusoids(td - td[0], [e.lam for e in good], np.array([e.shape for e in good]),
+                                   np.sqrt(np.asarray(noise_psd) * fsd / 2))
+    modes = []
+    for k, e in enumerate(good):
+        whirl, ph, rr = whirl_fields(e.shape, names, rotation)
+        ratio = None if crb is None else e.damping_ratio_std / crb[k].damping_ratio_std
+        modes.append(Mode(e.frequency_hz, e.damping_ratio, tuple(complex(x) for x in e.shape), tuple(names), whirl,
+                          "logdec", e.frequency_std_hz, e.damping_ratio_std, ratio, ph, rr))
+    diag["rejected"] = rejected
+    return modes, None
