@@ -236,6 +236,7 @@ class Runner:
         self._prediction_error = ""
         self._assessment: Assessment | None = None
         self._model_update: ModelUpdate | None = None
+        self._ground_assessor = None
         self._pending_update = None
         self._new_errors: list[str] = []
         self._thread_errors: deque = deque()
@@ -550,9 +551,29 @@ class Runner:
             return
         self._assessment_done(self._safe_assess(req, self.windows, self._prediction), now)
 
+    def _assessor_for(self, req: RequestAssessment):
+        """The assessor of ``req``'s phase. A ground-test step (tunnel off) has its own copy of the assessor
+        (an assessor that keeps a ``history`` for the V_crit extrapolation must not mix tunnel-off points
+        into it) and no tunnel prediction to pick modes by. An extended window replaces its step's earlier
+        point in the history (the same step, a longer record: one point, not two)."""
+        a = self.assessor
+        hist = getattr(a, "history", None)
+        if req.phase == "ground":
+            if self._ground_assessor is None:
+                import copy
+
+                self._ground_assessor = copy.copy(a)
+                if isinstance(hist, list):
+                    self._ground_assessor.history = []
+            return self._ground_assessor
+        if req.extension and isinstance(hist, list):
+            hist[:] = [h for h in hist if getattr(h, "step_index", None) != req.step_index]
+        return a
+
     def _safe_assess(self, req: RequestAssessment, window, prediction) -> Assessment:
         try:
-            return self.assessor(req, window, prediction)
+            fn = self._assessor_for(req)
+            return fn(req, window, None if req.phase == "ground" else prediction)
         except Exception as err:  # noqa: BLE001 - an analysis bug must not kill the safety loop
             return Assessment(req.request_id, req.step_index, req.v_set_m_s, None, req.t0_ns, req.t1_ns,
                               error=f"assessment failed: {type(err).__name__}: {err}")

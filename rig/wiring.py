@@ -38,9 +38,11 @@ def build_runner(rig, plan, devs, *, recorder=None, live=None, display=None, ope
     max_duration_s : run watchdog (optional)
     signals : the CLI's :class:`~whirlrig.base.signals.SignalLatch` (optional)
     sinks : more (name, consumer) bus sinks (optional)
-    predictor : ``ComputePrediction -> PredictionSummary`` (default: the rig's whirl prediction)
+    predictor : ``ComputePrediction -> PredictionSummary`` (default: the rig's whirl prediction with its taps
+        sized in force, which also answers the ground test's model update: ``CampaignModel``)
     """
-    from ..procedures.assess import Assessor, predict_summary
+    from ..procedures.assess import Assessor
+    from ..procedures.campaign_model import CampaignModel
     from ..procedures.machine import ProcedureMachine
     from ..procedures.runner import Runner
 
@@ -48,5 +50,5 @@ def build_runner(rig, plan, devs, *, recorder=None, live=None, display=None, ope
     machine = ProcedureMachine(plan, manual_tunnel=manual)
     assessor = Assessor(plan, rotation=rig.operating.rotation, air_density_kg_m3=rig.air.density_kg_m3)
     return Runner(machine, devs, clock=devs.clock, speed_loop=speed_loop_for(devs), recorder=recorder, live=live,
-                  assessor=assessor, predictor=predictor or (lambda cmd: predict_summary(rig, cmd)), operator=operator,
+                  assessor=assessor, predictor=predictor or CampaignModel(rig, plan), operator=operator,
                   display=display, pace=pace, max_duration_s=max_duration_s, signals=signals, sinks=sinks)

@@ -1,0 +1,236 @@
+"""The campaign's model: the prediction with its taps sized in force, and the ground test's model update.
+
+:class:`CampaignModel` is the runner's predictor (``ComputePrediction -> PredictionSummary``, PREFLIGHT) and
+model updater (``update(UpdateModel, prior) -> ModelUpdate``, UPDATE_MODEL) for one rig and plan. It glues
+the pure cores (:mod:`whirlrig.predictions`, :mod:`whirlrig.analysis.calibrate`) together; no I/O.
+
+**Taps sized in force** (issue 11). With every prediction come the predicted responses of a tap of
+1 N.m.s at each planned test point (the tunnel speeds at the test rpm, and each ground-test rpm with the
+tunnel off), band-passed and windowed as the acceleration interlock sees them
+(:func:`whirlrig.predictions.taps.predicted_tap_peak`). The response is linear in the impulse, so the
+machine lowers a tap until its predicted peak and RMS stay within ``max_response_fraction`` of the limits
+(:func:`whirlrig.procedures.decisions.tap_impulse`). The fraction covers what the prediction does not know
+(the twin's or the real rig's truth differs from it by tens of percent before the ground test; the
+ambient response adds to the tap's): 0.5 by default.
+
+**The ground test updates the structural model** (issue 11; thesis Section 6.3). Whatever the prior
+prediction's pylon model (the thesis's torsion spring by default), the update fits the *beam* model of the
+tube with the rig file's tip bodies (:class:`whirlrig.predictions.updating.BeamUpdate`): clamp stiffness,
+tip and spin inertia, modal damping, to the ground test's identified pylon modes at every rotor speed
+(:func:`whirlrig.analysis.calibrate.calibrate_pylon`). Each measured mode is paired with the nominal beam
+model's mode nearest in frequency (within 30 %) at that rpm, as ``whirl calibrate`` does; with the rotor
+still the two pylon modes of a round tube coincide and one is kept. The updated model then predicts
+V_crit with a 90 % interval propagated from the fit's covariance
+(:func:`whirlrig.predictions.updating.v_crit_interval`), the whirl modes the identification bands and the
+mode picking use, and the taps.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+
+from ..base.errors import ModelError, RigError
+from .commands import (ComputePrediction, ModelUpdate, PredictedTap, PredictionSummary, UpdateModel)
+
+__all__ = ["CampaignModel", "tap_points"]
+
+#: A measured ground-test mode is paired with a model mode at most this far in frequency (relative).
+PAIR_WINDOW_REL = 0.3
+#: Below this rotor speed [rpm] the rotor counts as still (predictions.updating.ROTOR_STILL_RPM).
+STILL_RPM = 1.0
+
+
+def tap_points(plan) -> list[tuple[float, float]]:
+    """(tunnel speed [m/s], rotor speed [rpm]) of every planned excitation: the ground test's rotor speeds
+    with the tunnel off, then the tunnel speeds at the test rpm."""
+    pts = [(0.0, float(st.rpm if st.rpm is not None else plan.rotor_speed_rpm)) for st in plan.ground_steps]
+    pts += [(float(st.v_m_s), float(plan.rotor_speed_rpm)) for st in plan.steps]
+    return list(dict.fromkeys(pts))
+
+
+class CampaignModel:
+    """Predictor and model updater of a campaign (module docstring).
+
+    Parameters
+    ----------
+    rig : validated rig (``load_rig``); its prediction model is the prior
+    plan : Plan
+    step_m_s : speed step of the predicted curves [m/s]
+    """
+
+    def __init__(self, rig, plan, step_m_s: float = 0.25):
+        self.rig, self.plan, self.step_m_s = rig, plan, float(step_m_s)
+        self._model = None
+        self._rigid = None
+        self.notes: list[str] = []
+
+    # ------------------------------------------------------------------ PREFLIGHT: the prior prediction
+    def model(self):
+        if self._model is None:
+            from ..predictions.model import build_model
+
+            self._model = build_model(self.rig)
+        return self._model
+
+    def tap_model(self):
+        """The rigid-blade model of the rig (taps: the whirl modes' response differs from the flexible-blade
+        model's by 0.3 % at 7 m/s on the demonstrator, at a twentieth of the cost)."""
+        if self._rigid is None:
+            from ..predictions.model import build_model
+
+            self._rigid = build_model(self.rig, flexible=False)
+        return self._rigid
+
+    def __call__(self, cmd: ComputePrediction) -> PredictionSummary:
+        return self.summary(self.model(), cmd.v_m_s, cmd.rpm, tap_model=self.tap_model())
+
+    def summary(self, model, v_range, rpm: float, *, updated: bool = False, interval=None,
+                name: str | None = None, tap_model=None) -> PredictionSummary:
+        """The prediction of ``model`` over ``v_range`` = (low, high) at ``rpm``, with the planned taps."""
+        from ..predictions.model import rpm_to_rad_s
+        from ..predictions.predict import predict
+        from .assess import prediction_from_result
+
+        lo, hi = float(v_range[0]), float(v_range[-1])
+        grid = np.arange(lo, hi + 0.5 * self.step_m_s, self.step_m_s)
+        s = prediction_from_result(predict(model, grid, rpm_to_rad_s(rpm), rpm=rpm), rpm)
+        return replace(s, model=name or s.model, updated=updated, v_crit_interval_m_s=interval,
+                       taps=self.taps(model if tap_model is None else tap_model))
+
+    def taps(self, model) -> tuple:
+        """The predicted response of a 1 N.m.s tap at every planned point (a point the model cannot
+        evaluate is left out: its taps stay as planned)."""
+        from ..predictions.taps import predicted_tap_peak
+
+        lim, exc = self.plan.limits, self.plan.steps[0].excitation
+        out = []
+        for v, rpm in tap_points(self.plan):
+            try:
+                r = predicted_tap_peak(model, v, rpm * math.pi / 30.0, 1.0, axis=exc.axis,
+                                       band_hz=tuple(lim.accel_band_hz), window_s=lim.accel_window_s)
+            except (ModelError, ValueError, ArithmeticError, np.linalg.LinAlgError) as err:
+                self.notes.append(f"no tap prediction at {v:g} m/s, {rpm:g} rpm: {err}")
+                continue
+            if math.isfinite(r.peak_rad_s2) and math.isfinite(r.rms_rad_s2):
+                out.append(PredictedTap(v, rpm, r.peak_rad_s2, r.rms_rad_s2))
+        return tuple(out)
+
+    # ------------------------------------------------------------------ UPDATE_MODEL: the ground test
+    def beam_rig(self):
+        """The rig with ``pylon.model: beam`` (the tube and its tip bodies as the rig file describes them)."""
+        if self.rig.pylon.get("model") == "beam":
+            return self.rig
+        from ..base.config import rig_from_dict
+
+        def strip(x):
+            if isinstance(x, dict):
+                return {k: strip(v) for k, v in x.items() if v is not None and not str(k).startswith("_")}
+            if isinstance(x, list):
+                return [strip(v) for v in x]
+            return x
+
+        d = strip(self.rig.to_dict())
+        d["pylon"]["model"] = "beam"
+        d["pylon"].pop("stiffness_pitch_Nm_rad", None)
+        d["pylon"].pop("stiffness_yaw_Nm_rad", None)
+        src = str(self.rig.get("_source", "<rig>"))
+        return rig_from_dict(d, f"{src} (pylon.model: beam, for the ground test's update)")
+
+    def update(self, cmd: UpdateModel, prior: PredictionSummary | None) -> ModelUpdate:
+        """Fit the beam model to the ground test's assessments and re-predict (module docstring)."""
+        from ..analysis.calibrate import calibrate_pylon
+        from ..predictions.updating import BeamUpdate, v_crit_interval
+
+        try:
+            upd = BeamUpdate.from_rig(self.beam_rig())
+        except (ModelError, RigError, ValueError) as err:
+            return ModelUpdate(cmd.request_id, prior, None, error=f"the beam model cannot be built: {err}")
+        x0 = upd.nominal()
+        points, why = self.ground_points(cmd.assessments, upd, x0)
+        if why:
+            return ModelUpdate(cmd.request_id, prior, None, error=why)
+        try:
+            res = calibrate_pylon(points, upd, x0)
+            model = upd.model(res.params)
+            grid = np.arange(float(cmd.v_m_s[0]), float(cmd.v_m_s[-1]) + 0.5 * self.step_m_s, self.step_m_s)
+            vc_of = _v_crit_of(upd, cmd.rpm, grid)
+            _, sigma, interval = v_crit_interval(vc_of, res.params, res.fitted, res.covariance)
+            new = self.summary(model, cmd.v_m_s, cmd.rpm, updated=True, interval=interval,
+                               name="beam (updated from the ground test)")
+        except (ModelError, ValueError, ArithmeticError, np.linalg.LinAlgError) as err:
+            return ModelUpdate(cmd.request_id, prior, None, error=f"the update failed: {type(err).__name__}: {err}")
+        compare = _compare(points, upd, x0, res.params)
+        reason = _reason(prior, new, compare, res, sigma)
+        return ModelUpdate(cmd.request_id, prior, new, reason=reason, parameters=dict(res.params),
+                           parameters_std=dict(res.params_std), points=tuple(compare),
+                           reduced_chi2=None if not math.isfinite(res.reduced_chi2) else float(res.reduced_chi2))
+
+    @staticmethod
+    def ground_points(assessments, upd, x0) -> tuple[list, str]:
+        """The ground test's measured pylon modes per rotor speed, paired with the nominal beam model's."""
+        from ..analysis.calibrate import GroundTestPoint
+
+        points = []
+        for a in assessments:
+            if a.error or not a.modes or a.rpm is None or not math.isfinite(a.rpm):
+                continue
+            rpm = max(float(a.rpm), 0.0)
+            if rpm < STILL_RPM * 30:            # the tachometer reads nothing useful near rest: the rotor is still
+                rpm = 0.0
+            chosen = []
+            for p in upd(x0, rpm):
+                cands = [m for m in a.modes if m not in chosen and math.isfinite(m.frequency_hz)
+                         and abs(m.frequency_hz - p.frequency_hz) <= PAIR_WINDOW_REL * p.frequency_hz]
+                if cands:
+                    chosen.append(min(cands, key=lambda m: abs(m.frequency_hz - p.frequency_hz)))
+            if chosen:
+                points.append(GroundTestPoint(rpm, tuple(sorted(chosen, key=lambda m: m.frequency_hz))))
+        if not points:
+            return [], "no ground-test step identified a pylon mode near the beam model's"
+        if all(p.rpm < STILL_RPM for p in points):
+            return [], ("the ground test has no rotor-speed step with an identified mode: the stiffness cannot be "
+                        "told from the inertia, nor the spin from the transverse inertia")
+        return points, ""
+
+
+def _v_crit_of(upd, rpm: float, grid):
+    from ..predictions.model import rpm_to_rad_s
+    from ..predictions.predict import predict
+
+    def v_crit(params):
+        return predict(upd.model(params), grid, rpm_to_rad_s(rpm), rpm=rpm).v_crit_m_s
+
+    return v_crit
+
+
+def _compare(points, upd, x0, params) -> list[dict]:
+    """Per rotor speed: each measured mode against the nominal and the updated beam model's nearest mode."""
+    out = []
+    for p in points:
+        before, after = upd(x0, p.rpm), upd(params, p.rpm)
+        for m in p.modes:
+            b = min(before, key=lambda q: abs(q.frequency_hz - m.frequency_hz))
+            u = min(after, key=lambda q: abs(q.frequency_hz - m.frequency_hz))
+            out.append({"rpm": p.rpm, "mode": m.name, "measured_hz": m.frequency_hz,
+                        "measured_damping_ratio": m.damping_ratio, "nominal_hz": b.frequency_hz,
+                        "updated_hz": u.frequency_hz, "updated_damping_ratio": u.damping_ratio})
+    return out
+
+
+def _reason(prior, new, compare, res, sigma) -> str:
+    """Why the prediction changed, in words: what the ground test measured against the nominal beam model,
+    and what was fitted."""
+    worst = max(compare, key=lambda c: abs(c["measured_hz"] / c["nominal_hz"] - 1.0))
+    p = res.params
+    fitted = (f"clamp stiffness {p['clamp_stiffness_Nm_rad']:.1f} N.m/rad, tip inertia x{p['tip_inertia_scale']:.3f}, "
+              f"spin inertia {p['spin_inertia_kg_m2']:.2e} kg.m2, modal damping {100 * p['modal_damping_ratio_1']:.2f} / "
+              f"{100 * p['modal_damping_ratio_2']:.2f} %")
+    pm = "" if prior is None else f" the prior ({prior.model or 'prediction'}) model;"
+    return (f"{len({c['rpm'] for c in compare})} ground-test rotor speeds, {len(compare)} modes: measured "
+            f"{worst['measured_hz']:.3f} Hz at {worst['rpm']:.0f} rpm against {worst['nominal_hz']:.3f} Hz of the "
+            f"nominal beam model ({100 * (worst['measured_hz'] / worst['nominal_hz'] - 1):+.1f} %);{pm} fitted "
+            f"{fitted} (reduced chi2 {res.reduced_chi2:.2g})"
+            + ("" if sigma is None else f"; V_crit std {sigma:.2f} m/s from the fit's covariance"))
