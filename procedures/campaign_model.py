@@ -84,6 +84,14 @@ class CampaignModel:
             self._rigid = build_model(self.rig, flexible=False)
         return self._rigid
 
+    def structure_model(self):
+        """The rig's structural model without aerodynamics (the tap with the rotor still, tunnel off)."""
+        if getattr(self, "_structure", None) is None:
+            from ..predictions.model import build_model
+
+            self._structure = build_model(self.rig, flexible=False, aero=False)
+        return self._structure
+
     def __call__(self, cmd: ComputePrediction) -> PredictionSummary:
         return self.summary(self.model(), cmd.v_m_s, cmd.rpm, tap_model=self.tap_model())
 
@@ -108,8 +116,10 @@ class CampaignModel:
         lim, exc = self.plan.limits, self.plan.steps[0].excitation
         out = []
         for v, rpm in tap_points(self.plan):
+            still = v == 0.0 and rpm < STILL_RPM      # no air, no rotor: the structure alone
             try:
-                r = predicted_tap_peak(model, v, rpm * math.pi / 30.0, 1.0, axis=exc.axis,
+                r = predicted_tap_peak(self.structure_model() if still else model, v, rpm * math.pi / 30.0, 1.0,
+                                       axis=exc.axis,
                                        band_hz=tuple(lim.accel_band_hz), window_s=lim.accel_window_s)
             except (ModelError, ValueError, ArithmeticError, np.linalg.LinAlgError) as err:
                 self.notes.append(f"no tap prediction at {v:g} m/s, {rpm:g} rpm: {err}")
@@ -228,9 +238,11 @@ def _reason(prior, new, compare, res, sigma) -> str:
     fitted = (f"clamp stiffness {p['clamp_stiffness_Nm_rad']:.1f} N.m/rad, tip inertia x{p['tip_inertia_scale']:.3f}, "
               f"spin inertia {p['spin_inertia_kg_m2']:.2e} kg.m2, modal damping {100 * p['modal_damping_ratio_1']:.2f} / "
               f"{100 * p['modal_damping_ratio_2']:.2f} %")
-    pm = "" if prior is None else f" the prior ({prior.model or 'prediction'}) model;"
+    vc = "none in range" if new.v_crit_m_s is None else f"{new.v_crit_m_s:.2f} m/s"
+    was = "" if prior is None or prior.v_crit_m_s is None else f" (prior {prior.model or 'prediction'} model: " \
+                                                            f"{prior.v_crit_m_s:.2f} m/s)"
     return (f"{len({c['rpm'] for c in compare})} ground-test rotor speeds, {len(compare)} modes: measured "
             f"{worst['measured_hz']:.3f} Hz at {worst['rpm']:.0f} rpm against {worst['nominal_hz']:.3f} Hz of the "
-            f"nominal beam model ({100 * (worst['measured_hz'] / worst['nominal_hz'] - 1):+.1f} %);{pm} fitted "
-            f"{fitted} (reduced chi2 {res.reduced_chi2:.2g})"
-            + ("" if sigma is None else f"; V_crit std {sigma:.2f} m/s from the fit's covariance"))
+            f"nominal beam model ({100 * (worst['measured_hz'] / worst['nominal_hz'] - 1):+.1f} %); fitted {fitted} "
+            f"(reduced chi2 {res.reduced_chi2:.2g}); the updated beam model's V_crit {vc}{was}"
+            + ("" if sigma is None else f", std {sigma:.2f} m/s from the fit's covariance"))

@@ -329,8 +329,14 @@ class ProcedureMachine:
         a = obs.assessment
         if (a is not None and self._pending_request is not None and a.request_id == self._pending_request.request_id
                 and (self.last_assessment is None or self.last_assessment.request_id != a.request_id)):
-            if a.phase != self._pending_request.phase:      # an assessor that does not know the phases
-                a = replace(a, phase=self._pending_request.phase)
+            req = self._pending_request
+            if a.phase != req.phase:                        # an assessor that does not know the phases
+                a = replace(a, phase=req.phase)
+            if req.phase == "ground":
+                # tunnel off: no flutter speed to extrapolate (a V_crit "extrapolated" over rotor speeds at zero
+                # wind would arm the margin interlocks on nonsense); the rotor proven still when set to 0
+                a = replace(a, v_crit_extrapolated_m_s=None, v_crit_interval_m_s=None,
+                            rpm=0.0 if a.rpm is None and req.rpm_set == 0 else a.rpm)
             self._record_assessment(a)
         u = obs.model_update
         if u is not None and u.request == self._update_request and self.model_update is None and self._update_request:

@@ -129,8 +129,13 @@ def _plan_name(v: str) -> str | None:
 
 
 _ground_test = S({
-    "rotor_speeds_rpm": F("float_list", nonneg=True, maximum=ROTOR_SPEED_RANGE["maximum"],
-                          doc="rotor speeds of the ground test, tunnel off (0: rotor still), in order",
+    "enabled": F("bool", required=False, default=True,
+                 doc="run the ground test (false: the campaign starts with the tunnel steps, on the prior "
+                     "prediction; --set plan.ground_test.enabled=false)"),
+    "rotor_speeds_rpm": F("float_list", nonneg=True, maximum=ROTOR_SPEED_RANGE["maximum"], required=False,
+                          nullable=True, default=None,
+                          doc="rotor speeds of the ground test, tunnel off (0: rotor still), in order (null: 0, "
+                              "0.5, 0.75 and 1 x rotor.speed_rpm)",
                           why="0 (the rotor still: the pitch and yaw modes) up to the test speed: the backward / "
                               "forward split against rpm separates the spin from the transverse inertia (issue 11); "
                               "a positive speed is cross-checked against the rotor-speed range and the overspeed"),
@@ -684,9 +689,10 @@ def _ground_steps(d: Mapping, file: str, rpm: float, base_exc: Excitation, limit
                   rig) -> tuple[tuple, GroundTest | None]:
     """The ground test's steps (tunnel off, one per rotor speed), checked against the rotor's limits."""
     g = d["ground_test"]
-    if g is None:
+    if g is None or not g["enabled"]:
         return (), None
-    speeds = list(g["rotor_speeds_rpm"])
+    speeds = list(g["rotor_speeds_rpm"] if g["rotor_speeds_rpm"] is not None
+                  else (0.0, round(0.5 * rpm), round(0.75 * rpm), rpm))
     key = "ground_test.rotor_speeds_rpm"
     if not any(r > 0 for r in speeds) or len(speeds) < 2:
         raise ConfigError(file, key, "at least two rotor speeds, one of them turning (a ground test needs "

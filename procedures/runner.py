@@ -604,6 +604,7 @@ class Runner:
     def _update_done(self, u: ModelUpdate, now: int) -> None:
         self._model_update = u
         if u.updated is not None:
+            self._prediction = u.updated            # the tunnel steps' bands, mode picking and comparisons
             self._publish(Record("attachment", UPDATED_PREDICTION_ATTACHMENT, now, _json_bytes(u.updated.to_json()),
                                  payload=u.updated))
         if u.rig_yaml:

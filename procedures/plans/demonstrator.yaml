@@ -25,6 +25,16 @@ tunnel:
   settle_time_s: 5.0
   settle_timeout_s: 120
 
+ground_test:                       # tunnel off, before the tunnel steps (issue 11; thesis Section 6.3)
+  rotor_speeds_rpm: [0, 1000, 1500, 2000]   # rotor still (pitch/yaw modes), then the whirl split against rpm
+  settle_time_s: 3.0
+  dwell_s: 15.0                    # a tap and 15 s at each: ~30 cycles of the pylon modes
+  update_model: true               # fit the beam model (clamp stiffness, tip and spin inertia, modal damping)
+  on_update_failure: trip          # no verified model, no tunnel steps (keep_prior: go on with the prior)
+# hold_points: {above_fraction_of_v_crit: 0.8, timeout_s: 600}   # the operator clears each speed with 'go'
+# checklist: {items: ["pylon clamp torqued", "exciter armed", "tunnel area clear"]}
+#   tunnel.step_rule: {fraction_of_margin: 0.5, min_step_m_s: 0.2} shrinks the steps near V_crit
+
 acquisition:
   dwell_s: 30.0                    # ~60 cycles of the 2 Hz backward mode
   excitation:

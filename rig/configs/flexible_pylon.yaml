@@ -153,3 +153,7 @@ sim:
   tach: {spacing_error_deg: [0.0, 1.5, -1.0], jitter_s: 2.0e-5}
   accel: {noise_m_s2: 0.005, vibration_1p_m_s2: 0.02, vibration_3p_m_s2: 0.01}
   whirl: {amplitude_limit_rad: 0.05}
+  # The twin is not the prediction (issue 11): the truth is the clamped tube as finite elements with the
+  # estimated tip bodies above (pylon.model: beam), while the prediction starts from the thesis model
+  # (pylon.model: torsion_spring); the campaign's ground test updates the beam model before the tunnel steps.
+  truth: {pylon_model: beam}

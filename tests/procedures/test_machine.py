@@ -684,3 +684,17 @@ def test_done_also_needs_the_rig_at_rest():
     w.overrides["tach_state"] = (0.0, "lost")
     drive(m, w, 600)
     assert m.state is S.UNSAFE_UNCONFIRMED and m.trip.interlock == "spin_down_timeout"
+
+
+def test_a_ground_step_never_carries_a_v_crit_extrapolation():
+    """Tunnel off, an assessor's extrapolation over the ground steps (V_crit 'at 0.2 m/s') must not arm the
+    margin interlocks: the machine drops it from a ground assessment."""
+    plan = campaign_plan(GROUND)
+    m, w, _ = run_machine(plan, World(plan, v_crit_extrapolated=lambda v: 0.17, updated_prediction=_updated()))
+    ground = [a for a in m.assessments if a.phase == "ground"]
+    assert len(ground) == 3 and all(a.v_crit_extrapolated_m_s is None for a in ground)
+    assert ground[0].rpm == 0.0
+    # nothing tripped in the ground test; the tunnel steps began (the first one's own extrapolation, 0.17 m/s
+    # here, then stops the campaign)
+    assert m.assessments[3].phase == "tunnel" and any(isinstance(c, SetTunnelSpeed) for _, c in w.commands)
+    assert m.trip is None or m.trip.t_ns > max(a.t1_ns for a in ground)
