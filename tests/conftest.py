@@ -24,7 +24,9 @@ from whirlrig.base.config import load_rig, rig_from_dict
 
 @pytest.fixture(scope="session")
 def rig():
-    return load_rig("flexible_pylon")
+    # the device and twin tests were written for a twin whose truth is the rig file's own (thesis) model;
+    # the packaged rig's twin is the beam model since the campaign's ground test (issue 11): keep theirs
+    return load_rig("flexible_pylon", ["sim.truth.pylon_model=as_rig"])
 
 
 @pytest.fixture(scope="session")

@@ -24,7 +24,7 @@ from whirlrig.base.config import load_rig
 
 #: the demonstrator plan cut to three short steps from 7 m/s; a 12 s wait for rest (the coast-down from
 #: 2000 rpm with the tunnel coming down takes 7-10 s on the twin)
-MATRIX_PLAN = ["tunnel.steps.range.start_m_s=7.0", "tunnel.steps.range.stop_m_s=8.0", "acquisition.dwell_s=10",
+MATRIX_PLAN = ["ground_test.enabled=false", "tunnel.steps.range.start_m_s=7.0", "tunnel.steps.range.stop_m_s=8.0", "acquisition.dwell_s=10",
                "tunnel.settle_time_s=2", "rotor.settle_time_s=1", "safety.rest_timeout_s=12"]
 
 

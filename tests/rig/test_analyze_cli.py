@@ -129,7 +129,7 @@ def tunnel_run(tmp_path_factory):
     from whirlrig.base.config import load_rig
 
     d = tmp_path_factory.mktemp("analyze")
-    rig = load_rig("flexible_pylon", ["sim.seed=11"])
+    rig = load_rig("flexible_pylon", ["sim.seed=11", "sim.truth.pylon_model=as_rig"])   # twin = the prediction
     twin = scripted_run(d / "tunnel.mcap", rig, [(v, RPM) for v in V_STEPS], plan=PLAN, assess=True,
                         crash=(3, 12.0, d / "crashed.mcap"))
     return SimpleNamespace(dir=d, path=d / "tunnel.mcap", crashed=d / "crashed.mcap", twin=twin, rig=rig)
@@ -258,7 +258,8 @@ def test_recording_of_whirl_run(tmp_path):
     then ``whirl analyze`` on its file: the re-identification reproduces the run's own results."""
     rec = tmp_path / "run.mcap"
     rigid = [f"model.shape_functions.{k}=0" for k in ("in_plane_h", "traction_w", "out_of_plane_v", "torsion_t")]
-    sets = rigid + ["plan.tunnel.steps.range.start_m_s=8.0", "plan.tunnel.steps.range.stop_m_s=10.0",
+    sets = rigid + ["plan.ground_test.enabled=false", "sim.truth.pylon_model=as_rig",
+                    "plan.tunnel.steps.range.start_m_s=8.0", "plan.tunnel.steps.range.stop_m_s=10.0",
                     "plan.tunnel.steps.range.step_m_s=1.0", "plan.acquisition.dwell_s=20.0"]
     argv = ["run", "demonstrator", "--rig", "flexible_pylon", "--backend", "sim", "--fast", "--seed", "5",
             "--record", rec, "--status-every", "0"]

@@ -40,6 +40,8 @@ def twin_rig_file(path: Path, pylon_lines: str | None = None) -> Path:
     text = config_path("flexible_pylon").read_text()
     text = text.replace("  stiffness_scale: 1.0", f"  stiffness_scale: {STIFFNESS_SCALE}")
     text = text.replace("  damping_scale: 1.0", f"  damping_scale: {DAMPING_SCALE}")
+    # the scales apply to the rig file's own (torsion-spring) model, as these tests were written for
+    text = text.replace("  truth: {pylon_model: beam}", "  truth: {pylon_model: as_rig}")
     assert f"stiffness_scale: {STIFFNESS_SCALE}" in text and f"damping_scale: {DAMPING_SCALE}" in text
     if "\n  motor:" not in text.split("\nsim:")[1]:
         text = text.replace("\nsim:\n", "\nsim:\n  motor: {torque_scale: 1.0}\n")

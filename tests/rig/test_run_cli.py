@@ -33,12 +33,22 @@ def _check_dry_run(tmp_path, rc, out, rec, rrd=None):
     # never a runaway: the pylon's acceleration stayed bounded and the rotor came down
     t, cols = rd.batch("/accel")
     assert t.size > 0 and np.all(np.diff(cols["seq"]) == 1) and summary["lost"] == 0
-    assert np.max(np.abs(cols["pitch_acc_rad_s2"])) < 30.0
+    # (the 0.25 s after each tap excluded: on the beam twin (issue 11) the contact's feed-through and the ring of
+    # the tube's higher bending modes reach 35-37 rad/s2 raw, 20 rad/s2 0.1 s later, not a growth; the interlocks
+    # see the whirl band, where a tap is a few rad/s2)
+    taps = np.array([e["t_ns"] for e in rd.events() if (e.get("data") or {}).get("command") == "Excite"])
+    after = (t[:, None] - taps[None, :]) if taps.size else np.full((t.size, 1), -1)
+    contact = np.any((after >= 0) & (after < 250_000_000), axis=1)
+    assert np.max(np.abs(cols["pitch_acc_rad_s2"][~contact])) < 30.0
     tr, rpm = rd.batch("/tach/rpm")
     assert rpm["rotor_speed_rpm"][-1] < 2000 * 0.5
     states = [m["state"] for m in rd.messages("/procedure/state")]
-    assert states[:3] == ["PREFLIGHT", "SPIN_UP", "SET_SPEED"] and states[-1] == "SAFE"
-    assert {"rig.yaml", "plan.yaml", "prediction.json"} <= set(rd.attachments)
+    # the default campaign starts with its ground test (issue 11): rotor still, then spun up, tunnel off; the
+    # model update; then the spin-up for the tunnel steps
+    assert states[:3] == ["PREFLIGHT", "GROUND_TEST", "SET_SPEED"] and states[-1] == "SAFE"
+    i = states.index("UPDATE_MODEL")
+    assert states[i + 1:i + 3] == ["SPIN_UP", "SET_SPEED"] and states[:i].count("SPIN_UP") == 3
+    assert {"rig.yaml", "plan.yaml", "prediction.json", "prediction.updated.json"} <= set(rd.attachments)
     assert rd.metadata["run"]["software"].startswith("whirl-rig") and rd.metadata["outcome"]["outcome"] == "safe"
     # the analysis windows read back for every assessed step
     for w in rd.steps():
