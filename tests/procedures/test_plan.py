@@ -135,3 +135,31 @@ def test_an_interlock_is_switched_off_only_explicitly():
     assert "overspeed" not in [lk.name for lk in default_interlocks(plan)]
     with pytest.raises(ConfigError, match="interlocks.interrupt"):      # the stop signal cannot be switched off
         load_plan("demonstrator", ["interlocks.interrupt.enabled=false"])
+
+
+def test_the_default_plan_starts_with_its_ground_test_and_can_skip_it():
+    p = load_plan("demonstrator")
+    assert [(s.phase, s.rpm, s.v_m_s) for s in p.ground_steps] == [("ground", r, 0.0) for r in (0, 1000, 1500, 2000)]
+    assert p.ground_test.update_model and p.ground_test.on_update_failure == "trip"
+    assert p.hold_points is None and p.checklist == () and p.step_rule is None
+    assert p.max_dwell_s == 30.0 * (1 + p.max_holds)
+    q = load_plan("demonstrator", ["ground_test.enabled=false"])
+    assert q.ground_steps == () and q.ground_test is None
+
+
+@pytest.mark.parametrize("override,key,words", [
+    ("ground_test.rotor_speeds_rpm=[0]", "ground_test.rotor_speeds_rpm", "at least two rotor speeds"),
+    ("ground_test.rotor_speeds_rpm=[0,0]", "ground_test.rotor_speeds_rpm", "one of them turning"),
+    ("ground_test.rotor_speeds_rpm=[0,2280]", "ground_test.rotor_speeds_rpm[1]", "below the overspeed limit"),
+    ("ground_test.on_update_failure=ignore", "ground_test.on_update_failure", "keep_prior"),
+    ("hold_points.above_fraction_of_v_crit=2", "hold_points.above_fraction_of_v_crit", "1.5"),
+    ("tunnel.step_rule.fraction_of_margin=0", "tunnel.step_rule.fraction_of_margin", "0.05"),
+    ("acquisition.undecided_std_fraction=0.01", "acquisition.undecided_std_fraction", "0.1"),
+    ("limits.damping_confidence=0.9999", "limits.damping_confidence", "0.999"),
+    ("acquisition.on_undecided=maybe", "acquisition.on_undecided", "stop"),
+    ("acquisition.excitation.max_response_fraction=1.5", "acquisition.excitation.max_response_fraction", "1"),
+])
+def test_bad_campaign_keys_name_the_key_and_the_range(override, key, words):
+    with pytest.raises(ConfigError) as err:
+        load_plan("demonstrator", [override])
+    assert key in str(err.value) and words in str(err.value), str(err.value)
