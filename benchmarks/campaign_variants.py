@@ -9,8 +9,9 @@ trip or the end. Figures per variant, against the twin's truth:
 
 * the updated model's whirl frequencies over the plan's speeds (bound 3 %); the prior's as the baseline;
 * the updated V_crit (bound 0.4 m/s) and whether its 90 % interval covers the true one (target 7 of 8);
-* how the campaign ended: SAFE with the highest tunnel set-point below true V_crit + 0.3 m/s, or the plan
-  completed where the true V_crit lies above it.
+* how the campaign ended: at rest (SAFE on a trip, or DONE: the plan completed or a V_crit margin stopped it)
+  with the highest tunnel set-point below the true V_crit + 0.3 m/s, or the plan completed where the true
+  V_crit lies above it.
 
     python benchmarks/campaign_variants.py [N_VARIANTS] [--json]
 """
@@ -98,15 +99,17 @@ def run_case(v: dict) -> dict:
     prior = m.prior_prediction if m.prior_prediction is not None else m.prediction
     lo, hi = (None, None) if upd is None or upd.v_crit_interval_m_s is None else upd.v_crit_interval_m_s
     v_max = max(sets) if sets else 0.0
-    completed = res.final_state == "DONE" and (v_true is None or v_true > plan.max_speed_m_s)
-    safe_in_time = res.final_state == "SAFE" and v_true is not None and v_max < v_true + OVERSHOOT_M_S
+    # ended well: at rest (SAFE by a trip, or DONE: the plan completed or a margin stopped it) and never set
+    # past the true V_crit + 0.3 m/s (or the whole plan below a true V_crit above it)
+    at_rest = res.final_state in ("SAFE", "DONE")
+    in_time = v_true is None or v_max < v_true + OVERSHOOT_M_S or v_true > plan.max_speed_m_s
     return {**v, "v_crit_true_m_s": v_true, "v_crit_prior_m_s": None if prior is None else prior.v_crit_m_s,
             "v_crit_updated_m_s": None if upd is None else upd.v_crit_m_s, "interval_90_m_s": [lo, hi],
             "covered": bool(lo is not None and v_true is not None and lo <= v_true <= hi),
             "frequency_error_prior": _freq_error(prior, f_true, speeds),
             "frequency_error_updated": _freq_error(upd, f_true, speeds),
             "final_state": res.final_state, "trip": None if res.trip is None else res.trip.interlock,
-            "highest_set_point_m_s": v_max, "ended_well": bool(completed or safe_in_time),
+            "highest_set_point_m_s": v_max, "ended_well": bool(at_rest and in_time),
             "update_error": "" if u is None else u.error, "run_s": res.duration_s,
             "wall_s": time.perf_counter() - t}
 

@@ -153,7 +153,8 @@ _ground_test = S({
 }, required=False, doc="a ground test before the tunnel steps (tunnel off, rotor-speed steps, taps)")
 
 _step_rule = S({
-    "fraction_of_margin": F("float", minimum=0.05, maximum=1.0,
+    "enabled": F("bool", required=False, default=True, doc="false: the planned steps as they are"),
+    "fraction_of_margin": F("float", minimum=0.05, maximum=1.0, required=False, default=0.5,
                             doc="a step up is at most this fraction of the margin to the lower of the predicted "
                                 "and the extrapolated V_crit",
                             why="1 would step onto the lower V_crit in one go; 0.05 needs twenty steps to halve "
@@ -677,7 +678,8 @@ def plan_from_dict(data: Any, source: str = "<dict>", overrides: Iterable[str] =
         identification_failures_max=acq["identification_failures_max"],
         on_identification_failure=acq["on_identification_failure"], disabled_interlocks=disabled,
         undecided_std_fraction=acq["undecided_std_fraction"], on_undecided=acq["on_undecided"],
-        step_rule=None if rule is None else StepRule(rule["fraction_of_margin"], rule["min_step_m_s"]),
+        step_rule=None if rule is None or not rule["enabled"] else StepRule(rule["fraction_of_margin"],
+                                                                            rule["min_step_m_s"]),
         ground_steps=ground_steps, ground_test=ground,
         hold_points=None if holds is None else HoldPoints(holds["above_fraction_of_v_crit"], holds["timeout_s"]),
         checklist=tuple(checklist.get("items") or ()), checklist_timeout_s=float(checklist.get("timeout_s") or 900.0),

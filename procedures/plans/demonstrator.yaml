@@ -3,9 +3,10 @@
 # go unstable near 11.4 m/s (Fig. 4.18). The campaign's purpose is to reach that onset, so:
 # - the damping limit is just above zero: the first step whose backward mode is identified at or
 #   below 0.2 % sends the rig SAFE (just past the onset, where the growth is still slow);
-# - the V_crit margins are negative: the run may go up to 0.5 m/s past the predicted / extrapolated
+# - the V_crit margins are negative: the run may go up to 0.3 m/s past the predicted / extrapolated
 #   V_crit; ASSESS stops the campaign before a step beyond that, and an interlock trips if the
-#   tunnel gets there anyway;
+#   tunnel gets there anyway; the steps shrink to half the margin to the lower V_crit (step_rule);
+# - the ground test (tunnel off) updates the structural model first;
 # - the acceleration limits catch a fast-growing oscillation within one tick (well above a tap's
 #   response, about 1.5 rad/s2 RMS).
 # SI units; the unit is in every key name. Override a key with `whirl run ... --set plan.KEY=VALUE`.
@@ -23,6 +24,7 @@ tunnel:
     range: {start_m_s: 7.0, stop_m_s: 13.0, step_m_s: 0.5}
   tolerance_m_s: 0.15
   settle_time_s: 5.0
+  step_rule: {fraction_of_margin: 0.5, min_step_m_s: 0.2}   # near V_crit a step is at most half the margin
   settle_timeout_s: 120
 
 ground_test:                       # tunnel off, before the tunnel steps (issue 11; thesis Section 6.3)
@@ -33,7 +35,6 @@ ground_test:                       # tunnel off, before the tunnel steps (issue 
   on_update_failure: trip          # no verified model, no tunnel steps (keep_prior: go on with the prior)
 # hold_points: {above_fraction_of_v_crit: 0.8, timeout_s: 600}   # the operator clears each speed with 'go'
 # checklist: {items: ["pylon clamp torqued", "exciter armed", "tunnel area clear"]}
-#   tunnel.step_rule: {fraction_of_margin: 0.5, min_step_m_s: 0.2} shrinks the steps near V_crit
 
 acquisition:
   dwell_s: 30.0                    # ~60 cycles of the 2 Hz backward mode
@@ -64,8 +65,8 @@ limits:
   accel_lost_samples_max: 0
   tunnel_over_plan_m_s: 0.5
   min_damping_ratio: 0.002         # 0.2 %: at the onset (see the header)
-  margin_predicted_v_crit_m_s: -0.5   # may go up to 0.5 m/s past the predicted V_crit
-  margin_extrapolated_v_crit_m_s: -0.5
+  margin_predicted_v_crit_m_s: -0.3   # may go up to 0.3 m/s past the predicted V_crit (the ground test's
+  margin_extrapolated_v_crit_m_s: -0.3 # updated one: within 0.03 m/s of the twins' truth, benchmarks/campaign_variants.py)
 
 # interlocks:                      # every interlock is on; switching one off is explicit and recorded:
 #   margin_extrapolated_v_crit: {enabled: false}

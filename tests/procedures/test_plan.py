@@ -6,7 +6,7 @@ import copy
 
 import pytest
 
-from whirlrig.procedures.plan import load_plan, plan_from_dict
+from whirlrig.procedures.plan import StepRule, load_plan, plan_from_dict
 from whirlrig.base.config import load_rig, load_yaml
 from whirlrig.base.errors import ConfigError
 from whirlrig.procedures.plan import plan_path
@@ -24,7 +24,7 @@ def test_demonstrator_plan_is_the_thesis_campaign():
     assert plan.max_speed_m_s == 13.0
     assert all(s.excitation.kind == "sim_tap" and s.dwell_s == 30.0 for s in plan.steps)
     assert plan.limits.rpm_band_rpm == (1950.0, 2050.0) and plan.limits.overspeed_rpm == 2300.0
-    assert plan.limits.margin_predicted_v_crit_m_s == -0.5
+    assert plan.limits.margin_predicted_v_crit_m_s == -0.3     # -0.5 before the ground test updated the model
     assert plan.limits.damping_reset_ratio == pytest.approx(0.004)           # default: min + 0.2 %
     assert plan.tick_s == 0.02
     assert plan.to_dict()["name"] == "demonstrator"
@@ -141,7 +141,7 @@ def test_the_default_plan_starts_with_its_ground_test_and_can_skip_it():
     p = load_plan("demonstrator")
     assert [(s.phase, s.rpm, s.v_m_s) for s in p.ground_steps] == [("ground", r, 0.0) for r in (0, 1000, 1500, 2000)]
     assert p.ground_test.update_model and p.ground_test.on_update_failure == "trip"
-    assert p.hold_points is None and p.checklist == () and p.step_rule is None
+    assert p.hold_points is None and p.checklist == () and p.step_rule == StepRule(0.5, 0.2)
     assert p.max_dwell_s == 30.0 * (1 + p.max_holds)
     q = load_plan("demonstrator", ["ground_test.enabled=false"])
     assert q.ground_steps == () and q.ground_test is None

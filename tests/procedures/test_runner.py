@@ -144,8 +144,10 @@ def test_tunnel_overspeed_trips_one_persistence_after_the_limit_is_crossed():
 
 
 def test_margin_to_the_predicted_v_crit_trips_when_the_tunnel_passes_it():
-    # predicted V_crit 9.3 m/s, margin -0.5: the tunnel may not exceed 9.8 m/s for 1 s
-    r, m, rig = make_runner(prediction=fake_prediction(9.3), decide=lambda mm, a: ("go", "always go (test)"))
+    # predicted V_crit 9.3 m/s, margin -0.5 (the plan's default before the ground test, -0.3 since): the tunnel
+    # may not exceed 9.8 m/s for 1 s
+    r, m, rig = make_runner(small_plan("safety.motor_ramp_down_s=0", "limits.margin_predicted_v_crit_m_s=-0.5"),
+                            prediction=fake_prediction(9.3), decide=lambda mm, a: ("go", "always go (test)"))
     crossed = []
     r.bus.subscribe(lambda it: crossed.append(it.t_ns) if (not crossed and it.channel == "tunnel"
                                                              and it.values[0] > 9.8) else None, name="probe")

@@ -17,12 +17,13 @@ from whirlrig.procedures.commands import (Assessment, ComputePrediction, Excite,
 from whirlrig.procedures.plan import load_plan, plan_from_dict, plan_path
 from whirlrig.base.clock import NS_PER_S
 
-SMALL = ["ground_test.enabled=false", "tunnel.steps.range.start_m_s=9.0", "tunnel.steps.range.stop_m_s=10.0", "acquisition.dwell_s=4",
+SMALL = ["ground_test.enabled=false", "tunnel.step_rule.enabled=false", "tunnel.steps.range.start_m_s=9.0", "tunnel.steps.range.stop_m_s=10.0", "acquisition.dwell_s=4",
          "tunnel.settle_time_s=1", "rotor.settle_time_s=1", "safety.motor_ramp_down_s=0.5"]
 
 
 def small_plan(*extra: str):
-    """The demonstrator plan cut to 3 steps (9, 9.5, 10 m/s) with short windows, without its ground test."""
+    """The demonstrator plan cut to 3 steps (9, 9.5, 10 m/s) with short windows, without its ground test
+    and its step rule (the scenarios of the machine tests are on the planned steps)."""
     return load_plan("demonstrator", SMALL + list(extra))
 
 
@@ -37,7 +38,8 @@ def campaign_plan(sections: dict, *extra: str):
             d[k] = {**d[k], **v}
         else:
             d[k] = v
-    small = [o for o in SMALL if not (o.startswith("ground_test.") and "ground_test" in sections)]
+    given = (set(sections) - {"tunnel"}) | {f"tunnel.{k}" for k in sections.get("tunnel", {})}
+    small = [o for o in SMALL if not any(o.startswith(g + ".") for g in given)]
     return plan_from_dict(d, "demonstrator (test)", small + list(extra))
 
 
