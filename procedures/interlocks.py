@@ -440,6 +440,11 @@ class VcritMargin(Interlock):
         self.limit = float(min_margin_m_s)
         self.reset = self.limit + float(reset_m_s)
 
+    def armed(self, ctx):
+        """Not while the tunnel comes down (SPIN_DOWN, STOPPING) nor after: a margin against a falling
+        tunnel speed protects no flight point (issue 10)."""
+        return ctx.state not in _TERMINAL and ctx.state not in ("STOPPING", "SPIN_DOWN")
+
     def _v_crit(self, ctx):
         if self.source == "predicted":
             return None if ctx.prediction is None else ctx.prediction.v_crit_m_s

@@ -218,3 +218,14 @@ def test_step_events_show_damping_std_distance_v_crit_interval_step_and_mismatch
     assert "V_crit predicted 11.40 m/s (prior model)" in msg
     assert "margin +1.70 m/s to the extrapolated V_crit" in msg
     assert ev[1].data["step_number"] == 2 and ev[1].data["mismatch"] is False
+
+
+def test_no_v_crit_margin_is_computed_against_a_falling_tunnel_speed():
+    from whirlrig.procedures.interlocks import VcritMargin
+
+    pred = fake_prediction(9.0)
+    for state, armed in (("ACQUIRE", True), ("SET_SPEED", True), ("SPIN_DOWN", False), ("STOPPING", False),
+                         ("SAFE", False)):
+        lk = VcritMargin("predicted", -0.3, persistence_s=0.0)
+        t = lk.check(0, Observations(tunnel_speed_m_s=10.0), InterlockContext(state=state, prediction=pred))
+        assert (t is not None) is armed, state
