@@ -110,6 +110,22 @@ def _estimate(check) -> ModeEstimate | None:
                         num(m.damping_ratio_std), num(check.predicted_frequency_hz), num(check.predicted_damping_ratio))
 
 
+def _untagged(result, tagged: tuple) -> tuple:
+    """A ground test's modes without a whirl tag (rotor still: pitch and yaw modes, no gyroscopic split),
+    which the whirl-mode checks leave out; the model update pairs them with the beam model's modes."""
+    out = []
+    seen = {(round(m.frequency_hz, 9), m.name) for m in tagged}
+    for m in getattr(result, "modes", ()) or ():
+        name = str(getattr(m, "whirl", "unknown") or "unknown")
+        if name in ("backward", "forward") or (round(float(m.frequency_hz), 9), name) in seen:
+            continue
+        fs, zs = getattr(m, "frequency_std_hz", None), getattr(m, "damping_ratio_std", None)
+        out.append(ModeEstimate(name, float(m.frequency_hz), float(m.damping_ratio),
+                                None if fs is None or not math.isfinite(fs) else float(fs),
+                                None if zs is None or not math.isfinite(zs) else float(zs)))
+    return tuple(out)
+
+
 def _v_crit(ex) -> tuple:
     """(V_crit, interval) of a FlutterExtrapolation; an unbounded or undetermined end is None."""
     if ex is None or ex.v_crit_m_s is None or not math.isfinite(float(ex.v_crit_m_s)):
@@ -155,30 +171,43 @@ class Assessor:
         if data.t_s.size < 16:
             return self._keep(Assessment(v_m_s=v, rpm=data.rpm, error=f"only {data.t_s.size} samples in the window",
                                          **base))
-        if data.rpm is None:
+        rpm = data.rpm
+        if rpm is None and req.phase == "ground" and req.rpm_set == 0:
+            rpm = 0.0          # a ground-test step with the rotor held still: no pulses is what "still" looks like
+        if rpm is None:
             return self._keep(Assessment(v_m_s=v, rpm=None, error="no rotor speed measured in the window (tachometer)",
                                          **base))
+        base["phase"] = req.phase
         curves = prediction_curves(prediction)
         try:
-            step = assess_step(data.t_s, {"pitch": data.pitch, "yaw": data.yaw}, speed_m_s=v, rpm=data.rpm,
-                               prediction=curves, taps_s=sim_tap_times(self.plan, req.step_index, req.t0_ns / NS_PER_S),
-                               channel_kinds=ACCEL_KINDS, method=self.plan.method, band_hz=self.plan.band_hz,
+            step = assess_step(data.t_s, {"pitch": data.pitch, "yaw": data.yaw}, speed_m_s=v, rpm=rpm,
+                               prediction=curves, taps_s=self._tap_times(req), channel_kinds=ACCEL_KINDS,
+                               method=self.plan.method, band_hz=req.band_hz or self.plan.band_hz,
                                rotation=self.rotation)
         except (RigError, ValueError, np.linalg.LinAlgError, FloatingPointError) as err:
-            return self._keep(Assessment(v_m_s=v, rpm=data.rpm, error=f"assessment failed: {err}", **base))
+            return self._keep(Assessment(v_m_s=v, rpm=rpm, error=f"assessment failed: {err}", **base))
         modes = tuple(e for e in (_estimate(c) for c in step.checks) if e is not None)
+        if req.phase == "ground" and step.identification is not None:
+            modes += _untagged(step.identification, modes)
         note = step.error
         vc = interval = None
-        if step.identification is not None:
+        if step.identification is not None and req.phase != "ground":     # tunnel off: no flutter speed to extrapolate
             kw = {} if self.air_density_kg_m3 is None else {"air_density_kg_m3": float(self.air_density_kg_m3)}
             try:
-                step = assess_identified(step.identification, speed_m_s=v, rpm=data.rpm, previous=self._previous(),
+                step = assess_identified(step.identification, speed_m_s=v, rpm=rpm, previous=self._previous(),
                                          prediction=curves, **kw)
                 vc, interval = _v_crit(step.extrapolation)
             except (ValueError, np.linalg.LinAlgError, FloatingPointError) as err:
                 note = f"extrapolation failed: {err}"
-        return self._keep(Assessment(v_m_s=v, rpm=data.rpm, modes=modes, v_crit_extrapolated_m_s=vc,
+        return self._keep(Assessment(v_m_s=v, rpm=rpm, modes=modes, v_crit_extrapolated_m_s=vc,
                                      v_crit_interval_m_s=interval, error=note, **base))
+
+    def _tap_times(self, req: RequestAssessment) -> list[float] | None:
+        """The taps' times [s]: the runner's own record of the exciter (``req.tap_times_ns``: an extended
+        window holds more taps than its step's plan), else the plan's schedule (:func:`sim_tap_times`)."""
+        if req.tap_times_ns:
+            return [t / NS_PER_S for t in req.tap_times_ns]
+        return sim_tap_times(self.plan, req.step_index, req.t0_ns / NS_PER_S)
 
     def _previous(self) -> list:
         """The earlier windows of :attr:`history` with a backward mode, for the extrapolation

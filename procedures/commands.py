@@ -298,6 +298,22 @@ class PredictionSummary:
                            "frequency_hz": [float(x) for x in m.frequency_hz],
                            "damping_ratio": [float(x) for x in m.damping_ratio]} for m in self.modes]}
 
+    @classmethod
+    def from_json(cls, d: dict) -> "PredictionSummary":
+        """The inverse of :meth:`to_json` (a recording's ``prediction.json``); KeyError/TypeError/ValueError
+        on a malformed mapping."""
+        modes = tuple(PredictedMode(str(m["name"]), np.asarray(m["v_m_s"], float),
+                                    np.asarray(m["frequency_hz"], float), np.asarray(m["damping_ratio"], float))
+                      for m in d.get("modes", ()))
+        taps = tuple(PredictedTap(float(t["v_m_s"]), float(t["rpm"]), float(t["peak_per_N_m_s"]),
+                                  float(t["rms_per_N_m_s"]), tuple(float(f) for f in t.get("frequencies_hz", ())))
+                     for t in d.get("taps", ()))
+        interval = d.get("v_crit_interval_m_s")
+        return cls(float(d["rpm"]), None if d.get("v_crit_m_s") is None else float(d["v_crit_m_s"]),
+                   d.get("critical_mode"), modes, str(d.get("model", "")),
+                   None if interval is None else tuple(float(x) for x in interval), bool(d.get("updated", False)),
+                   taps)
+
 
 @dataclass(frozen=True)
 class ModelUpdate:

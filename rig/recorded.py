@@ -455,18 +455,13 @@ class Recording:
     @cached_property
     def prediction(self):
         """The prediction the run computed (:class:`~whirlrig.procedures.commands.PredictionSummary`), or None."""
-        from ..procedures.commands import PredictedMode, PredictionSummary
+        from ..procedures.commands import PredictionSummary
 
         text = self.reader.attachment_text(_PREDICTION)
         if text is None:
             return None
         try:
-            d = json.loads(text)
-            modes = tuple(PredictedMode(str(m["name"]), np.asarray(m["v_m_s"], float),
-                                        np.asarray(m["frequency_hz"], float), np.asarray(m["damping_ratio"], float))
-                          for m in d.get("modes", ()))
-            return PredictionSummary(float(d["rpm"]), None if d.get("v_crit_m_s") is None else float(d["v_crit_m_s"]),
-                                     d.get("critical_mode"), modes, str(d.get("model", "")))
+            return PredictionSummary.from_json(json.loads(text))
         except (ValueError, KeyError, TypeError) as err:
             self.notes.append(f"the recording's {_PREDICTION} is unreadable ({type(err).__name__}: {err})")
             return None

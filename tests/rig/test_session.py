@@ -22,8 +22,9 @@ from whirlrig.rig.recorded import Recording
 from whirlrig.rig.recording import RecordingReader
 from whirlrig.rig.session import build_session
 
-#: two short steps at 7 and 7.5 m/s (below V_crit: the plan is done), rigid blades (fast prediction)
-SHORT = ["plan.tunnel.steps.range.start_m_s=7.0", "plan.tunnel.steps.range.stop_m_s=7.5", "plan.acquisition.dwell_s=10",
+#: two short steps at 7 and 7.5 m/s (below V_crit: the plan is done), rigid blades (fast prediction); no ground test
+#: (the scenario this was written for, before the default campaign began with one: issue 11)
+SHORT = ["plan.ground_test.enabled=false", "plan.tunnel.steps.range.start_m_s=7.0", "plan.tunnel.steps.range.stop_m_s=7.5", "plan.acquisition.dwell_s=10",
          "plan.tunnel.settle_time_s=2", "plan.rotor.settle_time_s=1", "plan.safety.rest_timeout_s=20",
          "model.shape_functions={in_plane_h: 0, traction_w: 0, out_of_plane_v: 0, torsion_t: 0}"]
 
