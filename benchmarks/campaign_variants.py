@@ -133,8 +133,9 @@ def summary(rows: list[dict]) -> dict:
 
 def main(argv) -> int:
     n = int(next((a for a in argv if a.isdigit()), 8))
-    rows = [run_case(v) for v in variants(n)]
-    out = {"benchmark": "campaign_variants", "eval_seed": EVAL_SEED, "rows": rows, "summary": summary(rows)}
+    seed = int(next((a.split("=", 1)[1] for a in argv if a.startswith("--seed=")), EVAL_SEED))   # a confirmation set
+    rows = [run_case(v) for v in variants(n, seed)]
+    out = {"benchmark": "campaign_variants", "eval_seed": seed, "rows": rows, "summary": summary(rows)}
     if "--json" in argv:
         print(json.dumps(out, indent=1, default=float))
         return 0
