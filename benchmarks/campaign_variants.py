@@ -13,7 +13,7 @@ trip or the end. Figures per variant, against the twin's truth:
   with the highest tunnel set-point below the true V_crit + 0.3 m/s, or the plan completed where the true
   V_crit lies above it.
 
-    python benchmarks/campaign_variants.py [N_VARIANTS] [--json]
+    python benchmarks/campaign_variants.py [N_VARIANTS] [--seed=S] [--json]
 """
 
 from __future__ import annotations
