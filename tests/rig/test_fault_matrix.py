@@ -83,8 +83,10 @@ def test_fault_matrix_entry(name, tmp_path, twin_model, prediction):
 
 # ------------------------------------------------------------------ real signals and a full disk: subprocesses
 
-# short, and the prediction on rigid blades (no shape functions): these processes test the stop, not the model
-SHORT = ["--set", "plan.tunnel.steps.range.start_m_s=7.0", "--set", "plan.tunnel.steps.range.stop_m_s=8.0",
+# short, and the prediction on rigid blades (no shape functions): these processes test the stop, not the model;
+# no ground test, so that the signals and the full disk come with the rotor at 2000 rpm in the tunnel steps (the
+# scenario of the matrix: the default campaign now begins with a ground test at 0-2000 rpm, issue 11)
+SHORT = ["--set", "plan.ground_test.enabled=false", "--set", "plan.tunnel.steps.range.start_m_s=7.0", "--set", "plan.tunnel.steps.range.stop_m_s=8.0",
          "--set", "plan.rotor.settle_time_s=1", "--set", "plan.safety.rest_timeout_s=20",
          *[x for k in ("in_plane_h", "traction_w", "out_of_plane_v", "torsion_t")
            for x in ("--set", f"model.shape_functions.{k}=0")]]
@@ -155,6 +157,7 @@ def test_every_signal_and_a_full_disk_end_safe_in_a_real_process(tmp_path):
         assert "rig SAFE" in err and "stop: trip -> first reduced command" in err, err
         if name == "disk full":
             assert s["trip"] == "recording" and "File too large" in s["reason"], s
+            assert s["stop"]["rest_s"] > 2.0, s                   # the disk filled with the rotor spinning
             assert not RecordingReader(rec).complete                          # cut where the disk filled
             out = tmp_path / "recovered.mcap"
             assert whirl(["recover", str(rec), "-o", str(out)]) == 0
