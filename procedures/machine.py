@@ -436,13 +436,15 @@ class ProcedureMachine:
         self._exit_on_safe = exit_code
         self._go(S.STOPPING, reason)
 
-    def _fail(self, name: str, reason: str) -> None:
-        """A procedural failure (timeout, preflight) trips like an interlock named ``name``."""
+    def _fail(self, name: str, reason: str, interlock: bool = False) -> None:
+        """A procedural failure (timeout, preflight) trips like an interlock named ``name``; ``interlock``:
+        it is that interlock's own criterion (the damping limit decided at ASSESS), and says so."""
         trip = Trip(name, reason, self._now, self._now)
-        self._event(EventKind.INTERLOCK, f"'{name}' tripped: {reason}",
+        what = f"interlock '{name}'" if interlock else f"'{name}'"
+        self._event(EventKind.INTERLOCK, f"{what} tripped: {reason}",
                     {"interlock": name, "tripped": True, "reason": reason, "since_ns": self._now},
                     level=EventLevel.ERROR)
-        self._go_safe(f"{name}: {reason}", ExitCode.TRIPPED, trip)
+        self._go_safe(f"interlock '{name}': {reason}" if interlock else f"{name}: {reason}", ExitCode.TRIPPED, trip)
 
     # ------------------------------------------------------------------ the steps, as the run takes them
     def _take(self, step: Step) -> None:
@@ -934,7 +936,7 @@ class ProcedureMachine:
             return self._go(S.EXCITE, f"hold {self.holds}/{self.plan.max_holds}"
                                       + (" (dwell extended)" if self._extend else "") + f": {why}")
         if decision is Decision.TRIP:
-            return self._fail("damping", why)
+            return self._fail("damping", why, interlock=True)
         if decision is Decision.STOP:
             self.reason = f"campaign stopped at step {self.step_index + 1} ({self.step.v_m_s:g} m/s): {why}"
             return self._go(S.SPIN_DOWN, f"stop: {why}")

@@ -98,6 +98,11 @@ def blueprint():
     return rrb.Blueprint(rrb.Horizontal(series, campaign, column_shares=[3, 2]), collapse_panels=True)
 
 
+
+def _end(x, unbounded: str) -> str:
+    """One end of a V_crit interval: two decimals, or ``unbounded`` for None or an infinite end."""
+    return unbounded if x is None or not np.isfinite(x) else f"{x:.2f}"
+
 class _Chart:
     """A small x-y chart drawn in a 2-D view: chart pixels, y up, labelled ticks."""
 
@@ -361,7 +366,10 @@ class LiveView:
         self.link.submit(draw)
 
     def add_assessment(self, assessment) -> None:
-        """Add a step's identified modes (an Assessment) to the campaign charts."""
+        """Add a step's identified modes (an Assessment) to the campaign charts (tunnel steps only: a ground-test
+        step, tunnel off, is no point of the damping-against-speed chart)."""
+        if getattr(assessment, "phase", "tunnel") == "ground":
+            return
         for m in assessment.modes:
             if m.name in self.points:
                 self.points[m.name].append((assessment.v_m_s, m.frequency_hz, m.frequency_std_hz,
@@ -369,7 +377,7 @@ class LiveView:
         if assessment.v_crit_extrapolated_m_s is not None:
             self.v_crit_extrapolated = (assessment.v_crit_extrapolated_m_s, assessment.v_crit_interval_m_s)
             lo_hi = assessment.v_crit_interval_m_s
-            extra = f" [{lo_hi[0]:.2f}, {lo_hi[1]:.2f}]" if lo_hi else ""
+            extra = f" [{_end(lo_hi[0], '-inf')}, {_end(lo_hi[1], 'inf')}]" if lo_hi else ""   # an end may be unbounded
             self._vline("v_crit_extrapolated", assessment.v_crit_extrapolated_m_s,
                         f"V_crit extrapolated {assessment.v_crit_extrapolated_m_s:.2f}{extra} m/s", _EXTRAP)
         self._redraw_points()

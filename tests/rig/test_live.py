@@ -58,12 +58,18 @@ def test_headless_rrd_stream_is_batched_written_and_read_back(tmp_path):
         live.add_assessment(Assessment(i + 1, i, v, 2000.0, 0, 1,
                                        (ModeEstimate("backward", 1.8 + 0.06 * (v - 8), 0.012 * (11.4 - v) / 4.4, 0.01, 0.001),
                                         ModeEstimate("forward", 3.6, 0.02, 0.01, 0.002)), 11.3, (11.0, 11.6)))
+    # an interval with an unbounded end (too few steps), and a ground-test step (tunnel off): neither breaks the view,
+    # and the ground step is no point of the damping-against-speed chart
+    live.add_assessment(Assessment(4, 3, 10.5, 2000.0, 0, 1, (ModeEstimate("backward", 1.9, 0.004, 0.01, 0.002),),
+                                   11.2, (10.8, None)))
+    live.add_assessment(Assessment(5, 4, 0.1, 0.0, 0, 1, (ModeEstimate("backward", 2.3, 0.02, 0.01, 0.002),),
+                                   phase="ground"))
     live.close()
     live.close()                                              # safe twice
     assert live.failed is None and live.link.dropped == 0
     assert bus.stats().consumers["live"]["errors"] == 0
     assert path.read_bytes()[:4] == b"RRF2"
-    assert live.samples == 100 * 40 + 200 and live.points["backward"][-1][0] == 10.0
+    assert live.samples == 100 * 40 + 200 and live.points["backward"][-1][0] == 10.5
     # batched: one set of columns per 0.5 s of data per entity, not one per driver batch
     assert live.batches <= 4 * 4 + 4
     ver = _rerun("rrd", "verify", str(path))
