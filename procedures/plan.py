@@ -652,12 +652,7 @@ def plan_from_dict(data: Any, source: str = "<dict>", overrides: Iterable[str] =
                           settle_time_s=float(o["settle_time_s"]) if o.get("settle_time_s") is not None
                           else float(d["tunnel"]["settle_time_s"]),
                           excitation=exc))
-    for s in steps:
-        e = s.excitation
-        if e.taps > 1 and (e.taps - 1) * e.interval_s >= s.dwell_s:
-            raise ConfigError(file, "acquisition.excitation.interval_s",
-                              f"taps that fit in the dwell ({e.taps} taps every {e.interval_s} s in {s.dwell_s} s)",
-                              e.interval_s)
+    _check_taps_fit(steps, file, "acquisition.excitation.interval_s")
     ground_steps, ground = _ground_steps(d, file, float(rpm), base_exc, limits, rig)
     rule = d["tunnel"]["step_rule"]
     holds = d["hold_points"]
@@ -686,6 +681,15 @@ def plan_from_dict(data: Any, source: str = "<dict>", overrides: Iterable[str] =
         source=source, raw=d,
     )
 
+
+
+def _check_taps_fit(steps, file, key: str) -> None:
+    """Every step's taps fit in its dwell (``key`` names the interval in the error)."""
+    for s in steps:
+        e = s.excitation
+        if e.taps > 1 and (e.taps - 1) * e.interval_s >= s.dwell_s:
+            raise ConfigError(file, key, f"taps that fit in the dwell ({e.taps} taps every {e.interval_s} s in "
+                                         f"{s.dwell_s} s)", e.interval_s)
 
 def _ground_steps(d: Mapping, file: str, rpm: float, base_exc: Excitation, limits: Limits,
                   rig) -> tuple[tuple, GroundTest | None]:
@@ -716,12 +720,7 @@ def _ground_steps(d: Mapping, file: str, rpm: float, base_exc: Excitation, limit
         exc = replace(base_exc, **{k: v for k, v in g["excitation"].items() if v is not None})
     steps = tuple(Step(index=i, v_m_s=0.0, dwell_s=float(g["dwell_s"]), settle_time_s=float(g["settle_time_s"]),
                        excitation=exc, phase="ground", rpm=float(r)) for i, r in enumerate(speeds))
-    for s in steps:
-        e = s.excitation
-        if e.taps > 1 and (e.taps - 1) * e.interval_s >= s.dwell_s:
-            raise ConfigError(file, "ground_test.excitation.interval_s",
-                              f"taps that fit in the dwell ({e.taps} taps every {e.interval_s} s in {s.dwell_s} s)",
-                              e.interval_s)
+    _check_taps_fit(steps, file, "ground_test.excitation.interval_s")
     return steps, GroundTest(bool(g["update_model"]), g["on_update_failure"])
 
 
