@@ -223,8 +223,10 @@ held = []
 while True:                                 # accept every connection and never read or answer
     c, _ = s.accept(); held.append(c)
 """
+# a short run that trips soon after 12 m/s; no ground test (the scenario this was written for, before the default
+# campaign began with one: the viewer's failure, not the model update, is under test)
 RUN = ["demonstrator", "--rig", "flexible_pylon", "--backend", "sim", "--fast", "--seed", "3", "--status-every", "0",
-       "--set", "plan.tunnel.steps.range.start_m_s=12.0", "--set", "plan.acquisition.dwell_s=20",
+       "--set", "plan.ground_test.enabled=false", "--set", "plan.tunnel.steps.range.start_m_s=12.0", "--set", "plan.acquisition.dwell_s=20",
        "--set", "plan.safety.tick_s=0.05", "--set", "plan.tunnel.settle_time_s=3", "--json"]
 
 
