@@ -46,7 +46,7 @@ from typing import Any, Callable, Iterator, Mapping
 
 from .errors import ConfigError
 
-__all__ = ["Field", "Section", "Variant", "ListOf", "validate", "Frozen", "freeze", "Unit", "UNITS", "unit_for",
+__all__ = ["Field", "Section", "Variant", "ListOf", "validate", "Frozen", "freeze", "plain_data", "Unit", "UNITS", "unit_for",
            "ranges", "iter_fields"]
 
 
@@ -404,6 +404,17 @@ class Frozen(Mapping):
 
     def to_dict(self) -> dict:
         return {k: (v.to_dict() if isinstance(v, Frozen) else [x.to_dict() if isinstance(x, Frozen) else x for x in v] if isinstance(v, list) else v) for k, v in self._d.items()}
+
+
+def plain_data(x: Any) -> Any:
+    """``x`` (a rig's or plan's ``to_dict()``, or parsed YAML) as its file would state it: the optional
+    sections left out (``None``) and the private keys (``_source``, ``_dir``) dropped, recursively -
+    what ``rig_from_dict`` / ``plan_from_dict`` take back."""
+    if isinstance(x, Mapping):
+        return {k: plain_data(v) for k, v in x.items() if v is not None and not str(k).startswith("_")}
+    if isinstance(x, list):
+        return [plain_data(v) for v in x]
+    return x
 
 
 def freeze(d: Any) -> Any:

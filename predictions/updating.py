@@ -97,6 +97,10 @@ def updated_inputs(inp: PylonInputs, params: Mapping[str, float]) -> PylonInputs
     return replace(inp, tube=tube, bodies=tuple(bodies), damping_ratios=(z1, z2))
 
 
+def _sig6(v: float) -> float:
+    return float(f"{float(v):.6g}")
+
+
 class BeamUpdate:
     """``model_fn(params, rpm) -> modes`` at zero wind for the beam model of a rig (rigid blades).
 
@@ -137,6 +141,22 @@ class BeamUpdate:
                 "tip_inertia_scale": 1.0,
                 "spin_inertia_kg_m2": max(sum(b.spin_inertia_kg_m2 for b in inp.bodies), 1e-6),
                 "modal_damping_ratio_1": float(z1), "modal_damping_ratio_2": float(z1 if z2 is None else z2)}
+
+    def rig_values(self, params: Mapping[str, float]) -> dict:
+        """The rig file's ``pylon`` keys of the fitted parameters (6 significant digits): the clamp
+        compliance, the modal damping ratios and the tip bodies with their fitted transverse and spin
+        inertias. ``whirl calibrate`` writes them into the rig file; a campaign's ground test attaches
+        the rig with them to its recording (``rig.updated.yaml``)."""
+        inp = updated_inputs(self.inputs, params)
+        bodies = [{"name": b.name, "mass_kg": b.mass_kg, "offset_m": b.offset_m,
+                   "transverse_inertia_kg_m2": _sig6(b.transverse_inertia_kg_m2),
+                   "polar_inertia_kg_m2": _sig6(b.polar_inertia_kg_m2),
+                   "spin_inertia_kg_m2": _sig6(b.spin_inertia_kg_m2), "estimate": b.estimate}
+                  for b in inp.bodies]
+        return {"clamp_compliance_rad_N_m": _sig6(1.0 / float(params["clamp_stiffness_Nm_rad"])),
+                "modal_damping_ratio_1": _sig6(inp.damping_ratios[0]),
+                "modal_damping_ratio_2": _sig6(inp.damping_ratios[1]),
+                "tip_bodies": bodies}
 
     def structure(self, params: Mapping[str, float]):
         key = tuple(sorted((k, float(v)) for k, v in params.items()))

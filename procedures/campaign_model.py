@@ -134,15 +134,9 @@ class CampaignModel:
         if self.rig.pylon.get("model") == "beam":
             return self.rig
         from ..base.config import rig_from_dict
+        from ..base.schema import plain_data
 
-        def strip(x):
-            if isinstance(x, dict):
-                return {k: strip(v) for k, v in x.items() if v is not None and not str(k).startswith("_")}
-            if isinstance(x, list):
-                return [strip(v) for v in x]
-            return x
-
-        d = strip(self.rig.to_dict())
+        d = plain_data(self.rig.to_dict())
         d["pylon"]["model"] = "beam"
         d["pylon"].pop("stiffness_pitch_Nm_rad", None)
         d["pylon"].pop("stiffness_yaw_Nm_rad", None)
@@ -176,7 +170,23 @@ class CampaignModel:
         reason = _reason(prior, new, compare, res, sigma)
         return ModelUpdate(cmd.request_id, prior, new, reason=reason, parameters=dict(res.params),
                            parameters_std=dict(res.params_std), points=tuple(compare),
-                           reduced_chi2=None if not math.isfinite(res.reduced_chi2) else float(res.reduced_chi2))
+                           reduced_chi2=None if not math.isfinite(res.reduced_chi2) else float(res.reduced_chi2),
+                           rig_yaml=self.updated_rig_yaml(upd, res.params, reason))
+
+    def updated_rig_yaml(self, upd, params, reason: str) -> str:
+        """The rig description with the ground test's fitted beam (``BeamUpdate.rig_values``), as YAML: the
+        recording's ``rig.updated.yaml``, which ``whirl analyze`` predicts with and which the next campaign
+        can take as its ``--rig``."""
+        import yaml
+
+        from ..base.schema import plain_data
+
+        d = plain_data(self.beam_rig().to_dict())
+        d["pylon"].update(upd.rig_values(params))
+        src = str(self.rig.get("_source", "<rig>"))
+        head = (f"# {src}, pylon.model: beam, updated from the campaign's ground test (whirl run).\n"
+                + "".join(f"# {line}\n" for line in reason.splitlines() if line.strip()))
+        return head + yaml.safe_dump(d, sort_keys=False, default_flow_style=False)
 
     @staticmethod
     def ground_points(assessments, upd, x0) -> tuple[list, str]:

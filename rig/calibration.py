@@ -44,8 +44,9 @@ import numpy as np
 
 from ..analysis.compare import pick_mode
 from ..base.errors import ConfigError, ModelError, RigError
+from ..base.schema import plain_data
 from .offline import PredictedPoint, band_from_predictions, clean_json, identify_step, pylon_modes
-from .recorded import Recording, _drop_none
+from .recorded import Recording
 from .recording import ROTOR_STILL_RPM, TUNNEL_OFF_M_S
 
 __all__ = ["PYLON_KEYS", "PylonModel", "Calibration", "ground_test_points", "calibrate", "calibrated_yaml_text",
@@ -153,22 +154,6 @@ def mode_curves(model_fn, params: dict, rpm_grid: Sequence[float]) -> dict:
         f.append([m.frequency_hz for m in modes] or [np.nan, np.nan])
         z.append([m.damping_ratio for m in modes] or [np.nan, np.nan])
     return {"rpm": [float(r) for r in rpm_grid], "frequency_hz": np.array(f), "damping_ratio": np.array(z)}
-
-
-def beam_rig_values(update, params: dict) -> dict:
-    """The rig file's pylon keys of a fitted beam (``predictions.updating``): clamp compliance, damping
-    ratios and the tip bodies with their fitted transverse and spin inertias."""
-    from ..predictions.updating import updated_inputs
-
-    inp = updated_inputs(update.inputs, params)
-    bodies = [{"name": b.name, "mass_kg": b.mass_kg, "offset_m": b.offset_m,
-               "transverse_inertia_kg_m2": float(_fmt_value(b.transverse_inertia_kg_m2)),
-               "polar_inertia_kg_m2": float(_fmt_value(b.polar_inertia_kg_m2)),
-               "spin_inertia_kg_m2": float(_fmt_value(b.spin_inertia_kg_m2)), "estimate": b.estimate}
-              for b in inp.bodies]
-    return {"clamp_compliance_rad_N_m": 1.0 / float(params["clamp_stiffness_Nm_rad"]),
-            "modal_damping_ratio_1": float(inp.damping_ratios[0]), "modal_damping_ratio_2": float(inp.damping_ratios[1]),
-            "tip_bodies": bodies}
 
 
 # ============================================================================ the ground test
@@ -444,7 +429,7 @@ def _torsion_family(rig, model, symmetric, fit_damping, notes, flexible) -> _Fam
         return {k: fitted.get(k, nominal[k]) for k in PYLON_KEYS}, {k: std.get(k, 0.0) for k in PYLON_KEYS}
 
     def model_at(params):
-        d = _drop_none({k: v for k, v in rig.to_dict().items() if not k.startswith("_")})
+        d = plain_data(rig.to_dict())
         d["pylon"] = dict(d["pylon"], **{k: float(_fmt_value(v)) for k, v in expand_params(params).items()})
         return build_model(rig_from_dict(d, f"{rig.get('_source', '<rig>')} (calibrated)"), flexible=flexible)
 
@@ -472,7 +457,7 @@ def _beam_family(rig, notes) -> _Family:
         return {"clamp_stiffness_Nm_rad": 1.0 / inp.tube.clamp_compliance_rad_N_m,
                 "modal_damping_ratio_1": inp.damping_ratios[0], "modal_damping_ratio_2": inp.damping_ratios[1]}
 
-    return _Family(upd, dict(x0), x0, False, upd.model, fitted_of, lambda f: beam_rig_values(upd, f), readback)
+    return _Family(upd, dict(x0), x0, False, upd.model, fitted_of, upd.rig_values, readback)
 
 
 def _no_rotor_steps(path, points) -> None:

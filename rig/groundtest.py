@@ -10,18 +10,14 @@ from __future__ import annotations
 
 import yaml
 
+from ..base.schema import plain_data
+
 __all__ = ["GROUND_STEPS_RPM", "record_ground_test"]
 
 #: rotor still, then up to the test speed (2000 rpm: thesis Chapter 4)
 GROUND_STEPS_RPM = (0.0, 1000.0, 1500.0, 2000.0)
 
 
-def _clean(x):
-    if isinstance(x, dict):
-        return {k: _clean(v) for k, v in x.items() if v is not None and not str(k).startswith("_")}
-    if isinstance(x, list):
-        return [_clean(v) for v in x]
-    return x
 
 
 def record_ground_test(path, rig, steps_rpm=GROUND_STEPS_RPM, *, tap_N_m_s: float = 0.004, settle_s: float = 8.0,
@@ -39,7 +35,7 @@ def record_ground_test(path, rig, steps_rpm=GROUND_STEPS_RPM, *, tap_N_m_s: floa
     bus.describe("pwm.status", devs.pwm.STATUS_NAMES)
     with Recorder(path, fields=bus.fields) as rec:
         bus.subscribe(rec, name="recorder")
-        rec.add_attachment("rig.yaml", yaml.safe_dump(_clean(rig.to_dict()), sort_keys=False), "application/yaml")
+        rec.add_attachment("rig.yaml", yaml.safe_dump(plain_data(rig.to_dict()), sort_keys=False), "application/yaml")
         for d in (devs.pwm, devs.tach, devs.accel, devs.tunnel):
             d.open()
         clk = devs.clock

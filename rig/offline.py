@@ -148,6 +148,7 @@ class RecordingAnalysis:
     rig: Any = None
     rig_source: str = ""
     model_name: str = ""
+    prediction_source: str = ""                 # "updated" (the ground test's rig.updated.yaml), "prior", "--rig"
     prediction: Any = None                      # predictions.predict.Prediction over V at prediction_rpm
     prediction_rpm: float | None = None
     extrapolation: Any = None                   # analysis.extrapolate.FlutterExtrapolation
@@ -202,11 +203,23 @@ class RecordingAnalysis:
                 "predicted_m_s": _num(self.predicted_v_crit_m_s),
                 "predicted_mode": None if self.prediction is None else self.prediction.critical_mode,
                 "prediction_rpm": _num(self.prediction_rpm),
+                "prediction_source": self.prediction_source or None,
                 "run_extrapolated_m_s": _num(run_vc),
                 "run_interval_m_s": None if run_iv is None else [_num(x) for x in run_iv],
+                "run_predicted_prior_m_s": _summary_v(self.data.prediction),
+                "run_predicted_updated_m_s": _summary_v(self.data.updated_prediction),
+                "run_predicted_updated_interval_m_s": _summary_interval(self.data.updated_prediction),
             },
             "notes": list(self.notes),
         }
+
+
+def _summary_v(p) -> float | None:
+    return None if p is None else _num(p.v_crit_m_s)
+
+
+def _summary_interval(p) -> list | None:
+    return None if p is None or p.v_crit_interval_m_s is None else [_num(x) for x in p.v_crit_interval_m_s]
 
 
 def identify_step(rec: StepRecord, *, method: str = "auto", band_hz: tuple | None = None,
@@ -298,17 +311,45 @@ def _validated_plan(res: "RecordingAnalysis", recording: Recording):
         return None
 
 
-def _rig_and_model(res: "RecordingAnalysis", recording: Recording, rig, overrides, flexible):
-    """The rig (given, else the recording's) and its whirl model; None and a note when there is none."""
+#: Which of a recording's models ``analyze`` predicts with (``model_source``).
+MODEL_SOURCES = ("auto", "updated", "prior")
+
+
+def _recorded_rig(res: "RecordingAnalysis", recording: Recording, overrides, model_source: str):
+    """The recording's rig to predict with: the one the campaign's ground test updated
+    (``rig.updated.yaml``) when there is one and ``model_source`` is ``auto`` or ``updated``, else the
+    prior (``rig.yaml``). ``updated`` without an update raises :class:`ConfigError`; under ``auto`` an
+    update that does not validate falls back to the prior with a note."""
+    if model_source == "updated" or (model_source == "auto" and recording.has_updated_rig):
+        try:
+            rig = recording.rig(overrides, updated=True)
+            res.rig_source = f"recording ({recording.rig_data(updated=True)[1]})"
+            res.prediction_source = "updated"
+            return rig
+        except ConfigError as err:
+            if model_source == "updated":
+                raise
+            res.notes.append(f"the ground test's updated rig is not used (the prior is): {err}")
+    rig = recording.rig(overrides)
+    res.rig_source = f"recording ({recording.rig_data()[1]})"
+    res.prediction_source = "prior"
+    return rig
+
+
+def _rig_and_model(res: "RecordingAnalysis", recording: Recording, rig, overrides, flexible, model_source="auto"):
+    """The rig (given, else the recording's, :func:`_recorded_rig`) and its whirl model; None and a note
+    when there is none."""
     if rig is None:
         try:
-            rig = recording.rig(overrides)
-            res.rig_source = f"recording ({recording.rig_data()[1]})"
+            rig = _recorded_rig(res, recording, overrides, model_source)
         except ConfigError as err:
+            if model_source == "updated":
+                raise
             res.notes.append(f"no prediction: {err}")
             return None, None
     else:
         res.rig_source = str(rig.get("_source", "--rig"))
+        res.prediction_source = "--rig"
     from ..predictions.model import build_model
 
     try:
@@ -449,7 +490,7 @@ def _predict_curves(res: "RecordingAnalysis", model, rig, rpm: float, v_step_m_s
 def analyze(recording: Recording | str | Path, *, rig=None, overrides: Sequence[str] = (), method: str | None = None,
             band_hz: tuple | None = None, flexible: bool | None = None, predict_curves: bool = True,
             v_step_m_s: float = 0.25, n_bootstrap: int = 1000, with_prediction: bool = True,
-            min_window_s: float = MIN_WINDOW_S) -> "RecordingAnalysis":
+            min_window_s: float = MIN_WINDOW_S, model_source: str = "auto") -> "RecordingAnalysis":
     """Analyse a tunnel-run recording, step by step (module docstring).
 
     Parameters
@@ -465,6 +506,11 @@ def analyze(recording: Recording | str | Path, *, rig=None, overrides: Sequence[
     v_step_m_s : speed step of that range [m/s].
     with_prediction : False skips every prediction (no rig needed).
     min_window_s : shortest window analysed [s].
+    model_source : {"auto", "updated", "prior"}
+        Which of the recording's rigs predicts (ignored with ``rig``): ``auto`` the one the campaign's
+        ground test updated (``rig.updated.yaml``) when the recording holds one, else the prior
+        (``rig.yaml``); ``updated`` insists on the update (:class:`ConfigError` without one). The
+        run's prior and updated V_crit are reported either way (``to_json()["v_crit"]``).
 
     Returns
     -------
@@ -477,9 +523,11 @@ def analyze(recording: Recording | str | Path, *, rig=None, overrides: Sequence[
     plan_method, plan_band = _plan_settings(rec.plan_data)
     res.method = method or plan_method or "auto"
     res.band_hz = tuple(band_hz) if band_hz is not None else (plan_band or ())
+    if model_source not in MODEL_SOURCES:
+        raise ConfigError("analyze", "model_source", f"one of {', '.join(MODEL_SOURCES)}", model_source)
     model = None
     if with_prediction:
-        rig, model = _rig_and_model(res, rec, rig, overrides, flexible)
+        rig, model = _rig_and_model(res, rec, rig, overrides, flexible, model_source)
     res.rig = rig
     records = rec.steps(min_window_s)
     res.notes += rec.step_notes(min_window_s)

@@ -9,7 +9,8 @@ run's clock:
 * any sample channel as numpy arrays (:meth:`Recording.channels`) or a topic as a pandas
   DataFrame (:meth:`Recording.frame`, if pandas is installed);
 * the rig (:meth:`Recording.rig`), the plan (:attr:`Recording.plan_data`, :meth:`Recording.plan`)
-  and the run's prediction (:attr:`Recording.prediction`) stored in it;
+  and the run's predictions (:attr:`Recording.prediction`, the prior; :attr:`Recording.updated_prediction`
+  and :meth:`Recording.rig` with ``updated=True``, what the ground test updated) stored in it;
 * the events, the run's own step assessments, its metadata and its outcome.
 
 :func:`whirlrig.rig.offline.analyze` and :func:`whirlrig.rig.calibration.calibrate` work on it.
@@ -29,6 +30,7 @@ import numpy as np
 from ..base.bus import PROCEDURE_TOPICS
 from ..base.clock import NS_PER_S
 from ..base.errors import ConfigError
+from ..base.schema import plain_data
 from .recording import RecordingError, RecordingReader, read_channels
 
 __all__ = ["Recording", "StepRecord", "MIN_WINDOW_S"]
@@ -37,6 +39,9 @@ __all__ = ["Recording", "StepRecord", "MIN_WINDOW_S"]
 MIN_WINDOW_S = 4.0
 #: The prediction the run computed (``procedures.sinks.PREDICTION_ATTACHMENT``).
 _PREDICTION = "prediction.json"
+#: The ground test's updated prediction and rig (``procedures.sinks.UPDATED_*_ATTACHMENT``).
+_UPDATED_PREDICTION = "prediction.updated.json"
+_UPDATED_RIG = "rig.updated.yaml"
 
 
 @dataclass(frozen=True)
@@ -108,14 +113,6 @@ def _mean_in(t: np.ndarray, x: np.ndarray, t0: float, t1: float) -> float | None
     v = x[m]
     v = v[np.isfinite(v)]
     return float(np.mean(v)) if v.size else None
-
-
-def _drop_none(x):
-    if isinstance(x, dict):
-        return {k: _drop_none(v) for k, v in x.items() if v is not None}
-    if isinstance(x, list):
-        return [_drop_none(v) for v in x]
-    return x
 
 
 def _parse_errors() -> tuple:
@@ -369,16 +366,26 @@ class Recording:
         return out, notes
 
     # ------------------------------------------------------------------ rig, plan, prediction
-    def rig_data(self) -> tuple[dict | None, str]:
+    def rig_data(self, updated: bool = False) -> tuple[dict | None, str]:
         """The rig description stored in the recording: (data, where) or (None, why not).
 
         Looked up, in order: an attachment ``rig.yaml`` / ``rig.json`` (or any attachment whose
-        name contains ``rig`` and ends in .yaml/.yml/.json), then a metadata record ``rig`` with
-        a ``yaml`` or ``json`` entry.
+        name contains ``rig`` and ends in .yaml/.yml/.json, except the updated one), then a metadata
+        record ``rig`` with a ``yaml`` or ``json`` entry. ``updated``: the rig the campaign's ground
+        test updated (attachment ``rig.updated.yaml``) instead.
         """
         r = self.reader
+        if updated:
+            if _UPDATED_RIG not in r.attachments:
+                return None, f"no {_UPDATED_RIG} in the recording (no ground test updated the model)"
+            try:
+                d = _parse_text(_UPDATED_RIG, r.attachment_text(_UPDATED_RIG))
+            except _PARSE_ERRORS as err:
+                return None, f"attachment {_UPDATED_RIG}: {type(err).__name__}: {err}"
+            return (d, f"attachment {_UPDATED_RIG}") if isinstance(d, dict) else \
+                (None, f"attachment {_UPDATED_RIG}: not a mapping")
         order = [n for n in ("rig.yaml", "rig.yml", "rig.json") if n in r.attachments]
-        order += [n for n in sorted(r.attachments) if n not in order and "rig" in n.lower()
+        order += [n for n in sorted(r.attachments) if n not in order and n != _UPDATED_RIG and "rig" in n.lower()
                   and n.lower().endswith((".yaml", ".yml", ".json"))]
         problems = []
         for n in order:
@@ -396,11 +403,20 @@ class Recording:
         problems += problems2
         return None, why + (f"; {'; '.join(problems)}" if problems else "")
 
-    def rig(self, overrides: Sequence[str] = ()):
-        """The validated rig stored in the recording, or raise :class:`ConfigError` saying why not."""
+    @property
+    def has_updated_rig(self) -> bool:
+        """The campaign's ground test updated the model (attachment ``rig.updated.yaml``)."""
+        return _UPDATED_RIG in self.reader.attachments
+
+    def rig(self, overrides: Sequence[str] = (), updated: bool = False):
+        """The validated rig stored in the recording (``updated``: the one the ground test updated), or
+        raise :class:`ConfigError` saying why not."""
         from ..base.config import rig_from_dict
 
-        d, where = self.rig_data()
+        d, where = self.rig_data(updated)
+        if d is None and updated:
+            raise ConfigError(self.path, _UPDATED_RIG, "the model a ground test updated (else use the prior rig.yaml)",
+                              where.replace(f"no {_UPDATED_RIG} in the recording ", "none "))
         if d is None:
             raise ConfigError(self.path, "rig.yaml", "a rig description attached to the recording "
                               "(or give one with --rig RIG.yaml)", where)
@@ -411,12 +427,12 @@ class Recording:
         except ConfigError as first:
             # a dump of a validated rig carries None for absent optional sections: drop them
             try:
-                return rig_from_dict(_drop_none(d), source, overrides)
+                return rig_from_dict(plain_data(d), source, overrides)
             except ConfigError:
                 pass
             # a recording made with an older schema of the devices/sim sections: the prediction does not
             # need them (only the physical description), so try without
-            phys = {k: v for k, v in _drop_none(d).items() if k not in ("devices", "sim")}
+            phys = {k: v for k, v in plain_data(d).items() if k not in ("devices", "sim")}
             try:
                 return rig_from_dict(phys, source + " (devices and sim sections dropped)", overrides)
             except ConfigError:
@@ -448,22 +464,30 @@ class Recording:
             return plan_from_dict(self.plan_data, source, rig=rig)
         except ConfigError as first:
             try:       # a dump of a validated plan carries None for absent optional keys: drop them
-                return plan_from_dict(_drop_none(self.plan_data), source, rig=rig)
+                return plan_from_dict(plain_data(self.plan_data), source, rig=rig)
             except ConfigError:
                 raise first from None
 
     @cached_property
     def prediction(self):
-        """The prediction the run computed (:class:`~whirlrig.procedures.commands.PredictionSummary`), or None."""
+        """The prior prediction the run computed (:class:`~whirlrig.procedures.commands.PredictionSummary`), or None."""
+        return self._summary(_PREDICTION)
+
+    @cached_property
+    def updated_prediction(self):
+        """The prediction of the model the campaign's ground test updated (with its V_crit interval), or None."""
+        return self._summary(_UPDATED_PREDICTION)
+
+    def _summary(self, name: str):
         from ..procedures.commands import PredictionSummary
 
-        text = self.reader.attachment_text(_PREDICTION)
+        text = self.reader.attachment_text(name)
         if text is None:
             return None
         try:
             return PredictionSummary.from_json(json.loads(text))
         except (ValueError, KeyError, TypeError) as err:
-            self.notes.append(f"the recording's {_PREDICTION} is unreadable ({type(err).__name__}: {err})")
+            self.notes.append(f"the recording's {name} is unreadable ({type(err).__name__}: {err})")
             return None
 
 

@@ -618,7 +618,9 @@ def analysis_blocks(res, figures: dict) -> list[tuple]:
              f"{'-'.join(f'{x:g}' for x in res.band_hz) + ' Hz' if res.band_hz else 'default'}; "
              "modes re-identified from the raw pitch and yaw accelerations of each window"]
     if res.rig is not None:
-        facts.append(f"rig: **{res.rig.name}** from {res.rig_source}; prediction: {res.model_name} model")
+        facts.append(f"rig: **{res.rig.name}** from {res.rig_source}; prediction: {res.model_name} model"
+                     + {"updated": ", **updated from the ground test**",
+                        "prior": ", prior (not updated from measurements)"}.get(res.prediction_source, ""))
     if res.outcome:
         o = res.outcome
         facts.append(f"run outcome: {o.get('outcome', '?')} ({o.get('reason', '')}), final state "
@@ -643,8 +645,17 @@ def analysis_blocks(res, figures: dict) -> list[tuple]:
                      "-" if not run_iv else f"[{_fmtv(run_iv[0])}, {_fmtv(run_iv[1])}]", ""])
     if res.prediction is not None:
         pv = res.prediction.v_crit_m_s
+        note = ["" if pv is not None else "no crossing in the predicted range",
+                {"updated": "the model the ground test updated (rig.updated.yaml; the steps below compare with it)",
+                 "prior": "the prior model (not updated from measurements)"}.get(res.prediction_source, "")]
         rows.append([f"predicted ({res.model_name}, {res.prediction_rpm:.0f} rpm)", _f(pv, ".2f"), "-",
-                     "" if pv is not None else "no crossing in the predicted range"])
+                     "; ".join(n for n in note if n)])
+    if d.updated_prediction is not None:       # the run's own: before and after its ground test
+        for label, p in (("the run's prior prediction", d.prediction), ("the run's updated prediction", d.updated_prediction)):
+            if p is not None:
+                iv = p.v_crit_interval_m_s
+                rows.append([f"{label} ({p.model}, {p.rpm:.0f} rpm)", _f(p.v_crit_m_s, ".2f"),
+                             "-" if not iv else f"[{_fmtv(iv[0])}, {_fmtv(iv[1])}] (90 %)", ""])
     if rows:
         blocks.append(("table", ["estimate", "V_crit [m/s]", "interval [m/s]", "note"], rows))
     else:

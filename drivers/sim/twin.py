@@ -72,17 +72,10 @@ def true_rig(rig, sim) -> Any:
     if not changes:
         return rig
     from ...base.config import rig_from_dict
+    from ...base.schema import plain_data
 
-    def strip(x):                      # optional sections left out come back as None: drop them
-        if isinstance(x, dict):
-            return {k: strip(v) for k, v in x.items() if v is not None}
-        if isinstance(x, list):
-            return [strip(v) for v in x]
-        return x
-
-    d = strip(rig.to_dict())
-    src = d.pop("_source", "<rig>")
-    d.pop("_dir", None)
+    d = plain_data(rig.to_dict())
+    src = str(rig.get("_source", "<rig>"))
     tr = sim.get("truth")
     p = d["pylon"]
     if tr is not None and tr.pylon_model != "as_rig":

@@ -37,6 +37,10 @@ def configure(p):
                    help="identification band in Hz (default: the plan's band)")
     p.add_argument("--rigid-blades", action="store_true",
                    help="predict with the rigid-blade model (fast) instead of the rig's model")
+    p.add_argument("--model-source", choices=("auto", "updated", "prior"), default="auto",
+                   help="which of the recording's rigs predicts: 'updated' the one the campaign's ground test "
+                        "updated (rig.updated.yaml), 'prior' the rig the run started from (rig.yaml); default "
+                        "'auto': the updated one when the recording holds one")
     p.add_argument("--no-prediction", action="store_true", help="identification and extrapolation only")
     p.add_argument("--v-step", type=float, default=0.25, metavar="M_S",
                    help="speed step of the predicted curves in m/s (default 0.25)")
@@ -51,7 +55,9 @@ def print_table(res: RecordingAnalysis) -> None:
     state = "complete" if rep.complete else f"UNFINISHED (recovered {rep.messages} messages)"
     print(f"recording {res.path}: {state}; {len(res.steps)} windows")
     if res.rig is not None:
-        print(f"rig {res.rig.name} from {res.rig_source}; {res.model_name} model")
+        print(f"rig {res.rig.name} from {res.rig_source}; {res.model_name} model"
+              + {"updated": " (updated from the ground test)", "prior": " (prior: not updated from measurements)"}
+              .get(res.prediction_source, ""))
     print(f"{'step':>4} {'V m/s':>6} {'rpm':>6} | {'mode':>8} {'f Hz':>7} {'+-':>6} {'zeta %':>7} {'+-':>6} |"
           f" {'pred f':>7} {'pred z%':>7} | {'run f':>7} {'run z%':>7}")
     for s in res.steps:
@@ -84,6 +90,12 @@ def print_table(res: RecordingAnalysis) -> None:
         vc = res.prediction.v_crit_m_s
         print(f"predicted V_crit = {_fmt(vc, '.2f', 'none in range')} m/s at {res.prediction_rpm:.0f} rpm "
               f"({res.model_name})")
+    prior, upd = res.data.prediction, res.data.updated_prediction
+    if upd is not None:
+        iv = upd.v_crit_interval_m_s
+        print(f"the run's predictions: prior V_crit = {_fmt(None if prior is None else prior.v_crit_m_s, '.2f')} m/s, "
+              f"updated from the ground test {_fmt(upd.v_crit_m_s, '.2f')} m/s"
+              + ("" if not iv else f" [{_fmt(iv[0], '.2f')}, {_fmt(iv[1], '.2f')}]"))
     run_vc, run_iv = res.run_v_crit
     if run_vc is not None:
         print(f"the run's own extrapolation: V_crit = {run_vc:.2f} m/s")
@@ -110,7 +122,7 @@ def run(args) -> int:
     res = analyze_recording(args.recording, rig=rig, overrides=args.overrides, method=args.method,
                             band_hz=tuple(args.band) if args.band else None,
                             flexible=False if args.rigid_blades else None, v_step_m_s=args.v_step,
-                            with_prediction=not args.no_prediction)
+                            with_prediction=not args.no_prediction, model_source=args.model_source)
     files = []
     if args.report:
         from ..report import write_analysis_report

@@ -64,3 +64,20 @@ def test_a_ground_test_without_rotor_speed_steps_is_refused(setup):
     assert u.updated is None and "no rotor-speed step" in u.error
     u = cm.update(UpdateModel((), (8.0, 14.0), 2000.0, request_id=1), None)
     assert u.updated is None and "no ground-test step identified" in u.error
+
+
+def test_the_updated_rig_yaml_is_a_rig_file_of_the_updated_model(setup):
+    """``rig.updated.yaml`` (the recording's attachment, what ``whirl analyze`` predicts with) validates as a rig
+    file and predicts what the campaign's updated model predicted: V_crit within 0.01 m/s (6 significant digits)."""
+    import yaml
+
+    from whirlrig.base.config import rig_from_dict
+    from whirlrig.predictions.model import build_model
+
+    cm, upd, truth = setup
+    u = cm.update(UpdateModel(_ground(upd, truth), (8.0, 14.0), 2000.0, request_id=3), None)
+    assert u.rig_yaml.startswith("# ") and "updated from the campaign's ground test" in u.rig_yaml
+    rig = rig_from_dict(yaml.safe_load(u.rig_yaml), "rig.updated.yaml")
+    assert rig.pylon.model == "beam" and rig.pylon.clamp_compliance_rad_N_m > 0
+    p = predict(build_model(rig, flexible=False), np.arange(8.0, 14.01, 0.25), rpm_to_rad_s(2000.0), rpm=2000.0)
+    assert abs(p.v_crit_m_s - u.updated.v_crit_m_s) < 0.01

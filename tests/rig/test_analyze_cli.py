@@ -285,7 +285,7 @@ def test_recording_of_whirl_run(tmp_path):
 
 # ---------------------------------------------------------------------------- small synthetic recordings
 
-def synthetic_recording(path, *, v_m_s=9.0, rpm=2000.0, rig_yaml=None, windows=True, seconds=30.0):
+def synthetic_recording(path, *, v_m_s=9.0, rpm=2000.0, rig_yaml=None, windows=True, seconds=30.0, attachments=None):
     """A hand-made recording: a 2-mode whirl free decay on pitch/yaw, constant tunnel and rpm."""
     from whirlrig.analysis.signals import SyntheticMode, free_decay
     from whirlrig.base.bus import PROCEDURE_TOPICS
@@ -298,6 +298,8 @@ def synthetic_recording(path, *, v_m_s=9.0, rpm=2000.0, rig_yaml=None, windows=T
     with Recorder(path) as rec:
         if rig_yaml is not None:
             rec.add_attachment("rig.yaml", rig_yaml)
+        for name, text in (attachments or {}).items():
+            rec.add_attachment(name, text)
         for k in range(0, t_ns.size, 50):
             sl = slice(k, k + 50)
             rec.write_item(SampleBatch("accel", t_ns[sl], np.stack([sig.signals["pitch"][sl], sig.signals["yaw"][sl]], 1),
@@ -327,6 +329,60 @@ def test_no_rig_in_recording_then_rig_option(tmp_path):
     out = json.loads(text)
     assert code == 0 and out["rig"] == "flexible_pylon"
     assert out["steps"][0]["predicted"]["backward"]["frequency_hz"] == pytest.approx(2.19, abs=0.05)
+
+
+def _rig_texts():
+    """The flexible_pylon rig file (prior) and the same rig as a beam with a soft clamp, 40 N.m/rad (updated)."""
+    import yaml
+
+    from whirlrig.base.config import load_rig
+    from whirlrig.base.schema import plain_data
+
+    d = plain_data(load_rig("flexible_pylon").to_dict())
+    prior = yaml.safe_dump(d, sort_keys=False)
+    d["pylon"]["model"] = "beam"
+    for k in ("stiffness_pitch_Nm_rad", "stiffness_yaw_Nm_rad"):
+        d["pylon"].pop(k, None)
+    d["pylon"]["clamp_compliance_rad_N_m"] = 1.0 / 40.0
+    return prior, "# updated from the campaign's ground test\n" + yaml.safe_dump(d, sort_keys=False)
+
+
+def test_the_ground_tests_updated_rig_predicts_unless_the_prior_is_asked_for(tmp_path, capsys):
+    """A recording whose campaign updated its model (rig.updated.yaml, prediction.updated.json): ``analyze``
+    compares the steps with the updated model and says so; ``--model-source prior`` with the rig the run
+    started from; both of the run's own predictions are reported (issue 11's 'the operator sees prior and
+    updated')."""
+    prior, updated = _rig_texts()
+    summ = lambda v, upd, iv=None: json.dumps({"rpm": 2000.0, "v_crit_m_s": v, "critical_mode": "backward",   # noqa: E731
+                                               "model": "beam" if upd else "torsion_spring", "updated": upd,
+                                               "v_crit_interval_m_s": iv, "modes": []})
+    p = synthetic_recording(tmp_path / "upd.mcap", rig_yaml=prior, attachments={
+        "rig.updated.yaml": updated, "prediction.json": summ(11.93, False),
+        "prediction.updated.json": summ(12.04, True, [12.01, 12.07])})
+    code, text = cli("analyze", p, "--json", "--rigid-blades")
+    out = json.loads(text)
+    assert code == 0 and out["rig_source"] == "recording (attachment rig.updated.yaml)"
+    vc = out["v_crit"]
+    assert vc["prediction_source"] == "updated" and "beam" in out["model"]
+    assert vc["run_predicted_prior_m_s"] == 11.93 and vc["run_predicted_updated_m_s"] == 12.04
+    assert vc["run_predicted_updated_interval_m_s"] == [12.01, 12.07]
+    f_updated = out["steps"][0]["predicted"]["backward"]["frequency_hz"]
+    code, text = cli("analyze", p, "--json", "--rigid-blades", "--model-source", "prior")
+    out = json.loads(text)
+    assert code == 0 and out["v_crit"]["prediction_source"] == "prior"
+    assert out["rig_source"] == "recording (attachment rig.yaml)"
+    f_prior = out["steps"][0]["predicted"]["backward"]["frequency_hz"]
+    assert f_prior == pytest.approx(2.19, abs=0.05) and abs(f_updated / f_prior - 1) > 0.02
+    code, text = cli("analyze", p, "--rigid-blades")                    # the table says which, and both
+    assert code == 0 and "(updated from the ground test)" in text
+    assert "prior V_crit = 11.93 m/s, updated from the ground test 12.04 m/s [12.01, 12.07]" in text
+    # no update in the recording: auto predicts with the prior and says so; 'updated' is one line, exit 2
+    q = synthetic_recording(tmp_path / "noupd.mcap", rig_yaml=prior)
+    code, text = cli("analyze", q, "--json", "--rigid-blades")
+    assert code == 0 and json.loads(text)["v_crit"]["prediction_source"] == "prior"
+    assert main(["analyze", str(q), "--model-source", "updated", "--rigid-blades"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "rig.updated.yaml" in err and "no ground test updated the model" in err
 
 
 def test_plateaus_without_windows_and_table_output(tmp_path):
