@@ -57,6 +57,8 @@ class ModelCurve:
     v_m_s: np.ndarray
     frequency_hz: np.ndarray
     damping_ratio: np.ndarray
+    frequency_std_hz: np.ndarray | None = None       # the prediction's own std (an updated model), or None
+    damping_std: np.ndarray | None = None
 
     def __post_init__(self):
         v = np.asarray(self.v_m_s, float)
@@ -94,6 +96,12 @@ class ModelCurve:
     def damping_at(self, v) -> np.ndarray:
         return np.interp(v, self.v_m_s, self.damping_ratio)
 
+    def frequency_std_at(self, v) -> float | None:
+        return None if self.frequency_std_hz is None else float(np.interp(v, self.v_m_s, self.frequency_std_hz))
+
+    def damping_std_at(self, v) -> float | None:
+        return None if self.damping_std is None else float(np.interp(v, self.v_m_s, self.damping_std))
+
 
 def curve_of(obj) -> ModelCurve:
     """A :class:`ModelCurve` from anything with ``v_m_s``, ``frequency_hz``, ``damping_ratio`` arrays
@@ -101,8 +109,13 @@ def curve_of(obj) -> ModelCurve:
     if isinstance(obj, ModelCurve):
         return obj
     get = (lambda k: obj[k]) if isinstance(obj, dict) else (lambda k: getattr(obj, k))
+
+    def std(k):
+        a = obj.get(k) if isinstance(obj, dict) else getattr(obj, k, None)
+        return None if a is None else np.asarray(a, float)
+
     return ModelCurve(np.asarray(get("v_m_s"), float), np.asarray(get("frequency_hz"), float),
-                      np.asarray(get("damping_ratio"), float))
+                      np.asarray(get("damping_ratio"), float), std("frequency_std_hz"), std("damping_std"))
 
 
 def decay_rate_and_std(f_hz: float, zeta: float, f_std: float, z_std: float) -> tuple[float, float]:

@@ -10,8 +10,10 @@ this one with the prediction's curve of the critical mode
 (:func:`whirlrig.analysis.extrapolate.extrapolate_flutter`, model-informed). A caller that has
 already identified the window passes the result to :func:`assess_identified`.
 
-Mismatch: the measured frequency or damping differs from the predicted by more than
-``mismatch_sigma`` (3) of the measurement's std - the operator must see when the model is wrong.
+Mismatch (:mod:`whirlrig.analysis.mismatch`): the measured frequency or damping differs from the
+predicted by more than ``mismatch_sigma`` (3) std of the difference (the measurement's and, for an
+updated model, the prediction's own) and by more than 0.5 % in frequency or 0.05 % in damping ratio -
+the operator must see when the model is wrong.
 
 The decisions (hold, extend the dwell, step, stop) are not made here: they belong to the
 procedure, which gets every number it needs from :class:`StepAssessment`.
@@ -27,6 +29,7 @@ import numpy as np
 
 from .extrapolate import FlutterExtrapolation, StepModes, extrapolate_flutter
 from .identify import identify
+from .mismatch import diff_sigma, is_mismatch
 from .model_informed import curve_of
 from .modes import IdentificationResult, Mode
 
@@ -39,8 +42,9 @@ WHIRLS = ("backward", "forward")
 class ModeCheck:
     """One whirl mode of the step against its prediction (measured None: not identified).
 
-    ``frequency_diff_sigma`` and ``damping_diff_sigma`` are measured minus predicted over the
-    measurement's std; ``mismatch`` when either exceeds the threshold in magnitude.
+    ``frequency_diff_sigma`` and ``damping_diff_sigma`` are measured minus predicted over the std of
+    the difference (the measurement's, and the prediction's own where it has one: ``predicted_*_std``);
+    ``mismatch`` by :func:`whirlrig.analysis.mismatch.is_mismatch`.
     """
 
     whirl: str
@@ -50,6 +54,8 @@ class ModeCheck:
     frequency_diff_sigma: float | None = None
     damping_diff_sigma: float | None = None
     mismatch: bool = False
+    predicted_frequency_std_hz: float | None = None
+    predicted_damping_std: float | None = None
 
     def to_dict(self) -> dict:
         m = self.measured
@@ -63,6 +69,8 @@ class ModeCheck:
                 "frequency_std_hz": None if m is None else num(m.frequency_std_hz),
                 "predicted_frequency_hz": num(self.predicted_frequency_hz),
                 "predicted_damping_ratio": num(self.predicted_damping_ratio),
+                "predicted_frequency_std_hz": num(self.predicted_frequency_std_hz),
+                "predicted_damping_std": num(self.predicted_damping_std),
                 "frequency_diff_sigma": num(self.frequency_diff_sigma),
                 "damping_diff_sigma": num(self.damping_diff_sigma), "mismatch": self.mismatch}
 
@@ -119,24 +127,29 @@ class StepAssessment:
 
 
 def predicted_at(prediction: Mapping[str, object] | None, speed_m_s: float) -> list[dict]:
-    """The predicted modes at a speed: ``[{frequency_hz, damping_ratio, whirl}]`` from the curves."""
+    """The predicted modes at a speed: ``[{frequency_hz, damping_ratio, whirl, frequency_std_hz,
+    damping_std}]`` from the curves (the stds None for a prediction without its own uncertainty)."""
     out = []
     for name, obj in (prediction or {}).items():
         c = curve_of(obj)
         out.append(dict(frequency_hz=float(c.frequency_at(speed_m_s)), damping_ratio=float(c.damping_at(speed_m_s)),
-                        whirl=str(name)))
+                        whirl=str(name), frequency_std_hz=c.frequency_std_at(speed_m_s),
+                        damping_std=c.damping_std_at(speed_m_s)))
     return out
 
 
 def _check(whirl, mode, pred, sigma) -> ModeCheck:
     p = next((x for x in pred if x["whirl"] == whirl), None)
-    if mode is None or p is None:
-        return ModeCheck(whirl, mode, None if p is None else p["frequency_hz"], None if p is None else p["damping_ratio"])
+    if p is None:
+        return ModeCheck(whirl, mode)
+    pf, pz, pfs, pzs = p["frequency_hz"], p["damping_ratio"], p.get("frequency_std_hz"), p.get("damping_std")
+    if mode is None:
+        return ModeCheck(whirl, mode, pf, pz, predicted_frequency_std_hz=pfs, predicted_damping_std=pzs)
     fs, zs = mode.frequency_std_hz, mode.damping_ratio_std
-    df = (mode.frequency_hz - p["frequency_hz"]) / fs if fs and math.isfinite(fs) and fs > 0 else math.nan
-    dz = (mode.damping_ratio - p["damping_ratio"]) / zs if zs and math.isfinite(zs) and zs > 0 else math.nan
-    bad = any(math.isfinite(x) and abs(x) > sigma for x in (df, dz))
-    return ModeCheck(whirl, mode, p["frequency_hz"], p["damping_ratio"], df, dz, bad)
+    bad = is_mismatch(mode.frequency_hz, fs, pf, mode.damping_ratio, zs, pz, predicted_frequency_std_hz=pfs,
+                      predicted_damping_std=pzs, sigma=sigma)
+    return ModeCheck(whirl, mode, pf, pz, diff_sigma(mode.frequency_hz, fs, pf, pfs),
+                     diff_sigma(mode.damping_ratio, zs, pz, pzs), bad, pfs, pzs)
 
 
 def assess_identified(result: IdentificationResult | None, *, speed_m_s: float, rpm: float,

@@ -36,7 +36,7 @@ from .eigen import SecondOrder, StateSpace, eigen, state_matrix
 from .inputs import PylonInputs, build_structure, pylon_inputs, thesis_damping_ratio
 from .modes import pylon_shape, whirl_candidates
 
-__all__ = ["BEAM_PARAMETERS", "ModePoint", "BeamUpdate", "zero_wind_modes", "v_crit_interval", "updated_inputs"]
+__all__ = ["BEAM_PARAMETERS", "ModePoint", "BeamUpdate", "zero_wind_modes", "v_crit_interval", "delta_method", "normal_interval", "updated_inputs"]
 
 BEAM_PARAMETERS = ("clamp_stiffness_Nm_rad", "tip_inertia_scale", "spin_inertia_kg_m2",
                    "modal_damping_ratio_1", "modal_damping_ratio_2")
@@ -199,29 +199,55 @@ class BeamUpdate:
         return zero_wind_modes(ss, still)
 
 
-def v_crit_interval(v_crit_of: Callable[[Mapping[str, float]], float | None], params: Mapping[str, float],
-                    names: Sequence[str], covariance: np.ndarray, level: float = 0.90):
-    """V_crit at ``params`` and its two-sided ``level`` interval, linearised in the fitted parameters.
+def delta_method(fn: Callable[[Mapping[str, float]], Sequence[float]], params: Mapping[str, float],
+                 names: Sequence[str], covariance: np.ndarray, y0: Sequence[float] | None = None):
+    """``fn(params)`` (a vector) and its std, linearised in the fitted parameters ``names``.
 
-    g_k = (V(p + h_k e_k) - V(p)) / h_k with h_k the parameter's one-sigma std (the scale over which the
-    covariance speaks), sigma_V^2 = g^T Cov g; the interval is V +- z sigma_V (normal). Returns
-    (v, sigma, (lo, hi)) or (v, None, None) where a perturbed model has no crossing in the grid.
+    G[:, k] = (fn(p + h_k e_k) - fn(p)) / h_k with h_k the parameter's one-sigma std (the scale over
+    which the covariance speaks); Var = diag(G Cov G^T). ``y0`` is ``fn(params)`` when the caller has
+    it. Returns (y0, std); an element whose perturbed value is not finite has std NaN.
     """
-    from scipy.stats import norm
-
-    v0 = v_crit_of(params)
-    if v0 is None or covariance is None:
-        return v0, None, None
-    g = np.zeros(len(names))
+    y0 = np.asarray(fn(params) if y0 is None else y0, float)
+    G = np.zeros((y0.size, len(names)))
     for k, n in enumerate(names):
         h = math.sqrt(max(float(covariance[k, k]), 0.0))
         h = max(h, 1e-4 * abs(float(params[n])) + 1e-12)
         p = dict(params)
         p[n] = float(params[n]) + h
+        G[:, k] = (np.asarray(fn(p), float) - y0) / h
+    var = np.einsum("ik,kl,il->i", G, np.asarray(covariance, float), G)
+    std = np.sqrt(np.maximum(var, 0.0))
+    std[~np.all(np.isfinite(G), axis=1)] = np.nan
+    return y0, std
+
+
+def v_crit_interval(v_crit_of: Callable[[Mapping[str, float]], float | None], params: Mapping[str, float],
+                    names: Sequence[str], covariance: np.ndarray, level: float = 0.90, v0: float | None = None):
+    """V_crit at ``params`` and its two-sided ``level`` interval, linearised in the fitted parameters
+    (:func:`delta_method`); the interval is V +- z sigma_V (normal). Returns (v, sigma, (lo, hi)) or
+    (v, None, None) where a perturbed model has no crossing in the grid. ``v0``: V_crit at ``params``
+    when the caller has it."""
+    if v0 is None:
+        v0 = v_crit_of(params)
+    if v0 is None or covariance is None:
+        return v0, None, None
+
+    def vec(p):
         v = v_crit_of(p)
-        if v is None:
-            return v0, None, None
-        g[k] = (v - v0) / h
-    sigma = float(math.sqrt(max(g @ covariance @ g, 0.0)))
+        return [math.nan if v is None else v]
+
+    _, s = delta_method(vec, params, names, covariance, y0=[v0])
+    sigma = float(s[0])
+    if not math.isfinite(sigma):
+        return v0, None, None
+    return v0, sigma, normal_interval(v0, sigma, level)
+
+
+def normal_interval(v: float | None, sigma: float | None, level: float = 0.90) -> tuple | None:
+    """The two-sided ``level`` interval v +- z sigma of a normal estimate (None without v or sigma)."""
+    from scipy.stats import norm
+
+    if v is None or sigma is None or not math.isfinite(sigma):
+        return None
     z = float(norm.ppf(0.5 + level / 2))
-    return v0, sigma, (v0 - z * sigma, v0 + z * sigma)
+    return (v - z * sigma, v + z * sigma)

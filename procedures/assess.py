@@ -107,7 +107,8 @@ def _estimate(check) -> ModeEstimate | None:
         return None if x is None or not math.isfinite(float(x)) else float(x)
 
     return ModeEstimate(check.whirl, float(m.frequency_hz), float(m.damping_ratio), num(m.frequency_std_hz),
-                        num(m.damping_ratio_std), num(check.predicted_frequency_hz), num(check.predicted_damping_ratio))
+                        num(m.damping_ratio_std), num(check.predicted_frequency_hz), num(check.predicted_damping_ratio),
+                        bool(check.mismatch), num(check.predicted_frequency_std_hz), num(check.predicted_damping_std))
 
 
 def _untagged(result, tagged: tuple) -> tuple:

@@ -21,7 +21,8 @@ tip and spin inertia, modal damping, to the ground test's identified pylon modes
 model's mode nearest in frequency (within 30 %) at that rpm, as ``whirl calibrate`` does; with the rotor
 still the two pylon modes of a round tube coincide and one is kept. The updated model then predicts
 V_crit with a 90 % interval propagated from the fit's covariance
-(:func:`whirlrig.predictions.updating.v_crit_interval`), the whirl modes the identification bands and the
+(:func:`whirlrig.predictions.updating.delta_method`; the whirl modes' frequency and damping get their
+std the same way), the whirl modes the identification bands and the
 mode picking use, and the taps.
 """
 
@@ -96,15 +97,21 @@ class CampaignModel:
         return self.summary(self.model(), cmd.v_m_s, cmd.rpm, tap_model=self.tap_model())
 
     def summary(self, model, v_range, rpm: float, *, updated: bool = False, interval=None,
-                name: str | None = None, tap_model=None) -> PredictionSummary:
-        """The prediction of ``model`` over ``v_range`` = (low, high) at ``rpm``, with the planned taps."""
+                name: str | None = None, tap_model=None, pred=None, mode_stds=None) -> PredictionSummary:
+        """The prediction of ``model`` over ``v_range`` = (low, high) at ``rpm`` (``pred`` when already
+        computed on that grid), with the planned taps; ``mode_stds``: {name: (frequency std, damping std)}
+        on the grid, the updated prediction's own uncertainty."""
         from ..predictions.model import rpm_to_rad_s
         from ..predictions.predict import predict
         from .assess import prediction_from_result
 
         lo, hi = float(v_range[0]), float(v_range[-1])
         grid = np.arange(lo, hi + 0.5 * self.step_m_s, self.step_m_s)
-        s = prediction_from_result(predict(model, grid, rpm_to_rad_s(rpm), rpm=rpm), rpm)
+        s = prediction_from_result(pred if pred is not None else predict(model, grid, rpm_to_rad_s(rpm), rpm=rpm), rpm)
+        if mode_stds:
+            s = replace(s, modes=tuple(replace(m, frequency_std_hz=np.interp(m.v_m_s, grid, mode_stds[m.name][0]),
+                                               damping_std=np.interp(m.v_m_s, grid, mode_stds[m.name][1]))
+                                       if m.name in mode_stds else m for m in s.modes))
         return replace(s, model=name or s.model, updated=updated, v_crit_interval_m_s=interval,
                        taps=self.taps(model if tap_model is None else tap_model))
 
@@ -146,7 +153,7 @@ class CampaignModel:
     def update(self, cmd: UpdateModel, prior: PredictionSummary | None) -> ModelUpdate:
         """Fit the beam model to the ground test's assessments and re-predict (module docstring)."""
         from ..analysis.calibrate import calibrate_pylon
-        from ..predictions.updating import BeamUpdate, v_crit_interval
+        from ..predictions.updating import BeamUpdate
 
         try:
             upd = BeamUpdate.from_rig(self.beam_rig())
@@ -160,10 +167,9 @@ class CampaignModel:
             res = calibrate_pylon(points, upd, x0)
             model = upd.model(res.params)
             grid = np.arange(float(cmd.v_m_s[0]), float(cmd.v_m_s[-1]) + 0.5 * self.step_m_s, self.step_m_s)
-            vc_of = _v_crit_of(upd, cmd.rpm, grid)
-            _, sigma, interval = v_crit_interval(vc_of, res.params, res.fitted, res.covariance)
+            base, sigma, interval, stds = _updated_prediction(upd, res, cmd.rpm, grid)
             new = self.summary(model, cmd.v_m_s, cmd.rpm, updated=True, interval=interval,
-                               name="beam (updated from the ground test)")
+                               name="beam (updated from the ground test)", pred=base, mode_stds=stds)
         except (ModelError, ValueError, ArithmeticError, np.linalg.LinAlgError) as err:
             return ModelUpdate(cmd.request_id, prior, None, error=f"the update failed: {type(err).__name__}: {err}")
         compare = _compare(points, upd, x0, res.params)
@@ -216,14 +222,41 @@ class CampaignModel:
         return points, ""
 
 
-def _v_crit_of(upd, rpm: float, grid):
+def _updated_prediction(upd, res, rpm: float, grid):
+    """The updated model's prediction over ``grid`` with its uncertainty, linearised in the fitted
+    parameters (:func:`whirlrig.predictions.updating.delta_method`, one prediction per parameter): (the
+    prediction, V_crit's std, its 90 % interval, {whirl mode: (frequency std, damping std) on the grid}).
+    The mode stds let the step's model-mismatch check compare the measured mode with the prediction in the
+    std of their difference (``analysis.step``)."""
     from ..predictions.model import rpm_to_rad_s
     from ..predictions.predict import predict
+    from ..predictions.updating import delta_method, normal_interval
 
-    def v_crit(params):
-        return predict(upd.model(params), grid, rpm_to_rad_s(rpm), rpm=rpm).v_crit_m_s
+    names = ("backward", "forward")
+    base = predict(upd.model(res.params), grid, rpm_to_rad_s(rpm), rpm=rpm)
 
-    return v_crit
+    def vec(pr):
+        out = [math.nan if pr.v_crit_m_s is None else pr.v_crit_m_s]
+        for n in names:
+            try:
+                m = pr.mode(n)
+            except KeyError:
+                out += [math.nan] * (2 * grid.size)
+                continue
+            out += list(np.interp(grid, m.v_m_s, m.frequency_hz)) + list(np.interp(grid, m.v_m_s, m.damping_ratio))
+        return np.asarray(out, float)
+
+    if res.covariance is None:
+        return base, None, None, {}
+    y0, std = delta_method(lambda p: vec(predict(upd.model(p), grid, rpm_to_rad_s(rpm), rpm=rpm)),
+                           res.params, res.fitted, res.covariance, y0=vec(base))
+    stds, n = {}, grid.size
+    for k, name in enumerate(names):
+        f, z = std[1 + 2 * k * n: 1 + (2 * k + 1) * n], std[1 + (2 * k + 1) * n: 1 + (2 * k + 2) * n]
+        if np.all(np.isfinite(y0[1 + 2 * k * n: 1 + (2 * k + 2) * n])):
+            stds[name] = (f, z)
+    sigma = float(std[0]) if base.v_crit_m_s is not None and math.isfinite(std[0]) else None
+    return base, sigma, normal_interval(base.v_crit_m_s, sigma), stds
 
 
 def _compare(points, upd, x0, params) -> list[dict]:

@@ -15,6 +15,10 @@ from typing import Mapping
 
 import numpy as np
 
+from ..analysis.mismatch import MISMATCH_SIGMA as _MISMATCH_SIGMA
+from ..analysis.mismatch import diff_sigma as _diff_sigma
+from ..analysis.mismatch import is_mismatch as _is_mismatch
+
 __all__ = [
     "Command", "SetRotorSpeed", "MotorOff", "StopHeartbeat", "SetTunnelSpeed", "TunnelStop",
     "Excite", "Prompt", "ComputePrediction", "RequestAssessment", "UpdateModel", "Finish",
@@ -23,8 +27,9 @@ __all__ = [
 ]
 
 #: A measured whirl mode whose frequency or damping differs from the prediction by more than this many
-#: of the measurement's standard deviations flags a model mismatch (issue 10: the operator must see it).
-MISMATCH_SIGMA = 3.0
+#: standard deviations of the difference (and materially) flags a model mismatch (issue 10: the operator
+#: must see it; the one test is ``analysis.mismatch.is_mismatch``).
+MISMATCH_SIGMA = _MISMATCH_SIGMA
 
 
 # --------------------------------------------------------------------------- commands (machine -> runner)
@@ -155,22 +160,26 @@ class ModeEstimate:
     predicted_frequency_hz: float | None = None
     predicted_damping_ratio: float | None = None
     mismatch: bool | None = None              # set by an assessor that checked it; None: see is_mismatch()
+    predicted_frequency_std_hz: float | None = None      # the prediction's own std (an updated model)
+    predicted_damping_std: float | None = None
 
     def diff_sigma(self) -> tuple[float | None, float | None]:
-        """(frequency, damping) measured minus predicted, in the measurement's std (None: not known)."""
-        def d(x, p, s):
-            if p is None or s is None or not (s > 0) or not math.isfinite(x) or not math.isfinite(p):
-                return None
-            return (x - p) / s
-        return (d(self.frequency_hz, self.predicted_frequency_hz, self.frequency_std_hz),
-                d(self.damping_ratio, self.predicted_damping_ratio, self.damping_ratio_std))
+        """(frequency, damping) measured minus predicted, in the std of the difference (None: not known)."""
+        def d(x, s, p, ps):
+            v = _diff_sigma(x, s, p, ps)
+            return v if math.isfinite(v) else None
+        return (d(self.frequency_hz, self.frequency_std_hz, self.predicted_frequency_hz, self.predicted_frequency_std_hz),
+                d(self.damping_ratio, self.damping_ratio_std, self.predicted_damping_ratio, self.predicted_damping_std))
 
     def is_mismatch(self, sigma: float = MISMATCH_SIGMA) -> bool:
-        """The model-mismatch flag: measured and predicted frequency or damping differ by more than
-        ``sigma`` of the measurement's std (the assessor's own verdict when it gave one)."""
+        """The model-mismatch flag (``analysis.mismatch.is_mismatch``: more than ``sigma`` std of the difference
+        and more than 0.5 % in frequency or 0.05 % in damping ratio); the assessor's own verdict when it gave one."""
         if self.mismatch is not None:
             return bool(self.mismatch)
-        return any(x is not None and abs(x) > sigma for x in self.diff_sigma())
+        return _is_mismatch(self.frequency_hz, self.frequency_std_hz, self.predicted_frequency_hz,
+                            self.damping_ratio, self.damping_ratio_std, self.predicted_damping_ratio,
+                            predicted_frequency_std_hz=self.predicted_frequency_std_hz,
+                            predicted_damping_std=self.predicted_damping_std, sigma=sigma)
 
     def to_json(self) -> dict:
         out = {k: (None if v is None else (v if isinstance(v, (str, bool)) else float(v)))
@@ -220,12 +229,17 @@ class Assessment:
 
 @dataclass(frozen=True)
 class PredictedMode:
-    """A predicted whirl mode over tunnel speed (from ``whirlrig.predictions.predict``)."""
+    """A predicted whirl mode over tunnel speed (from ``whirlrig.predictions.predict``).
+
+    ``frequency_std_hz`` and ``damping_std`` (same grid) are the prediction's own std where the model was
+    updated from measurements (propagated from the fit's covariance); None for a prior prediction."""
 
     name: str
     v_m_s: np.ndarray
     frequency_hz: np.ndarray
     damping_ratio: np.ndarray
+    frequency_std_hz: np.ndarray | None = None
+    damping_std: np.ndarray | None = None
 
     def at(self, v_m_s: float) -> tuple[float, float]:
         """(frequency [Hz], damping ratio) interpolated at ``v_m_s``."""
@@ -294,16 +308,18 @@ class PredictionSummary:
                 "v_crit_interval_m_s": None if self.v_crit_interval_m_s is None else
                 [float(x) for x in self.v_crit_interval_m_s],
                 "taps": [t.to_json() for t in self.taps],
-                "modes": [{"name": m.name, "v_m_s": [float(x) for x in m.v_m_s],
-                           "frequency_hz": [float(x) for x in m.frequency_hz],
-                           "damping_ratio": [float(x) for x in m.damping_ratio]} for m in self.modes]}
+                "modes": [_mode_json(m) for m in self.modes]}
 
     @classmethod
     def from_json(cls, d: dict) -> "PredictionSummary":
         """The inverse of :meth:`to_json` (a recording's ``prediction.json``); KeyError/TypeError/ValueError
         on a malformed mapping."""
+        def std(m, k):
+            return None if m.get(k) is None else np.asarray([np.nan if x is None else x for x in m[k]], float)
+
         modes = tuple(PredictedMode(str(m["name"]), np.asarray(m["v_m_s"], float),
-                                    np.asarray(m["frequency_hz"], float), np.asarray(m["damping_ratio"], float))
+                                    np.asarray(m["frequency_hz"], float), np.asarray(m["damping_ratio"], float),
+                                    std(m, "frequency_std_hz"), std(m, "damping_std"))
                       for m in d.get("modes", ()))
         taps = tuple(PredictedTap(float(t["v_m_s"]), float(t["rpm"]), float(t["peak_per_N_m_s"]),
                                   float(t["rms_per_N_m_s"]), tuple(float(f) for f in t.get("frequencies_hz", ())))
@@ -313,6 +329,16 @@ class PredictionSummary:
                    d.get("critical_mode"), modes, str(d.get("model", "")),
                    None if interval is None else tuple(float(x) for x in interval), bool(d.get("updated", False)),
                    taps)
+
+
+def _mode_json(m: PredictedMode) -> dict:
+    out = {"name": m.name, "v_m_s": [float(x) for x in m.v_m_s], "frequency_hz": [float(x) for x in m.frequency_hz],
+           "damping_ratio": [float(x) for x in m.damping_ratio]}
+    for k in ("frequency_std_hz", "damping_std"):
+        a = getattr(m, k)
+        if a is not None:          # strict JSON: a std the linearisation could not give is null
+            out[k] = [float(x) if math.isfinite(x) else None for x in a]
+    return out
 
 
 @dataclass(frozen=True)

@@ -129,7 +129,7 @@ def status_lines(s: RunStatus) -> list[str]:
     """The three lines of the terminal display (each at most :data:`WIDTH` characters): the state; each
     whirl mode's damping with its std (and its distance to the plan's limit, in %) from the step named;
     V_crit predicted (with its interval once updated) and extrapolated, and the governing margin. A model
-    mismatch (measured and predicted differ by more than 3 std) ends the first line."""
+    mismatch (``analysis.mismatch``: more than 3 std of the difference, and material) ends the first line."""
     step = f"{s.step_index + 1}/{s.n_steps}" if s.step_index >= 0 else f"-/{s.n_steps}"
     a = s.assessment
     l1 = (f"{s.state:<10} step {step:<6} t {s.t_ns / NS_PER_S:8.1f} s   V {_f(s.v_m_s, '5.2f')} / "

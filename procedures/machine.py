@@ -889,7 +889,8 @@ class ProcedureMachine:
         if g is not None:
             parts.append(f"margin {g[0]:+.2f} m/s to the {g[1]} V_crit")
         if a.mismatch:
-            parts.append("MODEL MISMATCH (measured and predicted differ by more than 3 std)")
+            parts.append("MODEL MISMATCH (measured and predicted differ by more than 3 std of the difference and by more "
+                         "than 0.5 % in frequency or 0.05 % in damping)")
         where = "ground" if a.phase == "ground" else "at"
         v = f"{a.rpm:.0f} rpm" if a.phase == "ground" and a.rpm is not None else f"{a.v_m_s:.2f} m/s"
         msg = f"step {a.step_index + 1} {where} {v}: " + ("; ".join(parts) if parts else "no mode identified")

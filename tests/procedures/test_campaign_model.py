@@ -54,6 +54,13 @@ def test_the_update_recovers_the_truth_and_its_interval_covers_the_true_v_crit(s
     lo, hi = u.updated.v_crit_interval_m_s
     assert lo <= v_true <= hi and abs(u.updated.v_crit_m_s - v_true) < 0.05
     assert "fitted clamp stiffness" in u.reason and "nominal beam model" in u.reason
+    # the updated whirl modes carry their own std (the fit's covariance, delta method): finite, positive,
+    # small against the ground test's 0.1 % frequency std (the model-mismatch check compares in it)
+    for n in ("backward", "forward"):
+        pm = u.updated.mode(n)
+        assert pm.frequency_std_hz is not None and np.all(np.isfinite(pm.frequency_std_hz))
+        assert np.all(pm.frequency_std_hz > 0) and np.all(pm.frequency_std_hz < 3e-3 * pm.frequency_hz)
+        assert np.all(pm.damping_std > 0) and np.all(pm.damping_std < 1e-3)
     # the updated prediction carries its taps (the tunnel steps' are sized on the updated model)
     assert len(u.updated.taps) >= len(load_plan("demonstrator").steps)
 

@@ -16,9 +16,9 @@ from whirlrig.procedures.display import (WIDTH, RunStatus, StatusDisplay, defaul
 from whirlrig.procedures.events import Event, EventKind, EventLevel
 
 
-def assessment(v=9.0, vce=11.28, interval=(10.9, 11.7), zb=0.0095, zbs=0.0005, error=""):
+def assessment(v=9.0, vce=11.28, interval=(10.9, 11.7), zb=0.0095, zbs=0.0005, error="", mismatch=None):
     return Assessment(3, 4, v, 2000.0, 0, 1,
-                      (ModeEstimate("backward", 1.912, zb, 0.001, zbs, 1.905, 0.0091),
+                      (ModeEstimate("backward", 1.912, zb, 0.001, zbs, 1.905, 0.0091, mismatch),
                        ModeEstimate("forward", 3.631, 0.021, 0.002, 0.0012, 3.620, 0.0205)), vce, interval, error)
 
 
@@ -115,9 +115,13 @@ def test_a_console_that_goes_away_never_stops_the_run(terminal):
 
 
 def test_the_campaign_lines_name_the_step_the_limit_distance_the_updated_prediction_and_a_mismatch():
-    s = status(min_damping_ratio=0.002, v_crit_predicted_interval_m_s=(11.1, 11.7), prediction_updated=True)
+    s = status(min_damping_ratio=0.002, v_crit_predicted_interval_m_s=(11.1, 11.7), prediction_updated=True,
+               a=assessment(mismatch=True))
     l1, l2, l3 = status_lines(s)
-    assert l1.endswith("MODEL MISMATCH")                       # 1.912 Hz measured, 1.905 +- 0.001 predicted
+    assert l1.endswith("MODEL MISMATCH")                       # the assessor's verdict is shown
+    # 1.912 Hz measured +- 0.001 against 1.905 predicted: 7 std, but 0.37 % - below the material 0.5 %
+    # (analysis.mismatch); the damping agrees: no mismatch
+    assert not status_lines(status(min_damping_ratio=0.002))[0].endswith("MODEL MISMATCH")
     assert l2.startswith("step 5: bw 1.912 Hz 0.95±0.05 % (lim +0.75) pred 1.905/0.91 %")
     assert "V_crit pred 11.40 [11.10, 11.70] updated" in l3 and "margin +2.26 (extr)" in l3
     assert all(len(x) <= WIDTH for x in (l1, l2, l3))
