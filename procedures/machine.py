@@ -334,9 +334,9 @@ class ProcedureMachine:
                 a = replace(a, phase=req.phase)
             if req.phase == "ground":
                 # tunnel off: no flutter speed to extrapolate (a V_crit "extrapolated" over rotor speeds at zero
-                # wind would arm the margin interlocks on nonsense); the rotor proven still when set to 0
-                a = replace(a, v_crit_extrapolated_m_s=None, v_crit_interval_m_s=None,
-                            rpm=0.0 if a.rpm is None and req.rpm_set == 0 else a.rpm)
+                # wind would arm the margin interlocks on nonsense); the rotor held still (no tach pulses, rpm 0)
+                # is the assessor's to say (procedures/assess.py), from the window it measured
+                a = replace(a, v_crit_extrapolated_m_s=None, v_crit_interval_m_s=None)
             self._record_assessment(a)
         u = obs.model_update
         if u is not None and u.request == self._update_request and self.model_update is None and self._update_request:
