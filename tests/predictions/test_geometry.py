@@ -3,13 +3,13 @@ inertia (eq. 3.50-3.54) against Tables 4.3-4.4, and the uniform-beam rotor."""
 
 from __future__ import annotations
 
-import importlib.util
 import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from _scripts import load_script
 from whirlrig.predictions.geometry import (
     airfoil_section_factors, blade_sections, finite_blade_correction, gauss_stations, hub_inertia,
     load_blade_table, propeller_inertia, rotor_from_rig)
@@ -165,9 +165,7 @@ def test_geometry_table_relative_to_rig_file(tmp_path):
 
 
 def test_generator_reproduces_stored_geometry():
-    spec = importlib.util.spec_from_file_location("make_geometry", DATA / "make_geometry.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = load_script(DATA / "make_geometry.py")
     r, c, t, tw, S, meta = mod.build()
     stored = load_blade_table(DATA / "apc_15_75x13_3_geometry.csv")
     assert np.allclose(stored.r_m, r, atol=1e-5)

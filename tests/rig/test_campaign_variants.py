@@ -5,19 +5,13 @@ SAFE before the true V_crit + 0.3 m/s or completing its plan."""
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import pytest
 
-BENCH = Path(__file__).resolve().parents[2] / "benchmarks" / "campaign_variants.py"
+from _scripts import load_script
 
 
 def _bench():
-    spec = importlib.util.spec_from_file_location("campaign_variants", BENCH)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("benchmarks/campaign_variants.py")
 
 
 @pytest.mark.slow

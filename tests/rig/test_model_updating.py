@@ -6,21 +6,16 @@ bad-input path. Targets (issue 11): whirl frequencies within 3 % of the truth af
 within 0.4 m/s, its 90 % interval covering the truth in at least 7 of 8 variants.
 """
 
-import importlib.util
 from pathlib import Path
 
 import pytest
 
+from _scripts import load_script
 from whirlrig.rig.cli import main
-
-BENCH = Path(__file__).resolve().parents[2] / "benchmarks" / "model_updating.py"
 
 
 def bench():
-    spec = importlib.util.spec_from_file_location("model_updating_bench", BENCH)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("benchmarks/model_updating.py", "model_updating_bench")
 
 
 def test_one_variant(tmp_path):
