@@ -21,9 +21,6 @@ REPO = Path(__file__).resolve().parents[2]
 WELL_KNOWN_LOG = json.loads((REPO / "tests" / "data" / "foxglove" / "Log.json").read_text(encoding="utf-8"))
 LAYOUT = REPO / "docs" / "foxglove_layout.json"
 
-# the default plan from 11.5 m/s with short windows: a few steps, then the onset trip (about 10 s)
-SHORT = ["--set", "plan.tunnel.steps.range.start_m_s=11.5", "--set", "plan.acquisition.dwell_s=20",
-         "--set", "plan.safety.tick_s=0.05", "--set", "plan.tunnel.settle_time_s=3"]
 
 
 def _strict_json(data: bytes):
@@ -34,11 +31,11 @@ def _strict_json(data: bytes):
 
 
 @pytest.fixture(scope="module")
-def run_mcap(tmp_path_factory):
-    rec = tmp_path_factory.mktemp("fox") / "run.mcap"
-    rc = whirl(["run", "demonstrator", "--rig", "flexible_pylon", "--backend", "sim", "--fast", "--seed", "2",
-                "--record", str(rec), "--no-viewer", "--status-every", "0", *SHORT])
-    assert rc in (0, 3) and rec.exists()
+def run_mcap(default_dry_run):
+    """The recording of the shared default-plan dry run (tests/rig/conftest.py: from 11 m/s with short windows,
+    ground test included; ``test_run_cli.py`` checks its campaign): recorded once, read here."""
+    rec = default_dry_run.rec
+    assert default_dry_run.rc in (0, 3) and rec.exists()
     return rec
 
 

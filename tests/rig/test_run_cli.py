@@ -13,9 +13,6 @@ from whirlrig.rig.recording import RecordingReader, read_channels
 
 ONSET_TRIPS = {"damping", "acceleration", "margin_predicted_v_crit", "margin_extrapolated_v_crit"}
 
-# the default plan from 11 m/s with shorter windows and a 50 ms tick, so the test stays under ~40 s
-SHORT = ["--set", "plan.tunnel.steps.range.start_m_s=11.0", "--set", "plan.acquisition.dwell_s=20",
-         "--set", "plan.safety.tick_s=0.05", "--set", "plan.tunnel.settle_time_s=3"]
 
 
 def _check_dry_run(tmp_path, rc, out, rec, rrd=None):
@@ -59,19 +56,19 @@ def _check_dry_run(tmp_path, rc, out, rec, rrd=None):
         assert rrd.read_bytes()[:4] == b"RRF2" and rrd.stat().st_size > 100_000
 
 
-def test_whirl_run_dry_run_stops_just_past_the_onset(tmp_path, capsys):
-    rec, rrd = tmp_path / "dry.mcap", tmp_path / "dry.rrd"
-    rc = whirl(["run", "demonstrator", "--rig", "flexible_pylon", "--backend", "sim", "--fast", "--seed", "1",
-                "--record", str(rec), "--rrd", str(rrd), "--status-every", "30", "--json", *SHORT])
-    out = capsys.readouterr()
-    assert "rig SAFE" in out.err and "interlock" in out.err
-    assert "[ACQUIRE" in out.out and "V_crit pred" in out.out
-    _check_dry_run(tmp_path, rc, out.out, rec, rrd)
+def test_whirl_run_dry_run_stops_just_past_the_onset(tmp_path, default_dry_run):
+    # the run (the default plan from 11 m/s, ground test included) is tests/rig/conftest.py's, shared with the
+    # Foxglove checks of its recording
+    run = default_dry_run
+    rec, rrd = run.rec, run.rrd
+    assert "rig SAFE" in run.err and "interlock" in run.err
+    assert "[ACQUIRE" in run.out and "V_crit pred" in run.out
+    _check_dry_run(tmp_path, run.rc, run.out, rec, rrd)
     # issue 9: SAFE is the rig confirmed at rest, with the stop reported step by step
-    summary = json.loads(out.out.strip().splitlines()[-1])
+    summary = json.loads(run.out.strip().splitlines()[-1])
     assert summary["final_state"] == "SAFE" and summary["stop"]["zero_s"] == 0.0 and summary["stop"]["zero_acked"]
     assert 2.0 < summary["stop"]["rest_s"] < 60.0 and "(tachometer)" in summary["rest"]
-    assert "stop: trip -> first reduced command 0 ms -> zero command (STOP, acknowledged) 0 ms -> rotor at rest" in out.err
+    assert "stop: trip -> first reduced command 0 ms -> zero command (STOP, acknowledged) 0 ms -> rotor at rest" in run.err
     md = RecordingReader(rec).metadata["outcome"]
     assert md["final_state"] == "SAFE" and float(md["trip_to_rest_s"]) == pytest.approx(summary["stop"]["rest_s"])
 
