@@ -30,9 +30,10 @@ from whirlrig.rig.recording import RecordingReader
 PLUGIN = Path(__file__).resolve().parents[1] / "plugins" / "whirl_fakedaq"
 URL = "fakedaq://Dev1/ai0:3?mv_per_g=1000"
 #: the demonstrator cut to two short steps at 7 and 7.5 m/s (below V_crit: the plan is done), without the ground test
-#: (the scenario this was written for, before the default campaign began with one: issue 11)
+#: (the scenario this was written for, before the default campaign began with one: issue 11); a 50 ms tick (the loop's
+#: period: the plug-in's samples and the assessments do not depend on it)
 SHORT_PLAN = ["ground_test.enabled=false", "tunnel.steps.range.start_m_s=7.0", "tunnel.steps.range.stop_m_s=7.5", "acquisition.dwell_s=10",
-              "tunnel.settle_time_s=2", "rotor.settle_time_s=1", "safety.rest_timeout_s=20"]
+              "tunnel.settle_time_s=2", "rotor.settle_time_s=1", "safety.rest_timeout_s=20", "safety.tick_s=0.05"]
 
 #: rigid blades for the prediction and the twin (3 s less than the 65-DOF flexible-blade model)
 RIGID_BLADES = "model.shape_functions={in_plane_h: 0, traction_w: 0, out_of_plane_v: 0, torsion_t: 0}"

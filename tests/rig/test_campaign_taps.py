@@ -61,7 +61,7 @@ def test_taps_sized_in_force_stay_within_the_fraction_of_the_limits_at_every_spe
 def test_a_flexible_blade_rehearsal_never_trips_on_its_own_taps():
     rig = load_rig("flexible_pylon", ["sim.flexible_blades=true"])
     plan = load_plan("demonstrator", ["tunnel.steps.range.stop_m_s=7.5", "acquisition.dwell_s=12",
-                                      "ground_test.enabled=false",
+                                      "ground_test.enabled=false", "safety.tick_s=0.05",
                                       "tunnel.settle_time_s=2", "rotor.settle_time_s=1"], rig=rig)
     devs = open_rig_devices(rig, "sim", seed=3)
     runner = build_runner(rig, plan, devs, operator=ScriptedOperator(devs.clock), max_duration_s=600.0)
@@ -70,7 +70,9 @@ def test_a_flexible_blade_rehearsal_never_trips_on_its_own_taps():
     finally:
         devs.close()
     assert res.outcome == "done" and res.trip is None, res.reason
-    # the ground test left out to keep this test short (its taps are sized the same way: the test above)
+    # the ground test left out to keep this test short (its taps are sized the same way: the test above); a 50 ms
+    # tick, the loop's period: the acceleration monitor's peak is over its 1 s window of samples, seen whole at
+    # every tick, and the taps' size does not depend on it
     taps = [e for e in res.events if e.message.startswith("tap sized to")]
     assert len(taps) == 2
     # what the acceleration interlock saw stayed below its trip level, with room to spare

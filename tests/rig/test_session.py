@@ -23,9 +23,10 @@ from whirlrig.rig.recording import RecordingReader
 from whirlrig.rig.session import build_session
 
 #: two short steps at 7 and 7.5 m/s (below V_crit: the plan is done), rigid blades (fast prediction); no ground test
-#: (the scenario this was written for, before the default campaign began with one: issue 11)
+#: (the scenario this was written for, before the default campaign began with one: issue 11); a 50 ms tick (the
+#: loop's period: the samples, their windows and the assessments do not depend on it; 40 % less CPU than 20 ms)
 SHORT = ["plan.ground_test.enabled=false", "plan.tunnel.steps.range.start_m_s=7.0", "plan.tunnel.steps.range.stop_m_s=7.5", "plan.acquisition.dwell_s=10",
-         "plan.tunnel.settle_time_s=2", "plan.rotor.settle_time_s=1", "plan.safety.rest_timeout_s=20",
+         "plan.tunnel.settle_time_s=2", "plan.rotor.settle_time_s=1", "plan.safety.rest_timeout_s=20", "plan.safety.tick_s=0.05",
          "model.shape_functions={in_plane_h: 0, traction_w: 0, out_of_plane_v: 0, torsion_t: 0}"]
 
 
