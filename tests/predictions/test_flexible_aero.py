@@ -136,7 +136,10 @@ def _model(sec, sh, N):
                                pylon_polar_inertia_kg_m2=1e-7, stiffness_Nm_rad=(6.0, 6.0), damping_N_m_s_rad=(0.01, 0.01))
 
 
-@pytest.mark.parametrize("N, az, V", [(3, 0.4, 9.0), (4, 1.1, 3.0)])
+# the 4-blade case runs the same blade-by-blade code at 3x the cost of the 3-blade one (the exact strip-theory
+# reference differentiates every blade's loads): it is in the slow run (-m slow); the even blade count's own path,
+# the differential coordinate of the multi-blade transform, is tests/predictions/test_mbc.py's (3-7 blades)
+@pytest.mark.parametrize("N, az, V", [(3, 0.4, 9.0), pytest.param(4, 1.1, 3.0, marks=pytest.mark.slow)])
 def test_aero_jacobians_match_exact_strip_theory(N, az, V):
     sec = sections()
     sh = ShapeFunctions(2, 1, 2, 2, sec.r_root_m, sec.r_tip_m)

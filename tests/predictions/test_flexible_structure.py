@@ -130,7 +130,10 @@ def model_for(sec, shapes, n_blades):
                                pylon_polar_inertia_kg_m2=0.0, stiffness_Nm_rad=(1.0, 1.0), damping_N_m_s_rad=(0.0, 0.0))
 
 
-@pytest.mark.parametrize("n_blades, azimuth, omega", [(3, 0.4, 30.0), (4, 1.3, 55.0)])
+# the 4-blade case runs the same blade-by-blade code at 2-3x the cost of the 3-blade one (the exact reference
+# linearises every blade's kinetic energy): it is in the slow run (-m slow); the even blade count's own path,
+# the differential coordinate of the multi-blade transform, is tests/predictions/test_mbc.py's (3-7 blades)
+@pytest.mark.parametrize("n_blades, azimuth, omega", [(3, 0.4, 30.0), pytest.param(4, 1.3, 55.0, marks=pytest.mark.slow)])
 def test_inertial_blocks_match_linearised_exact_kinetic_energy(n_blades, azimuth, omega):
     sec = nonuniform_sections()
     sh = ShapeFunctions(1, 1, 1, 1, sec.r_root_m, sec.r_tip_m)
