@@ -69,13 +69,13 @@ from .ambient import ambient_modes
 from .channels import channel_kinds as _channel_kinds
 from .decay_detect import DecayWindow, find_events
 from .free_response import crop, free_response_modes, logdec_modes
+from .methods import METHODS
 from .modes import IdentificationResult, Mode
 from .preprocess import channel_matrix, prepare, sample_rate_from_times, validate_band
 from ..base.whirl import ROTATIONS
 
 __all__ = ["Mode", "IdentificationResult", "identify", "METHODS", "DEFAULT_BAND_HZ", "DEFAULT_DAMPING_LIMITS"]
 
-METHODS = ("auto", "era", "logdec", "ssi", "rdt")
 EXCITATIONS = ("auto", "free_decay", "ambient")
 #: default band: the rig's whirl modes (thesis: 1.7-5.2 Hz) with margin
 DEFAULT_BAND_HZ = (0.5, 10.0)

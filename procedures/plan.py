@@ -25,7 +25,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
-from ..analysis.identify import METHODS
+from ..analysis.methods import METHODS
 from ..base.config import ROTOR_SPEED_RANGE, apply_overrides, load_yaml, overrides_label, packaged_file
 from ..base.device_schema import device_settings
 from ..base.errors import ConfigError
