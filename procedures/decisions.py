@@ -22,7 +22,8 @@ new speed. The rules, as flight-flutter practice applies them:
 * **Taps are sized in force** (:func:`tap_impulse`): the impulse is lowered until the predicted
   band-passed response stays below a fraction of the acceleration limits at that test point.
 * **A model mismatch is flagged** when a measured whirl mode's frequency or damping differs from the
-  prediction by more than 3 of its std (:meth:`~whirlrig.procedures.commands.ModeEstimate.is_mismatch`).
+  prediction significantly (3 std of the difference) and materially (0.5 % / 0.05 %)
+  (:meth:`~whirlrig.procedures.commands.ModeEstimate.is_mismatch`, :mod:`whirlrig.analysis.mismatch`).
 """
 
 from __future__ import annotations
