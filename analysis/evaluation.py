@@ -31,8 +31,9 @@ the truth is more than 3 bounds (and 2e-4) from zero (nearer, no record can tell
 error target is what applies); the whirl tag right; no identified mode in 1-6 Hz that is not a
 true mode.
 
-Development and evaluation use different seeds: :data:`DEV_SEEDS` for tuning, :data:`EVAL_SEEDS`
-(the tests and the benchmark) kept apart.
+Development and evaluation use different seeds: :data:`DEV_SEEDS` and :data:`DEV2_SEEDS` for
+tuning; :data:`EVAL_SEEDS` (the tests) were kept apart for the first round and have since been
+looked at; :data:`CONFIRM_SEEDS` were used by no one before the second round was done.
 """
 
 from __future__ import annotations
@@ -44,14 +45,20 @@ import numpy as np
 
 from .simulate import CHANNEL_UNITS, Forcing, LinearPylon, Lines, SimRecord, Tap, record_bounds, simulate
 
-__all__ = ["CATEGORIES", "DEV_SEEDS", "EVAL_SEEDS", "Case", "ModeScore", "CaseScore", "CategorySummary", "make_case",
+__all__ = ["CATEGORIES", "DEV_SEEDS", "DEV2_SEEDS", "EVAL_SEEDS", "CONFIRM_SEEDS", "SEED_SETS", "Case", "ModeScore", "CaseScore", "CategorySummary", "make_case",
            "score", "summarise", "evaluate"]
 
 CATEGORIES = ("non_circular", "close_modes", "low_negative_damping", "record_length", "coloured_forcing",
               "rotor_lines_drift", "tap_on_ambient", "sample_rate", "acceleration")
 #: seeds for development (tuning); the evaluation seeds are never used while tuning
 DEV_SEEDS = range(1000, 1100)
+#: a second development batch (the second round of tuning, on the classes the first one missed)
+DEV2_SEEDS = range(2000, 2200)
+#: the evaluation seeds of the first round: looked at once the first round was done (seen, not tuned on)
 EVAL_SEEDS = range(90000, 90100)
+#: confirmation seeds: used by no one before the second round was done (the headline figures)
+CONFIRM_SEEDS = range(7_000_000, 7_000_100)
+SEED_SETS = {"dev": DEV_SEEDS, "dev2": DEV2_SEEDS, "eval": EVAL_SEEDS, "confirm": CONFIRM_SEEDS}
 
 
 @dataclass(frozen=True, eq=False)

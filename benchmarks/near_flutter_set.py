@@ -1,14 +1,18 @@
 """The near-flutter evaluation set: per category the damping error over its bound, and the targets.
 
-Seeded records of issue 10's categories (:mod:`whirlrig.analysis.evaluation`, ``EVAL_SEEDS``,
-never used for tuning), each identified by :func:`whirlrig.analysis.identify.identify` and scored
+Seeded records of issue 10's categories (:mod:`whirlrig.analysis.evaluation`; by default the
+confirmation seeds ``CONFIRM_SEEDS``, never used for tuning), each identified by :func:`whirlrig.analysis.identify.identify` and scored
 against its truth: the ratio of the damping error to the record's bound (the exact Cramer-Rao
 bound of damped exponentials on a free decay, the Whittle Fisher information of the stationary
 part plus the exact information of the tap part on ambient and tap-on-ambient records), the
 found/missed/spurious modes, signs and whirl tags. The bound is the baseline, computed in the same
 run for the same record.
 
-    python benchmarks/near_flutter_set.py [--per-category N]
+    python benchmarks/near_flutter_set.py [--per-category N] [--seeds confirm|eval|dev|dev2]
+
+``--seeds``: ``confirm`` (default; the confirmation seeds, used by no one before the second round of
+tuning was done), ``eval`` (the first round's evaluation seeds: seen since), ``dev``/``dev2``
+(development).
 
 Prints one JSON object.
 """
@@ -22,16 +26,17 @@ import time
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-from whirlrig.analysis.evaluation import evaluate, summarise  # noqa: E402
+from whirlrig.analysis.evaluation import SEED_SETS, evaluate, summarise  # noqa: E402
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--per-category", type=int, default=10)
+    ap.add_argument("--seeds", choices=sorted(SEED_SETS), default="confirm")
     args = ap.parse_args()
     t0 = time.perf_counter()
-    scores = evaluate(args.per_category)
-    out = {"cases": len(scores), "ok": sum(s.ok for s in scores), "seconds": time.perf_counter() - t0,
+    scores = evaluate(args.per_category, seeds=SEED_SETS[args.seeds])
+    out = {"seeds": args.seeds, "first_seed": SEED_SETS[args.seeds][0], "cases": len(scores), "ok": sum(s.ok for s in scores), "seconds": time.perf_counter() - t0,
            "targets": "free decay: |error| <= max(3 bound, 5 % |zeta|, 0.02 %); ambient and tap on ambient: "
                       "|error| <= max(4 bound, 0.02 %); determinable modes found; sign and whirl right; "
                       "no spurious mode in 1-6 Hz",
