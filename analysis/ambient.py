@@ -20,8 +20,9 @@ Steps of :func:`ambient_modes` on the prepared (decimated, line-free) record:
    ambient records it took the damping error from 1.3-2.1 to 1.1-1.5 times the bound in rms (the
    subspace estimate of a strongly damped, weakly excited forward mode runs low). A mode the
    subspace method finds growing keeps that signed estimate (the stationary fit cannot grow).
-5. One mode per peak: two clusters closer than twice the wider one's half-power bandwidth are
-   one spectral peak split by the diagram; the one present at more model orders is kept (two modes of
+5. One mode per peak: two clusters closer than twice the wider one's half-power bandwidth (of
+   the cluster's pole or of its fitted peak, whichever is wider) are one spectral peak split by
+   the diagram; the one present at more model orders is kept (two modes of
    the structure that close could not be told apart by any method on this record).
 """
 
@@ -125,13 +126,14 @@ def _one_per_peak(clusters, fits, keep, rejected) -> list[int]:
     def strength(i):
         return (clusters[i].n_orders, fits[i].peak_over_background if fits[i] is not None else 0.0)
 
+    def bw(i):   # half-power bandwidth [Hz]: the wider of the cluster's pole and the fitted peak's
+        return max(abs(clusters[i].lam.real), abs(fits[i].lam.real) if fits[i] is not None else 0.0) / (2 * math.pi)
+
     out = sorted(keep, key=strength, reverse=True)
     kept: list[int] = []
     for i in out:
         ci = clusters[i]
-        bw_i = abs(ci.lam.real) / (2 * math.pi)
-        dup = next((j for j in kept if abs(clusters[j].frequency_hz - ci.frequency_hz)
-                    < 2 * max(bw_i, abs(clusters[j].lam.real) / (2 * math.pi))), None)
+        dup = next((j for j in kept if abs(clusters[j].frequency_hz - ci.frequency_hz) < 2 * max(bw(i), bw(j))), None)
         if dup is None:
             kept.append(i)
         else:

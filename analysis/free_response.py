@@ -164,7 +164,10 @@ def _prescreen(p, clusters, noise_var, min_energy_snr, k_poly, rejected):
     tt = p.t_s - p.t_s[0]
     lams = np.array([c.lam for c in clusters])
     B = basis(tt, lams, k_poly)
-    coef, *_ = np.linalg.lstsq(B, p.y.T, rcond=None)
+    # unit columns: a spurious pole growing fast over a long window (e^30) would otherwise swamp the
+    # others' columns and their amplitudes fall below the solver's cut-off (detection statistic 0)
+    norms = np.maximum(np.linalg.norm(B, axis=0), 1e-300)
+    coef = np.linalg.lstsq(B / norms, p.y.T, rcond=None)[0] / norms[:, None]
     nv = noise_var if noise_var is not None else (p.y.T - B @ coef).var(axis=0)
     E = np.exp(np.outer(tt, lams))
     amps = coef[0:2 * lams.size:2] + 1j * coef[1:2 * lams.size:2]
@@ -208,9 +211,27 @@ def _why_not(k, f, z, zs_all, snr, band, zlim, min_energy_snr, sigma, sigma_max,
     return None
 
 
+def _to_drop(why, snr) -> list[int]:
+    """Step 4's choice of the poles to drop this round: every pole that fails for a reason of its
+    own (band, damping range, growth at the limit, detection statistic, the peak of a stronger
+    pole); when the only failures are damping stds too large, the weakest of those poles alone. A
+    spurious pole fitted to the turbulence next to a true mode shares its peak and inflates the
+    true mode's std (their Fisher information is nearly collinear): dropping both at once lost the
+    true mode, dropping the weaker one and refitting keeps it."""
+    bad = [k for k, w in enumerate(why) if w is not None]
+    own = [k for k in bad if not why[k].startswith("damping std")]
+    if own:
+        return own
+    return [min(bad, key=lambda k: snr[k])]
+
+
+#: refits of step 4 at most (one pole dropped per round when only stds fail)
+MAX_POLISH_ROUNDS = 8
+
+
 def _polish(p, cand, band, zlim, min_energy_snr, k_poly, rejected, predicted_hz=()):
     """Step 4: refit until every pole is supported; (fit, stds, unc, cand) or None."""
-    for _ in range(4):
+    for _ in range(MAX_POLISH_ROUNDS):
         fit, stds, unc = _fit_with_honest_std(p, [c.lam for c in cand], band, k_poly)
         f = fit.lambdas.imag / (2 * np.pi)
         z = -fit.lambdas.real / np.abs(fit.lambdas)
@@ -220,10 +241,11 @@ def _polish(p, cand, band, zlim, min_energy_snr, k_poly, rejected, predicted_hz=
                         fit.lambdas.real, sigma_max, predicted_hz) for k in range(len(cand))]
         if all(w is None for w in why):
             return fit, stds, unc, cand
-        for c, w in zip(cand, why):
-            if w is not None:
-                rejected.append(dict(frequency_hz=c.frequency_hz, damping_ratio=c.damping_ratio, reason=w))
-        cand = [c for c, w in zip(cand, why) if w is None]
+        drop = set(_to_drop(why, fit.energy_snr))
+        for k in sorted(drop):
+            rejected.append(dict(frequency_hz=cand[k].frequency_hz, damping_ratio=cand[k].damping_ratio,
+                                 reason=why[k]))
+        cand = [c for k, c in enumerate(cand) if k not in drop]
         if not cand:
             return None
     fit, stds, unc = _fit_with_honest_std(p, [c.lam for c in cand], band, k_poly)

@@ -26,11 +26,18 @@ Methods
 
 A tap on the ambient response
 -----------------------------
-When a tap follows at least 20 s of ambient response, that stretch is identified as ambient too
-and each mode's two estimates are combined by their inverse variances (the tap's dominates: its
-std is several times smaller); the combination is kept only when the two agree within 3 times
-the std of their difference. A mode that only that stretch determines (a strongly damped mode
-whose short tap response is lost in the turbulence) is reported from it.
+When the tap window's residual holds a turbulence response and the record holds at least 20 s of
+ambient response outside the window, the whole record is identified as an ambient one too: the
+fitted tap response subtracted from the tap on and the settling after the tap zeroed
+(:func:`ambient_residual`), so the stationary information of the stretches before and after the
+tap is used, not only of the one before. Each mode's two estimates are combined by their inverse
+variances (the tap's dominates for a lightly damped mode: its std is several times smaller; a
+strongly damped, weakly excited forward mode's information is mostly in the ambient response);
+the combination is kept only when the two agree within 3 times the std of their difference. A
+mode that only the ambient response determines (its damping at least twice its std, on a
+spectral peak of its own, and a pole of the tap window's diagram there) is reported from it. (The ambient estimate also uses the turbulence
+response inside the tap window, which the tap estimate's forced std accounts for: where the
+window spans most of the record the combined std is optimistic by up to sqrt(2).)
 
 A growing mode in an ambient record
 -----------------------------------
@@ -310,8 +317,8 @@ def _free(t, Y, fs, p, events, method, rpm, opts, warnings, diag):
         modes = _one_per_peak(modes, diag)
         if best is not None and best.kind == "growth":
             modes = _with_stationary_modes(p, modes, opts, diag)
-        if best is not None and best.ambient_before_s is not None and modes:
-            modes = _with_ambient_before(p, best.ambient_before_s, modes, opts, diag)
+        if best is not None and best.kind == "tap" and modes and _turbulence_in_window(diag):
+            modes = _with_ambient(p, best, window, modes, opts, diag)
     else:  # ssi on a free decay: what was asked, with the warning
         warnings.append(SSI_ON_FREE_DECAY)
         modes, order = ambient_modes(crop(p, window), opts["names"], opts["rotation"], "ssi",
@@ -380,13 +387,15 @@ def _with_stationary_modes(p, grown, opts, diag) -> list[Mode]:
 
 
 def _one_per_peak(modes, diag) -> list[Mode]:
-    """An undamped-looking pole (not a line) on the peak of a stronger, damped mode is that mode's
-    turbulence response in the window: dropped (:mod:`whirlrig.analysis.free_response`, step 4)."""
+    """An undamped-looking pole (not a line) on the peak of a stronger, damped mode (within twice the
+    wider half-power bandwidth, or 0.5 % as in :mod:`whirlrig.analysis.free_response`, step 4) is
+    that mode's turbulence response in the window (or a growing mode's stationary part): dropped."""
     out = []
     for m in modes:
         bw = abs(m.lam.real) / (2 * math.pi)
         host = next((o for o in modes if o is not m and abs(o.damping_ratio) > 3 * o.damping_ratio_std
-                     and abs(o.frequency_hz - m.frequency_hz) < 2 * max(bw, abs(o.lam.real) / (2 * math.pi))
+                     and abs(o.frequency_hz - m.frequency_hz) < max(2 * max(bw, abs(o.lam.real) / (2 * math.pi)),
+                                                                    0.005 * o.frequency_hz)
                      and np.linalg.norm(o.shape) > np.linalg.norm(m.shape)), None)
         if host is not None and abs(m.damping_ratio) <= 3 * m.damping_ratio_std + 1e-4:
             diag.setdefault("rejected", []).append(dict(
@@ -398,16 +407,47 @@ def _one_per_peak(modes, diag) -> list[Mode]:
     return out
 
 
-def _with_ambient_before(p, span, modes, opts, diag) -> list[Mode]:
-    """Combine each tap mode with its estimate from the ambient stretch before the tap (module docstring)."""
+#: ambient response needed around a tap (the record outside the tap window) to use it [s]
+MIN_AMBIENT_S = 20.0
+
+
+def _turbulence_in_window(diag) -> bool:
+    """The tap window's residual is coloured by a turbulence response (no ambient response: nothing
+    to gain from the record around the tap, whose subspace poles would be noise)."""
+    return (diag.get("uncertainty") or {}).get("residual") == "coloured"
+
+
+def ambient_residual(p, tap_s: float, window, modes):
+    """The record around a tap as a stationary record: the fitted tap response of ``modes`` (their
+    complex amplitudes refer to the window's first sample) subtracted from the tap on, and the
+    settling between the tap and the window (the pulse itself, an accelerometer's feed-through)
+    zeroed; ``(prepared, seconds of ambient response outside the window)``."""
     import dataclasses
 
+    t0 = float(crop(p, window).t_s[0])
+    on = p.t_s >= tap_s
+    r = p.y.copy()
+    for m in modes:
+        r[:, on] -= np.real(np.outer(np.asarray(m.shape, complex), np.exp(m.lam * (p.t_s[on] - t0))))
+    r[:, (p.t_s >= tap_s - 0.1) & (p.t_s < t0)] = 0.0
+    outside = float(p.t_s[-1] - p.t_s[0]) - (window[1] - tap_s)
+    return dataclasses.replace(p, y=r), outside
+
+
+def _with_ambient(p, best, window, modes, opts, diag) -> list[Mode]:
+    """Combine each tap mode with its estimate from the whole record as an ambient one (module
+    docstring); a strongly damped mode the tap window lost is reported from it when it is determined."""
+    import dataclasses
+
+    pa, outside = ambient_residual(p, best.tap_s, window, modes)
+    if outside < MIN_AMBIENT_S:
+        return modes
     sub: dict = {}
     try:
-        amb, _ = ambient_modes(crop(p, span), opts["names"], opts["rotation"], "ssi", max_order=24,
+        amb, _ = ambient_modes(pa, opts["names"], opts["rotation"], "ssi", max_order=24,
                                damping_limits=opts["damping_limits"], diag=sub)
     except ValueError as err:
-        diag["ambient_before"] = {"window_s": list(span), "error": str(err)}
+        diag["ambient_around_tap"] = {"ambient_s": outside, "error": str(err)}
         return modes
     out, used = [], []
     for m in modes:
@@ -428,21 +468,37 @@ def _with_ambient_before(p, span, modes, opts, diag) -> list[Mode]:
                              damping_ratio_std=a.damping_ratio_std, combined=True))
         else:
             out.append(m)
-    # a mode that the stretch before the tap determines and the tap window does not (a strongly
-    # damped mode the tap response has lost in the turbulence) is reported from that stretch
     paired = {round(u["frequency_hz"], 9) for u in used}
     for a in amb:
         if round(a.frequency_hz, 9) in paired:
             continue
-        credible = a.damping_ratio_std <= 0.5 * max(abs(a.damping_ratio), 0.01) and (
-            a.damping_ratio >= 0 or a.damping_ratio < -3 * a.damping_ratio_std)
-        if credible and all(abs(a.frequency_hz - m.frequency_hz) > max(0.03 * a.frequency_hz, 3 * a.frequency_std_hz)
-                            for m in modes):
-            out.append(dataclasses.replace(a, method="ssi (before the tap)"))
+        if _determined_elsewhere(a, modes, diag.get("rejected", [])):
+            out.append(dataclasses.replace(a, method="ssi (around the tap)"))
             used.append(dict(frequency_hz=a.frequency_hz, damping_ratio=a.damping_ratio,
                              damping_ratio_std=a.damping_ratio_std, combined=False, reported=True))
-    diag["ambient_before"] = {"window_s": list(span), "modes": used, "n_ambient_modes": len(amb)}
+    diag["ambient_around_tap"] = {"ambient_s": outside, "modes": used, "n_ambient_modes": len(amb),
+                                  "peak_ratios": sub.get("peak_ratios", [])}
     return out
+
+
+def _determined_elsewhere(a, modes, tap_poles) -> bool:
+    """An ambient mode the tap window did not report is reported when the record determines it and
+    the tap window confirms it: a damping at least twice its std (a subspace pole whose damping is
+    not determined is no mode to report on its own), on a spectral peak of its own (farther from
+    every tap mode than twice the wider half-power bandwidth, and 3 %: nearer, it is the same peak
+    split by the realisation), and a pole of the tap window's stabilization diagram at its
+    frequency (``tap_poles``: the candidates the tap fit rejected, e.g. for a std too large - a
+    tap excites every mode, so a mode of the structure has its pole there; a split of an ambient
+    peak does not)."""
+    if not (a.damping_ratio > 0 and a.damping_ratio_std <= 0.5 * a.damping_ratio):
+        return False
+    tol = max(0.02 * a.frequency_hz, 3 * a.frequency_std_hz)
+    if not any(abs(r["frequency_hz"] - a.frequency_hz) <= tol for r in tap_poles):
+        return False
+    bw_a = abs(a.lam.real) / (2 * math.pi)
+    return all(abs(a.frequency_hz - m.frequency_hz) > max(0.03 * a.frequency_hz, 3 * a.frequency_std_hz,
+                                                         2 * max(bw_a, abs(m.lam.real) / (2 * math.pi)))
+               for m in modes)
 
 
 def _ambient_or_growing(p, method, opts, diag):
