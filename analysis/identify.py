@@ -35,7 +35,8 @@ variances (the tap's dominates for a lightly damped mode: its std is several tim
 strongly damped, weakly excited forward mode's information is mostly in the ambient response);
 the combination is kept only when the two agree within 3 times the std of their difference. A
 mode that only the ambient response determines (its damping at least twice its std, on a
-spectral peak of its own, and a pole of the tap window's diagram there) is reported from it. (The ambient estimate also uses the turbulence
+spectral peak of its own, and either more than 10 % from every tap mode or with a pole of the tap
+window's diagram there) is reported from it. (The ambient estimate also uses the turbulence
 response inside the tap window, which the tap estimate's forced std accounts for: where the
 window spans most of the record the combined std is optimistic by up to sqrt(2).)
 
@@ -45,8 +46,15 @@ A mode that grows during an ambient record is a free response out of its initial
 part the forcing stirs, which decays backwards in time at the mirrored rate), not a stationary
 process. The event detection catches a clear growth; if the subspace method finds a mode with a
 damping significantly below zero (2 std), the whole record is identified as a free response, and
-the modes it does not hold (a stationary forward mode under the growing one) are kept from the
-subspace method.
+the modes it does not hold (a stationary forward mode under the growing one) are taken from the
+subspace method on the record with the fitted growing response subtracted.
+
+An event the fit does not support
+---------------------------------
+When the detection found a free response (``method`` and ``excitation`` "auto", no known
+``taps_s``) and the fit of its window keeps no mode at all, the event was not one (a turbulence burst at the start of a short record looks like
+a decay): the record is identified as an ambient one, and ``diagnostics["events_unsupported"]``
+says so.
 
 Which modes are reported (:func:`_screen`)
 -------------------------------------------
@@ -263,6 +271,7 @@ def identify(
                 lines_hz=list(p.lines_hz), rotor_orders=[dict(order=o, frequency_hz=f) for o, f in p.rotor_orders],
                 line_tests=[x.to_dict() for x in p.line_tests])
     events = _events(p, excitation, _dominant_kind(kinds), diag, taps_s)
+    detected = excitation == "auto" and method == "auto" and bool(events) and taps_s is None
     if excitation == "auto":
         excitation = "free_decay" if events else "ambient"
     if method == "auto":
@@ -279,6 +288,12 @@ def identify(
                 predicted_hz=[float(_get_field(m, "frequency_hz")) for m in prediction])
     if excitation == "free_decay":
         modes, order, window = _free(t, Y, fs, p, events, method, rpm_arr, opts, warnings, diag)
+        if not modes and detected:
+            diag["events_unsupported"] = diag.pop("decay_windows", [])
+            excitation = "ambient"
+            diag["excitation"] = excitation
+            modes, order, window = _ambient_or_growing(p, "ssi", opts, diag)
+            method = "ssi"
     else:
         modes, order, window = _ambient_or_growing(p, method, opts, diag)
     modes = _screen(modes, p, damping_limits, diag)
@@ -316,7 +331,7 @@ def _free(t, Y, fs, p, events, method, rpm, opts, warnings, diag):
                                                predicted_hz=opts["predicted_hz"])
         modes = _one_per_peak(modes, diag)
         if best is not None and best.kind == "growth":
-            modes = _with_stationary_modes(p, modes, opts, diag)
+            modes = _with_stationary_modes(p, window, modes, opts, diag)
         if best is not None and best.kind == "tap" and modes and _turbulence_in_window(diag):
             modes = _with_ambient(p, best, window, modes, opts, diag)
     else:  # ssi on a free decay: what was asked, with the warning
@@ -370,18 +385,19 @@ def _lines_among_free_modes(p, window, modes, diag):
     return dataclasses.replace(p, y=p.y - (B @ coef).T)
 
 
-def _with_stationary_modes(p, grown, opts, diag) -> list[Mode]:
+def _with_stationary_modes(p, window, grown, opts, diag) -> list[Mode]:
     """A record that grows is a free response of its growing mode; the other modes stay a
     stationary response there (a forward mode under a growing backward one): the subspace method's
-    modes the free response does not hold are added."""
+    modes the free response does not hold are added, identified on the record with the fitted
+    free response subtracted (the growing mode would dominate its covariances)."""
     sub: dict = {}
+    pa, _ = ambient_residual(p, window[0], window, grown)
     try:
-        amb, _ = ambient_modes(p, opts["names"], opts["rotation"], "ssi", max_order=24,
+        amb, _ = ambient_modes(pa, opts["names"], opts["rotation"], "ssi", max_order=24,
                                damping_limits=opts["damping_limits"], diag=sub)
     except ValueError:
         return grown
-    kept = [m for m in amb if m.damping_ratio >= -2 * m.damping_ratio_std and
-            all(abs(m.frequency_hz - g.frequency_hz) > max(0.02 * m.frequency_hz, 3 * m.frequency_std_hz) for g in grown)]
+    kept = [m for m in amb if m.damping_ratio >= -2 * m.damping_ratio_std and _own_peak(m, grown)]
     diag["stationary_modes_added"] = [m.to_dict() for m in kept]
     return list(grown) + kept
 
@@ -481,24 +497,32 @@ def _with_ambient(p, best, window, modes, opts, diag) -> list[Mode]:
     return out
 
 
-def _determined_elsewhere(a, modes, tap_poles) -> bool:
-    """An ambient mode the tap window did not report is reported when the record determines it and
-    the tap window confirms it: a damping at least twice its std (a subspace pole whose damping is
-    not determined is no mode to report on its own), on a spectral peak of its own (farther from
-    every tap mode than twice the wider half-power bandwidth, and 3 %: nearer, it is the same peak
-    split by the realisation), and a pole of the tap window's stabilization diagram at its
-    frequency (``tap_poles``: the candidates the tap fit rejected, e.g. for a std too large - a
-    tap excites every mode, so a mode of the structure has its pole there; a split of an ambient
-    peak does not)."""
-    if not (a.damping_ratio > 0 and a.damping_ratio_std <= 0.5 * a.damping_ratio):
-        return False
-    tol = max(0.02 * a.frequency_hz, 3 * a.frequency_std_hz)
-    if not any(abs(r["frequency_hz"] - a.frequency_hz) <= tol for r in tap_poles):
-        return False
+def _own_peak(a, modes) -> bool:
+    """Mode ``a`` is on a spectral peak of its own: farther from each of ``modes`` than twice the
+    wider half-power bandwidth, 3 % and 3 frequency stds (nearer, it is the same peak split by a
+    realisation, or the stationary part of a growing mode)."""
     bw_a = abs(a.lam.real) / (2 * math.pi)
     return all(abs(a.frequency_hz - m.frequency_hz) > max(0.03 * a.frequency_hz, 3 * a.frequency_std_hz,
                                                          2 * max(bw_a, abs(m.lam.real) / (2 * math.pi)))
                for m in modes)
+
+
+def _determined_elsewhere(a, modes, tap_poles) -> bool:
+    """An ambient mode the tap window did not report is reported when the record determines it: a
+    damping at least twice its std (a subspace pole whose damping is not determined is no mode to
+    report on its own), on a spectral peak of its own (farther from every tap mode than twice the
+    wider half-power bandwidth, and 3 %: nearer, it is the same peak split by the realisation),
+    and either more than 10 % from every tap mode (a separate part of the spectrum) or with a pole
+    of the tap window's stabilization diagram at its frequency (``tap_poles``: the candidates the
+    tap fit rejected - a tap excites every mode, so a mode of the structure next to a tap mode has
+    its pole there; a split of that mode's ambient peak does not)."""
+    if not (a.damping_ratio > 0 and a.damping_ratio_std <= 0.5 * a.damping_ratio):
+        return False
+    if not _own_peak(a, modes):
+        return False
+    tol = max(0.02 * a.frequency_hz, 3 * a.frequency_std_hz)
+    return (all(abs(a.frequency_hz / m.frequency_hz - 1) > 0.1 for m in modes)
+            or any(abs(r["frequency_hz"] - a.frequency_hz) <= tol for r in tap_poles))
 
 
 def _ambient_or_growing(p, method, opts, diag):
@@ -515,12 +539,9 @@ def _ambient_or_growing(p, method, opts, diag):
                                              predicted_hz=opts["predicted_hz"])
         if grown:
             # the growing modes from the free response, the others (stationary, e.g. the forward
-            # mode under a growing backward one) from the subspace method
-            kept = [m for m in modes if m.damping_ratio >= -2 * m.damping_ratio_std and
-                    all(abs(m.frequency_hz - g.frequency_hz) > max(0.02 * m.frequency_hz, 3 * m.frequency_std_hz)
-                        for g in grown)]
+            # mode under a growing backward one) from the subspace method on the rest
             diag["growing"] = {"subspace_modes": [m.to_dict() for m in modes], "free_response": sub}
-            return grown + kept, g_order, window
+            return _with_stationary_modes(p, window, grown, opts, diag), g_order, window
     return modes, order, window
 
 
