@@ -211,21 +211,29 @@ def _why_not(k, f, z, zs_all, snr, band, zlim, min_energy_snr, sigma, sigma_max,
     return None
 
 
-def _to_drop(why, snr) -> list[int]:
+def _to_drop(why, snr, f) -> list[int]:
     """Step 4's choice of the poles to drop this round: every pole that fails for a reason of its
     own (band, damping range, growth at the limit, detection statistic, the peak of a stronger
-    pole); when the only failures are damping stds too large, the weakest of those poles alone. A
-    spurious pole fitted to the turbulence next to a true mode shares its peak and inflates the
-    true mode's std (their Fisher information is nearly collinear): dropping both at once lost the
-    true mode, dropping the weaker one and refitting keeps it."""
+    pole); when the only failures are damping stds too large, each such pole except those with a
+    weaker such pole within 10 % in frequency and no stronger supported pole there. A spurious
+    pole fitted to the turbulence next to a true mode (or a second pole on its peak) shares the
+    peak and inflates the true mode's std (their Fisher information is nearly collinear):
+    dropping both at once lost the true mode, dropping the weaker one and refitting keeps it. A
+    failing pole next to a stronger supported one is that mode's shadow and goes at once."""
     bad = [k for k, w in enumerate(why) if w is not None]
     own = [k for k in bad if not why[k].startswith("damping std")]
     if own:
         return own
-    return [min(bad, key=lambda k: snr[k])]
+
+    def near(j, k):
+        return j != k and abs(f[j] / f[k] - 1) <= 0.1
+
+    keep = [k for k in bad if any(near(j, k) and snr[j] < snr[k] for j in bad)
+            and not any(near(j, k) and snr[j] > snr[k] and why[j] is None for j in range(len(why)))]
+    return [k for k in bad if k not in keep]
 
 
-#: refits of step 4 at most (one pole dropped per round when only stds fail)
+#: refits of step 4 at most
 MAX_POLISH_ROUNDS = 8
 
 
@@ -241,7 +249,7 @@ def _polish(p, cand, band, zlim, min_energy_snr, k_poly, rejected, predicted_hz=
                         fit.lambdas.real, sigma_max, predicted_hz) for k in range(len(cand))]
         if all(w is None for w in why):
             return fit, stds, unc, cand
-        drop = set(_to_drop(why, fit.energy_snr))
+        drop = set(_to_drop(why, fit.energy_snr, f))
         for k in sorted(drop):
             rejected.append(dict(frequency_hz=cand[k].frequency_hz, damping_ratio=cand[k].damping_ratio,
                                  reason=why[k]))

@@ -459,9 +459,9 @@ def _with_ambient(p, best, window, modes, opts, diag) -> list[Mode]:
     if outside < MIN_AMBIENT_S:
         return modes
     sub: dict = {}
-    try:
+    try:   # no record halves: a combined estimate must agree with the tap's, a reported one needs its own evidence
         amb, _ = ambient_modes(pa, opts["names"], opts["rotation"], "ssi", max_order=24,
-                               damping_limits=opts["damping_limits"], diag=sub)
+                               damping_limits=opts["damping_limits"], diag=sub, halves=False)
     except ValueError as err:
         diag["ambient_around_tap"] = {"ambient_s": outside, "error": str(err)}
         return modes

@@ -138,6 +138,21 @@ def emac(predicted: np.ndarray, identified: np.ndarray, weights: np.ndarray) -> 
     return float((w * out).sum() / w.sum())
 
 
+def _emac_columns(predicted: np.ndarray, identified: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """:func:`emac` of every column (mode) at once: (n_out, k) arrays, returns (k,)."""
+    a, b, w = predicted, identified, np.asarray(weights, float)
+    ok = (np.abs(a) > 0) & (np.abs(b) > 0)
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        r = np.where(ok, np.minimum(np.abs(a) / np.abs(b), np.abs(b) / np.abs(a)), 0.0)
+        dphi = np.where(ok, np.abs(np.angle(a / b)), np.pi)
+    r = np.nan_to_num(r, nan=0.0, posinf=0.0)
+    dphi = np.nan_to_num(dphi, nan=np.pi, posinf=np.pi)
+    out = np.where(ok, r * np.clip(1.0 - dphi / (np.pi / 4), 0.0, 1.0), 0.0)
+    ws = w.sum(axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(ws > 0, (w * out).sum(axis=0) / np.where(ws > 0, ws, 1.0), 0.0)
+
+
 def poles_from_state_space(A: np.ndarray, C: np.ndarray, B: np.ndarray | None, fs_hz: float, *,
                            obs: np.ndarray | None = None, n_block_rows: int = 0,
                            n_cols: int = 1) -> PoleSet:
@@ -176,13 +191,11 @@ def poles_from_state_space(A: np.ndarray, C: np.ndarray, B: np.ndarray | None, f
         amps = np.ones((keep.size, 1), complex)
     # EMAC on the last block row of the observability matrix
     em = np.ones(keep.size)
-    if obs is not None and n_block_rows > 1:
+    if obs is not None and n_block_rows > 1 and keep.size:
         l = C.shape[0]
         modal_obs = obs @ psi[:, keep]
         last = modal_obs[(n_block_rows - 1) * l: n_block_rows * l]
-        for i in range(keep.size):
-            pred = shapes[:, i] * z[i] ** (n_block_rows - 1)
-            em[i] = emac(pred, last[:, i], np.abs(shapes[:, i]) ** 2)
+        em = _emac_columns(shapes * z[None, :] ** (n_block_rows - 1), last, np.abs(shapes) ** 2)
     # modal singular value (Juang 1994): sqrt(|c_i| |b_i| (1 + |z| + ... + |z|^(s-1)))
     absz = np.minimum(np.abs(z), 1.0 - 1e-12)
     geo = (1 - absz ** max(n_cols, 1)) / (1 - absz)
