@@ -34,8 +34,9 @@ tap is used, not only of the one before. Each mode's two estimates are combined 
 variances (the tap's dominates for a lightly damped mode: its std is several times smaller; a
 strongly damped, weakly excited forward mode's information is mostly in the ambient response);
 the combination is kept only when the two agree within 3 times the std of their difference. A
-mode that only the ambient response determines (its damping at least twice its std, on a
-spectral peak of its own, and either more than 10 % from every tap mode or with a pole of the tap
+mode that only the ambient response determines (its damping at least twice its std, on a clear
+spectral peak of its own - 10 times its background, which stands in for the record halves the
+ambient step skips here - and either more than 10 % from every tap mode or with a pole of the tap
 window's diagram there) is reported from it. (The ambient estimate also uses the turbulence
 response inside the tap window, which the tap estimate's forced std accounts for: where the
 window spans most of the record the combined std is optimistic by up to sqrt(2).)
@@ -80,7 +81,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from .ambient import ambient_modes
+from .ambient import CLEAR_PEAK, ambient_modes
 from .channels import channel_kinds as _channel_kinds
 from .decay_detect import DecayWindow, find_events
 from .free_response import crop, free_response_modes, logdec_modes
@@ -459,7 +460,7 @@ def _with_ambient(p, best, window, modes, opts, diag) -> list[Mode]:
     if outside < MIN_AMBIENT_S:
         return modes
     sub: dict = {}
-    try:   # no record halves: a combined estimate must agree with the tap's, a reported one needs its own evidence
+    try:   # no record halves: a combined estimate must agree with the tap's, a reported one needs a clear peak
         amb, _ = ambient_modes(pa, opts["names"], opts["rotation"], "ssi", max_order=24,
                                damping_limits=opts["damping_limits"], diag=sub, halves=False)
     except ValueError as err:
@@ -488,7 +489,8 @@ def _with_ambient(p, best, window, modes, opts, diag) -> list[Mode]:
     for a in amb:
         if round(a.frequency_hz, 9) in paired:
             continue
-        if _determined_elsewhere(a, modes, diag.get("rejected", [])):
+        peak = min(sub.get("peak_ratios", []), key=lambda fr: abs(fr[0] - a.frequency_hz), default=(0.0, 0.0))[1]
+        if peak >= CLEAR_PEAK and _determined_elsewhere(a, modes, diag.get("rejected", [])):
             out.append(dataclasses.replace(a, method="ssi (around the tap)"))
             used.append(dict(frequency_hz=a.frequency_hz, damping_ratio=a.damping_ratio,
                              damping_ratio_std=a.damping_ratio_std, combined=False, reported=True))
