@@ -326,12 +326,13 @@ class _ModalCovariance:
         """
         a = self.a
         Xc = np.tensordot(a.conj(), x, axes=(0, 0))  # conj(a) . x, (N, m)
-        Xa = np.tensordot(a, x, axes=(0, 0))  # a . x
         z, zc = self.z, self.z.conjugate()
         g1 = _sig.lfilter([1.0], [1.0, -z], Xc, axis=0) + _sig.lfilter([0.0, zc], [1.0, -zc], Xc[::-1], axis=0)[::-1]
+        if np.isrealobj(x):   # then a . x = conj(conj(a) . x), so g2 = conj(g1): half the recursions
+            return 0.5 * np.real(np.multiply.outer(a, g1))
+        Xa = np.tensordot(a, x, axes=(0, 0))  # a . x
         g2 = _sig.lfilter([1.0], [1.0, -zc], Xa, axis=0) + _sig.lfilter([0.0, z], [1.0, -z], Xa[::-1], axis=0)[::-1]
-        out = 0.25 * (np.multiply.outer(a, g1) + np.multiply.outer(a.conj(), g2))
-        return out.real if np.isrealobj(x) else out
+        return 0.25 * (np.multiply.outer(a, g1) + np.multiply.outer(a.conj(), g2))
 
 
 @dataclass(frozen=True)
