@@ -1,16 +1,18 @@
 """The near-flutter evaluation set (:mod:`whirlrig.analysis.evaluation`): seeded records of issue 10's
 categories with their Cramer-Rao/Whittle bounds, kept apart from the records the code was tuned on
-(development used ``DEV_SEEDS``; these are ``EVAL_SEEDS``).
+(development used ``DEV_SEEDS`` and ``DEV2_SEEDS``; these are ``EVAL_SEEDS``, which were kept apart
+for the first round and looked at once it was done; the headline figures of the README are the
+confirmation seeds', ``benchmarks/near_flutter_set.py --seeds confirm``).
 
 Targets (the issue's): every determinable true mode found; damping error within
 ``max(3 bound, 5 % |zeta|, 0.02 %)`` on free decays and ``max(4 bound, 0.02 %)`` on ambient and
 tap-on-ambient records; the damping sign and the whirl tag right; no spurious mode in 1-6 Hz.
 The default run checks the first case of every category; the slow test the first ten, and reports
 per category the error over the bound (``benchmarks/near_flutter_set.py`` prints the same as JSON).
-The slow test guards what is reached - 74 of the 90 records meet every target, no sign and no whirl
-tag wrong - not the issue's "every record": the misses are strongly damped, weakly excited forward
-modes, split peaks and backward errors just beyond their tolerance (README, "Identification near
-flutter").
+The slow test guards what is reached - 78 of the 90 records meet every target (74 before the second
+round), no sign and no whirl tag wrong - not the issue's "every record": the misses are strongly
+damped, weakly excited forward modes, split peaks and backward errors just beyond their tolerance
+(README, "Identification near flutter").
 """
 
 import numpy as np
