@@ -26,11 +26,20 @@ Methods
 
 A tap on the ambient response
 -----------------------------
-When a tap follows at least 20 s of ambient response, that stretch is identified as ambient too
-and each mode's two estimates are combined by their inverse variances (the tap's dominates: its
-std is several times smaller); the combination is kept only when the two agree within 3 times
-the std of their difference. A mode that only that stretch determines (a strongly damped mode
-whose short tap response is lost in the turbulence) is reported from it.
+When the tap window's residual holds a turbulence response and the record holds at least 20 s of
+ambient response outside the window, the whole record is identified as an ambient one too: the
+fitted tap response subtracted from the tap on and the settling after the tap zeroed
+(:func:`ambient_residual`), so the stationary information of the stretches before and after the
+tap is used, not only of the one before. Each mode's two estimates are combined by their inverse
+variances (the tap's dominates for a lightly damped mode: its std is several times smaller; a
+strongly damped, weakly excited forward mode's information is mostly in the ambient response);
+the combination is kept only when the two agree within 3 times the std of their difference. A
+mode that only the ambient response determines (its damping at least twice its std, on a clear
+spectral peak of its own - 10 times its background, which stands in for the record halves the
+ambient step skips here - and either more than 10 % from every tap mode or with a pole of the tap
+window's diagram there) is reported from it. (The ambient estimate also uses the turbulence
+response inside the tap window, which the tap estimate's forced std accounts for: where the
+window spans most of the record the combined std is optimistic by up to sqrt(2).)
 
 A growing mode in an ambient record
 -----------------------------------
@@ -38,8 +47,15 @@ A mode that grows during an ambient record is a free response out of its initial
 part the forcing stirs, which decays backwards in time at the mirrored rate), not a stationary
 process. The event detection catches a clear growth; if the subspace method finds a mode with a
 damping significantly below zero (2 std), the whole record is identified as a free response, and
-the modes it does not hold (a stationary forward mode under the growing one) are kept from the
-subspace method.
+the modes it does not hold (a stationary forward mode under the growing one) are taken from the
+subspace method on the record with the fitted growing response subtracted.
+
+An event the fit does not support
+---------------------------------
+When the detection found a free response (``method`` and ``excitation`` "auto", no known
+``taps_s``) and the fit of its window keeps no mode at all, the event was not one (a turbulence burst at the start of a short record looks like
+a decay): the record is identified as an ambient one, and ``diagnostics["events_unsupported"]``
+says so.
 
 Which modes are reported (:func:`_screen`)
 -------------------------------------------
@@ -65,7 +81,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from .ambient import ambient_modes
+from .ambient import CLEAR_PEAK, ambient_modes
 from .channels import channel_kinds as _channel_kinds
 from .decay_detect import DecayWindow, find_events
 from .free_response import crop, free_response_modes, logdec_modes
@@ -256,6 +272,7 @@ def identify(
                 lines_hz=list(p.lines_hz), rotor_orders=[dict(order=o, frequency_hz=f) for o, f in p.rotor_orders],
                 line_tests=[x.to_dict() for x in p.line_tests])
     events = _events(p, excitation, _dominant_kind(kinds), diag, taps_s)
+    detected = excitation == "auto" and method == "auto" and bool(events) and taps_s is None
     if excitation == "auto":
         excitation = "free_decay" if events else "ambient"
     if method == "auto":
@@ -272,6 +289,12 @@ def identify(
                 predicted_hz=[float(_get_field(m, "frequency_hz")) for m in prediction])
     if excitation == "free_decay":
         modes, order, window = _free(t, Y, fs, p, events, method, rpm_arr, opts, warnings, diag)
+        if not modes and detected:
+            diag["events_unsupported"] = diag.pop("decay_windows", [])
+            excitation = "ambient"
+            diag["excitation"] = excitation
+            modes, order, window = _ambient_or_growing(p, "ssi", opts, diag)
+            method = "ssi"
     else:
         modes, order, window = _ambient_or_growing(p, method, opts, diag)
     modes = _screen(modes, p, damping_limits, diag)
@@ -309,9 +332,9 @@ def _free(t, Y, fs, p, events, method, rpm, opts, warnings, diag):
                                                predicted_hz=opts["predicted_hz"])
         modes = _one_per_peak(modes, diag)
         if best is not None and best.kind == "growth":
-            modes = _with_stationary_modes(p, modes, opts, diag)
-        if best is not None and best.ambient_before_s is not None and modes:
-            modes = _with_ambient_before(p, best.ambient_before_s, modes, opts, diag)
+            modes = _with_stationary_modes(p, window, modes, opts, diag)
+        if best is not None and best.kind == "tap" and modes and _turbulence_in_window(diag):
+            modes = _with_ambient(p, best, window, modes, opts, diag)
     else:  # ssi on a free decay: what was asked, with the warning
         warnings.append(SSI_ON_FREE_DECAY)
         modes, order = ambient_modes(crop(p, window), opts["names"], opts["rotation"], "ssi",
@@ -363,30 +386,33 @@ def _lines_among_free_modes(p, window, modes, diag):
     return dataclasses.replace(p, y=p.y - (B @ coef).T)
 
 
-def _with_stationary_modes(p, grown, opts, diag) -> list[Mode]:
+def _with_stationary_modes(p, window, grown, opts, diag) -> list[Mode]:
     """A record that grows is a free response of its growing mode; the other modes stay a
     stationary response there (a forward mode under a growing backward one): the subspace method's
-    modes the free response does not hold are added."""
+    modes the free response does not hold are added, identified on the record with the fitted
+    free response subtracted (the growing mode would dominate its covariances)."""
     sub: dict = {}
+    pa, _ = ambient_residual(p, window[0], window, grown)
     try:
-        amb, _ = ambient_modes(p, opts["names"], opts["rotation"], "ssi", max_order=24,
+        amb, _ = ambient_modes(pa, opts["names"], opts["rotation"], "ssi", max_order=24,
                                damping_limits=opts["damping_limits"], diag=sub)
     except ValueError:
         return grown
-    kept = [m for m in amb if m.damping_ratio >= -2 * m.damping_ratio_std and
-            all(abs(m.frequency_hz - g.frequency_hz) > max(0.02 * m.frequency_hz, 3 * m.frequency_std_hz) for g in grown)]
+    kept = [m for m in amb if m.damping_ratio >= -2 * m.damping_ratio_std and _own_peak(m, grown)]
     diag["stationary_modes_added"] = [m.to_dict() for m in kept]
     return list(grown) + kept
 
 
 def _one_per_peak(modes, diag) -> list[Mode]:
-    """An undamped-looking pole (not a line) on the peak of a stronger, damped mode is that mode's
-    turbulence response in the window: dropped (:mod:`whirlrig.analysis.free_response`, step 4)."""
+    """An undamped-looking pole (not a line) on the peak of a stronger, damped mode (within twice the
+    wider half-power bandwidth, or 0.5 % as in :mod:`whirlrig.analysis.free_response`, step 4) is
+    that mode's turbulence response in the window (or a growing mode's stationary part): dropped."""
     out = []
     for m in modes:
         bw = abs(m.lam.real) / (2 * math.pi)
         host = next((o for o in modes if o is not m and abs(o.damping_ratio) > 3 * o.damping_ratio_std
-                     and abs(o.frequency_hz - m.frequency_hz) < 2 * max(bw, abs(o.lam.real) / (2 * math.pi))
+                     and abs(o.frequency_hz - m.frequency_hz) < max(2 * max(bw, abs(o.lam.real) / (2 * math.pi)),
+                                                                    0.005 * o.frequency_hz)
                      and np.linalg.norm(o.shape) > np.linalg.norm(m.shape)), None)
         if host is not None and abs(m.damping_ratio) <= 3 * m.damping_ratio_std + 1e-4:
             diag.setdefault("rejected", []).append(dict(
@@ -398,16 +424,47 @@ def _one_per_peak(modes, diag) -> list[Mode]:
     return out
 
 
-def _with_ambient_before(p, span, modes, opts, diag) -> list[Mode]:
-    """Combine each tap mode with its estimate from the ambient stretch before the tap (module docstring)."""
+#: ambient response needed around a tap (the record outside the tap window) to use it [s]
+MIN_AMBIENT_S = 20.0
+
+
+def _turbulence_in_window(diag) -> bool:
+    """The tap window's residual is coloured by a turbulence response (no ambient response: nothing
+    to gain from the record around the tap, whose subspace poles would be noise)."""
+    return (diag.get("uncertainty") or {}).get("residual") == "coloured"
+
+
+def ambient_residual(p, tap_s: float, window, modes):
+    """The record around a tap as a stationary record: the fitted tap response of ``modes`` (their
+    complex amplitudes refer to the window's first sample) subtracted from the tap on, and the
+    settling between the tap and the window (the pulse itself, an accelerometer's feed-through)
+    zeroed; ``(prepared, seconds of ambient response outside the window)``."""
     import dataclasses
 
+    t0 = float(crop(p, window).t_s[0])
+    on = p.t_s >= tap_s
+    r = p.y.copy()
+    for m in modes:
+        r[:, on] -= np.real(np.outer(np.asarray(m.shape, complex), np.exp(m.lam * (p.t_s[on] - t0))))
+    r[:, (p.t_s >= tap_s - 0.1) & (p.t_s < t0)] = 0.0
+    outside = float(p.t_s[-1] - p.t_s[0]) - (window[1] - tap_s)
+    return dataclasses.replace(p, y=r), outside
+
+
+def _with_ambient(p, best, window, modes, opts, diag) -> list[Mode]:
+    """Combine each tap mode with its estimate from the whole record as an ambient one (module
+    docstring); a strongly damped mode the tap window lost is reported from it when it is determined."""
+    import dataclasses
+
+    pa, outside = ambient_residual(p, best.tap_s, window, modes)
+    if outside < MIN_AMBIENT_S:
+        return modes
     sub: dict = {}
-    try:
-        amb, _ = ambient_modes(crop(p, span), opts["names"], opts["rotation"], "ssi", max_order=24,
-                               damping_limits=opts["damping_limits"], diag=sub)
+    try:   # no record halves: a combined estimate must agree with the tap's, a reported one needs a clear peak
+        amb, _ = ambient_modes(pa, opts["names"], opts["rotation"], "ssi", max_order=24,
+                               damping_limits=opts["damping_limits"], diag=sub, halves=False)
     except ValueError as err:
-        diag["ambient_before"] = {"window_s": list(span), "error": str(err)}
+        diag["ambient_around_tap"] = {"ambient_s": outside, "error": str(err)}
         return modes
     out, used = [], []
     for m in modes:
@@ -428,21 +485,46 @@ def _with_ambient_before(p, span, modes, opts, diag) -> list[Mode]:
                              damping_ratio_std=a.damping_ratio_std, combined=True))
         else:
             out.append(m)
-    # a mode that the stretch before the tap determines and the tap window does not (a strongly
-    # damped mode the tap response has lost in the turbulence) is reported from that stretch
     paired = {round(u["frequency_hz"], 9) for u in used}
     for a in amb:
         if round(a.frequency_hz, 9) in paired:
             continue
-        credible = a.damping_ratio_std <= 0.5 * max(abs(a.damping_ratio), 0.01) and (
-            a.damping_ratio >= 0 or a.damping_ratio < -3 * a.damping_ratio_std)
-        if credible and all(abs(a.frequency_hz - m.frequency_hz) > max(0.03 * a.frequency_hz, 3 * a.frequency_std_hz)
-                            for m in modes):
-            out.append(dataclasses.replace(a, method="ssi (before the tap)"))
+        peak = min(sub.get("peak_ratios", []), key=lambda fr: abs(fr[0] - a.frequency_hz), default=(0.0, 0.0))[1]
+        if peak >= CLEAR_PEAK and _determined_elsewhere(a, modes, diag.get("rejected", [])):
+            out.append(dataclasses.replace(a, method="ssi (around the tap)"))
             used.append(dict(frequency_hz=a.frequency_hz, damping_ratio=a.damping_ratio,
                              damping_ratio_std=a.damping_ratio_std, combined=False, reported=True))
-    diag["ambient_before"] = {"window_s": list(span), "modes": used, "n_ambient_modes": len(amb)}
+    diag["ambient_around_tap"] = {"ambient_s": outside, "modes": used, "n_ambient_modes": len(amb),
+                                  "peak_ratios": sub.get("peak_ratios", [])}
     return out
+
+
+def _own_peak(a, modes) -> bool:
+    """Mode ``a`` is on a spectral peak of its own: farther from each of ``modes`` than twice the
+    wider half-power bandwidth, 3 % and 3 frequency stds (nearer, it is the same peak split by a
+    realisation, or the stationary part of a growing mode)."""
+    bw_a = abs(a.lam.real) / (2 * math.pi)
+    return all(abs(a.frequency_hz - m.frequency_hz) > max(0.03 * a.frequency_hz, 3 * a.frequency_std_hz,
+                                                         2 * max(bw_a, abs(m.lam.real) / (2 * math.pi)))
+               for m in modes)
+
+
+def _determined_elsewhere(a, modes, tap_poles) -> bool:
+    """An ambient mode the tap window did not report is reported when the record determines it: a
+    damping at least twice its std (a subspace pole whose damping is not determined is no mode to
+    report on its own), on a spectral peak of its own (farther from every tap mode than twice the
+    wider half-power bandwidth, and 3 %: nearer, it is the same peak split by the realisation),
+    and either more than 10 % from every tap mode (a separate part of the spectrum) or with a pole
+    of the tap window's stabilization diagram at its frequency (``tap_poles``: the candidates the
+    tap fit rejected - a tap excites every mode, so a mode of the structure next to a tap mode has
+    its pole there; a split of that mode's ambient peak does not)."""
+    if not (a.damping_ratio > 0 and a.damping_ratio_std <= 0.5 * a.damping_ratio):
+        return False
+    if not _own_peak(a, modes):
+        return False
+    tol = max(0.02 * a.frequency_hz, 3 * a.frequency_std_hz)
+    return (all(abs(a.frequency_hz / m.frequency_hz - 1) > 0.1 for m in modes)
+            or any(abs(r["frequency_hz"] - a.frequency_hz) <= tol for r in tap_poles))
 
 
 def _ambient_or_growing(p, method, opts, diag):
@@ -459,12 +541,9 @@ def _ambient_or_growing(p, method, opts, diag):
                                              predicted_hz=opts["predicted_hz"])
         if grown:
             # the growing modes from the free response, the others (stationary, e.g. the forward
-            # mode under a growing backward one) from the subspace method
-            kept = [m for m in modes if m.damping_ratio >= -2 * m.damping_ratio_std and
-                    all(abs(m.frequency_hz - g.frequency_hz) > max(0.02 * m.frequency_hz, 3 * m.frequency_std_hz)
-                        for g in grown)]
+            # mode under a growing backward one) from the subspace method on the rest
             diag["growing"] = {"subspace_modes": [m.to_dict() for m in modes], "free_response": sub}
-            return grown + kept, g_order, window
+            return _with_stationary_modes(p, window, grown, opts, diag), g_order, window
     return modes, order, window
 
 
