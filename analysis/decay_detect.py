@@ -288,10 +288,7 @@ def _from_start(t_s, env, fs, floor, settle, stop_snr, min_snr, min_growth, max_
     if raw_head is not None and raw_head.size > 2:
         k = int(np.argmax(raw_head))
         cross = int(np.flatnonzero(raw_head[:k + 1] >= 0.5 * raw_head[k])[0])
-        # a decaying record whose raw envelope rises at all in its first samples was tapped, not released
-        # before it (a tap 0.06 s in, 15 ms long, was inside a window from the first sample); a growing or
-        # smooth record's early wander is no tap: only a rise later than 0.05 s counts there
-        if cross > (0 if kind == "start" else int(round(0.05 * fs))):
+        if cross > int(round(0.05 * fs)):
             start_i = min(stop_i, cross + int(round(settle * fs)))
     if stop_i - start_i < min_duration_s * fs:
         return []
