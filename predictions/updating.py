@@ -222,13 +222,11 @@ def delta_method(fn: Callable[[Mapping[str, float]], Sequence[float]], params: M
 
 
 def v_crit_interval(v_crit_of: Callable[[Mapping[str, float]], float | None], params: Mapping[str, float],
-                    names: Sequence[str], covariance: np.ndarray, level: float = 0.90, v0: float | None = None):
+                    names: Sequence[str], covariance: np.ndarray, level: float = 0.90):
     """V_crit at ``params`` and its two-sided ``level`` interval, linearised in the fitted parameters
     (:func:`delta_method`); the interval is V +- z sigma_V (normal). Returns (v, sigma, (lo, hi)) or
-    (v, None, None) where a perturbed model has no crossing in the grid. ``v0``: V_crit at ``params``
-    when the caller has it."""
-    if v0 is None:
-        v0 = v_crit_of(params)
+    (v, None, None) where a perturbed model has no crossing in the grid."""
+    v0 = v_crit_of(params)
     if v0 is None or covariance is None:
         return v0, None, None
 

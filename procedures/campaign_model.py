@@ -250,11 +250,9 @@ def _updated_prediction(upd, res, rpm: float, grid):
         return base, None, None, {}
     y0, std = delta_method(lambda p: vec(predict(upd.model(p), grid, rpm_to_rad_s(rpm), rpm=rpm)),
                            res.params, res.fitted, res.covariance, y0=vec(base))
-    stds, n = {}, grid.size
-    for k, name in enumerate(names):
-        f, z = std[1 + 2 * k * n: 1 + (2 * k + 1) * n], std[1 + (2 * k + 1) * n: 1 + (2 * k + 2) * n]
-        if np.all(np.isfinite(y0[1 + 2 * k * n: 1 + (2 * k + 2) * n])):
-            stds[name] = (f, z)
+    # vec's layout: V_crit, then per whirl mode its frequency and its damping on the grid
+    y_modes, s_modes = y0[1:].reshape(len(names), 2, grid.size), std[1:].reshape(len(names), 2, grid.size)
+    stds = {name: (s_modes[k, 0], s_modes[k, 1]) for k, name in enumerate(names) if np.all(np.isfinite(y_modes[k]))}
     sigma = float(std[0]) if base.v_crit_m_s is not None and math.isfinite(std[0]) else None
     return base, sigma, normal_interval(base.v_crit_m_s, sigma), stds
 

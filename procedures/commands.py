@@ -15,7 +15,7 @@ from typing import Mapping
 
 import numpy as np
 
-from ..analysis.mismatch import MISMATCH_SIGMA as _MISMATCH_SIGMA
+from ..analysis.mismatch import MISMATCH_SIGMA
 from ..analysis.mismatch import diff_sigma as _diff_sigma
 from ..analysis.mismatch import is_mismatch as _is_mismatch
 
@@ -26,10 +26,9 @@ __all__ = [
     "ModelUpdate", "PredictedTap", "MISMATCH_SIGMA",
 ]
 
-#: A measured whirl mode whose frequency or damping differs from the prediction by more than this many
-#: standard deviations of the difference (and materially) flags a model mismatch (issue 10: the operator
-#: must see it; the one test is ``analysis.mismatch.is_mismatch``).
-MISMATCH_SIGMA = _MISMATCH_SIGMA
+# MISMATCH_SIGMA (re-exported): a measured whirl mode whose frequency or damping differs from the prediction
+# by more than this many std of the difference (and materially) flags a model mismatch (issue 10: the operator
+# must see it; the one test is ``analysis.mismatch.is_mismatch``).
 
 
 # --------------------------------------------------------------------------- commands (machine -> runner)
