@@ -31,9 +31,10 @@ the truth is more than 3 bounds (and 2e-4) from zero (nearer, no record can tell
 error target is what applies); the whirl tag right; no identified mode in 1-6 Hz that is not a
 true mode.
 
-Development and evaluation use different seeds: :data:`DEV_SEEDS` and :data:`DEV2_SEEDS` for
-tuning; :data:`EVAL_SEEDS` (the tests) were kept apart for the first round and have since been
-looked at; :data:`CONFIRM_SEEDS` were used by no one before the second round was done.
+Development and evaluation use different seeds: :data:`DEV_SEEDS`, :data:`DEV2_SEEDS` and
+:data:`DEV3_SEEDS` for tuning; :data:`EVAL_SEEDS` (the tests) were kept apart for the first round
+and have since been looked at; :data:`CONFIRM_SEEDS` were used by no one before the second round
+was done (looked at since); :data:`CONFIRM3_SEEDS` by no one before the third round was done.
 """
 
 from __future__ import annotations
@@ -45,7 +46,7 @@ import numpy as np
 
 from .simulate import CHANNEL_UNITS, Forcing, LinearPylon, Lines, SimRecord, Tap, record_bounds, simulate
 
-__all__ = ["CATEGORIES", "DEV_SEEDS", "DEV2_SEEDS", "EVAL_SEEDS", "CONFIRM_SEEDS", "SEED_SETS", "Case", "ModeScore", "CaseScore", "CategorySummary", "make_case",
+__all__ = ["CATEGORIES", "DEV_SEEDS", "DEV2_SEEDS", "DEV3_SEEDS", "EVAL_SEEDS", "CONFIRM_SEEDS", "CONFIRM3_SEEDS", "SEED_SETS", "Case", "ModeScore", "CaseScore", "CategorySummary", "make_case",
            "score", "summarise", "evaluate"]
 
 CATEGORIES = ("non_circular", "close_modes", "low_negative_damping", "record_length", "coloured_forcing",
@@ -56,9 +57,15 @@ DEV_SEEDS = range(1000, 1100)
 DEV2_SEEDS = range(2000, 2200)
 #: the evaluation seeds of the first round: looked at once the first round was done (seen, not tuned on)
 EVAL_SEEDS = range(90000, 90100)
-#: confirmation seeds: used by no one before the second round was done (the headline figures)
+#: confirmation seeds of the second round: used by no one before that round was done; its misses have
+#: been looked at since (seen, not tuned on)
 CONFIRM_SEEDS = range(7_000_000, 7_000_100)
-SEED_SETS = {"dev": DEV_SEEDS, "dev2": DEV2_SEEDS, "eval": EVAL_SEEDS, "confirm": CONFIRM_SEEDS}
+#: a third development batch (the third round of tuning)
+DEV3_SEEDS = range(3000, 3200)
+#: confirmation seeds of the third round: used by no one before that round was done (the headline)
+CONFIRM3_SEEDS = range(8_000_000, 8_000_100)
+SEED_SETS = {"dev": DEV_SEEDS, "dev2": DEV2_SEEDS, "dev3": DEV3_SEEDS, "eval": EVAL_SEEDS,
+             "confirm": CONFIRM_SEEDS, "confirm3": CONFIRM3_SEEDS}
 
 
 @dataclass(frozen=True, eq=False)

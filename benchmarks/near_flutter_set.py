@@ -8,11 +8,11 @@ part plus the exact information of the tap part on ambient and tap-on-ambient re
 found/missed/spurious modes, signs and whirl tags. The bound is the baseline, computed in the same
 run for the same record.
 
-    python benchmarks/near_flutter_set.py [--per-category N] [--seeds confirm|eval|dev|dev2]
+    python benchmarks/near_flutter_set.py [--per-category N] [--seeds confirm|confirm3|eval|dev|dev2|dev3]
 
-``--seeds``: ``confirm`` (default; the confirmation seeds, used by no one before the second round of
-tuning was done), ``eval`` (the first round's evaluation seeds: seen since), ``dev``/``dev2``
-(development).
+``--seeds``: ``confirm`` (default; the second round's confirmation seeds, used by no one before that
+round was done, seen since), ``confirm3`` (the third round's, used by no one before it was done),
+``eval`` (the first round's evaluation seeds: seen since), ``dev``/``dev2``/``dev3`` (development).
 
 Prints one JSON object.
 """
