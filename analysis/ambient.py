@@ -34,6 +34,7 @@ from typing import Sequence
 
 import numpy as np
 from scipy import signal as _sig
+from scipy.stats import chi2 as _chi2
 
 from .era import era, next_era
 from .free_response import selected_order
@@ -42,7 +43,7 @@ from .preprocess import Prepared
 from .rdt import random_decrement
 from .ssi import ssi_cov
 from .stabilization import Cluster, cluster_poles
-from .whittle import fit_ambient_mode
+from .whittle import fit_ambient_mode, neighbourhood_hz
 
 __all__ = ["ambient_clusters", "ambient_modes", "highpassed"]
 
@@ -51,6 +52,8 @@ LABEL = {"ssi": "ssi", "era": "next-era", "rdt": "rdt"}
 MIN_PEAK = 2.0
 #: ... and a peak this clear needs no confirmation by a record half
 CLEAR_PEAK = 10.0
+#: false-alarm level of the likelihood-ratio test of a pole sharing a neighbour's peak (:func:`_split_peak`)
+SPLIT_P = 1e-3
 #: time lags of the SSI block rows [s] (1.5-9 periods of the rig's modes)
 LAGS_S = 2.0
 
@@ -111,16 +114,34 @@ def _halves_check(p: Prepared, clusters, method, orders, damping_limits, stds, c
     return keep
 
 
-def _polished(p: Prepared, c: Cluster):
-    """Step 4: the Whittle fit of the cluster's peak, or its std at the cluster's pole when the fit
-    wanders off (more than 2 % in frequency); None if there are too few bins."""
-    fit = fit_ambient_mode(p.y, p.fs_hz, c.lam, c.shape)
-    if fit is not None and abs(fit.lam.imag / c.lam.imag - 1) <= 0.02:
+def _polished(p: Prepared, c: Cluster, others=(), span=()):
+    """Step 4: the Whittle fit of the cluster's peak (jointly with the ``others`` poles sharing its
+    neighbourhood), or its std at the cluster's pole when the fit wanders off (more than 2 % in
+    frequency from the cluster and from the ``span`` [Hz] of the clusters it stands for: those
+    dropped as the same peak); None if there are too few bins."""
+    fit = fit_ambient_mode(p.y, p.fs_hz, c.lam, c.shape, others=others)
+    f = [c.frequency_hz, *span]
+    if fit is not None and 0.98 * min(f) <= fit.lam.imag / (2 * math.pi) <= 1.02 * max(f):
         return fit
-    return fit_ambient_mode(p.y, p.fs_hz, c.lam, c.shape, max_iter=0)
+    return fit_ambient_mode(p.y, p.fs_hz, c.lam, c.shape, max_iter=0, others=others)
 
 
-def _one_per_peak(clusters, fits, keep, rejected) -> list[int]:
+def _joint_fits(p: Prepared, clusters, idx, fits=None, dropped=(), merged=None) -> list:
+    """Step 4 for the clusters ``idx``, each fitted with the other clusters of ``idx`` as the poles
+    sharing its neighbourhood; with ``fits`` given, only those that had a ``dropped`` cluster in
+    their neighbourhood are fitted again (``merged``: the clusters each stands for, step 5)."""
+    T = p.y.shape[1] / p.fs_hz
+    merged = merged or {}
+    out = list(fits) if fits is not None else [None] * len(clusters)
+    for i in idx:
+        W = neighbourhood_hz(clusters[i].lam, T)
+        if fits is None or any(abs(clusters[j].frequency_hz - clusters[i].frequency_hz) < W for j in dropped):
+            out[i] = _polished(p, clusters[i], [clusters[j].lam for j in idx if j != i],
+                               [clusters[j].frequency_hz for j in merged.get(i, ())])
+    return out
+
+
+def _one_per_peak(clusters, fits, keep, rejected, merged) -> list[int]:
     """Step 5: two clusters closer than twice the wider one's half-power bandwidth are one peak;
     the one present at more model orders stays (then the stronger peak over its background)."""
     def strength(i):
@@ -137,9 +158,51 @@ def _one_per_peak(clusters, fits, keep, rejected) -> list[int]:
         if dup is None:
             kept.append(i)
         else:
+            merged.setdefault(dup, []).append(i)
             rejected.append(dict(frequency_hz=ci.frequency_hz, damping_ratio=ci.damping_ratio,
                                  reason=f"the same spectral peak as the mode at {clusters[dup].frequency_hz:.3f} Hz"))
     return sorted(kept)
+
+
+def _unsupported(c: Cluster, fit) -> str | None:
+    """Why the fitted peak does not support the cluster as a mode (None: it does)."""
+    if fit is None:
+        return "too few bins around the peak for a std"
+    if not (fit.std.damping_ratio_std <= max(abs(c.damping_ratio), 0.005)):
+        return f"damping std {fit.std.damping_ratio_std:.2g} larger than the damping (and 0.5 %)"
+    if not (fit.peak_ratio >= MIN_PEAK):
+        return f"its spectral peak is {fit.peak_ratio:.2g} times its background (< {MIN_PEAK:g})"
+    return None
+
+
+def _split_peak(p: Prepared, clusters, fits, keep, j, merged) -> str | None:
+    """Why cluster ``j`` is the split of a neighbour's peak (None: it is not). Along ``j``'s shape,
+    on ``j``'s neighbourhood, the joint fit with ``j`` is compared with the fit without it, the
+    neighbour's pole then free to move: a pole of the structure raises the Whittle log-likelihood
+    by far more than its 4 parameters do on noise. Twice the gain is chi-square with 4 degrees of
+    freedom for a pole at a given frequency; the diagram's pole sits wherever the realisation put
+    a bump, so the level (``SPLIT_P``) is shared among the neighbourhood's resolution cells (its
+    width over the pole's half-power bandwidth, at least a bin: Bonferroni). A pole the neighbour's
+    alone fits as well, the neighbour's staying where it was, is the diagram's split of that peak."""
+    fj, cj = fits[j], clusters[j]
+    if fj is None or fj.n_iter == 0:
+        return None
+    W = neighbourhood_hz(cj.lam, p.y.shape[1] / p.fs_hz)
+    for i in sorted((i for i in keep if i != j and abs(clusters[i].frequency_hz - cj.frequency_hz) < W),
+                    key=lambda i: abs(clusters[i].frequency_hz - cj.frequency_hz)):
+        rest = [clusters[k].lam for k in keep if k not in (i, j)]
+        null = fit_ambient_mode(p.y, p.fs_hz, clusters[i].lam, cj.shape, others=rest, window_pole=cj.lam)
+        if null is None:
+            continue
+        lr = 2 * (null.nll - fj.nll)
+        f_null = null.lam.imag / (2 * math.pi)
+        cells = max(2 * W / max(abs(fj.lam.real) / (2 * math.pi), p.fs_hz / p.y.shape[1]), 1.0)
+        limit = float(_chi2.isf(SPLIT_P / cells, 4))
+        if lr < limit and abs(f_null - clusters[i].frequency_hz) < abs(f_null - cj.frequency_hz):
+            merged.setdefault(i, []).append(j)
+            return (f"one pole with the mode at {clusters[i].frequency_hz:.3f} Hz fits its neighbourhood as well "
+                    f"(likelihood ratio {lr:.3g} < {limit:.3g})")
+    return None
 
 
 def ambient_modes(p: Prepared, names: Sequence[str], rotation: str, method: str, *, max_order: int,
@@ -153,28 +216,37 @@ def ambient_modes(p: Prepared, names: Sequence[str], rotation: str, method: str,
     rejected: list = diag.setdefault("rejected", [])
     if not clusters:
         return [], None
-    fits = [_polished(p, c) for c in clusters]
+    every = list(range(len(clusters)))
+    fits = _joint_fits(p, clusters, every)
     f_std = [f.std.frequency_std_hz if f is not None else math.inf for f in fits]
     clear = [f is not None and f.peak_ratio >= CLEAR_PEAK for f in fits]
-    keep = _halves_check(p, clusters, method, orders, damping_limits, f_std, clear, rejected) if halves else \
-        list(range(len(clusters)))
-    keep = _one_per_peak(clusters, fits, keep, rejected)
+    keep = _halves_check(p, clusters, method, orders, damping_limits, f_std, clear, rejected) if halves else every
+    merged: dict = {}
+    keep = _one_per_peak(clusters, fits, keep, rejected, merged)
+    dropped = [i for i in every if i not in keep]
+    for _ in range(3):     # the survivors fitted again without the poles dropped next to them
+        fits = _joint_fits(p, clusters, keep, fits, dropped, merged)
+        why = {i: _unsupported(clusters[i], fits[i]) or _split_peak(p, clusters, fits, keep, i, merged)
+               for i in keep}
+        dropped = [i for i in keep if why[i] is not None]
+        if not dropped:
+            break
+        keep = [i for i in keep if why[i] is None]
+        rejected.extend(dict(frequency_hz=clusters[i].frequency_hz, damping_ratio=clusters[i].damping_ratio,
+                             reason=why[i]) for i in dropped)
     modes = []
     for i in keep:
         c, fit = clusters[i], fits[i]
-        if fit is None or not (fit.std.damping_ratio_std <= max(abs(c.damping_ratio), 0.005)):
-            why = "too few bins around the peak for a std" if fit is None else \
-                f"damping std {fit.std.damping_ratio_std:.2g} larger than the damping (and 0.5 %)"
-            rejected.append(dict(frequency_hz=c.frequency_hz, damping_ratio=c.damping_ratio, reason=why))
+        if _unsupported(c, fit) is not None:
+            rejected.append(dict(frequency_hz=c.frequency_hz, damping_ratio=c.damping_ratio, reason=_unsupported(c, fit)))
             continue
         diag.setdefault("peak_ratios", []).append((float(c.frequency_hz), float(fit.peak_ratio)))
-        if not (fit.peak_ratio >= MIN_PEAK):
-            rejected.append(dict(frequency_hz=c.frequency_hz, damping_ratio=c.damping_ratio,
-                                 reason=f"its spectral peak is {fit.peak_ratio:.2g} times its background (< {MIN_PEAK:g})"))
-            continue
         whirl, ph, rr = whirl_fields(c.shape, names, rotation)
         f, z = fit.lam.imag / (2 * math.pi), -fit.lam.real / abs(fit.lam)
         if c.damping_ratio < 0:        # the stationary fit cannot say that a mode grows: the subspace sign stands
+            diag.setdefault("stationary_fits", []).append(dict(
+                frequency_hz=float(c.frequency_hz), damping_ratio=float(c.damping_ratio), fit_frequency_hz=float(f),
+                fit_damping_ratio=float(z)))
             f, z = c.frequency_hz, c.damping_ratio
         modes.append(Mode(float(f), float(z), tuple(complex(x) for x in c.shape), tuple(names), whirl,
                           LABEL[method], float(fit.std.frequency_std_hz), float(fit.std.damping_ratio_std), None, ph,

@@ -544,7 +544,26 @@ def _ambient_or_growing(p, method, opts, diag):
             # mode under a growing backward one) from the subspace method on the rest
             diag["growing"] = {"subspace_modes": [m.to_dict() for m in modes], "free_response": sub}
             return _with_stationary_modes(p, window, grown, opts, diag), g_order, window
+        modes = _growth_unsupported(modes, diag)
     return modes, order, window
+
+
+def _growth_unsupported(modes, diag) -> list[Mode]:
+    """The subspace method found a mode growing that the free-response fit of the whole record does
+    not hold (no growing response there): its sign is the subspace method's wander over a stationary
+    peak, not a growth; the mode's stationary (Whittle) estimate is reported instead."""
+    import dataclasses
+
+    fits = {round(x["frequency_hz"], 9): x for x in diag.get("stationary_fits", [])}
+    out = []
+    for m in modes:
+        x = fits.get(round(m.frequency_hz, 9))
+        if x is not None and m.damping_ratio < -2 * m.damping_ratio_std:
+            diag.setdefault("growth_unsupported", []).append(dict(frequency_hz=m.frequency_hz,
+                                                                  damping_ratio=m.damping_ratio))
+            m = dataclasses.replace(m, frequency_hz=x["fit_frequency_hz"], damping_ratio=x["fit_damping_ratio"])
+        out.append(m)
+    return out
 
 
 def _screen(modes, p, damping_limits, diag) -> list[Mode]:

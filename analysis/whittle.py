@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 
@@ -56,6 +57,7 @@ class AmbientFit:
     n_iter: int
     converged: bool
     peak_ratio: float = math.nan     # the fitted peak over the background at the mode's frequency
+    nll: float = math.nan            # the Whittle negative log-likelihood at the estimate
 
     @property
     def peak_over_background(self) -> float:
@@ -70,23 +72,32 @@ def neighbourhood_hz(lam: complex, duration_s: float) -> float:
 
 
 class _Peak:
-    """E_j and its derivatives for theta = (sigma, omega, q, p, n0, n1)."""
+    """E_j and its derivatives for theta = (sigma_k, omega_k, q_k, p_k for each pole k, n0, n1)."""
 
-    def __init__(self, N: int, dt: float, bins: np.ndarray, f0: float):
-        self.N, self.dt, self.bins = N, dt, bins
+    def __init__(self, N: int, dt: float, bins: np.ndarray, f0: float, n_poles: int = 1):
+        self.N, self.dt, self.bins, self.K = N, dt, bins, n_poles
         self.df = bins * (1.0 / (N * dt)) - f0
 
+    def parts(self, th):
+        """Each pole's term ``q + 2 Re(c h)`` (K, nb) and the derivative columns (4 K + 2, nb)."""
+        K, N, dt = self.K, self.N, self.dt
+        P = th[:4 * K].reshape(K, 4)
+        H, Hd = tapered_geometric(np.exp((P[:, 0] + 1j * P[:, 1]) * dt), N)
+        h, hd = H[:, self.bins], Hd[:, self.bins]
+        c = (P[:, 2] - 1j * P[:, 3])[:, None]
+        terms = P[:, 2:3] + 2.0 * np.real(c * h)
+        dE = np.empty((4 * K + 2, self.bins.size))
+        dE[0:4 * K:4] = N * 2 * np.real(c * dt * hd)
+        dE[1:4 * K:4] = N * 2 * np.real(c * 1j * dt * hd)
+        dE[2:4 * K:4] = N * (1.0 + 2.0 * np.real(h))
+        dE[3:4 * K:4] = N * 2 * np.imag(h)
+        dE[4 * K] = N
+        dE[4 * K + 1] = N * self.df
+        return terms, dE
+
     def eval(self, th):
-        sig, om, q, pd, n0, n1 = th
-        H, Hd = tapered_geometric(np.array([np.exp(complex(sig, om) * self.dt)]), self.N)
-        h, hd = H[0, self.bins], Hd[0, self.bins]
-        N = self.N
-        c = complex(q, -pd)
-        E = N * (q + 2.0 * np.real(c * h) + n0 + n1 * self.df)
-        dE = np.array([N * 2 * np.real(c * self.dt * hd), N * 2 * np.real(c * 1j * self.dt * hd),
-                       N * (1.0 + 2.0 * np.real(h)), N * 2 * np.imag(h), np.full(self.bins.size, float(N)),
-                       N * self.df])
-        return E, dE
+        terms, dE = self.parts(th)
+        return self.N * (terms.sum(axis=0) + th[-2] + th[-1] * self.df), dE
 
 
 def _nll(E, pz):
@@ -98,7 +109,8 @@ def _cov(F):
     return np.linalg.pinv(F / np.outer(d, d), rcond=1e-12, hermitian=True) / np.outer(d, d)
 
 
-def fit_ambient_mode(y: np.ndarray, fs_hz: float, lam: complex, shape, *, max_iter: int = 20) -> AmbientFit | None:
+def fit_ambient_mode(y: np.ndarray, fs_hz: float, lam: complex, shape, *, max_iter: int = 20,
+                     others: Sequence[complex] = (), window_pole: complex | None = None) -> AmbientFit | None:
     """Whittle fit of one stationary mode's peak (module docstring); None if it cannot be made.
 
     Parameters
@@ -112,38 +124,33 @@ def fit_ambient_mode(y: np.ndarray, fs_hz: float, lam: complex, shape, *, max_it
         The mode shape the record is projected on.
     max_iter : int
         Fisher-scoring steps (0: the std at the starting pole).
+    others : sequence of complex
+        Starting poles of the other modes whose peaks share the neighbourhood: fitted jointly
+        (module docstring, close modes); those outside it are ignored.
+    window_pole : complex, optional
+        The pole whose neighbourhood is fitted (default ``lam``): fits of different models on the
+        same bins, to compare their likelihoods.
     """
     y = np.atleast_2d(np.asarray(y, float))
     L, N = y.shape
     phi = np.asarray(shape, complex).ravel()
     if phi.size != L or not np.all(np.isfinite(phi)) or np.linalg.norm(phi) == 0:
         return None
-    lam = complex(-max(abs(lam.real), 1e-6 * abs(lam)), abs(lam.imag))
     dt = 1.0 / fs_hz
-    f0 = lam.imag / (2 * math.pi)
-    W = neighbourhood_hz(lam, N * dt)
+    lam = _stationary(lam)
+    centre = lam if window_pole is None else _stationary(window_pole)
+    f0 = centre.imag / (2 * math.pi)
+    W = neighbourhood_hz(centre, N * dt)
+    poles = [lam] + [_stationary(o) for o in others if abs(abs(o.imag) / (2 * math.pi) - f0) < W]
     j = np.arange(1, N // 2)
     bins = j[np.abs(j * fs_hz / N - f0) <= W]
     if bins.size < 10:
         return None
     z = (phi.conj() / np.linalg.norm(phi)) @ y
     pz = np.abs(np.fft.fft(z)[bins]) ** 2
-    model = _Peak(N, dt, bins, f0)
-    # step 2: the linear parameters with the pole fixed
-    th = np.array([lam.real, lam.imag, 0.0, 0.0, 0.0, 0.0])
-    _E, dE = model.eval(np.array([lam.real, lam.imag, 1.0, 0.0, 0.0, 0.0]))
-    A = dE[2:].T
-    w = np.full(bins.size, 1.0 / max(float(np.median(pz)), 1e-300))
-    for _ in range(3):
-        coef, *_ = np.linalg.lstsq(A * w[:, None], pz * w, rcond=None)
-        th[2:] = coef
-        th[2] = max(th[2], 1e-300)
-        th[4] = max(th[4], 1e-9 * float(np.median(pz)) / N)
-        E = A @ th[2:]
-        if np.any(E <= 0):
-            th[3] = th[5] = 0.0
-            E = A @ th[2:]
-        w = 1.0 / np.maximum(E, 1e-300)
+    model = _Peak(N, dt, bins, f0, len(poles))
+    K = model.K
+    th = _linear_start(model, poles, pz)
     E, dE = model.eval(th)
     nll = _nll(E, pz)
     n_it, converged = 0, max_iter == 0
@@ -154,7 +161,8 @@ def fit_ambient_mode(y: np.ndarray, fs_hz: float, lam: complex, shape, *, max_it
         a, better = 1.0, False
         for _ in range(10):
             cand = th + a * step
-            if cand[0] < -1e-6 * abs(cand[1]) and cand[2] > 0 and cand[4] > 0:
+            P = cand[:4 * K].reshape(K, 4)
+            if np.all(P[:, 0] < -1e-6 * np.abs(P[:, 1])) and np.all(P[:, 2] > 0) and cand[-2] > 0:
                 E2, dE2 = model.eval(cand)
                 nll2 = _nll(E2, pz)
                 if nll2 <= nll:
@@ -173,7 +181,39 @@ def fit_ambient_mode(y: np.ndarray, fs_hz: float, lam: complex, shape, *, max_it
     cov = _cov(F)
     lam_hat = complex(th[0], th[1])
     std = modal_std_from_covariance([lam_hat], cov[:2, :2])[0]
-    i0 = int(np.argmin(np.abs(model.df)))
-    bg = N * (th[4] + th[5] * model.df[i0])
-    ratio = float((E[i0] - bg) / bg) if bg > 0 else math.inf
-    return AmbientFit(lam_hat, std, float(th[2]), float(th[4]), n_it, converged, ratio)
+    i0 = int(np.argmin(np.abs(model.df - (lam_hat.imag - centre.imag) / (2 * math.pi))))
+    terms, _ = model.parts(th)
+    bg = N * (th[-2] + th[-1] * model.df[i0] + terms[1:, i0].sum())   # the other modes' peaks count as background
+    ratio = float(N * terms[0, i0] / bg) if bg > 0 else math.inf
+    return AmbientFit(lam_hat, std, float(th[2]), float(th[-2]), n_it, converged, ratio, nll)
+
+
+def _stationary(lam: complex) -> complex:
+    """The pole as a stationary one (a growing pole at its mirror decay rate, Im > 0)."""
+    return complex(-max(abs(lam.real), 1e-6 * abs(lam)), abs(lam.imag))
+
+
+def _linear_start(model: _Peak, poles, pz) -> np.ndarray:
+    """Step 2: ``q_k``, ``p_k``, ``n0``, ``n1`` by reweighted least squares with the poles fixed."""
+    K, N = model.K, model.N
+    th = np.zeros(4 * K + 2)
+    th[0:4 * K:4] = [p.real for p in poles]
+    th[1:4 * K:4] = [p.imag for p in poles]
+    lin = np.r_[np.arange(4 * K).reshape(K, 4)[:, 2:].ravel(), 4 * K, 4 * K + 1]
+    probe = th.copy()
+    probe[2:4 * K:4] = 1.0
+    _E, dE = model.eval(probe)
+    A = dE[lin].T
+    w = np.full(pz.size, 1.0 / max(float(np.median(pz)), 1e-300))
+    for _ in range(3):
+        coef, *_ = np.linalg.lstsq(A * w[:, None], pz * w, rcond=None)
+        th[lin] = coef
+        th[2:4 * K:4] = np.maximum(th[2:4 * K:4], 1e-300)
+        th[-2] = max(th[-2], 1e-9 * float(np.median(pz)) / N)
+        E = A @ th[lin]
+        if np.any(E <= 0):
+            th[3:4 * K:4] = 0.0
+            th[-1] = 0.0
+            E = A @ th[lin]
+        w = 1.0 / np.maximum(E, 1e-300)
+    return th
