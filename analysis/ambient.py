@@ -11,19 +11,33 @@ Steps of :func:`ambient_modes` on the prepared (decimated, line-free) record:
    excited, strongly damped forward mode was often missed.
 3. Record halves: where each half holds at least 20 s and 40 periods of a mode, the same diagram
    on one half at least must find it (frequency within 3 % and 4 times its std), unless its
-   fitted spectral peak stands 10 times above its background: a pole of the whole record that
-   neither half shows and that has no clear peak is an artefact of the realisation, not of the
-   structure. (Both halves would be too strict: a weakly excited, strongly damped forward mode
-   that the whole record determines is often missed in one half, or in both.)
+   fitted spectral peak is clear: 10 times above its background, or a likelihood ratio over the
+   same neighbourhood without the pole beyond the 0.1 % point of chi-square(4) shared among the
+   neighbourhood's resolution cells (a strongly damped, weakly excited forward mode has a low,
+   broad peak that no record half may show and that still stands far out of the noise over its
+   many bins). A pole of the whole record that neither half shows and that has no clear peak is
+   an artefact of the realisation, not of the structure. (Both halves would be too strict: a
+   weakly excited, strongly damped forward mode that the whole record determines is often missed
+   in one half, or in both.)
 4. Polish and std: the Whittle fit of each mode's spectral peak along its shape, and its inverse
-   Fisher information (:func:`whirlrig.analysis.whittle.fit_ambient_mode`). On the synthetic
+   Fisher information (:func:`whirlrig.analysis.whittle.fit_ambient_mode`), jointly with the
+   poles of the other clusters in its neighbourhood (a close planar mode on the skirt of the
+   backward one came out biased by that skirt when fitted alone; jointly it is unbiased with an
+   honest std, ``tests/analysis/test_identify_round3_colour.py``). On the synthetic
    ambient records it took the damping error from 1.3-2.1 to 1.1-1.5 times the bound in rms (the
    subspace estimate of a strongly damped, weakly excited forward mode runs low). A mode the
    subspace method finds growing keeps that signed estimate (the stationary fit cannot grow).
-5. One mode per peak: two clusters closer than twice the wider one's half-power bandwidth (of
+5. One mode per peak: two clusters closer than twice the narrower one's half-power bandwidth (of
    the cluster's pole or of its fitted peak, whichever is wider) are one spectral peak split by
-   the diagram; the one present at more model orders is kept (two modes of
-   the structure that close could not be told apart by any method on this record).
+   the diagram; the one present at more model orders is kept. Farther apart the data decide
+   (:func:`_split_peak`): a pole that one neighbour's pole fits as well - twice the log-likelihood
+   gain under the 0.1 % point of chi-square(4) shared among the neighbourhood's resolution cells -
+   is the split of that peak (with twice the wider bandwidth, a 4.5 %-damped forward mode 15 %
+   from the backward one was taken for a split of it).
+6. Screen: a mode needs a damping std below its damping (and 0.5 %) and a fitted peak twice its
+   background (the other modes' peaks counted as background); the fits are made again without
+   the clusters dropped in their neighbourhood (the weakest of failing neighbours first), and a
+   kept fit may move to where a dropped neighbour was (it stood for that peak).
 """
 
 from __future__ import annotations
@@ -154,7 +168,7 @@ def _one_per_peak(clusters, fits, keep, rejected, merged) -> list[int]:
     kept: list[int] = []
     for i in out:
         ci = clusters[i]
-        dup = next((j for j in kept if abs(clusters[j].frequency_hz - ci.frequency_hz) < 2 * max(bw(i), bw(j))), None)
+        dup = next((j for j in kept if abs(clusters[j].frequency_hz - ci.frequency_hz) < 2 * min(bw(i), bw(j))), None)
         if dup is None:
             kept.append(i)
         else:
@@ -162,6 +176,41 @@ def _one_per_peak(clusters, fits, keep, rejected, merged) -> list[int]:
             rejected.append(dict(frequency_hz=ci.frequency_hz, damping_ratio=ci.damping_ratio,
                                  reason=f"the same spectral peak as the mode at {clusters[dup].frequency_hz:.3f} Hz"))
     return sorted(kept)
+
+
+def _lr_limit(p: Prepared, fit) -> float:
+    """The likelihood ratio a pole must reach on its neighbourhood: the ``SPLIT_P`` point of
+    chi-square(4) shared among the neighbourhood's resolution cells (its width over the pole's
+    half-power bandwidth, at least a bin: Bonferroni over where the pole could sit)."""
+    W = neighbourhood_hz(fit.lam, p.y.shape[1] / p.fs_hz)
+    cells = max(2 * W / max(abs(fit.lam.real) / (2 * math.pi), p.fs_hz / p.y.shape[1]), 1.0)
+    return float(_chi2.isf(SPLIT_P / cells, 4))
+
+
+def _weakest_first(p: Prepared, clusters, fits, failing) -> list[int]:
+    """Of failing clusters that share a neighbourhood only the weakest (smallest likelihood ratio)
+    goes this round: the others were fitted with it and are judged again without it."""
+    T = p.y.shape[1] / p.fs_hz
+
+    def lr(i):
+        return fits[i].likelihood_ratio if fits[i] is not None else -math.inf
+
+    return [i for i in failing if not any(
+        lr(j) < lr(i) and abs(clusters[j].frequency_hz - clusters[i].frequency_hz) < neighbourhood_hz(clusters[i].lam, T)
+        for j in failing if j != i)]
+
+
+def _merge_into_neighbours(p: Prepared, clusters, keep, dropped, merged) -> None:
+    """A dropped cluster in a kept one's neighbourhood was part of that peak: the kept one's fit may
+    move to it (the span of :func:`_polished`)."""
+    T = p.y.shape[1] / p.fs_hz
+    for j in dropped:
+        near = [i for i in keep if abs(clusters[i].frequency_hz - clusters[j].frequency_hz)
+                < neighbourhood_hz(clusters[i].lam, T)]
+        if near:
+            i = min(near, key=lambda i: abs(clusters[i].frequency_hz - clusters[j].frequency_hz))
+            if j not in merged.get(i, []):
+                merged.setdefault(i, []).append(j)
 
 
 def _unsupported(c: Cluster, fit) -> str | None:
@@ -196,8 +245,7 @@ def _split_peak(p: Prepared, clusters, fits, keep, j, merged) -> str | None:
             continue
         lr = 2 * (null.nll - fj.nll)
         f_null = null.lam.imag / (2 * math.pi)
-        cells = max(2 * W / max(abs(fj.lam.real) / (2 * math.pi), p.fs_hz / p.y.shape[1]), 1.0)
-        limit = float(_chi2.isf(SPLIT_P / cells, 4))
+        limit = _lr_limit(p, fj)
         if lr < limit and abs(f_null - clusters[i].frequency_hz) < abs(f_null - cj.frequency_hz):
             merged.setdefault(i, []).append(j)
             return (f"one pole with the mode at {clusters[i].frequency_hz:.3f} Hz fits its neighbourhood as well "
@@ -219,19 +267,20 @@ def ambient_modes(p: Prepared, names: Sequence[str], rotation: str, method: str,
     every = list(range(len(clusters)))
     fits = _joint_fits(p, clusters, every)
     f_std = [f.std.frequency_std_hz if f is not None else math.inf for f in fits]
-    clear = [f is not None and f.peak_ratio >= CLEAR_PEAK for f in fits]
+    clear = [f is not None and (f.peak_ratio >= CLEAR_PEAK or f.likelihood_ratio >= _lr_limit(p, f)) for f in fits]
     keep = _halves_check(p, clusters, method, orders, damping_limits, f_std, clear, rejected) if halves else every
     merged: dict = {}
     keep = _one_per_peak(clusters, fits, keep, rejected, merged)
     dropped = [i for i in every if i not in keep]
-    for _ in range(3):     # the survivors fitted again without the poles dropped next to them
+    for _ in range(4):     # the survivors fitted again without the poles dropped next to them
         fits = _joint_fits(p, clusters, keep, fits, dropped, merged)
         why = {i: _unsupported(clusters[i], fits[i]) or _split_peak(p, clusters, fits, keep, i, merged)
                for i in keep}
-        dropped = [i for i in keep if why[i] is not None]
+        dropped = _weakest_first(p, clusters, fits, [i for i in keep if why[i] is not None])
         if not dropped:
             break
         keep = [i for i in keep if why[i] is None]
+        _merge_into_neighbours(p, clusters, keep, dropped, merged)
         rejected.extend(dict(frequency_hz=clusters[i].frequency_hz, damping_ratio=clusters[i].damping_ratio,
                              reason=why[i]) for i in dropped)
     modes = []

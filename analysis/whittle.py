@@ -16,7 +16,8 @@ poles, the feed-through), which makes a peak asymmetric; without it the damping 
 damped mode comes out low. :func:`fit_ambient_mode`:
 
 1. the periodogram of ``z`` over the bins within ``W`` of the peak, ``W`` = 30 half-power
-   bandwidths or 40 bins, at most 1 Hz and 40 % of the frequency;
+   bandwidths or 40 bins, at most 1 Hz and 40 % of the frequency (of the starting pole; when the
+   fitted peak turns out wider than that, once more on the fitted pole's neighbourhood);
 2. ``q``, ``p``, ``n0``, ``n1`` by a reweighted least-squares fit with the starting pole fixed
    (the model is linear in them);
 3. Fisher scoring of the Whittle likelihood ``sum_j log E_j + |Z_j|^2 / E_j`` in all six
@@ -24,6 +25,27 @@ damped mode comes out low. :func:`fit_ambient_mode`:
    improve it, the decay rate kept negative (a stationary model);
 4. the std from the inverse Fisher information ``F_ab = sum_j dE_j/da dE_j/db / E_j^2`` at the
    estimate; frequency and damping ratio by the delta method.
+
+Modes sharing a neighbourhood (``others``): each further pole adds its own OU term
+``q_k + 2 Re((q_k - i p_k) h_k)`` with its own four parameters, all fitted together and the std of
+the mode from the joint Fisher information; the peak ratio counts the other modes' peaks as
+background, and :attr:`AmbientFit.likelihood_ratio` is twice the log-likelihood the mode's pole
+gains on its bins (the other poles held).
+
+Coloured forcing (decision): a forcing spectrum ``S(f)`` that varies across the neighbourhood
+makes the peak ``|H|^2 S``. Its partial fractions are the mode's pole term with the complex
+residue ``S(lambda)`` - exactly the OU term with ``q`` and the dispersive ``p`` - plus terms at
+the forcing's own poles, smooth near the mode. A slope ``exp(a df)`` of ``S`` multiplying the
+peak is, to first order, ``df`` times the Lorentzian, which is the dispersive shape of ``p``; a
+curvature ``b df^2`` is a constant plus a multiple of the Lorentzian (``n0`` and ``q``). Fitted
+as extra parameters both were nearly degenerate with ``p``, ``q``, ``n0`` (on the 10
+coloured-forcing records of DEV the Fisher matrix was near singular and the scoring stalled at its
+start); a quadratic, log-linear or log-quadratic background instead gained nothing on 27
+coloured-forcing records of DEV2/DEV3 (damping error over bound rms 1.79 with the linear one,
+1.83-1.88 with those), so the model keeps ``q``, ``p`` and the linear background. What biased ambient modes under coloured
+forcing on the development records was the subspace diagram (splits of a peak, a stationary
+mode's pole returned growing) and the window (a lightly damped starting pole's neighbourhood too
+narrow for a strongly damped peak), handled in :mod:`whirlrig.analysis.ambient` and step 1.
 
 For ``|sigma| T >> 1`` and a peak far above the background the std is the Ornstein-Uhlenbeck
 limit ``var(sigma) = |sigma| / T``; for a mode narrower than a bin (``|sigma| T < 1``) the
@@ -58,6 +80,12 @@ class AmbientFit:
     converged: bool
     peak_ratio: float = math.nan     # the fitted peak over the background at the mode's frequency
     nll: float = math.nan            # the Whittle negative log-likelihood at the estimate
+    nll_without: float = math.nan    # ... of the same bins without this mode (the other poles held)
+
+    @property
+    def likelihood_ratio(self) -> float:
+        """Twice the log-likelihood the mode's pole gains on its neighbourhood."""
+        return 2.0 * (self.nll_without - self.nll)
 
     @property
     def peak_over_background(self) -> float:
@@ -177,15 +205,23 @@ def fit_ambient_mode(y: np.ndarray, fs_hz: float, lam: complex, shape, *, max_it
         if gain < 1e-7 * max(abs(nll), 1.0):
             converged = True
             break
+    lam_hat = complex(th[0], th[1])
+    if window_pole is None and neighbourhood_hz(lam_hat, N * dt) > 1.25 * W:
+        # the starting pole's damping set too narrow a neighbourhood for the fitted peak (a
+        # subspace pole of a strongly damped mode often comes back lightly damped): fit again on
+        # the fitted peak's own neighbourhood
+        return fit_ambient_mode(y, fs_hz, lam_hat, shape, max_iter=max_iter, others=others, window_pole=lam_hat)
     F = (dE / E) @ (dE / E).T
     cov = _cov(F)
-    lam_hat = complex(th[0], th[1])
     std = modal_std_from_covariance([lam_hat], cov[:2, :2])[0]
     i0 = int(np.argmin(np.abs(model.df - (lam_hat.imag - centre.imag) / (2 * math.pi))))
     terms, _ = model.parts(th)
     bg = N * (th[-2] + th[-1] * model.df[i0] + terms[1:, i0].sum())   # the other modes' peaks count as background
     ratio = float(N * terms[0, i0] / bg) if bg > 0 else math.inf
-    return AmbientFit(lam_hat, std, float(th[2]), float(th[-2]), n_it, converged, ratio, nll)
+    rest = _Peak(N, dt, bins, f0, K - 1)
+    fitted = [complex(th[4 * k], th[4 * k + 1]) for k in range(1, K)]
+    nll0 = _nll(rest.eval(_linear_start(rest, fitted, pz, n_irls=10))[0], pz)
+    return AmbientFit(lam_hat, std, float(th[2]), float(th[-2]), n_it, converged, ratio, nll, nll0)
 
 
 def _stationary(lam: complex) -> complex:
@@ -193,8 +229,9 @@ def _stationary(lam: complex) -> complex:
     return complex(-max(abs(lam.real), 1e-6 * abs(lam)), abs(lam.imag))
 
 
-def _linear_start(model: _Peak, poles, pz) -> np.ndarray:
-    """Step 2: ``q_k``, ``p_k``, ``n0``, ``n1`` by reweighted least squares with the poles fixed."""
+def _linear_start(model: _Peak, poles, pz, n_irls: int = 3) -> np.ndarray:
+    """Step 2: ``q_k``, ``p_k``, ``n0``, ``n1`` by reweighted least squares with the poles fixed
+    (iterated, the Whittle maximum-likelihood estimate of these linear parameters)."""
     K, N = model.K, model.N
     th = np.zeros(4 * K + 2)
     th[0:4 * K:4] = [p.real for p in poles]
@@ -205,7 +242,7 @@ def _linear_start(model: _Peak, poles, pz) -> np.ndarray:
     _E, dE = model.eval(probe)
     A = dE[lin].T
     w = np.full(pz.size, 1.0 / max(float(np.median(pz)), 1e-300))
-    for _ in range(3):
+    for _ in range(n_irls):
         coef, *_ = np.linalg.lstsq(A * w[:, None], pz * w, rcond=None)
         th[lin] = coef
         th[2:4 * K:4] = np.maximum(th[2:4 * K:4], 1e-300)
