@@ -279,7 +279,7 @@ def ambient_modes(p: Prepared, names: Sequence[str], rotation: str, method: str,
         dropped = _weakest_first(p, clusters, fits, [i for i in keep if why[i] is not None])
         if not dropped:
             break
-        keep = [i for i in keep if why[i] is None]
+        keep = [i for i in keep if i not in dropped]
         _merge_into_neighbours(p, clusters, keep, dropped, merged)
         rejected.extend(dict(frequency_hz=clusters[i].frequency_hz, damping_ratio=clusters[i].damping_ratio,
                              reason=why[i]) for i in dropped)

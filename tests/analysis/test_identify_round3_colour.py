@@ -7,7 +7,11 @@
   peak and is not reported (records of ``DEV3_SEEDS`` with a spurious mode before);
 * a mode the subspace method finds growing in an ambient record, where the free-response fit of
   the record holds no growth, is reported from its stationary fit (a 2 %-damped forward mode came
-  back at -1 % before).
+  back at -1 % before);
+* a strongly damped, weakly excited forward mode (4.8-5.2 %) in a 120 s ambient record is found:
+  its low, broad peak is clear by its likelihood ratio though no record half shows it (bump
+  forcing, ``DEV2_SEEDS``), and a subspace pole too lightly damped for it no longer sets a window
+  too narrow for its peak (rotor lines).
 """
 
 import math
@@ -81,6 +85,8 @@ def test_a_pole_outside_the_neighbourhood_changes_nothing():
     ("coloured_forcing", 3001),   # bump forcing: a split of the backward peak at 2.42 Hz was reported
     ("coloured_forcing", 3003),   # bump forcing: a split of the forward peak at 3.51 Hz
     ("acceleration", 3008),       # a 2.1 %-damped forward mode reported growing (-1.0 %)
+    ("coloured_forcing", 2001),   # a 4.8 %-damped forward mode under bump forcing: found in neither half
+    ("rotor_lines_drift", 2011),  # a 5.2 %-damped forward mode: its damping std 4 times the bound
 ])
 def test_third_round_ambient_cases_meet_their_targets(category, seed):
     case = make_case(category, seed)
