@@ -226,7 +226,7 @@ def _unsupported(c: Cluster, fit) -> str | None:
 
 def _split_peak(p: Prepared, clusters, fits, keep, j, merged) -> str | None:
     """Why cluster ``j`` is the split of a neighbour's peak (None: it is not). Along ``j``'s shape,
-    on ``j``'s neighbourhood, the joint fit with ``j`` is compared with the fit without it, the
+    on the bins of ``j``'s fit, the joint fit with ``j`` is compared with the fit without it, the
     neighbour's pole then free to move: a pole of the structure raises the Whittle log-likelihood
     by far more than its 4 parameters do on noise. Twice the gain is chi-square with 4 degrees of
     freedom for a pole at a given frequency; the diagram's pole sits wherever the realisation put
@@ -240,7 +240,7 @@ def _split_peak(p: Prepared, clusters, fits, keep, j, merged) -> str | None:
     for i in sorted((i for i in keep if i != j and abs(clusters[i].frequency_hz - cj.frequency_hz) < W),
                     key=lambda i: abs(clusters[i].frequency_hz - cj.frequency_hz)):
         rest = [clusters[k].lam for k in keep if k not in (i, j)]
-        null = fit_ambient_mode(p.y, p.fs_hz, clusters[i].lam, cj.shape, others=rest, window_pole=cj.lam)
+        null = fit_ambient_mode(p.y, p.fs_hz, clusters[i].lam, cj.shape, others=rest, window_pole=fj.centre)
         if null is None:
             continue
         lr = 2 * (null.nll - fj.nll)

@@ -81,6 +81,7 @@ class AmbientFit:
     peak_ratio: float = math.nan     # the fitted peak over the background at the mode's frequency
     nll: float = math.nan            # the Whittle negative log-likelihood at the estimate
     nll_without: float = math.nan    # ... of the same bins without this mode (the other poles held)
+    centre: complex = complex(math.nan, math.nan)   # the pole whose neighbourhood was fitted (its bins)
 
     @property
     def likelihood_ratio(self) -> float:
@@ -221,7 +222,7 @@ def fit_ambient_mode(y: np.ndarray, fs_hz: float, lam: complex, shape, *, max_it
     rest = _Peak(N, dt, bins, f0, K - 1)
     fitted = [complex(th[4 * k], th[4 * k + 1]) for k in range(1, K)]
     nll0 = _nll(rest.eval(_linear_start(rest, fitted, pz, n_irls=10))[0], pz)
-    return AmbientFit(lam_hat, std, float(th[2]), float(th[-2]), n_it, converged, ratio, nll, nll0)
+    return AmbientFit(lam_hat, std, float(th[2]), float(th[-2]), n_it, converged, ratio, nll, nll0, centre)
 
 
 def _stationary(lam: complex) -> complex:
