@@ -75,6 +75,7 @@ accelerometer's feed-through sets a longer settling after a tap.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import types
 from typing import Mapping, Sequence
@@ -297,6 +298,10 @@ def identify(
             method = "ssi"
     else:
         modes, order, window = _ambient_or_growing(p, method, opts, diag)
+    for g in diag.get("growth_unsupported", ()):
+        warnings.append(f"the subspace method found the mode at {g['frequency_hz']:.3f} Hz growing "
+                        f"(damping {100 * g['damping_ratio']:+.3f} %), the free-response fit of the record holds "
+                        "no growth: it is reported from its stationary (Whittle) fit")
     modes = _screen(modes, p, damping_limits, diag)
     return IdentificationResult(tuple(sorted(modes, key=lambda m: m.frequency_hz)), method, order, excitation,
                                 window, types.MappingProxyType(diag), tuple(warnings), tuple(prediction))

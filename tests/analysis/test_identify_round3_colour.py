@@ -94,3 +94,12 @@ def test_third_round_ambient_cases_meet_their_targets(category, seed):
     s = score(case, res.modes)
     bad = [(m.frequency_hz, m.damping_ratio, m.found, m.error, m.tolerance) for m in s.modes if not m.ok]
     assert s.ok, (bad, s.spurious, [(m.frequency_hz, m.damping_ratio, m.method) for m in res.modes])
+
+
+def test_a_growth_the_free_response_does_not_hold_is_said():
+    """DEV3 acceleration 3008: the subspace method's -1.0 % for a 2.1 %-damped forward mode is replaced
+    by the stationary fit, and the result says so (the operator sees that a growth was overruled)."""
+    case = make_case("acceleration", 3008)
+    res = identify(case.record.t_s, case.record.signals, **case.kwargs)
+    assert res.diagnostics["growth_unsupported"]
+    assert any("growing" in w and "stationary" in w for w in res.warnings), res.warnings
