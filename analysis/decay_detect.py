@@ -38,7 +38,7 @@ from scipy import stats as _stats
 
 from .preprocess import bandpass, lowpass_decimate, noise_psd_level
 
-__all__ = ["DecayWindow", "envelope", "find_events", "find_decays", "SETTLE_S"]
+__all__ = ["DecayWindow", "envelope", "early_rise", "find_events", "find_decays", "head_follows_decay", "SETTLE_S"]
 
 #: settling after a tap [s] by channel kind (displacement is continuous through a tap; an
 #: accelerometer sees the force pulse, which the decimation filter spreads over ~0.25 s)
@@ -240,13 +240,58 @@ def find_events(t_s: np.ndarray, y: np.ndarray, fs_hz: float, band_hz: tuple[flo
                                float(env[peak_i] / floor), decay, "tap", amb_win))
     if out:
         return out
-    raw_head = envelope(y[:, : int(round(2.0 * fs_hz))], fs_hz, band_hz, smooth_s=0.0) if N > 4 * fs_hz else None
+    rise_i = early_rise(y, fs_hz, band_hz) if N > 4 * fs_hz else 0
     return _from_start(t_s, env, fs_hz, floor, settle, stop_snr, min_snr, min_growth, max_log_scatter,
-                       min_duration_s, raw_head)
+                       min_duration_s, rise_i)
+
+
+def early_rise(y: np.ndarray, fs_hz: float, band_hz: tuple[float, float]) -> int:
+    """Sample where the unsmoothed envelope of the first 2 s first reaches half its peak there
+    (0: it starts above half). A tap in the first second shows there; so does the band-pass and
+    Hilbert transform's edge effect on the first one or two samples (:func:`head_follows_decay`)."""
+    raw = envelope(y[:, : int(round(2.0 * fs_hz))], fs_hz, band_hz, smooth_s=0.0)
+    if raw.size <= 2:
+        return 0
+    k = int(np.argmax(raw))
+    return int(np.flatnonzero(raw[:k + 1] >= 0.5 * raw[k])[0])
+
+
+#: the samples before an early rise are a tap's (not the filters' edge) when the free response
+#: fitted after it, extrapolated back, misses them by more than half its own energy there while
+#: they hold less energy than it (:func:`head_follows_decay`)
+HEAD_MISFIT = 0.5
+
+
+def head_follows_decay(y_head: np.ndarray, model_head: np.ndarray) -> tuple[bool, dict]:
+    """Whether the first samples of a record (up to its early rise) belong to the free response
+    fitted on the record, i.e. whether the record was released before its first sample.
+
+    Physics: a free response that began before the record only loses energy, so back in time the
+    fitted decay ``model_head`` (its poles and amplitudes extrapolated to these samples, phase
+    and all) is what the record held there. The filters' edge effect lowers the *envelope* of the
+    first samples (a band-pass and Hilbert transform of the record's head), not the samples
+    themselves: they still follow the decay, to the noise. A tap or a release in these samples
+    put the energy in later: before it the record holds only the ambient response and the noise,
+    well below the extrapolated decay, which it then misses by about all of that decay's energy.
+    At the decimated rate (~33 Hz) a tap 0.06 s in is one or two samples from the edge, so the
+    test is on the samples' misfit, not on where the envelope rises.
+
+    Returns (tapped, statistics): tapped when the misfit ``sum |y - m|^2`` exceeds
+    ``HEAD_MISFIT`` times the model's energy ``sum |m|^2`` there and the samples hold less energy
+    than the model (a mode the fit lacks adds energy instead: no tap).
+    """
+    y_head, model_head = np.atleast_2d(y_head), np.atleast_2d(model_head)
+    e_model = float(np.sum(model_head**2))
+    e_data = float(np.sum(y_head**2))
+    misfit = float(np.sum((y_head - model_head) ** 2))
+    ratio = misfit / e_model if e_model > 0 else 0.0
+    tapped = e_model > 0 and ratio > HEAD_MISFIT and e_data < e_model
+    return tapped, dict(n_samples=int(y_head.shape[1]), misfit_over_model=ratio,
+                        data_over_model=e_data / e_model if e_model > 0 else None, tapped=bool(tapped))
 
 
 def _from_start(t_s, env, fs, floor, settle, stop_snr, min_snr, min_growth, max_log_scatter, min_duration_s,
-                raw_head=None):
+                rise_i=0):
     """Step 4: the whole record as a free response from its start, or nothing.
 
     Decaying and growing are judged by the rank correlation of the (1 s smoothed) envelope with
@@ -283,13 +328,12 @@ def _from_start(t_s, env, fs, floor, settle, stop_snr, min_snr, min_growth, max_
     stop_i = int(below[0]) if (kind == "start" and below.size) else N - 1
     peak_i = int(np.argmax(env[:head]))
     # a tap in the first second: its rise shows on the unsmoothed envelope, which reaches half its
-    # early peak only after the tap (the filters lower the first samples of both a little)
+    # early peak only after the tap (the filters lower the first samples of both a little); a rise
+    # within 0.05 s may be that edge effect, and is judged on the fitted decay by identify
+    # (:func:`head_follows_decay`), the window starting at the record's start until then
     start_i = 0
-    if raw_head is not None and raw_head.size > 2:
-        k = int(np.argmax(raw_head))
-        cross = int(np.flatnonzero(raw_head[:k + 1] >= 0.5 * raw_head[k])[0])
-        if cross > int(round(0.05 * fs)):
-            start_i = min(stop_i, cross + int(round(settle * fs)))
+    if rise_i > int(round(0.05 * fs)):
+        start_i = min(stop_i, rise_i + int(round(settle * fs)))
     if stop_i - start_i < min_duration_s * fs:
         return []
     m = max(1, min(int(fs), (stop_i - start_i) // 4))

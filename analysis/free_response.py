@@ -48,6 +48,7 @@ from typing import Sequence
 import numpy as np
 from scipy import signal as _sig
 
+from .decay_detect import SETTLE_S, early_rise, head_follows_decay
 from .era import era
 from .logdec import logdec, spectral_peaks
 from .modes import Mode, whirl_fields
@@ -56,7 +57,7 @@ from .refine import basis, fit_damped_sinusoids
 from .stabilization import Cluster, cluster_poles
 from .uncertainty import ModalStd, crb_damped_sinusoids, forced_decay_std, poly_columns
 
-__all__ = ["crop", "drift_terms", "free_response_modes", "logdec_modes", "selected_order"]
+__all__ = ["crop", "drift_terms", "early_tap_window", "free_response_modes", "logdec_modes", "selected_order"]
 
 
 def crop(p: Prepared, window: tuple[float, float]) -> Prepared:
@@ -385,6 +386,31 @@ def _mode(k, lam, amps, stds, cand, crb, names, rotation) -> Mode:
     whirl, ph, rr = whirl_fields(amps[k], names, rotation)
     return Mode(float(f), float(z), tuple(complex(x) for x in amps[k]), tuple(names), whirl, "era",
                 float(fstd), float(zstd), None if ratio is None else float(ratio), ph, rr)
+
+
+def early_tap_window(p: Prepared, window: tuple[float, float], modes: Sequence[Mode], kind: str
+                     ) -> tuple[tuple[float, float] | None, dict | None]:
+    """The window after a tap in the first 0.05 s of a record taken as a free response from its
+    start, or None (and the test's statistics, None if not applied).
+
+    The envelope of the record's head rises within 0.05 s both after such a tap and by the
+    filters' edge effect, one or two decimated samples apart. ``modes`` (fitted on ``window``,
+    which starts at the record's start) decide: when the samples up to the rise do not follow
+    their decay extrapolated back (:func:`~whirlrig.analysis.decay_detect.head_follows_decay`),
+    the window starts after the rise plus the settling time of the channel ``kind``.
+    """
+    rise = early_rise(p.y, p.fs_hz, p.band_hz) if p.t_s.size > 4 * p.fs_hz else 0
+    if not modes or window[0] > p.t_s[0] or not 0 < rise <= int(round(0.05 * p.fs_hz)):
+        return None, None
+    t0 = float(crop(p, window).t_s[0])
+    tt = p.t_s[:rise + 1] - t0
+    model = sum(np.real(np.outer(np.asarray(m.shape, complex), np.exp(m.lam * tt))) for m in modes)
+    tapped, stats = head_follows_decay(p.y[:, :rise + 1], model)
+    stats["rise_s"] = float(p.t_s[rise])
+    if not tapped:
+        return None, stats
+    start = float(p.t_s[rise]) + SETTLE_S.get(kind, 0.2)
+    return ((start, window[1]) if window[1] - start >= 2.0 else None), stats
 
 
 # ------------------------------------------------------------------------------------------------

@@ -84,7 +84,7 @@ import numpy as np
 from .ambient import CLEAR_PEAK, ambient_modes
 from .channels import channel_kinds as _channel_kinds
 from .decay_detect import DecayWindow, find_events
-from .free_response import crop, free_response_modes, logdec_modes
+from .free_response import crop, early_tap_window, free_response_modes, logdec_modes
 from .methods import METHODS
 from .modes import IdentificationResult, Mode
 from .preprocess import channel_matrix, prepare, sample_rate_from_times, validate_band
@@ -309,6 +309,13 @@ def _best_window(events, t) -> tuple[tuple[float, float], DecayWindow | None]:
     return (best.start_s, best.stop_s), best
 
 
+def _era_modes(p, window, opts, diag):
+    return free_response_modes(p, window, opts["names"], opts["rotation"], p.noise_psd,
+                               max_order=opts["max_order"] or 40, refine=opts["refine"],
+                               min_energy_snr=opts["min_energy_snr"], damping_limits=opts["damping_limits"],
+                               diag=diag, predicted_hz=opts["predicted_hz"])
+
+
 def _free(t, Y, fs, p, events, method, rpm, opts, warnings, diag):
     """A free decay: the method on its window (and the ambient stretch before a tap)."""
     window, best = _best_window(events, t)
@@ -317,19 +324,19 @@ def _free(t, Y, fs, p, events, method, rpm, opts, warnings, diag):
         modes, order = logdec_modes(p8, window, opts["names"], opts["rotation"], p.noise_psd,
                                     opts["damping_limits"], diag)
     elif method == "era":
-        modes, order = free_response_modes(p, window, opts["names"], opts["rotation"], p.noise_psd,
-                                           max_order=opts["max_order"] or 40, refine=opts["refine"],
-                                           min_energy_snr=opts["min_energy_snr"],
-                                           damping_limits=opts["damping_limits"], diag=diag,
-                                           predicted_hz=opts["predicted_hz"])
+        modes, order = _era_modes(p, window, opts, diag)
+        later, head = early_tap_window(p, window, modes, _dominant_kind(diag["channel_kinds"]))
+        if head is not None:
+            diag["early_tap_test"] = head
+        if later is not None:      # tapped in the first 0.05 s: the window starts after it
+            window = later
+            diag["decay_windows"] = [dict(w, start_s=later[0]) if w["start_s"] == best.start_s else w
+                                     for w in diag.get("decay_windows", [])]
+            modes, order = _era_modes(p, window, opts, diag)
         p_clean = _lines_among_free_modes(p, window, modes, diag)
         if p_clean is not None:
             p = p_clean
-            modes, order = free_response_modes(p, window, opts["names"], opts["rotation"], p.noise_psd,
-                                               max_order=opts["max_order"] or 40, refine=opts["refine"],
-                                               min_energy_snr=opts["min_energy_snr"],
-                                               damping_limits=opts["damping_limits"], diag=diag,
-                                               predicted_hz=opts["predicted_hz"])
+            modes, order = _era_modes(p, window, opts, diag)
         modes = _one_per_peak(modes, diag)
         if best is not None and best.kind == "growth":
             modes = _with_stationary_modes(p, window, modes, opts, diag)
