@@ -397,15 +397,20 @@ def early_tap_window(p: Prepared, window: tuple[float, float], modes: Sequence[M
     filters' edge effect, one or two decimated samples apart. ``modes`` (fitted on ``window``,
     which starts at the record's start) decide: when the samples up to the rise do not follow
     their decay extrapolated back (:func:`~whirlrig.analysis.decay_detect.head_follows_decay`),
-    the window starts after the rise plus the settling time of the channel ``kind``.
+    the window starts after the rise plus the settling time of the channel ``kind``. No mode
+    fitted from the start (the samples before a tap break the ERA's Hankel structure): nothing to
+    extrapolate, and the window after the rise is the one to try.
     """
     rise = early_rise(p.y, p.fs_hz, p.band_hz) if p.t_s.size > 4 * p.fs_hz else 0
-    if not modes or window[0] > p.t_s[0] or not 0 < rise <= int(round(0.05 * p.fs_hz)):
+    if window[0] > p.t_s[0] or not 0 < rise <= int(round(0.05 * p.fs_hz)):
         return None, None
-    t0 = float(crop(p, window).t_s[0])
-    tt = p.t_s[:rise + 1] - t0
-    model = sum(np.real(np.outer(np.asarray(m.shape, complex), np.exp(m.lam * tt))) for m in modes)
-    tapped, stats = head_follows_decay(p.y[:, :rise + 1], model)
+    if modes:
+        t0 = float(crop(p, window).t_s[0])
+        tt = p.t_s[:rise + 1] - t0
+        model = sum(np.real(np.outer(np.asarray(m.shape, complex), np.exp(m.lam * tt))) for m in modes)
+        tapped, stats = head_follows_decay(p.y[:, :rise + 1], model)
+    else:
+        tapped, stats = True, dict(n_samples=rise + 1, tapped=None, why="no free response fitted from the start")
     stats["rise_s"] = float(p.t_s[rise])
     if not tapped:
         return None, stats

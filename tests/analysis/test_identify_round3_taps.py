@@ -1,0 +1,86 @@
+"""Third identification round (issue 10): taps and releases anywhere in a record, its first samples too.
+
+* The rise a tap in the first 0.05 s makes on the envelope and the rise the filters' edge effect
+  makes there are one or two decimated samples apart: the samples before the rise decide, against
+  the free response fitted on the record and extrapolated back
+  (:func:`whirlrig.analysis.decay_detect.head_follows_decay`). A tap: the window starts after it
+  (development records DEV2 ``sample_rate`` 2033, tapped 0.064 s in, and DEV3 ``acceleration``
+  3003, released 0.035 s in, whose damping was 29-146 times its bound off with the tap inside
+  the window). The edge effect: the window stays at the record's start (the calibration's ground
+  test, ``tests/rig/test_calibrate_cli.py``, depends on it).
+* A record tapped in its first samples on an ambient response decays into that response, not into
+  the noise, and shows no onset: it is a tap window (DEV3 ``tap_on_ambient`` 3004, tapped 0.009 s
+  in, was identified as an ambient record).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from whirlrig.analysis.decay_detect import HEAD_MISFIT, SETTLE_S, head_follows_decay
+from whirlrig.analysis.evaluation import make_case, score
+from whirlrig.analysis.identify import identify
+from whirlrig.analysis.signals import SyntheticMode, free_decay
+
+MODES = (SyntheticMode(2.1, 0.01, "backward"), SyntheticMode(4.3, 0.02, "forward", 0.6))
+
+
+def test_head_follows_decay_closed_forms():
+    rng = np.random.default_rng(1)
+    model = rng.standard_normal((2, 3))
+    noise = 1e-3 * rng.standard_normal((2, 3))
+    assert not head_follows_decay(model + noise, model)[0]                     # on the decay: a release before
+    tapped, st = head_follows_decay(noise, model)                               # nothing there yet: a tap
+    assert tapped and st["misfit_over_model"] == pytest.approx(1.0, abs=0.01)
+    assert not head_follows_decay(model + 2 * model[::-1], model)[0]           # more energy (a mode the fit lacks)
+    half = np.sqrt(HEAD_MISFIT) * 0.9 * model                                  # misfit just under the threshold
+    assert not head_follows_decay(model - half, model)[0]
+
+
+@pytest.mark.parametrize("skip", [0, 4, 44, 52])
+def test_the_filters_edge_effect_is_no_tap(skip):
+    """A release before the first sample (the record cut ``skip`` samples into a free decay): the
+    envelope rises within 0.05 s by the filters' edge effect, the samples follow the fitted decay."""
+    rec = free_decay(list(MODES), duration_s=40.0, seed=3)
+    t = rec.t_s[skip:]
+    res = identify(t, {k: np.asarray(v)[skip:] for k, v in rec.signals.items()})
+    head = res.diagnostics["early_tap_test"]
+    assert head["tapped"] is False and head["misfit_over_model"] < 0.05 * HEAD_MISFIT
+    (w,) = res.diagnostics["decay_windows"]
+    assert w["start_s"] == pytest.approx(t[0])
+    assert [round(m.damping_ratio, 3) for m in res.modes] == [0.01, 0.02]
+
+
+@pytest.mark.parametrize("tap_s", [0.035, 0.065])
+def test_a_tap_in_the_first_samples_starts_the_window_after_it(tap_s):
+    rec = free_decay(list(MODES), duration_s=40.0, seed=3, taps_s=(tap_s,))
+    res = identify(rec.t_s, rec.signals)
+    assert res.diagnostics["early_tap_test"]["tapped"] in (True, None)   # None: nothing fitted from the start
+    (w,) = res.diagnostics["decay_windows"]
+    assert tap_s < w["start_s"] <= tap_s + SETTLE_S["displacement"] + 0.1
+    assert res.excitation == "free_decay"
+    for m, true in zip(res.modes, MODES):
+        assert abs(m.damping_ratio - true.damping_ratio) < 3 * m.damping_ratio_std + 2e-4
+
+
+@pytest.mark.parametrize("category, seed", [("sample_rate", 2033), ("acceleration", 3003)])
+def test_development_records_tapped_in_their_first_samples_meet_their_targets(category, seed):
+    case = make_case(category, seed)
+    tap = case.record.taps[0]
+    res = identify(case.record.t_s, case.record.signals, **case.kwargs)
+    assert res.diagnostics["early_tap_test"]["tapped"]
+    (w,) = res.diagnostics["decay_windows"]
+    assert w["start_s"] >= tap.time_s + tap.duration_s
+    s = score(case, res.modes)
+    assert s.ok, [(m.frequency_hz, m.error, m.tolerance) for m in s.modes]
+
+
+def test_a_tap_in_the_first_samples_of_an_ambient_record_is_a_tap():
+    case = make_case("tap_on_ambient", 3004)
+    assert case.record.taps[0].time_s < 0.01
+    res = identify(case.record.t_s, case.record.signals, **case.kwargs)
+    (w,) = res.diagnostics["decay_windows"]
+    assert w["kind"] == "tap" and res.excitation == "free_decay"
+    assert SETTLE_S["displacement"] <= w["start_s"] <= 0.5 and w["stop_s"] < 30.0
+    assert all(m.method.startswith("era") for m in res.modes) and len(res.modes) == 2
