@@ -189,7 +189,12 @@ def _prescreen(p, clusters, noise_var, min_energy_snr, k_poly, rejected):
 MAX_ABS_DAMPING_STD = 0.005
 
 
-def _why_not(k, f, z, zs_all, snr, band, zlim, min_energy_snr, sigma, sigma_max, predicted_hz=()):
+SAME_PEAK = "the same peak as a stronger pole (the forced response of that mode)"
+
+
+def _why_not(k, f, z, zs_all, snr, band, zlim, min_energy_snr, sigma, sigma_max, predicted_hz=(), hosts=None):
+    """Why pole ``k`` of the fit is not kept (None: kept). ``hosts``: the poles that may host ``k`` on
+    their peak (default all; :func:`_polish` leaves out those failing for a reason of their own)."""
     zs = zs_all[k]
     if not (band[0] <= f[k] <= band[1]):
         return "outside the band after the fit"
@@ -207,8 +212,8 @@ def _why_not(k, f, z, zs_all, snr, band, zlim, min_energy_snr, sigma, sigma_max,
     bw = np.abs(sigma) / (2 * np.pi)
     line_like = np.abs(z) <= 3 * np.asarray(zs_all) + 1e-4    # left to the line test (identify), not dropped here
     if any(abs(f[k] - f[j]) < max(0.005 * f[k], 0.0 if line_like[k] else 2 * max(bw[k], bw[j])) and snr[j] > snr[k]
-           and not line_like[j] for j in range(f.size) if j != k):
-        return "the same peak as a stronger pole (the forced response of that mode)"
+           and not line_like[j] for j in (range(f.size) if hosts is None else hosts) if j != k):
+        return SAME_PEAK
     return None
 
 
@@ -246,8 +251,15 @@ def _polish(p, cand, band, zlim, min_energy_snr, k_poly, rejected, predicted_hz=
         z = -fit.lambdas.real / np.abs(fit.lambdas)
         sigma_max = 10.0 / float(p.t_s[-1] - p.t_s[0])
         zs_all = [s.damping_ratio_std for s in stds]
-        why = [_why_not(k, f, z, zs_all, fit.energy_snr, band, zlim, min_energy_snr,
-                        fit.lambdas.real, sigma_max, predicted_hz) for k in range(len(cand))]
+        args = (f, z, zs_all, fit.energy_snr, band, zlim, min_energy_snr, fit.lambdas.real, sigma_max, predicted_hz)
+        why = [_why_not(k, *args) for k in range(len(cand))]
+        # a pole is the shadow only of a host that stays: a host failing for a reason of its own (a fitted
+        # pole gone out of the band with a bandwidth of hertz, say) is dropped this round, and the pole on
+        # its "peak" is judged again on the refit without it (dropping both lost a clean free decay's mode)
+        failing = {k for k, w in enumerate(why) if w is not None and w != SAME_PEAK}
+        if failing:
+            hosts = [j for j in range(len(cand)) if j not in failing]
+            why = [_why_not(k, *args, hosts=hosts) if w == SAME_PEAK else w for k, w in enumerate(why)]
         if all(w is None for w in why):
             return fit, stds, unc, cand
         drop = set(_to_drop(why, fit.energy_snr, f))
