@@ -57,7 +57,7 @@ from .refine import basis, fit_damped_sinusoids
 from .stabilization import Cluster, cluster_poles
 from .uncertainty import ModalStd, crb_damped_sinusoids, forced_decay_std, poly_columns
 
-__all__ = ["crop", "drift_terms", "early_tap_window", "free_response_modes", "logdec_modes", "selected_order"]
+__all__ = ["crop", "drift_terms", "early_tap_window", "free_response_modes", "half_coherence", "logdec_modes", "selected_order"]
 
 
 def crop(p: Prepared, window: tuple[float, float]) -> Prepared:
@@ -237,6 +237,22 @@ def _to_drop(why, snr, f) -> list[int]:
     keep = [k for k in bad if any(near(j, k) and snr[j] < snr[k] for j in bad)
             and not any(near(j, k) and snr[j] > snr[k] and why[j] is None for j in range(len(why)))]
     return [k for k in bad if k not in keep]
+
+
+def half_coherence(t_s: np.ndarray, y: np.ndarray, lambdas: np.ndarray, k_poly) -> np.ndarray:
+    """Per pole, how far its free response fails to carry over from the window's first half to its
+    second: ``|A2 - A1 e^{lambda T}|^2 / |A1|^2`` with ``A1``, ``A2`` the pole's complex amplitudes
+    (all channels) fitted on each half with the poles fixed, ``T`` the second half's start."""
+    n = t_s.size // 2
+    amps = []
+    for tt, yy in ((t_s[:n], y[:, :n]), (t_s[n:], y[:, n:])):
+        B = basis(tt - tt[0], lambdas, k_poly)
+        norms = np.maximum(np.linalg.norm(B, axis=0), 1e-300)
+        coef = np.linalg.lstsq(B / norms, yy.T, rcond=None)[0] / norms[:, None]
+        amps.append(coef[0:2 * lambdas.size:2] + 1j * coef[1:2 * lambdas.size:2])
+    a1, a2 = amps
+    pred = a1 * np.exp(lambdas * (t_s[n] - t_s[0]))[:, None]
+    return np.sum(np.abs(a2 - pred) ** 2, axis=1) / np.maximum(np.sum(np.abs(a1) ** 2, axis=1), 1e-300)
 
 
 #: refits of step 4 at most

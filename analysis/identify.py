@@ -84,7 +84,7 @@ import numpy as np
 from .ambient import CLEAR_PEAK, ambient_modes
 from .channels import channel_kinds as _channel_kinds
 from .decay_detect import DecayWindow, find_events
-from .free_response import crop, early_tap_window, free_response_modes, logdec_modes
+from .free_response import crop, early_tap_window, free_response_modes, half_coherence, logdec_modes
 from .methods import METHODS
 from .modes import IdentificationResult, Mode
 from .preprocess import channel_matrix, prepare, sample_rate_from_times, validate_band
@@ -316,6 +316,37 @@ def _era_modes(p, window, opts, diag):
                                diag=diag, predicted_hz=opts["predicted_hz"])
 
 
+#: an undamped-looking pole that is no line, next to a stronger mode, whose free response misses its
+#: carry-over between the window's halves by more than this (:func:`half_coherence`) is no mode
+INCOHERENT = 0.1
+
+
+def _coherent_free_responses(p, window, modes, diag) -> list[Mode]:
+    """The modes without the undamped-looking poles (not lines: those went before) next to a stronger
+    mode (within 15 %) that are not free responses: a free response is deterministic, the amplitudes
+    fitted on the window's second half are those of its first half carried over by ``e^{lambda T}``;
+    a pole fitted to the turbulence response a few per cent off a mode's peak wanders in amplitude
+    and phase and does not carry over (the issue: a pole not stable over the record's halves is not
+    a mode)."""
+    suspects = [k for k, m in enumerate(modes) if abs(m.damping_ratio) <= 3 * m.damping_ratio_std + 1e-4
+                and any(abs(o.frequency_hz / m.frequency_hz - 1) <= 0.15 and np.linalg.norm(o.shape) > np.linalg.norm(m.shape)
+                        for o in modes if o is not m)]
+    if not suspects:
+        return list(modes)
+    pw = crop(p, window)
+    hc = half_coherence(pw.t_s, pw.y, np.array([m.lam for m in modes]), True)
+    out = []
+    for k, m in enumerate(modes):
+        if k in suspects and hc[k] > INCOHERENT:
+            diag.setdefault("rejected", []).append(dict(
+                frequency_hz=m.frequency_hz, damping_ratio=m.damping_ratio,
+                reason=f"undamped-looking next to a stronger mode, its response not carried over between the "
+                       f"window's halves (misfit {hc[k]:.2f} of its amplitude): a forced response, no mode"))
+        else:
+            out.append(m)
+    return out
+
+
 def _free(t, Y, fs, p, events, method, rpm, opts, warnings, diag):
     """A free decay: the method on its window (and the ambient stretch before a tap)."""
     window, best = _best_window(events, t)
@@ -337,7 +368,7 @@ def _free(t, Y, fs, p, events, method, rpm, opts, warnings, diag):
         if p_clean is not None:
             p = p_clean
             modes, order = _era_modes(p, window, opts, diag)
-        modes = _one_per_peak(modes, diag)
+        modes = _one_per_peak(_coherent_free_responses(p, window, modes, diag), diag)
         if best is not None and best.kind == "growth":
             modes = _with_stationary_modes(p, window, modes, opts, diag)
         if best is not None and best.kind == "tap" and modes and _turbulence_in_window(diag):
