@@ -11,6 +11,9 @@
 * A record tapped in its first samples on an ambient response decays into that response, not into
   the noise, and shows no onset: it is a tap window (DEV3 ``tap_on_ambient`` 3004, tapped 0.009 s
   in, was identified as an ambient record).
+* A pole that is not stable over the window's halves is not a mode: an undamped-looking pole next to
+  a stronger mode whose response does not carry over from the first half to the second (a
+  turbulence pole 5-12 % off the forward mode of a tap on ambient, DEV3 ``acceleration`` 3014).
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ import pytest
 
 from whirlrig.analysis.decay_detect import HEAD_MISFIT, SETTLE_S, head_follows_decay
 from whirlrig.analysis.evaluation import make_case, score
+from whirlrig.analysis.free_response import half_coherence
 from whirlrig.analysis.identify import identify
 from whirlrig.analysis.signals import SyntheticMode, free_decay
 
@@ -84,3 +88,25 @@ def test_a_tap_in_the_first_samples_of_an_ambient_record_is_a_tap():
     assert w["kind"] == "tap" and res.excitation == "free_decay"
     assert SETTLE_S["displacement"] <= w["start_s"] <= 0.5 and w["stop_s"] < 30.0
     assert all(m.method.startswith("era") for m in res.modes) and len(res.modes) == 2
+
+
+def test_half_coherence_of_a_free_decay_and_of_a_wandering_response():
+    """A damped exponential carries over between the halves (to the noise); a narrow-band response
+    whose phase wanders (a random walk of 1 rad/sqrt(s)) at the same pole does not."""
+    rng = np.random.default_rng(4)
+    t = np.arange(0.0, 40.0, 0.03)
+    lam = np.array([complex(-0.1, 2 * np.pi * 2.0)])
+    decay = np.real(np.outer([1.0, 1j], np.exp(lam[0] * t))) + 1e-3 * rng.standard_normal((2, t.size))
+    assert half_coherence(t, decay, lam, True)[0] < 1e-3
+    phase = np.cumsum(rng.standard_normal(t.size)) * np.sqrt(0.03)
+    wander = np.real(np.outer([1.0, 1j], np.exp(1j * (2 * np.pi * 2.0 * t + phase))))
+    assert half_coherence(t, wander, lam, True)[0] > 0.5
+
+
+def test_a_turbulence_pole_next_to_the_forward_mode_is_no_mode():
+    case = make_case("acceleration", 3014)
+    res = identify(case.record.t_s, case.record.signals, **case.kwargs)
+    reasons = [r["reason"] for r in res.diagnostics["rejected"] if abs(r["frequency_hz"] - 4.56) < 0.01]
+    assert any("carried over" in r for r in reasons)
+    s = score(case, res.modes)
+    assert s.ok and not s.spurious, (s.spurious, [(m.frequency_hz, m.damping_ratio) for m in res.modes])
