@@ -289,14 +289,22 @@ def _polish(p, cand, band, zlim, min_energy_snr, k_poly, rejected, predicted_hz=
     return fit, stds, unc, cand
 
 
+#: the heads of the window with a diagram of their own [s] (step 2)
+HEADS_S = (8.0, 4.0)
+
+
 def _era_clusters(y, fs, band, max_order, damping_limits) -> list[Cluster]:
-    """Step 2 on the whole window and on its first 8 s (a strongly damped mode has decayed into the
-    noise long before a lightly damped one: over a long window the diagram loses it), merged."""
+    """Step 2 on the whole window and on its first 8 and 4 s (a strongly damped mode has decayed into
+    the noise long before a lightly damped one: over a long window the diagram loses it; a 5 %-damped
+    forward mode at 4.6 Hz, time constant 0.7 s, under a growing backward one is lost over 8 s and
+    found over 4), merged."""
     orders = list(range(2, max_order + 1, 2))
     clusters = cluster_poles(era(y, fs, orders), band_hz=band, damping_limits=damping_limits)
-    n_head = int(round(8.0 * fs))
-    if y.shape[1] >= 2 * n_head:
-        head = [o for o in orders if o <= 24]
+    head = [o for o in orders if o <= 24]
+    for head_s in HEADS_S:
+        n_head = int(round(head_s * fs))
+        if y.shape[1] < 2 * n_head:
+            continue
         for c in cluster_poles(era(y[:, :n_head], fs, head), band_hz=band, damping_limits=damping_limits):
             if all(abs(c.frequency_hz - d.frequency_hz) > 0.01 * c.frequency_hz for d in clusters):
                 clusters.append(c)
