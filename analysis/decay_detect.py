@@ -242,7 +242,7 @@ def find_events(t_s: np.ndarray, y: np.ndarray, fs_hz: float, band_hz: tuple[flo
         return out
     rise_i = early_rise(y, fs_hz, band_hz) if N > 4 * fs_hz else 0
     return _from_start(t_s, env, fs_hz, floor, settle, stop_snr, min_snr, min_growth, max_log_scatter,
-                       min_duration_s, rise_i, stop_over_ambient)
+                       min_duration_s, rise_i)
 
 
 def early_rise(y: np.ndarray, fs_hz: float, band_hz: tuple[float, float]) -> int:
@@ -291,16 +291,12 @@ def head_follows_decay(y_head: np.ndarray, model_head: np.ndarray) -> tuple[bool
 
 
 def _from_start(t_s, env, fs, floor, settle, stop_snr, min_snr, min_growth, max_log_scatter, min_duration_s,
-                rise_i=0, stop_over_ambient=1.5):
+                rise_i=0):
     """Step 4: the whole record as a free response from its start, or nothing.
 
     Decaying and growing are judged by the rank correlation of the (1 s smoothed) envelope with
     time, which a sum of modes decaying at different rates keeps near -1 although its log is not
-    a straight line; a turbulence response's wandering envelope does not. A record that starts
-    high and decays, not into the noise but into its later (ambient) level, was tapped in its
-    first samples on an ambient response (no onset shows: the smoothed envelope is high from the
-    first sample): a ``"tap"`` window from the rise plus the settling to where the envelope falls
-    to ``stop_over_ambient`` times that level, as after a tap found inside the record.
+    a straight line; a turbulence response's wandering envelope does not.
     """
     N = env.size
     head = max(1, int(round(1.0 * fs)))
@@ -312,16 +308,15 @@ def _from_start(t_s, env, fs, floor, settle, stop_snr, min_snr, min_growth, max_
     _slope, _r2, scatter = line
     ns = max(1, int(round(1.0 * fs)))
     sm = np.convolve(env, np.ones(ns) / ns, mode="valid")
-    rho_dec = _rank_decay(sm, 2 * stop_snr * floor)       # the decay until it first reaches the noise
+    low = np.flatnonzero(sm < 2 * stop_snr * floor)
+    n_dec = int(low[0]) if low.size else sm.size          # the decay until it first reaches the noise
+    rho_dec = float(_stats.spearmanr(np.arange(n_dec), sm[:n_dec])[0]) if n_dec > 8 else 0.0
     rho = float(_stats.spearmanr(np.arange(sm.size), sm)[0]) if sm.size > 8 else 0.0
     m = max(1, sm.size // 10)
     change = float(sm[-m:].mean() / max(sm[:m].mean(), 1e-300))
-    later = float(np.median(env[head:]))
-    starts_high = env[:head].mean() > 3.0 * later
+    starts_high = env[:head].mean() > 3.0 * float(np.median(env[head:]))
     if starts_high and rho_dec <= -0.7:
         kind = "start"
-    elif starts_high and _rank_decay(sm, stop_over_ambient * later) <= -0.7:
-        kind = "tap"
     elif rho >= 0.7 and change >= min_growth:
         kind = "growth"
     elif scatter <= max_log_scatter and float(np.median(env)) > min_snr * floor:
@@ -331,16 +326,13 @@ def _from_start(t_s, env, fs, floor, settle, stop_snr, min_snr, min_growth, max_
     below = np.flatnonzero(env < stop_snr * floor)
     below = below[below > head]
     stop_i = int(below[0]) if (kind == "start" and below.size) else N - 1
-    if kind == "tap":
-        above = np.flatnonzero(env[head:] < stop_over_ambient * later)
-        stop_i = head + int(above[0]) if above.size else N - 1
     peak_i = int(np.argmax(env[:head]))
     # a tap in the first second: its rise shows on the unsmoothed envelope, which reaches half its
     # early peak only after the tap (the filters lower the first samples of both a little); a rise
     # within 0.05 s may be that edge effect, and is judged on the fitted decay by identify
     # (:func:`head_follows_decay`), the window starting at the record's start until then
     start_i = 0
-    if rise_i > int(round(0.05 * fs)) or kind == "tap":
+    if rise_i > int(round(0.05 * fs)):
         start_i = min(stop_i, rise_i + int(round(settle * fs)))
     if stop_i - start_i < min_duration_s * fs:
         return []
@@ -348,13 +340,6 @@ def _from_start(t_s, env, fs, floor, settle, stop_snr, min_snr, min_growth, max_
     decay = float(env[start_i:start_i + m].mean() / max(env[stop_i - m:stop_i].mean(), 1e-300))
     return [DecayWindow(float(t_s[0]), float(t_s[peak_i]), float(t_s[start_i]), float(t_s[stop_i]),
                         float(env.max() / floor), decay, kind, None)]
-
-
-def _rank_decay(sm: np.ndarray, level: float) -> float:
-    """Rank correlation with time of the smoothed envelope ``sm`` until it first falls below ``level``."""
-    low = np.flatnonzero(sm < level)
-    n = int(low[0]) if low.size else sm.size
-    return float(_stats.spearmanr(np.arange(n), sm[:n])[0]) if n > 8 else 0.0
 
 
 def find_decays(t_s: np.ndarray, y: np.ndarray, fs_hz: float, band_hz: tuple[float, float], *,
