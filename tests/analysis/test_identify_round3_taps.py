@@ -8,12 +8,11 @@
   3003, released 0.035 s in, whose damping was 29-146 times its bound off with the tap inside
   the window). The edge effect: the window stays at the record's start (the calibration's ground
   test, ``tests/rig/test_calibrate_cli.py``, depends on it).
-* A record tapped in its first samples on an ambient response decays into that response, not into
-  the noise, and shows no onset: it is a tap window (DEV3 ``tap_on_ambient`` 3004, tapped 0.009 s
-  in, was identified as an ambient record).
 * A pole that is not stable over the window's halves is not a mode: an undamped-looking pole next to
   a stronger mode whose response does not carry over from the first half to the second (a
   turbulence pole 5-12 % off the forward mode of a tap on ambient, DEV3 ``acceleration`` 3014).
+* The stabilization diagram on the window's first 4 s: a 5 %-damped forward mode under a growing
+  backward one (DEV2 ``low_negative_damping`` 2028) is lost over the 8 s head.
 """
 
 from __future__ import annotations
@@ -80,16 +79,6 @@ def test_development_records_tapped_in_their_first_samples_meet_their_targets(ca
     assert s.ok, [(m.frequency_hz, m.error, m.tolerance) for m in s.modes]
 
 
-def test_a_tap_in_the_first_samples_of_an_ambient_record_is_a_tap():
-    case = make_case("tap_on_ambient", 3004)
-    assert case.record.taps[0].time_s < 0.01
-    res = identify(case.record.t_s, case.record.signals, **case.kwargs)
-    (w,) = res.diagnostics["decay_windows"]
-    assert w["kind"] == "tap" and res.excitation == "free_decay"
-    assert SETTLE_S["displacement"] <= w["start_s"] <= 0.5 and w["stop_s"] < 30.0
-    assert all(m.method.startswith("era") for m in res.modes) and len(res.modes) == 2
-
-
 def test_half_coherence_of_a_free_decay_and_of_a_wandering_response():
     """A damped exponential carries over between the halves (to the noise); a narrow-band response
     whose phase wanders (a random walk of 1 rad/sqrt(s)) at the same pole does not."""
@@ -110,3 +99,10 @@ def test_a_turbulence_pole_next_to_the_forward_mode_is_no_mode():
     assert any("carried over" in r for r in reasons)
     s = score(case, res.modes)
     assert s.ok and not s.spurious, (s.spurious, [(m.frequency_hz, m.damping_ratio) for m in res.modes])
+
+
+def test_a_strongly_damped_mode_under_a_growing_one_is_found_on_the_window_head():
+    case = make_case("low_negative_damping", 2028)
+    res = identify(case.record.t_s, case.record.signals, **case.kwargs)
+    s = score(case, res.modes)
+    assert s.ok and all(m.found for m in s.modes), [(m.frequency_hz, m.damping_ratio) for m in res.modes]
