@@ -48,6 +48,7 @@ from typing import Sequence
 import numpy as np
 from scipy import signal as _sig
 
+from .decay_detect import SETTLE_S, early_rise, head_follows_decay
 from .era import era
 from .logdec import logdec, spectral_peaks
 from .modes import Mode, whirl_fields
@@ -56,7 +57,7 @@ from .refine import basis, fit_damped_sinusoids
 from .stabilization import Cluster, cluster_poles
 from .uncertainty import ModalStd, crb_damped_sinusoids, forced_decay_std, poly_columns
 
-__all__ = ["crop", "drift_terms", "free_response_modes", "logdec_modes", "selected_order"]
+__all__ = ["crop", "drift_terms", "early_tap_window", "free_response_modes", "half_coherence", "logdec_modes", "selected_order"]
 
 
 def crop(p: Prepared, window: tuple[float, float]) -> Prepared:
@@ -188,7 +189,12 @@ def _prescreen(p, clusters, noise_var, min_energy_snr, k_poly, rejected):
 MAX_ABS_DAMPING_STD = 0.005
 
 
-def _why_not(k, f, z, zs_all, snr, band, zlim, min_energy_snr, sigma, sigma_max, predicted_hz=()):
+SAME_PEAK = "the same peak as a stronger pole (the forced response of that mode)"
+
+
+def _why_not(k, f, z, zs_all, snr, band, zlim, min_energy_snr, sigma, sigma_max, predicted_hz=(), hosts=None):
+    """Why pole ``k`` of the fit is not kept (None: kept). ``hosts``: the poles that may host ``k`` on
+    their peak (default all; :func:`_polish` leaves out those failing for a reason of their own)."""
     zs = zs_all[k]
     if not (band[0] <= f[k] <= band[1]):
         return "outside the band after the fit"
@@ -206,8 +212,8 @@ def _why_not(k, f, z, zs_all, snr, band, zlim, min_energy_snr, sigma, sigma_max,
     bw = np.abs(sigma) / (2 * np.pi)
     line_like = np.abs(z) <= 3 * np.asarray(zs_all) + 1e-4    # left to the line test (identify), not dropped here
     if any(abs(f[k] - f[j]) < max(0.005 * f[k], 0.0 if line_like[k] else 2 * max(bw[k], bw[j])) and snr[j] > snr[k]
-           and not line_like[j] for j in range(f.size) if j != k):
-        return "the same peak as a stronger pole (the forced response of that mode)"
+           and not line_like[j] for j in (range(f.size) if hosts is None else hosts) if j != k):
+        return SAME_PEAK
     return None
 
 
@@ -233,6 +239,22 @@ def _to_drop(why, snr, f) -> list[int]:
     return [k for k in bad if k not in keep]
 
 
+def half_coherence(t_s: np.ndarray, y: np.ndarray, lambdas: np.ndarray, k_poly) -> np.ndarray:
+    """Per pole, how far its free response fails to carry over from the window's first half to its
+    second: ``|A2 - A1 e^{lambda T}|^2 / |A1|^2`` with ``A1``, ``A2`` the pole's complex amplitudes
+    (all channels) fitted on each half with the poles fixed, ``T`` the second half's start."""
+    n = t_s.size // 2
+    amps = []
+    for tt, yy in ((t_s[:n], y[:, :n]), (t_s[n:], y[:, n:])):
+        B = basis(tt - tt[0], lambdas, k_poly)
+        norms = np.maximum(np.linalg.norm(B, axis=0), 1e-300)
+        coef = np.linalg.lstsq(B / norms, yy.T, rcond=None)[0] / norms[:, None]
+        amps.append(coef[0:2 * lambdas.size:2] + 1j * coef[1:2 * lambdas.size:2])
+    a1, a2 = amps
+    pred = a1 * np.exp(lambdas * (t_s[n] - t_s[0]))[:, None]
+    return np.sum(np.abs(a2 - pred) ** 2, axis=1) / np.maximum(np.sum(np.abs(a1) ** 2, axis=1), 1e-300)
+
+
 #: refits of step 4 at most
 MAX_POLISH_ROUNDS = 8
 
@@ -245,8 +267,15 @@ def _polish(p, cand, band, zlim, min_energy_snr, k_poly, rejected, predicted_hz=
         z = -fit.lambdas.real / np.abs(fit.lambdas)
         sigma_max = 10.0 / float(p.t_s[-1] - p.t_s[0])
         zs_all = [s.damping_ratio_std for s in stds]
-        why = [_why_not(k, f, z, zs_all, fit.energy_snr, band, zlim, min_energy_snr,
-                        fit.lambdas.real, sigma_max, predicted_hz) for k in range(len(cand))]
+        args = (f, z, zs_all, fit.energy_snr, band, zlim, min_energy_snr, fit.lambdas.real, sigma_max, predicted_hz)
+        why = [_why_not(k, *args) for k in range(len(cand))]
+        # a pole is the shadow only of a host that stays: a host failing for a reason of its own (a fitted
+        # pole gone out of the band with a bandwidth of hertz, say) is dropped this round, and the pole on
+        # its "peak" is judged again on the refit without it (dropping both lost a clean free decay's mode)
+        failing = {k for k, w in enumerate(why) if w is not None and w != SAME_PEAK}
+        if failing:
+            hosts = [j for j in range(len(cand)) if j not in failing]
+            why = [_why_not(k, *args, hosts=hosts) if w == SAME_PEAK else w for k, w in enumerate(why)]
         if all(w is None for w in why):
             return fit, stds, unc, cand
         drop = set(_to_drop(why, fit.energy_snr, f))
@@ -260,14 +289,22 @@ def _polish(p, cand, band, zlim, min_energy_snr, k_poly, rejected, predicted_hz=
     return fit, stds, unc, cand
 
 
+#: the heads of the window with a diagram of their own [s] (step 2)
+HEADS_S = (8.0, 4.0)
+
+
 def _era_clusters(y, fs, band, max_order, damping_limits) -> list[Cluster]:
-    """Step 2 on the whole window and on its first 8 s (a strongly damped mode has decayed into the
-    noise long before a lightly damped one: over a long window the diagram loses it), merged."""
+    """Step 2 on the whole window and on its first 8 and 4 s (a strongly damped mode has decayed into
+    the noise long before a lightly damped one: over a long window the diagram loses it; a 5 %-damped
+    forward mode at 4.6 Hz, time constant 0.7 s, under a growing backward one is lost over 8 s and
+    found over 4), merged."""
     orders = list(range(2, max_order + 1, 2))
     clusters = cluster_poles(era(y, fs, orders), band_hz=band, damping_limits=damping_limits)
-    n_head = int(round(8.0 * fs))
-    if y.shape[1] >= 2 * n_head:
-        head = [o for o in orders if o <= 24]
+    head = [o for o in orders if o <= 24]
+    for head_s in HEADS_S:
+        n_head = int(round(head_s * fs))
+        if y.shape[1] < 2 * n_head:
+            continue
         for c in cluster_poles(era(y[:, :n_head], fs, head), band_hz=band, damping_limits=damping_limits):
             if all(abs(c.frequency_hz - d.frequency_hz) > 0.01 * c.frequency_hz for d in clusters):
                 clusters.append(c)
@@ -385,6 +422,36 @@ def _mode(k, lam, amps, stds, cand, crb, names, rotation) -> Mode:
     whirl, ph, rr = whirl_fields(amps[k], names, rotation)
     return Mode(float(f), float(z), tuple(complex(x) for x in amps[k]), tuple(names), whirl, "era",
                 float(fstd), float(zstd), None if ratio is None else float(ratio), ph, rr)
+
+
+def early_tap_window(p: Prepared, window: tuple[float, float], modes: Sequence[Mode], kind: str
+                     ) -> tuple[tuple[float, float] | None, dict | None]:
+    """The window after a tap in the first 0.05 s of a record taken as a free response from its
+    start, or None (and the test's statistics, None if not applied).
+
+    The envelope of the record's head rises within 0.05 s both after such a tap and by the
+    filters' edge effect, one or two decimated samples apart. ``modes`` (fitted on ``window``,
+    which starts at the record's start) decide: when the samples up to the rise do not follow
+    their decay extrapolated back (:func:`~whirlrig.analysis.decay_detect.head_follows_decay`),
+    the window starts after the rise plus the settling time of the channel ``kind``. No mode
+    fitted from the start (the samples before a tap break the ERA's Hankel structure): nothing to
+    extrapolate, and the window after the rise is the one to try.
+    """
+    rise = early_rise(p.y, p.fs_hz, p.band_hz) if p.t_s.size > 4 * p.fs_hz else 0
+    if window[0] > p.t_s[0] or not 0 < rise <= int(round(0.05 * p.fs_hz)):
+        return None, None
+    if modes:
+        t0 = float(crop(p, window).t_s[0])
+        tt = p.t_s[:rise + 1] - t0
+        model = sum(np.real(np.outer(np.asarray(m.shape, complex), np.exp(m.lam * tt))) for m in modes)
+        tapped, stats = head_follows_decay(p.y[:, :rise + 1], model)
+    else:
+        tapped, stats = True, dict(n_samples=rise + 1, tapped=None, why="no free response fitted from the start")
+    stats["rise_s"] = float(p.t_s[rise])
+    if not tapped:
+        return None, stats
+    start = float(p.t_s[rise]) + SETTLE_S.get(kind, 0.2)
+    return ((start, window[1]) if window[1] - start >= 2.0 else None), stats
 
 
 # ------------------------------------------------------------------------------------------------
