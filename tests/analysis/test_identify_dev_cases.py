@@ -16,7 +16,7 @@ Plus the residual the tap-on-ambient path uses: the fitted tap response is gone 
 import numpy as np
 import pytest
 
-from whirlrig.analysis.evaluation import make_case, score
+from _near_flutter import identified, misses
 from whirlrig.analysis.identify import ambient_residual, identify
 from whirlrig.analysis.modes import Mode
 from whirlrig.analysis.preprocess import Prepared
@@ -27,11 +27,8 @@ from whirlrig.analysis.preprocess import Prepared
     # 300 s growing: the polish of ten candidate poles on the whole record takes ~30 s
     pytest.param("low_negative_damping", 2017, marks=pytest.mark.slow)])
 def test_second_round_cases_meet_their_targets(category, seed):
-    case = make_case(category, seed)
-    res = identify(case.record.t_s, case.record.signals, **case.kwargs)
-    s = score(case, res.modes)
-    bad = [(m.frequency_hz, m.damping_ratio, m.found, m.error, m.tolerance) for m in s.modes if not m.ok]
-    assert s.ok, (bad, s.spurious, [(m.frequency_hz, m.damping_ratio, m.method) for m in res.modes])
+    _, res, s = identified(category, seed)
+    assert s.ok, misses(s, res)
 
 
 def test_ambient_residual_removes_the_fitted_tap_response():

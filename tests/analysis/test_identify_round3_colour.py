@@ -19,7 +19,7 @@ import math
 import numpy as np
 import pytest
 
-from whirlrig.analysis.evaluation import make_case, score
+from _near_flutter import identified, misses
 from whirlrig.analysis.identify import identify
 from whirlrig.analysis.simulate import Forcing, LinearPylon, Lines, record_bounds, simulate
 from whirlrig.analysis.whittle import fit_ambient_mode
@@ -89,17 +89,13 @@ def test_a_pole_outside_the_neighbourhood_changes_nothing():
     ("rotor_lines_drift", 2011),  # a 5.2 %-damped forward mode: its damping std 4 times the bound
 ])
 def test_third_round_ambient_cases_meet_their_targets(category, seed):
-    case = make_case(category, seed)
-    res = identify(case.record.t_s, case.record.signals, **case.kwargs)
-    s = score(case, res.modes)
-    bad = [(m.frequency_hz, m.damping_ratio, m.found, m.error, m.tolerance) for m in s.modes if not m.ok]
-    assert s.ok, (bad, s.spurious, [(m.frequency_hz, m.damping_ratio, m.method) for m in res.modes])
+    _, res, s = identified(category, seed)
+    assert s.ok, misses(s, res)
 
 
 def test_a_growth_the_free_response_does_not_hold_is_said():
     """DEV3 acceleration 3008: the subspace method's -1.0 % for a 2.1 %-damped forward mode is replaced
     by the stationary fit, and the result says so (the operator sees that a growth was overruled)."""
-    case = make_case("acceleration", 3008)
-    res = identify(case.record.t_s, case.record.signals, **case.kwargs)
+    _, res, _ = identified("acceleration", 3008)
     assert res.diagnostics["growth_unsupported"]
     assert any("growing" in w and "stationary" in w for w in res.warnings), res.warnings

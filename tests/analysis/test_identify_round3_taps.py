@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from whirlrig.analysis.decay_detect import HEAD_MISFIT, SETTLE_S, head_follows_decay
-from whirlrig.analysis.evaluation import make_case, score
+from _near_flutter import identified, misses
 from whirlrig.analysis.free_response import half_coherence
 from whirlrig.analysis.identify import identify
 from whirlrig.analysis.signals import SyntheticMode, free_decay
@@ -69,13 +69,11 @@ def test_a_tap_in_the_first_samples_starts_the_window_after_it(tap_s):
 
 @pytest.mark.parametrize("category, seed", [("sample_rate", 2033), ("acceleration", 3003)])
 def test_development_records_tapped_in_their_first_samples_meet_their_targets(category, seed):
-    case = make_case(category, seed)
+    case, res, s = identified(category, seed)
     tap = case.record.taps[0]
-    res = identify(case.record.t_s, case.record.signals, **case.kwargs)
     assert res.diagnostics["early_tap_test"]["tapped"]
     (w,) = res.diagnostics["decay_windows"]
     assert w["start_s"] >= tap.time_s + tap.duration_s
-    s = score(case, res.modes)
     assert s.ok, [(m.frequency_hz, m.error, m.tolerance) for m in s.modes]
 
 
@@ -93,16 +91,12 @@ def test_half_coherence_of_a_free_decay_and_of_a_wandering_response():
 
 
 def test_a_turbulence_pole_next_to_the_forward_mode_is_no_mode():
-    case = make_case("acceleration", 3014)
-    res = identify(case.record.t_s, case.record.signals, **case.kwargs)
+    _, res, s = identified("acceleration", 3014)
     reasons = [r["reason"] for r in res.diagnostics["rejected"] if abs(r["frequency_hz"] - 4.56) < 0.01]
     assert any("carried over" in r for r in reasons)
-    s = score(case, res.modes)
     assert s.ok and not s.spurious, (s.spurious, [(m.frequency_hz, m.damping_ratio) for m in res.modes])
 
 
 def test_a_strongly_damped_mode_under_a_growing_one_is_found_on_the_window_head():
-    case = make_case("low_negative_damping", 2028)
-    res = identify(case.record.t_s, case.record.signals, **case.kwargs)
-    s = score(case, res.modes)
+    _, res, s = identified("low_negative_damping", 2028)
     assert s.ok and all(m.found for m in s.modes), [(m.frequency_hz, m.damping_ratio) for m in res.modes]
