@@ -138,7 +138,7 @@ def _cov(F):
     return np.linalg.pinv(F / np.outer(d, d), rcond=1e-12, hermitian=True) / np.outer(d, d)
 
 
-def fit_ambient_mode(y: np.ndarray, fs_hz: float, lam: complex, shape, *, max_iter: int = 20,
+def fit_ambient_mode(y: np.ndarray, fs_hz: float, lam: complex, shape, *, max_iter: int = 40,
                      others: Sequence[complex] = (), window_pole: complex | None = None) -> AmbientFit | None:
     """Whittle fit of one stationary mode's peak (module docstring); None if it cannot be made.
 
@@ -179,33 +179,9 @@ def fit_ambient_mode(y: np.ndarray, fs_hz: float, lam: complex, shape, *, max_it
     pz = np.abs(np.fft.fft(z)[bins]) ** 2
     model = _Peak(N, dt, bins, f0, len(poles))
     K = model.K
-    th = _linear_start(model, poles, pz)
+    th, n_it, converged = _maximise(model, _linear_start(model, poles, pz), pz, max_iter)
     E, dE = model.eval(th)
     nll = _nll(E, pz)
-    n_it, converged = 0, max_iter == 0
-    for n_it in range(1, max_iter + 1):
-        F = (dE / E) @ (dE / E).T
-        g = dE @ ((pz - E) / E**2)
-        step = _cov(F) @ g
-        a, better = 1.0, False
-        for _ in range(10):
-            cand = th + a * step
-            P = cand[:4 * K].reshape(K, 4)
-            if np.all(P[:, 0] < -1e-6 * np.abs(P[:, 1])) and np.all(P[:, 2] > 0) and cand[-2] > 0:
-                E2, dE2 = model.eval(cand)
-                nll2 = _nll(E2, pz)
-                if nll2 <= nll:
-                    better = True
-                    break
-            a *= 0.5
-        if not better:
-            converged = True
-            break
-        gain = nll - nll2
-        th, E, dE, nll = cand, E2, dE2, nll2
-        if gain < 1e-7 * max(abs(nll), 1.0):
-            converged = True
-            break
     lam_hat = complex(th[0], th[1])
     if window_pole is None and neighbourhood_hz(lam_hat, N * dt) > 1.25 * W:
         # the starting pole's damping set too narrow a neighbourhood for the fitted peak (a
@@ -223,6 +199,74 @@ def fit_ambient_mode(y: np.ndarray, fs_hz: float, lam: complex, shape, *, max_it
     fitted = [complex(th[4 * k], th[4 * k + 1]) for k in range(1, K)]
     nll0 = _nll(rest.eval(_linear_start(rest, fitted, pz, n_irls=10))[0], pz)
     return AmbientFit(lam_hat, std, float(th[2]), float(th[-2]), n_it, converged, ratio, nll, nll0, centre)
+
+
+def _positive(model: _Peak) -> np.ndarray:
+    """The indices of the parameters that are logarithms in the optimiser: ``-sigma_k``, ``q_k``, ``n0``."""
+    K = model.K
+    return np.r_[np.arange(0, 4 * K, 4), np.arange(2, 4 * K, 4), 4 * K]
+
+
+def _maximise(model: _Peak, th: np.ndarray, pz: np.ndarray, max_iter: int):
+    """Step 3: Levenberg-Marquardt Fisher scoring of the Whittle likelihood in ``u``, where
+    ``sigma_k = -exp(u)``, ``q_k = exp(u)``, ``n0 = exp(u)`` (the others as they are).
+
+    In ``u`` the region of stationary models with a positive peak and background is the whole
+    space, so no step is cut short by a bound: a start whose background sits at its floor moved
+    nowhere before (the first step left the region at every halving) and kept the start's bias.
+    The Fisher matrix is the Gauss-Newton Hessian of the likelihood; ``J F J + mu diag(J F J)``
+    (``J`` the Jacobian of the map) is the trust-region system, ``mu`` shrinking after a step that
+    improves the likelihood and doubling, the step halved, until one does. Converged when the step moves every
+    original parameter by less than ``1e-4`` of its std (from the Fisher information), or the
+    likelihood no longer improves at any ``mu``. Returns ``(theta, iterations, converged)``.
+    """
+    K, pos = model.K, _positive(model)
+    sign = np.ones(th.size)
+    sign[pos[:K]] = -1.0
+    level = np.abs(th[pos])
+    level[:K] = np.maximum(level[:K], 1e-6 * np.abs(th[pos[:K] + 1]))      # as _stationary
+    level[K:] = np.maximum(level[K:], 1e-6 * float(np.median(pz)) / model.N)   # a peak or background at its floor
+    u = th.copy()
+    u[pos] = np.log(level)
+
+    def theta(u):
+        t = u.copy()
+        t[pos] = sign[pos] * np.exp(u[pos])
+        return t
+
+    th = theta(u)
+    E, dE = model.eval(th)
+    nll = _nll(E, pz)
+    mu, n_it, converged = 1e-3, 0, max_iter == 0
+    for n_it in range(1, max_iter + 1):
+        Jd = np.ones(th.size)
+        Jd[pos] = th[pos]                                  # d theta / d u
+        G = dE * Jd[:, None] / E
+        F = G @ G.T
+        g = G @ ((pz - E) / E)
+        d = np.sqrt(np.maximum(np.diag(F), 1e-300))
+        Fn = F / np.outer(d, d)
+        a, better = 1.0, False
+        for _ in range(12):
+            step = np.linalg.solve(Fn + mu * np.diag(np.diag(Fn)) + 1e-12 * np.eye(th.size), g / d) / d
+            cand = u + a * step
+            E2, dE2 = model.eval(theta(cand))
+            nll2 = _nll(E2, pz)
+            if nll2 <= nll:
+                better = True
+                break
+            a, mu = 0.5 * a, 2.0 * mu
+        if not better:
+            converged = True
+            break
+        th2 = theta(cand)
+        moved = np.abs(th2 - th) / np.sqrt(np.maximum(np.diag(_cov((dE / E) @ (dE / E).T)), 1e-300))
+        u, th, E, dE, nll = cand, th2, E2, dE2, nll2
+        mu = max(mu / 3.0, 1e-6)
+        if np.max(moved) < 1e-4:
+            converged = True
+            break
+    return th, n_it, converged
 
 
 def _stationary(lam: complex) -> complex:
