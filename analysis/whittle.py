@@ -130,7 +130,7 @@ class _Peak:
 
 
 def _nll(E, pz):
-    return math.inf if np.any(E <= 0) else float(np.sum(np.log(E) + pz / E))
+    return math.inf if not np.all(E > 0) or not np.all(np.isfinite(E)) else float(np.sum(np.log(E) + pz / E))
 
 
 def _cov(F):
@@ -179,7 +179,11 @@ def fit_ambient_mode(y: np.ndarray, fs_hz: float, lam: complex, shape, *, max_it
     pz = np.abs(np.fft.fft(z)[bins]) ** 2
     model = _Peak(N, dt, bins, f0, len(poles))
     K = model.K
-    th, n_it, converged = _maximise(model, _linear_start(model, poles, pz), pz, max_iter)
+    th = _linear_start(model, poles, pz)
+    if K == 1:
+        th, n_it, converged = _maximise(model, th, pz, max_iter, (f0 - W, f0 + W))
+    else:
+        th, n_it, converged = _score_bounded(model, th, pz, min(max_iter, 20))     # its limit as before
     E, dE = model.eval(th)
     nll = _nll(E, pz)
     lam_hat = complex(th[0], th[1])
@@ -201,31 +205,66 @@ def fit_ambient_mode(y: np.ndarray, fs_hz: float, lam: complex, shape, *, max_it
     return AmbientFit(lam_hat, std, float(th[2]), float(th[-2]), n_it, converged, ratio, nll, nll0, centre)
 
 
-def _positive(model: _Peak) -> np.ndarray:
-    """The indices of the parameters that are logarithms in the optimiser: ``-sigma_k``, ``q_k``, ``n0``."""
-    K = model.K
-    return np.r_[np.arange(0, 4 * K, 4), np.arange(2, 4 * K, 4), 4 * K]
-
-
-def _maximise(model: _Peak, th: np.ndarray, pz: np.ndarray, max_iter: int):
-    """Step 3: Levenberg-Marquardt Fisher scoring of the Whittle likelihood in ``u``, where
-    ``sigma_k = -exp(u)``, ``q_k = exp(u)``, ``n0 = exp(u)`` (the others as they are).
-
-    In ``u`` the region of stationary models with a positive peak and background is the whole
-    space, so no step is cut short by a bound: a start whose background sits at its floor moved
-    nowhere before (the first step left the region at every halving) and kept the start's bias.
-    The Fisher matrix is the Gauss-Newton Hessian of the likelihood; ``J F J + mu diag(J F J)``
-    (``J`` the Jacobian of the map) is the trust-region system, ``mu`` shrinking after a step that
-    improves the likelihood and doubling, the step halved, until one does. Converged when the step moves every
-    original parameter by less than ``1e-4`` of its std (from the Fisher information), or the
-    likelihood no longer improves at any ``mu``. Returns ``(theta, iterations, converged)``.
+def _score_bounded(model: _Peak, th: np.ndarray, pz: np.ndarray, max_iter: int):
+    """Step 3 for modes fitted jointly: Fisher scoring in the original parameters, a step that
+    leaves the region (``sigma_k < 0``, ``q_k > 0``, ``n0 > 0``) or does not improve the likelihood
+    halved. It may stop at its start when the background sits at its floor; :func:`_maximise`
+    does not, but on close modes its maximum was worse (decision in the module docstring).
     """
-    K, pos = model.K, _positive(model)
+    K = model.K
+    E, dE = model.eval(th)
+    nll = _nll(E, pz)
+    n_it, converged = 0, max_iter == 0
+    for n_it in range(1, max_iter + 1):
+        F = (dE / E) @ (dE / E).T
+        g = dE @ ((pz - E) / E**2)
+        step = _cov(F) @ g
+        a, better = 1.0, False
+        for _ in range(10):
+            cand = th + a * step
+            P = cand[:4 * K].reshape(K, 4)
+            if np.all(P[:, 0] < -1e-6 * np.abs(P[:, 1])) and np.all(P[:, 2] > 0) and cand[-2] > 0:
+                E2, dE2 = model.eval(cand)
+                nll2 = _nll(E2, pz)
+                if nll2 <= nll:
+                    better = True
+                    break
+            a *= 0.5
+        if not better:
+            return th, n_it, True
+        gain = nll - nll2
+        th, E, dE, nll = cand, E2, dE2, nll2
+        if gain < 1e-7 * max(abs(nll), 1.0):
+            return th, n_it, True
+    return th, n_it, converged
+
+
+def _maximise(model: _Peak, th: np.ndarray, pz: np.ndarray, max_iter: int, band_hz):
+    """Step 3: Levenberg-Marquardt Fisher scoring of the Whittle likelihood in ``u``, where
+    ``sigma_k = -exp(u)`` and ``q_k = exp(u)``, the background ``n0 >= 0`` a bound held by an
+    active set, the others as they are. Returns ``(theta, iterations, converged)``.
+
+    In ``u`` every stationary model with positive peaks is allowed, so no step is cut short by a
+    bound. The background may reach its bound (the peaks' skirts then explain the whole
+    neighbourhood): a component of the step that takes ``n0`` below zero stops at zero, and while
+    ``n0 = 0`` and the likelihood still pulls it down it is held there and the step solved for the
+    others (a projection of the whole step instead changes the other parameters' direction). Before,
+    a start whose background sat at its floor moved nowhere (the first step left the region at
+    every halving) and kept the start's bias. The Fisher matrix is the Gauss-Newton Hessian;
+    ``J F J + mu diag(J F J)`` (``J`` the Jacobian of ``theta(u)``) is the trust-region system,
+    ``mu`` shrinking after a step that improves the likelihood and doubling, the step halved, until
+    one does; along the step the minimum of the parabola through the likelihood and its slope at
+    0 and at the trial (a Fisher step too long zig-zags without it). Converged when a full step at a
+    small ``mu`` moves every parameter by less than ``1e-4`` of its std (the Fisher information), or
+    the likelihood no longer improves at any ``mu``.
+    """
+    K = model.K
+    pos = np.r_[np.arange(0, 4 * K, 4), np.arange(2, 4 * K, 4)]       # -sigma_k, q_k: logarithms
     sign = np.ones(th.size)
-    sign[pos[:K]] = -1.0
+    sign[:4 * K:4] = -1.0
     level = np.abs(th[pos])
-    level[:K] = np.maximum(level[:K], 1e-6 * np.abs(th[pos[:K] + 1]))      # as _stationary
-    level[K:] = np.maximum(level[K:], 1e-6 * float(np.median(pz)) / model.N)   # a peak or background at its floor
+    level[:K] = np.maximum(level[:K], 1e-6 * np.abs(th[1:4 * K:4]))           # as _stationary
+    level[K:] = np.maximum(level[K:], 1e-6 * float(np.median(pz)) / model.N)   # a peak at its floor
     u = th.copy()
     u[pos] = np.log(level)
 
@@ -233,6 +272,15 @@ def _maximise(model: _Peak, th: np.ndarray, pz: np.ndarray, max_iter: int):
         t = u.copy()
         t[pos] = sign[pos] * np.exp(u[pos])
         return t
+
+    def trial(step):
+        cand = u + step
+        cand[pos] = np.minimum(cand[pos], u[pos] + 20.0)     # no overflow of exp
+        cand[4 * K] = max(cand[4 * K], 0.0)
+        E2, dE2 = model.eval(theta(cand))
+        f = cand[1:4 * K:4] / (2 * math.pi)
+        inside = np.all((f >= band_hz[0]) & (f <= band_hz[1]))      # each pole's peak on the fitted bins
+        return cand, E2, dE2, _nll(E2, pz) if inside else math.inf
 
     th = theta(u)
     E, dE = model.eval(th)
@@ -242,16 +290,23 @@ def _maximise(model: _Peak, th: np.ndarray, pz: np.ndarray, max_iter: int):
         Jd = np.ones(th.size)
         Jd[pos] = th[pos]                                  # d theta / d u
         G = dE * Jd[:, None] / E
-        F = G @ G.T
-        g = G @ ((pz - E) / E)
+        g = G @ ((pz - E) / E)                             # minus the gradient of the likelihood
+        free = np.ones(th.size, bool)
+        free[4 * K] = th[4 * K] > 0 or g[4 * K] > 0
+        F = G[free] @ G[free].T
         d = np.sqrt(np.maximum(np.diag(F), 1e-300))
         Fn = F / np.outer(d, d)
+        step = np.zeros(th.size)
         a, better = 1.0, False
         for _ in range(12):
-            step = np.linalg.solve(Fn + mu * np.diag(np.diag(Fn)) + 1e-12 * np.eye(th.size), g / d) / d
-            cand = u + a * step
-            E2, dE2 = model.eval(theta(cand))
-            nll2 = _nll(E2, pz)
+            step[free] = np.linalg.solve(Fn + mu * np.diag(np.diag(Fn)) + 1e-12 * np.eye(d.size), g[free] / d) / d
+            cand, E2, dE2, nll2 = trial(a * step)
+            slope = float(g @ (cand - u))
+            c = 2.0 * (nll2 - nll + slope) if math.isfinite(nll2) else math.inf
+            if c > 0 and 0.05 < slope / c < 0.8:
+                t2 = trial(slope / c * (cand - u))
+                if t2[3] < nll2:
+                    (cand, E2, dE2, nll2), a = t2, a * slope / c
             if nll2 <= nll:
                 better = True
                 break
@@ -262,10 +317,10 @@ def _maximise(model: _Peak, th: np.ndarray, pz: np.ndarray, max_iter: int):
         th2 = theta(cand)
         moved = np.abs(th2 - th) / np.sqrt(np.maximum(np.diag(_cov((dE / E) @ (dE / E).T)), 1e-300))
         u, th, E, dE, nll = cand, th2, E2, dE2, nll2
-        mu = max(mu / 3.0, 1e-6)
-        if np.max(moved) < 1e-4:
+        if a > 0.5 and mu <= 1e-3 and np.max(moved) < 1e-4:
             converged = True
             break
+        mu = max(mu / 3.0, 1e-6)
     return th, n_it, converged
 
 
