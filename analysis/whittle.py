@@ -20,9 +20,16 @@ damped mode comes out low. :func:`fit_ambient_mode`:
    fitted peak turns out wider than that, once more on the fitted pole's neighbourhood);
 2. ``q``, ``p``, ``n0``, ``n1`` by a reweighted least-squares fit with the starting pole fixed
    (the model is linear in them);
-3. Fisher scoring of the Whittle likelihood ``sum_j log E_j + |Z_j|^2 / E_j`` in all six
-   parameters (periodogram ordinates exponential with mean ``E_j``), halving a step that does not
-   improve it, the decay rate kept negative (a stationary model);
+3. the maximum of the Whittle likelihood ``sum_j log E_j + |Z_j|^2 / E_j`` in all six
+   parameters (periodogram ordinates exponential with mean ``E_j``), the decay rate kept negative
+   (a stationary model): for one mode by Levenberg-Marquardt Fisher scoring in ``log(-sigma)``,
+   ``log q`` with the bound ``n0 >= 0`` held by an active set (:func:`_maximise`: the same
+   estimate from any start near the peak), for modes fitted jointly by Fisher scoring in the
+   original parameters, halving a step that leaves the region or does not improve the likelihood
+   (it can stop at its start when the background sits at its floor; on close modes the full
+   maximum of the joint model was worse: a pole moved onto the neighbour's peak or widened into
+   the background, planar-mode rms error 2.9 bounds instead of under 1.8, 24 records of
+   ``tests/analysis/test_identify_round3_colour.py``);
 4. the std from the inverse Fisher information ``F_ab = sum_j dE_j/da dE_j/db / E_j^2`` at the
    estimate; frequency and damping ratio by the delta method.
 
@@ -248,9 +255,10 @@ def _maximise(model: _Peak, th: np.ndarray, pz: np.ndarray, max_iter: int, band_
     bound. The background may reach its bound (the peaks' skirts then explain the whole
     neighbourhood): a component of the step that takes ``n0`` below zero stops at zero, and while
     ``n0 = 0`` and the likelihood still pulls it down it is held there and the step solved for the
-    others (a projection of the whole step instead changes the other parameters' direction). Before,
-    a start whose background sat at its floor moved nowhere (the first step left the region at
-    every halving) and kept the start's bias. The Fisher matrix is the Gauss-Newton Hessian;
+    others (as a logarithm it crept down by a factor per step, 30 steps on DEV3 record_length
+    3014). Each pole stays on the fitted bins (``band_hz``). Before, a start whose background sat
+    at its floor moved nowhere (the first step left the region at every halving) and kept the
+    start's bias. The Fisher matrix is the Gauss-Newton Hessian;
     ``J F J + mu diag(J F J)`` (``J`` the Jacobian of ``theta(u)``) is the trust-region system,
     ``mu`` shrinking after a step that improves the likelihood and doubling, the step halved, until
     one does; along the step the minimum of the parabola through the likelihood and its slope at
