@@ -20,16 +20,9 @@ damped mode comes out low. :func:`fit_ambient_mode`:
    fitted peak turns out wider than that, once more on the fitted pole's neighbourhood);
 2. ``q``, ``p``, ``n0``, ``n1`` by a reweighted least-squares fit with the starting pole fixed
    (the model is linear in them);
-3. the maximum of the Whittle likelihood ``sum_j log E_j + |Z_j|^2 / E_j`` in all six
-   parameters (periodogram ordinates exponential with mean ``E_j``), the decay rate kept negative
-   (a stationary model): for one mode by Levenberg-Marquardt Fisher scoring in ``log(-sigma)``,
-   ``log q`` with the bound ``n0 >= 0`` held by an active set (:func:`_maximise`: the same
-   estimate from any start near the peak), for modes fitted jointly by Fisher scoring in the
-   original parameters, halving a step that leaves the region or does not improve the likelihood
-   (it can stop at its start when the background sits at its floor; on close modes the full
-   maximum of the joint model was worse: a pole moved onto the neighbour's peak or widened into
-   the background, planar-mode rms error 2.9 bounds instead of under 1.8, 24 records of
-   ``tests/analysis/test_identify_round3_colour.py``);
+3. Fisher scoring of the Whittle likelihood ``sum_j log E_j + |Z_j|^2 / E_j`` in all six
+   parameters (periodogram ordinates exponential with mean ``E_j``), halving a step that does not
+   improve it, the decay rate kept negative (a stationary model);
 4. the std from the inverse Fisher information ``F_ab = sum_j dE_j/da dE_j/db / E_j^2`` at the
    estimate; frequency and damping ratio by the delta method.
 
@@ -137,7 +130,7 @@ class _Peak:
 
 
 def _nll(E, pz):
-    return math.inf if not np.all(E > 0) or not np.all(np.isfinite(E)) else float(np.sum(np.log(E) + pz / E))
+    return math.inf if np.any(E <= 0) else float(np.sum(np.log(E) + pz / E))
 
 
 def _cov(F):
@@ -145,7 +138,7 @@ def _cov(F):
     return np.linalg.pinv(F / np.outer(d, d), rcond=1e-12, hermitian=True) / np.outer(d, d)
 
 
-def fit_ambient_mode(y: np.ndarray, fs_hz: float, lam: complex, shape, *, max_iter: int = 40,
+def fit_ambient_mode(y: np.ndarray, fs_hz: float, lam: complex, shape, *, max_iter: int = 20,
                      others: Sequence[complex] = (), window_pole: complex | None = None) -> AmbientFit | None:
     """Whittle fit of one stationary mode's peak (module docstring); None if it cannot be made.
 
@@ -187,38 +180,6 @@ def fit_ambient_mode(y: np.ndarray, fs_hz: float, lam: complex, shape, *, max_it
     model = _Peak(N, dt, bins, f0, len(poles))
     K = model.K
     th = _linear_start(model, poles, pz)
-    if K == 1:
-        th, n_it, converged = _maximise(model, th, pz, max_iter, (f0 - W, f0 + W))
-    else:
-        th, n_it, converged = _score_bounded(model, th, pz, min(max_iter, 20))     # its limit as before
-    E, dE = model.eval(th)
-    nll = _nll(E, pz)
-    lam_hat = complex(th[0], th[1])
-    if window_pole is None and neighbourhood_hz(lam_hat, N * dt) > 1.25 * W:
-        # the starting pole's damping set too narrow a neighbourhood for the fitted peak (a
-        # subspace pole of a strongly damped mode often comes back lightly damped): fit again on
-        # the fitted peak's own neighbourhood
-        return fit_ambient_mode(y, fs_hz, lam_hat, shape, max_iter=max_iter, others=others, window_pole=lam_hat)
-    F = (dE / E) @ (dE / E).T
-    cov = _cov(F)
-    std = modal_std_from_covariance([lam_hat], cov[:2, :2])[0]
-    i0 = int(np.argmin(np.abs(model.df - (lam_hat.imag - centre.imag) / (2 * math.pi))))
-    terms, _ = model.parts(th)
-    bg = N * (th[-2] + th[-1] * model.df[i0] + terms[1:, i0].sum())   # the other modes' peaks count as background
-    ratio = float(N * terms[0, i0] / bg) if bg > 0 else math.inf
-    rest = _Peak(N, dt, bins, f0, K - 1)
-    fitted = [complex(th[4 * k], th[4 * k + 1]) for k in range(1, K)]
-    nll0 = _nll(rest.eval(_linear_start(rest, fitted, pz, n_irls=10))[0], pz)
-    return AmbientFit(lam_hat, std, float(th[2]), float(th[-2]), n_it, converged, ratio, nll, nll0, centre)
-
-
-def _score_bounded(model: _Peak, th: np.ndarray, pz: np.ndarray, max_iter: int):
-    """Step 3 for modes fitted jointly: Fisher scoring in the original parameters, a step that
-    leaves the region (``sigma_k < 0``, ``q_k > 0``, ``n0 > 0``) or does not improve the likelihood
-    halved. It may stop at its start when the background sits at its floor; :func:`_maximise`
-    does not, but on close modes its maximum was worse (decision in the module docstring).
-    """
-    K = model.K
     E, dE = model.eval(th)
     nll = _nll(E, pz)
     n_it, converged = 0, max_iter == 0
@@ -238,98 +199,30 @@ def _score_bounded(model: _Peak, th: np.ndarray, pz: np.ndarray, max_iter: int):
                     break
             a *= 0.5
         if not better:
-            return th, n_it, True
+            converged = True
+            break
         gain = nll - nll2
         th, E, dE, nll = cand, E2, dE2, nll2
         if gain < 1e-7 * max(abs(nll), 1.0):
-            return th, n_it, True
-    return th, n_it, converged
-
-
-def _maximise(model: _Peak, th: np.ndarray, pz: np.ndarray, max_iter: int, band_hz):
-    """Step 3: Levenberg-Marquardt Fisher scoring of the Whittle likelihood in ``u``, where
-    ``sigma_k = -exp(u)`` and ``q_k = exp(u)``, the background ``n0 >= 0`` a bound held by an
-    active set, the others as they are. Returns ``(theta, iterations, converged)``.
-
-    In ``u`` every stationary model with positive peaks is allowed, so no step is cut short by a
-    bound. The background may reach its bound (the peaks' skirts then explain the whole
-    neighbourhood): a component of the step that takes ``n0`` below zero stops at zero, and while
-    ``n0 = 0`` and the likelihood still pulls it down it is held there and the step solved for the
-    others (as a logarithm it crept down by a factor per step, 30 steps on DEV3 record_length
-    3014). Each pole stays on the fitted bins (``band_hz``). Before, a start whose background sat
-    at its floor moved nowhere (the first step left the region at every halving) and kept the
-    start's bias. The Fisher matrix is the Gauss-Newton Hessian;
-    ``J F J + mu diag(J F J)`` (``J`` the Jacobian of ``theta(u)``) is the trust-region system,
-    ``mu`` shrinking after a step that improves the likelihood and doubling, the step halved, until
-    one does; along the step the minimum of the parabola through the likelihood and its slope at
-    0 and at the trial (a Fisher step too long zig-zags without it). Converged when a full step at a
-    small ``mu`` moves every parameter by less than ``1e-4`` of its std (the Fisher information), or
-    the likelihood no longer improves at any ``mu``.
-    """
-    K = model.K
-    pos = np.r_[np.arange(0, 4 * K, 4), np.arange(2, 4 * K, 4)]       # -sigma_k, q_k: logarithms
-    sign = np.ones(th.size)
-    sign[:4 * K:4] = -1.0
-    level = np.abs(th[pos])
-    level[:K] = np.maximum(level[:K], 1e-6 * np.abs(th[1:4 * K:4]))           # as _stationary
-    level[K:] = np.maximum(level[K:], 1e-6 * float(np.median(pz)) / model.N)   # a peak at its floor
-    u = th.copy()
-    u[pos] = np.log(level)
-
-    def theta(u):
-        t = u.copy()
-        t[pos] = sign[pos] * np.exp(u[pos])
-        return t
-
-    def trial(step):
-        cand = u + step
-        cand[pos] = np.minimum(cand[pos], u[pos] + 20.0)     # no overflow of exp
-        cand[4 * K] = max(cand[4 * K], 0.0)
-        E2, dE2 = model.eval(theta(cand))
-        f = cand[1:4 * K:4] / (2 * math.pi)
-        inside = np.all((f >= band_hz[0]) & (f <= band_hz[1]))      # each pole's peak on the fitted bins
-        return cand, E2, dE2, _nll(E2, pz) if inside else math.inf
-
-    th = theta(u)
-    E, dE = model.eval(th)
-    nll = _nll(E, pz)
-    mu, n_it, converged = 1e-3, 0, max_iter == 0
-    for n_it in range(1, max_iter + 1):
-        Jd = np.ones(th.size)
-        Jd[pos] = th[pos]                                  # d theta / d u
-        G = dE * Jd[:, None] / E
-        g = G @ ((pz - E) / E)                             # minus the gradient of the likelihood
-        free = np.ones(th.size, bool)
-        free[4 * K] = th[4 * K] > 0 or g[4 * K] > 0
-        F = G[free] @ G[free].T
-        d = np.sqrt(np.maximum(np.diag(F), 1e-300))
-        Fn = F / np.outer(d, d)
-        step = np.zeros(th.size)
-        a, better = 1.0, False
-        for _ in range(12):
-            step[free] = np.linalg.solve(Fn + mu * np.diag(np.diag(Fn)) + 1e-12 * np.eye(d.size), g[free] / d) / d
-            cand, E2, dE2, nll2 = trial(a * step)
-            slope = float(g @ (cand - u))
-            c = 2.0 * (nll2 - nll + slope) if math.isfinite(nll2) else math.inf
-            if c > 0 and 0.05 < slope / c < 0.8:
-                t2 = trial(slope / c * (cand - u))
-                if t2[3] < nll2:
-                    (cand, E2, dE2, nll2), a = t2, a * slope / c
-            if nll2 <= nll:
-                better = True
-                break
-            a, mu = 0.5 * a, 2.0 * mu
-        if not better:
             converged = True
             break
-        th2 = theta(cand)
-        moved = np.abs(th2 - th) / np.sqrt(np.maximum(np.diag(_cov((dE / E) @ (dE / E).T)), 1e-300))
-        u, th, E, dE, nll = cand, th2, E2, dE2, nll2
-        if a > 0.5 and mu <= 1e-3 and np.max(moved) < 1e-4:
-            converged = True
-            break
-        mu = max(mu / 3.0, 1e-6)
-    return th, n_it, converged
+    lam_hat = complex(th[0], th[1])
+    if window_pole is None and neighbourhood_hz(lam_hat, N * dt) > 1.25 * W:
+        # the starting pole's damping set too narrow a neighbourhood for the fitted peak (a
+        # subspace pole of a strongly damped mode often comes back lightly damped): fit again on
+        # the fitted peak's own neighbourhood
+        return fit_ambient_mode(y, fs_hz, lam_hat, shape, max_iter=max_iter, others=others, window_pole=lam_hat)
+    F = (dE / E) @ (dE / E).T
+    cov = _cov(F)
+    std = modal_std_from_covariance([lam_hat], cov[:2, :2])[0]
+    i0 = int(np.argmin(np.abs(model.df - (lam_hat.imag - centre.imag) / (2 * math.pi))))
+    terms, _ = model.parts(th)
+    bg = N * (th[-2] + th[-1] * model.df[i0] + terms[1:, i0].sum())   # the other modes' peaks count as background
+    ratio = float(N * terms[0, i0] / bg) if bg > 0 else math.inf
+    rest = _Peak(N, dt, bins, f0, K - 1)
+    fitted = [complex(th[4 * k], th[4 * k + 1]) for k in range(1, K)]
+    nll0 = _nll(rest.eval(_linear_start(rest, fitted, pz, n_irls=10))[0], pz)
+    return AmbientFit(lam_hat, std, float(th[2]), float(th[-2]), n_it, converged, ratio, nll, nll0, centre)
 
 
 def _stationary(lam: complex) -> complex:
