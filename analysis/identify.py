@@ -396,8 +396,6 @@ def _lines_among_free_modes(p, window, modes, diag):
     whole record: a line keeps its amplitude and phase through the tap, a mode of the structure
     jumps at it (a release at the first sample of an undamped mode is the one case it cannot tell).
     """
-    import dataclasses
-
     from .lines import stationary_line_test
 
     suspects = [m for m in modes if abs(m.damping_ratio) <= 3 * m.damping_ratio_std + 1e-4]
@@ -482,8 +480,6 @@ def ambient_residual(p, tap_s: float, window, modes):
     complex amplitudes refer to the window's first sample) subtracted from the tap on, and the
     settling between the tap and the window (the pulse itself, an accelerometer's feed-through)
     zeroed; ``(prepared, seconds of ambient response outside the window)``."""
-    import dataclasses
-
     t0 = float(crop(p, window).t_s[0])
     on = p.t_s >= tap_s
     r = p.y.copy()
@@ -497,8 +493,6 @@ def ambient_residual(p, tap_s: float, window, modes):
 def _with_ambient(p, best, window, modes, opts, diag) -> list[Mode]:
     """Combine each tap mode with its estimate from the whole record as an ambient one (module
     docstring); a strongly damped mode the tap window lost is reported from it when it is determined."""
-    import dataclasses
-
     pa, outside = ambient_residual(p, best.tap_s, window, modes)
     if outside < MIN_AMBIENT_S:
         return modes
@@ -594,9 +588,8 @@ def _ambient_or_growing(p, method, opts, diag):
 def _growth_unsupported(modes, diag) -> list[Mode]:
     """The subspace method found a mode growing that the free-response fit of the whole record does
     not hold (no growing response there): its sign is the subspace method's wander over a stationary
-    peak, not a growth; the mode's stationary (Whittle) estimate is reported instead."""
-    import dataclasses
-
+    peak, not a growth; the mode's stationary (Whittle) estimate is reported instead, with a warning
+    (:func:`identify`)."""
     fits = {round(x["frequency_hz"], 9): x for x in diag.get("stationary_fits", [])}
     out = []
     for m in modes:
