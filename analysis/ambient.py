@@ -156,8 +156,9 @@ def _joint_fits(p: Prepared, clusters, idx, fits=None, dropped=(), merged=None) 
 
 
 def _one_per_peak(clusters, fits, keep, rejected, merged) -> list[int]:
-    """Step 5: two clusters closer than twice the wider one's half-power bandwidth are one peak;
-    the one present at more model orders stays (then the stronger peak over its background)."""
+    """Step 5: two clusters closer than twice the narrower one's half-power bandwidth (each the wider
+    of its pole's and its fitted peak's) are one peak; the one present at more model orders stays
+    (then the stronger peak over its background); ``merged`` records what each kept one stands for."""
     def strength(i):
         return (clusters[i].n_orders, fits[i].peak_over_background if fits[i] is not None else 0.0)
 
@@ -286,8 +287,9 @@ def ambient_modes(p: Prepared, names: Sequence[str], rotation: str, method: str,
     modes = []
     for i in keep:
         c, fit = clusters[i], fits[i]
-        if _unsupported(c, fit) is not None:
-            rejected.append(dict(frequency_hz=c.frequency_hz, damping_ratio=c.damping_ratio, reason=_unsupported(c, fit)))
+        why = _unsupported(c, fit)
+        if why is not None:
+            rejected.append(dict(frequency_hz=c.frequency_hz, damping_ratio=c.damping_ratio, reason=why))
             continue
         diag.setdefault("peak_ratios", []).append((float(c.frequency_hz), float(fit.peak_ratio)))
         whirl, ph, rr = whirl_fields(c.shape, names, rotation)

@@ -51,9 +51,9 @@ from scipy import signal as _sig
 from .decay_detect import SETTLE_S, early_rise, head_follows_decay
 from .era import era
 from .logdec import logdec, spectral_peaks
-from .modes import Mode, whirl_fields
+from .modes import Mode, modal_response, whirl_fields
 from .preprocess import Prepared
-from .refine import basis, fit_damped_sinusoids
+from .refine import basis, fit_damped_sinusoids, fixed_pole_amplitudes
 from .stabilization import Cluster, cluster_poles
 from .uncertainty import ModalStd, crb_damped_sinusoids, forced_decay_std, poly_columns
 
@@ -164,14 +164,9 @@ def _prescreen(p, clusters, noise_var, min_energy_snr, k_poly, rejected):
     """Step 3: clusters whose pole carries energy above a quarter of ``min_energy_snr``."""
     tt = p.t_s - p.t_s[0]
     lams = np.array([c.lam for c in clusters])
-    B = basis(tt, lams, k_poly)
-    # unit columns: a spurious pole growing fast over a long window (e^30) would otherwise swamp the
-    # others' columns and their amplitudes fall below the solver's cut-off (detection statistic 0)
-    norms = np.maximum(np.linalg.norm(B, axis=0), 1e-300)
-    coef = np.linalg.lstsq(B / norms, p.y.T, rcond=None)[0] / norms[:, None]
+    amps, coef, B = fixed_pole_amplitudes(tt, p.y, lams, k_poly)   # unit columns: detection statistic 0 otherwise
     nv = noise_var if noise_var is not None else (p.y.T - B @ coef).var(axis=0)
     E = np.exp(np.outer(tt, lams))
-    amps = coef[0:2 * lams.size:2] + 1j * coef[1:2 * lams.size:2]
     energy = np.sum(np.real(amps[:, None, :] * E.T[:, :, None]) ** 2, axis=1) / nv[None, :]
     energy = energy.sum(axis=1)
     keep = []
@@ -244,13 +239,8 @@ def half_coherence(t_s: np.ndarray, y: np.ndarray, lambdas: np.ndarray, k_poly) 
     second: ``|A2 - A1 e^{lambda T}|^2 / |A1|^2`` with ``A1``, ``A2`` the pole's complex amplitudes
     (all channels) fitted on each half with the poles fixed, ``T`` the second half's start."""
     n = t_s.size // 2
-    amps = []
-    for tt, yy in ((t_s[:n], y[:, :n]), (t_s[n:], y[:, n:])):
-        B = basis(tt - tt[0], lambdas, k_poly)
-        norms = np.maximum(np.linalg.norm(B, axis=0), 1e-300)
-        coef = np.linalg.lstsq(B / norms, yy.T, rcond=None)[0] / norms[:, None]
-        amps.append(coef[0:2 * lambdas.size:2] + 1j * coef[1:2 * lambdas.size:2])
-    a1, a2 = amps
+    a1, a2 = (fixed_pole_amplitudes(tt - tt[0], yy, lambdas, k_poly)[0]
+              for tt, yy in ((t_s[:n], y[:, :n]), (t_s[n:], y[:, n:])))
     pred = a1 * np.exp(lambdas * (t_s[n] - t_s[0]))[:, None]
     return np.sum(np.abs(a2 - pred) ** 2, axis=1) / np.maximum(np.sum(np.abs(a1) ** 2, axis=1), 1e-300)
 
@@ -443,7 +433,7 @@ def early_tap_window(p: Prepared, window: tuple[float, float], modes: Sequence[M
     if modes:
         t0 = float(crop(p, window).t_s[0])
         tt = p.t_s[:rise + 1] - t0
-        model = sum(np.real(np.outer(np.asarray(m.shape, complex), np.exp(m.lam * tt))) for m in modes)
+        model = modal_response(modes, tt)
         tapped, stats = head_follows_decay(p.y[:, :rise + 1], model)
     else:
         tapped, stats = True, dict(n_samples=rise + 1, tapped=None, why="no free response fitted from the start")

@@ -87,7 +87,7 @@ from .channels import channel_kinds as _channel_kinds
 from .decay_detect import DecayWindow, find_events
 from .free_response import crop, early_tap_window, free_response_modes, half_coherence, logdec_modes
 from .methods import METHODS
-from .modes import IdentificationResult, Mode
+from .modes import IdentificationResult, Mode, modal_response
 from .preprocess import channel_matrix, prepare, sample_rate_from_times, validate_band
 from ..base.whirl import ROTATIONS
 
@@ -314,6 +314,12 @@ def _best_window(events, t) -> tuple[tuple[float, float], DecayWindow | None]:
     return (best.start_s, best.stop_s), best
 
 
+def _undamped_looking(m) -> bool:
+    """The damping is within 3 std (and 0.01 %) of zero: a line, a forced response or a mode at the
+    stability boundary, which the tests below tell apart."""
+    return abs(m.damping_ratio) <= 3 * m.damping_ratio_std + 1e-4
+
+
 def _era_modes(p, window, opts, diag):
     return free_response_modes(p, window, opts["names"], opts["rotation"], p.noise_psd,
                                max_order=opts["max_order"] or 40, refine=opts["refine"],
@@ -333,7 +339,7 @@ def _coherent_free_responses(p, window, modes, diag) -> list[Mode]:
     a pole fitted to the turbulence response a few per cent off a mode's peak wanders in amplitude
     and phase and does not carry over (the issue: a pole not stable over the record's halves is not
     a mode)."""
-    suspects = [k for k, m in enumerate(modes) if abs(m.damping_ratio) <= 3 * m.damping_ratio_std + 1e-4
+    suspects = [k for k, m in enumerate(modes) if _undamped_looking(m)
                 and any(abs(o.frequency_hz / m.frequency_hz - 1) <= 0.15 and np.linalg.norm(o.shape) > np.linalg.norm(m.shape)
                         for o in modes if o is not m)]
     if not suspects:
@@ -398,18 +404,14 @@ def _lines_among_free_modes(p, window, modes, diag):
     """
     from .lines import stationary_line_test
 
-    suspects = [m for m in modes if abs(m.damping_ratio) <= 3 * m.damping_ratio_std + 1e-4]
+    suspects = [m for m in modes if _undamped_looking(m)]
     if not suspects:
         return None
     pw = crop(p, window)
     t0 = float(pw.t_s[0])
     on = p.t_s >= t0
     r = p.y.copy()
-    for m in modes:
-        if m in suspects:
-            continue
-        e = np.exp(m.lam * (p.t_s[on] - t0))
-        r[:, on] -= np.real(np.outer(np.asarray(m.shape, complex), e))
+    r[:, on] -= modal_response([m for m in modes if m not in suspects], p.t_s[on] - t0)
     lines, tests = [], []
     for m in suspects:
         res = stationary_line_test(r, p.fs_hz, m.frequency_hz)
@@ -455,7 +457,7 @@ def _one_per_peak(modes, diag) -> list[Mode]:
                      and abs(o.frequency_hz - m.frequency_hz) < max(2 * max(bw, abs(o.lam.real) / (2 * math.pi)),
                                                                     0.005 * o.frequency_hz)
                      and np.linalg.norm(o.shape) > np.linalg.norm(m.shape)), None)
-        if host is not None and abs(m.damping_ratio) <= 3 * m.damping_ratio_std + 1e-4:
+        if host is not None and _undamped_looking(m):
             diag.setdefault("rejected", []).append(dict(
                 frequency_hz=m.frequency_hz, damping_ratio=m.damping_ratio,
                 reason=f"undamped-looking, on the peak of the mode at {host.frequency_hz:.3f} Hz (its turbulence "
@@ -483,8 +485,7 @@ def ambient_residual(p, tap_s: float, window, modes):
     t0 = float(crop(p, window).t_s[0])
     on = p.t_s >= tap_s
     r = p.y.copy()
-    for m in modes:
-        r[:, on] -= np.real(np.outer(np.asarray(m.shape, complex), np.exp(m.lam * (p.t_s[on] - t0))))
+    r[:, on] -= modal_response(modes, p.t_s[on] - t0)
     r[:, (p.t_s >= tap_s - 0.1) & (p.t_s < t0)] = 0.0
     outside = float(p.t_s[-1] - p.t_s[0]) - (window[1] - tap_s)
     return dataclasses.replace(p, y=r), outside

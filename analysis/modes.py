@@ -19,7 +19,7 @@ import numpy as np
 from ..base.whirl import amplitude_ratio, classify_whirl, whirl_phase_deg
 from .channels import whirl_channel
 
-__all__ = ["Mode", "IdentificationResult", "whirl_fields"]
+__all__ = ["Mode", "IdentificationResult", "modal_response", "whirl_fields"]
 
 
 def _num(x):
@@ -170,6 +170,13 @@ class IdentificationResult:
     def to_dict(self) -> dict:
         return {"modes": [m.to_dict() for m in self.modes], "method": self.method, "order": self.order,
                 "excitation": self.excitation, "window_s": list(self.window_s), "warnings": list(self.warnings)}
+
+
+def modal_response(modes: Sequence[Mode], tt: np.ndarray):
+    """The free response ``sum_k Re(shape_k e^{lambda_k t})`` of ``modes`` at times ``tt`` [s],
+    counted from the sample their complex shapes (fitted amplitudes) refer to: (channels, len(tt)),
+    or 0.0 for no mode."""
+    return sum((np.real(np.outer(np.asarray(m.shape, complex), np.exp(m.lam * np.asarray(tt)))) for m in modes), 0.0)
 
 
 def whirl_fields(shape: np.ndarray, channels: Sequence[str], rotation: str):

@@ -27,7 +27,7 @@ from scipy import signal as _sig
 
 from .uncertainty import fisher_damped_sinusoids, modal_std_from_covariance, n_poly, poly_columns
 
-__all__ = ["SinusoidFit", "basis", "fit_damped_sinusoids"]
+__all__ = ["SinusoidFit", "basis", "fit_damped_sinusoids", "fixed_pole_amplitudes"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -80,6 +80,19 @@ def basis(t: np.ndarray, lambdas: np.ndarray, offset=True, drift: np.ndarray | N
     if kp:
         B[:, 2 * lambdas.size:] = poly_columns(t, kp) if drift is None else drift
     return B
+
+
+def fixed_pole_amplitudes(t: np.ndarray, y: np.ndarray, lambdas: np.ndarray, offset=True
+                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Least squares of ``y`` (channels, N) on :func:`basis` with the poles fixed, its columns scaled
+    to unit norm (a pole growing fast over a long window, e^30, would otherwise swamp the others'
+    columns and their amplitudes fall below the solver's cut-off); ``(amplitudes (K, channels)
+    complex, coefficients, basis)``."""
+    B = basis(t, lambdas, offset)
+    norms = np.maximum(np.linalg.norm(B, axis=0), 1e-300)
+    coef = np.linalg.lstsq(B / norms, y.T, rcond=None)[0] / norms[:, None]
+    K = lambdas.size
+    return coef[0:2 * K:2] + 1j * coef[1:2 * K:2], coef, B
 
 
 def _unpack(p):

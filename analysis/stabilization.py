@@ -120,22 +120,8 @@ def emac(predicted: np.ndarray, identified: np.ndarray, weights: np.ndarray) -> 
     ``max(0, 1 - |arg(a/b)| / (pi/4))``; the elements are averaged with
     ``weights`` (``|phi|^2``).
     """
-    a = np.asarray(predicted).ravel()
-    b = np.asarray(identified).ravel()
-    w = np.asarray(weights, dtype=float).ravel()
-    out = np.zeros(a.size)
-    ok = (np.abs(a) > 0) & (np.abs(b) > 0)
-    r = np.zeros(a.size)
-    dphi = np.zeros(a.size)
-    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
-        r[ok] = np.minimum(np.abs(a[ok]) / np.abs(b[ok]), np.abs(b[ok]) / np.abs(a[ok]))
-        dphi[ok] = np.abs(np.angle(a[ok] / b[ok]))
-    r = np.nan_to_num(r, nan=0.0, posinf=0.0)
-    dphi = np.nan_to_num(dphi, nan=np.pi, posinf=np.pi)
-    out[ok] = r[ok] * np.clip(1.0 - dphi[ok] / (np.pi / 4), 0.0, 1.0)
-    if w.sum() <= 0:
-        return 0.0
-    return float((w * out).sum() / w.sum())
+    col = [np.asarray(x).ravel()[:, None] for x in (predicted, identified, weights)]
+    return float(_emac_columns(*col)[0])
 
 
 def _emac_columns(predicted: np.ndarray, identified: np.ndarray, weights: np.ndarray) -> np.ndarray:
