@@ -34,7 +34,9 @@ true mode.
 Development and evaluation use different seeds: :data:`DEV_SEEDS`, :data:`DEV2_SEEDS` and
 :data:`DEV3_SEEDS` for tuning; :data:`EVAL_SEEDS` (the tests) were kept apart for the first round
 and have since been looked at; :data:`CONFIRM_SEEDS` were used by no one before the second round
-was done (looked at since); :data:`CONFIRM3_SEEDS` by no one before the third round was done.
+was done (looked at since); :data:`CONFIRM3_SEEDS` by no one before the third round was done (looked
+at since); :data:`DEV4_SEEDS` is the fourth round's development batch and :data:`CONFIRM4_SEEDS` its
+confirmation set, used by no one before that round was done.
 """
 
 from __future__ import annotations
@@ -46,7 +48,7 @@ import numpy as np
 
 from .simulate import CHANNEL_UNITS, Forcing, LinearPylon, Lines, SimRecord, Tap, record_bounds, simulate
 
-__all__ = ["CATEGORIES", "DEV_SEEDS", "DEV2_SEEDS", "DEV3_SEEDS", "EVAL_SEEDS", "CONFIRM_SEEDS", "CONFIRM3_SEEDS", "SEED_SETS", "Case", "ModeScore", "CaseScore", "CategorySummary", "make_case",
+__all__ = ["CATEGORIES", "DEV_SEEDS", "DEV2_SEEDS", "DEV3_SEEDS", "EVAL_SEEDS", "CONFIRM_SEEDS", "CONFIRM3_SEEDS", "DEV4_SEEDS", "CONFIRM4_SEEDS", "SEED_SETS", "Case", "ModeScore", "CaseScore", "CategorySummary", "make_case",
            "score", "summarise", "evaluate"]
 
 CATEGORIES = ("non_circular", "close_modes", "low_negative_damping", "record_length", "coloured_forcing",
@@ -62,10 +64,15 @@ EVAL_SEEDS = range(90000, 90100)
 CONFIRM_SEEDS = range(7_000_000, 7_000_100)
 #: a third development batch (the third round of tuning)
 DEV3_SEEDS = range(3000, 3200)
-#: confirmation seeds of the third round: used by no one before that round was done (the headline)
+#: confirmation seeds of the third round: used by no one before that round was done; its misses have
+#: been looked at since (seen, not tuned on)
 CONFIRM3_SEEDS = range(8_000_000, 8_000_100)
-SEED_SETS = {"dev": DEV_SEEDS, "dev2": DEV2_SEEDS, "dev3": DEV3_SEEDS, "eval": EVAL_SEEDS,
-             "confirm": CONFIRM_SEEDS, "confirm3": CONFIRM3_SEEDS}
+#: a fourth development batch (the fourth round of tuning)
+DEV4_SEEDS = range(4000, 4200)
+#: confirmation seeds of the fourth round: used by no one before that round was done
+CONFIRM4_SEEDS = range(11_000_000, 11_000_100)
+SEED_SETS = {"dev": DEV_SEEDS, "dev2": DEV2_SEEDS, "dev3": DEV3_SEEDS, "dev4": DEV4_SEEDS, "eval": EVAL_SEEDS,
+             "confirm": CONFIRM_SEEDS, "confirm3": CONFIRM3_SEEDS, "confirm4": CONFIRM4_SEEDS}
 
 
 @dataclass(frozen=True, eq=False)

@@ -8,11 +8,12 @@ part plus the exact information of the tap part on ambient and tap-on-ambient re
 found/missed/spurious modes, signs and whirl tags. The bound is the baseline, computed in the same
 run for the same record.
 
-    python benchmarks/near_flutter_set.py [--per-category N] [--seeds confirm|confirm3|eval|dev|dev2|dev3]
+    python benchmarks/near_flutter_set.py [--per-category N] [--seeds confirm|confirm3|confirm4|eval|dev|dev2|dev3|dev4]
 
 ``--seeds``: ``confirm3`` (default; the third round's confirmation seeds, used by no one before that
 round was done), ``confirm`` (the second round's: seen since),
-``eval`` (the first round's evaluation seeds: seen since), ``dev``/``dev2``/``dev3`` (development).
+``confirm4`` (the fourth round's, kept for its end), ``eval`` (the first round's evaluation seeds: seen
+since), ``dev``/``dev2``/``dev3``/``dev4`` (development).
 
 Prints one JSON object.
 """
