@@ -136,12 +136,20 @@ def test_same_physics_as_in_process(sim_rig):
         devs.tunnel.set_speed(6.0)
         acc = []
         for _ in range(150):
+            rpm_before = devs.twin.rpm
             devs.clock.sleep(0.02)
             acc += [s.values for s in devs.poll() if getattr(s, "channel", "") == "accel"]
-        out.append((np.concatenate(acc), devs.tach.reading().rpm, devs.twin.rpm))
+        out.append((np.concatenate(acc), devs.tach.reading().rpm, devs.twin.rpm, (devs.twin.rpm - rpm_before) / 0.02))
         devs.close()
-    (a0, r0, t0), (a1, r1, t1) = out
+    (a0, r0, t0, _), (a1, r1, t1, rpm_dot) = out
     assert t0 == t1                                # the same rotor speed, bit for bit
-    assert r0 == pytest.approx(r1, rel=1e-4)       # the reading may differ by one pulse in flight on the pty
+    # The wire reading may lag by the one pulse in flight on the pty. Two estimates one pulse apart share
+    # no endpoint, so with the twin's pulse jitter sigma (`tach_jitter_s`, 20 us) they differ by 2 sigma / (R T_rev) rms
+    # (drivers/tach.py step 1; R revolutions averaged), plus the spin-up's rpm_dot x one pulse interval.
+    # A fixed 1e-4 was tighter than that and failed by 0.2 rpm (1.3e-4) on a loaded machine.
+    est = devs.tach.estimator
+    jitter_rel = 2 * devs.twin.tach_jitter_s / (est.revs * 60.0 / t1)
+    one_pulse_rpm = 4 * jitter_rel * t1 + abs(rpm_dot) * 60.0 / (est.m * t1)
+    assert abs(r0 - r1) <= one_pulse_rpm, (r0, r1, one_pulse_rpm)
     n = min(len(a0), len(a1))
     assert n > 1400 and np.allclose(a0[:n], a1[:n])
