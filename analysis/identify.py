@@ -86,6 +86,7 @@ from .ambient import CLEAR_PEAK, ambient_modes
 from .channels import channel_kinds as _channel_kinds
 from .decay_detect import DecayWindow, find_events
 from .free_response import crop, early_tap_window, free_response_modes, half_coherence, logdec_modes
+from .limit_cycle import find_limit_cycle
 from .methods import METHODS
 from .modes import IdentificationResult, Mode, modal_response
 from .preprocess import channel_matrix, prepare, sample_rate_from_times, validate_band
@@ -375,6 +376,7 @@ def _free(t, Y, fs, p, events, method, rpm, opts, warnings, diag):
             diag["decay_windows"] = [dict(w, start_s=later[0]) if w["start_s"] == best.start_s else w
                                      for w in diag.get("decay_windows", [])]
             modes, order = _era_modes(p, window, opts, diag)
+        window, modes, order = _growth_before_limit_cycle(p, window, modes, order, opts, warnings, diag)
         p_clean = _lines_among_free_modes(p, window, modes, diag)
         if p_clean is not None:
             p = p_clean
@@ -382,7 +384,7 @@ def _free(t, Y, fs, p, events, method, rpm, opts, warnings, diag):
         modes = _one_per_peak(_coherent_free_responses(p, window, modes, diag), diag)
         if best is not None and best.kind == "growth":
             modes = _with_stationary_modes(p, window, modes, opts, diag)
-        if best is not None and best.kind == "tap" and modes and _turbulence_in_window(diag):
+        if best is not None and best.kind == "tap" and modes and _turbulence_in_window(diag) and "limit_cycle" not in diag:
             modes = _with_ambient(p, best, window, modes, opts, diag)
     else:  # ssi on a free decay: what was asked, with the warning
         warnings.append(SSI_ON_FREE_DECAY)
@@ -391,6 +393,48 @@ def _free(t, Y, fs, p, events, method, rpm, opts, warnings, diag):
                                      diag=diag, halves=False)
     pw = crop(p, window)
     return modes, order, (float(pw.t_s[0]), float(pw.t_s[-1]))
+
+
+def _growth_before_limit_cycle(p, window, modes, order, opts, warnings, diag):
+    """A mode that grows into a limit cycle (:mod:`whirlrig.analysis.limit_cycle`): the window is cut
+    to its growth phase and refitted, if the growth phase's damping is significantly negative and
+    significantly below the plateau's (a Chow test: a linear mode's fits on two disjoint parts of its
+    window agree within their std; the whole window's fit is no reference, the plateau's misfit
+    inflates its std); ``(window, modes, order)``, unchanged otherwise. The plateau is no ambient
+    response either, so no ambient estimate is combined with this window's."""
+    pw = crop(p, window)
+    for m in sorted((m for m in modes if m.damping_ratio < 3 * m.damping_ratio_std + 1e-4),
+                    key=lambda m: -np.linalg.norm(m.shape)):
+        lc = find_limit_cycle(pw.t_s, pw.y, pw.fs_hz, m.frequency_hz)
+        if lc is None:
+            continue
+        test = dict(lc.to_dict(), window_damping_ratio=m.damping_ratio, window_damping_std=m.damping_ratio_std)
+        sub: dict = dict(channel_kinds=diag["channel_kinds"])
+        grown, order_g = _era_modes(p, (window[0], lc.growth_end_s), opts, sub)
+        g = _nearest(grown, m.frequency_hz)
+        held = _nearest(_era_modes(p, (lc.plateau_start_s, window[1]), opts, dict(sub))[0], m.frequency_hz)
+        if g is not None and held is not None:
+            test.update(growth_damping_ratio=g.damping_ratio, growth_damping_std=g.damping_ratio_std,
+                        plateau_damping_ratio=held.damping_ratio, plateau_damping_std=held.damping_ratio_std)
+            if (g.damping_ratio + 3 * g.damping_ratio_std < 0 and held.damping_ratio - g.damping_ratio
+                    > 3 * math.hypot(held.damping_ratio_std, g.damping_ratio_std)):
+                diag.update({k: v for k, v in sub.items() if k != "channel_kinds"})
+                diag["limit_cycle"] = test
+                warnings.append(
+                    f"limit cycle: the mode at {m.frequency_hz:.3f} Hz grew into a constant amplitude "
+                    f"({lc.amplitude:.3g}, channels in quadrature) from {lc.plateau_start_s:.2f} s; its damping "
+                    f"{100 * g.damping_ratio:+.3f} +- {100 * g.damping_ratio_std:.3f} % is from the growth before "
+                    f"{lc.growth_end_s:.2f} s (the plateau holds {100 * held.damping_ratio:+.3f} +- "
+                    f"{100 * held.damping_ratio_std:.3f} %, the whole window {100 * m.damping_ratio:+.3f} %)")
+                return (window[0], lc.growth_end_s), grown, order_g
+        diag.setdefault("limit_cycle_tests", []).append(test)
+    return window, modes, order
+
+
+def _nearest(modes, f_hz: float, rel: float = 0.02):
+    """The mode of ``modes`` nearest ``f_hz`` if within ``rel`` of it, else None."""
+    m = min(modes, key=lambda x: abs(x.frequency_hz - f_hz), default=None)
+    return m if m is not None and abs(m.frequency_hz - f_hz) < rel * f_hz else None
 
 
 def _lines_among_free_modes(p, window, modes, diag):

@@ -202,6 +202,7 @@ class Assessment:
     v_crit_interval_m_s: tuple | None = None
     error: str = ""                            # why identification failed, "" if it did not
     phase: str = "tunnel"                      # "ground" (tunnel off) | "tunnel" (RequestAssessment.phase)
+    warnings: tuple = ()                       # the identification's warnings (a limit cycle, a method misused)
 
     def mode(self, name: str) -> ModeEstimate | None:
         for m in self.modes:
@@ -222,7 +223,7 @@ class Assessment:
             "v_crit_extrapolated_m_s": None if self.v_crit_extrapolated_m_s is None else float(self.v_crit_extrapolated_m_s),
             "v_crit_interval_m_s": None if self.v_crit_interval_m_s is None else
             [None if x is None or not math.isfinite(float(x)) else float(x) for x in self.v_crit_interval_m_s],
-            "error": self.error, "phase": self.phase, "mismatch": self.mismatch,
+            "error": self.error, "phase": self.phase, "mismatch": self.mismatch, "warnings": list(self.warnings),
         }
 
 

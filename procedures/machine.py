@@ -896,8 +896,9 @@ class ProcedureMachine:
         msg = f"step {a.step_index + 1} {where} {v}: " + ("; ".join(parts) if parts else "no mode identified")
         if a.error:
             msg += f" ({a.error})"
+        msg += "".join(f"; {w}" for w in a.warnings)
         self._event(EventKind.ASSESSMENT, msg, a.to_json() | {"step_number": a.step_index + 1},
-                    level=EventLevel.WARNING if a.mismatch else EventLevel.INFO)
+                    level=EventLevel.WARNING if a.mismatch or a.warnings else EventLevel.INFO)
 
     def _tick_assess(self) -> None:
         req = self._pending_request

@@ -220,6 +220,20 @@ def test_step_events_show_damping_std_distance_v_crit_interval_step_and_mismatch
     assert ev[1].data["step_number"] == 2 and ev[1].data["mismatch"] is False
 
 
+def test_an_identification_warning_reaches_the_step_event_at_warning_level():
+    """A limit cycle (or any other warning of the identification) is in the step's event, which the
+    console shows (WARNING); a step without one stays INFO."""
+    from whirlrig.procedures.events import EventLevel
+
+    lc = "limit cycle: the mode at 1.900 Hz grew into a constant amplitude (8.5, channels in quadrature)"
+    plan = small_plan()
+    m = ProcedureMachine(plan)
+    drive(m, World(plan, warnings=lambda v: (lc,) if v > 9.2 else ()), 600)
+    ev = [e for e in m.events if e.kind.value == "assessment"]
+    assert ev[0].level == EventLevel.INFO and ev[0].data["warnings"] == []
+    assert ev[1].level == EventLevel.WARNING and ev[1].message.endswith("; " + lc) and ev[1].data["warnings"] == [lc]
+
+
 def test_no_v_crit_margin_is_computed_against_a_falling_tunnel_speed():
     from whirlrig.procedures.interlocks import VcritMargin
 
