@@ -78,7 +78,9 @@ def band_envelope(y: np.ndarray, fs_hz: float, f_hz: float) -> np.ndarray:
     smoothed over two periods."""
     lo, hi = 0.85 * f_hz, min(1.15 * f_hz, 0.45 * fs_hz)
     sos = _sig.butter(4, [lo, hi], btype="bandpass", fs=fs_hz, output="sos")
-    x = _sig.sosfiltfilt(sos, np.atleast_2d(y), axis=-1)
+    y = np.atleast_2d(y)
+    pad = min(y.shape[-1] - 1, int(np.ceil(2.0 * fs_hz / (hi - lo))))   # two of the band's time constants
+    x = _sig.sosfiltfilt(sos, y, axis=-1, padlen=pad)
     e = np.sqrt(np.sum(np.abs(_sig.hilbert(x, axis=-1)) ** 2, axis=0))
     n = max(1, int(round(2.0 * fs_hz / f_hz)))
     w = np.ones(n)
@@ -89,7 +91,7 @@ def find_limit_cycle(t_s: np.ndarray, y: np.ndarray, fs_hz: float, f_hz: float) 
     """The limit cycle of the mode at ``f_hz`` in the window ``t_s``/``y`` (module docstring), or None."""
     t = np.asarray(t_s, float)
     period = 1.0 / f_hz
-    edge = int(np.ceil(6 * period * fs_hz))            # the filters' and the smoothing's edge effect
+    edge = int(np.ceil(2 * period * fs_hz))            # the filters' and the smoothing's edge effect
     if t.size < 4 * edge + 8:
         return None
     e = band_envelope(y, fs_hz, f_hz)[edge:-edge]
