@@ -26,7 +26,13 @@ Steps of :func:`ambient_modes` on the prepared (decimated, line-free) record:
    honest std, ``tests/analysis/test_identify_round3_colour.py``). On the synthetic
    ambient records it took the damping error from 1.3-2.1 to 1.1-1.5 times the bound in rms (the
    subspace estimate of a strongly damped, weakly excited forward mode runs low). A mode the
-   subspace method finds growing keeps that signed estimate (the stationary fit cannot grow).
+   subspace method finds growing keeps that signed estimate (the stationary fit cannot grow),
+   unless its fitted peak is 3 stds broader than the growing pole's (:func:`_reported`). A fit
+   that is not clear is started again at 3 % damping and the more likely of the two kept
+   (:func:`_broad_start`: a strongly damped mode's subspace pole near zero damping left the fit on
+   a bump of its broad peak); a fit that runs towards zero decay on a peak narrower than the
+   resolution says nothing about the damping: the subspace pole's stands, with the Fisher std at
+   it (:func:`_below_resolution`).
 5. One mode per peak: two clusters closer than twice the narrower one's half-power bandwidth (of
    the cluster's pole or of its fitted peak, whichever is wider) are one spectral peak split by
    the diagram; the one present at more model orders is kept. Farther apart the data decide
@@ -34,7 +40,7 @@ Steps of :func:`ambient_modes` on the prepared (decimated, line-free) record:
    gain under the 0.1 % point of chi-square(4) shared among the neighbourhood's resolution cells -
    is the split of that peak (with twice the wider bandwidth, a 4.5 %-damped forward mode 15 %
    from the backward one was taken for a split of it).
-6. Screen: a mode needs a damping std below its damping (and 0.5 %) and a fitted peak twice its
+6. Screen: a mode needs a damping std below its (reported) damping (and 0.5 %) and a fitted peak twice its
    background (the other modes' peaks counted as background); the fits are made again without
    the clusters dropped in their neighbourhood (the weakest of failing neighbours first), and a
    kept fit may move to where a dropped neighbour was (it stood for that peak).
@@ -134,10 +140,54 @@ def _polished(p: Prepared, c: Cluster, others=(), span=()):
     frequency from the cluster and from the ``span`` [Hz] of the clusters it stands for: those
     dropped as the same peak); None if there are too few bins."""
     fit = fit_ambient_mode(p.y, p.fs_hz, c.lam, c.shape, others=others)
+    if fit is not None and not _clear(p, fit):
+        fit = _broad_start(p, c, others, fit)
     f = [c.frequency_hz, *span]
-    if fit is not None and 0.98 * min(f) <= fit.lam.imag / (2 * math.pi) <= 1.02 * max(f):
+    if fit is not None and 0.98 * min(f) <= fit.lam.imag / (2 * math.pi) <= 1.02 * max(f) \
+            and not _below_resolution(p, fit):
         return fit
     return fit_ambient_mode(p.y, p.fs_hz, c.lam, c.shape, max_iter=0, others=others)
+
+
+def _below_resolution(p: Prepared, fit) -> bool:
+    """The fit ran towards zero decay on a peak narrower than the record's resolution (fitted
+    ``|sigma| T < 1``) and its damping std is more than 10 times its damping: over a record shorter
+    than the mode's correlation time the likelihood of the peak is flat in the decay rate near zero
+    (the peak's width is the record's, not the mode's), so the fit says nothing about the damping.
+    The subspace pole's damping (from the decay of the covariances over the lags) is kept, with the
+    Fisher std at that pole (DEV4 low_negative_damping 4014 and 4023: +-0.05 % backward modes in 120 s,
+    fitted at 0.002-0.003 % with a std of 1-1.3 %, so dropped; their subspace poles at 0.027 and 0.036 %
+    have stds of 0.06 and 0.10 %, the bounds 0.05 and 0.06 %)."""
+    T = p.y.shape[1] / p.fs_hz
+    z = -fit.lam.real / abs(fit.lam)
+    return abs(fit.lam.real) * T < 1.0 and fit.std.damping_ratio_std > 10 * z
+
+
+#: damping ratio of the second start of an unclear fit (:func:`_broad_start`): the rig's forward modes
+#: are predicted at 1.5-7.5 %
+BROAD_START = 0.03
+
+
+def _clear(p: Prepared, fit) -> bool:
+    """The fitted peak is clear: 10 times its background, or a likelihood ratio beyond :func:`_lr_limit`."""
+    return fit.peak_ratio >= CLEAR_PEAK or fit.likelihood_ratio >= _lr_limit(p, fit)
+
+
+def _broad_start(p: Prepared, c: Cluster, others, fit):
+    """An unclear fit started at a lightly damped subspace pole may be stuck on a bump of a strongly
+    damped mode's broad peak (the likelihood is multimodal in the decay rate: a narrow window around a
+    narrow start never sees the broad peak). Started again at ``BROAD_START`` damping at the cluster's
+    frequency, the two fits are compared on the same bins (the second's neighbourhood, the wider):
+    the more likely one is kept (DEV4 sample_rate 4024: a 5.4 %-damped forward mode, its subspace pole
+    at -0.16 %, fitted at 0.02 % from it with a likelihood ratio 12 against 6.4 % and 123 from 3 %)."""
+    w = 2 * math.pi * c.frequency_hz
+    alt = fit_ambient_mode(p.y, p.fs_hz, complex(-BROAD_START * w, w * math.sqrt(1 - BROAD_START ** 2)), c.shape,
+                           others=others)
+    if alt is None or neighbourhood_hz(alt.centre, p.y.shape[1] / p.fs_hz) <= neighbourhood_hz(fit.centre,
+                                                                                               p.y.shape[1] / p.fs_hz):
+        return fit
+    same_bins = fit_ambient_mode(p.y, p.fs_hz, c.lam, c.shape, others=others, window_pole=alt.centre)
+    return alt if same_bins is None or alt.nll < same_bins.nll else fit
 
 
 def _joint_fits(p: Prepared, clusters, idx, fits=None, dropped=(), merged=None) -> list:
@@ -214,11 +264,31 @@ def _merge_into_neighbours(p: Prepared, clusters, keep, dropped, merged) -> None
                 merged.setdefault(i, []).append(j)
 
 
+#: a growing subspace pole stands unless its peak is broader than the pole by this many fit stds
+BROAD_PEAK_STDS = 3.0
+
+
+def _reported(c: Cluster, fit) -> tuple[float, float]:
+    """Frequency [Hz] and damping ratio reported for a cluster: its Whittle fit's, except for a pole the
+    subspace method finds growing: the stationary fit cannot say that a mode grows, the subspace sign
+    stands - unless the fitted peak is broader than the pole's by ``BROAD_PEAK_STDS`` of the fit's damping
+    std. A mode at the stability boundary, growing or decaying at ``|sigma|``, has a peak of that half-width;
+    a peak 3 stds broader is not its peak but a strongly damped mode's whose subspace pole wandered past
+    zero (DEV4 sample_rate 4024: a 5.4 %-damped forward mode's pole at -0.16 %, its peak fitted at
+    6.4 +- 1.4 %)."""
+    f, z = fit.lam.imag / (2 * math.pi), -fit.lam.real / abs(fit.lam)
+    if c.damping_ratio < 0 and not (z - abs(c.damping_ratio) > BROAD_PEAK_STDS * fit.std.damping_ratio_std):
+        return c.frequency_hz, c.damping_ratio
+    return f, z
+
+
 def _unsupported(c: Cluster, fit) -> str | None:
     """Why the fitted peak does not support the cluster as a mode (None: it does)."""
     if fit is None:
         return "too few bins around the peak for a std"
-    if not (fit.std.damping_ratio_std <= max(abs(c.damping_ratio), 0.005)):
+    # the std against the damping the peak says (the fit's, or the subspace pole's where that one
+    # stands): a strongly damped mode's subspace pole often comes back near zero damping
+    if not (fit.std.damping_ratio_std <= max(abs(_reported(c, fit)[1]), 0.005)):
         return f"damping std {fit.std.damping_ratio_std:.2g} larger than the damping (and 0.5 %)"
     if not (fit.peak_ratio >= MIN_PEAK):
         return f"its spectral peak is {fit.peak_ratio:.2g} times its background (< {MIN_PEAK:g})"
@@ -268,7 +338,7 @@ def ambient_modes(p: Prepared, names: Sequence[str], rotation: str, method: str,
     every = list(range(len(clusters)))
     fits = _joint_fits(p, clusters, every)
     f_std = [f.std.frequency_std_hz if f is not None else math.inf for f in fits]
-    clear = [f is not None and (f.peak_ratio >= CLEAR_PEAK or f.likelihood_ratio >= _lr_limit(p, f)) for f in fits]
+    clear = [f is not None and _clear(p, f) for f in fits]
     keep = _halves_check(p, clusters, method, orders, damping_limits, f_std, clear, rejected) if halves else every
     merged: dict = {}
     keep = _one_per_peak(clusters, fits, keep, rejected, merged)
@@ -293,12 +363,16 @@ def ambient_modes(p: Prepared, names: Sequence[str], rotation: str, method: str,
             continue
         diag.setdefault("peak_ratios", []).append((float(c.frequency_hz), float(fit.peak_ratio)))
         whirl, ph, rr = whirl_fields(c.shape, names, rotation)
-        f, z = fit.lam.imag / (2 * math.pi), -fit.lam.real / abs(fit.lam)
-        if c.damping_ratio < 0:        # the stationary fit cannot say that a mode grows: the subspace sign stands
+        f, z = _reported(c, fit)
+        if c.damping_ratio < 0 and z != c.damping_ratio:
+            diag.setdefault("growth_unsupported", []).append(dict(
+                frequency_hz=float(c.frequency_hz), damping_ratio=float(c.damping_ratio),
+                why=f"its fitted spectral peak is broader ({100 * z:.2f} +- {100 * fit.std.damping_ratio_std:.2f} %) "
+                    "than a growing mode's"))
+        if c.damping_ratio < 0 and z == c.damping_ratio:      # the subspace sign stands (:func:`_reported`)
             diag.setdefault("stationary_fits", []).append(dict(
-                frequency_hz=float(c.frequency_hz), damping_ratio=float(c.damping_ratio), fit_frequency_hz=float(f),
-                fit_damping_ratio=float(z)))
-            f, z = c.frequency_hz, c.damping_ratio
+                frequency_hz=float(c.frequency_hz), damping_ratio=float(c.damping_ratio),
+                fit_frequency_hz=float(fit.lam.imag / (2 * math.pi)), fit_damping_ratio=float(-fit.lam.real / abs(fit.lam))))
         modes.append(Mode(float(f), float(z), tuple(complex(x) for x in c.shape), tuple(names), whirl,
                           LABEL[method], float(fit.std.frequency_std_hz), float(fit.std.damping_ratio_std), None, ph,
                           rr))

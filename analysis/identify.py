@@ -300,8 +300,8 @@ def identify(
         modes, order, window = _ambient_or_growing(p, method, opts, diag)
     for g in diag.get("growth_unsupported", ()):
         warnings.append(f"the subspace method found the mode at {g['frequency_hz']:.3f} Hz growing "
-                        f"(damping {100 * g['damping_ratio']:+.3f} %), the free-response fit of the record holds "
-                        "no growth: it is reported from its stationary (Whittle) fit")
+                        f"(damping {100 * g['damping_ratio']:+.3f} %), {g['why']}: it is reported from its "
+                        "stationary (Whittle) fit")
     modes = _screen(modes, p, damping_limits, diag)
     return IdentificationResult(tuple(sorted(modes, key=lambda m: m.frequency_hz)), method, order, excitation,
                                 window, types.MappingProxyType(diag), tuple(warnings), tuple(prediction))
@@ -596,8 +596,9 @@ def _growth_unsupported(modes, diag) -> list[Mode]:
     for m in modes:
         x = fits.get(round(m.frequency_hz, 9))
         if x is not None and m.damping_ratio < -2 * m.damping_ratio_std:
-            diag.setdefault("growth_unsupported", []).append(dict(frequency_hz=m.frequency_hz,
-                                                                  damping_ratio=m.damping_ratio))
+            diag.setdefault("growth_unsupported", []).append(dict(
+                frequency_hz=m.frequency_hz, damping_ratio=m.damping_ratio,
+                why="the free-response fit of the record holds no growth"))
             m = dataclasses.replace(m, frequency_hz=x["fit_frequency_hz"], damping_ratio=x["fit_damping_ratio"])
         out.append(m)
     return out
