@@ -58,6 +58,7 @@ from scipy.stats import chi2 as _chi2
 
 from .era import era, next_era
 from .free_response import selected_order
+from .lines import stationary_line_test
 from .modes import Mode, whirl_fields
 from .preprocess import Prepared
 from .rdt import random_decrement
@@ -324,6 +325,30 @@ def _split_peak(p: Prepared, clusters, fits, keep, j, merged) -> str | None:
     return None
 
 
+def _not_lines(p: Prepared, modes, diag) -> list[Mode]:
+    """Step 7: an undamped-looking mode (damping within 3 std and 0.01 % of zero) is tested as a
+    stationary line (:func:`whirlrig.analysis.lines.stationary_line_test`) against a background that
+    holds the peaks of the other modes fitted within 20 % of it. The test of the prepared record runs
+    before any mode is known: a line on the skirt of a mode's peak sees that skirt as its own scatter
+    (the references farther out see less of it) and passes for a mode (DEV4 rotor_lines_drift 4013:
+    a line 1.7 % above a 0.63 %-damped backward mode, Q = 62 against 27.7, reported at 0.0002 %)."""
+    out = []
+    for m in modes:
+        if abs(m.damping_ratio) <= 3 * m.damping_ratio_std + 1e-4:
+            near = [o.frequency_hz for o in modes if o is not m and abs(o.frequency_hz / m.frequency_hz - 1) < 0.2]
+            res = stationary_line_test(p.y, p.fs_hz, m.frequency_hz, neighbours=near)
+            if res is not None:
+                diag.setdefault("line_tests", []).append(dict(res.to_dict(), where="ambient mode, its neighbours fitted"))
+                if res.is_line:
+                    diag.setdefault("rejected", []).append(dict(
+                        frequency_hz=m.frequency_hz, damping_ratio=m.damping_ratio,
+                        reason="a stationary narrow line (constant amplitude and phase over the record, the "
+                               "neighbouring modes' peaks in its background)"))
+                    continue
+        out.append(m)
+    return out
+
+
 def ambient_modes(p: Prepared, names: Sequence[str], rotation: str, method: str, *, max_order: int,
                   damping_limits: tuple[float, float], diag: dict, halves: bool = True) -> tuple[list[Mode], int | None]:
     """Modes of an ambient record (module docstring); fills ``diag``."""
@@ -376,4 +401,4 @@ def ambient_modes(p: Prepared, names: Sequence[str], rotation: str, method: str,
         modes.append(Mode(float(f), float(z), tuple(complex(x) for x in c.shape), tuple(names), whirl,
                           LABEL[method], float(fit.std.frequency_std_hz), float(fit.std.damping_ratio_std), None, ph,
                           rr))
-    return modes, selected_order([clusters[i] for i in keep])
+    return _not_lines(p, modes, diag), selected_order([clusters[i] for i in keep])

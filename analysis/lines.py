@@ -40,6 +40,14 @@ far beyond the noise of a tap response. The test cannot tell a line from a mode 
 does not change over the record: exactly zero damping, no turbulence and no tap inside the record
 (a release at the first sample of an undamped mode), which a tunnel does not produce.
 ``tests/analysis/test_lines.py`` pins both sides.
+
+Next to a mode. A line on the skirt of a mode's peak, inside the segment bin around it, takes that
+mode's scatter for its own (the references 2-5 bins out see less of it) and passes for a mode. An
+undamped-looking ambient mode is tested again once the modes are known
+(:mod:`whirlrig.analysis.ambient`, step 7), with segments long enough (fewer) for every identified
+neighbour to be 3 segment bins away; where fewer than 3 segments are left the record cannot tell.
+A 0.1 % (0.05 %) mode 2-10 % from a stronger 0.4-0.6 % one over 60-300 s is never a line that way (10 seeds
+each, smallest Q 2.2 times the threshold, ``tests/analysis/test_identify_round4_peaks.py``).
 """
 
 from __future__ import annotations
@@ -146,12 +154,20 @@ def _segment_amplitudes(y: np.ndarray, fs: float, f: np.ndarray, J: int) -> np.n
 
 
 def stationary_line_test(y: np.ndarray, fs_hz: float, f0_hz: float, *, n_segments: int = 8,
-                         alpha: float = 1e-3, min_power_over_background: float = 10.0) -> LineTest | None:
-    """Is the component at ``f0_hz`` a stationary line? (module docstring). None: too short to test."""
+                         alpha: float = 1e-3, min_power_over_background: float = 10.0,
+                         neighbours=()) -> LineTest | None:
+    """Is the component at ``f0_hz`` a stationary line? (module docstring). None: too short to test.
+
+    ``neighbours``: frequencies [Hz] of identified modes near ``f0_hz``. A neighbour's peak inside
+    the candidate's segment bin is scatter at ``f0_hz`` that the references farther out do not see
+    (a line on a mode's skirt passes for a mode): the segments are made long enough for every
+    neighbour to be 3 segment bins (``3 / T_s``) away, fewer of them; None if fewer than 3 are left
+    (the record cannot tell a line there from a mode)."""
     y = np.atleast_2d(np.asarray(y, float))
     L, N = y.shape
     T = N / fs_hz
-    J = int(min(n_segments, math.floor(T / max(4.0, 10.0 / f0_hz))))
+    J = int(min(n_segments, math.floor(T / max(4.0, 10.0 / f0_hz)),
+                *(math.floor(T * abs(f - f0_hz) / 3.0) for f in neighbours)))
     if J < 3:
         return None
     Ts = (N // J) / fs_hz
