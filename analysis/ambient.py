@@ -31,8 +31,9 @@ Steps of :func:`ambient_modes` on the prepared (decimated, line-free) record:
    that is not clear is started again at 3 % damping and the more likely of the two kept
    (:func:`_broad_start`: a strongly damped mode's subspace pole near zero damping left the fit on
    a bump of its broad peak); a fit that runs towards zero decay on a peak narrower than the
-   resolution says nothing about the damping: the subspace pole's stands, with the Fisher std at
-   it (:func:`_below_resolution`).
+   resolution says nothing about the damping: where the component is clearly no line (its
+   amplitude diffuses, :func:`_diffusing`) the subspace pole's stands, with the Fisher std at it
+   (:func:`_below_resolution`).
 5. One mode per peak: two clusters closer than twice the narrower one's half-power bandwidth (of
    the cluster's pole or of its fitted peak, whichever is wider) are one spectral peak split by
    the diagram; the one present at more model orders is kept. Farther apart the data decide
@@ -145,7 +146,7 @@ def _polished(p: Prepared, c: Cluster, others=(), span=()):
         fit = _broad_start(p, c, others, fit)
     f = [c.frequency_hz, *span]
     if fit is not None and 0.98 * min(f) <= fit.lam.imag / (2 * math.pi) <= 1.02 * max(f) \
-            and not _below_resolution(p, fit):
+            and not (_below_resolution(p, fit) and _diffusing(p, c, others)):
         return fit
     return fit_ambient_mode(p.y, p.fs_hz, c.lam, c.shape, max_iter=0, others=others)
 
@@ -162,6 +163,24 @@ def _below_resolution(p: Prepared, fit) -> bool:
     T = p.y.shape[1] / p.fs_hz
     z = -fit.lam.real / abs(fit.lam)
     return abs(fit.lam.real) * T < 1.0 and fit.std.damping_ratio_std > 10 * z
+
+
+#: a component whose segment amplitudes scatter this many times the stationary threshold is no line
+DIFFUSING = 10.0
+
+
+def _diffusing(p: Prepared, c: Cluster, others) -> bool:
+    """The cluster's component is clearly no line: its complex amplitude over the record's segments
+    scatters ``DIFFUSING`` times beyond the stationarity test's threshold
+    (:func:`whirlrig.analysis.lines.stationary_line_test`, the other clusters within 20 % as its
+    neighbours). A peak narrower than the resolution is a mode near zero damping or a line, and its
+    fit tells neither damping nor which: only the mode's diffusing amplitude does (a 0.1 % mode at
+    30 dB gives 10-26 times, DEV4 low_negative_damping 4014 and 4023 62 and 63 times; lines next to a
+    mode that the plain test let through 0.8-4 times, DEV2 rotor_lines_drift 2012, DEV3 3007: those
+    keep their fit, whose std drops them)."""
+    near = [abs(o.imag) / (2 * math.pi) for o in others if abs(abs(o.imag) / (2 * math.pi) / c.frequency_hz - 1) < 0.2]
+    res = stationary_line_test(p.y, p.fs_hz, c.frequency_hz, neighbours=near)
+    return res is not None and res.statistic > DIFFUSING * res.threshold
 
 
 #: damping ratio of the second start of an unclear fit (:func:`_broad_start`): the rig's forward modes
