@@ -88,6 +88,7 @@ from .decay_detect import DecayWindow, find_events
 from .free_response import crop, early_tap_window, free_response_modes, half_coherence, logdec_modes
 from .methods import METHODS
 from .modes import IdentificationResult, Mode, modal_response
+from .saturation import linear_end
 from .preprocess import channel_matrix, prepare, sample_rate_from_times, validate_band
 from ..base.whirl import ROTATIONS
 
@@ -375,6 +376,10 @@ def _free(t, Y, fs, p, events, method, rpm, opts, warnings, diag):
             diag["decay_windows"] = [dict(w, start_s=later[0]) if w["start_s"] == best.start_s else w
                                      for w in diag.get("decay_windows", [])]
             modes, order = _era_modes(p, window, opts, diag)
+        linear = _linear_part(p, window, modes, diag)
+        if linear is not None:     # a growing mode held at a limit cycle: its linear part only
+            window = linear
+            modes, order = _era_modes(p, window, opts, diag)
         p_clean = _lines_among_free_modes(p, window, modes, diag)
         if p_clean is not None:
             p = p_clean
@@ -391,6 +396,25 @@ def _free(t, Y, fs, p, events, method, rpm, opts, warnings, diag):
                                      diag=diag, halves=False)
     pw = crop(p, window)
     return modes, order, (float(pw.t_s[0]), float(pw.t_s[-1]))
+
+
+#: shortest linear part of a saturating growth kept as the window [s]
+MIN_LINEAR_S = 4.0
+
+
+def _linear_part(p, window, modes, diag):
+    """The window up to the end of the linear part of its modes not significantly decaying (damping
+    below 2 std: a fit over a plateau pulls a growth towards zero) when their growth stops in it (:func:`whirlrig.analysis.saturation.linear_end`:
+    a limit cycle; the growth rate of the linear part is the linear damping), or None."""
+    growing = [k for k, m in enumerate(modes) if m.damping_ratio < 2 * m.damping_ratio_std]
+    if not growing:
+        return None
+    pw = crop(p, window)
+    end, tests = linear_end(pw.t_s, pw.y, [m.lam for m in modes], growing)
+    diag["saturation"] = dict(tests=tests, linear_end_s=end)
+    if end is None or end - window[0] < MIN_LINEAR_S:
+        return None
+    return (window[0], end)
 
 
 def _lines_among_free_modes(p, window, modes, diag):
