@@ -13,8 +13,12 @@ complex amplitude is fitted on consecutive segments of the window (all fitted po
 other modes stay apart), and its log-amplitude against time is fitted by a line and by a hinge
 (a line up to ``tau``, a second slope after it). The response saturates when the hinge explains
 the log-amplitudes significantly better (an F test at 1e-4 false alarms, the scatter about the
-hinge as its noise), the slope after ``tau`` is less than half the slope before and the amplitude
-at the window's end falls short of the linear part's extrapolation by more than a factor e^0.5.
+hinge as its noise), the slope after ``tau`` is less than half the slope before, the amplitude
+after ``tau`` is a plateau (it changes by less than e^0.25 to the window's end) and it falls short
+of the linear part's extrapolation by more than a factor e^0.5 there. (A slower growth after a
+faster one is no limit cycle: the forced part of a slowly growing mode under turbulence wanders in
+amplitude early in a long record - DEV4 low_negative_damping 4007, -0.05 % over 300 s - before
+its free part's growth takes over.)
 The linear part ends at ``tau``. Under a linear growth the forced (turbulence) response only
 jitters the log-amplitudes: no hinge is found on 150 simulated growing records under turbulence.
 """
@@ -35,6 +39,8 @@ __all__ = ["linear_end", "segment_log_amplitudes"]
 ALPHA = 1e-4
 #: the amplitude at the window's end short of the linear extrapolation by more than e^this
 MIN_SHORTFALL = 0.5
+#: a plateau changes by less than e^this after the hinge
+MAX_PLATEAU_CHANGE = 0.25
 #: fewest segments before and after the hinge
 MIN_SEGMENTS = 3
 
@@ -90,7 +96,8 @@ def linear_end(t_s: np.ndarray, y: np.ndarray, lambdas: Sequence[complex], growi
         F = (rss1 - rss2) / max(rss2 / dof, 1e-300) if dof > 0 else 0.0
         p = float(_stats.f.sf(F, 1, dof)) if dof > 0 else 1.0
         shortfall = (s1 - s2) * (ts[-1] - tau)
-        sat = p < ALPHA and s1 > 0 and s2 < 0.5 * s1 and shortfall > MIN_SHORTFALL
+        plateau = abs(s2) * (ts[-1] - tau) < MAX_PLATEAU_CHANGE
+        sat = p < ALPHA and s1 > 0 and s2 < 0.5 * s1 and plateau and shortfall > MIN_SHORTFALL
         tests.append(dict(frequency_hz=float(f), segment_s=seg, n_segments=int(n), f_statistic=float(F), p_value=p,
                           tau_s=tau, slope_before_1_s=s1, slope_after_1_s=s2, shortfall=float(shortfall),
                           saturated=bool(sat)))
