@@ -87,7 +87,9 @@ from .channels import channel_kinds as _channel_kinds
 from .decay_detect import DecayWindow, find_events
 from .free_response import crop, early_tap_window, free_response_modes, half_coherence, logdec_modes
 from .methods import METHODS
-from .modes import IdentificationResult, Mode, modal_response
+from .arx import var_poles
+from .modes import IdentificationResult, Mode, modal_response, whirl_fields
+from .refine import fixed_pole_amplitudes
 from .saturation import linear_end
 from .preprocess import channel_matrix, prepare, sample_rate_from_times, validate_band
 from ..base.whirl import ROTATIONS
@@ -386,6 +388,7 @@ def _free(t, Y, fs, p, events, method, rpm, opts, warnings, diag):
             modes, order = _era_modes(p, window, opts, diag)
         modes = _one_per_peak(_coherent_free_responses(p, window, modes, diag), diag)
         if best is not None and best.kind == "growth":
+            modes = _with_var_growth(p, window, modes, opts, diag)
             modes = _with_stationary_modes(p, window, modes, opts, diag)
         if best is not None and best.kind == "tap" and modes and _turbulence_in_window(diag):
             modes = _with_ambient(p, best, window, modes, opts, diag)
@@ -453,6 +456,49 @@ def _lines_among_free_modes(p, window, modes, diag):
     return dataclasses.replace(p, y=p.y - (B @ coef).T)
 
 
+#: order of the vector autoregression of a growing record (:func:`_with_var_growth`)
+VAR_ORDER = 8
+
+
+def _with_var_growth(p, window, modes, opts, diag) -> list[Mode]:
+    """A growing record whose free-response fit lost its growing mode gets it from the vector
+    autoregression of the window (:func:`whirlrig.analysis.arx.var_poles`).
+
+    The fit's forced std assumes a stationary forced response; a slowly growing mode's forced part
+    grows with it (the record is mostly its stirred response, not a free decay), the std comes out
+    far too large and the pole is dropped (DEV4 low_negative_damping 4022: -0.20 % over 120 s,
+    std 0.25 % against a bound of 0.008 %; the subspace method then reported it at +0.14 %). The
+    autoregression's least squares is the conditional likelihood given the window's first samples,
+    right for a growth under turbulence: -0.209 +- 0.009 % there, and within 1.5 bounds of the truth
+    on the other eight growing DEV4 low_negative_damping records. A pole growing by more than 3 std,
+    in the damping range, more than 3 % (and 3 frequency stds) from every fitted mode, is added with
+    its amplitudes fitted on the window with the other modes' poles fixed; the fit's own modes are
+    kept as they are.
+    """
+    pw = crop(p, window)
+    try:
+        poles = var_poles(pw.y, pw.fs_hz, VAR_ORDER, band_hz=p.band_hz)
+    except ValueError:
+        return modes
+    lo, hi = opts["damping_limits"]
+    new = [a for a in poles if a.damping_ratio < -3 * a.damping_ratio_std and lo <= a.damping_ratio <= hi
+           and all(abs(a.frequency_hz / m.frequency_hz - 1) > 0.03
+                   and abs(a.frequency_hz - m.frequency_hz) > 3 * a.frequency_std_hz for m in modes)]
+    if not new:
+        return modes
+    lams = np.array([m.lam for m in modes] + [a.lam for a in new])
+    amps = fixed_pole_amplitudes(pw.t_s - pw.t_s[0], pw.y, lams, True)[0]
+    out = list(modes)
+    for a, shape in zip(new, amps[len(modes):]):
+        whirl, ph, rr = whirl_fields(shape, opts["names"], opts["rotation"])
+        out.append(Mode(float(a.frequency_hz), float(a.damping_ratio), tuple(complex(x) for x in shape),
+                        tuple(opts["names"]), whirl, "var", float(a.frequency_std_hz), float(a.damping_ratio_std),
+                        None, ph, rr))
+    diag["var_growth"] = [dict(frequency_hz=a.frequency_hz, damping_ratio=a.damping_ratio,
+                               damping_ratio_std=a.damping_ratio_std, order=VAR_ORDER) for a in new]
+    return out
+
+
 def _with_stationary_modes(p, window, grown, opts, diag) -> list[Mode]:
     """A record that grows is a free response of its growing mode; the other modes stay a
     stationary response there (a forward mode under a growing backward one): the subspace method's
@@ -465,7 +511,12 @@ def _with_stationary_modes(p, window, grown, opts, diag) -> list[Mode]:
                                damping_limits=opts["damping_limits"], diag=sub)
     except ValueError:
         return grown
-    kept = [m for m in amb if m.damping_ratio >= -2 * m.damping_ratio_std and _own_peak(m, grown)]
+    # a stationary mode is one the record determines (damping at least twice its std, as a mode the
+    # ambient response around a tap reports on its own: :func:`_determined_elsewhere`); a subspace pole
+    # whose damping it does not determine is the residual's noise (DEV4 low_negative_damping 4004: a
+    # 1.41 Hz pole at 4.9 +- 3.0 % in a 30 s record, no mode there)
+    kept = [m for m in amb if m.damping_ratio >= -2 * m.damping_ratio_std and _own_peak(m, grown)
+            and m.damping_ratio_std <= 0.5 * abs(m.damping_ratio)]
     diag["stationary_modes_added"] = [m.to_dict() for m in kept]
     return list(grown) + kept
 
