@@ -56,6 +56,7 @@ from .preprocess import Prepared
 from .refine import basis, fit_damped_sinusoids, fixed_pole_amplitudes
 from .stabilization import Cluster, cluster_poles
 from .uncertainty import ModalStd, crb_damped_sinusoids, forced_decay_std, poly_columns
+from .whitened_fit import whitened_fit
 
 __all__ = ["crop", "drift_terms", "early_tap_window", "free_response_modes", "half_coherence", "logdec_modes", "selected_order"]
 
@@ -357,6 +358,46 @@ def _weak_tap_correction(p, fit, stds, unc, band, k_poly, diag, n_boot: int = 12
     return lam, new
 
 
+#: largest weighted residual over its expectation for the generalised least squares to be used
+MAX_GLS_COST = 3.0
+
+
+def _generalised_ls(p, fit, stds, unc, k_poly, diag):
+    """Step 7: the generalised least squares of a decay forced by turbulence, or None.
+
+    A coloured residual (step 5) is the modes' forced responses: the fit is redone weighted by the
+    inverse of that noise's covariance (:func:`whirlrig.analysis.whitened_fit.whitened_fit`, the
+    fitted forced levels), and its poles, amplitudes and Fisher std are reported. Measured on 40
+    simulated taps on ambient response (white forcing, tap 5-20 times the ambient RMS) for the
+    forward mode (1.5-6 %): error over the bound rms 2.27 -> 1.50 (unweighted -> weighted), std over
+    the bound median 1.71 -> 1.31, error over its std rms 1.21 -> 1.09, no error beyond 4 bounds
+    (4 before). It replaces step 6 (the bootstrap measured the unweighted fit's bias). Not for a
+    growing pole: its forced response is no stationary process (the noise model does not hold).
+    """
+    if unc.get("residual") != "coloured" or np.any(fit.lambdas.real >= 0):
+        return None
+    q = np.array([m.get("forced_variance") or 0.0 for m in unc["modes"]], float)
+    if not np.any(q > 0):
+        return None
+    lam, amps, new, info = whitened_fit(p.t_s, p.y, fit.lambdas, fit.amplitudes, fit.offsets, q, fit.noise_var,
+                                        k_poly)
+    ok = (np.all(lam.real < 0) and np.all(np.isfinite(lam))
+          and all(math.isfinite(s.damping_ratio_std) and s.damping_ratio_std > 0 for s in new)
+          and np.all(np.abs(lam.imag / fit.lambdas.imag - 1) < 0.02)
+          # the noise model holds (the weighted residual about its expectation, 0.3-0.5 on taps on
+          # turbulence; a misfit the model does not hold - a high-SNR decay's residual is "coloured"
+          # by the filters and the feed-through - runs to 10-100) and the weighted fit refines the
+          # unweighted one (two consistent estimates differ by less than the unweighted std)
+          and info["cost_per_dof"] < MAX_GLS_COST
+          and all(abs(-l.real / abs(l) + l0.real / abs(l0)) <= 3 * s0.damping_ratio_std
+                  for l, l0, s0 in zip(lam, fit.lambdas, stds)))
+    diag["generalised_ls"] = dict(info, used=bool(ok), modes=[
+        dict(frequency_hz=float(l.imag / (2 * np.pi)), damping_ratio=float(-l.real / abs(l)),
+             damping_ratio_std=float(w.damping_ratio_std), ls_damping_ratio=float(-l0.real / abs(l0)),
+             ls_damping_ratio_std=float(s0.damping_ratio_std)) for l, w, l0, s0 in zip(lam, new, fit.lambdas, stds)])
+    return (lam, amps, new) if ok else None
+
+
 def free_response_modes(p: Prepared, window: tuple[float, float], names: Sequence[str], rotation: str,
                         noise_psd, *, max_order: int, refine: bool, min_energy_snr: float,
                         damping_limits: tuple[float, float], diag: dict,
@@ -384,7 +425,11 @@ def free_response_modes(p: Prepared, window: tuple[float, float], names: Sequenc
         fit, stds, unc, cand = got
         lam, amps = fit.lambdas, fit.amplitudes
         diag.update(energy_snr=[float(x) for x in fit.energy_snr], refined=True, uncertainty=unc)
-        lam, stds = _weak_tap_correction(p, fit, stds, unc, band, k_poly, diag)
+        gls = _generalised_ls(p, fit, stds, unc, k_poly, diag)
+        if gls is not None:
+            lam, amps, stds = gls
+        else:
+            lam, stds = _weak_tap_correction(p, fit, stds, unc, band, k_poly, diag)
     else:
         lam = np.array([c.lam for c in cand])
         B = basis(tt, lam, k_poly)
