@@ -58,7 +58,8 @@ from .stabilization import Cluster, cluster_poles
 from .uncertainty import ModalStd, crb_damped_sinusoids, forced_decay_std, poly_columns
 from .whitened_fit import whitened_fit
 
-__all__ = ["crop", "drift_terms", "early_tap_window", "free_response_modes", "half_coherence", "logdec_modes", "selected_order"]
+__all__ = ["crop", "drift_terms", "early_tap_window", "free_response_modes", "half_coherence", "logdec_modes", "refit_modes",
+           "selected_order"]
 
 
 def crop(p: Prepared, window: tuple[float, float]) -> Prepared:
@@ -439,6 +440,35 @@ def free_response_modes(p: Prepared, window: tuple[float, float], names: Sequenc
         diag["refined"] = False
     crb = None if noise_var is None else crb_damped_sinusoids(tt, lam, amps, np.sqrt(noise_var), offset=k_poly)
     return [_mode(k, lam, amps, stds, cand, crb, names, rotation) for k in range(lam.size)], order
+
+
+def refit_modes(p: Prepared, window: tuple[float, float], modes: Sequence[Mode], names: Sequence[str], rotation: str,
+                noise_psd, diag: dict) -> list[Mode]:
+    """``modes`` fitted again on ``window`` without the poles dropped after their fit (steps 5-7 from
+    their poles): a pole fitted to the turbulence next to a mode shares its peak and pulls its
+    damping, which the fit without it no longer has (DEV4 tap_on_ambient 4022: a 3.71 Hz pole next
+    to the 3.94 Hz forward mode). ``modes`` unchanged if a pole leaves the band or moves by 2 %."""
+    if not modes:
+        return list(modes)
+    band = p.band_hz
+    p = crop(p, window)
+    tt = p.t_s - p.t_s[0]
+    k_poly, _P = _drift_model(tt, p.y, drift_terms(float(tt[-1]), band[0]), noise_psd, p.fs_hz)
+    lam0 = np.array([m.lam for m in modes])
+    fit, stds, unc = _fit_with_honest_std(p, lam0, band, k_poly)
+    if not (np.all(np.abs(fit.lambdas.imag / lam0.imag - 1) < 0.02) and all(
+            math.isfinite(s.damping_ratio_std) and s.damping_ratio_std > 0 for s in stds)):
+        return list(modes)
+    diag.update(uncertainty=unc, refit_after_drop=True)
+    lam, amps = fit.lambdas, fit.amplitudes
+    gls = _generalised_ls(p, fit, stds, unc, k_poly, diag)
+    if gls is not None:
+        lam, amps, stds = gls
+    else:
+        lam, stds = _weak_tap_correction(p, fit, stds, unc, band, k_poly, diag)
+    noise_var = None if noise_psd is None else np.asarray(noise_psd) * p.fs_hz / 2
+    crb = None if noise_var is None else crb_damped_sinusoids(tt, lam, amps, np.sqrt(noise_var), offset=k_poly)
+    return [_mode(k, lam, amps, stds, None, crb, names, rotation) for k in range(lam.size)]
 
 
 def _mode(k, lam, amps, stds, cand, crb, names, rotation) -> Mode:

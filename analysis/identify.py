@@ -85,7 +85,7 @@ import numpy as np
 from .ambient import CLEAR_PEAK, ambient_modes
 from .channels import channel_kinds as _channel_kinds
 from .decay_detect import DecayWindow, find_events
-from .free_response import crop, early_tap_window, free_response_modes, half_coherence, logdec_modes
+from .free_response import crop, early_tap_window, free_response_modes, half_coherence, logdec_modes, refit_modes
 from .methods import METHODS
 from .arx import var_poles
 from .modes import IdentificationResult, Mode, modal_response, whirl_fields
@@ -386,7 +386,10 @@ def _free(t, Y, fs, p, events, method, rpm, opts, warnings, diag):
         if p_clean is not None:
             p = p_clean
             modes, order = _era_modes(p, window, opts, diag)
-        modes = _one_per_peak(_coherent_free_responses(p, window, modes, diag), diag)
+        coherent = _coherent_free_responses(p, window, modes, diag)
+        if len(coherent) < len(modes) and opts["refine"]:   # the rest without the dropped poles' pull
+            coherent = refit_modes(p, window, coherent, opts["names"], opts["rotation"], p.noise_psd, diag)
+        modes = _one_per_peak(coherent, diag)
         if best is not None and best.kind == "growth":
             modes = _with_var_growth(p, window, modes, opts, diag)
             modes = _with_stationary_modes(p, window, modes, opts, diag)
