@@ -396,7 +396,14 @@ def _generalised_ls(p, fit, stds, unc, k_poly, diag):
         dict(frequency_hz=float(l.imag / (2 * np.pi)), damping_ratio=float(-l.real / abs(l)),
              damping_ratio_std=float(w.damping_ratio_std), ls_damping_ratio=float(-l0.real / abs(l0)),
              ls_damping_ratio_std=float(s0.damping_ratio_std)) for l, w, l0, s0 in zip(lam, new, fit.lambdas, stds)])
-    return (lam, amps, new) if ok else None
+    if not ok:
+        return None
+    # the std entry of each mode describes what is reported: the estimate and std in the forced noise
+    for m, l, w in zip(unc["modes"], lam, new):
+        m.update(ls_frequency_hz=m.get("frequency_hz"), ls_forced_damping_ratio_std=m.get("forced_damping_ratio_std"),
+                 frequency_hz=float(l.imag / (2 * np.pi)), forced_damping_ratio_std=float(w.damping_ratio_std),
+                 used="forced", estimator="generalised least squares")
+    return lam, amps, new
 
 
 def free_response_modes(p: Prepared, window: tuple[float, float], names: Sequence[str], rotation: str,
