@@ -75,9 +75,10 @@ class ForcedNoise:
         w = self.dinv[:, None, None] * v
         if self.s == 0:
             return w
-        b = np.einsum("ls,lnm->nsm", self.U, w).reshape(self.n * self.s, -1)
-        z = cho_solve_banded((self.chol, False), b).reshape(self.n, self.s, -1)
-        return w - self.dinv[:, None, None] * np.einsum("ls,nsm->lnm", self.U, z)
+        m = v.shape[2]
+        b = (self.U.T @ w.reshape(self.L, -1)).reshape(self.s, self.n, m).transpose(1, 0, 2).reshape(self.n * self.s, m)
+        z = cho_solve_banded((self.chol, False), b).reshape(self.n, self.s, m).transpose(1, 0, 2).reshape(self.s, -1)
+        return w - self.dinv[:, None, None] * (self.U @ z).reshape(self.L, self.n, m)
 
 
 def whitened_fit(t_s: np.ndarray, y: np.ndarray, lambdas0: Sequence[complex], amplitudes: np.ndarray,
@@ -119,11 +120,16 @@ def whitened_fit(t_s: np.ndarray, y: np.ndarray, lambdas0: Sequence[complex], am
     r = residual(lam, amps, d)
     cost = float(np.sum(r * noise.solve(r[:, :, None])[:, :, 0]))
     cost0 = cost
+    n_var = 2 * K + 2 * K * L                                   # the drift columns do not change: solved once
+    S_drift = None
     for _ in range(n_iter):
         J = _jacobian(tt, lam, amps, kp)                         # (L, N, P)
-        SJ = noise.solve(J)
-        H = np.einsum("lnp,lnq->pq", J, SJ)
-        g = np.einsum("lnp,ln->p", SJ, r)
+        if S_drift is None:
+            S_drift = noise.solve(J[:, :, n_var:])
+        SJ = np.concatenate([noise.solve(J[:, :, :n_var]), S_drift], axis=2)
+        Jf, SJf = J.reshape(-1, J.shape[2]), SJ.reshape(-1, J.shape[2])
+        H = Jf.T @ SJf
+        g = SJf.T @ r.reshape(-1)
         sc = np.sqrt(np.maximum(np.diag(H), 1e-300))
         step = np.linalg.lstsq(H / np.outer(sc, sc), g / sc, rcond=None)[0] / sc
         for _half in range(6):
@@ -143,12 +149,15 @@ def whitened_fit(t_s: np.ndarray, y: np.ndarray, lambdas0: Sequence[complex], am
             step = 0.5 * step
         else:
             break
-        converged = cost - c_n < 1e-9 * max(cost, 1e-300)
+        converged = cost - c_n < 1e-6 * max(cost, 1e-300)   # far below a std's worth
         x, lam, amps, d, r, cost = x_new, lam_n, amps_n, d_n, r_n, c_n
         if converged:
             break
     J = _jacobian(tt, lam, amps, kp)
-    H = np.einsum("lnp,lnq->pq", J, noise.solve(J))
+    SJ = noise.solve(J[:, :, :n_var]) if S_drift is None else np.concatenate([noise.solve(J[:, :, :n_var]), S_drift], axis=2)
+    if S_drift is None:
+        SJ = np.concatenate([SJ, noise.solve(J[:, :, n_var:])], axis=2)
+    H = J.reshape(-1, J.shape[2]).T @ SJ.reshape(-1, J.shape[2])
     cov = np.linalg.pinv(H)
     n_par = H.shape[0]
     info = dict(cost_start=cost0, cost=cost, cost_per_dof=cost / max(L * N - n_par, 1), n_states=noise.s)
