@@ -372,10 +372,14 @@ def _generalised_ls(p, fit, stds, unc, k_poly, diag):
     simulated taps on ambient response (white forcing, tap 5-20 times the ambient RMS) for the
     forward mode (1.5-6 %): error over the bound rms 2.27 -> 1.50 (unweighted -> weighted), std over
     the bound median 1.71 -> 1.31, error over its std rms 1.21 -> 1.09, no error beyond 4 bounds
-    (4 before). It replaces step 6 (the bootstrap measured the unweighted fit's bias). Not for a
-    growing pole: its forced response is no stationary process (the noise model does not hold).
+    (4 before). It replaces step 6 (the bootstrap measured the unweighted fit's bias). Only when
+    every pole decays significantly (damping above 2 unweighted stds): a growing pole's forced
+    response is no stationary process and the noise model does not hold - on simulated taps of a
+    mode growing at -0.2 % the unweighted fit came out at +0.12 +- 0.075 %, the weighted one
+    at +0.12 +- 0.041 %, twice as far off in its std.
     """
-    if unc.get("residual") != "coloured" or np.any(fit.lambdas.real >= 0):
+    z = -fit.lambdas.real / np.abs(fit.lambdas)
+    if unc.get("residual") != "coloured" or np.any(z <= 2 * np.array([s.damping_ratio_std for s in stds])):
         return None
     q = np.array([m.get("forced_variance") or 0.0 for m in unc["modes"]], float)
     if not np.any(q > 0):
