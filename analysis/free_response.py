@@ -35,6 +35,12 @@ Steps of :func:`free_response_modes` on one window of the prepared (decimated, l
    process at its level) and white noise, refitted - and the estimate is corrected by the mean
    offset, its std the larger of the sandwich std and the bootstrap scatter.
 
+7. A decay forced by turbulence (coloured residual, every pole decaying by more than 2 std): the
+   generalised least squares with the fitted noise model - each mode's Ornstein-Uhlenbeck forced
+   response on its shape plus the white floor (:mod:`whirlrig.analysis.whitened_fit`) - reported
+   with its Fisher std, instead of step 6, when the model holds (:func:`_generalised_ls`).
+
+:func:`refit_modes` repeats steps 5-7 on modes whose fit had poles dropped afterwards.
 Without ``refine`` the ERA cluster poles are reported with their spread over the orders (floored
 at the bound). :func:`logdec_modes` is the logarithmic-decrement alternative.
 """
@@ -437,11 +443,7 @@ def free_response_modes(p: Prepared, window: tuple[float, float], names: Sequenc
         fit, stds, unc, cand = got
         lam, amps = fit.lambdas, fit.amplitudes
         diag.update(energy_snr=[float(x) for x in fit.energy_snr], refined=True, uncertainty=unc)
-        gls = _generalised_ls(p, fit, stds, unc, k_poly, diag)
-        if gls is not None:
-            lam, amps, stds = gls
-        else:
-            lam, stds = _weak_tap_correction(p, fit, stds, unc, band, k_poly, diag)
+        lam, amps, stds = _final_estimates(p, fit, stds, unc, band, k_poly, diag)
     else:
         lam = np.array([c.lam for c in cand])
         B = basis(tt, lam, k_poly)
@@ -451,6 +453,16 @@ def free_response_modes(p: Prepared, window: tuple[float, float], names: Sequenc
         diag["refined"] = False
     crb = None if noise_var is None else crb_damped_sinusoids(tt, lam, amps, np.sqrt(noise_var), offset=k_poly)
     return [_mode(k, lam, amps, stds, cand, crb, names, rotation) for k in range(lam.size)], order
+
+
+def _final_estimates(p, fit, stds, unc, band, k_poly, diag):
+    """Steps 6-7 on a polished fit: (poles, amplitudes, stds) - the generalised least squares where
+    it applies, else the weak-tap bootstrap correction of the unweighted fit."""
+    gls = _generalised_ls(p, fit, stds, unc, k_poly, diag)
+    if gls is not None:
+        return gls
+    lam, stds = _weak_tap_correction(p, fit, stds, unc, band, k_poly, diag)
+    return lam, fit.amplitudes, stds
 
 
 def refit_modes(p: Prepared, window: tuple[float, float], modes: Sequence[Mode], names: Sequence[str], rotation: str,
@@ -471,12 +483,7 @@ def refit_modes(p: Prepared, window: tuple[float, float], modes: Sequence[Mode],
             math.isfinite(s.damping_ratio_std) and s.damping_ratio_std > 0 for s in stds)):
         return list(modes)
     diag.update(uncertainty=unc, refit_after_drop=True)
-    lam, amps = fit.lambdas, fit.amplitudes
-    gls = _generalised_ls(p, fit, stds, unc, k_poly, diag)
-    if gls is not None:
-        lam, amps, stds = gls
-    else:
-        lam, stds = _weak_tap_correction(p, fit, stds, unc, band, k_poly, diag)
+    lam, amps, stds = _final_estimates(p, fit, stds, unc, band, k_poly, diag)
     noise_var = None if noise_psd is None else np.asarray(noise_psd) * p.fs_hz / 2
     crb = None if noise_var is None else crb_damped_sinusoids(tt, lam, amps, np.sqrt(noise_var), offset=k_poly)
     return [_mode(k, lam, amps, stds, None, crb, names, rotation) for k in range(lam.size)]
