@@ -35,6 +35,12 @@ Steps of :func:`free_response_modes` on one window of the prepared (decimated, l
    process at its level) and white noise, refitted - and the estimate is corrected by the mean
    offset, its std the larger of the sandwich std and the bootstrap scatter.
 
+7. A decay forced by turbulence (coloured residual, every pole decaying by more than 2 std): the
+   generalised least squares with the fitted noise model - each mode's Ornstein-Uhlenbeck forced
+   response on its shape plus the white floor (:mod:`whirlrig.analysis.whitened_fit`) - reported
+   with its Fisher std, instead of step 6, when the model holds (:func:`_generalised_ls`).
+
+:func:`refit_modes` repeats steps 5-7 on modes whose fit had poles dropped afterwards.
 Without ``refine`` the ERA cluster poles are reported with their spread over the orders (floored
 at the bound). :func:`logdec_modes` is the logarithmic-decrement alternative.
 """
@@ -56,8 +62,10 @@ from .preprocess import Prepared
 from .refine import basis, fit_damped_sinusoids, fixed_pole_amplitudes
 from .stabilization import Cluster, cluster_poles
 from .uncertainty import ModalStd, crb_damped_sinusoids, forced_decay_std, poly_columns
+from .whitened_fit import whitened_fit
 
-__all__ = ["crop", "drift_terms", "early_tap_window", "free_response_modes", "half_coherence", "logdec_modes", "selected_order"]
+__all__ = ["crop", "drift_terms", "early_tap_window", "free_response_modes", "half_coherence", "logdec_modes", "refit_modes",
+           "selected_order"]
 
 
 def crop(p: Prepared, window: tuple[float, float]) -> Prepared:
@@ -357,6 +365,57 @@ def _weak_tap_correction(p, fit, stds, unc, band, k_poly, diag, n_boot: int = 12
     return lam, new
 
 
+#: largest weighted residual over its expectation for the generalised least squares to be used
+MAX_GLS_COST = 3.0
+
+
+def _generalised_ls(p, fit, stds, unc, k_poly, diag):
+    """Step 7: the generalised least squares of a decay forced by turbulence, or None.
+
+    A coloured residual (step 5) is the modes' forced responses: the fit is redone weighted by the
+    inverse of that noise's covariance (:func:`whirlrig.analysis.whitened_fit.whitened_fit`, the
+    fitted forced levels), and its poles, amplitudes and Fisher std are reported. Measured on 40
+    simulated taps on ambient response (white forcing, tap 5-20 times the ambient RMS) for the
+    forward mode (1.5-6 %): error over the bound rms 2.27 -> 1.50 (unweighted -> weighted), std over
+    the bound median 1.71 -> 1.31, error over its std rms 1.21 -> 1.09, no error beyond 4 bounds
+    (4 before). It replaces step 6 (the bootstrap measured the unweighted fit's bias). Only when
+    every pole decays significantly (damping above 2 unweighted stds): a growing pole's forced
+    response is no stationary process and the noise model does not hold - on simulated taps of a
+    mode growing at -0.2 % the unweighted fit came out at +0.12 +- 0.075 %, the weighted one
+    at +0.12 +- 0.041 %, twice as far off in its std.
+    """
+    z = -fit.lambdas.real / np.abs(fit.lambdas)
+    if unc.get("residual") != "coloured" or np.any(z <= 2 * np.array([s.damping_ratio_std for s in stds])):
+        return None
+    q = np.array([m.get("forced_variance") or 0.0 for m in unc["modes"]], float)
+    if not np.any(q > 0):
+        return None
+    lam, amps, new, info = whitened_fit(p.t_s, p.y, fit.lambdas, fit.amplitudes, fit.offsets, q, fit.noise_var,
+                                        k_poly)
+    ok = (np.all(lam.real < 0) and np.all(np.isfinite(lam))
+          and all(math.isfinite(s.damping_ratio_std) and s.damping_ratio_std > 0 for s in new)
+          and np.all(np.abs(lam.imag / fit.lambdas.imag - 1) < 0.02)
+          # the noise model holds (the weighted residual about its expectation, 0.3-0.5 on taps on
+          # turbulence; a misfit the model does not hold - a high-SNR decay's residual is "coloured"
+          # by the filters and the feed-through - runs to 10-100) and the weighted fit refines the
+          # unweighted one (two consistent estimates differ by less than the unweighted std)
+          and info["cost_per_dof"] < MAX_GLS_COST
+          and all(abs(-l.real / abs(l) + l0.real / abs(l0)) <= 3 * s0.damping_ratio_std
+                  for l, l0, s0 in zip(lam, fit.lambdas, stds)))
+    diag["generalised_ls"] = dict(info, used=bool(ok), modes=[
+        dict(frequency_hz=float(l.imag / (2 * np.pi)), damping_ratio=float(-l.real / abs(l)),
+             damping_ratio_std=float(w.damping_ratio_std), ls_damping_ratio=float(-l0.real / abs(l0)),
+             ls_damping_ratio_std=float(s0.damping_ratio_std)) for l, w, l0, s0 in zip(lam, new, fit.lambdas, stds)])
+    if not ok:
+        return None
+    # the std entry of each mode describes what is reported: the estimate and std in the forced noise
+    for m, l, w in zip(unc["modes"], lam, new):
+        m.update(ls_frequency_hz=m.get("frequency_hz"), ls_forced_damping_ratio_std=m.get("forced_damping_ratio_std"),
+                 frequency_hz=float(l.imag / (2 * np.pi)), forced_damping_ratio_std=float(w.damping_ratio_std),
+                 used="forced", estimator="generalised least squares")
+    return lam, amps, new
+
+
 def free_response_modes(p: Prepared, window: tuple[float, float], names: Sequence[str], rotation: str,
                         noise_psd, *, max_order: int, refine: bool, min_energy_snr: float,
                         damping_limits: tuple[float, float], diag: dict,
@@ -384,7 +443,7 @@ def free_response_modes(p: Prepared, window: tuple[float, float], names: Sequenc
         fit, stds, unc, cand = got
         lam, amps = fit.lambdas, fit.amplitudes
         diag.update(energy_snr=[float(x) for x in fit.energy_snr], refined=True, uncertainty=unc)
-        lam, stds = _weak_tap_correction(p, fit, stds, unc, band, k_poly, diag)
+        lam, amps, stds = _final_estimates(p, fit, stds, unc, band, k_poly, diag)
     else:
         lam = np.array([c.lam for c in cand])
         B = basis(tt, lam, k_poly)
@@ -394,6 +453,40 @@ def free_response_modes(p: Prepared, window: tuple[float, float], names: Sequenc
         diag["refined"] = False
     crb = None if noise_var is None else crb_damped_sinusoids(tt, lam, amps, np.sqrt(noise_var), offset=k_poly)
     return [_mode(k, lam, amps, stds, cand, crb, names, rotation) for k in range(lam.size)], order
+
+
+def _final_estimates(p, fit, stds, unc, band, k_poly, diag):
+    """Steps 6-7 on a polished fit: (poles, amplitudes, stds) - the generalised least squares where
+    it applies, else the weak-tap bootstrap correction of the unweighted fit."""
+    gls = _generalised_ls(p, fit, stds, unc, k_poly, diag)
+    if gls is not None:
+        return gls
+    lam, stds = _weak_tap_correction(p, fit, stds, unc, band, k_poly, diag)
+    return lam, fit.amplitudes, stds
+
+
+def refit_modes(p: Prepared, window: tuple[float, float], modes: Sequence[Mode], names: Sequence[str], rotation: str,
+                noise_psd, diag: dict) -> list[Mode]:
+    """``modes`` fitted again on ``window`` without the poles dropped after their fit (steps 5-7 from
+    their poles): a pole fitted to the turbulence next to a mode shares its peak and pulls its
+    damping, which the fit without it no longer has (DEV4 tap_on_ambient 4022: a 3.71 Hz pole next
+    to the 3.94 Hz forward mode). ``modes`` unchanged if a pole leaves the band or moves by 2 %."""
+    if not modes:
+        return list(modes)
+    band = p.band_hz
+    p = crop(p, window)
+    tt = p.t_s - p.t_s[0]
+    k_poly, _P = _drift_model(tt, p.y, drift_terms(float(tt[-1]), band[0]), noise_psd, p.fs_hz)
+    lam0 = np.array([m.lam for m in modes])
+    fit, stds, unc = _fit_with_honest_std(p, lam0, band, k_poly)
+    if not (np.all(np.abs(fit.lambdas.imag / lam0.imag - 1) < 0.02) and all(
+            math.isfinite(s.damping_ratio_std) and s.damping_ratio_std > 0 for s in stds)):
+        return list(modes)
+    diag.update(uncertainty=unc, refit_after_drop=True)
+    lam, amps, stds = _final_estimates(p, fit, stds, unc, band, k_poly, diag)
+    noise_var = None if noise_psd is None else np.asarray(noise_psd) * p.fs_hz / 2
+    crb = None if noise_var is None else crb_damped_sinusoids(tt, lam, amps, np.sqrt(noise_var), offset=k_poly)
+    return [_mode(k, lam, amps, stds, None, crb, names, rotation) for k in range(lam.size)]
 
 
 def _mode(k, lam, amps, stds, cand, crb, names, rotation) -> Mode:
