@@ -83,15 +83,15 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from .ambient import CLEAR_PEAK, ambient_modes
+from .arx import var_poles
 from .channels import channel_kinds as _channel_kinds
 from .decay_detect import DecayWindow, find_events
 from .free_response import crop, early_tap_window, free_response_modes, half_coherence, logdec_modes, refit_modes
 from .limit_cycle import find_limit_cycle
 from .methods import METHODS
-from .arx import var_poles
 from .modes import IdentificationResult, Mode, modal_response, whirl_fields
-from .refine import fixed_pole_amplitudes
 from .preprocess import channel_matrix, prepare, sample_rate_from_times, validate_band
+from .refine import fixed_pole_amplitudes
 from ..base.whirl import ROTATIONS
 
 __all__ = ["Mode", "IdentificationResult", "identify", "METHODS", "DEFAULT_BAND_HZ", "DEFAULT_DAMPING_LIMITS"]
