@@ -60,7 +60,7 @@ from scipy.stats import chi2 as _chi2
 from .era import era, next_era
 from .free_response import selected_order
 from .lines import stationary_line_test
-from .modes import Mode, whirl_fields
+from .modes import Mode, undamped_looking, whirl_fields
 from .preprocess import Prepared
 from .rdt import random_decrement
 from .ssi import ssi_cov
@@ -353,7 +353,7 @@ def _not_lines(p: Prepared, modes, diag) -> list[Mode]:
     a line 1.7 % above a 0.63 %-damped backward mode, Q = 62 against 27.7, reported at 0.0002 %)."""
     out = []
     for m in modes:
-        if abs(m.damping_ratio) <= 3 * m.damping_ratio_std + 1e-4:
+        if undamped_looking(m):
             near = [o.frequency_hz for o in modes if o is not m and abs(o.frequency_hz / m.frequency_hz - 1) < 0.2]
             res = stationary_line_test(p.y, p.fs_hz, m.frequency_hz, neighbours=near)
             if res is not None:

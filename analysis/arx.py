@@ -20,6 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .uncertainty import modal_std_from_covariance
+
 __all__ = ["ArPole", "var_poles"]
 
 
@@ -94,11 +96,6 @@ def var_poles(y: np.ndarray, fs_hz: float, order: int, *, exclude: np.ndarray | 
                 cov[part_a, part_b] = float(np.einsum("rs,ri,ij,sj->", Se, a, Gn, b))
         # lambda = fs ln mu: d lambda = fs d mu / mu
         J = fs_hz * np.array([[(1 / mu[k]).real, -(1 / mu[k]).imag], [(1 / mu[k]).imag, (1 / mu[k]).real]])
-        cl = J @ cov @ J.T                   # cov of (Re lambda, Im lambda)
-        s, w = lam.real, lam.imag
-        r = abs(lam)
-        dz = np.array([-(w * w) / r**3, s * w / r**3])       # zeta = -s / |lambda|
-        zs = math.sqrt(max(float(dz @ cl @ dz), 0.0))
-        fs_ = math.sqrt(max(cl[1, 1], 0.0)) / (2 * math.pi)
-        out.append(ArPole(lam, fs_, zs))
+        std = modal_std_from_covariance([lam], J @ cov @ J.T)[0]     # cov of (Re lambda, Im lambda)
+        out.append(ArPole(lam, std.frequency_std_hz, std.damping_ratio_std))
     return sorted(out, key=lambda a: a.frequency_hz)

@@ -451,8 +451,7 @@ def free_response_modes(p: Prepared, window: tuple[float, float], names: Sequenc
         amps = coef[0:2 * lam.size:2] + 1j * coef[1:2 * lam.size:2]
         stds = None
         diag["refined"] = False
-    crb = None if noise_var is None else crb_damped_sinusoids(tt, lam, amps, np.sqrt(noise_var), offset=k_poly)
-    return [_mode(k, lam, amps, stds, cand, crb, names, rotation) for k in range(lam.size)], order
+    return _modes(tt, lam, amps, stds, cand, noise_var, k_poly, names, rotation), order
 
 
 def _final_estimates(p, fit, stds, unc, band, k_poly, diag):
@@ -485,8 +484,13 @@ def refit_modes(p: Prepared, window: tuple[float, float], modes: Sequence[Mode],
     diag.update(uncertainty=unc, refit_after_drop=True)
     lam, amps, stds = _final_estimates(p, fit, stds, unc, band, k_poly, diag)
     noise_var = None if noise_psd is None else np.asarray(noise_psd) * p.fs_hz / 2
+    return _modes(tt, lam, amps, stds, None, noise_var, k_poly, names, rotation)
+
+
+def _modes(tt, lam, amps, stds, cand, noise_var, k_poly, names, rotation) -> list[Mode]:
+    """The fitted poles as modes, each with its Cramer-Rao ratio from the white floor ``noise_var``."""
     crb = None if noise_var is None else crb_damped_sinusoids(tt, lam, amps, np.sqrt(noise_var), offset=k_poly)
-    return [_mode(k, lam, amps, stds, None, crb, names, rotation) for k in range(lam.size)]
+    return [_mode(k, lam, amps, stds, cand, crb, names, rotation) for k in range(lam.size)]
 
 
 def _mode(k, lam, amps, stds, cand, crb, names, rotation) -> Mode:

@@ -89,7 +89,7 @@ from .decay_detect import DecayWindow, find_events
 from .free_response import crop, early_tap_window, free_response_modes, half_coherence, logdec_modes, refit_modes
 from .limit_cycle import find_limit_cycle
 from .methods import METHODS
-from .modes import IdentificationResult, Mode, modal_response, whirl_fields
+from .modes import IdentificationResult, Mode, modal_response, undamped_looking, whirl_fields
 from .preprocess import channel_matrix, prepare, sample_rate_from_times, validate_band
 from .refine import fixed_pole_amplitudes
 from ..base.whirl import ROTATIONS
@@ -317,12 +317,6 @@ def _best_window(events, t) -> tuple[tuple[float, float], DecayWindow | None]:
     return (best.start_s, best.stop_s), best
 
 
-def _undamped_looking(m) -> bool:
-    """The damping is within 3 std (and 0.01 %) of zero: a line, a forced response or a mode at the
-    stability boundary, which the tests below tell apart."""
-    return abs(m.damping_ratio) <= 3 * m.damping_ratio_std + 1e-4
-
-
 def _era_modes(p, window, opts, diag):
     return free_response_modes(p, window, opts["names"], opts["rotation"], p.noise_psd,
                                max_order=opts["max_order"] or 40, refine=opts["refine"],
@@ -342,7 +336,7 @@ def _coherent_free_responses(p, window, modes, diag) -> list[Mode]:
     a pole fitted to the turbulence response a few per cent off a mode's peak wanders in amplitude
     and phase and does not carry over (the issue: a pole not stable over the record's halves is not
     a mode)."""
-    suspects = [k for k, m in enumerate(modes) if _undamped_looking(m)
+    suspects = [k for k, m in enumerate(modes) if undamped_looking(m)
                 and any(abs(o.frequency_hz / m.frequency_hz - 1) <= 0.15 and np.linalg.norm(o.shape) > np.linalg.norm(m.shape)
                         for o in modes if o is not m)]
     if not suspects:
@@ -454,7 +448,7 @@ def _lines_among_free_modes(p, window, modes, diag):
     """
     from .lines import stationary_line_test
 
-    suspects = [m for m in modes if _undamped_looking(m)]
+    suspects = [m for m in modes if undamped_looking(m)]
     if not suspects:
         return None
     pw = crop(p, window)
@@ -555,7 +549,7 @@ def _one_per_peak(modes, diag) -> list[Mode]:
                      and abs(o.frequency_hz - m.frequency_hz) < max(2 * max(bw, abs(o.lam.real) / (2 * math.pi)),
                                                                     0.005 * o.frequency_hz)
                      and np.linalg.norm(o.shape) > np.linalg.norm(m.shape)), None)
-        if host is not None and _undamped_looking(m):
+        if host is not None and undamped_looking(m):
             diag.setdefault("rejected", []).append(dict(
                 frequency_hz=m.frequency_hz, damping_ratio=m.damping_ratio,
                 reason=f"undamped-looking, on the peak of the mode at {host.frequency_hz:.3f} Hz (its turbulence "

@@ -19,7 +19,7 @@ import numpy as np
 from ..base.whirl import amplitude_ratio, classify_whirl, whirl_phase_deg
 from .channels import whirl_channel
 
-__all__ = ["Mode", "IdentificationResult", "modal_response", "whirl_fields"]
+__all__ = ["Mode", "IdentificationResult", "modal_response", "undamped_looking", "whirl_fields"]
 
 
 def _num(x):
@@ -170,6 +170,12 @@ class IdentificationResult:
     def to_dict(self) -> dict:
         return {"modes": [m.to_dict() for m in self.modes], "method": self.method, "order": self.order,
                 "excitation": self.excitation, "window_s": list(self.window_s), "warnings": list(self.warnings)}
+
+
+def undamped_looking(m) -> bool:
+    """The damping is within 3 std (and 0.01 %) of zero: a line, a forced response or a mode at the
+    stability boundary, which the identification's line and coherence tests tell apart."""
+    return abs(m.damping_ratio) <= 3 * m.damping_ratio_std + 1e-4
 
 
 def modal_response(modes: Sequence[Mode], tt: np.ndarray):

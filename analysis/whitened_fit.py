@@ -121,12 +121,17 @@ def whitened_fit(t_s: np.ndarray, y: np.ndarray, lambdas0: Sequence[complex], am
     cost = float(np.sum(r * noise.solve(r[:, :, None])[:, :, 0]))
     cost0 = cost
     n_var = 2 * K + 2 * K * L                                   # the drift columns do not change: solved once
-    S_drift = None
+    S_drift = []
+
+    def solved(J):
+        """``Sigma^-1 J``, the drift columns (which no step changes) solved on the first call only."""
+        if not S_drift:
+            S_drift.append(noise.solve(J[:, :, n_var:]))
+        return np.concatenate([noise.solve(J[:, :, :n_var]), S_drift[0]], axis=2)
+
     for _ in range(n_iter):
         J = _jacobian(tt, lam, amps, kp)                         # (L, N, P)
-        if S_drift is None:
-            S_drift = noise.solve(J[:, :, n_var:])
-        SJ = np.concatenate([noise.solve(J[:, :, :n_var]), S_drift], axis=2)
+        SJ = solved(J)
         Jf, SJf = J.reshape(-1, J.shape[2]), SJ.reshape(-1, J.shape[2])
         H = Jf.T @ SJf
         g = SJf.T @ r.reshape(-1)
@@ -154,10 +159,7 @@ def whitened_fit(t_s: np.ndarray, y: np.ndarray, lambdas0: Sequence[complex], am
         if converged:
             break
     J = _jacobian(tt, lam, amps, kp)
-    SJ = noise.solve(J[:, :, :n_var]) if S_drift is None else np.concatenate([noise.solve(J[:, :, :n_var]), S_drift], axis=2)
-    if S_drift is None:
-        SJ = np.concatenate([SJ, noise.solve(J[:, :, n_var:])], axis=2)
-    H = J.reshape(-1, J.shape[2]).T @ SJ.reshape(-1, J.shape[2])
+    H = J.reshape(-1, J.shape[2]).T @ solved(J).reshape(-1, J.shape[2])
     cov = np.linalg.pinv(H)
     n_par = H.shape[0]
     info = dict(cost_start=cost0, cost=cost, cost_per_dof=cost / max(L * N - n_par, 1), n_states=noise.s)
