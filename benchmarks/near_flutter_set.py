@@ -8,11 +8,12 @@ part plus the exact information of the tap part on ambient and tap-on-ambient re
 found/missed/spurious modes, signs and whirl tags. The bound is the baseline, computed in the same
 run for the same record.
 
-    python benchmarks/near_flutter_set.py [--per-category N] [--seeds confirm|confirm3|confirm4|eval|dev|dev2|dev3|dev4]
+    python benchmarks/near_flutter_set.py [--per-category N] [--seeds confirm|confirm3|confirm4|confirm5|eval|dev|dev2|dev3|dev4|dev5]
 
 ``--seeds``: ``confirm4`` (default; the fourth round's confirmation seeds, used by no one before that
 round was done), ``confirm3`` and ``confirm`` (the third and second rounds': seen since), ``eval`` (the first round's evaluation seeds: seen
-since), ``dev``/``dev2``/``dev3``/``dev4`` (development).
+since), ``dev``/``dev2``/``dev3``/``dev4``/``dev5`` (development); ``confirm5``: the fifth round's
+confirmation seeds, used by no one before that round is done.
 
 Prints one JSON object.
 """
