@@ -64,7 +64,9 @@ ambient: both record halves), then: damping in the structure's plausible range
 ``damping_limits`` (default -5 % to 10 %: the rig's whirl modes are predicted at 1.5-7.5 % of
 critical at 7-13 m/s, with the structural damping between 0.6 and 1.5 times nominal; a bump of the
 turbulence spectrum comes back at 10-20 %), not at a rotor order of the measured rpm, not at a
-stationary line (:mod:`whirlrig.analysis.lines`).
+stationary line (:mod:`whirlrig.analysis.lines`). A stationary line that whirls is reported apart, in
+``oscillations``, with a warning where a whirl mode is predicted (or no prediction is given): at a
+whirl mode it is a limit cycle until shown otherwise (:mod:`whirlrig.analysis.oscillation`).
 
 Channels
 --------
@@ -89,6 +91,7 @@ from .decay_detect import DecayWindow, find_events
 from .free_response import crop, early_tap_window, free_response_modes, half_coherence, logdec_modes, refit_modes
 from .limit_cycle import find_limit_cycle
 from .methods import METHODS
+from .oscillation import sustained_oscillations
 from .modes import IdentificationResult, Mode, modal_response, undamped_looking, whirl_fields
 from .preprocess import channel_matrix, prepare, sample_rate_from_times, validate_band
 from .refine import fixed_pole_amplitudes
@@ -306,8 +309,11 @@ def identify(
                         f"(damping {100 * g['damping_ratio']:+.3f} %), {g['why']}: it is reported from its "
                         "stationary (Whittle) fit")
     modes = _screen(modes, p, damping_limits, diag)
+    osc = sustained_oscillations(diag.get("line_tests", ()), names, rotation, prediction,
+                                 resolution_hz=2.0 / max(t[-1] - t[0], 1e-9))
+    warnings.extend(o.describe() for o in osc if o.near_mode is not None or not prediction)
     return IdentificationResult(tuple(sorted(modes, key=lambda m: m.frequency_hz)), method, order, excitation,
-                                window, types.MappingProxyType(diag), tuple(warnings), tuple(prediction))
+                                window, types.MappingProxyType(diag), tuple(warnings), tuple(prediction), osc)
 
 
 def _best_window(events, t) -> tuple[tuple[float, float], DecayWindow | None]:

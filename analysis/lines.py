@@ -127,7 +127,9 @@ class LineTest:
     """Result of :func:`stationary_line_test` (module docstring).
 
     ``statistic`` Q, ``threshold`` its critical value, ``dof``; ``is_line``: stationary and above
-    the background (``power_over_background`` = |mean amplitude|^2 / v summed over channels).
+    the background (``power_over_background`` = |mean amplitude|^2 / v summed over channels);
+    ``amplitude``: the mean complex amplitude per channel (``y ~ Re(a e^{i w t})``, phases at the
+    segments' starts), from which the line's whirl sense follows.
     """
 
     frequency_hz: float
@@ -137,9 +139,14 @@ class LineTest:
     power_over_background: float
     n_segments: int
     is_line: bool
+    amplitude: tuple = ()
 
     def to_dict(self) -> dict:
-        return {k: (float(v) if isinstance(v, (float, np.floating)) else v) for k, v in self.__dict__.items()}
+        out = {k: (float(v) if isinstance(v, (float, np.floating)) else v) for k, v in self.__dict__.items()
+               if k != "amplitude"}
+        out["amplitude"] = [float(abs(a)) for a in self.amplitude]
+        out["phase_deg"] = [float(np.degrees(np.angle(a))) for a in self.amplitude]
+        return out
 
 
 def _segment_amplitudes(y: np.ndarray, fs: float, f: np.ndarray, J: int) -> np.ndarray:
@@ -188,7 +195,7 @@ def stationary_line_test(y: np.ndarray, fs_hz: float, f0_hz: float, *, n_segment
     thr = float(_stats.chi2.ppf(1 - alpha, dof) / 2)
     pob = float(np.sum(np.abs(mean) ** 2 / v))
     return LineTest(float(f0_hz + rot / (2 * np.pi * Ts)), Q, thr, dof, pob, J,
-                    bool(Q <= thr and pob >= min_power_over_background))
+                    bool(Q <= thr and pob >= min_power_over_background), tuple(complex(x) for x in mean))
 
 
 def line_candidates(y: np.ndarray, fs_hz: float, band_hz: tuple[float, float], *, max_lines: int = 6,

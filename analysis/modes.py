@@ -132,6 +132,9 @@ class IdentificationResult:
     prediction : tuple
         The predicted modes given to the identification (mode-likes with ``frequency_hz``,
         ``damping_ratio`` and ``whirl``), used by :meth:`pick`.
+    oscillations : tuple of Oscillation
+        Stationary whirling lines in the band, not reported as modes: at a predicted whirl mode,
+        a limit cycle until shown otherwise (:mod:`whirlrig.analysis.oscillation`).
     """
 
     modes: tuple
@@ -142,6 +145,7 @@ class IdentificationResult:
     diagnostics: Mapping = field(default_factory=lambda: types.MappingProxyType({}))
     warnings: tuple = ()
     prediction: tuple = ()
+    oscillations: tuple = ()
 
     def pick(self, whirl: str) -> Mode | None:
         """The mode of this whirl tag that stands for it (module docstring), or None."""
@@ -169,7 +173,8 @@ class IdentificationResult:
 
     def to_dict(self) -> dict:
         return {"modes": [m.to_dict() for m in self.modes], "method": self.method, "order": self.order,
-                "excitation": self.excitation, "window_s": list(self.window_s), "warnings": list(self.warnings)}
+                "excitation": self.excitation, "window_s": list(self.window_s), "warnings": list(self.warnings),
+                "oscillations": [o.to_dict() for o in self.oscillations]}
 
 
 def undamped_looking(m) -> bool:

@@ -58,6 +58,7 @@ def study(n: int, seed: int = STUDY_SEED) -> dict:
             "stiffness_scale": v.stiffness_scale, "damping_scale": v.damping_scale, "turbulence_scale": v.turbulence_scale,
             "seed": v.seed, "v_crit_true_m_s": r.v_crit_true, "steps": len(r.steps),
             "last_step_m_s": r.steps[-1].speed_m_s if r.steps else None,
+            "stopped_on_oscillation": r.stopped_on_oscillation,
             "v_crit_m_s": None if ex is None else ex.v_crit_m_s,
             "interval_m_s": None if ex is None else [x if math.isfinite(x) else None for x in ex.interval_m_s],
             "covered": r.covered, "error_m_s": r.error_m_s, "note": "" if ex is None or ex.model_informed is None

@@ -200,9 +200,12 @@ class Assessor:
                 vc, interval = _v_crit(step.extrapolation)
             except (ValueError, np.linalg.LinAlgError, FloatingPointError) as err:
                 note = f"extrapolation failed: {err}"
-        warned = () if step.identification is None else tuple(step.identification.warnings)
+        ident = step.identification
+        warned = () if ident is None else tuple(ident.warnings)
+        osc = () if ident is None else tuple(o.to_dict() for o in ident.oscillations)
         return self._keep(Assessment(v_m_s=v, rpm=rpm, modes=modes, v_crit_extrapolated_m_s=vc,
-                                     v_crit_interval_m_s=interval, error=note, warnings=warned, **base))
+                                     v_crit_interval_m_s=interval, error=note, warnings=warned, oscillations=osc,
+                                     **base))
 
     def _tap_times(self, req: RequestAssessment) -> list[float] | None:
         """The taps' times [s]: the runner's own record of the exciter (``req.tap_times_ns``: an extended

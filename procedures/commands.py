@@ -203,12 +203,18 @@ class Assessment:
     error: str = ""                            # why identification failed, "" if it did not
     phase: str = "tunnel"                      # "ground" (tunnel off) | "tunnel" (RequestAssessment.phase)
     warnings: tuple = ()                       # the identification's warnings (a limit cycle, a method misused)
+    oscillations: tuple = ()                   # sustained whirling lines, not modes (Oscillation.to_dict records)
 
     def mode(self, name: str) -> ModeEstimate | None:
         for m in self.modes:
             if m.name == name:
                 return m
         return None
+
+    def oscillation_at(self, name: str) -> dict | None:
+        """The strongest sustained oscillation at the predicted ``name`` whirl mode (a limit cycle, or a
+        mode too lightly damped for the window to tell from a line: :mod:`whirlrig.analysis.oscillation`)."""
+        return next((o for o in self.oscillations if o.get("near_mode") == name), None)
 
     @property
     def mismatch(self) -> bool:
@@ -224,6 +230,7 @@ class Assessment:
             "v_crit_interval_m_s": None if self.v_crit_interval_m_s is None else
             [None if x is None or not math.isfinite(float(x)) else float(x) for x in self.v_crit_interval_m_s],
             "error": self.error, "phase": self.phase, "mismatch": self.mismatch, "warnings": list(self.warnings),
+            "oscillations": [dict(o) for o in self.oscillations],
         }
 
 

@@ -15,6 +15,13 @@ new speed. The rules, as flight-flutter practice applies them:
   damping it measured below the limit). Still undecided above it: the procedure steps on
   (``acquisition.on_undecided: go``, the damping interlock armed for the next step) or ends the
   campaign there (``stop``).
+* **A sustained oscillation where the backward mode is predicted, and no backward mode**
+  (:meth:`~whirlrig.procedures.commands.Assessment.oscillation_at`): the window held a stationary
+  backward-whirling line there. That is a limit cycle (flutter held by a nonlinearity), or a mode so
+  lightly damped that its amplitude correlation time ``1 / (zeta omega)`` is as long as the window:
+  ``zeta`` below about ``1 / (2 pi f T)``. A longer window tells the two apart (a mode's phase
+  diffuses), so the dwell is extended, never refreshed; still sustained after ``max_holds``
+  extensions, the damping criterion stops the rig (SAFE): it cannot be cleared, and it may be flutter.
 * **The margin that governs is the smaller one** (:func:`governing_margin`): the margins to the
   predicted and to the extrapolated V_crit, the lower V_crit deciding.
 * **The step shrinks as that margin falls** (``tunnel.step_rule``,
@@ -36,7 +43,7 @@ from .commands import MISMATCH_SIGMA, Assessment, PredictionSummary
 from .interlocks import WHIRL_MODES, damping_verdict, one_sided_z
 
 __all__ = ["Decision", "ModeVerdict", "mode_verdicts", "governing_margin", "step_decision", "tap_impulse",
-           "band_for", "describe_modes", "hold_text"]
+           "band_for", "describe_modes", "hold_text", "oscillation_text"]
 
 
 class Decision(str, enum.Enum):
@@ -97,6 +104,17 @@ def _pct(x: float) -> str:
     return f"{100 * x:.2f}"
 
 
+def oscillation_text(osc: dict, window_s: float) -> str:
+    """``sustained backward-whirl oscillation at 2.195 Hz (20x the background) over 30 s, where ...``."""
+    f = float(osc["frequency_hz"])
+    bound = 1.0 / (2.0 * math.pi * f * window_s) if window_s > 0 else math.inf
+    at = "" if osc.get("predicted_frequency_hz") is None else f" ({float(osc['predicted_frequency_hz']):.3f} Hz)"
+    return (f"sustained {osc.get('whirl', 'backward')}-whirl oscillation at {f:.3f} Hz "
+            f"({float(osc.get('power_over_background', math.nan)):.0f}x the background) over {window_s:.0f} s where the "
+            f"{osc.get('near_mode', 'backward')} mode is predicted{at} and no mode identified: a limit cycle, or a mode "
+            f"damped below about {100 * bound:.2f} % (1 / (2 pi f T))")
+
+
 def describe_modes(verdicts: list[ModeVerdict]) -> str:
     """``backward 0.39±0.08 % (+0.19 % from the limit, clear)``, one per mode."""
     parts = []
@@ -116,6 +134,14 @@ def step_decision(plan, a: Assessment, prediction: PredictionSummary | None, nex
     """
     bw = a.mode("backward")
     data: dict = {"window": None, "next_v_m_s": next_v_m_s}
+    osc = None if a.error or bw is not None else a.oscillation_at("backward")
+    if osc is not None:
+        data["oscillation"] = dict(osc)
+        why = oscillation_text(osc, (a.t1_ns - a.t0_ns) / 1e9)
+        if holds < plan.max_holds:
+            data["window"] = "extended"
+            return Decision.HOLD, f"{why}: dwell extended to tell them apart ({holds + 1}/{plan.max_holds})", data
+        return Decision.TRIP, f"still sustained after {holds} extension(s): {why}; not stepping up", data
     if a.error or bw is None:
         why = a.error or "backward mode not identified"
         if holds < plan.max_holds:

@@ -8,7 +8,9 @@ window is identified (:func:`whirlrig.analysis.identify.identify` with the measu
 accelerometer channels and the nominal model's prediction at the measured speed) and the flutter
 speed extrapolated from the steps so far with the nominal model's curve
 (:func:`whirlrig.analysis.extrapolate.extrapolate_flutter`). The campaign stops, as the plan's
-damping limit does, at the first step whose backward damping is identified at or below 0.2 %.
+damping limit does, at the first step whose backward damping is identified at or below 0.2 %; and
+as the procedure does on a sustained oscillation where the backward mode is predicted and no backward
+mode (:func:`whirlrig.procedures.decisions.step_decision`): the dwell extended once, then the end.
 
 A twin variant is the packaged ``flexible_pylon`` rig with a ``sim:`` truth the analysis does not
 know: pylon stiffness and damping scales, turbulence intensity, seed. Its true V_crit comes from the
@@ -26,6 +28,7 @@ PLAN_SPEEDS = tuple(np.round(np.arange(7.0, 13.01, 0.5), 2))
 TAP_N_M_S = 0.004              # the demonstrator plan's sim_tap impulse
 BAND_HZ = (0.8, 6.0)           # the plan's identification band
 STOP_DAMPING = 0.002           # the plan's min_damping_ratio
+MAX_HOLDS = 1                  # the plan's acquisition.max_holds (extensions of one step's dwell)
 NOMINAL_TURBULENCE = 0.0015    # Table 5.1 (sim.tunnel.turbulence_intensity)
 
 
@@ -83,11 +86,18 @@ class Window:
     pitch: np.ndarray
     yaw: np.ndarray
     rpm_t: np.ndarray
-    tap_s: float
+    taps_s: tuple                  # the taps in the window (more than one: the dwell was extended)
+
+    @property
+    def tap_s(self) -> float:
+        return self.taps_s[0]
 
 
 def windows(rig, speeds=PLAN_SPEEDS, *, settle_s: float = 8.0, dwell_s: float = 30.0, seed: int | None = None):
-    """Yield one :class:`Window` per tunnel speed: settle, tap, record ``dwell_s`` (module docstring)."""
+    """Yield one :class:`Window` per tunnel speed: settle, tap, record ``dwell_s`` (module docstring).
+
+    ``send("extend")`` instead of ``next``: the dwell at the same speed is extended, as the procedure
+    extends it (one more tap, one more ``dwell_s``), and the whole window is yielded again."""
     from whirlrig.drivers.rigset import open_rig_devices
     from whirlrig.drivers.speed_control import RotorSpeedControl, duty_map_from_motor
 
@@ -111,23 +121,29 @@ def windows(rig, speeds=PLAN_SPEEDS, *, settle_s: float = 8.0, dwell_s: float = 
         for v in speeds:
             devs.tunnel.set_speed(float(v))
             run(settle_s)
-            devs.twin.tap(TAP_N_M_S, TAP_N_M_S)
-            t_tap = clk.now_ns() / 1e9
             got: list = []
-            run(dwell_s, got)
-            acc = [b for b in got if getattr(b, "channel", "") == "accel"]
-            t = np.concatenate([b.t_ns for b in acc]) / 1e9
-            vals = np.concatenate([b.values[:, :2] for b in acc])
-            tt, rr = _column(got, "tach.rpm")
-            _tv, tun = _column(got, "tunnel")
-            if tt.size == 0:
-                tt, rr = np.array([t[0]]), np.array([2000.0])
-            rpm_t = np.interp(t, tt, rr)
-            yield Window(float(np.mean(tun)) if tun.size else float(v), float(np.mean(rr)), t, vals[:, 0], vals[:, 1],
-                         rpm_t, t_tap)
+            taps: list = []
+            while True:
+                devs.twin.tap(TAP_N_M_S, TAP_N_M_S)
+                taps.append(clk.now_ns() / 1e9)
+                run(dwell_s, got)
+                if (yield _window(got, float(v), tuple(taps))) != "extend":
+                    break
         loop.stop()
     finally:
         devs.close()
+
+
+def _window(got, v_set: float, taps: tuple) -> Window:
+    acc = [b for b in got if getattr(b, "channel", "") == "accel"]
+    t = np.concatenate([b.t_ns for b in acc]) / 1e9
+    vals = np.concatenate([b.values[:, :2] for b in acc])
+    tt, rr = _column(got, "tach.rpm")
+    _tv, tun = _column(got, "tunnel")
+    if tt.size == 0:
+        tt, rr = np.array([t[0]]), np.array([2000.0])
+    return Window(float(np.mean(tun)) if tun.size else v_set, float(np.mean(rr)), t, vals[:, 0], vals[:, 1],
+                  np.interp(t, tt, rr), taps)
 
 
 def _column(samples, channel: str):
@@ -151,6 +167,7 @@ class CampaignResult:
     steps: list = field(default_factory=list)         # StepModes used
     extrapolations: list = field(default_factory=list)  # after each step
     identifications: list = field(default_factory=list)
+    stopped_on_oscillation: bool = False               # a sustained oscillation at the backward mode ended it
 
     @property
     def final(self):
@@ -182,19 +199,38 @@ def run_campaign(base_rig, v: Variant, prediction=None, *, dwell_s: float = 30.0
     rig = variant_rig(base_rig, v)
     prediction = prediction or nominal_prediction(base_rig)
     out = CampaignResult(v, true_v_crit(rig))
-    for w in windows(rig, dwell_s=dwell_s, seed=v.seed):
+    gen = windows(rig, dwell_s=dwell_s, seed=v.seed)
+    w, extensions = next(gen, None), 0
+    while w is not None:
         pred_at = [dict(frequency_hz=float(np.interp(w.v_m_s, m.v_m_s, m.frequency_hz)),
                         damping_ratio=float(np.interp(w.v_m_s, m.v_m_s, m.damping_ratio)), whirl=name)
                    for name, m in prediction.items()]
         t, (p, y, r) = uniform(w.t_s, (w.pitch, w.yaw, w.rpm_t))
         res = identify(t, {"pitch_acc_rad_s2": p, "yaw_acc_rad_s2": y}, band_hz=BAND_HZ, rpm=r, prediction=pred_at,
-                       taps_s=[w.tap_s])
+                       taps_s=list(w.taps_s))
         out.identifications.append(res)
         b, f = res.backward, res.forward
-        if b is None:
-            continue
-        out.steps.append(StepModes(w.v_m_s, w.rpm, b, f))
-        out.extrapolations.append(extrapolate_flutter(out.steps, prediction=prediction.get("backward"), n_bootstrap=200))
-        if b.damping_ratio <= STOP_DAMPING:
+        if b is None and any(o.near_mode == "backward" for o in res.oscillations):
+            # a sustained oscillation where the backward mode is predicted: the procedure extends the dwell
+            # once (the plan's max_holds) and stops the rig if it is still there (procedures.decisions)
+            if extensions < MAX_HOLDS:
+                w, extensions = _send(gen, "extend"), extensions + 1
+                continue
+            out.stopped_on_oscillation = True
             break
+        if b is not None:
+            out.steps.append(StepModes(w.v_m_s, w.rpm, b, f))
+            out.extrapolations.append(extrapolate_flutter(out.steps, prediction=prediction.get("backward"),
+                                                          n_bootstrap=200))
+            if b.damping_ratio <= STOP_DAMPING:
+                break
+        w, extensions = _send(gen, None), 0
+    gen.close()
     return out
+
+
+def _send(gen, what):
+    try:
+        return gen.send(what)
+    except StopIteration:
+        return None

@@ -205,6 +205,55 @@ def test_a_significant_violation_trips_an_undecided_one_extends_the_dwell():
     assert dec[1].data["window"] == "extended" and dec[1].data["modes"][0]["verdict"] == "undecided"
 
 
+#: a sustained backward-whirling line at the predicted backward mode (analysis.oscillation.Oscillation.to_dict)
+_LCO = {"frequency_hz": 2.1954, "whirl": "backward", "whirl_phase_deg": 87.5, "amplitude": [0.67, 0.81],
+        "power_over_background": 20.2, "near_mode": "backward", "predicted_frequency_hz": 2.1758}
+
+
+def test_a_sustained_oscillation_at_the_backward_mode_extends_the_dwell_then_trips():
+    """No backward mode, a stationary backward-whirling line where it is predicted: a limit cycle or a
+    mode damped below ~1 / (2 pi f T). The dwell is extended (a mode's phase diffuses in a longer
+    window); still sustained after max_holds: SAFE on the damping criterion, never a step up."""
+    plan = _plan()
+    a = replace(_a(0.008, 0.0005, bw=False), t1_ns=30 * NS_PER_S, oscillations=(_LCO,))
+    d, why, data = step_decision(plan, a, fake_prediction(11.4), 10.0, 0)
+    assert d is Decision.HOLD and data["window"] == "extended" and data["oscillation"]["frequency_hz"] == 2.1954
+    assert why.startswith("sustained backward-whirl oscillation at 2.195 Hz (20x the background) over 30 s where the "
+                          "backward mode is predicted (2.176 Hz) and no mode identified")
+    assert "a limit cycle, or a mode damped below about 0.24 %" in why and why.endswith("tell them apart (1/2)")
+    d, why, _ = step_decision(plan, a, fake_prediction(11.4), 10.0, 2)
+    assert d is Decision.TRIP and why.startswith("still sustained after 2 extension(s): sustained backward-whirl")
+    # an identified backward mode decides as before (the line is only reported); a failed window is refreshed
+    d, _, data = step_decision(plan, replace(_a(0.008, 0.0005), oscillations=(_LCO,)), fake_prediction(11.4), 10.0, 0)
+    assert d is Decision.GO and "oscillation" not in data
+    d, why, data = step_decision(plan, replace(a, error="record too short"), fake_prediction(11.4), 10.0, 0)
+    assert d is Decision.HOLD and data["window"] == "fresh" and why == "record too short"
+    # a line at the forward mode, or at none, does not stand for the backward mode
+    fwd = dict(_LCO, near_mode="forward", whirl="forward")
+    d, _, data = step_decision(plan, replace(a, oscillations=(fwd,)), fake_prediction(11.4), 10.0, 0)
+    assert d is Decision.HOLD and data["window"] == "fresh"
+
+
+def test_a_limit_cycle_in_the_machine_ends_safe_motor_first_after_one_extension():
+    plan = small_plan()
+    w = World(plan, modes=lambda v, rpm, phase: (() if v > 9.2 else (ModeEstimate("backward", 1.9, 0.01, 0.01, 5e-4),))
+              + (ModeEstimate("forward", 3.6, 0.02, 0.01, 5e-4),),
+              oscillations=lambda v, window_s: (_LCO,) if v > 9.2 else ())
+    m = ProcedureMachine(plan)
+    drive(m, w, 600)
+    reqs = [(t, c) for t, c in w.commands if isinstance(c, RequestAssessment)]
+    assert [(c.step_index, c.extension) for _, c in reqs] == [(0, 0), (1, 0), (1, 1)]
+    assert m.state is State.SAFE and m.exit_code == 3 and m.trip.interlock == "damping"
+    assert "still sustained after 1 extension(s): sustained backward-whirl oscillation at 2.195 Hz" in m.reason
+    # in the tick the extended window's assessment arrived, the motor first; nothing excited or stepped after
+    t_req = reqs[-1][0]
+    assert m.trip.t_ns == t_req + int(plan.tick_s * NS_PER_S)
+    assert [t for t, c in w.commands if isinstance(c, MotorOff)][0] == m.trip.t_ns
+    assert not any(isinstance(c, (Excite, SetTunnelSpeed)) for t, c in w.commands if t >= t_req)
+    ev = [e for e in m.events if e.kind.value == "assessment"]
+    assert ev[1].data["oscillations"] == [_LCO]
+
+
 def test_step_events_show_damping_std_distance_v_crit_interval_step_and_mismatch():
     plan = small_plan()
     w = World(plan, v_crit_extrapolated=lambda v: 11.2)

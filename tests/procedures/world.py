@@ -48,7 +48,8 @@ class World:
 
     def __init__(self, plan, *, lag_s: float = 0.5, zeta=lambda v: 0.01, zeta_std: float = 0.0005,
                  v_crit_extrapolated=None, prediction=None, assess_delay_ticks: int = 1,
-                 updated_prediction=None, update_error: str = "", modes=None, warnings=lambda v: ()):
+                 updated_prediction=None, update_error: str = "", modes=None, warnings=lambda v: (),
+                 oscillations=lambda v, window_s: ()):
         self.plan = plan
         self.lag_ns = int(lag_s * NS_PER_S)
         self.zeta = zeta
@@ -60,6 +61,7 @@ class World:
         self.update_error = update_error
         self.modes = modes                                      # modes(v, rpm, phase) -> ModeEstimate tuple
         self.warnings = warnings                                # warnings(v) -> the identification's warnings
+        self.oscillations = oscillations                        # (v, window s) -> Oscillation.to_dict records
         self.model_update = None
         self.update_requests: list = []
         self.rpm_target = 0.0
@@ -107,7 +109,8 @@ class World:
                 vc = vc(v) if callable(vc) else vc
                 a = Assessment(c.request_id, c.step_index, v, self.rpm(now), c.t0_ns, c.t1_ns, modes, vc,
                                None if vc is None else (vc - 0.3, vc + 0.3), phase=c.phase,
-                               warnings=tuple(self.warnings(v)))
+                               warnings=tuple(self.warnings(v)),
+                               oscillations=tuple(self.oscillations(v, (c.t1_ns - c.t0_ns) / NS_PER_S)))
                 self.pending.append((self.tick_count + self.assess_delay, a))
             elif isinstance(c, UpdateModel):
                 self.update_requests.append(c)
