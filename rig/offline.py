@@ -127,6 +127,8 @@ class StepAnalysis:
             "method": None if ident is None else ident.method,
             "excitation": None if ident is None else ident.excitation,
             "modes": [m.to_dict() for m in self.modes],
+            "warnings": [] if ident is None else list(ident.warnings),
+            "oscillations": [] if ident is None else [o.to_dict() for o in ident.oscillations],
             "selected": {k: (None if m is None else {"frequency_hz": float(m.frequency_hz),
                                                      "damping_ratio": float(m.damping_ratio)})
                          for k, m in self.selected.items()},

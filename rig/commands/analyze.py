@@ -63,21 +63,13 @@ def print_table(res: RecordingAnalysis) -> None:
     for s in res.steps:
         r = s.record
         head = f"{r.step_index + 1:>4} {r.v_m_s:6.2f} {r.rpm:6.0f}"
+        warned = () if s.identification is None else s.identification.warnings
         if s.error or not s.modes:
             print(f"{head} | {s.error or 'no mode identified'}")
-            continue
-        run_modes = {m.get("name"): m for m in (s.run or {}).get("modes", [])}
-        for m in s.modes:
-            chosen = s.selected.get(m.whirl) is m
-            p = s.predicted_mode(m.whirl) if chosen else None
-            rm = run_modes.get(m.whirl) if chosen else None
-            print(f"{head} | {m.whirl if chosen else 'other':>8} {m.frequency_hz:7.3f} {_fmt(m.frequency_std_hz, '6.4f'):>6} "
-                  f"{100 * m.damping_ratio:7.3f} {_fmt(None if m.damping_ratio_std is None else 100 * m.damping_ratio_std, '6.3f'):>6} |"
-                  f" {_fmt(None if p is None else p.frequency_hz, '7.3f'):>7} "
-                  f"{_fmt(None if p is None else 100 * p.damping_ratio, '7.3f'):>7} |"
-                  f" {_fmt(None if rm is None else rm.get('frequency_hz'), '7.3f'):>7} "
-                  f"{_fmt(None if rm is None or rm.get('damping_ratio') is None else 100 * rm['damping_ratio'], '7.3f'):>7}")
-            head = " " * len(head)
+        else:
+            _print_modes(head, s)
+        for w in warned:                 # a limit cycle, a sustained oscillation, a method misused
+            print(f"{'':>18} | warning: {w}")
     ex = res.extrapolation
     print()
     if ex is not None and ex.v_crit_m_s is not None:
@@ -101,6 +93,22 @@ def print_table(res: RecordingAnalysis) -> None:
         print(f"the run's own extrapolation: V_crit = {run_vc:.2f} m/s")
     for n in res.notes:
         print(f"note: {n}")
+
+
+def _print_modes(head: str, s) -> None:
+    """One row per identified mode of a step: measured, predicted, the run's own."""
+    run_modes = {m.get("name"): m for m in (s.run or {}).get("modes", [])}
+    for m in s.modes:
+        chosen = s.selected.get(m.whirl) is m
+        p = s.predicted_mode(m.whirl) if chosen else None
+        rm = run_modes.get(m.whirl) if chosen else None
+        print(f"{head} | {m.whirl if chosen else 'other':>8} {m.frequency_hz:7.3f} {_fmt(m.frequency_std_hz, '6.4f'):>6} "
+              f"{100 * m.damping_ratio:7.3f} {_fmt(None if m.damping_ratio_std is None else 100 * m.damping_ratio_std, '6.3f'):>6} |"
+              f" {_fmt(None if p is None else p.frequency_hz, '7.3f'):>7} "
+              f"{_fmt(None if p is None else 100 * p.damping_ratio, '7.3f'):>7} |"
+              f" {_fmt(None if rm is None else rm.get('frequency_hz'), '7.3f'):>7} "
+              f"{_fmt(None if rm is None or rm.get('damping_ratio') is None else 100 * rm['damping_ratio'], '7.3f'):>7}")
+        head = " " * len(head)
 
 
 def run(args) -> int:

@@ -285,8 +285,10 @@ def test_recording_of_whirl_run(tmp_path):
 
 # ---------------------------------------------------------------------------- small synthetic recordings
 
-def synthetic_recording(path, *, v_m_s=9.0, rpm=2000.0, rig_yaml=None, windows=True, seconds=30.0, attachments=None):
-    """A hand-made recording: a 2-mode whirl free decay on pitch/yaw, constant tunnel and rpm."""
+def synthetic_recording(path, *, v_m_s=9.0, rpm=2000.0, rig_yaml=None, windows=True, seconds=30.0, attachments=None,
+                        line=None):
+    """A hand-made recording: a 2-mode whirl free decay on pitch/yaw, constant tunnel and rpm; ``line``:
+    (frequency [Hz], amplitude relative to the largest sample) of a backward-whirling stationary line added."""
     from whirlrig.analysis.signals import SyntheticMode, free_decay
     from whirlrig.base.bus import PROCEDURE_TOPICS
     from whirlrig.rig.recording import Recorder
@@ -295,6 +297,9 @@ def synthetic_recording(path, *, v_m_s=9.0, rpm=2000.0, rig_yaml=None, windows=T
     sig = free_decay([SyntheticMode(2.2, 0.012, "backward"), SyntheticMode(3.9, 0.035, "forward", 0.6)],
                      duration_s=seconds, taps_s=(1.0,), seed=4)
     t_ns = (np.asarray(sig.t_s) * 1e9).astype(np.int64) + 1_000_000_000
+    if line is not None:
+        w, a = 2 * np.pi * line[0] * np.asarray(sig.t_s), line[1] * np.abs(sig.signals["pitch"]).max()
+        sig.signals["pitch"], sig.signals["yaw"] = sig.signals["pitch"] + a * np.cos(w), sig.signals["yaw"] + a * np.sin(w)
     with Recorder(path) as rec:
         if rig_yaml is not None:
             rec.add_attachment("rig.yaml", rig_yaml)
@@ -393,6 +398,20 @@ def test_plateaus_without_windows_and_table_output(tmp_path):
     row = next(ln for ln in text.splitlines() if "backward" in ln)
     assert float(row.split("|")[1].split()[1]) == pytest.approx(2.2, rel=2e-3)     # f [Hz]
     assert float(row.split("|")[1].split()[3]) == pytest.approx(1.2, rel=0.15)     # zeta [%]
+
+
+def test_a_steps_warnings_and_sustained_oscillations_are_shown(tmp_path):
+    """The identification's warnings (here a stationary backward-whirling line: a limit cycle or an
+    external line) reach the offline table under their step, and the JSON."""
+    p = synthetic_recording(tmp_path / "line.mcap", line=(2.9, 0.05), seconds=60.0)
+    code, text = cli("analyze", p, "--no-prediction")
+    assert code == 0
+    warned = [ln for ln in text.splitlines() if "| warning: sustained backward-whirl oscillation at 2.90" in ln]
+    assert len(warned) == 1, text
+    code, out = cli("analyze", p, "--no-prediction", "--json")
+    step = json.loads(out)["steps"][0]
+    assert [round(o["frequency_hz"], 2) for o in step["oscillations"]] == [2.9]
+    assert any(w.startswith("sustained backward-whirl oscillation") for w in step["warnings"])
 
 
 def test_bad_input_files(tmp_path, capsys):
