@@ -253,8 +253,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
                              "by sample)")
     parser.add_argument("--json", action="store_true",
                         help='print {"modes": [{"frequency_hz", "damping_ratio", "damping_std", "whirl", "method", '
-                             '"frequency_std_hz", "damping_ratio_std", ...}], "warnings": [...]} with only the modes '
-                             'it stands behind (damping signed: negative for a growing mode)')
+                             '"frequency_std_hz", "damping_ratio_std", ...}], "warnings": [...], "oscillations": [...]} with '
+                             'only the modes it stands behind (damping signed: negative for a growing mode) and the '
+                             'stationary whirling lines apart (a limit cycle or an external line)')
 
 
 def run(args) -> int:
