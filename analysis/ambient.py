@@ -65,6 +65,7 @@ from .preprocess import Prepared
 from .rdt import random_decrement
 from .ssi import ssi_cov
 from .stabilization import Cluster, cluster_poles
+from .damped_search import damped_candidates
 from .whittle import fit_ambient_mode, neighbourhood_hz
 
 __all__ = ["ambient_clusters", "ambient_modes", "highpassed"]
@@ -420,4 +421,88 @@ def ambient_modes(p: Prepared, names: Sequence[str], rotation: str, method: str,
         modes.append(Mode(float(f), float(z), tuple(complex(x) for x in c.shape), tuple(names), whirl,
                           LABEL[method], float(fit.std.frequency_std_hz), float(fit.std.damping_ratio_std), None, ph,
                           rr))
+    if halves:     # a whole ambient record (around a tap, the tap window holds the modes)
+        modes = _with_damped_modes(p, modes, names, rotation, damping_limits, diag)
     return _not_lines(p, modes, diag), selected_order([clusters[i] for i in keep])
+
+
+#: at most this many modes the search adds to one record (:func:`_with_damped_modes`)
+MAX_SEARCHED = 2
+
+
+def _own_band(m: Mode) -> tuple[float, float]:
+    """Frequencies [Hz] on a mode's own peak: within 3 % and twice its half-power bandwidth."""
+    d = max(0.03 * m.frequency_hz, 2 * abs(m.lam.real) / (2 * math.pi))
+    return m.frequency_hz - d, m.frequency_hz + d
+
+
+def _searched_mode(c, limits) -> str | None:
+    """Why the search's best pole is no mode (None: it is one): the likelihood-ratio test, then a
+    damping the record determines (std at most half of it) in the plausible range, on a peak
+    ``MIN_PEAK`` times its background."""
+    z, s = c.damping_ratio, c.fit.std.damping_ratio_std
+    if c.likelihood_ratio < c.limit:
+        return f"likelihood ratio {c.likelihood_ratio:.3g} < {c.limit:.3g}"
+    if not (max(limits[0], 0.0) < z <= limits[1]):
+        return f"damping ratio {z:.4f} outside (0, {limits[1]:g}]"
+    if not s <= 0.5 * z:
+        return f"damping std {s:.2g} more than half its damping"
+    if not c.fit.peak_ratio >= MIN_PEAK:
+        return f"its spectral peak is {c.fit.peak_ratio:.2g} times its background (< {MIN_PEAK:g})"
+    return None
+
+
+def _with_damped_modes(p: Prepared, modes, names, rotation, limits, diag) -> list[Mode]:
+    """Step 8: the strongly damped modes the diagram missed, from the likelihood-ratio search for one
+    more mode (:mod:`whirlrig.analysis.damped_search`); each found one is added to the model and the
+    search made again. A weak mode (peak under ``CLEAR_PEAK``) next to an added one is then tested
+    again with it in the model (:func:`_still_a_mode`): the diagram's pole on a bump of the broad peak
+    the search found is no mode of its own."""
+    out = list(modes)
+    tried = diag.setdefault("damped_search", [])
+    for _ in range(MAX_SEARCHED):
+        cands = damped_candidates(p.y, p.fs_hz, p.band_hz, [m.lam for m in out], [_own_band(m) for m in out])
+        best = next((c for c in cands if _searched_mode(c, limits) is None), None)
+        for c in cands[:3]:
+            tried.append(dict(frequency_hz=c.frequency_hz, damping_ratio=c.damping_ratio,
+                              damping_ratio_std=c.fit.std.damping_ratio_std, likelihood_ratio=c.likelihood_ratio,
+                              limit=c.limit, peak_ratio=c.fit.peak_ratio, why_not=_searched_mode(c, limits)))
+        if best is None:
+            break
+        whirl, ph, rr = whirl_fields(best.shape, names, rotation)
+        new = Mode(best.frequency_hz, best.damping_ratio, tuple(complex(x) for x in best.shape), tuple(names), whirl,
+                   "ssi+whittle search", float(best.fit.std.frequency_std_hz), float(best.fit.std.damping_ratio_std),
+                   None, ph, rr)
+        kept = [m for m in out if _still_a_mode(p, m, new, out, diag)]
+        if len(kept) < len(out):        # the searched pole fitted again without the poles it replaced
+            fit = fit_ambient_mode(p.y, p.fs_hz, new.lam, best.shape, others=[m.lam for m in kept])
+            if fit is not None:
+                new = dataclasses.replace(new, frequency_hz=fit.lam.imag / (2 * math.pi),
+                                          damping_ratio=-fit.lam.real / abs(fit.lam),
+                                          frequency_std_hz=float(fit.std.frequency_std_hz),
+                                          damping_ratio_std=float(fit.std.damping_ratio_std))
+        out = kept + [new]
+    return out
+
+
+def _still_a_mode(p: Prepared, m: Mode, new: Mode, modes, diag) -> bool:
+    """Mode ``m`` stays next to the searched mode ``new`` if its peak is clear or if, along its shape and
+    on its bins, the model with its pole beats the one where ``new``'s pole alone (free to move) fits
+    the peak by the likelihood ratio of :func:`_lr_limit` (the nested test of :func:`_split_peak`)."""
+    T = p.y.shape[1] / p.fs_hz
+    peak = min(diag.get("peak_ratios", []), key=lambda fr: abs(fr[0] - m.frequency_hz), default=(0.0, math.inf))[1]
+    if peak >= CLEAR_PEAK or abs(m.frequency_hz - new.frequency_hz) >= neighbourhood_hz(new.lam, T):
+        return True
+    rest = [o.lam for o in modes if o is not m]
+    fit = fit_ambient_mode(p.y, p.fs_hz, m.lam, m.shape, others=rest + [new.lam])
+    if fit is None:
+        return True
+    null = fit_ambient_mode(p.y, p.fs_hz, new.lam, m.shape, others=rest, window_pole=fit.centre)
+    lr, limit = (math.inf if null is None else 2 * (null.nll - fit.nll)), _lr_limit(p, fit)
+    if lr >= limit:
+        return True
+    diag.setdefault("rejected", []).append(dict(
+        frequency_hz=m.frequency_hz, damping_ratio=m.damping_ratio,
+        reason=f"the strongly damped mode at {new.frequency_hz:.3f} Hz alone fits its peak as well (likelihood "
+               f"ratio {lr:.3g} < {limit:.3g})"))
+    return False

@@ -139,7 +139,8 @@ def _cov(F):
 
 
 def fit_ambient_mode(y: np.ndarray, fs_hz: float, lam: complex, shape, *, max_iter: int = 20,
-                     others: Sequence[complex] = (), window_pole: complex | None = None) -> AmbientFit | None:
+                     others: Sequence[complex] = (), window_pole: complex | None = None,
+                     skirts: bool = False) -> AmbientFit | None:
     """Whittle fit of one stationary mode's peak (module docstring); None if it cannot be made.
 
     Parameters
@@ -159,6 +160,11 @@ def fit_ambient_mode(y: np.ndarray, fs_hz: float, lam: complex, shape, *, max_it
     window_pole : complex, optional
         The pole whose neighbourhood is fitted (default ``lam``): fits of different models on the
         same bins, to compare their likelihoods.
+    skirts : bool
+        Keep every pole of ``others``, also those outside the neighbourhood: their skirts across it
+        are curved, which the linear background cannot follow (the likelihood-ratio search of
+        :mod:`whirlrig.analysis.damped_search`, where a pole in the valley between two modes would
+        otherwise stand in for their skirts).
     """
     y = np.atleast_2d(np.asarray(y, float))
     L, N = y.shape
@@ -170,7 +176,9 @@ def fit_ambient_mode(y: np.ndarray, fs_hz: float, lam: complex, shape, *, max_it
     centre = lam if window_pole is None else _stationary(window_pole)
     f0 = centre.imag / (2 * math.pi)
     W = neighbourhood_hz(centre, N * dt)
-    poles = [lam] + [_stationary(o) for o in others if abs(abs(o.imag) / (2 * math.pi) - f0) < W]
+    inside = [_stationary(o) for o in others if abs(abs(o.imag) / (2 * math.pi) - f0) < W]
+    outside = [_stationary(o) for o in others if skirts and not abs(abs(o.imag) / (2 * math.pi) - f0) < W]
+    poles = [lam] + inside + outside
     j = np.arange(1, N // 2)
     bins = j[np.abs(j * fs_hz / N - f0) <= W]
     if bins.size < 10:
@@ -180,13 +188,17 @@ def fit_ambient_mode(y: np.ndarray, fs_hz: float, lam: complex, shape, *, max_it
     model = _Peak(N, dt, bins, f0, len(poles))
     K = model.K
     th = _linear_start(model, poles, pz)
+    # the poles outside the neighbourhood (``skirts``) keep their decay rate and frequency: the bins
+    # see only their skirts, which do not determine them (free, one would move into the window)
+    free = np.array([i for i in range(4 * K + 2) if not (i < 4 * K and i % 4 < 2 and i // 4 > len(inside))])
     E, dE = model.eval(th)
     nll = _nll(E, pz)
     n_it, converged = 0, max_iter == 0
     for n_it in range(1, max_iter + 1):
         F = (dE / E) @ (dE / E).T
         g = dE @ ((pz - E) / E**2)
-        step = _cov(F) @ g
+        step = np.zeros_like(th)
+        step[free] = _cov(F[np.ix_(free, free)]) @ g[free]
         a, better = 1.0, False
         for _ in range(10):
             cand = th + a * step
@@ -211,9 +223,10 @@ def fit_ambient_mode(y: np.ndarray, fs_hz: float, lam: complex, shape, *, max_it
         # the starting pole's damping set too narrow a neighbourhood for the fitted peak (a
         # subspace pole of a strongly damped mode often comes back lightly damped): fit again on
         # the fitted peak's own neighbourhood
-        return fit_ambient_mode(y, fs_hz, lam_hat, shape, max_iter=max_iter, others=others, window_pole=lam_hat)
+        return fit_ambient_mode(y, fs_hz, lam_hat, shape, max_iter=max_iter, others=others, window_pole=lam_hat,
+                                skirts=skirts)
     F = (dE / E) @ (dE / E).T
-    cov = _cov(F)
+    cov = _cov(F[np.ix_(free, free)])
     std = modal_std_from_covariance([lam_hat], cov[:2, :2])[0]
     i0 = int(np.argmin(np.abs(model.df - (lam_hat.imag - centre.imag) / (2 * math.pi))))
     terms, _ = model.parts(th)
