@@ -436,11 +436,23 @@ def _own_band(m: Mode) -> tuple[float, float]:
     return m.frequency_hz - d, m.frequency_hz + d
 
 
-def _searched_mode(c, limits) -> str | None:
+def _replaced(c, modes, diag):
+    """The mode the candidate ``c`` replaces (its pole moved to ``c``'s peak when refitted), or None."""
+    return None if c.replaces is None else next((m for m in modes if m.lam == c.replaces), None)
+
+
+def _peak_ratio(m, diag) -> float:
+    """The fitted peak over background of an ambient mode (``diag["peak_ratios"]``)."""
+    return min(diag.get("peak_ratios", []), key=lambda fr: abs(fr[0] - m.frequency_hz), default=(0.0, math.inf))[1]
+
+
+def _searched_mode(c, limits, replaced=None, diag=None) -> str | None:
     """Why the search's best pole is no mode (None: it is one): the likelihood-ratio test, then a
     damping the record determines (std at most half of it) in the plausible range, on a peak
-    ``MIN_PEAK`` times its background."""
+    ``MIN_PEAK`` times its background; a mode it replaces must have no clear peak of its own."""
     z, s = c.damping_ratio, c.fit.std.damping_ratio_std
+    if replaced is not None and _peak_ratio(replaced, diag or {}) >= CLEAR_PEAK:
+        return f"its peak is that of the mode at {replaced.frequency_hz:.3f} Hz, whose peak is clear"
     if c.likelihood_ratio < c.limit:
         return f"likelihood ratio {c.likelihood_ratio:.3g} < {c.limit:.3g}"
     if not (max(limits[0], 0.0) < z <= limits[1]):
@@ -462,18 +474,24 @@ def _with_damped_modes(p: Prepared, modes, names, rotation, limits, diag) -> lis
     tried = diag.setdefault("damped_search", [])
     for _ in range(MAX_SEARCHED):
         cands = damped_candidates(p.y, p.fs_hz, p.band_hz, [m.lam for m in out], [_own_band(m) for m in out])
-        best = next((c for c in cands if _searched_mode(c, limits) is None), None)
+        best = next((c for c in cands if _searched_mode(c, limits, _replaced(c, out, diag), diag) is None), None)
         for c in cands[:3]:
             tried.append(dict(frequency_hz=c.frequency_hz, damping_ratio=c.damping_ratio,
                               damping_ratio_std=c.fit.std.damping_ratio_std, likelihood_ratio=c.likelihood_ratio,
-                              limit=c.limit, peak_ratio=c.fit.peak_ratio, why_not=_searched_mode(c, limits)))
+                              limit=c.limit, peak_ratio=c.fit.peak_ratio,
+                              why_not=_searched_mode(c, limits, _replaced(c, out, diag), diag)))
         if best is None:
             break
         whirl, ph, rr = whirl_fields(best.shape, names, rotation)
         new = Mode(best.frequency_hz, best.damping_ratio, tuple(complex(x) for x in best.shape), tuple(names), whirl,
                    "ssi+whittle search", float(best.fit.std.frequency_std_hz), float(best.fit.std.damping_ratio_std),
                    None, ph, rr)
-        kept = [m for m in out if _still_a_mode(p, m, new, out, diag)]
+        gone = _replaced(best, out, diag)
+        if gone is not None:
+            diag.setdefault("rejected", []).append(dict(
+                frequency_hz=gone.frequency_hz, damping_ratio=gone.damping_ratio,
+                reason=f"its pole, refitted, moves to the broad peak at {new.frequency_hz:.3f} Hz the search found"))
+        kept = [m for m in out if m is not gone and _still_a_mode(p, m, new, out, diag)]
         if len(kept) < len(out):        # the searched pole fitted again without the poles it replaced
             fit = fit_ambient_mode(p.y, p.fs_hz, new.lam, best.shape, others=[m.lam for m in kept])
             if fit is not None:
@@ -490,8 +508,7 @@ def _still_a_mode(p: Prepared, m: Mode, new: Mode, modes, diag) -> bool:
     on its bins, the model with its pole beats the one where ``new``'s pole alone (free to move) fits
     the peak by the likelihood ratio of :func:`_lr_limit` (the nested test of :func:`_split_peak`)."""
     T = p.y.shape[1] / p.fs_hz
-    peak = min(diag.get("peak_ratios", []), key=lambda fr: abs(fr[0] - m.frequency_hz), default=(0.0, math.inf))[1]
-    if peak >= CLEAR_PEAK or abs(m.frequency_hz - new.frequency_hz) >= neighbourhood_hz(new.lam, T):
+    if _peak_ratio(m, diag) >= CLEAR_PEAK or abs(m.frequency_hz - new.frequency_hz) >= neighbourhood_hz(new.lam, T):
         return True
     rest = [o.lam for o in modes if o is not m]
     fit = fit_ambient_mode(p.y, p.fs_hz, m.lam, m.shape, others=rest + [new.lam])

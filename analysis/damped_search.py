@@ -48,12 +48,14 @@ FALSE_ALARM = 1e-3
 
 @dataclass(frozen=True)
 class DampedCandidate:
-    """A pole the search found: its fit, the shape it was fitted along, its likelihood ratio and the limit."""
+    """A pole the search found: its fit, the shape it was fitted along, its likelihood ratio, the limit,
+    and the known pole it replaces (:func:`_nested_lr`)."""
 
     fit: AmbientFit
     shape: np.ndarray
     likelihood_ratio: float
     limit: float
+    replaces: complex | None = None     # a known pole that, refitted without the candidate, moved to its peak
 
     @property
     def frequency_hz(self) -> float:
@@ -121,12 +123,14 @@ def damped_candidates(y: np.ndarray, fs_hz: float, band_hz: tuple[float, float],
         if not (lo <= fc <= hi) or any(a <= fc <= b for a, b in avoid):
             continue
         limit = _limit(fit, band_hz, T, L)
-        lr = fit.likelihood_ratio if fit.likelihood_ratio < limit else _nested_lr(y, fs_hz, fit, phi, known)
+        lr, replaces = fit.likelihood_ratio, None
         if lr >= limit:
-            lr = min(lr, _lr_with_skirts(y, fs_hz, fit, phi, known))
+            lr, replaces = _nested_lr(y, fs_hz, fit, phi, known)
+        if lr >= limit:
+            lr = min(lr, _lr_with_skirts(y, fs_hz, fit, phi, [k for k in known if k != replaces]))
         bw = abs(fit.lam.real) / (2 * math.pi)
         dup = next((k for k, c in enumerate(out) if abs(c.frequency_hz - fc) < max(bw, 1.0 / T)), None)
-        cand = DampedCandidate(fit, phi, float(lr), limit)
+        cand = DampedCandidate(fit, phi, float(lr), limit, replaces)
         if dup is None:
             out.append(cand)
         elif cand.likelihood_ratio > out[dup].likelihood_ratio:
@@ -142,20 +146,23 @@ def _moved(fit: AmbientFit, lam0: complex) -> bool:
     return fit.converged and abs(fit.lam - lam0) > 1e-9 * abs(lam0)
 
 
-def _nested_lr(y, fs_hz: float, fit: AmbientFit, phi, known: Sequence[complex]) -> float:
+def _nested_lr(y, fs_hz: float, fit: AmbientFit, phi, known: Sequence[complex]) -> tuple[float, complex | None]:
     """Twice the log-likelihood the candidate gains over the model without it, refitted: on the same bins
     and along the same shape, the nearest known pole in the neighbourhood free to move (with the others),
-    or, with none there, the background alone (``fit.likelihood_ratio``)."""
+    or, with none there, the background alone (``fit.likelihood_ratio``); and the known pole that, free,
+    moved to the candidate's peak (it stood for that peak: the candidate replaces it), or None."""
     f0 = fit.centre.imag / (2 * math.pi)
     W = neighbourhood_hz(fit.centre, y.shape[1] / fs_hz)
     near = sorted((k for k in known if abs(abs(k.imag) / (2 * math.pi) - f0) < W),
                   key=lambda k: abs(abs(k.imag) / (2 * math.pi) - f0))
     if not near:
-        return float(fit.likelihood_ratio)
+        return float(fit.likelihood_ratio), None
     null = fit_ambient_mode(y, fs_hz, near[0], phi, others=[k for k in known if k != near[0]], window_pole=fit.centre)
     if null is None:
-        return float(fit.likelihood_ratio)
-    return float(min(fit.likelihood_ratio, 2 * (null.nll - fit.nll)))
+        return float(fit.likelihood_ratio), None
+    if abs(null.lam.imag - fit.lam.imag) < abs(null.lam.imag - abs(near[0].imag)):
+        return float(fit.likelihood_ratio), near[0]
+    return float(min(fit.likelihood_ratio, 2 * (null.nll - fit.nll))), None
 
 
 def _lr_with_skirts(y, fs_hz: float, fit: AmbientFit, phi, known: Sequence[complex]) -> float:
@@ -163,7 +170,8 @@ def _lr_with_skirts(y, fs_hz: float, fit: AmbientFit, phi, known: Sequence[compl
     both models (their poles held, their amplitudes fitted): between two modes the curved skirts make a
     valley the linear background cannot follow, and a broad pole there stands in for them (DEV5
     low_negative_damping 5029: a 2.9 % pole at 3.04 Hz between modes at 2.06 and 4.21 Hz)."""
-    if not known:
+    f0, W = fit.centre.imag / (2 * math.pi), neighbourhood_hz(fit.centre, y.shape[1] / fs_hz)
+    if all(abs(abs(k.imag) / (2 * math.pi) - f0) < W for k in known):    # no skirts: the same model
         return float(fit.likelihood_ratio)
     alt = fit_ambient_mode(y, fs_hz, fit.lam, phi, others=list(known), window_pole=fit.centre, skirts=True)
     return -math.inf if alt is None else float(alt.likelihood_ratio)
