@@ -10,7 +10,10 @@ compared with the model without it (the nested models of :func:`whirlrig.analysi
 
 1. starts on a geometric grid of frequencies (``GRID_STEP`` apart) at ``START_DAMPING``, away from
    the modes' own peaks; the shape at each start is the principal direction of the cross-spectral
-   matrix over the half-power band of such a mode (frequency-domain decomposition);
+   matrix over the half-power band of such a mode (frequency-domain decomposition); only the starts
+   on a bump of that principal spectrum are fitted (:func:`_bumps`: a cheap screen of where to look,
+   the test is step 3; on the DEV5 records the missed modes stood 2.1-6.6 times above the chord,
+   the screen asks 1.5);
 2. each start's Whittle fit (its neighbourhood, the known modes in it fitted jointly); the
    converged fits deduplicated (one per half-power band);
 3. the test: twice the log-likelihood gain is chi-square with 4 degrees of freedom (decay rate,
@@ -66,18 +69,42 @@ class DampedCandidate:
         return -self.fit.lam.real / abs(self.fit.lam)
 
 
-def _shapes(y: np.ndarray, fs_hz: float, freqs: np.ndarray, half_width: float) -> np.ndarray:
-    """Principal direction of the cross-spectral matrix summed over ``f (1 +- half_width)``, per start (K, L)."""
+def _shapes(y: np.ndarray, fs_hz: float, freqs: np.ndarray, half_width: float) -> tuple[np.ndarray, np.ndarray]:
+    """Principal direction of the cross-spectral matrix summed over ``f (1 +- half_width)``, per start
+    (K, L), and its eigenvalue per bin (K,)."""
     L, N = y.shape
     Yf = np.fft.rfft(y, axis=1)
     fb = np.arange(Yf.shape[1]) * fs_hz / N
     out = np.empty((freqs.size, L), complex)
+    power = np.zeros(freqs.size)
     for k, f in enumerate(freqs):
         sel = np.abs(fb - f) <= half_width * f
-        G = Yf[:, sel] @ Yf[:, sel].conj().T
-        w, v = np.linalg.eigh(G)
-        out[k] = v[:, -1]
-    return out
+        if not np.any(sel):
+            continue
+        w, v = np.linalg.eigh(Yf[:, sel] @ Yf[:, sel].conj().T)
+        out[k], power[k] = v[:, -1], w[-1] / np.count_nonzero(sel)
+    return out, power
+
+
+#: a start needs its smoothed power this far above the chord of its neighbours ``CHORD_STEPS`` grid
+#: steps either side (log ratio: 1.5 times)
+CHORD_LOG_RATIO = math.log(1.5)
+CHORD_STEPS = 3
+
+
+def _bumps(power: np.ndarray) -> np.ndarray:
+    """Indices of the starts on a bump of the smoothed principal spectrum: its log stands
+    ``CHORD_LOG_RATIO`` above the chord between its neighbours (a mode's peak is concave there; a
+    valley between two modes' skirts, or a skirt, is not), one start per bump (its highest)."""
+    k = CHORD_STEPS
+    lp = np.log(np.maximum(power, 1e-300))
+    ch = np.full(lp.size, -np.inf)
+    if lp.size > 2 * k:
+        ch[k:-k] = lp[k:-k] - 0.5 * (lp[:-2 * k] + lp[2 * k:])
+    up = ch >= CHORD_LOG_RATIO
+    return np.array([i for i in np.flatnonzero(up)
+                     if (i == 0 or not up[i - 1] or ch[i] >= ch[i - 1]) and (i + 1 == lp.size or not up[i + 1] or ch[i] > ch[i + 1])],
+                    dtype=int)
 
 
 def _limit(fit: AmbientFit, band_hz: tuple[float, float], T: float, n_channels: int) -> float:
@@ -108,10 +135,9 @@ def damped_candidates(y: np.ndarray, fs_hz: float, band_hz: tuple[float, float],
     T = N / fs_hz
     lo, hi = band_hz
     freqs = lo * GRID_STEP ** np.arange(int(math.log(hi / lo) / math.log(GRID_STEP)) + 1)
-    freqs = np.array([f for f in freqs if not any(a <= f <= b for a, b in avoid)])
-    if freqs.size == 0:
-        return []
-    shapes = _shapes(y, fs_hz, freqs, START_DAMPING)
+    shapes, power = _shapes(y, fs_hz, freqs, START_DAMPING)
+    idx = [i for i in _bumps(power) if not any(a <= freqs[i] <= b for a, b in avoid)]
+    freqs, shapes = freqs[idx], shapes[idx]
     out: list[DampedCandidate] = []
     for f, phi in zip(freqs, shapes):
         w = 2 * math.pi * f
@@ -128,14 +154,17 @@ def damped_candidates(y: np.ndarray, fs_hz: float, band_hz: tuple[float, float],
             lr, replaces = _nested_lr(y, fs_hz, fit, phi, known)
         if lr >= limit:
             lr = min(lr, _lr_with_skirts(y, fs_hz, fit, phi, [k for k in known if k != replaces]))
-        bw = abs(fit.lam.real) / (2 * math.pi)
-        dup = next((k for k, c in enumerate(out) if abs(c.frequency_hz - fc) < max(bw, 1.0 / T)), None)
         cand = DampedCandidate(fit, phi, float(lr), limit, replaces)
+        dup = next((k for k, c in enumerate(out) if abs(c.frequency_hz - fc) < max(_bw(fit.lam), 1.0 / T)), None)
         if dup is None:
             out.append(cand)
         elif cand.likelihood_ratio > out[dup].likelihood_ratio:
             out[dup] = cand
     return sorted(out, key=lambda c: -c.likelihood_ratio)
+
+
+def _bw(lam: complex) -> float:
+    return abs(lam.real) / (2 * math.pi)
 
 
 def _moved(fit: AmbientFit, lam0: complex) -> bool:

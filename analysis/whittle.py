@@ -111,8 +111,7 @@ class _Peak:
         """Each pole's term ``q + 2 Re(c h)`` (K, nb) and the derivative columns (4 K + 2, nb)."""
         K, N, dt = self.K, self.N, self.dt
         P = th[:4 * K].reshape(K, 4)
-        H, Hd = tapered_geometric(np.exp((P[:, 0] + 1j * P[:, 1]) * dt), N)
-        h, hd = H[:, self.bins], Hd[:, self.bins]
+        h, hd = _geometric_at_bins(np.exp((P[:, 0] + 1j * P[:, 1]) * dt), N, self.bins)
         c = (P[:, 2] - 1j * P[:, 3])[:, None]
         terms = P[:, 2:3] + 2.0 * np.real(c * h)
         dE = np.empty((4 * K + 2, self.bins.size))
@@ -127,6 +126,33 @@ class _Peak:
     def eval(self, th):
         terms, dE = self.parts(th)
         return self.N * (terms.sum(axis=0) + th[-2] + th[-1] * self.df), dE
+
+
+#: a pole decaying by more than this over the record (``|sigma| T``) takes the closed form of
+#: :func:`_geometric_at_bins` (its cancellation stays below 1e-9 there; nearer zero decay the FFT)
+CLOSED_FORM_DECAY = 5.0
+
+
+def _geometric_at_bins(rho: np.ndarray, n: int, bins: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`whirlrig.analysis.bounds.tapered_geometric` at ``bins`` only: for a strongly decaying pole
+    from the closed forms of ``sum x^m``, ``sum m x^m`` and ``sum m^2 x^m`` (m = 1 .. n - 1, with
+    ``x^n = rho^n`` at every bin), O(bins) instead of an FFT of the record's length."""
+    h = np.empty((rho.size, bins.size), complex)
+    hd = np.empty_like(h)
+    closed = -np.log(np.abs(rho)) * n >= CLOSED_FORM_DECAY
+    if np.any(~closed):
+        H, Hd = tapered_geometric(rho[~closed], n)
+        h[~closed], hd[~closed] = H[:, bins], Hd[:, bins]
+    if np.any(closed):
+        r = rho[closed][:, None]
+        x = r * np.exp(-2j * np.pi * bins[None, :] / n)
+        xn = r ** n
+        u = 1.0 - x
+        s1 = (x - xn) / u
+        a = (x - n * xn + (n - 1) * xn * x) / u ** 2
+        b = x * (1 + x - n ** 2 * xn / x + (2 * n ** 2 - 2 * n - 1) * xn - (n - 1) ** 2 * xn * x) / u ** 3
+        h[closed], hd[closed] = s1 - a / n, a - b / n
+    return h, hd
 
 
 def _nll(E, pz):
