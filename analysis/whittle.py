@@ -139,18 +139,20 @@ def _geometric_at_bins(rho: np.ndarray, n: int, bins: np.ndarray) -> tuple[np.nd
     ``x^n = rho^n`` at every bin), O(bins) instead of an FFT of the record's length."""
     h = np.empty((rho.size, bins.size), complex)
     hd = np.empty_like(h)
-    closed = -np.log(np.abs(rho)) * n >= CLOSED_FORM_DECAY
+    with np.errstate(divide="ignore"):
+        closed = -np.log(np.abs(rho)) * n >= CLOSED_FORM_DECAY
     if np.any(~closed):
         H, Hd = tapered_geometric(rho[~closed], n)
         h[~closed], hd[~closed] = H[:, bins], Hd[:, bins]
     if np.any(closed):
         r = rho[closed][:, None]
-        x = r * np.exp(-2j * np.pi * bins[None, :] / n)
-        xn = r ** n
+        e = np.exp(-2j * np.pi * bins[None, :] / n)
+        x = r * e
+        xn, xn1 = r ** n, r ** (n - 1) / e          # x^n and x^(n-1) (e^n = 1)
         u = 1.0 - x
         s1 = (x - xn) / u
         a = (x - n * xn + (n - 1) * xn * x) / u ** 2
-        b = x * (1 + x - n ** 2 * xn / x + (2 * n ** 2 - 2 * n - 1) * xn - (n - 1) ** 2 * xn * x) / u ** 3
+        b = x * (1 + x - n ** 2 * xn1 + (2 * n ** 2 - 2 * n - 1) * xn - (n - 1) ** 2 * xn * x) / u ** 3
         h[closed], hd[closed] = s1 - a / n, a - b / n
     return h, hd
 
