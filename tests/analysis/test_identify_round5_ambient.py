@@ -67,3 +67,19 @@ def test_the_search_limit_is_chi_square_shared_among_the_bands_cells():
         assert c.limit == pytest.approx(chi2.isf(FALSE_ALARM / max(9.5 / (2 * bw), 1.0), 6))
     assert not any(c.likelihood_ratio >= c.limit and c.fit.std.damping_ratio_std <= 0.5 * c.damping_ratio
                    and 0 < c.damping_ratio <= 0.1 and c.fit.peak_ratio >= 2 for c in cands), cands
+
+
+@pytest.mark.parametrize("n, decay, f", [(1000, 5.0, 0.6), (4000, 20.0, 3.0), (10000, 300.0, 9.0), (3000, 0.5, 2.0)])
+def test_the_closed_form_geometric_sums_match_the_fft(n, decay, f):
+    """whittle's O(bins) closed form of the tapered geometric sums equals bounds' FFT (and falls back to
+    it for a pole decaying by less than ``CLOSED_FORM_DECAY`` over the record)."""
+    from whirlrig.analysis.bounds import tapered_geometric
+    from whirlrig.analysis.whittle import _geometric_at_bins
+
+    fs = 32.0
+    rho = np.array([np.exp((-decay * fs / n + 2j * np.pi * f) / fs)])
+    bins = np.arange(1, n // 2)
+    H, Hd = tapered_geometric(rho, n)
+    h, hd = _geometric_at_bins(rho, n, bins)
+    assert np.max(np.abs(h - H[:, bins])) <= 1e-9 * np.max(np.abs(H))
+    assert np.max(np.abs(hd - Hd[:, bins])) <= 1e-7 * np.max(np.abs(Hd))
