@@ -45,6 +45,10 @@ Steps of :func:`ambient_modes` on the prepared (decimated, line-free) record:
    background (the other modes' peaks counted as background); the fits are made again without
    the clusters dropped in their neighbourhood (the weakest of failing neighbours first), and a
    kept fit may move to where a dropped neighbour was (it stood for that peak).
+7. Lines: an undamped-looking mode is tested as a stationary line with its neighbours fitted.
+8. One more mode? On a whole ambient record, the likelihood-ratio search for a strongly damped mode
+   the diagram missed (:mod:`whirlrig.analysis.damped_search`, :func:`_with_damped_modes`); a weak
+   subspace pole on the broad peak it finds gives way to it.
 """
 
 from __future__ import annotations
