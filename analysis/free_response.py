@@ -64,8 +64,8 @@ from .stabilization import Cluster, cluster_poles
 from .uncertainty import ModalStd, crb_damped_sinusoids, forced_decay_std, poly_columns
 from .whitened_fit import whitened_fit
 
-__all__ = ["crop", "drift_terms", "early_tap_window", "free_response_modes", "half_coherence", "logdec_modes", "refit_modes",
-           "selected_order"]
+__all__ = ["crop", "drift_terms", "early_tap_window", "free_response_modes", "half_coherence", "local_detection",
+           "logdec_modes", "refit_modes", "selected_order"]
 
 
 def crop(p: Prepared, window: tuple[float, float]) -> Prepared:
@@ -251,6 +251,39 @@ def half_coherence(t_s: np.ndarray, y: np.ndarray, lambdas: np.ndarray, k_poly) 
               for tt, yy in ((t_s[:n], y[:, :n]), (t_s[n:], y[:, n:])))
     pred = a1 * np.exp(lambdas * (t_s[n] - t_s[0]))[:, None]
     return np.sum(np.abs(a2 - pred) ** 2, axis=1) / np.maximum(np.sum(np.abs(a1) ** 2, axis=1), 1e-300)
+
+
+#: segment of the residual's Welch spectrum in :func:`local_detection` [s]
+LOCAL_SEGMENT_S = 4.0
+
+
+def local_detection(t_s: np.ndarray, y: np.ndarray, modes: Sequence[Mode], noise_var) -> np.ndarray:
+    """Per mode, the detection statistic against the residual's noise at its own frequency.
+
+    The fit's detection statistic is a pole's free-response energy over the white floor, the
+    log-likelihood gain of the pole if the residual is white. A residual coloured by a turbulence
+    response is not: near a pole its level is the local spectral density of the residual (the modes'
+    fitted responses subtracted from the window), and the likelihood gain of a deterministic
+    component is its energy over that level (Whittle: ``sum |S(f)|^2 / P(f)``, locally white).
+    Here: ``sum_c E_kc / max(P_c(f_k) fs / 2, noise_var_c)`` with ``E_kc`` the energy of mode k's
+    fitted response on channel c over the window and ``P_c`` the residual's one-sided Welch
+    density (segments of :data:`LOCAL_SEGMENT_S`, linear detrend, the 3 bins around ``f_k``). On
+    a white residual it is the fit's statistic. ``modes``' shapes refer to ``t_s[0]``.
+    """
+    if not modes:
+        return np.zeros(0)
+    tt = t_s - t_s[0]
+    fs = 1.0 / float(np.median(np.diff(t_s)))
+    r = y - modal_response(modes, tt)
+    f, P = _sig.welch(r, fs, nperseg=min(r.shape[1], int(round(LOCAL_SEGMENT_S * fs))), detrend="linear")
+    nv = np.asarray(noise_var, float) if noise_var is not None else r.var(axis=1)
+    out = []
+    for m in modes:
+        s = np.real(np.outer(np.asarray(m.shape, complex), np.exp(m.lam * tt)))
+        i = int(np.argmin(np.abs(f - m.frequency_hz)))
+        level = P[:, max(i - 1, 0):i + 2].mean(axis=1) * fs / 2
+        out.append(float(np.sum(np.sum(s ** 2, axis=1) / np.maximum(level, nv))))
+    return np.array(out)
 
 
 #: refits of step 4 at most

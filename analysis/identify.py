@@ -86,7 +86,8 @@ from .ambient import CLEAR_PEAK, ambient_modes
 from .arx import var_poles
 from .channels import channel_kinds as _channel_kinds
 from .decay_detect import DecayWindow, find_events
-from .free_response import crop, early_tap_window, free_response_modes, half_coherence, logdec_modes, refit_modes
+from .free_response import (crop, early_tap_window, free_response_modes, half_coherence, local_detection, logdec_modes,
+                            refit_modes)
 from .limit_cycle import find_limit_cycle
 from .methods import METHODS
 from .modes import IdentificationResult, Mode, modal_response, undamped_looking, whirl_fields
@@ -329,6 +330,42 @@ def _era_modes(p, window, opts, diag):
 INCOHERENT = 0.1
 
 
+def _off_swept_rotor_orders(p, window, modes, t, rpm, diag) -> list[Mode]:
+    """The modes outside the frequency ranges the removed rotor orders swept in ``window``.
+
+    The screen (:func:`_screen`) drops a pole at a rotor order's mean frequency; a drifting rotor
+    speed sweeps each order over the range of the measured rpm in the window (``rpm`` at the raw
+    sample times ``t``) times the order, and what the order's removal leaves there (its amplitude
+    follows the speed) fits poles anywhere in that range that no test can tell from a mode there
+    (DEV5 rotor_lines_drift 5023: 2P swept 5.91-6.02 Hz over the free decay, a pole at 5.925 Hz
+    and 0.28 +- 0.10 %; 1P swept 2.96-3.01 Hz, a pole at 2.967 Hz). The range is widened by the
+    screen's tolerance. Dropped after the fit, not before its refit: the pole is the fit's model of
+    that leftover, without it the leftover pulls a mode nearby (DEV5 rotor_lines_drift 5006: the
+    3.61 Hz forward mode came out 0.19 % low, 1.4 tolerances, without the 3.396 Hz pole in 1P's
+    3.371-3.398 Hz)."""
+    if rpm is None or not p.rotor_orders or not modes:
+        return list(modes)
+    r = np.atleast_1d(np.asarray(rpm, float))
+    if r.size == np.size(t):
+        sel = (t >= window[0]) & (t <= window[1])
+        r = r[sel] if np.any(sel) else r
+    lo, hi = float(np.min(r)) / 60.0, float(np.max(r)) / 60.0
+    T = float(window[1] - window[0])
+    out = []
+    for m in modes:
+        tol = max(3 * (m.frequency_std_hz if math.isfinite(m.frequency_std_hz) else 0.0), 0.003 * m.frequency_hz,
+                  2.0 / T)
+        o = next((o for o, _f in p.rotor_orders if o * lo - tol <= m.frequency_hz <= o * hi + tol), None)
+        if o is None:
+            out.append(m)
+        else:
+            diag.setdefault("rejected", []).append(dict(
+                frequency_hz=m.frequency_hz, damping_ratio=m.damping_ratio,
+                reason=f"in the range rotor order {o}P swept in the window ({o * lo:.3f}-{o * hi:.3f} Hz, the measured "
+                       "rotor speed's range)"))
+    return out
+
+
 def _coherent_free_responses(p, window, modes, diag) -> list[Mode]:
     """The modes without the undamped-looking poles (not lines: those went before) next to a stronger
     mode (within 15 %) that are not free responses: a free response is deterministic, the amplitudes
@@ -350,6 +387,39 @@ def _coherent_free_responses(p, window, modes, diag) -> list[Mode]:
                 frequency_hz=m.frequency_hz, damping_ratio=m.damping_ratio,
                 reason=f"undamped-looking next to a stronger mode, its response not carried over between the "
                        f"window's halves (misfit {hc[k]:.2f} of its amplitude): a forced response, no mode"))
+        else:
+            out.append(m)
+    return out
+
+
+def _detected_over_local_noise(p, window, modes, opts, diag) -> list[Mode]:
+    """The modes without the undamped-looking poles that the window's residual does not support at
+    their own frequency (:func:`whirlrig.analysis.free_response.local_detection` below
+    ``min_energy_snr``, the detection threshold of every free-decay pole).
+
+    The fit's detection statistic counts a pole's energy against the white floor; in a tap on
+    ambient response the residual is the turbulence response, whose level near the modes is tens
+    to thousands of times that floor, and a pole fitted to it between or beside the modes passes
+    the white statistic by far (DEV5 coloured_forcing 5007: 3.316 Hz at 0.52 +- 0.19 %, white
+    statistic 99560, 36 against the residual there; sample_rate 5015: 3.837 Hz, 301774 and 31).
+    A damped pole is left alone (its decay is what the fit determines, and a strongly damped
+    mode's short free response carries little energy against a turbulence peak: DEV4 acceleration
+    4014's 6.8 % forward mode, 90); an undamped-looking one is what the turbulence response fits.
+    Measured on the free responses of DEV3-5 (taps and decays): spurious undamped-looking poles at
+    14-75, true ones at 328 and above (DEV4 tap_on_ambient 4018, 2.54 Hz)."""
+    suspects = [k for k, m in enumerate(modes) if undamped_looking(m)]
+    if not suspects:
+        return list(modes)
+    pw = crop(p, window)
+    nv = None if p.noise_psd is None else np.asarray(p.noise_psd) * pw.fs_hz / 2
+    stat = local_detection(pw.t_s, pw.y, modes, nv)
+    out = []
+    for k, m in enumerate(modes):
+        if k in suspects and stat[k] < opts["min_energy_snr"]:
+            diag.setdefault("rejected", []).append(dict(
+                frequency_hz=m.frequency_hz, damping_ratio=m.damping_ratio,
+                reason=f"undamped-looking, detection statistic {stat[k]:.0f} < {opts['min_energy_snr']:g} against the "
+                       "residual at its frequency (the turbulence response there, not a free response)"))
         else:
             out.append(m)
     return out
@@ -378,9 +448,10 @@ def _free(t, Y, fs, p, events, method, rpm, opts, warnings, diag):
             p = p_clean
             modes, order = _era_modes(p, window, opts, diag)
         coherent = _coherent_free_responses(p, window, modes, diag)
+        coherent = _detected_over_local_noise(p, window, coherent, opts, diag)
         if len(coherent) < len(modes) and opts["refine"]:   # the rest without the dropped poles' pull
             coherent = refit_modes(p, window, coherent, opts["names"], opts["rotation"], p.noise_psd, diag)
-        modes = _one_per_peak(coherent, diag)
+        modes = _off_swept_rotor_orders(p, window, _one_per_peak(coherent, diag), t, rpm, diag)
         if best is not None and best.kind == "growth":
             modes = _with_var_growth(p, window, modes, opts, diag)
             modes = _with_stationary_modes(p, window, modes, opts, diag)
@@ -458,7 +529,12 @@ def _lines_among_free_modes(p, window, modes, diag):
     r[:, on] -= modal_response([m for m in modes if m not in suspects], p.t_s[on] - t0)
     lines, tests = [], []
     for m in suspects:
-        res = stationary_line_test(r, p.fs_hz, m.frequency_hz)
+        # a head before the window shorter than the test's segment holds no stretch before the tap
+        # to compare with, only the tap's or release's transient, unsubtracted: its leakage over the
+        # first segment hid a line behind a released mode (DEV5 rotor_lines_drift 5012: a 1.634 Hz
+        # line, released 0.2 s into the record, 8.7 times its background with the head, 10 needed)
+        head = t0 - float(p.t_s[0]) < max(4.0, 10.0 / m.frequency_hz)
+        res = stationary_line_test(r[:, on] if head else r, p.fs_hz, m.frequency_hz)
         if res is not None:
             tests.append(dict(res.to_dict(), where="free-response residual"))
             if res.is_line:
@@ -700,7 +776,13 @@ def _screen(modes, p, damping_limits, diag) -> list[Mode]:
     """Drop what is not a mode of the structure (module docstring)."""
     rejected = diag.setdefault("rejected", [])
     T = float(p.t_s[-1] - p.t_s[0]) if p.t_s.size > 1 else 1.0
-    lines = [x.frequency_hz for x in p.line_tests if x.is_line] + list(diag.get("residual_lines_hz", []))
+    lines = [x.frequency_hz for x in p.line_tests if x.is_line]
+    # a line found among a free response's poles and subtracted (:func:`_lines_among_free_modes`) drops
+    # the poles left at it as narrow as the tolerance (half-power bandwidth |sigma| / 2 pi within it: what
+    # the subtraction left of the line, DEV5 rotor_lines_drift 5012: 1.6315 Hz at -0.17 % beside the
+    # 1.634 Hz line); a broader free response there is a mode beside the line (5007: the 3.822 Hz
+    # forward mode at 5.9 %, 0.22 Hz wide, 0.02 Hz from a line at 3.803 Hz)
+    free_lines = list(diag.get("residual_lines_hz", []))
     out = []
     for m in modes:
         tol = max(3 * (m.frequency_std_hz if math.isfinite(m.frequency_std_hz) else 0.0), 0.003 * m.frequency_hz,
@@ -711,7 +793,8 @@ def _screen(modes, p, damping_limits, diag) -> list[Mode]:
         elif any(abs(m.frequency_hz - f) <= tol for _o, f in p.rotor_orders):
             o = min(p.rotor_orders, key=lambda x: abs(x[1] - m.frequency_hz))[0]
             why = f"rotor order {o}P of the measured rotor speed"
-        elif any(abs(m.frequency_hz - f) <= tol for f in lines):
+        elif any(abs(m.frequency_hz - f) <= tol for f in lines) or (
+                abs(m.lam.real) / (2 * math.pi) <= tol and any(abs(m.frequency_hz - f) <= tol for f in free_lines)):
             why = "a stationary narrow line (constant amplitude and phase over the record)"
         if why is None:
             out.append(m)
