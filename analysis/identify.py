@@ -350,7 +350,7 @@ def _off_swept_rotor_orders(p, window, modes, t, rpm, diag) -> list[Mode]:
         sel = (t >= window[0]) & (t <= window[1])
         r = r[sel] if np.any(sel) else r
     lo, hi = float(np.min(r)) / 60.0, float(np.max(r)) / 60.0
-    T = float(window[1] - window[0])
+    T = float(p.t_s[-1] - p.t_s[0])    # the screen's: the record's resolution, not the window's
     out = []
     for m in modes:
         tol = max(3 * (m.frequency_std_hz if math.isfinite(m.frequency_std_hz) else 0.0), 0.003 * m.frequency_hz,
