@@ -257,33 +257,58 @@ def half_coherence(t_s: np.ndarray, y: np.ndarray, lambdas: np.ndarray, k_poly) 
 LOCAL_SEGMENT_S = 4.0
 
 
-def local_detection(t_s: np.ndarray, y: np.ndarray, modes: Sequence[Mode], noise_var) -> np.ndarray:
-    """Per mode, the detection statistic against the residual's noise at its own frequency.
+def local_detection(t_s: np.ndarray, y: np.ndarray, lambdas: np.ndarray, amplitudes: np.ndarray, noise_var) -> np.ndarray:
+    """Per pole, the detection statistic against the residual's noise at its own frequency.
 
     The fit's detection statistic is a pole's free-response energy over the white floor, the
     log-likelihood gain of the pole if the residual is white. A residual coloured by a turbulence
-    response is not: near a pole its level is the local spectral density of the residual (the modes'
-    fitted responses subtracted from the window), and the likelihood gain of a deterministic
+    response is not: near a pole its level is the local spectral density of the residual (the
+    poles' fitted responses subtracted from the window), and the likelihood gain of a deterministic
     component is its energy over that level (Whittle: ``sum |S(f)|^2 / P(f)``, locally white).
-    Here: ``sum_c E_kc / max(P_c(f_k) fs / 2, noise_var_c)`` with ``E_kc`` the energy of mode k's
+    Here: ``sum_c E_kc / max(P_c(f_k) fs / 2, noise_var_c)`` with ``E_kc`` the energy of pole k's
     fitted response on channel c over the window and ``P_c`` the residual's one-sided Welch
     density (segments of :data:`LOCAL_SEGMENT_S`, linear detrend, the 3 bins around ``f_k``). On
-    a white residual it is the fit's statistic. ``modes``' shapes refer to ``t_s[0]``.
+    a white residual it is the fit's statistic. ``amplitudes`` (K, L) refer to ``t_s[0]``.
     """
-    if not modes:
+    lambdas = np.asarray(lambdas, complex)
+    if lambdas.size == 0:
         return np.zeros(0)
     tt = t_s - t_s[0]
     fs = 1.0 / float(np.median(np.diff(t_s)))
-    r = y - modal_response(modes, tt)
+    resp = [np.real(np.outer(np.asarray(a, complex), np.exp(lam * tt))) for lam, a in zip(lambdas, amplitudes)]
+    r = y - sum(resp)
     f, P = _sig.welch(r, fs, nperseg=min(r.shape[1], int(round(LOCAL_SEGMENT_S * fs))), detrend="linear")
     nv = np.asarray(noise_var, float) if noise_var is not None else r.var(axis=1)
     out = []
-    for m in modes:
-        s = np.real(np.outer(np.asarray(m.shape, complex), np.exp(m.lam * tt)))
-        i = int(np.argmin(np.abs(f - m.frequency_hz)))
+    for lam, s in zip(lambdas, resp):
+        i = int(np.argmin(np.abs(f - lam.imag / (2 * np.pi))))
         level = P[:, max(i - 1, 0):i + 2].mean(axis=1) * fs / 2
         out.append(float(np.sum(np.sum(s ** 2, axis=1) / np.maximum(level, nv))))
     return np.array(out)
+
+
+#: a pole on a stronger one's peak whose free response misses its carry-over between the window's
+#: halves by at most this (:func:`half_coherence`) is a free response (:func:`_close_free_responses`)
+COHERENT_PEAK = 0.1
+
+
+def _close_free_responses(p, fit, why, min_energy_snr, k_poly) -> list:
+    """``why`` with the poles kept that step 4 would drop as the same peak as a stronger pole but
+    that are a second mode there: a free response of their own, its amplitudes on the window's
+    second half those of its first half carried over (misfit at most :data:`COHERENT_PEAK`), and
+    detected against the residual at its frequency (:func:`local_detection` at least
+    ``min_energy_snr``). The forced (turbulence) response of a mode that an extra pole fits on its
+    peak does neither: it wanders in amplitude and phase, and it is what the residual holds there.
+    Two modes closer than twice the wider half-power bandwidth are a mode of the structure too (DEV5
+    close_modes 5014: 1.830 Hz at 1.79 % and 1.895 Hz at 0.50 % in a free decay, 1.97 bandwidths
+    apart; the second was dropped and the first's damping came out 1.0 tolerance off)."""
+    same = [k for k, w in enumerate(why) if w == SAME_PEAK]
+    if not same:
+        return why
+    hc = half_coherence(p.t_s, p.y, fit.lambdas, k_poly)
+    det = local_detection(p.t_s, p.y, fit.lambdas, fit.amplitudes, fit.noise_var)
+    return [None if k in same and hc[k] <= COHERENT_PEAK and det[k] >= min_energy_snr else w
+            for k, w in enumerate(why)]
 
 
 #: refits of step 4 at most
@@ -307,6 +332,7 @@ def _polish(p, cand, band, zlim, min_energy_snr, k_poly, rejected, predicted_hz=
         if failing:
             hosts = [j for j in range(len(cand)) if j not in failing]
             why = [_why_not(k, *args, hosts=hosts) if w == SAME_PEAK else w for k, w in enumerate(why)]
+        why = _close_free_responses(p, fit, why, min_energy_snr, k_poly)
         if all(w is None for w in why):
             return fit, stds, unc, cand
         drop = set(_to_drop(why, fit.energy_snr, f))

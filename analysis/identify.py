@@ -412,7 +412,7 @@ def _detected_over_local_noise(p, window, modes, opts, diag) -> list[Mode]:
         return list(modes)
     pw = crop(p, window)
     nv = None if p.noise_psd is None else np.asarray(p.noise_psd) * pw.fs_hz / 2
-    stat = local_detection(pw.t_s, pw.y, modes, nv)
+    stat = local_detection(pw.t_s, pw.y, np.array([m.lam for m in modes]), np.array([m.shape for m in modes]), nv)
     out = []
     for k, m in enumerate(modes):
         if k in suspects and stat[k] < opts["min_energy_snr"]:
