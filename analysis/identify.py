@@ -351,19 +351,15 @@ def _off_swept_rotor_orders(p, window, modes, t, rpm, diag) -> list[Mode]:
         r = r[sel] if np.any(sel) else r
     lo, hi = float(np.min(r)) / 60.0, float(np.max(r)) / 60.0
     T = float(p.t_s[-1] - p.t_s[0])    # the screen's: the record's resolution, not the window's
-    out = []
-    for m in modes:
+    why = {}
+    for k, m in enumerate(modes):
         tol = max(3 * (m.frequency_std_hz if math.isfinite(m.frequency_std_hz) else 0.0), 0.003 * m.frequency_hz,
                   2.0 / T)
         o = next((o for o, _f in p.rotor_orders if o * lo - tol <= m.frequency_hz <= o * hi + tol), None)
-        if o is None:
-            out.append(m)
-        else:
-            diag.setdefault("rejected", []).append(dict(
-                frequency_hz=m.frequency_hz, damping_ratio=m.damping_ratio,
-                reason=f"in the range rotor order {o}P swept in the window ({o * lo:.3f}-{o * hi:.3f} Hz, the measured "
-                       "rotor speed's range)"))
-    return out
+        if o is not None:
+            why[k] = (f"in the range rotor order {o}P swept in the window ({o * lo:.3f}-{o * hi:.3f} Hz, the measured "
+                      "rotor speed's range)")
+    return _dropped(modes, why, diag)
 
 
 def _coherent_free_responses(p, window, modes, diag) -> list[Mode]:
@@ -413,16 +409,18 @@ def _detected_over_local_noise(p, window, modes, opts, diag) -> list[Mode]:
     pw = crop(p, window)
     nv = None if p.noise_psd is None else np.asarray(p.noise_psd) * pw.fs_hz / 2
     stat = local_detection(pw.t_s, pw.y, np.array([m.lam for m in modes]), np.array([m.shape for m in modes]), nv)
-    out = []
-    for k, m in enumerate(modes):
-        if k in suspects and stat[k] < opts["min_energy_snr"]:
-            diag.setdefault("rejected", []).append(dict(
-                frequency_hz=m.frequency_hz, damping_ratio=m.damping_ratio,
-                reason=f"undamped-looking, detection statistic {stat[k]:.0f} < {opts['min_energy_snr']:g} against the "
-                       "residual at its frequency (the turbulence response there, not a free response)"))
-        else:
-            out.append(m)
-    return out
+    thr = opts["min_energy_snr"]
+    return _dropped(modes, {k: f"undamped-looking, detection statistic {stat[k]:.0f} < {thr:g} against the residual at its "
+                               "frequency (the turbulence response there, not a free response)"
+                            for k in suspects if stat[k] < thr}, diag)
+
+
+def _dropped(modes, why: Mapping[int, str], diag) -> list[Mode]:
+    """``modes`` without those indexed in ``why``, each recorded in ``diag["rejected"]`` with its reason."""
+    for k, reason in why.items():
+        diag.setdefault("rejected", []).append(dict(frequency_hz=modes[k].frequency_hz,
+                                                    damping_ratio=modes[k].damping_ratio, reason=reason))
+    return [m for k, m in enumerate(modes) if k not in why]
 
 
 def _free(t, Y, fs, p, events, method, rpm, opts, warnings, diag):
