@@ -125,19 +125,25 @@ def _limit_file_size(limit_bytes: int):
 # the second signal skipping the ramp is tested in process (tests/procedures/test_runner_safety.py)
 SIGNALS = {"SIGINT": (signal.SIGINT,), "SIGTERM": (signal.SIGTERM,), "SIGHUP": (signal.SIGHUP,),
            "SIGQUIT": (signal.SIGQUIT,)}
+# SIGINT and SIGTERM in the default run; SIGHUP and SIGQUIT (about 8 s of CPU each) are the slow test: the four
+# go through one code path (base/signals.py: one SignalLatch handler installed for all STOP_SIGNALS, the runner
+# reads its count), and only the number in the exit code (128 + n) differs, which the default run checks for two
+DEFAULT_SIGNALS = ("SIGINT", "SIGTERM")
 
 
-def test_every_signal_and_a_full_disk_end_safe_in_a_real_process(tmp_path):
-    """One test, five `whirl run` processes at once (wall time): the four stop signals and a full disk."""
+def _signals_and_full_disk(tmp_path, signals, disk: bool):
+    """``whirl run`` processes at once (wall time): one per stop signal in ``signals``, and one on a full disk."""
     runs = {}
-    for name, sigs in SIGNALS.items():
-        runs[name] = _whirl_run(tmp_path, name, "wire") + (sigs,)
-    disk = _whirl_run(tmp_path, "full", "sim", preexec=_limit_file_size(400_000))
+    for name in signals:
+        runs[name] = _whirl_run(tmp_path, name, "wire") + (SIGNALS[name],)
+    finish = list(runs.items())
+    if disk:
+        finish.append(("disk full", _whirl_run(tmp_path, "full", "sim", preexec=_limit_file_size(400_000)) + ((),)))
     for name, (proc, rec, lines, ready, reader, sigs) in runs.items():
         assert ready.wait(120), f"{name}: the run never reached SET_SPEED: {''.join(lines)}"
         proc.send_signal(sigs[0])
     results = {}
-    for name, (proc, rec, lines, ready, reader, sigs) in list(runs.items()) + [("disk full", disk + ((),))]:
+    for name, (proc, rec, lines, ready, reader, sigs) in finish:
         try:
             proc.wait(timeout=180)
         finally:
@@ -168,6 +174,17 @@ def test_every_signal_and_a_full_disk_end_safe_in_a_real_process(tmp_path):
             assert rd.complete and rd.metadata["outcome"]["outcome"] == "interrupted"
             assert s["trip"] == "interrupt" and s["stop"]["zero_acked"] and s["stop"]["zero_s"] == 0.0, s
         MATRIX[name] = ("wire" if sigs else "sim", s, "the run's own process")
+
+
+def test_every_signal_and_a_full_disk_end_safe_in_a_real_process(tmp_path):
+    """One test, three `whirl run` processes at once (wall time): SIGINT, SIGTERM and a full disk."""
+    _signals_and_full_disk(tmp_path, DEFAULT_SIGNALS, disk=True)
+
+
+@pytest.mark.slow
+def test_the_other_stop_signals_end_safe_in_a_real_process(tmp_path):
+    """SIGHUP and SIGQUIT, the same checks (their path is the default test's: one handler for every stop signal)."""
+    _signals_and_full_disk(tmp_path, [n for n in SIGNALS if n not in DEFAULT_SIGNALS], disk=False)
 
 
 def test_zz_the_matrix_table(capsys):
