@@ -41,8 +41,13 @@ def _clean(x):
 
 
 def scripted_run(path, rig, steps, *, tap=TAP_N_M_S, settle_s=20.0, dwell_s=20.0, plan=None, assess=False,
-                 crash=None, seed=3):
+                 crash=None, seed=3, tick_s=0.05):
     """Run ``steps`` [(V m/s, rpm)] on the twin and record them like ``whirl run --record``.
+
+    ``tick_s``: the loop's period (device polls, PI update, recorder tick). 50 ms, as the plans' ``safety.tick_s``
+    in the other short runs of these tests, rather than the 20 ms default: the twin steps its physics at its own
+    rate whatever the poll period, so the samples, the windows and the identification do not depend on it; the PI
+    loop runs at that period in those runs too (about 40 % less CPU than 20 ms).
 
     ``crash=(step, seconds, path)``: copy the file as it is on disk ``seconds`` into that step's
     acquisition (no close, no flush: what a killed process leaves) plus a torn partial record.
@@ -77,13 +82,13 @@ def scripted_run(path, rig, steps, *, tap=TAP_N_M_S, settle_s=20.0, dwell_s=20.0
     spinning = False
 
     def run_for(seconds, crash_at=None):
-        for k in range(int(round(seconds / 0.02))):
-            clk.sleep(0.02)
+        for k in range(int(round(seconds / tick_s))):
+            clk.sleep(tick_s)
             bus.publish_many(devs.poll())
             if spinning:
                 loop.update()
             rec.tick(clk.now_ns())
-            if crash_at is not None and k == int(round(crash_at[1] / 0.02)):
+            if crash_at is not None and k == int(round(crash_at[1] / tick_s)):
                 data = Path(path).read_bytes()
                 Path(crash_at[2]).write_bytes(data + b"\x05\x40\x00\x00\x00\x00\x00\x00\x00\x01\x02")
 
@@ -101,9 +106,9 @@ def scripted_run(path, rig, steps, *, tap=TAP_N_M_S, settle_s=20.0, dwell_s=20.0
         t0 = clk.now_ns()                     # the machine's window starts at EXCITE, before the tap
         rec.write_json(PROCEDURE_TOPICS["state"], t0, {"state": "EXCITE", "from": "SETTLE", "step": i})
         devs.twin.tap(tap, tap)
-        run_for(0.02)
+        run_for(tick_s)
         rec.write_json(PROCEDURE_TOPICS["state"], clk.now_ns(), {"state": "ACQUIRE", "from": "EXCITE", "step": i})
-        run_for(dwell_s - 0.02, crash if (crash is not None and crash[0] == i) else None)
+        run_for(dwell_s - tick_s, crash if (crash is not None and crash[0] == i) else None)
         t1 = clk.now_ns()
         rec.write_json(PROCEDURE_TOPICS["windows"], t1, {"request_id": i + 1, "step_index": i, "v_set_m_s": v,
                                                           "t0_ns": t0, "t1_ns": t1})
@@ -260,7 +265,10 @@ def test_recording_of_whirl_run(tmp_path):
     rigid = [f"model.shape_functions.{k}=0" for k in ("in_plane_h", "traction_w", "out_of_plane_v", "torsion_t")]
     sets = rigid + ["plan.ground_test.enabled=false", "sim.truth.pylon_model=as_rig",
                     "plan.tunnel.steps.range.start_m_s=8.0", "plan.tunnel.steps.range.stop_m_s=10.0",
-                    "plan.tunnel.steps.range.step_m_s=1.0", "plan.acquisition.dwell_s=20.0"]
+                    "plan.tunnel.steps.range.step_m_s=1.0", "plan.acquisition.dwell_s=20.0",
+                    # a 50 ms tick and a 3 s tunnel settle, as the other short runs (tests/rig/conftest.py): the claim
+                    # is that analyze reproduces the run's own results on the same windows, whatever their timing
+                    "plan.safety.tick_s=0.05", "plan.tunnel.settle_time_s=3"]
     argv = ["run", "demonstrator", "--rig", "flexible_pylon", "--backend", "sim", "--fast", "--seed", "5",
             "--record", rec, "--status-every", "0"]
     for s in sets:
