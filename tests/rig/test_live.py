@@ -226,9 +226,10 @@ while True:                                 # accept every connection and never 
 # a short run that trips soon after 12 m/s; no ground test (the scenario this was written for, before the default
 # campaign began with one: the viewer's failure, not the model update, is under test); rigid blades for the
 # prediction and the twin (the viewer's failure, not the model, is under test: 3 s of CPU less in each of the three
-# processes; the rigid-blade V_crit, 11.9 m/s, is below 12 m/s too)
+# processes; the rigid-blade V_crit, 11.9 m/s, is below 12 m/s too); 10 s windows: the damping interlock trips on the
+# first window at 12 m/s (51 s of simulated time instead of 81 s with two 20 s windows, 40 % less CPU per process)
 RUN = ["demonstrator", "--rig", "flexible_pylon", "--backend", "sim", "--fast", "--seed", "3", "--status-every", "0",
-       "--set", "plan.ground_test.enabled=false", "--set", "plan.tunnel.steps.range.start_m_s=12.0", "--set", "plan.acquisition.dwell_s=20",
+       "--set", "plan.ground_test.enabled=false", "--set", "plan.tunnel.steps.range.start_m_s=12.0", "--set", "plan.acquisition.dwell_s=10",
        "--set", "plan.safety.tick_s=0.05", "--set", "plan.tunnel.settle_time_s=3",
        *[x for k in ("in_plane_h", "traction_w", "out_of_plane_v", "torsion_t")
          for x in ("--set", f"model.shape_functions.{k}=0")], "--json"]
