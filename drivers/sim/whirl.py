@@ -370,19 +370,42 @@ class WhirlDynamics:
         (N, 2) [rad/s2] at the steps' starts. The soft amplitude limit acts once per block."""
         return self.run_block_outputs(u)[:, :2]
 
+    #: state size from which a block is stepped (N products H z, n2^2 each) instead of through its block matrix
+    #: (built with N products of n2 x n2 matrices, cached per operating point): the rpm's noise moves the operating
+    #: point nearly every block, so a block matrix is mostly used once, and for the flexible-blade twin (n2 = 194)
+    #: building it cost 14 ms a block, several times the steps it replaces. The two agree to ~1e-12 (rounding);
+    #: the pylon-only twins (n2 = 4, the beam's 68) keep the block matrix and their results bit for bit
+    DIRECT_STEP_MIN_STATES = 128
+
+    def _stepped_block(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The N steps of :meth:`_block_matrix` one by one: outputs (N, n_out) and x_N."""
+        H, n2 = self._H, self._n2
+        z = np.empty(n2 + 2)
+        z[:n2] = self.x
+        out = np.empty((u.shape[0], self.n_out))
+        for k in range(u.shape[0]):
+            z[n2:] = u[k]
+            r = H.dot(z)
+            out[k] = r[n2:]
+            z[:n2] = r[:n2]
+        return out, z[:n2]
+
     def run_block_outputs(self, u: np.ndarray) -> np.ndarray:
         """As :meth:`run_block`, with the tip body's translations: theta'', psi'' [rad/s2], u_z0'', u_y0''
         [m/s2] (N, 4)."""
         N = int(u.shape[0])
-        M = self._block_matrix(N)
         no = self.n_out
-        out = M.dot(np.concatenate([self.x, u.reshape(-1)]))
-        self.x[:] = out[no * N:]
+        if self._n2 >= self.DIRECT_STEP_MIN_STATES:
+            acc, self.x[:] = self._stepped_block(u)
+        else:
+            out = self._block_matrix(N).dot(np.concatenate([self.x, u.reshape(-1)]))
+            acc = out[: no * N].reshape(N, no)
+            self.x[:] = out[no * N:]
         if self.a_lim is not None:
             a = max(abs(self.x[self._ith]), abs(self.x[self._ips])) / self.a_lim
             if a > 0.5:
                 self.x *= math.exp(-self.limit_rate * (2.0 * a - 1.0) ** 2 * self.dt * N)
-        return out[: no * N].reshape(N, no)
+        return acc
 
     def impulse(self, pitch: float = 0.0, yaw: float = 0.0, duration_s: float = 0.0) -> None:
         """A tap: angular impulse on pitch and yaw [N.m.s] (or a velocity step [rad/s] when the

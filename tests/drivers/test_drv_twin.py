@@ -36,6 +36,32 @@ def test_zoh_block_and_single_steps_match_the_exact_solution():
     assert np.abs(acc).max() > 0.5                     # a real response was compared
 
 
+def test_a_stepped_block_is_the_block_matrix_and_the_exact_solution():
+    """Large models step a block one step at a time (WhirlDynamics.DIRECT_STEP_MIN_STATES): the same outputs and
+    state as the block matrix, and the exact solution, here forced on the stand-in."""
+    model = StandInWhirlModel()
+    runs = []
+    for min_states in (10**9, 0):                      # block matrix, then stepped
+        w = WhirlDynamics(model, 0.002, amplitude_limit_rad=None)
+        w.DIRECT_STEP_MIN_STATES = min_states
+        w.set_operating_point(9.0, 2000.0)
+        w.impulse(0.003, 0.001)
+        x0 = w.x.copy()
+        u = np.random.default_rng(3).normal(0.0, 1e-3, (27 * 37, 2))
+        acc = np.concatenate([w.run_block_outputs(u[37 * k:37 * (k + 1)]) for k in range(27)])
+        runs.append((acc, w.x.copy()))
+    (acc_m, x_m), (acc_s, x_s) = runs
+    assert np.abs(acc_m).max() > 0.5
+    assert np.allclose(acc_s, acc_m, rtol=0, atol=1e-10 * np.abs(acc_m).max())
+    assert np.allclose(x_s, x_m, rtol=0, atol=1e-10 * np.abs(x_m).max())
+    # and both are the single steps (H z), as the exact-solution test above checks for the block matrix
+    w = WhirlDynamics(model, 0.002, amplitude_limit_rad=None)
+    w.set_operating_point(9.0, 2000.0)
+    w.x[:] = x0
+    single = np.array([w.step(*u[k])[:2] for k in range(u.shape[0])])
+    assert np.allclose(single, acc_s[:, :2], rtol=0, atol=1e-12 * np.abs(acc_m).max())
+
+
 def test_interpolated_matrices_between_grid_nodes():
     model = StandInWhirlModel()
     w = WhirlDynamics(model, 0.002)
