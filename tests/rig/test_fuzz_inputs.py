@@ -10,7 +10,7 @@ In process, through ``whirlrig.rig.cli.main`` with a hypothesis deadline per exa
 * ``--set KEY=VALUE`` texts on the rig and the plan, and raw YAML text and bytes as a rig file;
 * CSV files as ``whirl identify FILE`` and as the rig's blade geometry table.
 
-Out of process (a subprocess with a timeout each, 24 cases): device files and FIFOs as rig, plan, CSV
+Out of process (a process with a timeout each, 24 cases): device files and FIFOs as rig, plan, CSV
 and recording, 20,000-deep nesting, 400-digit integers, binary and UTF-16 files, wrong units,
 unwritable output paths, simulated devices for ``--backend hardware``.
 """
@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import json
 import os
 import subprocess
 import sys
@@ -241,21 +242,76 @@ def _subprocess_cases(d) -> list[list[str]]:
     ]
 
 
-def _whirl(argv, cwd) -> tuple[list[str], int | None, str]:
+#: One process per case, each forked (with its own 60 s timeout) from a server process that imported the CLI and its
+#: command modules once: as 24 fresh interpreters, the cases spent most of their 13-15 s of CPU importing numpy,
+#: scipy and the package. A case's process is still its own: stdin /dev/null, the working directory, its stderr,
+#: ``sys.argv`` as ``python -m whirlrig.rig.cli ARGV`` sets it, the exit code of ``sys.exit(main())``, a traceback if
+#: an exception escapes, a kill after the timeout (a hang). The server is a clean interpreter, not a fork of pytest.
+FORK_SERVER = r"""
+import importlib, json, os, signal, sys, time, traceback
+import whirlrig.rig.cli as cli
+for module, _ in cli.COMMANDS.values():
+    importlib.import_module("whirlrig.rig.commands." + module)
+
+cases = json.load(sys.stdin)
+out = []
+for k, argv in enumerate(cases["argv"]):
+    err = os.path.join(cases["cwd"], f".case{cases['tag']}_{k}.err")
+    sys.stdout.flush(); sys.stderr.flush()
+    pid = os.fork()
+    if pid == 0:                                       # the case's own process
+        code = 1
+        try:
+            os.chdir(cases["cwd"])
+            null = os.open(os.devnull, os.O_RDWR)
+            os.dup2(null, 0); os.dup2(null, 1)
+            os.dup2(os.open(err, os.O_WRONLY | os.O_CREAT | os.O_TRUNC), 2)
+            sys.argv = [cli.__file__, *argv]
+            code = cli.main(argv)
+        except SystemExit as e:                        # what sys.exit(main()) makes of it
+            if e.code is None or isinstance(e.code, int):
+                code = e.code or 0
+            else:
+                print(e.code, file=sys.stderr)
+                code = 1
+        except BaseException:
+            traceback.print_exc()
+            code = 1
+        finally:
+            sys.stdout.flush(); sys.stderr.flush()
+            os._exit(code if isinstance(code, int) else 1)
+    t_end = time.monotonic() + cases["timeout_s"]
+    while True:
+        done, status = os.waitpid(pid, os.WNOHANG)
+        if done:
+            break
+        if time.monotonic() > t_end:
+            os.kill(pid, signal.SIGKILL); os.waitpid(pid, 0); status = None
+            break
+        time.sleep(0.005)
+    with open(err, encoding="utf-8", errors="replace") as f:
+        text = f.read()
+    os.unlink(err)
+    out.append([None, "timed out (hang)"] if status is None else [os.waitstatus_to_exitcode(status), text])
+json.dump(out, sys.stdout)
+"""
+
+
+def _whirl_cases(tag, cases, cwd, timeout_s=60.0) -> list[tuple[list[str], int | None, str]]:
+    """``whirl ARGV`` for each of ``cases``, each in its own process (FORK_SERVER): [(argv, exit code, stderr)]."""
     env = dict(os.environ, MPLBACKEND="Agg")
-    try:
-        p = subprocess.run([sys.executable, "-m", "whirlrig.rig.cli", *argv], cwd=cwd, env=env, capture_output=True,
-                           text=True, timeout=60, stdin=subprocess.DEVNULL)
-    except subprocess.TimeoutExpired:
-        return argv, None, "timed out (hang)"
-    return argv, p.returncode, p.stderr
+    p = subprocess.run([sys.executable, "-c", FORK_SERVER], cwd=cwd, env=env, capture_output=True, text=True,
+                       input=json.dumps({"argv": cases, "cwd": str(cwd), "tag": tag, "timeout_s": timeout_s}),
+                       timeout=timeout_s * len(cases) + 60)
+    assert p.returncode == 0, p.stderr
+    return [(argv, code, err) for argv, (code, err) in zip(cases, json.loads(p.stdout))]
 
 
 def test_fuzz_cli_subprocess_devices_fifos_and_malformed_files(tmp_path):
     cases = _subprocess_cases(tmp_path)
     assert len(cases) == 24
-    with ThreadPoolExecutor(max_workers=2) as ex:
-        results = list(ex.map(lambda a: _whirl(a, tmp_path), cases))
+    with ThreadPoolExecutor(max_workers=2) as ex:                 # two at a time, as before (wall time)
+        results = [r for part in ex.map(lambda k: _whirl_cases(k, cases[k::2], tmp_path), (0, 1)) for r in part]
     bad = []
     for argv, code, err in results:
         lines = err.strip().splitlines()
