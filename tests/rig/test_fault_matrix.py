@@ -125,10 +125,12 @@ def _limit_file_size(limit_bytes: int):
 # the second signal skipping the ramp is tested in process (tests/procedures/test_runner_safety.py)
 SIGNALS = {"SIGINT": (signal.SIGINT,), "SIGTERM": (signal.SIGTERM,), "SIGHUP": (signal.SIGHUP,),
            "SIGQUIT": (signal.SIGQUIT,)}
-# SIGINT and SIGTERM in the default run; SIGHUP and SIGQUIT (about 8 s of CPU each) are the slow test: the four
-# go through one code path (base/signals.py: one SignalLatch handler installed for all STOP_SIGNALS, the runner
-# reads its count), and only the number in the exit code (128 + n) differs, which the default run checks for two
-DEFAULT_SIGNALS = ("SIGINT", "SIGTERM")
+# SIGINT (Ctrl-C) in the default run; SIGTERM, SIGHUP and SIGQUIT (about 8 s of CPU each) are the slow test: the
+# four go through one code path (base/signals.py: one SignalLatch handler installed for all STOP_SIGNALS, the
+# runner reads its count), and only the number in the exit code (128 + n) differs; every signal's SAFE stop and
+# exit code are also checked in process in the default run (tests/procedures/test_runner_safety.py,
+# test_every_stop_signal_goes_safe_with_its_exit_code)
+DEFAULT_SIGNALS = ("SIGINT",)
 
 
 def _signals_and_full_disk(tmp_path, signals, disk: bool):
@@ -177,13 +179,14 @@ def _signals_and_full_disk(tmp_path, signals, disk: bool):
 
 
 def test_every_signal_and_a_full_disk_end_safe_in_a_real_process(tmp_path):
-    """One test, three `whirl run` processes at once (wall time): SIGINT, SIGTERM and a full disk."""
+    """One test, two `whirl run` processes at once (wall time): SIGINT and a full disk."""
     _signals_and_full_disk(tmp_path, DEFAULT_SIGNALS, disk=True)
 
 
 @pytest.mark.slow
 def test_the_other_stop_signals_end_safe_in_a_real_process(tmp_path):
-    """SIGHUP and SIGQUIT, the same checks (their path is the default test's: one handler for every stop signal)."""
+    """SIGTERM, SIGHUP and SIGQUIT, the same checks (their path is the default test's: one handler for every stop
+    signal)."""
     _signals_and_full_disk(tmp_path, [n for n in SIGNALS if n not in DEFAULT_SIGNALS], disk=False)
 
 
