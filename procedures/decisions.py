@@ -17,11 +17,14 @@ new speed. The rules, as flight-flutter practice applies them:
   campaign there (``stop``).
 * **A sustained oscillation where the backward mode is predicted, and no backward mode**
   (:meth:`~whirlrig.procedures.commands.Assessment.oscillation_at`): the window held a stationary
-  backward-whirling line there. That is a limit cycle (flutter held by a nonlinearity), or a mode so
-  lightly damped that its amplitude correlation time ``1 / (zeta omega)`` is as long as the window:
-  ``zeta`` below about ``1 / (2 pi f T)``. A longer window tells the two apart (a mode's phase
-  diffuses), so the dwell is extended, never refreshed; still sustained after ``max_holds``
-  extensions, the damping criterion stops the rig (SAFE): it cannot be cleared, and it may be flutter.
+  backward-whirling line there. That is a limit cycle (flutter held by a nonlinearity), or a lightly
+  damped mode whose amplitude correlation time ``1 / (zeta omega)`` is not short against the window
+  (the scale ``1 / (2 pi f T)``: 0.24 % at 2.2 Hz in 30 s). It is a scale, not a bound: in white-forced
+  ambient records (30 s, 2.2 Hz) only 3 of 20 modes at 0.05 % and none of 20 at 0.1-0.6 % were taken
+  for a line, while on the twin, under a tap and 3.6-3.9 times Table 5.1's turbulence, modes at 0.18 %
+  and 0.375 % were. A longer window tells the two apart (a mode's phase diffuses), so the dwell is
+  extended, never refreshed; still sustained after ``max_holds`` extensions, the damping criterion
+  stops the rig (SAFE): it cannot be cleared, and it may be flutter.
 * **The margin that governs is the smaller one** (:func:`governing_margin`): the margins to the
   predicted and to the extrapolated V_crit, the lower V_crit deciding.
 * **The step shrinks as that margin falls** (``tunnel.step_rule``,
@@ -111,8 +114,8 @@ def oscillation_text(osc: dict, window_s: float) -> str:
     at = "" if osc.get("predicted_frequency_hz") is None else f" ({float(osc['predicted_frequency_hz']):.3f} Hz)"
     return (f"sustained {osc.get('whirl', 'backward')}-whirl oscillation at {f:.3f} Hz "
             f"({float(osc.get('power_over_background', math.nan)):.0f}x the background) over {window_s:.0f} s where the "
-            f"{osc.get('near_mode', 'backward')} mode is predicted{at} and no mode identified: a limit cycle, or a mode "
-            f"damped below about {100 * bound:.2f} % (1 / (2 pi f T))")
+            f"{osc.get('near_mode', 'backward')} mode is predicted{at} and no mode identified: a limit cycle, or a lightly "
+            f"damped mode this window cannot tell from one (1 / (2 pi f T) = {100 * bound:.2f} %)")
 
 
 def describe_modes(verdicts: list[ModeVerdict]) -> str:

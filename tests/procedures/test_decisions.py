@@ -212,7 +212,7 @@ _LCO = {"frequency_hz": 2.1954, "whirl": "backward", "whirl_phase_deg": 87.5, "a
 
 def test_a_sustained_oscillation_at_the_backward_mode_extends_the_dwell_then_trips():
     """No backward mode, a stationary backward-whirling line where it is predicted: a limit cycle or a
-    mode damped below ~1 / (2 pi f T). The dwell is extended (a mode's phase diffuses in a longer
+    lightly damped mode (scale 1 / (2 pi f T)). The dwell is extended (a mode's phase diffuses in a longer
     window); still sustained after max_holds: SAFE on the damping criterion, never a step up."""
     plan = _plan()
     a = replace(_a(0.008, 0.0005, bw=False), t1_ns=30 * NS_PER_S, oscillations=(_LCO,))
@@ -220,7 +220,8 @@ def test_a_sustained_oscillation_at_the_backward_mode_extends_the_dwell_then_tri
     assert d is Decision.HOLD and data["window"] == "extended" and data["oscillation"]["frequency_hz"] == 2.1954
     assert why.startswith("sustained backward-whirl oscillation at 2.195 Hz (20x the background) over 30 s where the "
                           "backward mode is predicted (2.176 Hz) and no mode identified")
-    assert "a limit cycle, or a mode damped below about 0.24 %" in why and why.endswith("tell them apart (1/2)")
+    assert "a limit cycle, or a lightly damped mode this window cannot tell from one (1 / (2 pi f T) = 0.24 %)" in why
+    assert why.endswith("tell them apart (1/2)")
     d, why, _ = step_decision(plan, a, fake_prediction(11.4), 10.0, 2)
     assert d is Decision.TRIP and why.startswith("still sustained after 2 extension(s): sustained backward-whirl")
     # an identified backward mode decides as before (the line is only reported); a failed window is refreshed
