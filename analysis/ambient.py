@@ -440,7 +440,7 @@ def _own_band(m: Mode) -> tuple[float, float]:
     return m.frequency_hz - d, m.frequency_hz + d
 
 
-def _replaced(c, modes, diag):
+def _replaced(c, modes):
     """The mode the candidate ``c`` replaces (its pole moved to ``c``'s peak when refitted), or None."""
     return None if c.replaces is None else next((m for m in modes if m.lam == c.replaces), None)
 
@@ -478,19 +478,19 @@ def _with_damped_modes(p: Prepared, modes, names, rotation, limits, diag) -> lis
     tried = diag.setdefault("damped_search", [])
     for _ in range(MAX_SEARCHED):
         cands = damped_candidates(p.y, p.fs_hz, p.band_hz, [m.lam for m in out], [_own_band(m) for m in out])
-        best = next((c for c in cands if _searched_mode(c, limits, _replaced(c, out, diag), diag) is None), None)
-        for c in cands[:3]:
+        why_not = [_searched_mode(c, limits, _replaced(c, out), diag) for c in cands]
+        best = next((c for c, w in zip(cands, why_not) if w is None), None)
+        for c, w in zip(cands[:3], why_not):
             tried.append(dict(frequency_hz=c.frequency_hz, damping_ratio=c.damping_ratio,
                               damping_ratio_std=c.fit.std.damping_ratio_std, likelihood_ratio=c.likelihood_ratio,
-                              limit=c.limit, peak_ratio=c.fit.peak_ratio,
-                              why_not=_searched_mode(c, limits, _replaced(c, out, diag), diag)))
+                              limit=c.limit, peak_ratio=c.fit.peak_ratio, why_not=w))
         if best is None:
             break
         whirl, ph, rr = whirl_fields(best.shape, names, rotation)
         new = Mode(best.frequency_hz, best.damping_ratio, tuple(complex(x) for x in best.shape), tuple(names), whirl,
                    "ssi+whittle search", float(best.fit.std.frequency_std_hz), float(best.fit.std.damping_ratio_std),
                    None, ph, rr)
-        gone = _replaced(best, out, diag)
+        gone = _replaced(best, out)
         if gone is not None:
             diag.setdefault("rejected", []).append(dict(
                 frequency_hz=gone.frequency_hz, damping_ratio=gone.damping_ratio,

@@ -19,7 +19,8 @@ import numpy as np
 from ..base.whirl import amplitude_ratio, classify_whirl, whirl_phase_deg
 from .channels import whirl_channel
 
-__all__ = ["Mode", "IdentificationResult", "modal_response", "undamped_looking", "whirl_fields"]
+__all__ = ["Mode", "IdentificationResult", "modal_response", "mode_field", "undamped_looking",
+           "whirl_fields"]
 
 
 def _num(x):
@@ -101,7 +102,8 @@ class Mode:
         }
 
 
-def _get(m, name, default=None):
+def mode_field(m, name, default=None):
+    """A field of a mode-like: a mapping's key or an object's attribute (``default`` if absent)."""
     if isinstance(m, Mapping):
         return m.get(name, default)
     return getattr(m, name, default)
@@ -152,9 +154,9 @@ class IdentificationResult:
         cands = [m for m in self.modes if m.whirl == whirl]
         if not cands:
             return None
-        pred = next((p for p in self.prediction if (_get(p, "whirl") or _get(p, "name")) == whirl), None)
+        pred = next((p for p in self.prediction if (mode_field(p, "whirl") or mode_field(p, "name")) == whirl), None)
         if pred is not None:
-            fp, zp = float(_get(pred, "frequency_hz")), float(_get(pred, "damping_ratio"))
+            fp, zp = float(mode_field(pred, "frequency_hz")), float(mode_field(pred, "damping_ratio"))
             return min(cands, key=lambda m: abs(m.frequency_hz / fp - 1) / 0.05
                        + abs(m.damping_ratio - zp) / max(0.01, abs(zp)))
         return min(cands, key=lambda m: m.damping_ratio)

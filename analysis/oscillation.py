@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .modes import whirl_fields
+from .modes import mode_field, whirl_fields
 
 __all__ = ["MAX_RELATIVE_OFFSET", "Oscillation", "sustained_oscillations"]
 
@@ -68,15 +68,11 @@ class Oscillation:
                 "near_mode": self.near_mode, "predicted_frequency_hz": self.predicted_frequency_hz}
 
 
-def _get(m, name):
-    return m.get(name) if isinstance(m, Mapping) else getattr(m, name, None)
-
-
 def _near(f_hz: float, whirl: str, prediction) -> tuple[str | None, float | None]:
     best = None
     for m in prediction:
-        name = _get(m, "whirl") or _get(m, "name")
-        fp = _get(m, "frequency_hz")
+        name = mode_field(m, "whirl") or mode_field(m, "name")
+        fp = mode_field(m, "frequency_hz")
         if name != whirl or fp is None or not math.isfinite(float(fp)):
             continue
         off = abs(f_hz - float(fp)) / float(fp)
