@@ -37,7 +37,9 @@ and have since been looked at; :data:`CONFIRM_SEEDS` were used by no one before 
 was done (looked at since); :data:`CONFIRM3_SEEDS` by no one before the third round was done (looked
 at since); :data:`DEV4_SEEDS` is the fourth round's development batch and :data:`CONFIRM4_SEEDS` its
 confirmation set (used by no one before that round was done, seen since); :data:`DEV5_SEEDS` and
-:data:`CONFIRM5_SEEDS` are the fifth round's, the latter used by no one before that round was done.
+:data:`CONFIRM5_SEEDS` are the fifth round's (the latter used by no one before that round was done, seen
+since); :data:`DEV6_SEEDS` and :data:`CONFIRM6_SEEDS` are the sixth round's, the latter used by no one before
+that round was done.
 """
 
 from __future__ import annotations
@@ -50,7 +52,7 @@ import numpy as np
 from .simulate import CHANNEL_UNITS, Forcing, LinearPylon, Lines, SimRecord, Tap, record_bounds, simulate
 
 __all__ = ["CATEGORIES", "DEV_SEEDS", "DEV2_SEEDS", "DEV3_SEEDS", "EVAL_SEEDS", "CONFIRM_SEEDS", "CONFIRM3_SEEDS", "DEV4_SEEDS", "CONFIRM4_SEEDS",
-           "DEV5_SEEDS", "CONFIRM5_SEEDS", "SEED_SETS", "Case", "ModeScore", "CaseScore", "CategorySummary", "make_case",
+           "DEV5_SEEDS", "CONFIRM5_SEEDS", "DEV6_SEEDS", "CONFIRM6_SEEDS", "SEED_SETS", "Case", "ModeScore", "CaseScore", "CategorySummary", "make_case",
            "score", "summarise", "evaluate"]
 
 CATEGORIES = ("non_circular", "close_modes", "low_negative_damping", "record_length", "coloured_forcing",
@@ -76,11 +78,16 @@ DEV4_SEEDS = range(4000, 4200)
 CONFIRM4_SEEDS = range(11_000_000, 11_000_100)
 #: a fifth development batch (the fifth round of tuning)
 DEV5_SEEDS = range(5000, 5200)
-#: confirmation seeds of the fifth round: used by no one before that round was done
+#: confirmation seeds of the fifth round: used by no one before that round was done; its misses have
+#: been looked at since (seen, not tuned on)
 CONFIRM5_SEEDS = range(12_000_000, 12_000_100)
+#: a sixth development batch (the sixth round of tuning)
+DEV6_SEEDS = range(6000, 6200)
+#: confirmation seeds of the sixth round: used by no one before that round was done
+CONFIRM6_SEEDS = range(13_000_000, 13_000_100)
 SEED_SETS = {"dev": DEV_SEEDS, "dev2": DEV2_SEEDS, "dev3": DEV3_SEEDS, "dev4": DEV4_SEEDS, "eval": EVAL_SEEDS,
              "confirm": CONFIRM_SEEDS, "confirm3": CONFIRM3_SEEDS, "confirm4": CONFIRM4_SEEDS,
-             "dev5": DEV5_SEEDS, "confirm5": CONFIRM5_SEEDS}
+             "dev5": DEV5_SEEDS, "confirm5": CONFIRM5_SEEDS, "dev6": DEV6_SEEDS, "confirm6": CONFIRM6_SEEDS}
 
 
 @dataclass(frozen=True, eq=False)
