@@ -23,7 +23,7 @@ from __future__ import annotations
 import re
 from typing import Mapping, Sequence
 
-__all__ = ["KINDS", "channel_kind", "channel_kinds", "whirl_channel"]
+__all__ = ["KINDS", "channel_kind", "channel_kinds", "dominant_kind", "whirl_channel"]
 
 KINDS = ("displacement", "velocity", "acceleration", "unknown")
 
@@ -73,3 +73,12 @@ def whirl_channel(name: str) -> str | None:
         if low == axis or low.startswith(axis + "_"):
             return axis
     return None
+
+
+def dominant_kind(kinds) -> str:
+    """The kind that sets a record's settling after a tap: acceleration if any channel is one, then velocity, then
+    displacement (``"unknown"`` if none is known)."""
+    for k in ("acceleration", "velocity", "displacement"):
+        if k in kinds:
+            return k
+    return "unknown"

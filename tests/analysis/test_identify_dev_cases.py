@@ -17,7 +17,8 @@ import numpy as np
 import pytest
 
 from _near_flutter import identified, misses
-from whirlrig.analysis.identify import ambient_residual, identify
+from whirlrig.analysis.identify import identify
+from whirlrig.analysis.tap_and_ambient import ambient_residual
 from whirlrig.analysis.modes import Mode
 from whirlrig.analysis.preprocess import Prepared
 

@@ -1,0 +1,200 @@
+"""The stationary part of a record with a free response, and an ambient record that grows.
+
+A tap on the ambient response
+-----------------------------
+When the tap window's residual holds a turbulence response and the record holds at least 20 s of
+ambient response outside the window, the whole record is identified as an ambient one too: the
+fitted tap response subtracted from the tap on and the settling after the tap zeroed
+(:func:`ambient_residual`), so the stationary information of the stretches before and after the
+tap is used, not only of the one before. Each mode's two estimates are combined by their inverse
+variances (the tap's dominates for a lightly damped mode: its std is several times smaller; a
+strongly damped, weakly excited forward mode's information is mostly in the ambient response);
+the combination is kept only when the two agree within 3 times the std of their difference. A
+mode that only the ambient response determines (its damping at least twice its std, on a clear
+spectral peak of its own - 10 times its background, which stands in for the record halves the
+ambient step skips here - and either more than 10 % from every tap mode or with a pole of the tap
+window's diagram there) is reported from it (:func:`with_ambient`). (The ambient estimate also uses
+the turbulence response inside the tap window, which the tap estimate's forced std accounts for:
+where the window spans most of the record the combined std is optimistic by up to sqrt(2).)
+
+A growing mode in an ambient record
+-----------------------------------
+A mode that grows during an ambient record is a free response out of its initial state (plus a
+part the forcing stirs, which decays backwards in time at the mirrored rate), not a stationary
+process. The event detection catches a clear growth; if the subspace method finds a mode with a
+damping significantly below zero (2 std), the whole record is identified as a free response
+(:func:`ambient_or_growing`), and the modes it does not hold (a stationary forward mode under the
+growing one) are taken from the subspace method on the record with the fitted growing response
+subtracted (:func:`with_stationary_modes`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from .ambient import CLEAR_PEAK, ambient_modes
+from .free_response import crop, free_response_modes
+from .modes import Mode, modal_response
+
+__all__ = ["MIN_AMBIENT_S", "ambient_residual", "with_ambient", "with_stationary_modes", "ambient_or_growing",
+           "turbulence_in_window"]
+
+
+#: ambient response needed around a tap (the record outside the tap window) to use it [s]
+MIN_AMBIENT_S = 20.0
+
+
+def turbulence_in_window(diag) -> bool:
+    """The tap window's residual is coloured by a turbulence response (no ambient response: nothing
+    to gain from the record around the tap, whose subspace poles would be noise)."""
+    return (diag.get("uncertainty") or {}).get("residual") == "coloured"
+
+
+def ambient_residual(p, tap_s: float, window, modes):
+    """The record around a tap as a stationary record: the fitted tap response of ``modes`` (their
+    complex amplitudes refer to the window's first sample) subtracted from the tap on, and the
+    settling between the tap and the window (the pulse itself, an accelerometer's feed-through)
+    zeroed; ``(prepared, seconds of ambient response outside the window)``."""
+    t0 = float(crop(p, window).t_s[0])
+    on = p.t_s >= tap_s
+    r = p.y.copy()
+    r[:, on] -= modal_response(modes, p.t_s[on] - t0)
+    r[:, (p.t_s >= tap_s - 0.1) & (p.t_s < t0)] = 0.0
+    outside = float(p.t_s[-1] - p.t_s[0]) - (window[1] - tap_s)
+    return dataclasses.replace(p, y=r), outside
+
+
+def with_ambient(p, best, window, modes, opts, diag) -> list[Mode]:
+    """Combine each tap mode with its estimate from the whole record as an ambient one (module
+    docstring); a strongly damped mode the tap window lost is reported from it when it is determined."""
+    pa, outside = ambient_residual(p, best.tap_s, window, modes)
+    if outside < MIN_AMBIENT_S:
+        return modes
+    sub: dict = {}
+    try:   # no record halves: a combined estimate must agree with the tap's, a reported one needs a clear peak
+        amb, _ = ambient_modes(pa, opts["names"], opts["rotation"], "ssi", max_order=24,
+                               damping_limits=opts["damping_limits"], diag=sub, halves=False)
+    except ValueError as err:
+        diag["ambient_around_tap"] = {"ambient_s": outside, "error": str(err)}
+        return modes
+    out, used = [], []
+    for m in modes:
+        a = min(amb, key=lambda x: abs(x.frequency_hz - m.frequency_hz), default=None)
+        ok = a is not None and abs(a.frequency_hz - m.frequency_hz) <= max(0.02 * m.frequency_hz,
+                                                                            4 * math.hypot(a.frequency_std_hz,
+                                                                                           m.frequency_std_hz))
+        ok = ok and all(math.isfinite(x) and x > 0 for x in (a.damping_ratio_std, m.damping_ratio_std,
+                                                               a.frequency_std_hz, m.frequency_std_hz))
+        if ok and abs(a.damping_ratio - m.damping_ratio) <= 3 * math.hypot(a.damping_ratio_std, m.damping_ratio_std):
+            w1, w2 = m.damping_ratio_std ** -2, a.damping_ratio_std ** -2
+            v1, v2 = m.frequency_std_hz ** -2, a.frequency_std_hz ** -2
+            out.append(dataclasses.replace(
+                m, damping_ratio=(w1 * m.damping_ratio + w2 * a.damping_ratio) / (w1 + w2),
+                damping_ratio_std=(w1 + w2) ** -0.5, frequency_hz=(v1 * m.frequency_hz + v2 * a.frequency_hz) / (v1 + v2),
+                frequency_std_hz=(v1 + v2) ** -0.5, method="era+ssi", crb_ratio=None))
+            used.append(dict(frequency_hz=a.frequency_hz, damping_ratio=a.damping_ratio,
+                             damping_ratio_std=a.damping_ratio_std, combined=True))
+        else:
+            out.append(m)
+    paired = {round(u["frequency_hz"], 9) for u in used}
+    for a in amb:
+        if round(a.frequency_hz, 9) in paired:
+            continue
+        peak = min(sub.get("peak_ratios", []), key=lambda fr: abs(fr[0] - a.frequency_hz), default=(0.0, 0.0))[1]
+        if peak >= CLEAR_PEAK and _determined_elsewhere(a, modes, diag.get("rejected", [])):
+            out.append(dataclasses.replace(a, method="ssi (around the tap)"))
+            used.append(dict(frequency_hz=a.frequency_hz, damping_ratio=a.damping_ratio,
+                             damping_ratio_std=a.damping_ratio_std, combined=False, reported=True))
+    diag["ambient_around_tap"] = {"ambient_s": outside, "modes": used, "n_ambient_modes": len(amb),
+                                  "peak_ratios": sub.get("peak_ratios", [])}
+    return out
+
+
+def _own_peak(a, modes) -> bool:
+    """Mode ``a`` is on a spectral peak of its own: farther from each of ``modes`` than twice the
+    wider half-power bandwidth, 3 % and 3 frequency stds (nearer, it is the same peak split by a
+    realisation, or the stationary part of a growing mode)."""
+    bw_a = abs(a.lam.real) / (2 * math.pi)
+    return all(abs(a.frequency_hz - m.frequency_hz) > max(0.03 * a.frequency_hz, 3 * a.frequency_std_hz,
+                                                         2 * max(bw_a, abs(m.lam.real) / (2 * math.pi)))
+               for m in modes)
+
+
+def _determined_elsewhere(a, modes, tap_poles) -> bool:
+    """An ambient mode the tap window did not report is reported when the record determines it: a
+    damping at least twice its std (a subspace pole whose damping is not determined is no mode to
+    report on its own), on a spectral peak of its own (farther from every tap mode than twice the
+    wider half-power bandwidth, and 3 %: nearer, it is the same peak split by the realisation),
+    and either more than 10 % from every tap mode (a separate part of the spectrum) or with a pole
+    of the tap window's stabilization diagram at its frequency (``tap_poles``: the candidates the
+    tap fit rejected - a tap excites every mode, so a mode of the structure next to a tap mode has
+    its pole there; a split of that mode's ambient peak does not)."""
+    if not (a.damping_ratio > 0 and a.damping_ratio_std <= 0.5 * a.damping_ratio):
+        return False
+    if not _own_peak(a, modes):
+        return False
+    tol = max(0.02 * a.frequency_hz, 3 * a.frequency_std_hz)
+    return (all(abs(a.frequency_hz / m.frequency_hz - 1) > 0.1 for m in modes)
+            or any(abs(r["frequency_hz"] - a.frequency_hz) <= tol for r in tap_poles))
+
+
+def ambient_or_growing(p, method, opts, diag):
+    """An ambient record; a significantly growing mode makes it a free response (module docstring)."""
+    modes, order = ambient_modes(p, opts["names"], opts["rotation"], method, max_order=opts["max_order"] or 24,
+                                 damping_limits=opts["damping_limits"], diag=diag)
+    window = (float(p.t_s[0]), float(p.t_s[-1]))
+    if method == "ssi" and any(m.damping_ratio < -2 * m.damping_ratio_std for m in modes):
+        sub: dict = {}
+        grown, g_order = free_response_modes(p, window, opts["names"], opts["rotation"], p.noise_psd,
+                                             max_order=opts["max_order"] or 40, refine=True,
+                                             min_energy_snr=opts["min_energy_snr"],
+                                             damping_limits=opts["damping_limits"], diag=sub,
+                                             predicted_hz=opts["predicted_hz"])
+        if grown:
+            # the growing modes from the free response, the others (stationary, e.g. the forward
+            # mode under a growing backward one) from the subspace method on the rest
+            diag["growing"] = {"subspace_modes": [m.to_dict() for m in modes], "free_response": sub}
+            return with_stationary_modes(p, window, grown, opts, diag), g_order, window
+        modes = _growth_unsupported(modes, diag)
+    return modes, order, window
+
+
+def with_stationary_modes(p, window, grown, opts, diag) -> list[Mode]:
+    """A record that grows is a free response of its growing mode; the other modes stay a
+    stationary response there (a forward mode under a growing backward one): the subspace method's
+    modes the free response does not hold are added, identified on the record with the fitted
+    free response subtracted (the growing mode would dominate its covariances)."""
+    sub: dict = {}
+    pa, _ = ambient_residual(p, window[0], window, grown)
+    try:
+        amb, _ = ambient_modes(pa, opts["names"], opts["rotation"], "ssi", max_order=24,
+                               damping_limits=opts["damping_limits"], diag=sub)
+    except ValueError:
+        return grown
+    # a stationary mode is one the record determines (damping at least twice its std, as a mode the
+    # ambient response around a tap reports on its own: :func:`_determined_elsewhere`); a subspace pole
+    # whose damping it does not determine is the residual's noise (DEV4 low_negative_damping 4004: a
+    # 1.41 Hz pole at 4.9 +- 3.0 % in a 30 s record, no mode there)
+    kept = [m for m in amb if m.damping_ratio >= -2 * m.damping_ratio_std and _own_peak(m, grown)
+            and m.damping_ratio_std <= 0.5 * abs(m.damping_ratio)]
+    diag["stationary_modes_added"] = [m.to_dict() for m in kept]
+    return list(grown) + kept
+
+
+def _growth_unsupported(modes, diag) -> list[Mode]:
+    """The subspace method found a mode growing that the free-response fit of the whole record does
+    not hold (no growing response there): its sign is the subspace method's wander over a stationary
+    peak, not a growth; the mode's stationary (Whittle) estimate is reported instead, with a warning
+    (:func:`identify`)."""
+    fits = {round(x["frequency_hz"], 9): x for x in diag.get("stationary_fits", [])}
+    out = []
+    for m in modes:
+        x = fits.get(round(m.frequency_hz, 9))
+        if x is not None and m.damping_ratio < -2 * m.damping_ratio_std:
+            diag.setdefault("growth_unsupported", []).append(dict(
+                frequency_hz=m.frequency_hz, damping_ratio=m.damping_ratio,
+                why="the free-response fit of the record holds no growth"))
+            m = dataclasses.replace(m, frequency_hz=x["fit_frequency_hz"], damping_ratio=x["fit_damping_ratio"])
+        out.append(m)
+    return out
