@@ -221,6 +221,11 @@ def find_events(t_s: np.ndarray, y: np.ndarray, fs_hz: float, band_hz: tuple[flo
         pre_lo = int(max(0, tap_i - pre_s * fs_hz))
         amb = float(np.median(env[pre_lo:tap_i])) if tap_i - pre_lo >= 2 else 0.0
         w = _window(t_s, env, fs_hz, tap_i, end_i, floor, settle, stop_snr, stop_over_ambient, amb, min_duration_s, lag)
+        if w is None and taps_s is not None and amb > 0:
+            # a known tap after another: the "ambient" level before it is the earlier tap's free response,
+            # which this one may partly cancel; its window is its dwell however that level compares (an
+            # extended dwell's second tap was lost so: coverage variant 2024#4 at 11.0 m/s)
+            w = _window(t_s, env, fs_hz, tap_i, end_i, floor, settle, stop_snr, 0.0, 0.0, min_duration_s, lag)
         if w is None:
             continue
         start_i, stop_i, peak_i = w

@@ -40,6 +40,7 @@ from .free_response import (crop, early_tap_window, free_response_modes, half_co
                             refit_modes)
 from .limit_cycle import find_limit_cycle
 from .modes import Mode, modal_response, undamped_looking, whirl_fields
+from .multi_tap import several_taps
 from .preprocess import prepare
 from .refine import fixed_pole_amplitudes
 from .tap_and_ambient import turbulence_in_window, with_ambient, with_stationary_modes
@@ -164,7 +165,13 @@ def _dropped(modes, why: Mapping[int, str], diag) -> list[Mode]:
 
 
 def free_decay_modes(t, Y, fs, p, events, method, rpm, opts, warnings, diag):
-    """A free decay: the method on its window (and the ambient stretch before a tap)."""
+    """A free decay: the method on its window (and the ambient stretch before a tap); several taps: each
+    tap's window on its own, combined (:mod:`whirlrig.analysis.multi_tap`)."""
+    taps = [e for e in events if e.kind == "tap"]
+    if method == "era" and len(taps) >= 2:
+        ref = taps.index(_best_window(taps, t)[1])
+        return several_taps(p, taps, ref, lambda ps, ev, sub: free_decay_modes(t, Y, fs, ps, [ev], method, rpm, opts,
+                                                                                warnings, sub), opts, diag)
     window, best = _best_window(events, t)
     if method == "logdec":
         p8 = prepare(t, Y, fs, p.band_hz, samples_per_cycle=8.0, rpm=rpm)
