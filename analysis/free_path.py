@@ -171,7 +171,7 @@ def free_decay_modes(t, Y, fs, p, events, method, rpm, opts, warnings, diag):
     if method == "era" and len(taps) >= 2:
         ref = taps.index(_best_window(taps, t)[1])
         return several_taps(p, taps, ref, lambda ps, ev, sub: free_decay_modes(t, Y, fs, ps, [ev], method, rpm, opts,
-                                                                                warnings, sub), opts, diag)
+                                                                                warnings, sub), diag)
     window, best = _best_window(events, t)
     if method == "logdec":
         p8 = prepare(t, Y, fs, p.band_hz, samples_per_cycle=8.0, rpm=rpm)

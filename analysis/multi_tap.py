@@ -2,12 +2,10 @@
 
 An extended dwell (:func:`whirlrig.procedures.decisions.step_decision`: the std too large to
 decide, or an oscillation to look at longer) taps again at the same speed, so that the step's
-estimate is made from more information. One window (the strongest tap's) would throw the rest
-away, and worse: the record around it, identified as an ambient one to combine with the tap
-(:func:`whirlrig.analysis.tap_and_ambient.with_ambient`), holds the other taps' free responses,
-which are no stationary response. On the twin at 11.0 m/s (coverage variant 2024#4, 3.9x
-turbulence, true backward damping 0.373 %) that gave 0.083 +- 0.072 %: 4 std low; the two taps
-alone give no backward mode and 0.18 +- 0.26 %.
+estimate is made from more information. One window (the strongest tap's) threw the rest away,
+and the detection dropped a known tap's window when the earlier tap's response before it was
+higher than what followed (the level before a tap was taken for ambient): coverage variant
+2024#4's extended dwell at 11.0 m/s was identified from its first tap alone.
 
 The steps, for the free-response path (:func:`whirlrig.analysis.free_path.free_decay_modes`):
 
@@ -26,10 +24,13 @@ The steps, for the free-response path (:func:`whirlrig.analysis.free_path.free_d
    particle-data averages are). A mode found in one window only is reported from it: it passed
    that window's own screens, and a mode near flutter that one tap misses (the other tap excited
    it above the turbulence response) is what an extended dwell is for.
-3. :func:`others_removed`: for the ambient estimate around the taps, every tap's fitted response
-   but the reference's is subtracted from its segment, and the settling after it zeroed, so that
-   the record is the stationary response plus the reference tap's free response, which
-   :func:`~whirlrig.analysis.tap_and_ambient.with_ambient` subtracts itself.
+3. No ambient estimate of the whole record is combined with the taps'. The record around a tap,
+   read as stationary, holds the other taps' free responses; with them fitted and removed, the
+   ambient (Whittle) estimate was still biased high on the twin: 20 extended dwells of coverage
+   variant 2024#4's rig at 11.0 m/s (3.9x turbulence, true backward damping 0.373 %, fresh seeds),
+   z = (estimate - truth) / std of the ambient estimate +1.55 on average, of the final one +0.59
+   (sd 0.76); the taps alone: z mean 0.00, sd 0.85 (backward), -0.24 and 1.11 (forward), every mode
+   found. (On white-forced synthetic dwells the ambient step moved the backward z from -0.72 to -0.62.)
 """
 
 from __future__ import annotations
@@ -40,12 +41,9 @@ from typing import Sequence
 
 import numpy as np
 
-from .free_response import crop
-from .modes import Mode, modal_response
-from .refine import fixed_pole_amplitudes
-from .tap_and_ambient import with_ambient
+from .modes import Mode
 
-__all__ = ["MATCH_REL", "tap_segments", "combine_windows", "others_removed", "several_taps"]
+__all__ = ["MATCH_REL", "tap_segments", "combine_windows", "several_taps"]
 
 #: modes of two windows within this fraction of each other's frequency (and 4 frequency stds) are one mode
 MATCH_REL = 0.02
@@ -115,36 +113,14 @@ def combine_windows(fits: Sequence[Sequence[Mode]]) -> tuple[list[Mode], list[di
     return [out[i] for i in order], [report[i] for i in order]
 
 
-def others_removed(t_s: np.ndarray, y: np.ndarray, segments, windows, fits, taps_s, ref: int,
-                   ref_modes: Sequence[Mode], settle_s: float = 0.1) -> np.ndarray:
-    """``y`` with every tap's fitted response but tap ``ref``'s subtracted (module docstring, step 3).
-
-    ``segments``: :func:`tap_segments`; ``windows[k]``: window ``k``'s fit window (its modes'
-    amplitudes refer to its first sample); ``fits[k]``: its modes. After the reference tap's segment
-    the reference response ``ref_modes`` (as the ambient step will subtract it, amplitudes at
-    ``windows[ref][0]``) is added back where the later segment's fit, which holds its tail, was
-    subtracted. The settling between each other tap and its window is zeroed.
-    """
-    r = np.array(y, dtype=float, copy=True)
-    for k, ((lo, hi), (w0, _w1), modes, tap) in enumerate(zip(segments, windows, fits, taps_s)):
-        if k == ref:
-            continue
-        on = (t_s >= max(lo, tap)) & (t_s < hi)
-        r[:, on] -= modal_response(modes, t_s[on] - w0)
-        if k > ref:
-            r[:, on] += modal_response(ref_modes, t_s[on] - windows[ref][0])
-        r[:, (t_s >= tap - settle_s) & (t_s < w0)] = 0.0
-    return r
-
-
-def several_taps(p, taps, ref: int, fit_segment, opts, diag):
+def several_taps(p, taps, ref: int, fit_segment, diag):
     """The free-response path on a record with several taps (module docstring): ``(modes, order, window)``.
 
     ``taps``: the tap events (:class:`~whirlrig.analysis.decay_detect.DecayWindow`) in time order;
-    ``ref``: the index of the strongest (the reference for the ambient step); ``fit_segment(p_seg,
-    event, sub_diag)``: the one-tap path on a segment, ``(modes, order, window)``. A segment that
-    holds enough ambient response of its own has combined it already (its record holds no other
-    tap); otherwise the whole record's ambient response is used once, with the other taps removed.
+    ``ref``: the index of the strongest (its window's uncertainty diagnostics are the record's);
+    ``fit_segment(p_seg, event, sub_diag)``: the one-tap path on a segment, ``(modes, order, window)``.
+    A segment that holds 20 s of ambient response of its own combines it there (it holds no other
+    tap); the whole record's ambient response is not combined (module docstring, step 3).
     """
     segments = tap_segments(p.t_s, [e.tap_s for e in taps])
     fits, windows, orders, subs = [], [], [], []
@@ -163,12 +139,4 @@ def several_taps(p, taps, ref: int, fit_segment, opts, diag):
     diag["uncertainty"] = subs[ref].get("uncertainty")
     diag["several_taps"] = dict(segments_s=segments, windows_s=windows, modes=report,
                                 per_window=[{k: v for k, v in s.items() if k != "channel_kinds"} for s in subs])
-    coloured = any((s.get("uncertainty") or {}).get("residual") == "coloured" for s in subs)
-    if modes and coloured and "limit_cycle" not in diag and not any("ambient_around_tap" in s for s in subs):
-        pw = crop(p, windows[ref])
-        amps = fixed_pole_amplitudes(pw.t_s - pw.t_s[0], pw.y, np.array([m.lam for m in modes]), True)[0]
-        at_ref = [dataclasses.replace(m, shape=tuple(complex(x) for x in a)) for m, a in zip(modes, amps)]
-        y = others_removed(p.t_s, p.y, segments, [(float(crop(p, w).t_s[0]), w[1]) for w in windows], fits,
-                           [e.tap_s for e in taps], ref, at_ref)
-        modes = with_ambient(dataclasses.replace(p, y=y), taps[ref], windows[ref], at_ref, opts, diag)
     return modes, max(orders), (windows[0][0], windows[-1][1])

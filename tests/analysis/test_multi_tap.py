@@ -1,10 +1,9 @@
 """Several taps in one record (an extended dwell): each tap's window on its own, the estimates combined.
 
 Pins :mod:`whirlrig.analysis.multi_tap`: the inverse-variance combination and its Birge scaling
-(closed-form numbers), the matching (frequency and whirl tag, never two modes of one window), the
-ambient record with the other taps' responses removed (exact on a noise-free superposition), and
+(closed-form numbers), the matching (frequency and whirl tag, never two modes of one window), and
 on a simulated extended dwell under turbulence that both taps are used and the truth is inside
-the combined std's reach.
+the combined std's reach; a known tap after another keeps its window.
 """
 
 from __future__ import annotations
@@ -17,7 +16,7 @@ import pytest
 from whirlrig.analysis.decay_detect import find_events
 from whirlrig.analysis.identify import identify
 from whirlrig.analysis.modes import Mode, modal_response
-from whirlrig.analysis.multi_tap import combine_windows, others_removed, tap_segments
+from whirlrig.analysis.multi_tap import combine_windows, tap_segments
 from whirlrig.analysis.simulate import Forcing, LinearPylon, Tap, simulate
 
 
@@ -59,26 +58,6 @@ def test_a_mode_one_window_holds_is_kept_as_it_is():
 def test_segments_run_from_tap_to_tap():
     t = np.linspace(0.0, 60.0, 601)
     assert tap_segments(t, [1.0, 31.0]) == [(0.0, 31.0), (31.0, 61.0)]
-
-
-def test_other_taps_removed_leaves_the_reference_response():
-    """Noise-free superposition of two taps: removing tap 1's window fit leaves exactly tap 0's free
-    response continued (which the ambient step subtracts itself), and zeros after the settling."""
-    t = np.arange(0.0, 60.0, 0.01)
-    lam = complex(-0.002 * 2 * np.pi * 2.1, 2 * np.pi * 2.1)
-    a0, a1 = np.array([1.0, 1j]), np.array([0.7 - 0.2j, 0.3 + 0.5j])
-    r0 = [dataclass_mode(lam, a0)]
-    resp0 = modal_response(r0, t - 1.0) * (t >= 1.0)
-    resp1 = modal_response([dataclass_mode(lam, a1)], t - 31.0) * (t >= 31.0)
-    y = resp0 + resp1
-    # window 1's fit (amplitudes at its first sample, 31.2 s) holds both taps' responses there
-    w1_start = 31.2
-    fit1 = [dataclass_mode(lam, a0 * np.exp(lam * (w1_start - 1.0)) + a1 * np.exp(lam * (w1_start - 31.0)))]
-    out = others_removed(t, y, tap_segments(t, [1.0, 31.0]), [(1.0, 30.0), (w1_start, 60.0)], [r0, fit1],
-                         [1.0, 31.0], 0, r0)
-    keep = ~((t >= 30.9) & (t < w1_start))
-    assert np.allclose(out[:, keep], resp0[:, keep], atol=1e-9)
-    assert np.all(out[:, ~keep] == 0.0)
 
 
 def dataclass_mode(lam, shape):
