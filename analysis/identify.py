@@ -299,7 +299,11 @@ def _screen(modes, p, damping_limits, diag) -> list[Mode]:
     # the poles left at it as narrow as the tolerance (half-power bandwidth |sigma| / 2 pi within it: what
     # the subtraction left of the line, DEV5 rotor_lines_drift 5012: 1.6315 Hz at -0.17 % beside the
     # 1.634 Hz line); a broader free response there is a mode beside the line (5007: the 3.822 Hz
-    # forward mode at 5.9 %, 0.22 Hz wide, 0.02 Hz from a line at 3.803 Hz)
+    # forward mode at 5.9 %, 0.22 Hz wide, 0.02 Hz from a line at 3.803 Hz). The same holds for the lines
+    # the preparation found and removed: a line has no bandwidth, so only a pole as narrow as the
+    # tolerance can be what is left of it; a broad peak with a line on its flank is a mode (DEV6
+    # rotor_lines_drift 6010: the 4.467 Hz forward mode at 5.8 %, 0.26 Hz wide, fitted at 4.480 Hz with a
+    # frequency std of 0.022 Hz, was dropped for the removed line at 4.542 Hz, 0.062 Hz from it)
     free_lines = list(diag.get("residual_lines_hz", []))
     out = []
     for m in modes:
@@ -311,8 +315,7 @@ def _screen(modes, p, damping_limits, diag) -> list[Mode]:
         elif any(abs(m.frequency_hz - f) <= tol for _o, f in p.rotor_orders):
             o = min(p.rotor_orders, key=lambda x: abs(x[1] - m.frequency_hz))[0]
             why = f"rotor order {o}P of the measured rotor speed"
-        elif any(abs(m.frequency_hz - f) <= tol for f in lines) or (
-                abs(m.lam.real) / (2 * math.pi) <= tol and any(abs(m.frequency_hz - f) <= tol for f in free_lines)):
+        elif abs(m.lam.real) / (2 * math.pi) <= tol and any(abs(m.frequency_hz - f) <= tol for f in lines + free_lines):
             why = "a stationary narrow line (constant amplitude and phase over the record)"
         if why is None:
             out.append(m)
