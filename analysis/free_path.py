@@ -192,6 +192,7 @@ def free_decay_modes(t, Y, fs, p, events, method, rpm, opts, warnings, diag):
         modes = _off_swept_rotor_orders(p, window, _one_per_peak(coherent, diag), t, rpm, diag)
         if best is not None and best.kind == "growth":
             modes = _with_var_growth(p, window, modes, opts, diag)
+        if best is not None and best.kind in ("growth", "smooth"):   # no tap: the other modes are stationary
             modes = with_stationary_modes(p, window, modes, opts, diag)
         if best is not None and best.kind == "tap" and modes and turbulence_in_window(diag) and "limit_cycle" not in diag:
             modes = with_ambient(p, best, window, modes, opts, diag)
