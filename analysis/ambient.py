@@ -307,10 +307,22 @@ def _reported(c: Cluster, fit) -> tuple[float, float]:
     return f, z
 
 
-def _unsupported(c: Cluster, fit) -> str | None:
-    """Why the fitted peak does not support the cluster as a mode (None: it does)."""
+def _unsupported(p: Prepared, c: Cluster, fit) -> str | None:
+    """Why the fitted peak does not support the cluster as a mode (None: it does).
+
+    Besides the std and the peak over its background, the pole must raise the Whittle likelihood of
+    its neighbourhood beyond :func:`_lr_limit` (the test a split pole and a searched mode pass): a
+    subspace pole on a bump of the realisation whose fit wanders off once the poles split next to it are
+    dropped is left with the std at its own pole and no significant likelihood gain there (DEV5
+    close_modes 5022: 2.615 Hz at -3.7 +- 2.6 %, ratio 8.7 against 25.2; CONFIRM5 non_circular
+    12000005: 3.458 Hz at -3.7 +- 2.1 %, 17.5 against 24.5; both on peaks 2.1-2.3 times their
+    background). Every mode reported on DEV5 and DEV6 that is a true one passes it (the smallest ratio
+    over the limit: see ``tests/analysis/test_identify_round6_ambient.py``)."""
     if fit is None:
         return "too few bins around the peak for a std"
+    if fit.likelihood_ratio < _lr_limit(p, fit):
+        return (f"likelihood ratio {fit.likelihood_ratio:.3g} of its pole < {_lr_limit(p, fit):.3g} "
+                "(no significant peak there)")
     # the std against the damping the peak says (the fit's, or the subspace pole's where that one
     # stands): a strongly damped mode's subspace pole often comes back near zero damping
     if not (fit.std.damping_ratio_std <= max(abs(_reported(c, fit)[1]), 0.005)):
@@ -349,6 +361,25 @@ def _split_peak(p: Prepared, clusters, fits, keep, j, merged) -> str | None:
     return None
 
 
+#: false-alarm level of the test that a stationary component's mean amplitude stands out of the noise
+WEAK_LINE_P = 1e-3
+
+
+def _weak_line(res, n_channels: int) -> bool:
+    """An undamped-looking mode whose component is stationary (``Q`` below the threshold: constant
+    amplitude and phase over the segments) on a mean amplitude that stands out of the noise, though
+    not 10 times the background the preparation's line removal asks for, is a weak line. Over noise
+    alone the mean of ``J`` segment amplitudes has ``2 J pob ~ chi-square(2 L)``; above its
+    ``WEAK_LINE_P`` point there is a sinusoid. A mode that looks undamped has a peak narrower than the
+    resolution, its damping undetermined: only its diffusing amplitude (``Q`` far above the threshold,
+    :func:`_diffusing`) tells it from a line, and this one does not diffuse (CONFIRM5 rotor_lines_drift
+    12000003: a 0.18-amplitude line at 3.828 Hz, Q = 17 against 27.7, 4.3 times its background,
+    reported at 0.005 +- 0.17 %; a 0.1 % mode over 300 s decorrelates between 37 s segments,
+    ``sigma T_s ~ 0.9``, and its Q stands far above the threshold)."""
+    limit = float(_chi2.isf(WEAK_LINE_P, 2 * n_channels)) / (2 * res.n_segments)
+    return res.statistic <= res.threshold and res.power_over_background >= limit
+
+
 def _not_lines(p: Prepared, modes, diag) -> list[Mode]:
     """Step 7: an undamped-looking mode (damping within 3 std and 0.01 % of zero) is tested as a
     stationary line (:func:`whirlrig.analysis.lines.stationary_line_test`) against a background that
@@ -363,7 +394,7 @@ def _not_lines(p: Prepared, modes, diag) -> list[Mode]:
             res = stationary_line_test(p.y, p.fs_hz, m.frequency_hz, neighbours=near)
             if res is not None:
                 diag.setdefault("line_tests", []).append(dict(res.to_dict(), where="ambient mode, its neighbours fitted"))
-                if res.is_line:
+                if res.is_line or _weak_line(res, p.y.shape[0]):
                     diag.setdefault("rejected", []).append(dict(
                         frequency_hz=m.frequency_hz, damping_ratio=m.damping_ratio,
                         reason="a stationary narrow line (constant amplitude and phase over the record, the "
@@ -394,7 +425,7 @@ def ambient_modes(p: Prepared, names: Sequence[str], rotation: str, method: str,
     dropped = [i for i in every if i not in keep]
     for _ in range(4):     # the survivors fitted again without the poles dropped next to them
         fits = _joint_fits(p, clusters, keep, fits, dropped, merged)
-        why = {i: _unsupported(clusters[i], fits[i]) or _split_peak(p, clusters, fits, keep, i, merged)
+        why = {i: _unsupported(p, clusters[i], fits[i]) or _split_peak(p, clusters, fits, keep, i, merged)
                for i in keep}
         dropped = _weakest_first(p, clusters, fits, [i for i in keep if why[i] is not None])
         if not dropped:
@@ -406,7 +437,7 @@ def ambient_modes(p: Prepared, names: Sequence[str], rotation: str, method: str,
     modes = []
     for i in keep:
         c, fit = clusters[i], fits[i]
-        why = _unsupported(c, fit)
+        why = _unsupported(p, c, fit)
         if why is not None:
             rejected.append(dict(frequency_hz=c.frequency_hz, damping_ratio=c.damping_ratio, reason=why))
             continue
