@@ -329,6 +329,15 @@ def _unsupported(p: Prepared, c: Cluster, fit) -> str | None:
         return f"damping std {fit.std.damping_ratio_std:.2g} larger than the damping (and 0.5 %)"
     if not (fit.peak_ratio >= MIN_PEAK):
         return f"its spectral peak is {fit.peak_ratio:.2g} times its background (< {MIN_PEAK:g})"
+    # a peak that is not clear stands for a mode only with a damping the record determines, at least
+    # twice its std (what a searched mode and a mode the ambient response around a tap reports on its own
+    # need): a forcing's broad bump under a mode's skirt is fitted as a pole of undetermined damping (DEV6
+    # coloured_forcing 6028: the 8.3 %-damped forcing bump at 3.70 Hz fitted at 3.1 +- 1.6 % on a peak 3.8
+    # times its background); no true mode of DEV4-DEV6 on a peak under 30 times its background had a
+    # std above 0.4 of its damping
+    if fit.peak_ratio < CLEAR_PEAK and fit.std.damping_ratio_std > 0.5 * abs(_reported(c, fit)[1]):
+        return (f"damping std {fit.std.damping_ratio_std:.2g} more than half its damping on a peak "
+                f"{fit.peak_ratio:.2g} times its background (< {CLEAR_PEAK:g})")
     return None
 
 
