@@ -372,21 +372,33 @@ def _split_peak(p: Prepared, clusters, fits, keep, j, merged) -> str | None:
 
 #: false-alarm level of the test that a stationary component's mean amplitude stands out of the noise
 WEAK_LINE_P = 1e-3
+#: a component whose amplitude diffusion implies a decay over the record below this (``|sigma| T``) is a line
+LINE_SIGMA_T = 0.1
 
 
 def _weak_line(res, n_channels: int) -> bool:
-    """An undamped-looking mode whose component is stationary (``Q`` below the threshold: constant
-    amplitude and phase over the segments) on a mean amplitude that stands out of the noise, though
-    not 10 times the background the preparation's line removal asks for, is a weak line. Over noise
+    """An undamped-looking mode whose component hardly changes over the record (its amplitude's scatter
+    over the segments, beyond the noise's threshold, implies ``|sigma| T`` below ``LINE_SIGMA_T``) on a
+    mean amplitude that stands out of the noise is a line, though the line removal (which asks a
+    power 10 times the background and Q within the threshold) left it.
+
+    A mode that looks undamped has a peak narrower than the resolution, its damping undetermined by
+    the fit: only its diffusing amplitude tells it from a line. Its segment amplitudes scatter about
+    their mean by ``E[Q] ~ L (J - 1) + J pob |sigma| T / 3`` (``|sigma| T << 1``, lines module
+    docstring), so ``3 (Q - threshold) / (J pob)`` bounds ``|sigma| T`` from above. Over the noise
     alone the mean of ``J`` segment amplitudes has ``2 J pob ~ chi-square(2 L)``; above its
-    ``WEAK_LINE_P`` point there is a sinusoid. A mode that looks undamped has a peak narrower than the
-    resolution, its damping undetermined: only its diffusing amplitude (``Q`` far above the threshold,
-    :func:`_diffusing`) tells it from a line, and this one does not diffuse (CONFIRM5 rotor_lines_drift
-    12000003: a 0.18-amplitude line at 3.828 Hz, Q = 17 against 27.7, 4.3 times its background,
-    reported at 0.005 +- 0.17 %; a 0.1 % mode over 300 s decorrelates between 37 s segments,
-    ``sigma T_s ~ 0.9``, and its Q stands far above the threshold)."""
+    ``WEAK_LINE_P`` point there is a component. (A mode within ``|sigma| T < 0.1`` of the stability
+    boundary over the whole record is a limit cycle until shown otherwise, which is how a line at a
+    whirl mode is reported: ``oscillations``.) CONFIRM5 rotor_lines_drift 12000003: a 0.18-amplitude line
+    at 3.828 Hz, Q = 17 against 27.7, 4.3 times its background, reported at 0.005 +- 0.17 %; DEV2
+    rotor_lines_drift 2023: a line at 3.660 Hz, Q = 35 against 27.7 at 976 times its background
+    (``|sigma| T <= 0.003``), reported at 0.0001 +- 0.06 %. A 0.1 % mode over 300 s at 3.8 Hz has
+    ``|sigma| T ~ 7``; a 0.05 % one at 2 Hz over 120 s 0.75."""
     limit = float(_chi2.isf(WEAK_LINE_P, 2 * n_channels)) / (2 * res.n_segments)
-    return res.statistic <= res.threshold and res.power_over_background >= limit
+    if not res.power_over_background >= limit:
+        return False
+    sigma_t = 3.0 * max(res.statistic - res.threshold, 0.0) / (res.n_segments * res.power_over_background)
+    return sigma_t < LINE_SIGMA_T
 
 
 def _not_lines(p: Prepared, modes, diag) -> list[Mode]:

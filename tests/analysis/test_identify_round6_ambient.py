@@ -64,3 +64,21 @@ def test_a_lightly_damped_mode_is_no_weak_line_and_a_weak_line_is():
         line = stationary_line_test(y + np.outer([1.0, 0.0], unit) * np.sqrt(4.0 / probe.power_over_background),
                                     25.0, 1.6, neighbours=[2.3])
         assert not line.is_line and _weak_line(line, 2), line
+
+
+def test_a_near_zero_mode_diffuses_over_the_record():
+    """A 0.05 % mode at 2 Hz over 120 s (``|sigma| T ~ 0.75``, the smallest damping of the set's
+    low_negative_damping category) is no line by :func:`_weak_line`."""
+    for seed in range(6):
+        rec = ambient((SyntheticMode(2.0, 0.0005, "backward"), SyntheticMode(3.8, 0.02, "forward")), fs_hz=25.0,
+                      duration_s=120.0, seed=seed, rotor_hz=(), rotor_rel_amplitudes=(), snr_db=30.0)
+        res = stationary_line_test(np.vstack(list(rec.signals.values())), 25.0, 2.0, neighbours=[3.8])
+        assert not _weak_line(res, 2), res
+
+
+def test_a_strong_line_a_little_over_the_stationarity_threshold_is_no_mode():
+    """DEV2 rotor_lines_drift 2023: the 3.660 Hz line (976 times its background, Q 1.26 times the
+    threshold) was reported as a mode at 0.0001 %; it still misses its forward mode's damping (1.7 times
+    the tolerance), so only the spurious pole is pinned."""
+    _, res, s = identified("rotor_lines_drift", 2023)
+    assert not s.spurious, misses(s, res)
