@@ -41,11 +41,15 @@ Steps of :func:`ambient_modes` on the prepared (decimated, line-free) record:
    gain under the 0.1 % point of chi-square(4) shared among the neighbourhood's resolution cells -
    is the split of that peak (with twice the wider bandwidth, a 4.5 %-damped forward mode 15 %
    from the backward one was taken for a split of it).
-6. Screen: a mode needs a damping std below its (reported) damping (and 0.5 %) and a fitted peak twice its
-   background (the other modes' peaks counted as background); the fits are made again without
+6. Screen: a mode needs a damping std below its (reported) damping (and 0.5 %), a fitted peak twice its
+   background (the other modes' peaks counted as background), a likelihood ratio of its pole beyond
+   :func:`_lr_limit` and, on a peak that is not clear (under 10 times its background), a damping at
+   least twice its std (:func:`_unsupported`); the fits are made again without
    the clusters dropped in their neighbourhood (the weakest of failing neighbours first), and a
    kept fit may move to where a dropped neighbour was (it stood for that peak).
-7. Lines: an undamped-looking mode is tested as a stationary line with its neighbours fitted.
+7. Lines: an undamped-looking mode is tested as a stationary line with its neighbours fitted; one whose
+   amplitude hardly diffuses over the record (``|sigma| T < 0.1`` from the scatter of its segment
+   amplitudes) on a mean amplitude significant over the noise is a line too (:func:`_weak_line`).
 8. One more mode? On a whole ambient record, the likelihood-ratio search for a strongly damped mode
    the diagram missed (:mod:`whirlrig.analysis.damped_search`, :func:`_with_damped_modes`); a weak
    subspace pole on the broad peak it finds gives way to it.

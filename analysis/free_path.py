@@ -15,8 +15,8 @@ warning), then keeps only what it stands behind, in this order:
    residual at their own frequency (:func:`_detected_over_local_noise`), on a stronger mode's peak
    (:func:`_one_per_peak`), in a range a drifting rotor order swept (:func:`_off_swept_rotor_orders`);
    the rest refitted without them;
-5. a growing record: the growing mode from the vector autoregression if the fit lost it, and the
-   stationary modes under it (:func:`whirlrig.analysis.tap_and_ambient.with_stationary_modes`);
+5. a growing record: the growing mode from the vector autoregression if the fit lost it, and (there
+   and in a record with a smooth envelope from its start, no tap) the stationary modes under it (:func:`whirlrig.analysis.tap_and_ambient.with_stationary_modes`);
 6. a tap on ambient response: each mode combined with the record's ambient estimate
    (:func:`whirlrig.analysis.tap_and_ambient.with_ambient`).
 

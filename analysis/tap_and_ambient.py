@@ -164,7 +164,11 @@ def with_stationary_modes(p, window, grown, opts, diag) -> list[Mode]:
     """A record that grows is a free response of its growing mode; the other modes stay a
     stationary response there (a forward mode under a growing backward one): the subspace method's
     modes the free response does not hold are added, identified on the record with the fitted
-    free response subtracted (the growing mode would dominate its covariances)."""
+    free response subtracted (the growing mode would dominate its covariances). The same for a
+    record taken as a free response from its start with a smooth envelope and no tap
+    (:func:`whirlrig.analysis.free_path.free_decay_modes`): a near-zero mode dominating an ambient
+    record has an envelope that hardly wanders, and the modes under it are stationary (DEV6
+    low_negative_damping 6013: the 5.7 % forward mode under a -0.05 % backward one)."""
     sub: dict = {}
     pa, _ = ambient_residual(p, window[0], window, grown)
     try:
