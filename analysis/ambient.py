@@ -41,11 +41,15 @@ Steps of :func:`ambient_modes` on the prepared (decimated, line-free) record:
    gain under the 0.1 % point of chi-square(4) shared among the neighbourhood's resolution cells -
    is the split of that peak (with twice the wider bandwidth, a 4.5 %-damped forward mode 15 %
    from the backward one was taken for a split of it).
-6. Screen: a mode needs a damping std below its (reported) damping (and 0.5 %) and a fitted peak twice its
-   background (the other modes' peaks counted as background); the fits are made again without
+6. Screen: a mode needs a damping std below its (reported) damping (and 0.5 %), a fitted peak twice its
+   background (the other modes' peaks counted as background), a likelihood ratio of its pole beyond
+   :func:`_lr_limit` and, on a peak that is not clear (under 10 times its background), a damping at
+   least twice its std (:func:`_unsupported`); the fits are made again without
    the clusters dropped in their neighbourhood (the weakest of failing neighbours first), and a
    kept fit may move to where a dropped neighbour was (it stood for that peak).
-7. Lines: an undamped-looking mode is tested as a stationary line with its neighbours fitted.
+7. Lines: an undamped-looking mode is tested as a stationary line with its neighbours fitted; one whose
+   amplitude hardly diffuses over the record (``|sigma| T < 0.1`` from the scatter of its segment
+   amplitudes) on a mean amplitude significant over the noise is a line too (:func:`_weak_line`).
 8. One more mode? On a whole ambient record, the likelihood-ratio search for a strongly damped mode
    the diagram missed (:mod:`whirlrig.analysis.damped_search`, :func:`_with_damped_modes`); a weak
    subspace pole on the broad peak it finds gives way to it.
@@ -307,16 +311,37 @@ def _reported(c: Cluster, fit) -> tuple[float, float]:
     return f, z
 
 
-def _unsupported(c: Cluster, fit) -> str | None:
-    """Why the fitted peak does not support the cluster as a mode (None: it does)."""
+def _unsupported(p: Prepared, c: Cluster, fit) -> str | None:
+    """Why the fitted peak does not support the cluster as a mode (None: it does).
+
+    Besides the std and the peak over its background, the pole must raise the Whittle likelihood of
+    its neighbourhood beyond :func:`_lr_limit` (the test a split pole and a searched mode pass): a
+    subspace pole on a bump of the realisation whose fit wanders off once the poles split next to it are
+    dropped is left with the std at its own pole and no significant likelihood gain there (DEV5
+    close_modes 5022: 2.615 Hz at -3.7 +- 2.6 %, ratio 8.7 against 25.2; CONFIRM5 non_circular
+    12000005: 3.458 Hz at -3.7 +- 2.1 %, 17.5 against 24.5; both on peaks 2.1-2.3 times their
+    background). Every mode reported on DEV5 and DEV6 that is a true one passes it (the smallest ratio
+    over the limit: see ``tests/analysis/test_identify_round6_ambient.py``)."""
     if fit is None:
         return "too few bins around the peak for a std"
+    if fit.likelihood_ratio < _lr_limit(p, fit):
+        return (f"likelihood ratio {fit.likelihood_ratio:.3g} of its pole < {_lr_limit(p, fit):.3g} "
+                "(no significant peak there)")
     # the std against the damping the peak says (the fit's, or the subspace pole's where that one
     # stands): a strongly damped mode's subspace pole often comes back near zero damping
     if not (fit.std.damping_ratio_std <= max(abs(_reported(c, fit)[1]), 0.005)):
         return f"damping std {fit.std.damping_ratio_std:.2g} larger than the damping (and 0.5 %)"
     if not (fit.peak_ratio >= MIN_PEAK):
         return f"its spectral peak is {fit.peak_ratio:.2g} times its background (< {MIN_PEAK:g})"
+    # a peak that is not clear stands for a mode only with a damping the record determines, at least
+    # twice its std (what a searched mode and a mode the ambient response around a tap reports on its own
+    # need): a forcing's broad bump under a mode's skirt is fitted as a pole of undetermined damping (DEV6
+    # coloured_forcing 6028: the 8.3 %-damped forcing bump at 3.70 Hz fitted at 3.1 +- 1.6 % on a peak 3.8
+    # times its background); no true mode of DEV4-DEV6 on a peak under 30 times its background had a
+    # std above 0.4 of its damping
+    if fit.peak_ratio < CLEAR_PEAK and fit.std.damping_ratio_std > 0.5 * abs(_reported(c, fit)[1]):
+        return (f"damping std {fit.std.damping_ratio_std:.2g} more than half its damping on a peak "
+                f"{fit.peak_ratio:.2g} times its background (< {CLEAR_PEAK:g})")
     return None
 
 
@@ -349,6 +374,37 @@ def _split_peak(p: Prepared, clusters, fits, keep, j, merged) -> str | None:
     return None
 
 
+#: false-alarm level of the test that a stationary component's mean amplitude stands out of the noise
+WEAK_LINE_P = 1e-3
+#: a component whose amplitude diffusion implies a decay over the record below this (``|sigma| T``) is a line
+LINE_SIGMA_T = 0.1
+
+
+def _weak_line(res, n_channels: int) -> bool:
+    """An undamped-looking mode whose component hardly changes over the record (its amplitude's scatter
+    over the segments, beyond the noise's threshold, implies ``|sigma| T`` below ``LINE_SIGMA_T``) on a
+    mean amplitude that stands out of the noise is a line, though the line removal (which asks a
+    power 10 times the background and Q within the threshold) left it.
+
+    A mode that looks undamped has a peak narrower than the resolution, its damping undetermined by
+    the fit: only its diffusing amplitude tells it from a line. Its segment amplitudes scatter about
+    their mean by ``E[Q] ~ L (J - 1) + J pob |sigma| T / 3`` (``|sigma| T << 1``, lines module
+    docstring), so ``3 (Q - threshold) / (J pob)`` bounds ``|sigma| T`` from above. Over the noise
+    alone the mean of ``J`` segment amplitudes has ``2 J pob ~ chi-square(2 L)``; above its
+    ``WEAK_LINE_P`` point there is a component. (A mode within ``|sigma| T < 0.1`` of the stability
+    boundary over the whole record is a limit cycle until shown otherwise, which is how a line at a
+    whirl mode is reported: ``oscillations``.) CONFIRM5 rotor_lines_drift 12000003: a 0.18-amplitude line
+    at 3.828 Hz, Q = 17 against 27.7, 4.3 times its background, reported at 0.005 +- 0.17 %; DEV2
+    rotor_lines_drift 2023: a line at 3.660 Hz, Q = 35 against 27.7 at 976 times its background
+    (``|sigma| T <= 0.003``), reported at 0.0001 +- 0.06 %. A 0.1 % mode over 300 s at 3.8 Hz has
+    ``|sigma| T ~ 7``; a 0.05 % one at 2 Hz over 120 s 0.75."""
+    limit = float(_chi2.isf(WEAK_LINE_P, 2 * n_channels)) / (2 * res.n_segments)
+    if not res.power_over_background >= limit:
+        return False
+    sigma_t = 3.0 * max(res.statistic - res.threshold, 0.0) / (res.n_segments * res.power_over_background)
+    return sigma_t < LINE_SIGMA_T
+
+
 def _not_lines(p: Prepared, modes, diag) -> list[Mode]:
     """Step 7: an undamped-looking mode (damping within 3 std and 0.01 % of zero) is tested as a
     stationary line (:func:`whirlrig.analysis.lines.stationary_line_test`) against a background that
@@ -363,7 +419,7 @@ def _not_lines(p: Prepared, modes, diag) -> list[Mode]:
             res = stationary_line_test(p.y, p.fs_hz, m.frequency_hz, neighbours=near)
             if res is not None:
                 diag.setdefault("line_tests", []).append(dict(res.to_dict(), where="ambient mode, its neighbours fitted"))
-                if res.is_line:
+                if res.is_line or _weak_line(res, p.y.shape[0]):
                     diag.setdefault("rejected", []).append(dict(
                         frequency_hz=m.frequency_hz, damping_ratio=m.damping_ratio,
                         reason="a stationary narrow line (constant amplitude and phase over the record, the "
@@ -394,7 +450,7 @@ def ambient_modes(p: Prepared, names: Sequence[str], rotation: str, method: str,
     dropped = [i for i in every if i not in keep]
     for _ in range(4):     # the survivors fitted again without the poles dropped next to them
         fits = _joint_fits(p, clusters, keep, fits, dropped, merged)
-        why = {i: _unsupported(clusters[i], fits[i]) or _split_peak(p, clusters, fits, keep, i, merged)
+        why = {i: _unsupported(p, clusters[i], fits[i]) or _split_peak(p, clusters, fits, keep, i, merged)
                for i in keep}
         dropped = _weakest_first(p, clusters, fits, [i for i in keep if why[i] is not None])
         if not dropped:
@@ -406,7 +462,7 @@ def ambient_modes(p: Prepared, names: Sequence[str], rotation: str, method: str,
     modes = []
     for i in keep:
         c, fit = clusters[i], fits[i]
-        why = _unsupported(c, fit)
+        why = _unsupported(p, c, fit)
         if why is not None:
             rejected.append(dict(frequency_hz=c.frequency_hz, damping_ratio=c.damping_ratio, reason=why))
             continue

@@ -15,8 +15,8 @@ warning), then keeps only what it stands behind, in this order:
    residual at their own frequency (:func:`_detected_over_local_noise`), on a stronger mode's peak
    (:func:`_one_per_peak`), in a range a drifting rotor order swept (:func:`_off_swept_rotor_orders`);
    the rest refitted without them;
-5. a growing record: the growing mode from the vector autoregression if the fit lost it, and the
-   stationary modes under it (:func:`whirlrig.analysis.tap_and_ambient.with_stationary_modes`);
+5. a growing record: the growing mode from the vector autoregression if the fit lost it, and (there
+   and in a record with a smooth envelope from its start, no tap) the stationary modes under it (:func:`whirlrig.analysis.tap_and_ambient.with_stationary_modes`);
 6. a tap on ambient response: each mode combined with the record's ambient estimate
    (:func:`whirlrig.analysis.tap_and_ambient.with_ambient`).
 
@@ -199,6 +199,7 @@ def free_decay_modes(t, Y, fs, p, events, method, rpm, opts, warnings, diag):
         modes = _off_swept_rotor_orders(p, window, _one_per_peak(coherent, diag), t, rpm, diag)
         if best is not None and best.kind == "growth":
             modes = _with_var_growth(p, window, modes, opts, diag)
+        if best is not None and best.kind in ("growth", "smooth"):   # no tap: the other modes are stationary
             modes = with_stationary_modes(p, window, modes, opts, diag)
         if best is not None and best.kind == "tap" and modes and turbulence_in_window(diag) and "limit_cycle" not in diag:
             modes = with_ambient(p, best, window, modes, opts, diag)
