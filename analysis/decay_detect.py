@@ -242,7 +242,7 @@ def find_events(t_s: np.ndarray, y: np.ndarray, fs_hz: float, band_hz: tuple[flo
         return out
     rise_i = early_rise(y, fs_hz, band_hz) if N > 4 * fs_hz else 0
     return _from_start(t_s, env, fs_hz, floor, settle, stop_snr, min_snr, min_growth, max_log_scatter,
-                       min_duration_s, rise_i)
+                       min_duration_s, rise_i, stop_over_ambient, min_ambient_s)
 
 
 def early_rise(y: np.ndarray, fs_hz: float, band_hz: tuple[float, float]) -> int:
@@ -290,13 +290,40 @@ def head_follows_decay(y_head: np.ndarray, model_head: np.ndarray) -> tuple[bool
                         data_over_model=e_data / e_model if e_model > 0 else None, tapped=bool(tapped))
 
 
+def _settled_level(env, sm, head, fs, stop_over_ambient, min_ambient_s):
+    """Where a record's head decays onto a stationary ambient level, the first sample of ``env``
+    below ``stop_over_ambient`` times that level (the median of the record's second half), or None.
+
+    A tap in a record's first samples on an ambient response (DEV6 close_modes 6000: a tap 0.09 s
+    into 300 s of turbulence response, 19 times its level) decays in seconds onto the ambient
+    level and stays there; the decay then lasts only until that level, not until the noise floor,
+    which the turbulence response never reaches. Settled means: the stretch from that sample on
+    lasts at least ``min_ambient_s`` and at least as long as the decay before it, and the medians
+    of its two halves agree within ``stop_over_ambient``. A slow free decay with no ambient
+    response never passes: its envelope crosses 1.5 times its second half's median within the
+    last ~40 % of the decay's length and keeps falling."""
+    level = float(np.median(sm[sm.size // 2:]))
+    below = np.flatnonzero(env[head:] < stop_over_ambient * level)
+    if not below.size:
+        return None
+    k = head + int(below[0])
+    rest = env[k:]
+    if rest.size < max(k, min_ambient_s * fs):
+        return None
+    a, b = float(np.median(rest[: rest.size // 2])), float(np.median(rest[rest.size // 2:]))
+    if not (a <= stop_over_ambient * b and b <= stop_over_ambient * a):
+        return None
+    return k
+
+
 def _from_start(t_s, env, fs, floor, settle, stop_snr, min_snr, min_growth, max_log_scatter, min_duration_s,
-                rise_i=0):
+                rise_i=0, stop_over_ambient=1.5, min_ambient_s=20.0):
     """Step 4: the whole record as a free response from its start, or nothing.
 
     Decaying and growing are judged by the rank correlation of the (1 s smoothed) envelope with
     time, which a sum of modes decaying at different rates keeps near -1 although its log is not
-    a straight line; a turbulence response's wandering envelope does not.
+    a straight line; a turbulence response's wandering envelope does not. A decay onto an ambient
+    level (:func:`_settled_level`) is judged, and windowed, until it reaches that level.
     """
     N = env.size
     head = max(1, int(round(1.0 * fs)))
@@ -310,6 +337,9 @@ def _from_start(t_s, env, fs, floor, settle, stop_snr, min_snr, min_growth, max_
     sm = np.convolve(env, np.ones(ns) / ns, mode="valid")
     low = np.flatnonzero(sm < 2 * stop_snr * floor)
     n_dec = int(low[0]) if low.size else sm.size          # the decay until it first reaches the noise
+    settled = _settled_level(env, sm, head, fs, stop_over_ambient, min_ambient_s)
+    if settled is not None:
+        n_dec = min(n_dec, max(settled - ns // 2, 0))       # ... or the ambient level it settles on
     rho_dec = float(_stats.spearmanr(np.arange(n_dec), sm[:n_dec])[0]) if n_dec > 8 else 0.0
     rho = float(_stats.spearmanr(np.arange(sm.size), sm)[0]) if sm.size > 8 else 0.0
     m = max(1, sm.size // 10)
@@ -326,6 +356,8 @@ def _from_start(t_s, env, fs, floor, settle, stop_snr, min_snr, min_growth, max_
     below = np.flatnonzero(env < stop_snr * floor)
     below = below[below > head]
     stop_i = int(below[0]) if (kind == "start" and below.size) else N - 1
+    if kind == "start" and settled is not None:
+        stop_i = min(stop_i, settled)
     peak_i = int(np.argmax(env[:head]))
     # a tap in the first second: its rise shows on the unsmoothed envelope, which reaches half its
     # early peak only after the tap (the filters lower the first samples of both a little); a rise

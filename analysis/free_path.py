@@ -39,6 +39,7 @@ from .decay_detect import DecayWindow
 from .free_response import (crop, early_tap_window, free_response_modes, half_coherence, local_detection, logdec_modes,
                             refit_modes)
 from .limit_cycle import find_limit_cycle
+from .line_pairs import line_pair_test
 from .modes import Mode, modal_response, undamped_looking, whirl_fields
 from .preprocess import prepare
 from .refine import fixed_pole_amplitudes
@@ -193,7 +194,7 @@ def free_decay_modes(t, Y, fs, p, events, method, rpm, opts, warnings, diag):
         if best is not None and best.kind == "growth":
             modes = _with_var_growth(p, window, modes, opts, diag)
             modes = with_stationary_modes(p, window, modes, opts, diag)
-        if best is not None and best.kind == "tap" and modes and turbulence_in_window(diag) and "limit_cycle" not in diag:
+        if best is not None and best.kind in ("tap", "start") and modes and turbulence_in_window(diag) and "limit_cycle" not in diag:
             modes = with_ambient(p, best, window, modes, opts, diag)
     else:  # ssi on a free decay: what was asked, with the warning
         warnings.append(SSI_ON_FREE_DECAY)
@@ -265,7 +266,7 @@ def _lines_among_free_modes(p, window, modes, diag):
     on = p.t_s >= t0
     r = p.y.copy()
     r[:, on] -= modal_response([m for m in modes if m not in suspects], p.t_s[on] - t0)
-    lines, tests = [], []
+    lines, tests, failed = [], [], []
     for m in suspects:
         # a head before the window shorter than the test's segment holds no stretch before the tap
         # to compare with, only the tap's or release's transient, unsubtracted: its leakage over the
@@ -277,6 +278,9 @@ def _lines_among_free_modes(p, window, modes, diag):
             tests.append(dict(res.to_dict(), where="free-response residual"))
             if res.is_line:
                 lines.append(res.frequency_hz)
+            else:
+                failed.append((m, head, res))
+    lines += _line_pairs(r, on, p.fs_hz, failed, tests)
     diag.setdefault("line_tests", []).extend(tests)
     if not lines:
         return None
@@ -285,6 +289,26 @@ def _lines_among_free_modes(p, window, modes, diag):
     coef, *_ = np.linalg.lstsq(B, r.T, rcond=None)
     diag.setdefault("residual_lines_hz", []).extend(lines)
     return dataclasses.replace(p, y=p.y - (B @ coef).T)
+
+
+def _line_pairs(r, on, fs, failed, tests) -> list[float]:
+    """The lines among pairs of undamped-looking poles that failed the line test within 3 of its
+    segment bins of each other (a pair of lines beats within a segment and passes for two modes):
+    each pair tested again on segments an integer number of their beat periods long
+    (:func:`whirlrig.analysis.line_pairs.line_pair_test`); the frequencies found lines."""
+    out: list[float] = []
+    for i, (m1, head1, res1) in enumerate(failed):
+        for m2, head2, _res2 in failed[i + 1:]:
+            y = r[:, on] if (head1 or head2) else r
+            bins = abs(m1.frequency_hz - m2.frequency_hz) * y.shape[1] / fs / res1.n_segments
+            if bins > 3.0:
+                continue
+            pair = line_pair_test(y, fs, m1.frequency_hz, m2.frequency_hz)
+            for res in pair or ():
+                tests.append(dict(res.to_dict(), where="free-response residual, line pair"))
+                if res.is_line and all(abs(res.frequency_hz - f) > 1e-6 for f in out):
+                    out.append(res.frequency_hz)
+    return out
 
 
 #: order of the vector autoregression of a growing record (:func:`_with_var_growth`)
