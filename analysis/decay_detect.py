@@ -290,7 +290,7 @@ def head_follows_decay(y_head: np.ndarray, model_head: np.ndarray) -> tuple[bool
                         data_over_model=e_data / e_model if e_model > 0 else None, tapped=bool(tapped))
 
 
-def _settled_level(env, sm, head, fs, stop_over_ambient, min_ambient_s):
+def _settled_level(env, sm, head, fs, stop_over_ambient, min_ambient_s, max_log_scatter, noise_level):
     """Where a record's head decays onto a stationary ambient level, the first sample of ``env``
     below ``stop_over_ambient`` times that level (the median of the record's second half), or None.
 
@@ -298,11 +298,20 @@ def _settled_level(env, sm, head, fs, stop_over_ambient, min_ambient_s):
     into 300 s of turbulence response, 19 times its level) decays in seconds onto the ambient
     level and stays there; the decay then lasts only until that level, not until the noise floor,
     which the turbulence response never reaches. Settled means: the stretch from that sample on
-    lasts at least ``min_ambient_s`` and at least as long as the decay before it, and the medians
-    of its two halves agree within ``stop_over_ambient``. A slow free decay with no ambient
-    response never passes: its envelope crosses 1.5 times its second half's median within the
-    last ~40 % of the decay's length and keeps falling."""
+    lasts at least ``min_ambient_s`` and at least as long as the decay before it, the medians
+    of its two halves agree within ``stop_over_ambient``, and it is a random process's envelope:
+    the log of its 1 s mean scatters about a straight line by more than ``max_log_scatter`` (the
+    smooth-envelope criterion of step 4). A slow free decay with no ambient response can meet the
+    first three (a 0.2 % mode at 2 Hz over 60 s: its envelope crosses 1.5 times its second half's
+    median at 29 s, the halves after it differ by 1.47), never the last: its envelope is
+    deterministic, a straight line in log (but for the band-pass and Hilbert transform's edge in the
+    record's last 2 s, left out) - unless it is near the measurement noise, whose
+    envelope scatters too (the same decay under a 20 times stronger 3 % mode at 30 dB: 0.24): the
+    level must exceed ``noise_level`` (``min_snr`` times the noise floor, what an event must reach;
+    6000's ambient level is 71 times its floor)."""
     level = float(np.median(sm[sm.size // 2:]))
+    if level <= noise_level:
+        return None
     below = np.flatnonzero(env[head:] < stop_over_ambient * level)
     if not below.size:
         return None
@@ -313,7 +322,8 @@ def _settled_level(env, sm, head, fs, stop_over_ambient, min_ambient_s):
     a, b = float(np.median(rest[: rest.size // 2])), float(np.median(rest[rest.size // 2:]))
     if not (a <= stop_over_ambient * b and b <= stop_over_ambient * a):
         return None
-    return k
+    line = _log_line(rest[: rest.size - int(round(2.0 * fs))], fs, 0.0)     # not the filters' edge at the end
+    return k if line is not None and line[2] > max_log_scatter else None
 
 
 def _from_start(t_s, env, fs, floor, settle, stop_snr, min_snr, min_growth, max_log_scatter, min_duration_s,
@@ -337,7 +347,7 @@ def _from_start(t_s, env, fs, floor, settle, stop_snr, min_snr, min_growth, max_
     sm = np.convolve(env, np.ones(ns) / ns, mode="valid")
     low = np.flatnonzero(sm < 2 * stop_snr * floor)
     n_dec = int(low[0]) if low.size else sm.size          # the decay until it first reaches the noise
-    settled = _settled_level(env, sm, head, fs, stop_over_ambient, min_ambient_s)
+    settled = _settled_level(env, sm, head, fs, stop_over_ambient, min_ambient_s, max_log_scatter, min_snr * floor)
     if settled is not None:
         n_dec = min(n_dec, max(settled - ns // 2, 0))       # ... or the ambient level it settles on
     rho_dec = float(_stats.spearmanr(np.arange(n_dec), sm[:n_dec])[0]) if n_dec > 8 else 0.0
