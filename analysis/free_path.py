@@ -196,7 +196,7 @@ def free_decay_modes(t, Y, fs, p, events, method, rpm, opts, warnings, diag):
             modes = with_stationary_modes(p, window, modes, opts, diag)
         elif best is not None and best.kind == "smooth" and modes and turbulence_in_window(diag):
             modes = with_stationary_modes(p, window, modes, opts, diag)
-        if best is not None and best.kind in ("tap", "start") and modes and turbulence_in_window(diag) and "limit_cycle" not in diag:
+        if best is not None and best.kind == "tap" and modes and turbulence_in_window(diag) and "limit_cycle" not in diag:
             modes = with_ambient(p, best, window, modes, opts, diag)
     else:  # ssi on a free decay: what was asked, with the warning
         warnings.append(SSI_ON_FREE_DECAY)

@@ -34,7 +34,7 @@ def test_a_tap_in_the_first_samples_on_ambient_response_is_detected():
     assert s.ok, misses(s, res)
     (w,) = res.diagnostics["decay_windows"]
     assert w["kind"] == "start" and w["stop_s"] < 20.0, w
-    assert res.diagnostics["ambient_around_tap"]["ambient_s"] > 250.0
+    assert res.excitation == "free_decay"
 
 
 @pytest.mark.parametrize("z, fast_amp, snr_db", [(0.002, 5.0, 30.0), (0.002, 20.0, 50.0), (0.001, 20.0, 30.0)])
