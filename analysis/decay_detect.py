@@ -24,7 +24,9 @@ Algorithm (:func:`find_events`, on the prepared, decimated and line-free channel
    the envelope rises along a straight line by a factor ``min_growth``), or when its envelope is
    smooth (a straight line in log with a scatter below ``max_log_scatter``, which a turbulence
    response's wandering envelope is not) and above the noise. Otherwise: no free response (an
-   ambient record).
+   ambient record). A record that starts decaying onto an ambient level (a tap in its first
+   samples on a turbulence response) is judged and windowed until it reaches that level
+   (:func:`_settled_level`).
 """
 
 from __future__ import annotations

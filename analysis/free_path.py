@@ -9,14 +9,18 @@ warning), then keeps only what it stands behind, in this order:
 2. a mode that grew into a limit cycle: the window is cut to its growth
    (:func:`_growth_before_limit_cycle`);
 3. stationary lines among the undamped-looking poles subtracted and the window refitted
-   (:func:`_lines_among_free_modes`);
+   (:func:`_lines_among_free_modes`; a close pair of them tested on segments an integer number of
+   their beat periods long, :func:`_line_pairs`);
 4. undamped-looking poles that are no free response dropped: not carried over between the window's halves
    next to a stronger mode (:func:`_coherent_free_responses`), below the detection threshold against the
    residual at their own frequency (:func:`_detected_over_local_noise`), on a stronger mode's peak
    (:func:`_one_per_peak`), in a range a drifting rotor order swept (:func:`_off_swept_rotor_orders`);
    the rest refitted without them;
 5. a growing record: the growing mode from the vector autoregression if the fit lost it, and the
-   stationary modes under it (:func:`whirlrig.analysis.tap_and_ambient.with_stationary_modes`);
+   stationary modes under it (:func:`whirlrig.analysis.tap_and_ambient.with_stationary_modes`); a
+   record with a smooth envelope from its start (a lightly damped or slowly growing mode's free
+   response) whose residual is a turbulence response: its stationary modes the same way (DEV6
+   low_negative_damping 6013: the 5.7 % forward mode is a stationary response there, no free one);
 6. a tap on ambient response: each mode combined with the record's ambient estimate
    (:func:`whirlrig.analysis.tap_and_ambient.with_ambient`).
 
