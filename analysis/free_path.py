@@ -25,7 +25,7 @@ warning), then keeps only what it stands behind, in this order:
    (:func:`whirlrig.analysis.tap_and_ambient.with_ambient`).
 
 ``opts`` is the dict :func:`~whirlrig.analysis.identify.identify` builds (names, rotation, max_order,
-refine, min_energy_snr, damping_limits, predicted_hz); ``diag`` collects what each step decided.
+refine, min_energy_snr, damping_limits, known_taps, predicted_hz); ``diag`` collects what each step decided.
 """
 
 from __future__ import annotations
@@ -170,10 +170,12 @@ def _dropped(modes, why: Mapping[int, str], diag) -> list[Mode]:
 
 
 def free_decay_modes(t, Y, fs, p, events, method, rpm, opts, warnings, diag):
-    """A free decay: the method on its window (and the ambient stretch before a tap); several taps: each
-    tap's window on its own, combined (:mod:`whirlrig.analysis.multi_tap`)."""
+    """A free decay: the method on its window (and the ambient stretch before a tap); several known taps
+    (an extended dwell): each tap's window on its own, combined (:mod:`whirlrig.analysis.multi_tap`). Of
+    several detected taps the strongest is used: a detected second event may be a turbulence burst, or
+    a start-of-record transient (DEV5 sample_rate 5023: 0.09 s beside the tap at 44.6 s)."""
     taps = [e for e in events if e.kind == "tap"]
-    if method == "era" and len(taps) >= 2:
+    if method == "era" and opts.get("known_taps") and len(taps) >= 2:
         ref = taps.index(_best_window(taps, t)[1])
         return several_taps(p, taps, ref, lambda ps, ev, sub: free_decay_modes(t, Y, fs, ps, [ev], method, rpm, opts,
                                                                                 warnings, sub), diag)

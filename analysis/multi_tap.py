@@ -139,4 +139,4 @@ def several_taps(p, taps, ref: int, fit_segment, diag):
     diag["uncertainty"] = subs[ref].get("uncertainty")
     diag["several_taps"] = dict(segments_s=segments, windows_s=windows, modes=report,
                                 per_window=[{k: v for k, v in s.items() if k != "channel_kinds"} for s in subs])
-    return modes, max(orders), (windows[0][0], windows[-1][1])
+    return modes, max((o for o in orders if o is not None), default=None), (windows[0][0], windows[-1][1])
