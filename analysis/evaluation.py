@@ -39,7 +39,8 @@ at since); :data:`DEV4_SEEDS` is the fourth round's development batch and :data:
 confirmation set (used by no one before that round was done, seen since); :data:`DEV5_SEEDS` and
 :data:`CONFIRM5_SEEDS` are the fifth round's (the latter used by no one before that round was done, seen
 since); :data:`DEV6_SEEDS` and :data:`CONFIRM6_SEEDS` are the sixth round's, the latter used by no one before
-that round was done.
+that round was done (seen since); :data:`CONFIRM7_SEEDS` were used once, at the end of the sixth round,
+for the one change made after CONFIRM6 had been looked at.
 """
 
 from __future__ import annotations
@@ -52,7 +53,7 @@ import numpy as np
 from .simulate import CHANNEL_UNITS, Forcing, LinearPylon, Lines, SimRecord, Tap, record_bounds, simulate
 
 __all__ = ["CATEGORIES", "DEV_SEEDS", "DEV2_SEEDS", "DEV3_SEEDS", "EVAL_SEEDS", "CONFIRM_SEEDS", "CONFIRM3_SEEDS", "DEV4_SEEDS", "CONFIRM4_SEEDS",
-           "DEV5_SEEDS", "CONFIRM5_SEEDS", "DEV6_SEEDS", "CONFIRM6_SEEDS", "SEED_SETS", "Case", "ModeScore", "CaseScore", "CategorySummary", "make_case",
+           "DEV5_SEEDS", "CONFIRM5_SEEDS", "DEV6_SEEDS", "CONFIRM6_SEEDS", "CONFIRM7_SEEDS", "SEED_SETS", "Case", "ModeScore", "CaseScore", "CategorySummary", "make_case",
            "score", "summarise", "evaluate"]
 
 CATEGORIES = ("non_circular", "close_modes", "low_negative_damping", "record_length", "coloured_forcing",
@@ -83,11 +84,15 @@ DEV5_SEEDS = range(5000, 5200)
 CONFIRM5_SEEDS = range(12_000_000, 12_000_100)
 #: a sixth development batch (the sixth round of tuning)
 DEV6_SEEDS = range(6000, 6200)
-#: confirmation seeds of the sixth round: used by no one before that round was done
+#: confirmation seeds of the sixth round: used by no one before that round was done; its misses have
+#: been looked at since (seen, not tuned on, except the one change that CONFIRM7_SEEDS checks)
 CONFIRM6_SEEDS = range(13_000_000, 13_000_100)
+#: a fresh set for the one change made after CONFIRM6 was looked at (sixth round)
+CONFIRM7_SEEDS = range(14_000_000, 14_000_100)
 SEED_SETS = {"dev": DEV_SEEDS, "dev2": DEV2_SEEDS, "dev3": DEV3_SEEDS, "dev4": DEV4_SEEDS, "eval": EVAL_SEEDS,
              "confirm": CONFIRM_SEEDS, "confirm3": CONFIRM3_SEEDS, "confirm4": CONFIRM4_SEEDS,
-             "dev5": DEV5_SEEDS, "confirm5": CONFIRM5_SEEDS, "dev6": DEV6_SEEDS, "confirm6": CONFIRM6_SEEDS}
+             "dev5": DEV5_SEEDS, "confirm5": CONFIRM5_SEEDS, "dev6": DEV6_SEEDS, "confirm6": CONFIRM6_SEEDS,
+             "confirm7": CONFIRM7_SEEDS}
 
 
 @dataclass(frozen=True, eq=False)

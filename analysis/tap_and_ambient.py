@@ -129,14 +129,23 @@ def _determined_elsewhere(a, modes, tap_poles) -> bool:
     and either more than 10 % from every tap mode (a separate part of the spectrum) or with a pole
     of the tap window's stabilization diagram at its frequency (``tap_poles``: the candidates the
     tap fit rejected - a tap excites every mode, so a mode of the structure next to a tap mode has
-    its pole there; a split of that mode's ambient peak does not)."""
-    if not (a.damping_ratio > 0 and a.damping_ratio_std <= 0.5 * a.damping_ratio):
-        return False
+    its pole there; a split of that mode's ambient peak does not).
+
+    A damping within 2 std of zero is reported too when the tap window holds the mode as well,
+    fitted and dropped only for its damping std: two independent records of one mode (a pole
+    of the tap's fit, a clear peak of the ambient response) establish it, and near flutter a real
+    mode's damping is small against its std - which is what the procedure must see, not "no mode"
+    (CONFIRM6 acceleration 13000010: the 0.211 % backward mode, dropped from the tap at 0.07 +- 0.064 %,
+    on an ambient peak thousands of times its background at 0.149 +- 0.109 %). A significantly
+    negative ambient damping is not: the tap, which would show a growth, holds none (DEV4 close_modes
+    4001: -1.71 +- 0.10 % around a tap, no such mode)."""
     if not _own_peak(a, modes):
         return False
     tol = max(0.02 * a.frequency_hz, 3 * a.frequency_std_hz)
-    return (all(abs(a.frequency_hz / m.frequency_hz - 1) > 0.1 for m in modes)
-            or any(abs(r["frequency_hz"] - a.frequency_hz) <= tol for r in tap_poles))
+    poles = [r for r in tap_poles if abs(r["frequency_hz"] - a.frequency_hz) <= tol]
+    if not (a.damping_ratio > 0 and a.damping_ratio_std <= 0.5 * a.damping_ratio):   # not determined away from zero
+        return a.damping_ratio >= -2 * a.damping_ratio_std and any(r["reason"].startswith("damping std") for r in poles)
+    return all(abs(a.frequency_hz / m.frequency_hz - 1) > 0.1 for m in modes) or bool(poles)
 
 
 def ambient_or_growing(p, method, opts, diag):

@@ -91,3 +91,17 @@ def test_a_line_pair_among_the_free_response_poles_is_not_reported():
     assert s.ok, misses(s, res)
     got = res.diagnostics["residual_lines_hz"]
     assert any(abs(f - 5.7055) < 2e-3 for f in got) and any(abs(f - 5.7492) < 2e-3 for f in got), got
+
+
+def test_a_near_zero_mode_the_tap_dropped_for_its_std_comes_from_the_ambient_response():
+    """CONFIRM6 acceleration 13000010 (seen; the lead's change after that set was looked at): the
+    0.211 % backward mode, dropped from the tap window at 0.07 +- 0.064 % (its std too large for its
+    damping), is on an ambient peak thousands of times its background: reported from it, 0.15 +- 0.11 %
+    (on the code before: not found). A significantly negative ambient damping around a tap is not
+    reported so (DEV4 close_modes 4001: -1.71 +- 0.10 % at 2.505 Hz)."""
+    _, res, s = identified("acceleration", 13000010)
+    assert s.ok, misses(s, res)
+    assert res.backward is not None and res.backward.method == "ssi (around the tap)"
+    _, res, s = identified("close_modes", 4001)
+    assert s.ok, misses(s, res)
+    assert all(m.damping_ratio > 0 for m in res.modes)
