@@ -324,8 +324,9 @@ def _unsupported(p: Prepared, c: Cluster, fit) -> str | None:
     over the limit: see ``tests/analysis/test_identify_round6_ambient.py``)."""
     if fit is None:
         return "too few bins around the peak for a std"
-    if fit.likelihood_ratio < _lr_limit(p, fit):
-        return (f"likelihood ratio {fit.likelihood_ratio:.3g} of its pole < {_lr_limit(p, fit):.3g} "
+    limit = _lr_limit(p, fit)
+    if fit.likelihood_ratio < limit:
+        return (f"likelihood ratio {fit.likelihood_ratio:.3g} of its pole < {limit:.3g} "
                 "(no significant peak there)")
     # the std against the damping the peak says (the fit's, or the subspace pole's where that one
     # stands): a strongly damped mode's subspace pole often comes back near zero damping

@@ -123,12 +123,12 @@ def several_taps(p, taps, ref: int, fit_segment, diag):
     tap); the whole record's ambient response is not combined (module docstring, step 3).
     """
     segments = tap_segments(p.t_s, [e.tap_s for e in taps])
-    fits, windows, orders, subs = [], [], [], []
+    results, subs = [], []
     for (lo, hi), ev in zip(segments, taps):
         sel = (p.t_s >= lo) & (p.t_s < hi)
-        sub: dict = dict(channel_kinds=diag["channel_kinds"])
-        modes, order, window = fit_segment(dataclasses.replace(p, t_s=p.t_s[sel], y=p.y[:, sel]), ev, sub)
-        fits.append(modes), windows.append(window), orders.append(order), subs.append(sub)
+        subs.append(dict(channel_kinds=diag["channel_kinds"]))
+        results.append(fit_segment(dataclasses.replace(p, t_s=p.t_s[sel], y=p.y[:, sel]), ev, subs[-1]))
+    fits, orders, windows = (list(x) for x in zip(*results))
     modes, report = combine_windows(fits)
     for k, sub in enumerate(subs):
         for key in ("rejected", "line_tests"):
