@@ -83,21 +83,37 @@ def main(argv: list[str] | None = None) -> int:
     # stop signals (SIGINT, SIGTERM, SIGHUP, SIGQUIT) are handled from here on, before any device
     # opens: `whirl run` defers them to its runner (the rig goes SAFE), anything else just ends
     latch = SignalLatch()
+    args = argparse.Namespace()
     with latch.installed():
         try:
-            return _main(argv, latch)
+            code = _main(argv, latch, args)
         except KeyboardInterrupt as err:
             signum = getattr(err, "signum", 2)
             print("whirl: interrupted", file=sys.stderr)
-            return 128 + signum
+            code = 128 + signum
+    if argv is None and getattr(args, "_exit_now", False):
+        _exit_now(code)
+    return code
 
 
-def _main(argv: list[str] | None, latch: SignalLatch) -> int:
+def _exit_now(code: int) -> None:
+    """End the program with ``code`` without the interpreter's teardown, which a native stream left
+    waiting on a silent viewer can hold forever (rig/live_link.py). Only once everything is closed:
+    the rig is SAFE and the recording complete; what is printed is flushed first."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(code)
+
+
+def _main(argv: list[str] | None, latch: SignalLatch, args: argparse.Namespace) -> int:
     _complete_if_asked()
     argv = list(sys.argv[1:] if argv is None else argv)
     # import only the chosen command's module (fast help, isolated failures)
     parser = _build_parser(_command_in(argv))
-    args = parser.parse_args(argv)
+    parser.parse_args(argv, namespace=args)
     if not getattr(args, "command", None):
         parser.print_help()
         return 0

@@ -271,6 +271,11 @@ class LiveView:
         """Why the live view stopped (None while it streams)."""
         return self.link.failed
 
+    @property
+    def holds_exit(self) -> bool:
+        """True when the process's exit may wait on the stream (see :attr:`RerunLink.holds_exit`)."""
+        return self.link.holds_exit
+
     # -- construction ----------------------------------------------------------------------
     @classmethod
     def spawn(cls, application_id: str = "whirl-rig", recording_id: str | None = None, *,

@@ -24,6 +24,11 @@ rerun registers an ``atexit`` handler that flushes every stream without a
 timeout, which hangs the interpreter's exit forever when the viewer is alive but
 not answering (measured with rerun-sdk 0.41): the link removes it
 (``rerun.unregister_shutdown``) and closes its own stream with a timeout instead.
+A stream that failed while the viewer is still up can still hold the exit (the
+native stream's teardown, or a worker left in a native call: seen once in CI,
+not reproduced in 30 runs here): :attr:`RerunLink.holds_exit` says so, and
+``whirl`` then ends its process with ``os._exit`` once the run is SAFE and the
+recording closed (``whirlrig.rig.cli.main``).
 """
 
 from __future__ import annotations
@@ -166,6 +171,12 @@ class RerunLink:
             self._flush_failures += 1
 
     # -- the caller's side ---------------------------------------------------------------------
+    @property
+    def holds_exit(self) -> bool:
+        """True when the interpreter's exit may wait on this stream: the link failed or was abandoned
+        while the viewer process is still up (or is not ours to watch)."""
+        return self.failed is not None and (self.viewer is None or self.viewer.exit_code() is None)
+
     @property
     def alive(self) -> bool:
         return self.failed is None and not self._closed

@@ -185,6 +185,9 @@ def run(args) -> int:
         _report(args, result, record, out)
     except OSError:                               # the terminal is gone (SIGHUP): the recording has it all
         pass
+    # a viewer that is up but took no stream can hold the interpreter's exit (rig/live_link.py): the
+    # program (not an in-process caller) then ends without the interpreter's teardown
+    args._exit_now = bool(getattr(session.live, "holds_exit", False))
     return int(result.exit_code)
 
 

@@ -167,6 +167,7 @@ def test_a_viewer_that_never_answers_is_dropped_and_reported_once():
     t0 = time.monotonic()
     link.close()                                         # never waits for a stuck viewer
     assert time.monotonic() - t0 < 0.5 and len(told) == 1
+    assert link.holds_exit                               # `whirl` then ends without the interpreter's teardown
     rec.release.set()
 
 
@@ -175,8 +176,10 @@ def test_a_dead_viewer_process_flush_timeouts_and_a_full_queue_fail_the_link():
     viewer = DeadViewer()
     link, told = _link(StuckStream(), wall, viewer=viewer)
     assert link.submit(lambda r: None)
+    assert not link.holds_exit                           # a working link never holds the exit
     viewer.code = 1
     assert not link.submit(lambda r: None) and "exited (code 1)" in told[0]
+    assert not link.holds_exit                           # nor one whose viewer has exited
     # flushes that time out (the stream is not taken)
     rec = StuckStream(flush_fails=True)
     link, told = _link(rec, wall, flush_every_s=0.5, max_flush_failures=2)
@@ -251,7 +254,7 @@ def _start(tmp_path, name, viewer_script=None, port=None):
 
 def _finish(tmp_path, name, proc, t0):
     try:
-        out, err = proc.communicate(timeout=300)       # the process exits by itself, or this fails
+        out, err = proc.communicate(timeout=120)       # the process exits by itself (~15 s), or this fails
     finally:
         pid = tmp_path / f"{name}.pid"
         if pid.exists():                               # the silent fake viewer stays up like a real one: stop it
