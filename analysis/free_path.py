@@ -48,6 +48,7 @@ from .modes import Mode, modal_response, undamped_looking, whirl_fields
 from .multi_tap import several_taps
 from .preprocess import prepare
 from .refine import fixed_pole_amplitudes
+from .rotor_orders import order_leftover
 from .tap_and_ambient import turbulence_in_window, with_ambient, with_stationary_modes
 
 __all__ = ["free_decay_modes", "SSI_ON_FREE_DECAY", "INCOHERENT", "VAR_ORDER"]
@@ -99,9 +100,8 @@ def _off_swept_rotor_orders(p, window, modes, t, rpm, diag) -> list[Mode]:
     T = float(p.t_s[-1] - p.t_s[0])    # the screen's: the record's resolution, not the window's
     why = {}
     for k, m in enumerate(modes):
-        tol = max(3 * (m.frequency_std_hz if math.isfinite(m.frequency_std_hz) else 0.0), 0.003 * m.frequency_hz,
-                  2.0 / T)
-        o = next((o for o, _f in p.rotor_orders if o * lo - tol <= m.frequency_hz <= o * hi + tol), None)
+        # only a pole as narrow as the swept range: a broad one there is a mode on the order (rotor_orders.py)
+        o = order_leftover(m, p.rotor_orders, (60 * lo, 60 * hi), T)
         if o is not None:
             why[k] = (f"in the range rotor order {o}P swept in the window ({o * lo:.3f}-{o * hi:.3f} Hz, the measured "
                       "rotor speed's range)")
@@ -195,7 +195,7 @@ def free_decay_modes(t, Y, fs, p, events, method, rpm, opts, warnings, diag):
                                      for w in diag.get("decay_windows", [])]
             modes, order = _era_modes(p, window, opts, diag)
         window, modes, order = _growth_before_limit_cycle(p, window, modes, order, opts, warnings, diag)
-        p_clean = _lines_among_free_modes(p, window, modes, diag)
+        p_clean = _lines_among_free_modes(p, window, modes, diag, best)
         if p_clean is not None:
             p = p_clean
             modes, order = _era_modes(p, window, opts, diag)
@@ -262,7 +262,7 @@ def _nearest(modes, f_hz: float, rel: float = 0.02):
     return m if m is not None and abs(m.frequency_hz - f_hz) < rel * f_hz else None
 
 
-def _lines_among_free_modes(p, window, modes, diag):
+def _lines_among_free_modes(p, window, modes, diag, event=None):
     """The record without the stationary lines among the undamped-looking free-response poles, or None.
 
     A pole whose damping is within 3 std (and 1e-4) of zero may be a line the tap did not touch.
@@ -270,6 +270,12 @@ def _lines_among_free_modes(p, window, modes, diag):
     (:func:`whirlrig.analysis.lines.stationary_line_test`) is run at the pole's frequency on the
     whole record: a line keeps its amplitude and phase through the tap, a mode of the structure
     jumps at it (a release at the first sample of an undamped mode is the one case it cannot tell).
+
+    Between a tap (``event``) and the window's start (the detection's guard, ~0.2 s) the tap's
+    response is there and not subtracted: it is set to zero. Its leakage into the one segment that
+    holds it moved that segment's amplitude of a line 500x its background enough to fail the test
+    (DEV7 rotor_lines_drift 7075: lines at 2.540 and 2.600 Hz, statistics 121 and 78 against 28, both
+    reported as modes at 0.001 %); the zeroed 0.2 s change a line's amplitude in a 15 s segment by ~1 %.
     """
     from .lines import stationary_line_test
 
@@ -281,6 +287,8 @@ def _lines_among_free_modes(p, window, modes, diag):
     on = p.t_s >= t0
     r = p.y.copy()
     r[:, on] -= modal_response([m for m in modes if m not in suspects], p.t_s[on] - t0)
+    if event is not None and event.kind == "tap" and event.tap_s < t0:
+        r[:, (p.t_s >= event.tap_s - 0.05) & ~on] = 0.0
     lines, tests, failed = [], [], []
     for m in suspects:
         # a head before the window shorter than the test's segment holds no stretch before the tap

@@ -71,6 +71,7 @@ from .methods import METHODS
 from .oscillation import sustained_oscillations
 from .modes import IdentificationResult, Mode
 from .preprocess import channel_matrix, prepare, sample_rate_from_times, validate_band
+from .rotor_orders import order_leftover
 from .tap_and_ambient import ambient_or_growing
 from ..base.whirl import ROTATIONS
 
@@ -266,7 +267,7 @@ def identify(
     diag["excitation"] = excitation
     warnings: list[str] = []
     opts = dict(names=names, rotation=rotation, max_order=max_order, refine=refine, min_energy_snr=min_energy_snr,
-                damping_limits=damping_limits, known_taps=taps_s is not None,
+                damping_limits=damping_limits, known_taps=taps_s is not None, rpm_range=_rpm_range(rpm_arr),
                 predicted_hz=[float(_get_field(m, "frequency_hz")) for m in prediction])
     if excitation == "free_decay":
         modes, order, window = free_decay_modes(t, Y, fs, p, events, method, rpm_arr, opts, warnings, diag)
@@ -282,7 +283,7 @@ def identify(
         warnings.append(f"the subspace method found the mode at {g['frequency_hz']:.3f} Hz growing "
                         f"(damping {100 * g['damping_ratio']:+.3f} %), {g['why']}: it is reported from its "
                         "stationary (Whittle) fit")
-    modes = _screen(modes, p, damping_limits, diag)
+    modes = _screen(modes, p, damping_limits, diag, rpm_arr)
     osc = sustained_oscillations(diag.get("line_tests", ()), names, rotation, prediction,
                                  resolution_hz=2.0 / max(t[-1] - t[0], 1e-9))
     warnings.extend(o.describe() for o in osc if o.near_mode is not None or not prediction)
@@ -290,8 +291,14 @@ def identify(
                                 window, types.MappingProxyType(diag), tuple(warnings), tuple(prediction), osc)
 
 
-def _screen(modes, p, damping_limits, diag) -> list[Mode]:
-    """Drop what is not a mode of the structure (module docstring)."""
+def _rpm_range(rpm) -> tuple[float, float] | None:
+    """The measured rotor speed's (min, max) over the record [rpm] (None: not measured)."""
+    return None if rpm is None else (float(np.min(rpm)), float(np.max(rpm)))
+
+
+def _screen(modes, p, damping_limits, diag, rpm=None) -> list[Mode]:
+    """Drop what is not a mode of the structure (module docstring); ``rpm``: the measured rotor speed."""
+    rpm_range = _rpm_range(rpm)
     rejected = diag.setdefault("rejected", [])
     T = float(p.t_s[-1] - p.t_s[0]) if p.t_s.size > 1 else 1.0
     lines = [x.frequency_hz for x in p.line_tests if x.is_line]
@@ -312,9 +319,8 @@ def _screen(modes, p, damping_limits, diag) -> list[Mode]:
         why = None
         if not (damping_limits[0] <= m.damping_ratio <= damping_limits[1]):
             why = f"damping ratio {m.damping_ratio:.4f} outside the plausible range {damping_limits}"
-        elif any(abs(m.frequency_hz - f) <= tol for _o, f in p.rotor_orders):
-            o = min(p.rotor_orders, key=lambda x: abs(x[1] - m.frequency_hz))[0]
-            why = f"rotor order {o}P of the measured rotor speed"
+        elif (o := order_leftover(m, p.rotor_orders, rpm_range, T)) is not None:
+            why = f"rotor order {o}P of the measured rotor speed (a pole as narrow as what its removal leaves)"
         elif abs(m.lam.real) / (2 * math.pi) <= tol and any(abs(m.frequency_hz - f) <= tol for f in lines + free_lines):
             why = "a stationary narrow line (constant amplitude and phase over the record)"
         if why is None:

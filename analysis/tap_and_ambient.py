@@ -36,6 +36,7 @@ import math
 from .ambient import CLEAR_PEAK, ambient_modes
 from .free_response import crop, free_response_modes
 from .modes import Mode, modal_response
+from .rotor_orders import order_leftover
 
 __all__ = ["MIN_AMBIENT_S", "ambient_residual", "with_ambient", "with_stationary_modes", "ambient_or_growing",
            "turbulence_in_window"]
@@ -78,6 +79,10 @@ def with_ambient(p, best, window, modes, opts, diag) -> list[Mode]:
     except ValueError as err:
         diag["ambient_around_tap"] = {"ambient_s": outside, "error": str(err)}
         return modes
+    # what a removed rotor order left is no estimate of a mode on it (rotor_orders.py; DEV7 rotor_lines_drift
+    # 7067: the 1P leftover at 3.626 Hz, 0.45 %, outweighed the tap's 4.9 +- 1.7 % forward mode on 1P)
+    T = float(p.t_s[-1] - p.t_s[0])
+    amb = [a for a in amb if order_leftover(a, p.rotor_orders, opts.get("rpm_range"), T) is None]
     out, used = [], []
     for m in modes:
         a = min(amb, key=lambda x: abs(x.frequency_hz - m.frequency_hz), default=None)
