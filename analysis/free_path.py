@@ -262,6 +262,17 @@ def _nearest(modes, f_hz: float, rel: float = 0.02):
     return m if m is not None and abs(m.frequency_hz - f_hz) < rel * f_hz else None
 
 
+@dataclasses.dataclass(frozen=True)
+class _Suspect:
+    """A frequency the line test looks at that is no reported pole (a dropped one)."""
+
+    frequency_hz: float
+
+
+#: a dropped pole this close to zero damping [-] is tested as a line (:func:`_lines_among_free_modes`)
+NEAR_ZERO_REJECTED = 1e-3
+
+
 def _lines_among_free_modes(p, window, modes, diag, event=None):
     """The record without the stationary lines among the undamped-looking free-response poles, or None.
 
@@ -280,13 +291,20 @@ def _lines_among_free_modes(p, window, modes, diag, event=None):
     from .lines import stationary_line_test
 
     suspects = [m for m in modes if undamped_looking(m)]
+    kept = [m for m in modes if m not in suspects]
+    # a near-zero pole the fit dropped for its std is tested too: a line left in the record biases every
+    # mode's fit (DEV7 rotor_lines_drift 7067: lines at 2.179 and 2.887 Hz, 0.002 +- 0.07 % and 0.02 +- 0.06 %,
+    # dropped and not modelled; the 1.22 % backward mode between them came out 0.165 % low, 2.7 tolerances)
+    suspects += [_Suspect(x["frequency_hz"]) for x in diag.get("rejected", ())
+                 if abs(x["damping_ratio"]) <= NEAR_ZERO_REJECTED
+                 and all(abs(x["frequency_hz"] - m.frequency_hz) > 0.01 * m.frequency_hz for m in modes)]
     if not suspects:
         return None
     pw = crop(p, window)
     t0 = float(pw.t_s[0])
     on = p.t_s >= t0
     r = p.y.copy()
-    r[:, on] -= modal_response([m for m in modes if m not in suspects], p.t_s[on] - t0)
+    r[:, on] -= modal_response(kept, p.t_s[on] - t0)
     if event is not None and event.kind == "tap" and event.tap_s < t0:
         r[:, (p.t_s >= event.tap_s - 0.05) & ~on] = 0.0
     lines, tests, failed = [], [], []

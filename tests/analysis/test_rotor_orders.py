@@ -6,10 +6,11 @@
   dropped, and with it the mode);
 * the ambient estimate around a tap does not take the order's leftover for the mode on it;
 * the line test in a free-response residual does not see the tap's unsubtracted response between the
-  tap and the window's start.
+  tap and the window's start, and it tests the near-zero poles the fit dropped for their std as well (a
+  line left unmodelled biases the modes beside it).
 
 Each pinned record failed on main 8e67541 (DEV7 rotor_lines_drift 7064 and 7067: the forward mode on 1P
-not found; 7075: lines at 2.540 and 2.600 Hz reported as modes).
+not found, and 7067's backward mode 2.7 tolerances low; 7075: lines at 2.540 and 2.600 Hz reported as modes).
 """
 
 import cmath
@@ -60,3 +61,11 @@ def test_a_close_line_pair_in_a_free_decay_is_no_mode():
     _, res, s = identified("rotor_lines_drift", 7075)
     assert not s.spurious, misses(s, res)
     assert [round(f, 2) for f in res.diagnostics["residual_lines_hz"]] == [2.54, 2.6]
+
+
+def test_lines_the_free_fit_dropped_are_modelled_and_the_mode_between_them_is_right():
+    """7067: lines at 2.179 and 2.887 Hz, fitted at 0.002 +- 0.07 % and 0.02 +- 0.06 % and dropped for their
+    std, were left in the record; the 1.22 % backward mode between them came out at 1.05 +- 0.36 %."""
+    _, res, s = identified("rotor_lines_drift", 7067)
+    assert s.ok, misses(s, res)
+    assert any(abs(f - 2.179) < 0.005 for f in res.diagnostics["residual_lines_hz"])
