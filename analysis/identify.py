@@ -71,7 +71,7 @@ from .methods import METHODS
 from .oscillation import sustained_oscillations
 from .modes import IdentificationResult, Mode
 from .preprocess import channel_matrix, prepare, sample_rate_from_times, validate_band
-from .rotor_orders import order_leftover
+from .rotor_orders import frequency_tolerance, order_leftover
 from .tap_and_ambient import ambient_or_growing
 from ..base.whirl import ROTATIONS
 
@@ -314,8 +314,7 @@ def _screen(modes, p, damping_limits, diag, rpm=None) -> list[Mode]:
     free_lines = list(diag.get("residual_lines_hz", []))
     out = []
     for m in modes:
-        tol = max(3 * (m.frequency_std_hz if math.isfinite(m.frequency_std_hz) else 0.0), 0.003 * m.frequency_hz,
-                  2.0 / T)
+        tol = frequency_tolerance(m, T)
         why = None
         if not (damping_limits[0] <= m.damping_ratio <= damping_limits[1]):
             why = f"damping ratio {m.damping_ratio:.4f} outside the plausible range {damping_limits}"

@@ -18,11 +18,17 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["order_leftover"]
+__all__ = ["order_leftover", "frequency_tolerance"]
 
 
 def _finite(x) -> float:
     return float(x) if x is not None and math.isfinite(x) else 0.0
+
+
+def frequency_tolerance(m, record_s: float) -> float:
+    """The screen's frequency tolerance of pole ``m`` [Hz]: ``max(3 f_std, 0.3 % f, 2 / T)`` (its own
+    uncertainty, the identification's precision, the record's resolution)."""
+    return max(3 * _finite(m.frequency_std_hz), 0.003 * m.frequency_hz, 2.0 / max(record_s, 1e-9))
 
 
 def order_leftover(m, orders, rpm_range, record_s: float) -> int | None:
@@ -38,7 +44,7 @@ def order_leftover(m, orders, rpm_range, record_s: float) -> int | None:
     """
     f = m.frequency_hz
     resolution = max(0.003 * f, 2.0 / max(record_s, 1e-9))
-    tol = max(3 * _finite(m.frequency_std_hz), resolution)
+    tol = frequency_tolerance(m, record_s)
     half_width_hz = abs(m.lam.real) / (2 * math.pi)
     width_tol = resolution + 1.5 * f * _finite(getattr(m, "damping_std", None))
     for o, f_mean in orders:
