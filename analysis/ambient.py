@@ -150,14 +150,22 @@ def _polished(p: Prepared, c: Cluster, others=(), span=()):
     neighbourhood), or its std at the cluster's pole when the fit wanders off (more than 2 % in
     frequency from the cluster and from the ``span`` [Hz] of the clusters it stands for: those
     dropped as the same peak); None if there are too few bins."""
-    fit = fit_ambient_mode(p.y, p.fs_hz, c.lam, c.shape, others=others)
+    fit = fit_ambient_mode(p.y, p.fs_hz, c.lam, c.shape, others=others, tap_window=_tap_window(p))
     if fit is not None and not _clear(p, fit):
         fit = _broad_start(p, c, others, fit)
     f = [c.frequency_hz, *span]
     if fit is not None and 0.98 * min(f) <= fit.lam.imag / (2 * math.pi) <= 1.02 * max(f) \
             and not (_below_resolution(p, fit) and _diffusing(p, c, others)):
         return fit
-    return fit_ambient_mode(p.y, p.fs_hz, c.lam, c.shape, max_iter=0, others=others)
+    return fit_ambient_mode(p.y, p.fs_hz, c.lam, c.shape, max_iter=0, others=others, tap_window=_tap_window(p))
+
+
+def _tap_window(p: Prepared) -> tuple[int, int] | None:
+    """The samples of the window whose fitted tap response was subtracted from its start on (the
+    record around a tap, :attr:`Prepared.tap_window_s`), or None."""
+    if p.tap_window_s is None:
+        return None
+    return int(np.searchsorted(p.t_s, p.tap_window_s[0])), int(np.searchsorted(p.t_s, p.tap_window_s[1]))
 
 
 def _below_resolution(p: Prepared, fit) -> bool:
@@ -211,7 +219,7 @@ def _broad_start(p: Prepared, c: Cluster, others, fit):
     at -0.16 %, fitted at 0.02 % from it with a likelihood ratio 12 against 6.4 % and 123 from 3 %)."""
     w = 2 * math.pi * c.frequency_hz
     alt = fit_ambient_mode(p.y, p.fs_hz, complex(-BROAD_START * w, w * math.sqrt(1 - BROAD_START ** 2)), c.shape,
-                           others=others)
+                           others=others, tap_window=_tap_window(p))
     if alt is None or neighbourhood_hz(alt.centre, p.y.shape[1] / p.fs_hz) <= neighbourhood_hz(fit.centre,
                                                                                                p.y.shape[1] / p.fs_hz):
         return fit

@@ -210,7 +210,11 @@ def free_decay_modes(t, Y, fs, p, events, method, rpm, opts, warnings, diag):
         if best is not None and (best.kind == "growth" or smooth_on_turbulence):   # no tap: the others are stationary
             modes = with_stationary_modes(p, window, modes, opts, diag)
         if best is not None and best.kind == "tap" and modes and turbulence_in_window(diag) and "limit_cycle" not in diag:
-            modes = with_ambient(p, best, window, modes, opts, diag)
+            # the fitted tap response is subtracted from the window's start: the fit took up part of
+            # the ambient response, which the ambient fit corrects for (Prepared.tap_window_s)
+            w_s = crop(p, window).t_s
+            modes = with_ambient(dataclasses.replace(p, tap_window_s=(float(w_s[0]), float(w_s[-1]))), best, window,
+                                 modes, opts, diag)
     else:  # ssi on a free decay: what was asked, with the warning
         warnings.append(SSI_ON_FREE_DECAY)
         modes, order = ambient_modes(crop(p, window), opts["names"], opts["rotation"], "ssi",

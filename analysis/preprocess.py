@@ -237,6 +237,11 @@ class Prepared:
     line_tests : tuple of LineTest
         Narrow peaks in the band and the stationarity test of each
         (:func:`whirlrig.analysis.lines.stationary_line_test`); those that are lines were subtracted.
+    tap_window_s : (float, float) or None
+        The window [s] over which a tap response was fitted that is (or will be) subtracted from
+        the window's start on (the ambient record around a tap,
+        :func:`whirlrig.analysis.tap_and_ambient.ambient_residual`): the ambient fit corrects for
+        what that fit took of the ambient response (:func:`whirlrig.analysis.whittle.state_removal_bias`).
     """
 
     t_s: np.ndarray
@@ -250,6 +255,7 @@ class Prepared:
     lines_hz: tuple = ()
     rotor_orders: tuple = ()
     line_tests: tuple = ()
+    tap_window_s: tuple | None = None
 
     @property
     def noise_floor(self) -> float | None:

@@ -168,7 +168,7 @@ def _cov(F):
 
 def fit_ambient_mode(y: np.ndarray, fs_hz: float, lam: complex, shape, *, max_iter: int = 20,
                      others: Sequence[complex] = (), window_pole: complex | None = None,
-                     skirts: bool = False) -> AmbientFit | None:
+                     skirts: bool = False, tap_window: tuple[int, int] | None = None) -> AmbientFit | None:
     """Whittle fit of one stationary mode's peak (module docstring); None if it cannot be made.
 
     Parameters
@@ -193,6 +193,10 @@ def fit_ambient_mode(y: np.ndarray, fs_hz: float, lam: complex, shape, *, max_it
         are curved, which the linear background cannot follow (the likelihood-ratio search of
         :mod:`whirlrig.analysis.damped_search`, where a pole in the valley between two modes would
         otherwise stand in for their skirts).
+    tap_window : (int, int), optional
+        The samples over which a tap response was fitted, subtracted from the first on (the
+        ambient record around a tap): the fit took up part of each mode's ambient response, and
+        the pole returned is corrected for the periodogram that leaves (:func:`state_removal_bias`).
     """
     y = np.atleast_2d(np.asarray(y, float))
     L, N = y.shape
@@ -252,9 +256,13 @@ def fit_ambient_mode(y: np.ndarray, fs_hz: float, lam: complex, shape, *, max_it
         # subspace pole of a strongly damped mode often comes back lightly damped): fit again on
         # the fitted peak's own neighbourhood
         return fit_ambient_mode(y, fs_hz, lam_hat, shape, max_iter=max_iter, others=others, window_pole=lam_hat,
-                                skirts=skirts)
+                                skirts=skirts, tap_window=tap_window)
     F = (dE / E) @ (dE / E).T
     cov = _cov(F[np.ix_(free, free)])
+    if tap_window is not None and 0 < tap_window[0] < N:
+        bias = np.zeros_like(th)
+        bias[free] = cov @ (dE[free] @ (state_removal_bias(th, K, N, dt, bins, *tap_window) / E ** 2))
+        lam_hat = complex(min(th[0] - bias[0], -1e-6 * abs(th[1])), th[1] - bias[1])
     std = modal_std_from_covariance([lam_hat], cov[:2, :2])[0]
     i0 = int(np.argmin(np.abs(model.df - (lam_hat.imag - centre.imag) / (2 * math.pi))))
     terms, _ = model.parts(th)
@@ -264,6 +272,60 @@ def fit_ambient_mode(y: np.ndarray, fs_hz: float, lam: complex, shape, *, max_it
     fitted = [complex(th[4 * k], th[4 * k + 1]) for k in range(1, K)]
     nll0 = _nll(rest.eval(_linear_start(rest, fitted, pz, n_irls=10))[0], pz)
     return AmbientFit(lam_hat, std, float(th[2]), float(th[-2]), n_it, converged, ratio, nll, nll0, centre)
+
+
+def state_removal_bias(th: np.ndarray, K: int, N: int, dt: float, bins: np.ndarray, n0: int, n1: int) -> np.ndarray:
+    """What subtracting a tap response fitted over samples ``n0 .. n1`` does to the expected periodogram.
+
+    Around a tap the fitted tap response is subtracted from the window's start ``n0`` on. The fit
+    (a generalised least squares in the turbulence response, :mod:`whirlrig.analysis.whitened_fit`)
+    takes up two parts of each mode's ambient response ``z`` with it:
+
+    * its amplitudes cannot tell the tap's from the ambient modal state ``z_n0``, which decays along
+      the same exponential: ``rho^m z_n0`` (``m = n - n0``) is removed, and what is left after ``n0``
+      is the forced response from rest;
+    * its decay rate and frequency take up the projection of the innovations ``e`` of the window on
+      the pole's derivative ``m rho^m`` (whitened, ``rho^m``): ``s m rho^m`` is removed, with
+      ``s = sum_(m=1)^(K-1) conj(rho)^m e_(n0+m) / G``, ``G = sum_(m=1)^(K-1) |rho|^2m``,
+      ``K = n1 - n0``, ``E|e|^2 = q (1 - |rho|^2)``.
+
+    With the model's covariances (``E z_(n0+m) conj(z_n0) = c rho^m``, ``m >= 1``; ``q`` at 0, the
+    conjugates before ``n0``; ``c = q - i p``) the expected ordinate changes by (phases at ``n0`` cancel;
+    ``x = rho e^(-i w_j)``, ``M = N - n0``)
+
+        dE_j = q |S0|^2 - 2 Re(conj(S0) (q + c sum_(m=1)^(M-1) x^m + conj(c) sum_(m=1)^(n0) conj(x)^m))
+               + E|e|^2 / G (|S1|^2 - 2 Re(conj(S1) sum_(m=1)^(M-1) min(m, K - 1) x^m)),
+        S0 = sum_(m=0)^(M-1) x^m,   S1 = sum_(m=0)^(M-1) m x^m.
+
+    Near the peak the first line is ``-3 / (2 |sigma| T)`` of the peak at its centre and
+    ``+1 / (2 |sigma| T)`` on its skirts: a broader peak, whose Whittle fit returns a decay rate too
+    large (DEV7: the backward mode's ambient estimate around a tap 0.6 of its std high on average over
+    91 records, against 0.0 on the same records' ambient response without the tap). The fit's
+    first-order bias ``F^-1 sum_j dE_j/dtheta dE_j / E_j^2`` is taken off the pole.
+    """
+    P = th[:4 * K].reshape(K, 4)
+    rho = np.exp((P[:, 0] + 1j * P[:, 1]) * dt)[:, None]
+    x = rho * np.exp(-2j * np.pi * bins[None, :] / N)
+    M, Kw = N - n0, max(n1 - n0, 2)
+    q, c = P[:, 2:3], (P[:, 2] - 1j * P[:, 3])[:, None]
+    s0 = _geo(x, 0, M - 1)
+    state = q * np.abs(s0) ** 2 - 2.0 * np.real(np.conj(s0) * (q + c * _geo(x, 1, M - 1) + np.conj(c) * _geo(np.conj(x), 1, n0)))
+    r2 = np.abs(rho) ** 2
+    G = r2 * (1.0 - r2 ** (Kw - 1)) / (1.0 - r2)
+    s1 = _mgeo(x, M - 1)
+    s2 = _mgeo(x, Kw - 1) + (Kw - 1) * _geo(x, Kw, M - 1)
+    pole = q * (1.0 - r2) / G * (np.abs(s1) ** 2 - 2.0 * np.real(np.conj(s1) * s2))
+    return np.sum(state + pole, axis=0)
+
+
+def _geo(x, a: int, b: int):
+    """``sum_(m=a)^b x^m`` (0 if ``b < a``)."""
+    return (x ** a - x ** (b + 1)) / (1.0 - x) if b >= a else np.zeros_like(x)
+
+
+def _mgeo(x, b: int):
+    """``sum_(m=0)^b m x^m``."""
+    return x * (1.0 - (b + 1) * x ** b + b * x ** (b + 1)) / (1.0 - x) ** 2
 
 
 def _stationary(lam: complex) -> complex:
