@@ -33,7 +33,9 @@ Steps of :func:`ambient_modes` on the prepared (decimated, line-free) record:
    a bump of its broad peak); a fit that runs towards zero decay on a peak narrower than the
    resolution says nothing about the damping: where the component is clearly no line (its
    amplitude diffuses, :func:`_diffusing`) the subspace pole's stands, with the Fisher std at it
-   (:func:`_below_resolution`).
+   (:func:`_below_resolution`). On the record around a tap (its fitted response subtracted from the
+   tap window's start, :attr:`~whirlrig.analysis.preprocess.Prepared.tap_window_s`) the fit corrects
+   for what the tap fit took of the ambient response (:func:`whirlrig.analysis.whittle.state_removal_bias`).
 5. One mode per peak: two clusters closer than twice the narrower one's half-power bandwidth (of
    the cluster's pole or of its fitted peak, whichever is wider) are one spectral peak split by
    the diagram; the one present at more model orders is kept. Farther apart the data decide

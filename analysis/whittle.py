@@ -24,7 +24,10 @@ damped mode comes out low. :func:`fit_ambient_mode`:
    parameters (periodogram ordinates exponential with mean ``E_j``), halving a step that does not
    improve it, the decay rate kept negative (a stationary model);
 4. the std from the inverse Fisher information ``F_ab = sum_j dE_j/da dE_j/db / E_j^2`` at the
-   estimate; frequency and damping ratio by the delta method.
+   estimate; frequency and damping ratio by the delta method;
+5. on the record around a tap with the tap's fitted response subtracted (``tap_window``), the
+   first-order bias of the change that subtraction makes to the expected periodogram taken off the
+   pole (:func:`state_removal_bias`).
 
 Modes sharing a neighbourhood (``others``): each further pole adds its own OU term
 ``q_k + 2 Re((q_k - i p_k) h_k)`` with its own four parameters, all fitted together and the std of
