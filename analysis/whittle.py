@@ -67,7 +67,7 @@ import numpy as np
 from .bounds import tapered_geometric
 from .uncertainty import ModalStd, modal_std_from_covariance
 
-__all__ = ["AmbientFit", "fit_ambient_mode", "neighbourhood_hz"]
+__all__ = ["AmbientFit", "fit_ambient_mode", "neighbourhood_hz", "state_removal_bias"]
 
 
 @dataclass(frozen=True)
