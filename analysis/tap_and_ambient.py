@@ -33,7 +33,8 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from .ambient import CLEAR_PEAK, ambient_modes
+from .ambient import CLEAR_PEAK, ambient_modes, highpassed
+from .close_neighbour import hidden_neighbours
 from .free_response import crop, free_response_modes
 from .modes import Mode, modal_response
 
@@ -97,12 +98,18 @@ def with_ambient(p, best, window, modes, opts, diag) -> list[Mode]:
                              damping_ratio_std=a.damping_ratio_std, combined=True))
         else:
             out.append(m)
+    # a close neighbour of a tap mode that the tap cannot resolve and the subspace diagram merges
+    # (:mod:`whirlrig.analysis.close_neighbour`), reported from the ambient stretch with its std
+    near = hidden_neighbours(p, highpassed(pa), window, modes, opts["names"], opts["rotation"], opts["damping_limits"],
+                             diag.get("rejected", []),
+                             lambda a, ms, poles: _determined_elsewhere(a, ms, poles, tested=True), diag)
+    out += near
     paired = {round(u["frequency_hz"], 9) for u in used}
     for a in amb:
         if round(a.frequency_hz, 9) in paired:
             continue
         peak = min(sub.get("peak_ratios", []), key=lambda fr: abs(fr[0] - a.frequency_hz), default=(0.0, 0.0))[1]
-        if peak >= CLEAR_PEAK and _determined_elsewhere(a, modes, diag.get("rejected", [])):
+        if peak >= CLEAR_PEAK and _determined_elsewhere(a, modes + near, diag.get("rejected", [])):
             out.append(dataclasses.replace(a, method="ssi (around the tap)"))
             used.append(dict(frequency_hz=a.frequency_hz, damping_ratio=a.damping_ratio,
                              damping_ratio_std=a.damping_ratio_std, combined=False, reported=True))
@@ -121,7 +128,7 @@ def _own_peak(a, modes) -> bool:
                for m in modes)
 
 
-def _determined_elsewhere(a, modes, tap_poles) -> bool:
+def _determined_elsewhere(a, modes, tap_poles, tested: bool = False) -> bool:
     """An ambient mode the tap window did not report is reported when the record determines it: a
     damping at least twice its std (a subspace pole whose damping is not determined is no mode to
     report on its own), on a spectral peak of its own (farther from every tap mode than twice the
@@ -138,14 +145,19 @@ def _determined_elsewhere(a, modes, tap_poles) -> bool:
     (CONFIRM6 acceleration 13000010: the 0.211 % backward mode, dropped from the tap at 0.07 +- 0.064 %,
     on an ambient peak thousands of times its background at 0.149 +- 0.109 %). A significantly
     negative ambient damping is not: the tap, which would show a growth, holds none (DEV4 close_modes
-    4001: -1.71 +- 0.10 % around a tap, no such mode)."""
+    4001: -1.71 +- 0.10 % around a tap, no such mode).
+
+    ``tested``: a close neighbour's pole that passed the likelihood-ratio test of a second pole
+    beside a tap mode, fitted jointly with it (:mod:`whirlrig.analysis.close_neighbour`): that test,
+    not a tap pole, tells it from a split of the tap mode's peak (DEV7 close_modes 7027: 2.459 Hz
+    at 1.36 +- 0.48 %, the truth 2.457 Hz at 0.95 %, no tap pole there)."""
     if not _own_peak(a, modes):
         return False
     tol = max(0.02 * a.frequency_hz, 3 * a.frequency_std_hz)
     poles = [r for r in tap_poles if abs(r["frequency_hz"] - a.frequency_hz) <= tol]
     if not (a.damping_ratio > 0 and a.damping_ratio_std <= 0.5 * a.damping_ratio):   # not determined away from zero
         return a.damping_ratio >= -2 * a.damping_ratio_std and any(r["reason"].startswith("damping std") for r in poles)
-    return all(abs(a.frequency_hz / m.frequency_hz - 1) > 0.1 for m in modes) or bool(poles)
+    return tested or all(abs(a.frequency_hz / m.frequency_hz - 1) > 0.1 for m in modes) or bool(poles)
 
 
 def ambient_or_growing(p, method, opts, diag):
