@@ -204,6 +204,10 @@ def free_decay_modes(t, Y, fs, p, events, method, rpm, opts, warnings, diag):
         if len(coherent) < len(modes) and opts["refine"]:   # the rest without the dropped poles' pull
             coherent = refit_modes(p, window, coherent, opts["names"], opts["rotation"], p.noise_psd, diag)
         modes = _off_swept_rotor_orders(p, window, _one_per_peak(coherent, diag), t, rpm, diag)
+        single = _unresolved_splits(modes, diag)
+        if len(single) < len(modes) and opts["refine"]:   # the mode without its split's pull
+            single = refit_modes(p, window, single, opts["names"], opts["rotation"], p.noise_psd, diag)
+        modes = single
         if best is not None and best.kind == "growth":
             modes = _with_var_growth(p, window, modes, opts, diag)
         smooth_on_turbulence = best is not None and best.kind == "smooth" and modes and turbulence_in_window(diag)
@@ -367,6 +371,26 @@ def _with_var_growth(p, window, modes, opts, diag) -> list[Mode]:
     diag["var_growth"] = [dict(frequency_hz=a.frequency_hz, damping_ratio=a.damping_ratio,
                                damping_ratio_std=a.damping_ratio_std, order=VAR_ORDER) for a in new]
     return out
+
+
+def _unresolved_splits(modes, diag) -> list[Mode]:
+    """Two poles of the window whose frequencies differ by less than twice their combined frequency
+    std and less than the wider one's half-power bandwidth are one mode split by the fit (the
+    window does not resolve two frequencies there; a turbulence-stirred beat of the envelope): the
+    weaker (smaller shape) is dropped. A close pair of the structure (0.05-0.1 Hz apart, fitted to
+    0.005-0.01 Hz) stays (DEV7 record_length 7013: 2.4646 +- 0.0079 and 2.4597 +- 0.0097 Hz in a
+    33 s window, one 2.471 Hz mode)."""
+    drop: dict[int, str] = {}
+    for i, a in enumerate(modes):
+        for j, b in enumerate(modes):
+            df = abs(a.frequency_hz - b.frequency_hz)
+            bw = max(abs(a.lam.real), abs(b.lam.real)) / (2 * math.pi)
+            if i != j and j not in drop and np.linalg.norm(a.shape) < np.linalg.norm(b.shape) \
+                    and df < min(2 * math.hypot(a.frequency_std_hz, b.frequency_std_hz), bw):
+                drop[i] = (f"within {df:.4f} Hz of the stronger pole at {b.frequency_hz:.3f} Hz (less than twice "
+                           "their frequency std and the half-power bandwidth): one mode split by the fit")
+                break
+    return _dropped(modes, drop, diag)
 
 
 def _one_per_peak(modes, diag) -> list[Mode]:
