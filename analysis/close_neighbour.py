@@ -16,7 +16,8 @@ overlap), so the neighbour must be asked for explicitly (:func:`hidden_neighbour
    poles held) is chi-square(4) for a pole at a given place; the start grid lets it sit anywhere
    in the neighbourhood, so the false-alarm level ``FALSE_ALARM`` is shared among its resolution
    cells (as :func:`whirlrig.analysis.ambient._lr_limit`);
-3. a pole past the limit is reported when the record determines it as for any ambient mode
+3. a pole past the limit that the scoring moved from its start, on a peak above its background
+   (``MIN_PEAK_RATIO``), is reported when the record determines it as for any ambient mode
    around a tap (:func:`whirlrig.analysis.tap_and_ambient._determined_elsewhere`: on a peak of its
    own, its damping at least twice its std, or the tap diagram holds it, dropped for its std); its
    shape (and so its whirl tag) is the tap window's least-squares amplitude at its pole, the other
@@ -46,6 +47,12 @@ START_OFFSETS = (-0.06, -0.04, -0.03, 0.03, 0.04, 0.06)
 START_DAMPING = (0.005, 0.012)
 #: false-alarm probability of one tap mode's search
 FALSE_ALARM = 1e-3
+#: the fitted pole's peak over the background (the other modes' skirts included) at its frequency:
+#: a mode stands on a peak of its own; a pole the likelihood puts under a broad mode's skirt to
+#: follow its curvature does not (DEV5 coloured_forcing 5015: a pole at 4.149 Hz under a 2.7 %
+#: forward mode, 0.11 of the background there, likelihood ratio 64 against a limit of 27; the
+#: close neighbours of DEV7 close_modes 7008, 7027, 7028 at 4.1, 10 and 248)
+MIN_PEAK_RATIO = 1.0
 #: the neighbour searched within this relative distance of a tap mode
 SEARCH_REL = 0.1
 
@@ -94,9 +101,11 @@ def hidden_neighbours(p, pa, window, modes, names, rotation, damping_limits, tap
             continue
         f, z = fit.lam.imag / (2 * math.pi), -fit.lam.real / abs(fit.lam)
         test = dict(near_hz=m.frequency_hz, frequency_hz=f, damping_ratio=z, damping_ratio_std=fit.std.damping_ratio_std,
-                    likelihood_ratio=fit.likelihood_ratio, limit=_limit(fit, T))
+                    likelihood_ratio=fit.likelihood_ratio, limit=_limit(fit, T), n_iter=fit.n_iter,
+                    converged=fit.converged, peak_ratio=fit.peak_ratio)
         tests.append(test)
-        if not (fit.likelihood_ratio >= test["limit"] and abs(f / m.frequency_hz - 1) < SEARCH_REL and lo <= z <= hi):
+        if not (fit.likelihood_ratio >= test["limit"] and fit.peak_ratio >= MIN_PEAK_RATIO and fit.n_iter >= 2
+                and abs(f / m.frequency_hz - 1) < SEARCH_REL and lo <= z <= hi):
             continue
         lams = np.array([o.lam for o in modes] + [fit.lam])
         shape = fixed_pole_amplitudes(pw.t_s - pw.t_s[0], pw.y, lams, True)[0][-1]
