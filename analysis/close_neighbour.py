@@ -16,7 +16,7 @@ overlap), so the neighbour must be asked for explicitly (:func:`hidden_neighbour
    poles held) is chi-square(4) for a pole at a given place; the start grid lets it sit anywhere
    in the neighbourhood, so the false-alarm level ``FALSE_ALARM`` is shared among its resolution
    cells (as :func:`whirlrig.analysis.ambient._lr_limit`);
-3. a pole past the limit that the scoring moved from its start, on a peak above its background
+3. a pole past the limit on a peak above its background
    (``MIN_PEAK_RATIO``), is reported when the record determines it as for any ambient mode
    around a tap (:func:`whirlrig.analysis.tap_and_ambient._determined_elsewhere`: on a peak of its
    own, its damping at least twice its std, or the tap diagram holds it, dropped for its std); its
@@ -104,7 +104,7 @@ def hidden_neighbours(p, pa, window, modes, names, rotation, damping_limits, tap
                     likelihood_ratio=fit.likelihood_ratio, limit=_limit(fit, T), n_iter=fit.n_iter,
                     converged=fit.converged, peak_ratio=fit.peak_ratio)
         tests.append(test)
-        if not (fit.likelihood_ratio >= test["limit"] and fit.peak_ratio >= MIN_PEAK_RATIO and fit.n_iter >= 2
+        if not (fit.likelihood_ratio >= test["limit"] and fit.peak_ratio >= MIN_PEAK_RATIO
                 and abs(f / m.frequency_hz - 1) < SEARCH_REL and lo <= z <= hi):
             continue
         lams = np.array([o.lam for o in modes] + [fit.lam])
