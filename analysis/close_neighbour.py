@@ -16,8 +16,9 @@ overlap), so the neighbour must be asked for explicitly (:func:`hidden_neighbour
    poles held) is chi-square(4) for a pole at a given place; the start grid lets it sit anywhere
    in the neighbourhood, so the false-alarm level ``FALSE_ALARM`` is shared among its resolution
    cells (as :func:`whirlrig.analysis.ambient._lr_limit`);
-3. a pole past the limit on a peak above its background
-   (``MIN_PEAK_RATIO``), is reported when the record determines it as for any ambient mode
+3. a pole past the limit, moved from its start by the scoring (a fit no step improves is held
+   there by the constraints - both such poles of the development records were skirt-fillers) and
+   on a peak twice its background (``MIN_PEAK_RATIO``), is reported when the record determines it as for any ambient mode
    around a tap (:func:`whirlrig.analysis.tap_and_ambient._determined_elsewhere`: on a peak of its
    own, its damping at least twice its std, or the tap diagram holds it, dropped for its std); its
    shape (and so its whirl tag) is the tap window's least-squares amplitude at its pole, the other
@@ -50,9 +51,10 @@ FALSE_ALARM = 1e-3
 #: the fitted pole's peak over the background (the other modes' skirts included) at its frequency:
 #: a mode stands on a peak of its own; a pole the likelihood puts under a broad mode's skirt to
 #: follow its curvature does not (DEV5 coloured_forcing 5015: a pole at 4.149 Hz under a 2.7 %
-#: forward mode, 0.11 of the background there, likelihood ratio 64 against a limit of 27; the
-#: close neighbours of DEV7 close_modes 7008, 7027, 7028 at 4.1, 10 and 248)
-MIN_PEAK_RATIO = 1.0
+#: forward mode, 0.11 of the background there, likelihood ratio 64 against a limit of 27; DEV
+#: coloured_forcing 1001: 3.890 Hz beside a 2.1 % forward mode, 1.12 of it, ratio 48 against 30;
+#: the close neighbours of DEV7 close_modes 7008, 7027, 7028 at 4.1, 10 and 248)
+MIN_PEAK_RATIO = 2.0
 #: the neighbour searched within this relative distance of a tap mode
 SEARCH_REL = 0.1
 
@@ -104,7 +106,7 @@ def hidden_neighbours(p, pa, window, modes, names, rotation, damping_limits, tap
                     likelihood_ratio=fit.likelihood_ratio, limit=_limit(fit, T), n_iter=fit.n_iter,
                     converged=fit.converged, peak_ratio=fit.peak_ratio)
         tests.append(test)
-        if not (fit.likelihood_ratio >= test["limit"] and fit.peak_ratio >= MIN_PEAK_RATIO
+        if not (fit.likelihood_ratio >= test["limit"] and fit.peak_ratio >= MIN_PEAK_RATIO and fit.n_iter >= 2
                 and abs(f / m.frequency_hz - 1) < SEARCH_REL and lo <= z <= hi):
             continue
         lams = np.array([o.lam for o in modes] + [fit.lam])
