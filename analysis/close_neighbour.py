@@ -9,7 +9,7 @@ overlap), so the neighbour must be asked for explicitly (:func:`hidden_neighbour
 
 1. for each tap mode, the Whittle likelihood of the ambient residual's periodogram
    (:func:`whirlrig.analysis.whittle.fit_ambient_mode`, along the tap mode's shape, on the tap
-   mode's neighbourhood) with one more pole, started on a small grid at 3-6 % on either side of it
+   mode's neighbourhood) with one more pole, started at 4 % on either side of it
    (``START_OFFSETS``, ``START_DAMPING``) and at the tap diagram's poles there, the tap mode's pole
    and the other modes' fitted jointly; the most likely fit is kept;
 2. the test: twice the log-likelihood the extra pole gains (the nested model without it, the other
@@ -43,9 +43,9 @@ from .whittle import fit_ambient_mode, neighbourhood_hz
 __all__ = ["hidden_neighbours"]
 
 #: relative offsets of the second pole's starts from the tap mode's frequency
-START_OFFSETS = (-0.06, -0.04, -0.03, 0.03, 0.04, 0.06)
+START_OFFSETS = (-0.04, 0.04)
 #: damping ratios of the starts (the rig's backward modes: 0.2-1.5 %)
-START_DAMPING = (0.005, 0.012)
+START_DAMPING = (0.008,)
 #: false-alarm probability of one tap mode's search
 FALSE_ALARM = 1e-3
 #: the fitted pole's peak over the background (the other modes' skirts included) at its frequency:
@@ -72,15 +72,12 @@ def _limit(fit, T: float) -> float:
 
 def _best_second_pole(pa, m, others, tap_poles):
     """Step 1: the most likely fit of one more pole near tap mode ``m`` (None if no fit)."""
-    base = fit_ambient_mode(pa.y, pa.fs_hz, m.lam, m.shape, others=others)
-    if base is None:
-        return None
     starts = [_pole(m.frequency_hz * (1 + r), z) for r in START_OFFSETS for z in START_DAMPING]
     starts += [_pole(r["frequency_hz"], min(max(r["damping_ratio"], 0.003), 0.03)) for r in tap_poles
                if 0.02 < abs(r["frequency_hz"] / m.frequency_hz - 1) < SEARCH_REL]
     best = None
     for lam in starts:
-        fit = fit_ambient_mode(pa.y, pa.fs_hz, lam, m.shape, others=[base.lam, *others], window_pole=base.lam)
+        fit = fit_ambient_mode(pa.y, pa.fs_hz, lam, m.shape, others=[m.lam, *others], window_pole=m.lam)
         if fit is not None and (best is None or fit.nll < best.nll):
             best = fit
     return best
