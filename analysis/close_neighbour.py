@@ -72,12 +72,15 @@ def _limit(fit, T: float) -> float:
 
 def _best_second_pole(pa, m, others, tap_poles):
     """Step 1: the most likely fit of one more pole near tap mode ``m`` (None if no fit)."""
+    base = fit_ambient_mode(pa.y, pa.fs_hz, m.lam, m.shape, others=others)   # its neighbourhood: the fitted peak's
+    if base is None:
+        return None
     starts = [_pole(m.frequency_hz * (1 + r), z) for r in START_OFFSETS for z in START_DAMPING]
     starts += [_pole(r["frequency_hz"], min(max(r["damping_ratio"], 0.003), 0.03)) for r in tap_poles
                if 0.02 < abs(r["frequency_hz"] / m.frequency_hz - 1) < SEARCH_REL]
     best = None
     for lam in starts:
-        fit = fit_ambient_mode(pa.y, pa.fs_hz, lam, m.shape, others=[m.lam, *others], window_pole=m.lam)
+        fit = fit_ambient_mode(pa.y, pa.fs_hz, lam, m.shape, others=[base.lam, *others], window_pole=base.lam)
         if fit is not None and (best is None or fit.nll < best.nll):
             best = fit
     return best
