@@ -416,7 +416,18 @@ def _weak_line(res, n_channels: int) -> bool:
     return sigma_t < LINE_SIGMA_T
 
 
-def _not_lines(p: Prepared, modes, diag) -> list[Mode]:
+def line_like(p: Prepared, m: Mode, neighbours_hz, diag, *, weak: bool = True) -> bool:
+    """Mode ``m`` of the record ``p`` passes the stationary line test (or, with ``weak``, the weak-line
+    rule) against a background that holds the peaks at ``neighbours_hz`` (:func:`not_lines`); the
+    test goes to ``diag["line_tests"]``."""
+    res = stationary_line_test(p.y, p.fs_hz, m.frequency_hz, neighbours=list(neighbours_hz))
+    if res is None:
+        return False
+    diag.setdefault("line_tests", []).append(dict(res.to_dict(), where="ambient mode, its neighbours fitted"))
+    return bool(res.is_line or (weak and _weak_line(res, p.y.shape[0])))
+
+
+def not_lines(p: Prepared, modes, diag) -> list[Mode]:
     """Step 7: an undamped-looking mode (damping within 3 std and 0.01 % of zero) is tested as a
     stationary line (:func:`whirlrig.analysis.lines.stationary_line_test`) against a background that
     holds the peaks of the other modes fitted within 20 % of it. The test of the prepared record runs
@@ -427,15 +438,12 @@ def _not_lines(p: Prepared, modes, diag) -> list[Mode]:
     for m in modes:
         if undamped_looking(m):
             near = [o.frequency_hz for o in modes if o is not m and abs(o.frequency_hz / m.frequency_hz - 1) < 0.2]
-            res = stationary_line_test(p.y, p.fs_hz, m.frequency_hz, neighbours=near)
-            if res is not None:
-                diag.setdefault("line_tests", []).append(dict(res.to_dict(), where="ambient mode, its neighbours fitted"))
-                if res.is_line or _weak_line(res, p.y.shape[0]):
-                    diag.setdefault("rejected", []).append(dict(
-                        frequency_hz=m.frequency_hz, damping_ratio=m.damping_ratio,
-                        reason="a stationary narrow line (constant amplitude and phase over the record, the "
-                               "neighbouring modes' peaks in its background)"))
-                    continue
+            if line_like(p, m, near, diag):
+                diag.setdefault("rejected", []).append(dict(
+                    frequency_hz=m.frequency_hz, damping_ratio=m.damping_ratio,
+                    reason="a stationary narrow line (constant amplitude and phase over the record, the "
+                           "neighbouring modes' peaks in its background)"))
+                continue
         out.append(m)
     return out
 
@@ -494,7 +502,7 @@ def ambient_modes(p: Prepared, names: Sequence[str], rotation: str, method: str,
                           rr))
     if halves:     # a whole ambient record (around a tap, the tap window holds the modes)
         modes = _with_damped_modes(p, modes, names, rotation, damping_limits, diag)
-    return _not_lines(p, modes, diag), selected_order([clusters[i] for i in keep])
+    return not_lines(p, modes, diag), selected_order([clusters[i] for i in keep])
 
 
 #: at most this many modes the search adds to one record (:func:`_with_damped_modes`)

@@ -35,8 +35,9 @@ import math
 import numpy as np
 from scipy.stats import chi2 as _chi2
 
+from .ambient import line_like
 from .free_response import crop
-from .modes import Mode, whirl_fields
+from .modes import Mode, undamped_looking, whirl_fields
 from .refine import fixed_pole_amplitudes
 from .whittle import fit_ambient_mode, neighbourhood_hz
 
@@ -115,8 +116,15 @@ def hidden_neighbours(p, pa, window, modes, names, rotation, damping_limits, tap
         new = Mode(float(f), float(z), tuple(complex(x) for x in shape), tuple(names), whirl,
                    "whittle (close neighbour, around the tap)", float(fit.std.frequency_std_hz),
                    float(fit.std.damping_ratio_std), None, ph, rr)
+        # an undamped-looking neighbour is tested as a stationary line, the tap mode's peak in its
+        # background (ambient.line_like): a line beside a mode fills the second pole as well as a mode
+        # does (DEV2 rotor_lines_drift 2020: the 1.708 Hz line 0.08 Hz above the 1.63 Hz backward mode,
+        # likelihood ratio 100 against 30, reported at 0.38 +- 0.21 %; Q = 6.5 against 24.9). Not the
+        # weak-line rule: on a 120 s record's three segments it took DEV7 close_modes 7028's 0.85 %
+        # neighbour (Q = 8.8 against 12.2, 5.2 times its background) for a line
         if all(abs(new.frequency_hz - o.frequency_hz) > 3 * new.frequency_std_hz for o in out) \
-                and determined(new, modes, tap_poles):
+                and determined(new, modes, tap_poles) \
+                and not (undamped_looking(new) and line_like(pa, new, [o.frequency_hz for o in modes], diag, weak=False)):
             test["reported"] = True
             out.append(new)
     diag["close_neighbour_tests"] = tests

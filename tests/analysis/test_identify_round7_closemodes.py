@@ -61,3 +61,12 @@ def test_a_split_of_one_mode_is_one_mode_and_a_close_pair_two():
     # frequencies within their std but far apart against the bandwidth of lightly damped modes: two
     sharp = _unresolved_splits([_mode(2.40, 0.001, 0.03, 1.0), _mode(2.45, 0.001, 0.03, 3.0)], {})
     assert len(sharp) == 2 and math.isclose(sharp[0].frequency_hz, 2.40)
+
+
+def test_a_line_beside_a_tap_mode_is_no_close_neighbour():
+    """DEV2 rotor_lines_drift 2020: a stationary line at 1.708 Hz, 0.08 Hz above the 1.63 Hz backward mode,
+    passed the second-pole test (likelihood ratio 100 against 30) and was reported at 0.38 +- 0.21 %; the
+    stationary line test against the mode's peak tells it (Q = 6.5 against 24.9)."""
+    _, res, s = identified("rotor_lines_drift", 2020)
+    assert s.ok and not s.spurious, misses(s, res)
+    assert not any(t.get("reported") for t in res.diagnostics["close_neighbour_tests"])
