@@ -25,7 +25,8 @@ warning), then keeps only what it stands behind, in this order:
    (:func:`whirlrig.analysis.tap_and_ambient.with_ambient`).
 
 ``opts`` is the dict :func:`~whirlrig.analysis.identify.identify` builds (names, rotation, max_order,
-refine, min_energy_snr, damping_limits, known_taps, predicted_hz); ``diag`` collects what each step decided.
+refine, min_energy_snr, damping_limits, known_taps, predicted_hz, rpm_range); ``diag`` collects what each step
+decided.
 """
 
 from __future__ import annotations
