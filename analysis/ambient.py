@@ -76,7 +76,7 @@ from .rdt import random_decrement
 from .ssi import ssi_cov
 from .stabilization import Cluster, cluster_poles
 from .damped_search import damped_candidates
-from .whittle import fit_ambient_mode, neighbourhood_hz
+from .whittle import fit_ambient_mode, neighbourhood_hz, neighbourhood_lr_limit
 
 __all__ = ["ambient_clusters", "ambient_modes", "highpassed"]
 
@@ -272,9 +272,7 @@ def _lr_limit(p: Prepared, fit) -> float:
     """The likelihood ratio a pole must reach on its neighbourhood: the ``SPLIT_P`` point of
     chi-square(4) shared among the neighbourhood's resolution cells (its width over the pole's
     half-power bandwidth, at least a bin: Bonferroni over where the pole could sit)."""
-    W = neighbourhood_hz(fit.lam, p.y.shape[1] / p.fs_hz)
-    cells = max(2 * W / max(abs(fit.lam.real) / (2 * math.pi), p.fs_hz / p.y.shape[1]), 1.0)
-    return float(_chi2.isf(SPLIT_P / cells, 4))
+    return neighbourhood_lr_limit(fit.lam, fit.lam, p.y.shape[1] / p.fs_hz, SPLIT_P)
 
 
 def _weakest_first(p: Prepared, clusters, fits, failing) -> list[int]:

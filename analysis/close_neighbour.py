@@ -15,7 +15,7 @@ overlap), so the neighbour must be asked for explicitly (:func:`hidden_neighbour
 2. the test: twice the log-likelihood the extra pole gains (the nested model without it, the other
    poles held) is chi-square(4) for a pole at a given place; the start grid lets it sit anywhere
    in the neighbourhood, so the false-alarm level ``FALSE_ALARM`` is shared among its resolution
-   cells (as :func:`whirlrig.analysis.ambient._lr_limit`);
+   cells (:func:`whirlrig.analysis.whittle.neighbourhood_lr_limit`, as for any ambient pole);
 3. a pole past the limit, moved from its start by the scoring (a fit no step improves is held
    there by the constraints - both such poles of the development records were skirt-fillers) and
    on a peak twice its background (``MIN_PEAK_RATIO``), is reported when the record determines it as for any ambient mode
@@ -33,13 +33,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.stats import chi2 as _chi2
 
 from .ambient import line_like
 from .free_response import crop
 from .modes import Mode, undamped_looking, whirl_fields
 from .refine import fixed_pole_amplitudes
-from .whittle import fit_ambient_mode, neighbourhood_hz
+from .whittle import fit_ambient_mode, neighbourhood_lr_limit
 
 __all__ = ["hidden_neighbours"]
 
@@ -63,12 +62,6 @@ SEARCH_REL = 0.1
 def _pole(f_hz: float, zeta: float) -> complex:
     w = 2 * math.pi * f_hz
     return complex(-zeta * w, w * math.sqrt(1 - zeta * zeta))
-
-
-def _limit(fit, T: float) -> float:
-    W = neighbourhood_hz(fit.centre, T)
-    cells = max(2 * W / max(abs(fit.lam.real) / (2 * math.pi), 1.0 / T), 1.0)
-    return float(_chi2.isf(FALSE_ALARM / cells, 4))
 
 
 def _best_second_pole(pa, m, others, tap_poles):
@@ -104,8 +97,8 @@ def hidden_neighbours(p, pa, window, modes, names, rotation, damping_limits, tap
             continue
         f, z = fit.lam.imag / (2 * math.pi), -fit.lam.real / abs(fit.lam)
         test = dict(near_hz=m.frequency_hz, frequency_hz=f, damping_ratio=z, damping_ratio_std=fit.std.damping_ratio_std,
-                    likelihood_ratio=fit.likelihood_ratio, limit=_limit(fit, T), n_iter=fit.n_iter,
-                    converged=fit.converged, peak_ratio=fit.peak_ratio)
+                    likelihood_ratio=fit.likelihood_ratio, limit=neighbourhood_lr_limit(fit.lam, fit.centre, T, FALSE_ALARM),
+                    n_iter=fit.n_iter, converged=fit.converged, peak_ratio=fit.peak_ratio)
         tests.append(test)
         if not (fit.likelihood_ratio >= test["limit"] and fit.peak_ratio >= MIN_PEAK_RATIO and fit.n_iter >= 2
                 and abs(f / m.frequency_hz - 1) < SEARCH_REL and lo <= z <= hi):

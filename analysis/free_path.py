@@ -97,12 +97,13 @@ def _off_swept_rotor_orders(p, window, modes, t, rpm, diag) -> list[Mode]:
     if r.size == np.size(t):
         sel = (t >= window[0]) & (t <= window[1])
         r = r[sel] if np.any(sel) else r
-    lo, hi = float(np.min(r)) / 60.0, float(np.max(r)) / 60.0
+    rpm_range = (float(np.min(r)), float(np.max(r)))
+    lo, hi = rpm_range[0] / 60.0, rpm_range[1] / 60.0
     T = float(p.t_s[-1] - p.t_s[0])    # the screen's: the record's resolution, not the window's
     why = {}
     for k, m in enumerate(modes):
         # only a pole as narrow as the swept range: a broad one there is a mode on the order (rotor_orders.py)
-        o = order_leftover(m, p.rotor_orders, (60 * lo, 60 * hi), T)
+        o = order_leftover(m, p.rotor_orders, rpm_range, T)
         if o is not None:
             why[k] = (f"in the range rotor order {o}P swept in the window ({o * lo:.3f}-{o * hi:.3f} Hz, the measured "
                       "rotor speed's range)")

@@ -283,7 +283,7 @@ def identify(
         warnings.append(f"the subspace method found the mode at {g['frequency_hz']:.3f} Hz growing "
                         f"(damping {100 * g['damping_ratio']:+.3f} %), {g['why']}: it is reported from its "
                         "stationary (Whittle) fit")
-    modes = _screen(modes, p, damping_limits, diag, rpm_arr)
+    modes = _screen(modes, p, damping_limits, diag, opts["rpm_range"])
     osc = sustained_oscillations(diag.get("line_tests", ()), names, rotation, prediction,
                                  resolution_hz=2.0 / max(t[-1] - t[0], 1e-9))
     warnings.extend(o.describe() for o in osc if o.near_mode is not None or not prediction)
@@ -296,9 +296,9 @@ def _rpm_range(rpm) -> tuple[float, float] | None:
     return None if rpm is None else (float(np.min(rpm)), float(np.max(rpm)))
 
 
-def _screen(modes, p, damping_limits, diag, rpm=None) -> list[Mode]:
-    """Drop what is not a mode of the structure (module docstring); ``rpm``: the measured rotor speed."""
-    rpm_range = _rpm_range(rpm)
+def _screen(modes, p, damping_limits, diag, rpm_range=None) -> list[Mode]:
+    """Drop what is not a mode of the structure (module docstring); ``rpm_range``: the measured rotor
+    speed's (min, max) over the record (:func:`_rpm_range`)."""
     rejected = diag.setdefault("rejected", [])
     T = float(p.t_s[-1] - p.t_s[0]) if p.t_s.size > 1 else 1.0
     lines = [x.frequency_hz for x in p.line_tests if x.is_line]

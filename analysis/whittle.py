@@ -63,11 +63,12 @@ from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
+from scipy.stats import chi2 as _chi2
 
 from .bounds import tapered_geometric
 from .uncertainty import ModalStd, modal_std_from_covariance
 
-__all__ = ["AmbientFit", "fit_ambient_mode", "neighbourhood_hz", "state_removal_bias"]
+__all__ = ["AmbientFit", "fit_ambient_mode", "neighbourhood_hz", "neighbourhood_lr_limit", "state_removal_bias"]
 
 
 @dataclass(frozen=True)
@@ -101,6 +102,16 @@ def neighbourhood_hz(lam: complex, duration_s: float) -> float:
     f = lam.imag / (2 * math.pi)
     w = max(30 * abs(lam.real) / (2 * math.pi), 40.0 / duration_s)
     return float(min(w, 1.0, 0.4 * f))
+
+
+def neighbourhood_lr_limit(lam: complex, centre: complex, duration_s: float, false_alarm: float) -> float:
+    """The likelihood ratio a pole ``lam`` must reach on the neighbourhood around ``centre``: the
+    ``false_alarm`` point of chi-square(4) shared among the neighbourhood's resolution cells (its
+    width over the pole's half-power bandwidth, at least a bin: Bonferroni over where the pole could
+    sit)."""
+    W = neighbourhood_hz(centre, duration_s)
+    cells = max(2 * W / max(abs(lam.real) / (2 * math.pi), 1.0 / duration_s), 1.0)
+    return float(_chi2.isf(false_alarm / cells, 4))
 
 
 class _Peak:
