@@ -41,7 +41,9 @@ confirmation set (used by no one before that round was done, seen since); :data:
 since); :data:`DEV6_SEEDS` and :data:`CONFIRM6_SEEDS` are the sixth round's, the latter used by no one before
 that round was done (seen since); :data:`CONFIRM7_SEEDS` were used once, at the end of the sixth round,
 for the one change made after CONFIRM6 had been looked at (seen since); :data:`DEV7_SEEDS` and
-:data:`CONFIRM8_SEEDS` are the seventh round's, the latter used by no one before that round is done.
+:data:`CONFIRM8_SEEDS` are the seventh round's (the latter used once before and once after that round,
+seen since); :data:`DEV8_SEEDS` and :data:`CONFIRM9_SEEDS` are the eighth round's, the latter used by no
+one before that round is done.
 """
 
 from __future__ import annotations
@@ -55,6 +57,7 @@ from .simulate import CHANNEL_UNITS, Forcing, LinearPylon, Lines, SimRecord, Tap
 
 __all__ = ["CATEGORIES", "DEV_SEEDS", "DEV2_SEEDS", "DEV3_SEEDS", "EVAL_SEEDS", "CONFIRM_SEEDS", "CONFIRM3_SEEDS", "DEV4_SEEDS", "CONFIRM4_SEEDS",
            "DEV5_SEEDS", "CONFIRM5_SEEDS", "DEV6_SEEDS", "CONFIRM6_SEEDS", "CONFIRM7_SEEDS", "DEV7_SEEDS", "CONFIRM8_SEEDS",
+           "DEV8_SEEDS", "CONFIRM9_SEEDS",
            "SEED_SETS", "Case", "ModeScore", "CaseScore", "CategorySummary", "make_case",
            "score", "summarise", "evaluate"]
 
@@ -93,12 +96,18 @@ CONFIRM6_SEEDS = range(13_000_000, 13_000_100)
 CONFIRM7_SEEDS = range(14_000_000, 14_000_100)
 #: a seventh development batch (the seventh round of tuning)
 DEV7_SEEDS = range(7000, 7200)
-#: confirmation seeds of the seventh round: used by no one before that round is done
+#: confirmation seeds of the seventh round: used once on the code before and once after that round
+#: (seen since)
 CONFIRM8_SEEDS = range(15_000_000, 15_000_100)
+#: an eighth development batch (the eighth round of tuning)
+DEV8_SEEDS = range(8000, 8200)
+#: confirmation seeds of the eighth round: used by no one before that round is done
+CONFIRM9_SEEDS = range(16_000_000, 16_000_100)
 SEED_SETS = {"dev": DEV_SEEDS, "dev2": DEV2_SEEDS, "dev3": DEV3_SEEDS, "dev4": DEV4_SEEDS, "eval": EVAL_SEEDS,
              "confirm": CONFIRM_SEEDS, "confirm3": CONFIRM3_SEEDS, "confirm4": CONFIRM4_SEEDS,
              "dev5": DEV5_SEEDS, "confirm5": CONFIRM5_SEEDS, "dev6": DEV6_SEEDS, "confirm6": CONFIRM6_SEEDS,
-             "confirm7": CONFIRM7_SEEDS, "dev7": DEV7_SEEDS, "confirm8": CONFIRM8_SEEDS}
+             "confirm7": CONFIRM7_SEEDS, "dev7": DEV7_SEEDS, "confirm8": CONFIRM8_SEEDS,
+             "dev8": DEV8_SEEDS, "confirm9": CONFIRM9_SEEDS}
 
 
 @dataclass(frozen=True, eq=False)
