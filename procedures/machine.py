@@ -65,6 +65,7 @@ from __future__ import annotations
 
 import enum
 import math
+from collections import deque
 from dataclasses import asdict
 from typing import Callable, Iterable, Mapping
 
@@ -257,6 +258,7 @@ class ProcedureMachine:
         self._step_started_ns = 0
         self._band_since_ns: int | None = None
         self._in_band = False
+        self._tunnel_readings: deque = deque()        # (t_ns, V) over the plan's tunnel.settle_average_s
         self._paused_from: State | None = None
         self._resuming = False
         self._phase_ns = 0
@@ -316,6 +318,7 @@ class ProcedureMachine:
             raise ValueError(f"time went backwards: tick at {now_ns} ns after {self._now} ns")
         self._now = int(now_ns)
         self._obs = obs
+        self._keep_tunnel_reading()
         self._out = []
         if self.finished:
             return []
@@ -417,10 +420,37 @@ class ProcedureMachine:
         v = self._obs.tunnel_speed_m_s
         return v is not None and math.isfinite(v) and v < self.plan.rest_tunnel_m_s
 
+    def _keep_tunnel_reading(self) -> None:
+        keep = self.plan.tunnel_settle_average_s * NS_PER_S
+        r = self._tunnel_readings
+        v = self._obs.tunnel_speed_m_s
+        if v is None or not math.isfinite(v):
+            r.clear()                                 # a stale or missing reading: no mean across the gap
+        elif keep > 0:
+            r.append((self._now, float(v)))
+        while r and r[0][0] <= self._now - keep:
+            r.popleft()
+
+    def _band_speed(self) -> float | None:
+        """The tunnel speed the settle band is judged on: the mean reading over the plan's
+        ``tunnel.settle_average_s`` (the pitot reads the turbulence too: at 4 times Table 5.1's
+        intensity its 0.07 m/s rms at 12 m/s left a 0.15 m/s band often enough that the demonstrator
+        campaign timed out settling at 11.8 m/s), or the latest reading when that is 0. The mean
+        needs readings over most of the averaging time: right after a gap it is no mean yet."""
+        v = self._obs.tunnel_speed_m_s
+        avg = self.plan.tunnel_settle_average_s
+        if avg <= 0 or v is None:
+            return v
+        r = self._tunnel_readings
+        if not r or self._now - r[0][0] < 0.9 * avg * NS_PER_S - self.plan.tick_s * NS_PER_S:
+            return None
+        return sum(x for _, x in r) / len(r)
+
     def _tunnel_ok(self) -> bool:
-        v, st = self._obs.tunnel_speed_m_s, self.step
+        st = self.step
         if st is not None and st.phase == "ground":
             return self._tunnel_off()
+        v = self._band_speed()
         return v is not None and st is not None and abs(v - st.v_m_s) <= self.plan.tunnel_tolerance_m_s
 
     def rest_state(self) -> tuple[bool, str]:
@@ -780,7 +810,7 @@ class ProcedureMachine:
             self._band_since_ns = self._now
         if not ok:
             if self._in_band:
-                v, rpm = self._obs.tunnel_speed_m_s, self._obs.rpm
+                v, rpm = self._band_speed(), self._obs.rpm
                 self._event(EventKind.INFO, "settle restarted: " + ("tunnel" if not self._tunnel_ok() else "rotor")
                             + f" left its band (V {v if v is None else round(v, 3)} m/s, rpm "
                             f"{rpm if rpm is None else round(rpm, 1)})")

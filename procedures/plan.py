@@ -201,6 +201,12 @@ PLAN_SCHEMA = S({
         "tolerance_m_s": F("float", minimum=0.01, maximum=5.0, doc="settle band |V - V_set|",
                            why="the pitot resolves a few mm/s at 10 m/s; 5 m/s is no settling at all"),
         "settle_time_s": F("float", doc="time in band before acquiring", **_SETTLE),
+        "settle_average_s": F("float", required=False, default=0.0, minimum=0.0, maximum=10.0,
+                              doc="the settle band is judged on the mean pitot reading over this time (0: the "
+                                  "latest reading)",
+                              why="the pitot reads the turbulence u' too (0.07 m/s rms at 12 m/s and 4 times "
+                                  "Table 5.1's intensity); a mean over 1 s averages it and still follows the "
+                                  "tunnel's lag (a time constant of seconds); 10 s would hide it"),
         "settle_timeout_s": F("float", required=False, default=120.0,
                               doc="from the setpoint to settled; beyond it the rig goes SAFE", **_WAIT),
         "step_rule": _step_rule,
@@ -458,6 +464,7 @@ class Plan:
     identification_failures_max: int = 3
     on_identification_failure: str = "trip"
     disabled_interlocks: tuple = ()
+    tunnel_settle_average_s: float = 0.0
     preflight_timeout_s: float = 5.0
     prediction_timeout_s: float = 300.0
     assess_timeout_s: float = 60.0
@@ -663,6 +670,7 @@ def plan_from_dict(data: Any, source: str = "<dict>", overrides: Iterable[str] =
         rotor_tolerance_rpm=rotor["tolerance_rpm"], rotor_settle_time_s=rotor["settle_time_s"],
         spin_up_timeout_s=rotor["spin_up_timeout_s"], steps=tuple(steps),
         tunnel_tolerance_m_s=d["tunnel"]["tolerance_m_s"], settle_timeout_s=d["tunnel"]["settle_timeout_s"],
+        tunnel_settle_average_s=d["tunnel"]["settle_average_s"],
         max_holds=acq["max_holds"], max_damping_std=acq["max_damping_std"], method=acq["method"],
         band_hz=tuple(acq["band_hz"]) if acq["band_hz"] else None, limits=limits,
         tick_s=safety["tick_s"], motor_ramp_down_s=safety["motor_ramp_down_s"], stopped_rpm=safety["stopped_rpm"],

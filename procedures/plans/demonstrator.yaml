@@ -24,6 +24,7 @@ tunnel:
     range: {start_m_s: 7.0, stop_m_s: 13.0, step_m_s: 0.5}
   tolerance_m_s: 0.15
   settle_time_s: 5.0
+  settle_average_s: 1.0             # the band on the pitot's 1 s mean: its turbulence averaged, the tunnel's lag seen
   step_rule: {fraction_of_margin: 0.5, min_step_m_s: 0.2}   # near V_crit a step is at most half the margin
   settle_timeout_s: 120
 

@@ -56,7 +56,9 @@ def test_the_campaign_with_checklist_ground_test_hold_points_and_a_note(tmp_path
     # hold points above 0.8 x 11.1 = 8.88 m/s: before 9, 9.5 and 10 m/s; the third one answered by default 'go'
     holds = [p for p in prompts if "'go'" in p]
     assert len(holds) == 3 and holds[0].startswith("HOLD before step 4 at 9.00 m/s")
-    assert "step 4 at 8.97 m/s: backward 0.64±0.10 %" in holds[1] and "model agrees; margin +2.13 m/s" in holds[1]
+    # (the numbers of this seeded twin run; since the band is judged on the pitot's 1 s mean the tap comes
+    # later in the settle and the window's mean speed is 8.98 m/s, where it was 8.97 m/s)
+    assert "step 4 at 8.98 m/s: backward 0.63±0.10 %" in holds[1] and "model agrees; margin +2.12 m/s" in holds[1]
     # the recording: the note on the foxglove.Log channel, the updated prediction and rig as attachments
     rd = RecordingReader(tmp_path / "run.mcap")
     logs = [d for _, _, d in rd.raw_messages([LOG_TOPIC])]

@@ -109,7 +109,8 @@ def test_full_campaign_runs_every_step_and_ends_done():
 
 
 def test_settle_needs_the_settle_time_in_band_and_restarts_when_the_tunnel_leaves_it():
-    plan = small_plan("tunnel.settle_time_s=2")
+    # the band on the latest reading (settle_average_s 0; the averaged band: test_settle_average.py)
+    plan = small_plan("tunnel.settle_time_s=2", "tunnel.settle_average_s=0")
     m = ProcedureMachine(plan)
     w = World(plan)
     # a gust: 9.5 m/s measured for 0.3 s while settling at 9.0
