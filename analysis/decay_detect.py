@@ -333,6 +333,18 @@ def _settled_level(env, sm, head, fs, stop_over_ambient, min_ambient_s, max_log_
     return k if line is not None and line[2] > max_log_scatter else None
 
 
+#: head of a record that decays onto an ambient level (:func:`_settled_level`) over the median envelope
+#: after it, for a tap at its start: the issue's weakest tap is 5 times the ambient RMS, whose envelope
+#: (sqrt 2 times its RMS, plus the ambient power) is ~6 times the median ambient envelope (1.18 sigma);
+#: a stationary record's start needs this much only as a rare excursion of a lightly damped mode, whose
+#: envelope's median over a record of few correlation times is itself uncertain. Measured on the
+#: detections of DEV-DEV8 (1890 records): true taps settling onto the ambient 4.73 (DEV6 record_length
+#: 6021) and above, the one ambient record so detected 3.79 (DEV8 sample_rate 8024: a 0.23 % mode, its
+#: envelope correlation time 36 s in 75 s, starting 3.8 times the rest's median); free decays with no
+#: ambient level (3.3 and above) keep the threshold 3
+TAP_HEAD_OVER_AMBIENT = 4.25
+
+
 def _from_start(t_s, env, fs, floor, settle, stop_snr, min_snr, min_growth, max_log_scatter, min_duration_s,
                 rise_i=0, stop_over_ambient=1.5, min_ambient_s=20.0):
     """Step 4: the whole record as a free response from its start, or nothing.
@@ -361,7 +373,11 @@ def _from_start(t_s, env, fs, floor, settle, stop_snr, min_snr, min_growth, max_
     rho = float(_stats.spearmanr(np.arange(sm.size), sm)[0]) if sm.size > 8 else 0.0
     m = max(1, sm.size // 10)
     change = float(sm[-m:].mean() / max(sm[:m].mean(), 1e-300))
-    starts_high = env[:head].mean() > 3.0 * float(np.median(env[head:]))
+    head_ratio = env[:head].mean() / max(float(np.median(env[head:])), 1e-300)
+    # a decay onto an ambient level is a tap on that ambient response, which the issue sizes at 5 times
+    # its level and above: its head must stand out by TAP_HEAD_OVER_AMBIENT, not 3 (a lightly damped
+    # mode's stationary envelope wanders that far; DEV8 sample_rate 8024, module constant)
+    starts_high = head_ratio > (TAP_HEAD_OVER_AMBIENT if settled is not None else 3.0)
     if starts_high and rho_dec <= -0.7:
         kind = "start"
     elif rho >= 0.7 and change >= min_growth:
