@@ -297,6 +297,18 @@ def head_follows_decay(y_head: np.ndarray, model_head: np.ndarray) -> tuple[bool
                         data_over_model=e_data / e_model if e_model > 0 else None, tapped=bool(tapped))
 
 
+#: the medians of a settled ambient stretch's two halves agree within this factor (:func:`_settled_level`).
+#: A lightly damped mode's stationary envelope is correlated over 1 / sigma (26 s for a 0.38 % mode at
+#: 1.62 Hz): halves of 110 s hold four such times each, and their medians differ by 1.5 as a matter of
+#: course (DEV8 coloured_forcing 8009: 1.51, so the tap at 0.07 s was windowed over the whole 300 s
+#: record, its mode split in two by the turbulence response; 1.5 was the limit). That the stretch is
+#: a random process's envelope is the scatter criterion's job (a free decay with no ambient response:
+#: halves 1.47, scatter far below it). Measured on the detections of DEV-DEV8 (1890 records): four
+#: records change, all true early taps on the ambient response (two found that were not, DEV6
+#: tap_on_ambient 6011 and DEV5 5027), and no ambient or free-decay record
+SETTLED_HALVES = 2.0
+
+
 def _settled_level(env, sm, head, fs, stop_over_ambient, min_ambient_s, max_log_scatter, noise_level):
     """Where a record's head decays onto a stationary ambient level, the first sample of ``env``
     below ``stop_over_ambient`` times that level (the median of the record's second half), or None.
@@ -306,7 +318,7 @@ def _settled_level(env, sm, head, fs, stop_over_ambient, min_ambient_s, max_log_
     level and stays there; the decay then lasts only until that level, not until the noise floor,
     which the turbulence response never reaches. Settled means: the stretch from that sample on
     lasts at least ``min_ambient_s`` and at least as long as the decay before it, the medians
-    of its two halves agree within ``stop_over_ambient``, and it is a random process's envelope:
+    of its two halves agree within :data:`SETTLED_HALVES`, and it is a random process's envelope:
     the log of its 1 s mean scatters about a straight line by more than ``max_log_scatter`` (the
     smooth-envelope criterion of step 4). A slow free decay with no ambient response can meet the
     first three (a 0.2 % mode at 2 Hz over 60 s: its envelope crosses 1.5 times its second half's
@@ -327,7 +339,7 @@ def _settled_level(env, sm, head, fs, stop_over_ambient, min_ambient_s, max_log_
     if rest.size < max(k, min_ambient_s * fs):
         return None
     a, b = float(np.median(rest[: rest.size // 2])), float(np.median(rest[rest.size // 2:]))
-    if not (a <= stop_over_ambient * b and b <= stop_over_ambient * a):
+    if not (a <= SETTLED_HALVES * b and b <= SETTLED_HALVES * a):
         return None
     line = _log_line(rest[: rest.size - int(round(2.0 * fs))], fs, 0.0)     # not the filters' edge at the end
     return k if line is not None and line[2] > max_log_scatter else None
