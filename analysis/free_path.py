@@ -49,7 +49,7 @@ from .modes import Mode, modal_response, undamped_looking, whirl_fields
 from .multi_tap import several_taps
 from .preprocess import prepare
 from .refine import fixed_pole_amplitudes
-from .rotor_orders import order_leftover
+from .rotor_orders import frequency_tolerance, order_leftover
 from .tap_and_ambient import turbulence_in_window, with_ambient, with_stationary_modes
 
 __all__ = ["free_decay_modes", "SSI_ON_FREE_DECAY", "INCOHERENT", "VAR_ORDER"]
@@ -210,6 +210,7 @@ def free_decay_modes(t, Y, fs, p, events, method, rpm, opts, warnings, diag):
         if len(single) < len(modes) and opts["refine"]:   # the mode without its split's pull
             single = refit_modes(p, window, single, opts["names"], opts["rotation"], p.noise_psd, diag)
         modes = single
+        _release_lines_beside_decays(p, window, modes, diag)
         if best is not None and best.kind == "growth":
             modes = _with_var_growth(p, window, modes, opts, diag)
         smooth_on_turbulence = best is not None and best.kind == "smooth" and modes and turbulence_in_window(diag)
@@ -340,6 +341,41 @@ def _lines_among_free_modes(p, window, modes, diag, event=None):
     coef, *_ = np.linalg.lstsq(B, r.T, rcond=None)
     diag.setdefault("residual_lines_hz", []).extend(lines)
     return dataclasses.replace(p, y=p.y - (B @ coef).T)
+
+
+#: a pole whose free response falls by e^-5 (< 1 %) over its window, with its damping beyond 3 std, is
+#: a decaying mode, not what a stationary line's subtraction left (:func:`_release_lines_beside_decays`)
+DECAY_OVER_WINDOW = 5.0
+
+
+def _release_lines_beside_decays(p, window, modes, diag) -> None:
+    """Take out of ``diag["residual_lines_hz"]`` the lines subtracted by :func:`_lines_among_free_modes`
+    whose only poles within the screen's reach (:func:`whirlrig.analysis.identify._screen`: within its
+    frequency tolerance and as narrow as it) are decaying modes.
+
+    What the subtraction of a stationary line leaves is stationary too: a pole fitted to it keeps
+    its amplitude over the window, ``|sigma| T`` of order one (measured on DEV2-DEV8 rotor_lines_drift:
+    the poles the screen dropped at these lines had ``|sigma| T`` 0.05-1.22). A free response that
+    falls by e^-5 over the window, its damping determined, is none (DEV8 rotor_lines_drift 8022: the
+    2.032 Hz backward mode at 0.711 % over 120 s, ``sigma T`` 10.9, 0.011 Hz from a line at 2.020 Hz, was
+    dropped as that line's leftover: the screen's tolerance is 2 / T = 0.017 Hz, its half-power
+    bandwidth 0.014 Hz). Such a line stays subtracted; only the screen no longer looks for leftovers
+    at it, for there is none among the poles."""
+    lines = diag.get("residual_lines_hz")
+    if not lines or not modes:
+        return
+    T = float(p.t_s[-1] - p.t_s[0])
+    Tw = float(window[1] - window[0])
+    released = []
+    for f in lines:
+        near = [m for m in modes if abs(m.lam.real) / (2 * math.pi) <= frequency_tolerance(m, T)
+                and abs(m.frequency_hz - f) <= frequency_tolerance(m, T)]
+        if near and all(-m.lam.real * Tw >= DECAY_OVER_WINDOW and m.damping_ratio > 3 * m.damping_ratio_std
+                        for m in near):
+            released.append(f)
+    if released:
+        diag["residual_lines_hz"] = [f for f in lines if f not in released]
+        diag["lines_beside_decaying_modes_hz"] = released
 
 
 def _line_pairs(r, on, fs, failed, tests) -> list[float]:
