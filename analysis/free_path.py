@@ -343,9 +343,9 @@ def _lines_among_free_modes(p, window, modes, diag, event=None):
     return dataclasses.replace(p, y=p.y - (B @ coef).T)
 
 
-#: a pole whose free response falls by e^-5 (< 1 %) over its window, with its damping beyond 3 std, is
-#: a decaying mode, not what a stationary line's subtraction left (:func:`_release_lines_beside_decays`)
-DECAY_OVER_WINDOW = 5.0
+#: a pole whose free response falls by e^-8 over its window, with its damping beyond 3 std, is a
+#: decaying mode, not what a stationary line's subtraction left (:func:`_release_lines_beside_decays`)
+DECAY_OVER_WINDOW = 8.0
 
 
 def _release_lines_beside_decays(p, window, modes, diag) -> None:
@@ -354,9 +354,11 @@ def _release_lines_beside_decays(p, window, modes, diag) -> None:
     frequency tolerance and as narrow as it) are decaying modes.
 
     What the subtraction of a stationary line leaves is stationary too: a pole fitted to it keeps
-    its amplitude over the window, ``|sigma| T`` of order one (measured on DEV2-DEV8 rotor_lines_drift:
-    the poles the screen dropped at these lines had ``|sigma| T`` 0.05-1.22). A free response that
-    falls by e^-5 over the window, its damping determined, is none (DEV8 rotor_lines_drift 8022: the
+    its amplitude over the window, ``|sigma| T`` of order one (measured on DEV-DEV8 rotor_lines_drift,
+    220 records: the poles the screen dropped at these lines had ``|sigma| T`` 0.05-1.22; at the lines
+    the preparation removed, which this leaves alone, up to 6.6, DEV2 2010: 1.562 Hz at 1.66 % over
+    40 s). A free response that falls by e^-8 over the window, its damping determined, is none
+    (DEV8 rotor_lines_drift 8022: the
     2.032 Hz backward mode at 0.711 % over 120 s, ``sigma T`` 10.9, 0.011 Hz from a line at 2.020 Hz, was
     dropped as that line's leftover: the screen's tolerance is 2 / T = 0.017 Hz, its half-power
     bandwidth 0.014 Hz). Such a line stays subtracted; only the screen no longer looks for leftovers
