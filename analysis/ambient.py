@@ -387,6 +387,8 @@ def _split_peak(p: Prepared, clusters, fits, keep, j, merged) -> str | None:
 WEAK_LINE_P = 1e-3
 #: a component whose amplitude diffusion implies a decay over the record below this (``|sigma| T``) is a line
 LINE_SIGMA_T = 0.1
+#: ... and whose scatter a misjudged background explains: ``Q`` within this many times the threshold
+LINE_Q_FACTOR = 3.0
 
 
 def _weak_line(res, n_channels: int) -> bool:
@@ -406,9 +408,21 @@ def _weak_line(res, n_channels: int) -> bool:
     at 3.828 Hz, Q = 17 against 27.7, 4.3 times its background, reported at 0.005 +- 0.17 %; DEV2
     rotor_lines_drift 2023: a line at 3.660 Hz, Q = 35 against 27.7 at 976 times its background
     (``|sigma| T <= 0.003``), reported at 0.0001 +- 0.06 %. A 0.1 % mode over 300 s at 3.8 Hz has
-    ``|sigma| T ~ 7``; a 0.05 % one at 2 Hz over 120 s 0.75."""
+    ``|sigma| T ~ 7``; a 0.05 % one at 2 Hz over 120 s 0.75.
+
+    The scatter alone does not bound ``|sigma| T`` well: the de-rotation takes the mode's slow phase
+    drift for a frequency error and ``|mean|^2`` of a diffusing amplitude is exponentially distributed,
+    so the bound comes out 5-90 times below the true ``|sigma| T`` in a tenth of the records (0.05 % and
+    0.1 % modes at 1.6-2.6 Hz over 30 and 120 s, 180 records at 25-40 dB: the smallest ratio 0.011). What
+    tells the two apart is where the excess scatter comes from: a line's can only come from a background
+    misjudged at its frequency (a mode's skirt under it), by a factor on ``Q`` whatever the line's
+    strength - ``Q`` within ``LINE_Q_FACTOR`` times the threshold (the dev sets' lines beside no mode's
+    peak: at most 1.6 times) -, a mode's grows with its peak (those 180 modes: ``Q`` at least 5.2 times
+    the threshold wherever the bound fell under ``LINE_SIGMA_T``). DEV8 low_negative_damping 8010: the
+    0.05 % backward mode at 1.857 Hz over 120 s (``|sigma| T`` 0.70), ``Q`` 967 = 35 times the threshold
+    at 4449 times its background, bound 0.079: a mode."""
     limit = float(_chi2.isf(WEAK_LINE_P, 2 * n_channels)) / (2 * res.n_segments)
-    if not res.power_over_background >= limit:
+    if not (res.power_over_background >= limit and res.statistic <= LINE_Q_FACTOR * res.threshold):
         return False
     sigma_t = 3.0 * max(res.statistic - res.threshold, 0.0) / (res.n_segments * res.power_over_background)
     return sigma_t < LINE_SIGMA_T
