@@ -439,7 +439,20 @@ def line_like(p: Prepared, m: Mode, neighbours_hz, diag, *, weak: bool = True) -
     return bool(res.is_line or (weak and _weak_line(res, p.y.shape[0])))
 
 
-def not_lines(p: Prepared, modes, diag) -> list[Mode]:
+def _stationary_undetermined(m: Mode, test: dict) -> bool:
+    """An undamped-looking mode whose component shows no diffusion over the record (the line test's ``Q``
+    within its threshold) and whose damping the record does not determine (its std more than half of
+    it): nothing in the record says it is a mode - a weak line, whose mean amplitude the segments are
+    too short to call out of the noise (:func:`_weak_line`), while the whole record's peak is clear.
+    A mode narrow enough to look undamped and strong enough for a damping twice its std diffuses far
+    beyond the threshold (``Q`` at least 5.2 times it in the 180 records of :func:`_weak_line`); the
+    ambient screen asks a damping twice its std of every mode on a peak that is not clear
+    (:func:`_unsupported`). DEV7 rotor_lines_drift 7032: a 0.15-amplitude line at 1.705 Hz, ``Q`` 9.4
+    against 27.7 at 0.82 times its background, reported at 0.17 +- 0.15 %."""
+    return test["statistic"] <= test["threshold"] and m.damping_ratio_std > 0.5 * abs(m.damping_ratio)
+
+
+def not_lines(p: Prepared, modes, diag, found_hz: list | None = None) -> list[Mode]:
     """Step 7: an undamped-looking mode (damping within 3 std and 0.01 % of zero) is tested as a
     stationary line (:func:`whirlrig.analysis.lines.stationary_line_test`) against a background that
     holds the peaks of the other modes fitted within 20 % of it. The test of the prepared record runs
@@ -450,7 +463,11 @@ def not_lines(p: Prepared, modes, diag) -> list[Mode]:
     for m in modes:
         if undamped_looking(m):
             near = [o.frequency_hz for o in modes if o is not m and abs(o.frequency_hz / m.frequency_hz - 1) < 0.2]
-            if line_like(p, m, near, diag):
+            n_tests = len(diag.get("line_tests", []))
+            if line_like(p, m, near, diag) or (len(diag.get("line_tests", [])) > n_tests
+                                               and _stationary_undetermined(m, diag["line_tests"][-1])):
+                if found_hz is not None:
+                    found_hz.append(float(diag["line_tests"][-1]["frequency_hz"]))
                 diag.setdefault("rejected", []).append(dict(
                     frequency_hz=m.frequency_hz, damping_ratio=m.damping_ratio,
                     reason="a stationary narrow line (constant amplitude and phase over the record, the "
@@ -462,7 +479,44 @@ def not_lines(p: Prepared, modes, diag) -> list[Mode]:
 
 def ambient_modes(p: Prepared, names: Sequence[str], rotation: str, method: str, *, max_order: int,
                   damping_limits: tuple[float, float], diag: dict, halves: bool = True) -> tuple[list[Mode], int | None]:
-    """Modes of an ambient record (module docstring); fills ``diag``."""
+    """Modes of an ambient record (module docstring); fills ``diag``.
+
+    Step 9, lines among the modes: on a whole record (``halves``), a pole step 7 finds to be a line was
+    a line the preparation's test missed (a line on a mode's peak sees that peak as its own scatter):
+    while in the record it stood in the diagram for the mode under it, kept the search for a strongly
+    damped mode off its peak (the own band of :func:`_own_band`) and fitted into its neighbours' peaks.
+    Those lines are subtracted (:func:`subtract_lines`) and the record identified again, once (DEV8
+    rotor_lines_drift 8013: the 5.97 % forward mode at 4.059 Hz under a line at 4.016 Hz, lost; found
+    at 6.06 % without the line). ``diag["lines_among_modes_hz"]`` lists them."""
+    if not halves:
+        return _ambient_modes(p, names, rotation, method, max_order=max_order, damping_limits=damping_limits,
+                              diag=diag, halves=False)
+    before = {k: (list(v) if isinstance(v, list) else v) for k, v in diag.items()}
+    found: list = []
+    modes, order = _ambient_modes(p, names, rotation, method, max_order=max_order, damping_limits=damping_limits,
+                                  diag=diag, found_lines=found)
+    if not found:
+        return modes, order
+    diag.clear()
+    diag.update(before)
+    diag["lines_among_modes_hz"] = found
+    return _ambient_modes(subtract_lines(p, found), names, rotation, method, max_order=max_order,
+                          damping_limits=damping_limits, diag=diag)
+
+
+def subtract_lines(p: Prepared, lines_hz) -> Prepared:
+    """The record without the sinusoids at ``lines_hz`` [Hz] (one least-squares cosine and sine per line
+    and channel, as the preparation removes the lines it finds)."""
+    t = p.t_s - p.t_s[0]
+    B = np.column_stack([g(2 * np.pi * f * t) for f in lines_hz for g in (np.cos, np.sin)] + [np.ones(t.size)])
+    coef, *_ = np.linalg.lstsq(B, p.y.T, rcond=None)
+    return dataclasses.replace(p, y=p.y - (B[:, :-1] @ coef[:-1]).T)
+
+
+def _ambient_modes(p: Prepared, names, rotation, method, *, max_order, damping_limits, diag, halves=True,
+                   found_lines=None):
+    """Steps 1-8 of the module docstring (:func:`ambient_modes`); the lines step 7 finds go to
+    ``found_lines``."""
     p = highpassed(p)
     diag["fs_dec_hz"] = p.fs_hz
     orders = list(range(2, max_order + 1, 2))
@@ -514,7 +568,7 @@ def ambient_modes(p: Prepared, names: Sequence[str], rotation: str, method: str,
                           rr))
     if halves:     # a whole ambient record (around a tap, the tap window holds the modes)
         modes = _with_damped_modes(p, modes, names, rotation, damping_limits, diag)
-    return not_lines(p, modes, diag), selected_order([clusters[i] for i in keep])
+    return not_lines(p, modes, diag, found_lines), selected_order([clusters[i] for i in keep])
 
 
 #: at most this many modes the search adds to one record (:func:`_with_damped_modes`)
