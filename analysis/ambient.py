@@ -51,10 +51,14 @@ Steps of :func:`ambient_modes` on the prepared (decimated, line-free) record:
    kept fit may move to where a dropped neighbour was (it stood for that peak).
 7. Lines: an undamped-looking mode is tested as a stationary line with its neighbours fitted; one whose
    amplitude hardly diffuses over the record (``|sigma| T < 0.1`` from the scatter of its segment
-   amplitudes) on a mean amplitude significant over the noise is a line too (:func:`_weak_line`).
+   amplitudes, ``Q`` within 3 times the threshold: a misjudged background's excess, not a mode's) on a
+   mean amplitude significant over the noise is a line too (:func:`_weak_line`), and so is one that does
+   not diffuse and whose damping the record does not determine (:func:`_stationary_undetermined`).
 8. One more mode? On a whole ambient record, the likelihood-ratio search for a strongly damped mode
    the diagram missed (:mod:`whirlrig.analysis.damped_search`, :func:`_with_damped_modes`); a weak
    subspace pole on the broad peak it finds gives way to it.
+9. Lines among the modes: on a whole record, the lines step 7 found are subtracted and the record
+   identified again, once (:func:`ambient_modes`): the mode under a line is found.
 """
 
 from __future__ import annotations
