@@ -420,8 +420,9 @@ def _weak_line(res, n_channels: int) -> bool:
     0.1 % modes at 1.6-2.6 Hz over 30 and 120 s, 180 records at 25-40 dB: the smallest ratio 0.011). What
     tells the two apart is where the excess scatter comes from: a line's can only come from a background
     misjudged at its frequency (a mode's skirt under it), by a factor on ``Q`` whatever the line's
-    strength - ``Q`` within ``LINE_Q_FACTOR`` times the threshold (the dev sets' lines beside no mode's
-    peak: at most 1.6 times) -, a mode's grows with its peak (those 180 modes: ``Q`` at least 5.2 times
+    strength - ``Q`` within ``LINE_Q_FACTOR`` times the threshold (the lines of DEV5-DEV8's ambient
+    records: at most 1.63 times, but for two on a mode's peak, 4.4 and 5.3 times, whose bound is above
+    ``LINE_SIGMA_T`` anyway) -, a mode's grows with its peak (those 180 modes: ``Q`` at least 5.2 times
     the threshold wherever the bound fell under ``LINE_SIGMA_T``). DEV8 low_negative_damping 8010: the
     0.05 % backward mode at 1.857 Hz over 120 s (``|sigma| T`` 0.70), ``Q`` 967 = 35 times the threshold
     at 4449 times its background, bound 0.079: a mode."""
