@@ -51,10 +51,14 @@ Steps of :func:`ambient_modes` on the prepared (decimated, line-free) record:
    kept fit may move to where a dropped neighbour was (it stood for that peak).
 7. Lines: an undamped-looking mode is tested as a stationary line with its neighbours fitted; one whose
    amplitude hardly diffuses over the record (``|sigma| T < 0.1`` from the scatter of its segment
-   amplitudes) on a mean amplitude significant over the noise is a line too (:func:`_weak_line`).
+   amplitudes, ``Q`` within 3 times the threshold: a misjudged background's excess, not a mode's) on a
+   mean amplitude significant over the noise is a line too (:func:`_weak_line`), and so is one that does
+   not diffuse and whose damping the record does not determine (:func:`_stationary_undetermined`).
 8. One more mode? On a whole ambient record, the likelihood-ratio search for a strongly damped mode
    the diagram missed (:mod:`whirlrig.analysis.damped_search`, :func:`_with_damped_modes`); a weak
    subspace pole on the broad peak it finds gives way to it.
+9. Lines among the modes: on a whole record, the lines step 7 found are subtracted and the record
+   identified again, once (:func:`ambient_modes`): the mode under a line is found.
 """
 
 from __future__ import annotations
@@ -387,6 +391,8 @@ def _split_peak(p: Prepared, clusters, fits, keep, j, merged) -> str | None:
 WEAK_LINE_P = 1e-3
 #: a component whose amplitude diffusion implies a decay over the record below this (``|sigma| T``) is a line
 LINE_SIGMA_T = 0.1
+#: ... and whose scatter a misjudged background explains: ``Q`` within this many times the threshold
+LINE_Q_FACTOR = 3.0
 
 
 def _weak_line(res, n_channels: int) -> bool:
@@ -406,9 +412,22 @@ def _weak_line(res, n_channels: int) -> bool:
     at 3.828 Hz, Q = 17 against 27.7, 4.3 times its background, reported at 0.005 +- 0.17 %; DEV2
     rotor_lines_drift 2023: a line at 3.660 Hz, Q = 35 against 27.7 at 976 times its background
     (``|sigma| T <= 0.003``), reported at 0.0001 +- 0.06 %. A 0.1 % mode over 300 s at 3.8 Hz has
-    ``|sigma| T ~ 7``; a 0.05 % one at 2 Hz over 120 s 0.75."""
+    ``|sigma| T ~ 7``; a 0.05 % one at 2 Hz over 120 s 0.75.
+
+    The scatter alone does not bound ``|sigma| T`` well: the de-rotation takes the mode's slow phase
+    drift for a frequency error and ``|mean|^2`` of a diffusing amplitude is exponentially distributed,
+    so the bound comes out 5-90 times below the true ``|sigma| T`` in a tenth of the records (0.05 % and
+    0.1 % modes at 1.6-2.6 Hz over 30 and 120 s, 180 records at 25-40 dB: the smallest ratio 0.011). What
+    tells the two apart is where the excess scatter comes from: a line's can only come from a background
+    misjudged at its frequency (a mode's skirt under it), by a factor on ``Q`` whatever the line's
+    strength - ``Q`` within ``LINE_Q_FACTOR`` times the threshold (the lines of DEV5-DEV8's ambient
+    records: at most 1.63 times, but for two on a mode's peak, 4.4 and 5.3 times, whose bound is above
+    ``LINE_SIGMA_T`` anyway) -, a mode's grows with its peak (those 180 modes: ``Q`` at least 5.2 times
+    the threshold wherever the bound fell under ``LINE_SIGMA_T``). DEV8 low_negative_damping 8010: the
+    0.05 % backward mode at 1.857 Hz over 120 s (``|sigma| T`` 0.70), ``Q`` 967 = 35 times the threshold
+    at 4449 times its background, bound 0.079: a mode."""
     limit = float(_chi2.isf(WEAK_LINE_P, 2 * n_channels)) / (2 * res.n_segments)
-    if not res.power_over_background >= limit:
+    if not (res.power_over_background >= limit and res.statistic <= LINE_Q_FACTOR * res.threshold):
         return False
     sigma_t = 3.0 * max(res.statistic - res.threshold, 0.0) / (res.n_segments * res.power_over_background)
     return sigma_t < LINE_SIGMA_T
@@ -425,7 +444,20 @@ def line_like(p: Prepared, m: Mode, neighbours_hz, diag, *, weak: bool = True) -
     return bool(res.is_line or (weak and _weak_line(res, p.y.shape[0])))
 
 
-def not_lines(p: Prepared, modes, diag) -> list[Mode]:
+def _stationary_undetermined(m: Mode, test: dict) -> bool:
+    """An undamped-looking mode whose component shows no diffusion over the record (the line test's ``Q``
+    within its threshold) and whose damping the record does not determine (its std more than half of
+    it): nothing in the record says it is a mode - a weak line, whose mean amplitude the segments are
+    too short to call out of the noise (:func:`_weak_line`), while the whole record's peak is clear.
+    A mode narrow enough to look undamped and strong enough for a damping twice its std diffuses far
+    beyond the threshold (``Q`` at least 5.2 times it in the 180 records of :func:`_weak_line`); the
+    ambient screen asks a damping twice its std of every mode on a peak that is not clear
+    (:func:`_unsupported`). DEV7 rotor_lines_drift 7032: a 0.15-amplitude line at 1.705 Hz, ``Q`` 9.4
+    against 27.7 at 0.82 times its background, reported at 0.17 +- 0.15 %."""
+    return test["statistic"] <= test["threshold"] and m.damping_ratio_std > 0.5 * abs(m.damping_ratio)
+
+
+def not_lines(p: Prepared, modes, diag, found_hz: list | None = None) -> list[Mode]:
     """Step 7: an undamped-looking mode (damping within 3 std and 0.01 % of zero) is tested as a
     stationary line (:func:`whirlrig.analysis.lines.stationary_line_test`) against a background that
     holds the peaks of the other modes fitted within 20 % of it. The test of the prepared record runs
@@ -436,7 +468,11 @@ def not_lines(p: Prepared, modes, diag) -> list[Mode]:
     for m in modes:
         if undamped_looking(m):
             near = [o.frequency_hz for o in modes if o is not m and abs(o.frequency_hz / m.frequency_hz - 1) < 0.2]
-            if line_like(p, m, near, diag):
+            n_tests = len(diag.get("line_tests", []))
+            if line_like(p, m, near, diag) or (len(diag.get("line_tests", [])) > n_tests
+                                               and _stationary_undetermined(m, diag["line_tests"][-1])):
+                if found_hz is not None:
+                    found_hz.append(float(diag["line_tests"][-1]["frequency_hz"]))
                 diag.setdefault("rejected", []).append(dict(
                     frequency_hz=m.frequency_hz, damping_ratio=m.damping_ratio,
                     reason="a stationary narrow line (constant amplitude and phase over the record, the "
@@ -448,7 +484,44 @@ def not_lines(p: Prepared, modes, diag) -> list[Mode]:
 
 def ambient_modes(p: Prepared, names: Sequence[str], rotation: str, method: str, *, max_order: int,
                   damping_limits: tuple[float, float], diag: dict, halves: bool = True) -> tuple[list[Mode], int | None]:
-    """Modes of an ambient record (module docstring); fills ``diag``."""
+    """Modes of an ambient record (module docstring); fills ``diag``.
+
+    Step 9, lines among the modes: on a whole record (``halves``), a pole step 7 finds to be a line was
+    a line the preparation's test missed (a line on a mode's peak sees that peak as its own scatter):
+    while in the record it stood in the diagram for the mode under it, kept the search for a strongly
+    damped mode off its peak (the own band of :func:`_own_band`) and fitted into its neighbours' peaks.
+    Those lines are subtracted (:func:`subtract_lines`) and the record identified again, once (DEV8
+    rotor_lines_drift 8013: the 5.97 % forward mode at 4.059 Hz under a line at 4.016 Hz, lost; found
+    at 6.06 % without the line). ``diag["lines_among_modes_hz"]`` lists them."""
+    if not halves:
+        return _ambient_modes(p, names, rotation, method, max_order=max_order, damping_limits=damping_limits,
+                              diag=diag, halves=False)
+    before = {k: (list(v) if isinstance(v, list) else v) for k, v in diag.items()}
+    found: list = []
+    modes, order = _ambient_modes(p, names, rotation, method, max_order=max_order, damping_limits=damping_limits,
+                                  diag=diag, found_lines=found)
+    if not found:
+        return modes, order
+    diag.clear()
+    diag.update(before)
+    diag["lines_among_modes_hz"] = found
+    return _ambient_modes(subtract_lines(p, found), names, rotation, method, max_order=max_order,
+                          damping_limits=damping_limits, diag=diag)
+
+
+def subtract_lines(p: Prepared, lines_hz) -> Prepared:
+    """The record without the sinusoids at ``lines_hz`` [Hz] (one least-squares cosine and sine per line
+    and channel, as the preparation removes the lines it finds)."""
+    t = p.t_s - p.t_s[0]
+    B = np.column_stack([g(2 * np.pi * f * t) for f in lines_hz for g in (np.cos, np.sin)] + [np.ones(t.size)])
+    coef, *_ = np.linalg.lstsq(B, p.y.T, rcond=None)
+    return dataclasses.replace(p, y=p.y - (B[:, :-1] @ coef[:-1]).T)
+
+
+def _ambient_modes(p: Prepared, names, rotation, method, *, max_order, damping_limits, diag, halves=True,
+                   found_lines=None):
+    """Steps 1-8 of the module docstring (:func:`ambient_modes`); the lines step 7 finds go to
+    ``found_lines``."""
     p = highpassed(p)
     diag["fs_dec_hz"] = p.fs_hz
     orders = list(range(2, max_order + 1, 2))
@@ -500,7 +573,7 @@ def ambient_modes(p: Prepared, names: Sequence[str], rotation: str, method: str,
                           rr))
     if halves:     # a whole ambient record (around a tap, the tap window holds the modes)
         modes = _with_damped_modes(p, modes, names, rotation, damping_limits, diag)
-    return not_lines(p, modes, diag), selected_order([clusters[i] for i in keep])
+    return not_lines(p, modes, diag, found_lines), selected_order([clusters[i] for i in keep])
 
 
 #: at most this many modes the search adds to one record (:func:`_with_damped_modes`)
