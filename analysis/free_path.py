@@ -49,7 +49,7 @@ from .modes import Mode, modal_response, undamped_looking, whirl_fields
 from .multi_tap import several_taps
 from .preprocess import prepare
 from .refine import fixed_pole_amplitudes
-from .rotor_orders import frequency_tolerance, order_leftover
+from .rotor_orders import line_leftover, order_leftover
 from .tap_and_ambient import turbulence_in_window, with_ambient, with_stationary_modes
 
 __all__ = ["free_decay_modes", "SSI_ON_FREE_DECAY", "INCOHERENT", "VAR_ORDER"]
@@ -370,8 +370,7 @@ def _release_lines_beside_decays(p, window, modes, diag) -> None:
     Tw = float(window[1] - window[0])
     released = []
     for f in lines:
-        near = [m for m in modes if abs(m.lam.real) / (2 * math.pi) <= frequency_tolerance(m, T)
-                and abs(m.frequency_hz - f) <= frequency_tolerance(m, T)]
+        near = [m for m in modes if line_leftover(m, f, T)]
         if near and all(-m.lam.real * Tw >= DECAY_OVER_WINDOW and m.damping_ratio > 3 * m.damping_ratio_std
                         for m in near):
             released.append(f)

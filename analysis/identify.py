@@ -57,7 +57,6 @@ accelerometer's feed-through sets a longer settling after a tap.
 
 from __future__ import annotations
 
-import math
 import types
 from typing import Mapping, Sequence
 
@@ -71,7 +70,7 @@ from .methods import METHODS
 from .oscillation import sustained_oscillations
 from .modes import IdentificationResult, Mode
 from .preprocess import channel_matrix, prepare, sample_rate_from_times, validate_band
-from .rotor_orders import frequency_tolerance, order_leftover
+from .rotor_orders import line_leftover, order_leftover
 from .tap_and_ambient import ambient_or_growing
 from ..base.whirl import ROTATIONS
 
@@ -314,13 +313,12 @@ def _screen(modes, p, damping_limits, diag, rpm_range=None) -> list[Mode]:
     free_lines = list(diag.get("residual_lines_hz", []))
     out = []
     for m in modes:
-        tol = frequency_tolerance(m, T)
         why = None
         if not (damping_limits[0] <= m.damping_ratio <= damping_limits[1]):
             why = f"damping ratio {m.damping_ratio:.4f} outside the plausible range {damping_limits}"
         elif (o := order_leftover(m, p.rotor_orders, rpm_range, T)) is not None:
             why = f"rotor order {o}P of the measured rotor speed (a pole as narrow as what its removal leaves)"
-        elif abs(m.lam.real) / (2 * math.pi) <= tol and any(abs(m.frequency_hz - f) <= tol for f in lines + free_lines):
+        elif any(line_leftover(m, f, T) for f in lines + free_lines):
             why = "a stationary narrow line (constant amplitude and phase over the record)"
         if why is None:
             out.append(m)

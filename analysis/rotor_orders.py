@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["order_leftover", "frequency_tolerance"]
+__all__ = ["order_leftover", "frequency_tolerance", "line_leftover"]
 
 
 def _finite(x) -> float:
@@ -29,6 +29,14 @@ def frequency_tolerance(m, record_s: float) -> float:
     """The screen's frequency tolerance of pole ``m`` [Hz]: ``max(3 f_std, 0.3 % f, 2 / T)`` (its own
     uncertainty, the identification's precision, the record's resolution)."""
     return max(3 * _finite(m.frequency_std_hz), 0.003 * m.frequency_hz, 2.0 / max(record_s, 1e-9))
+
+
+def line_leftover(m, line_hz: float, record_s: float) -> bool:
+    """Pole ``m`` can be what a removed stationary line at ``line_hz`` [Hz] left: within the screen's
+    tolerance of it and as narrow as that tolerance (half-power half-bandwidth ``|sigma| / 2 pi``;
+    a line has no bandwidth)."""
+    tol = frequency_tolerance(m, record_s)
+    return abs(m.lam.real) / (2 * math.pi) <= tol and abs(m.frequency_hz - line_hz) <= tol
 
 
 def order_leftover(m, orders, rpm_range, record_s: float) -> int | None:
