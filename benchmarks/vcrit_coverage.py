@@ -8,7 +8,11 @@ stop at the first step identified at or below 0.2 % damping), each window identi
 extrapolated model-informed with the nominal model's curve. The truth is the eigen-analysis of
 the twin's truth model. The baseline is the straight-line decay-rate trend on the same steps.
 
-    python benchmarks/vcrit_coverage.py [--variants N] [--seed S]
+    python benchmarks/vcrit_coverage.py [--variants N] [--seed S] [--settle fixed|plan]
+
+``--settle plan`` taps each step once the tunnel has settled as the demonstrator plan settles it
+(``twin_campaign.windows``); the default ``fixed`` taps 8 s after the setpoint, as every study in the
+README so far.
 
 Prints one JSON object: per variant the truth, the estimate and interval, covered or not, the
 error; the coverage, the median error, the same for the straight line and for Zimmerman-Weissenburger.
@@ -40,7 +44,7 @@ def _fit(t):
                                                                                 for x in t.interval_m_s]}
 
 
-def study(n: int, seed: int = STUDY_SEED) -> dict:
+def study(n: int, seed: int = STUDY_SEED, settle: str = "fixed") -> dict:
     from whirlrig.base.config import load_rig
 
     base = load_rig("flexible_pylon")
@@ -48,7 +52,7 @@ def study(n: int, seed: int = STUDY_SEED) -> dict:
     rows = []
     for v in tc.variants(n, seed):
         t0 = time.perf_counter()
-        r = tc.run_campaign(base, v, pred)
+        r = tc.run_campaign(base, v, pred, settle=settle)
         ex = r.final
 
         def cov(t):
@@ -81,8 +85,10 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--variants", type=int, default=20)
     ap.add_argument("--seed", type=int, default=STUDY_SEED)
+    ap.add_argument("--settle", choices=("fixed", "plan"), default="fixed",
+                    help="tap 8 s after each setpoint (the study's history) or settle as the plan does")
     args = ap.parse_args()
-    print(json.dumps(study(args.variants, args.seed), indent=2))
+    print(json.dumps(study(args.variants, args.seed, args.settle), indent=2))
     return 0
 
 

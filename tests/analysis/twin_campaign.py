@@ -2,7 +2,9 @@
 
 The twin is driven directly through the simulated devices, as ``whirl run --backend sim`` drives it
 but without the procedure runner (being reworked in parallel): spin up to 2000 rpm, then for each
-tunnel speed of the demonstrator plan (7 m/s up in 0.5 m/s steps) settle, tap the pylon with the
+tunnel speed of the demonstrator plan (7 m/s up in 0.5 m/s steps) settle (a fixed 8 s, the study's
+history; ``settle="plan"``: as the plan settles, the pitot's mean reading over ``tunnel.settle_average_s``
+within ``tunnel.tolerance_m_s`` of the setpoint for ``tunnel.settle_time_s``), tap the pylon with the
 plan's impulse and record the plan's dwell of accelerometer, tachometer and tunnel readings. Each
 window is identified (:func:`whirlrig.analysis.identify.identify` with the measured rpm, the
 accelerometer channels and the nominal model's prediction at the measured speed) and the flutter
@@ -29,6 +31,11 @@ TAP_N_M_S = 0.004              # the demonstrator plan's sim_tap impulse
 BAND_HZ = (0.8, 6.0)           # the plan's identification band
 STOP_DAMPING = 0.002           # the plan's min_damping_ratio
 MAX_HOLDS = 1                  # the plan's acquisition.max_holds (extensions of one step's dwell)
+SETTLE_BAND_M_S = 0.15         # the plan's tunnel.tolerance_m_s: settle band |V - V_set|
+SETTLE_TIME_S = 5.0            # the plan's tunnel.settle_time_s: time in the band before the tap
+SETTLE_AVERAGE_S = 1.0         # the plan's tunnel.settle_average_s: the band on the pitot's mean over this
+SETTLE_TIMEOUT_S = 120.0       # the plan's tunnel.settle_timeout_s
+FIXED_SETTLE_S = 8.0           # the study's own settling (settle="fixed"): a wait after the setpoint
 NOMINAL_TURBULENCE = 0.0015    # Table 5.1 (sim.tunnel.turbulence_intensity)
 
 
@@ -93,8 +100,16 @@ class Window:
         return self.taps_s[0]
 
 
-def windows(rig, speeds=PLAN_SPEEDS, *, settle_s: float = 8.0, dwell_s: float = 30.0, seed: int | None = None):
+def windows(rig, speeds=PLAN_SPEEDS, *, settle: str = "fixed", dwell_s: float = 30.0, seed: int | None = None):
     """Yield one :class:`Window` per tunnel speed: settle, tap, record ``dwell_s`` (module docstring).
+
+    ``settle="fixed"``: tap :data:`FIXED_SETTLE_S` after the setpoint (the study as it has been run). The
+    twin's tunnel answers with a time constant of 4 s, so the first step, from rest, is tapped with the
+    tunnel still 0.9 m/s below its setpoint: the decay sees a lower speed than the window's mean reading
+    and the step's damping reads 0.15-0.2 % high (40 windows at 7 m/s: z +2.1, against +0.0 when
+    settled); the later 0.5 m/s steps are 0.07 m/s short. ``settle="plan"``: the procedure's settle
+    (``procedures.machine``): the tap once the pitot's mean reading over :data:`SETTLE_AVERAGE_S` has
+    stayed within :data:`SETTLE_BAND_M_S` of the setpoint for :data:`SETTLE_TIME_S`.
 
     ``send("extend")`` instead of ``next``: the dwell at the same speed is extended, as the procedure
     extends it (one more tap, one more ``dwell_s``), and the whole window is yielded again."""
@@ -117,10 +132,29 @@ def windows(rig, speeds=PLAN_SPEEDS, *, settle_s: float = 8.0, dwell_s: float = 
                 if keep is not None:
                     keep += got
 
+        def settle_in_band(v_set):
+            in_band, waited, recent = 0.0, 0.0, []
+            while in_band < SETTLE_TIME_S and waited < SETTLE_TIMEOUT_S:
+                clk.sleep(0.02)
+                got = devs.poll()
+                loop.update()
+                t, v = _column(got, "tunnel")
+                if t.size:
+                    recent = [(a, b) for a, b in recent + list(zip(t, v)) if a > t[-1] - SETTLE_AVERAGE_S]
+                full = len(recent) > 1 and recent[-1][0] - recent[0][0] >= 0.9 * SETTLE_AVERAGE_S - 0.02
+                ok = full and abs(float(np.mean([b for _, b in recent])) - v_set) <= SETTLE_BAND_M_S
+                in_band = in_band + 0.02 if ok else 0.0
+                waited += 0.02
+
+        if settle not in ("fixed", "plan"):
+            raise ValueError(f"settle must be 'fixed' or 'plan', got {settle!r}")
         run(15.0)
         for v in speeds:
             devs.tunnel.set_speed(float(v))
-            run(settle_s)
+            if settle == "plan":
+                settle_in_band(float(v))
+            else:
+                run(FIXED_SETTLE_S)
             got: list = []
             taps: list = []
             while True:
@@ -191,7 +225,7 @@ def uniform(t, x):
     return tu, [np.interp(tu, t, a) for a in x]
 
 
-def run_campaign(base_rig, v: Variant, prediction=None, *, dwell_s: float = 30.0) -> CampaignResult:
+def run_campaign(base_rig, v: Variant, prediction=None, *, dwell_s: float = 30.0, settle: str = "fixed") -> CampaignResult:
     """One campaign on a twin variant (module docstring)."""
     from whirlrig.analysis.extrapolate import StepModes, extrapolate_flutter
     from whirlrig.analysis.identify import identify
@@ -199,7 +233,7 @@ def run_campaign(base_rig, v: Variant, prediction=None, *, dwell_s: float = 30.0
     rig = variant_rig(base_rig, v)
     prediction = prediction or nominal_prediction(base_rig)
     out = CampaignResult(v, true_v_crit(rig))
-    gen = windows(rig, dwell_s=dwell_s, seed=v.seed)
+    gen = windows(rig, dwell_s=dwell_s, seed=v.seed, settle=settle)
     w, extensions = next(gen, None), 0
     while w is not None:
         pred_at = [dict(frequency_hz=float(np.interp(w.v_m_s, m.v_m_s, m.frequency_hz)),
