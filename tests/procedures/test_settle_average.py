@@ -70,12 +70,17 @@ def test_on_the_mean_reading_a_turbulent_pitot_settles_in_the_settle_time():
     assert not any("settle restarted" in e.message for e in m.events)
 
 
-def test_a_real_drop_of_the_mean_speed_restarts_the_settle_on_the_mean_reading():
+def _settling():
+    """A machine in SETTLE on the mean reading, its turbulent world, and a time 2 s into the settle."""
     plan = small_plan("tunnel.settle_time_s=5", "tunnel.settle_average_s=1")
     m = ProcedureMachine(plan)
     w = TurbulentWorld(plan)
     drive(m, w, 600, stop=lambda mm: mm.state is S.SETTLE)
-    t0 = m._now / NS_PER_S + 2.0
+    return m, w, m._now / NS_PER_S + 2.0
+
+
+def test_a_real_drop_of_the_mean_speed_restarts_the_settle_on_the_mean_reading():
+    m, w, t0 = _settling()
     w.offset = lambda t_s: -0.4 if t0 <= t_s < t0 + 2.0 else 0.0       # the tunnel sags 0.4 m/s for 2 s
     drive(m, w, 600, stop=lambda mm: mm.state is S.EXCITE)
     assert any("settle restarted: tunnel" in e.message for e in m.events)
@@ -84,11 +89,7 @@ def test_a_real_drop_of_the_mean_speed_restarts_the_settle_on_the_mean_reading()
 
 
 def test_after_a_lost_reading_the_mean_needs_a_second_of_readings_again():
-    plan = small_plan("tunnel.settle_time_s=5", "tunnel.settle_average_s=1")
-    m = ProcedureMachine(plan)
-    w = TurbulentWorld(plan)
-    drive(m, w, 600, stop=lambda mm: mm.state is S.SETTLE)
-    t0 = m._now / NS_PER_S + 2.0
+    m, w, t0 = _settling()
     w.lost = lambda t_s: t0 <= t_s < t0 + 0.1                            # the pitot silent for 0.1 s
     drive(m, w, 600, stop=lambda mm: mm.state is S.EXCITE)
     assert any("settle restarted: tunnel" in e.message for e in m.events)
