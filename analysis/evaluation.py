@@ -42,8 +42,8 @@ since); :data:`DEV6_SEEDS` and :data:`CONFIRM6_SEEDS` are the sixth round's, the
 that round was done (seen since); :data:`CONFIRM7_SEEDS` were used once, at the end of the sixth round,
 for the one change made after CONFIRM6 had been looked at (seen since); :data:`DEV7_SEEDS` and
 :data:`CONFIRM8_SEEDS` are the seventh round's (the latter used once before and once after that round,
-seen since); :data:`DEV8_SEEDS` and :data:`CONFIRM9_SEEDS` are the eighth round's, the latter used by no
-one before that round is done.
+seen since); :data:`DEV8_SEEDS` and :data:`CONFIRM9_SEEDS` are the eighth round's, the latter used once on the
+code before and once after that round.
 """
 
 from __future__ import annotations
@@ -101,7 +101,7 @@ DEV7_SEEDS = range(7000, 7200)
 CONFIRM8_SEEDS = range(15_000_000, 15_000_100)
 #: an eighth development batch (the eighth round of tuning)
 DEV8_SEEDS = range(8000, 8200)
-#: confirmation seeds of the eighth round: used by no one before that round is done
+#: confirmation seeds of the eighth round: used once on the code before and once after that round
 CONFIRM9_SEEDS = range(16_000_000, 16_000_100)
 SEED_SETS = {"dev": DEV_SEEDS, "dev2": DEV2_SEEDS, "dev3": DEV3_SEEDS, "dev4": DEV4_SEEDS, "eval": EVAL_SEEDS,
              "confirm": CONFIRM_SEEDS, "confirm3": CONFIRM3_SEEDS, "confirm4": CONFIRM4_SEEDS,
