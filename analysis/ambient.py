@@ -433,18 +433,30 @@ def _weak_line(res, n_channels: int) -> bool:
     return sigma_t < LINE_SIGMA_T
 
 
+def _mode_line_test(p: Prepared, m: Mode, neighbours_hz, diag):
+    """The stationary line test of mode ``m`` of the record ``p`` against a background that holds the
+    peaks at ``neighbours_hz`` (:func:`not_lines`), recorded in ``diag["line_tests"]``; None: the
+    record is too short to test."""
+    res = stationary_line_test(p.y, p.fs_hz, m.frequency_hz, neighbours=list(neighbours_hz))
+    if res is not None:
+        diag.setdefault("line_tests", []).append(dict(res.to_dict(), where="ambient mode, its neighbours fitted"))
+    return res
+
+
+def _is_line(res, n_channels: int, weak: bool) -> bool:
+    """The line test ``res`` says line (or, with ``weak``, the weak-line rule does)."""
+    return bool(res.is_line or (weak and _weak_line(res, n_channels)))
+
+
 def line_like(p: Prepared, m: Mode, neighbours_hz, diag, *, weak: bool = True) -> bool:
     """Mode ``m`` of the record ``p`` passes the stationary line test (or, with ``weak``, the weak-line
     rule) against a background that holds the peaks at ``neighbours_hz`` (:func:`not_lines`); the
     test goes to ``diag["line_tests"]``."""
-    res = stationary_line_test(p.y, p.fs_hz, m.frequency_hz, neighbours=list(neighbours_hz))
-    if res is None:
-        return False
-    diag.setdefault("line_tests", []).append(dict(res.to_dict(), where="ambient mode, its neighbours fitted"))
-    return bool(res.is_line or (weak and _weak_line(res, p.y.shape[0])))
+    res = _mode_line_test(p, m, neighbours_hz, diag)
+    return res is not None and _is_line(res, p.y.shape[0], weak)
 
 
-def _stationary_undetermined(m: Mode, test: dict) -> bool:
+def _stationary_undetermined(m: Mode, test) -> bool:
     """An undamped-looking mode whose component shows no diffusion over the record (the line test's ``Q``
     within its threshold) and whose damping the record does not determine (its std more than half of
     it): nothing in the record says it is a mode - a weak line, whose mean amplitude the segments are
@@ -454,7 +466,7 @@ def _stationary_undetermined(m: Mode, test: dict) -> bool:
     ambient screen asks a damping twice its std of every mode on a peak that is not clear
     (:func:`_unsupported`). DEV7 rotor_lines_drift 7032: a 0.15-amplitude line at 1.705 Hz, ``Q`` 9.4
     against 27.7 at 0.82 times its background, reported at 0.17 +- 0.15 %."""
-    return test["statistic"] <= test["threshold"] and m.damping_ratio_std > 0.5 * abs(m.damping_ratio)
+    return test.statistic <= test.threshold and m.damping_ratio_std > 0.5 * abs(m.damping_ratio)
 
 
 def not_lines(p: Prepared, modes, diag, found_hz: list | None = None) -> list[Mode]:
@@ -468,11 +480,10 @@ def not_lines(p: Prepared, modes, diag, found_hz: list | None = None) -> list[Mo
     for m in modes:
         if undamped_looking(m):
             near = [o.frequency_hz for o in modes if o is not m and abs(o.frequency_hz / m.frequency_hz - 1) < 0.2]
-            n_tests = len(diag.get("line_tests", []))
-            if line_like(p, m, near, diag) or (len(diag.get("line_tests", [])) > n_tests
-                                               and _stationary_undetermined(m, diag["line_tests"][-1])):
+            res = _mode_line_test(p, m, near, diag)
+            if res is not None and (_is_line(res, p.y.shape[0], weak=True) or _stationary_undetermined(m, res)):
                 if found_hz is not None:
-                    found_hz.append(float(diag["line_tests"][-1]["frequency_hz"]))
+                    found_hz.append(float(res.frequency_hz))
                 diag.setdefault("rejected", []).append(dict(
                     frequency_hz=m.frequency_hz, damping_ratio=m.damping_ratio,
                     reason="a stationary narrow line (constant amplitude and phase over the record, the "

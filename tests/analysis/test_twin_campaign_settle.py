@@ -35,3 +35,14 @@ def test_the_fixed_settle_taps_the_first_step_short_of_its_speed(rig):
 def test_an_unknown_settle_is_refused(rig):
     with pytest.raises(ValueError, match="settle must be"):
         next(tc.windows(rig, speeds=(7.0,), seed=11, settle="wait"))
+
+
+def test_the_study_settles_with_the_demonstrator_plan_s_figures():
+    from whirlrig.procedures.plan import load_plan
+
+    plan = load_plan("demonstrator")
+    tunnel = [s for s in plan.steps if s.phase == "tunnel"]
+    assert tc.SETTLE_BAND_M_S == plan.tunnel_tolerance_m_s
+    assert tc.SETTLE_AVERAGE_S == plan.tunnel_settle_average_s
+    assert tc.SETTLE_TIMEOUT_S == plan.settle_timeout_s
+    assert tunnel and all(s.settle_time_s == tc.SETTLE_TIME_S for s in tunnel)
