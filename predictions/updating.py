@@ -21,6 +21,27 @@ of the backward and forward whirl against rotor speed grows with (J1 + J_spin) O
 with the propeller's J1 computed, the spinning remainder; the damping ratios come from the
 identified damping. The fitted parameters' covariance is propagated to V_crit by the
 linearisation :func:`v_crit_interval`.
+
+**What the interval holds** (measured on the campaign's update, 2026-12-18). Inside the fitted family the
+fit's covariance is calibrated: on 40 twin variants (seed 777, the campaign's ground test and update) the
+error over the propagated std has an rms of 0.93 and 37 of 40 90 % intervals cover; one variant's ground test
+repeated with 40 noise seeds gives 1.10 and 37 of 40. The linearisation holds: along 12 directions drawn from one update's
+covariance, V_crit(p + d) - V_crit(p) differs from the linear term by at most 0.0007 m/s (5 % of its
+sigma), and +-d give equal and opposite changes. The fit already scales its
+covariance by the reduced chi-square when that exceeds 1 (the Birge ratio, ``analysis.calibrate``). What the
+fit's covariance cannot hold is the model's form: the update fits the *rigid-blade* beam model (the same
+quasi-steady aerodynamics) while a rig whose model asks for flexible blades (``rig.model.shape_functions``,
+:func:`~.model.uses_flexible_blades`) has flexible blades. With the fitted parameters the flexible-blade
+model's V_crit lies 0.05-0.10 m/s above the rigid one on the demonstrator (8 of 8 updates of the campaign
+set), 4-8 times the fit's std, while the ground test can hardly tell the two apart: at zero wind their pylon
+modes differ by at most 0.13 % in frequency and 5e-5 in damping ratio (one update, 1000 and 2000 rpm), about
+the ground test's one sigma (0.1 % floor, 2e-4). :meth:`BeamUpdate.model_form` names that term
+(:data:`BLADE_MODEL_FORM`): one sigma = |V_crit flexible - V_crit rigid| at the fitted parameters, added in
+quadrature to the fit's std (:func:`total_sigma`). Decision: one sigma, not a bound: nothing the ground test
+measures says which of the two blade models the rig is nearer (the flexible model's blade inputs are
+estimates no measurement here checks), and with one sigma equal to the difference a truth at either model's
+V_crit lies inside the 90 % interval (1.645 sigma). The interval stays centred on the fitted (rigid-blade)
+model's V_crit. A rig without blade shape functions has no flexible-blade model to compare with, and no term.
 """
 
 from __future__ import annotations
@@ -36,11 +57,14 @@ from .eigen import SecondOrder, StateSpace, eigen, state_matrix
 from .inputs import PylonInputs, build_structure, pylon_inputs, thesis_damping_ratio
 from .modes import pylon_shape, whirl_candidates
 
-__all__ = ["BEAM_PARAMETERS", "ModePoint", "BeamUpdate", "zero_wind_modes", "v_crit_interval", "delta_method", "normal_interval", "updated_inputs"]
+__all__ = ["BEAM_PARAMETERS", "BLADE_MODEL_FORM", "ModePoint", "BeamUpdate", "zero_wind_modes", "v_crit_interval",
+           "delta_method", "normal_interval", "total_sigma", "updated_inputs"]
 
 BEAM_PARAMETERS = ("clamp_stiffness_Nm_rad", "tip_inertia_scale", "spin_inertia_kg_m2",
                    "modal_damping_ratio_1", "modal_damping_ratio_2")
 ROTOR_STILL_RPM = 1.0
+#: Name of the model-form term of the rigid-blade update of a flexible-blade rig (module docstring).
+BLADE_MODEL_FORM = "blade flexibility"
 
 
 @dataclass(frozen=True)
@@ -118,6 +142,8 @@ class BeamUpdate:
         self.view, self.core = view, core
         self._ModelView = ModelView
         self.inputs: PylonInputs | None = None
+        self.rig = None
+        self._flexible_core = None
         self._aero: dict = {}
         self._struct: dict = {}
         self.fallbacks: list[str] = []
@@ -128,7 +154,39 @@ class BeamUpdate:
 
         self = cls(build_model(rig, flexible=False))
         self.inputs = pylon_inputs(rig)
+        self.rig = rig
         return self
+
+    @property
+    def flexible_blades(self) -> bool:
+        """The rig's model asks for flexible blades (its blade shape functions): the rigid-blade update leaves
+        a model-form error (module docstring)."""
+        from .model import uses_flexible_blades
+
+        return self.rig is not None and uses_flexible_blades(self.rig)
+
+    def flexible_model(self, params: Mapping[str, float]):
+        """The flexible-blade whirl model of the rig with the parameters set (the same beam structure as
+        :meth:`model`; the blade structure is built once)."""
+        if self._flexible_core is None:
+            from .model import build_model
+
+            self._flexible_core = build_model(self.rig, flexible=True).core
+        return self._ModelView(replace(self._flexible_core, support=self.structure(params)), self.view.aero_enabled)
+
+    def model_form(self, params: Mapping[str, float], v_crit_of_model: Callable[[object], float | None],
+                   v_rigid: float | None = None) -> dict:
+        """The named one-sigma model-form terms of V_crit at ``params`` that the fit's covariance does not hold:
+        ``{BLADE_MODEL_FORM: |V_crit flexible - V_crit rigid|}`` when the rig's model has flexible blades
+        (NaN where the flexible-blade model has no crossing in the caller's grid), else ``{}``.
+        ``v_crit_of_model(model)`` is the caller's V_crit of a model (its grid and rotor speed); ``v_rigid``
+        the rigid-blade one when the caller has it."""
+        if not self.flexible_blades:
+            return {}
+        vr = v_crit_of_model(self.model(params)) if v_rigid is None else v_rigid
+        vf = v_crit_of_model(self.flexible_model(params))
+        ok = vr is not None and vf is not None and math.isfinite(vr) and math.isfinite(vf)
+        return {BLADE_MODEL_FORM: abs(float(vf) - float(vr)) if ok else math.nan}
 
     def nominal(self) -> dict:
         """Starting values: the rig's figures (a rigid clamp starts at 100 E I / L)."""
@@ -221,11 +279,24 @@ def delta_method(fn: Callable[[Mapping[str, float]], Sequence[float]], params: M
     return y0, std
 
 
+def total_sigma(sigma_fit: float | None, model_form: Mapping[str, float] | None = None) -> float | None:
+    """The fit's std and the named one-sigma model-form terms added in quadrature (independent errors);
+    None when any is missing or not finite (an interval that cannot say what it holds is not given)."""
+    if sigma_fit is None:
+        return None
+    terms = [float(sigma_fit)] + [float(x) for x in (model_form or {}).values()]
+    if not all(math.isfinite(x) for x in terms):
+        return None
+    return math.sqrt(sum(x * x for x in terms))
+
+
 def v_crit_interval(v_crit_of: Callable[[Mapping[str, float]], float | None], params: Mapping[str, float],
-                    names: Sequence[str], covariance: np.ndarray, level: float = 0.90):
+                    names: Sequence[str], covariance: np.ndarray, level: float = 0.90,
+                    model_form: Mapping[str, float] | None = None):
     """V_crit at ``params`` and its two-sided ``level`` interval, linearised in the fitted parameters
-    (:func:`delta_method`); the interval is V +- z sigma_V (normal). Returns (v, sigma, (lo, hi)) or
-    (v, None, None) where a perturbed model has no crossing in the grid."""
+    (:func:`delta_method`), with the named one-sigma ``model_form`` terms (e.g. :meth:`BeamUpdate.model_form`)
+    added in quadrature (:func:`total_sigma`); the interval is V +- z sigma_V (normal). Returns
+    (v, sigma, (lo, hi)) or (v, None, None) where a perturbed model has no crossing in the grid."""
     v0 = v_crit_of(params)
     if v0 is None or covariance is None:
         return v0, None, None
@@ -235,8 +306,8 @@ def v_crit_interval(v_crit_of: Callable[[Mapping[str, float]], float | None], pa
         return [math.nan if v is None else v]
 
     _, s = delta_method(vec, params, names, covariance, y0=[v0])
-    sigma = float(s[0])
-    if not math.isfinite(sigma):
+    sigma = total_sigma(float(s[0]), model_form)
+    if sigma is None:
         return v0, None, None
     return v0, sigma, normal_interval(v0, sigma, level)
 

@@ -22,7 +22,9 @@ model's mode nearest in frequency (within 30 %) at that rpm, as ``whirl calibrat
 still the two pylon modes of a round tube coincide and one is kept. The updated model then predicts
 V_crit with a 90 % interval propagated from the fit's covariance
 (:func:`whirlrig.predictions.updating.delta_method`; the whirl modes' frequency and damping get their
-std the same way), the whirl modes the identification bands and the
+std the same way) and widened by the model-form terms the fit cannot see, in quadrature
+(:meth:`whirlrig.predictions.updating.BeamUpdate.model_form`: the flexible- against the rigid-blade V_crit
+of a rig whose model has flexible blades), the whirl modes the identification bands and the
 mode picking use, and the taps.
 """
 
@@ -167,13 +169,13 @@ class CampaignModel:
             res = calibrate_pylon(points, upd, x0)
             model = upd.model(res.params)
             grid = np.arange(float(cmd.v_m_s[0]), float(cmd.v_m_s[-1]) + 0.5 * self.step_m_s, self.step_m_s)
-            base, sigma, interval, stds = _updated_prediction(upd, res, cmd.rpm, grid)
+            base, sigma, interval, stds, terms = _updated_prediction(upd, res, cmd.rpm, grid)
             new = self.summary(model, cmd.v_m_s, cmd.rpm, updated=True, interval=interval,
                                name="beam (updated from the ground test)", pred=base, mode_stds=stds)
         except (ModelError, ValueError, ArithmeticError, np.linalg.LinAlgError) as err:
             return ModelUpdate(cmd.request_id, prior, None, error=f"the update failed: {type(err).__name__}: {err}")
         compare = _compare(points, upd, x0, res.params)
-        reason = _reason(prior, new, compare, res, sigma)
+        reason = _reason(prior, new, compare, res, sigma, terms)
         return ModelUpdate(cmd.request_id, prior, new, reason=reason, parameters=dict(res.params),
                            parameters_std=dict(res.params_std), points=tuple(compare),
                            reduced_chi2=None if not math.isfinite(res.reduced_chi2) else float(res.reduced_chi2),
@@ -230,7 +232,7 @@ def _updated_prediction(upd, res, rpm: float, grid):
     std of their difference (``analysis.step``)."""
     from ..predictions.model import rpm_to_rad_s
     from ..predictions.predict import predict
-    from ..predictions.updating import delta_method, normal_interval
+    from ..predictions.updating import delta_method, normal_interval, total_sigma
 
     names = ("backward", "forward")
     base = predict(upd.model(res.params), grid, rpm_to_rad_s(rpm), rpm=rpm)
@@ -247,14 +249,19 @@ def _updated_prediction(upd, res, rpm: float, grid):
         return np.asarray(out, float)
 
     if res.covariance is None:
-        return base, None, None, {}
+        return base, None, None, {}, {}
     y0, std = delta_method(lambda p: vec(predict(upd.model(p), grid, rpm_to_rad_s(rpm), rpm=rpm)),
                            res.params, res.fitted, res.covariance, y0=vec(base))
     # vec's layout: V_crit, then per whirl mode its frequency and its damping on the grid
     y_modes, s_modes = y0[1:].reshape(len(names), 2, grid.size), std[1:].reshape(len(names), 2, grid.size)
     stds = {name: (s_modes[k, 0], s_modes[k, 1]) for k, name in enumerate(names) if np.all(np.isfinite(y_modes[k]))}
     sigma = float(std[0]) if base.v_crit_m_s is not None and math.isfinite(std[0]) else None
-    return base, sigma, normal_interval(base.v_crit_m_s, sigma), stds
+    # V_crit's interval also holds the model-form terms the fit cannot see (predictions.updating: the
+    # rigid-blade update of a flexible-blade rig), in quadrature; the mode stds stay the fit's own
+    forms = {} if sigma is None else upd.model_form(
+        res.params, lambda m: predict(m, grid, rpm_to_rad_s(rpm), rpm=rpm).v_crit_m_s, base.v_crit_m_s)
+    total = total_sigma(sigma, forms)
+    return base, total, normal_interval(base.v_crit_m_s, total), stds, {"fit": sigma, **forms}
 
 
 def _compare(points, upd, x0, params) -> list[dict]:
@@ -271,7 +278,7 @@ def _compare(points, upd, x0, params) -> list[dict]:
     return out
 
 
-def _reason(prior, new, compare, res, sigma) -> str:
+def _reason(prior, new, compare, res, sigma, terms=None) -> str:
     """Why the prediction changed, in words: what the ground test measured against the nominal beam model,
     and what was fitted."""
     worst = max(compare, key=lambda c: abs(c["measured_hz"] / c["nominal_hz"] - 1.0))
@@ -286,4 +293,15 @@ def _reason(prior, new, compare, res, sigma) -> str:
             f"{worst['measured_hz']:.3f} Hz at {worst['rpm']:.0f} rpm against {worst['nominal_hz']:.3f} Hz of the "
             f"nominal beam model ({100 * (worst['measured_hz'] / worst['nominal_hz'] - 1):+.1f} %); fitted {fitted} "
             f"(reduced chi2 {res.reduced_chi2:.2g}); the updated beam model's V_crit {vc}{was}"
-            + ("" if sigma is None else f", std {sigma:.2f} m/s from the fit's covariance"))
+            + ("" if sigma is None else f", std {sigma:.2f} m/s" + _terms_text(terms)))
+
+
+NAMES = {"fit": "the fit's covariance"}
+
+
+def _terms_text(terms) -> str:
+    """``(fit's covariance 0.012, blade flexibility 0.076 m/s)``: what V_crit's std holds."""
+    if not terms or set(terms) == {"fit"}:
+        return " from the fit's covariance"
+    parts = [f"{NAMES.get(k, k)} {v:.3f}" for k, v in terms.items() if v is not None]
+    return " (" + ", ".join(parts) + " m/s, in quadrature)"

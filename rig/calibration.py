@@ -234,7 +234,8 @@ class Calibration:
     curves_after: dict = field(default_factory=dict)
     notes: list = field(default_factory=list)
     rig_values: dict | None = None             # the pylon keys written (default: ``fitted``)
-    v_crit_std: float | None = None            # one sigma, propagated from the fit's covariance
+    v_crit_std: float | None = None            # one sigma: the fit's covariance and v_crit_model_form, in quadrature
+    v_crit_model_form: dict = field(default_factory=dict)    # named one-sigma model-form terms [m/s]
     v_crit_interval: tuple | None = None       # 90 %
 
     def to_json(self) -> dict:
@@ -257,7 +258,7 @@ class Calibration:
                     "message": self.result.message, "residuals": list(self.result.residuals)},
             "v_crit": {"rpm": self.v_crit_rpm, "nominal_m_s": self.v_crit_before, "calibrated_m_s": self.v_crit_after,
                        "nominal_mode": self.mode_before, "calibrated_mode": self.mode_after,
-                       "calibrated_std_m_s": self.v_crit_std,
+                       "calibrated_std_m_s": self.v_crit_std, "calibrated_model_form_m_s": self.v_crit_model_form,
                        "calibrated_interval_90_m_s": list(self.v_crit_interval) if self.v_crit_interval else None,
                        "updated_from_measurements": True},
             "notes": list(self.notes),
@@ -550,7 +551,7 @@ def calibrate(recording: Recording | str | Path, rig, *, config: str | None = No
 
 def _predict_v_crit(cal, rig, fam, model, result, rpm, v_max_m_s, v_step_m_s) -> None:
     """V_crit with the nominal and the updated model, and the updated one's 90 % interval."""
-    from ..predictions.updating import v_crit_interval
+    from ..predictions.updating import BeamUpdate, v_crit_interval
 
     op = rig.operating
     cal.v_crit_rpm = float(op.rotor_speed_rpm if rpm is None else rpm)
@@ -560,9 +561,13 @@ def _predict_v_crit(cal, rig, fam, model, result, rpm, v_max_m_s, v_step_m_s) ->
         cal.v_crit_before, cal.mode_before = _v_crit(model, cal.v_crit_rpm, grid)
         cal.v_crit_after, cal.mode_after = _v_crit(fam.model_at(result.params), cal.v_crit_rpm, grid)
         if result.covariance is not None and cal.v_crit_after is not None:
+            # the beam's update fits rigid blades: a flexible-blade rig's interval holds the blade model's
+            # form too (predictions.updating, BeamUpdate.model_form), in quadrature with the fit's std
+            cal.v_crit_model_form = fam.fn.model_form(result.params, lambda m: _v_crit(m, cal.v_crit_rpm, grid)[0],
+                                                      cal.v_crit_after) if isinstance(fam.fn, BeamUpdate) else {}
             _, cal.v_crit_std, cal.v_crit_interval = v_crit_interval(
                 lambda p: _v_crit(fam.model_at(p), cal.v_crit_rpm, grid)[0], result.params, result.fitted,
-                result.covariance)
+                result.covariance, model_form=cal.v_crit_model_form)
     except (ModelError, ValueError, ArithmeticError, np.linalg.LinAlgError) as err:
         cal.notes.append(f"V_crit not re-predicted: {err}")
 

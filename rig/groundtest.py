@@ -111,6 +111,7 @@ def update_on_twin(rig, workdir, *, seed: int = 7, v_grid=None, rpm: float = 200
     lo, hi = cal.v_crit_interval or (None, None)
     return {"seed": seed, "v_crit_true_m_s": v_true, "v_crit_nominal_m_s": cal.v_crit_before,
             "v_crit_updated_m_s": cal.v_crit_after, "v_crit_std_m_s": cal.v_crit_std,
+            "v_crit_model_form_m_s": dict(cal.v_crit_model_form),
             "interval_90_m_s": [lo, hi], "covered": (lo is not None and v_true is not None and lo <= v_true <= hi),
             "frequency_error_nominal": f_err0, "frequency_error_updated": f_err,
             "fitted": cal.fitted, "fitted_std": cal.fitted_std, "reduced_chi2": cal.result.reduced_chi2,

@@ -54,6 +54,8 @@ def test_the_update_recovers_the_truth_and_its_interval_covers_the_true_v_crit(s
     lo, hi = u.updated.v_crit_interval_m_s
     assert lo <= v_true <= hi and abs(u.updated.v_crit_m_s - v_true) < 0.05
     assert "fitted clamp stiffness" in u.reason and "nominal beam model" in u.reason
+    # the interval holds the rigid-blade update's model-form term (the rig's model has flexible blades), named
+    assert "blade flexibility" in u.reason and hi - lo > 2 * 1.64 * 0.02
     # the updated whirl modes carry their own std (the fit's covariance, delta method): finite, positive,
     # small against the ground test's 0.1 % frequency std (the model-mismatch check compares in it)
     for n in ("backward", "forward"):
