@@ -128,7 +128,20 @@ def summary(rows: list[dict]) -> dict:
             "max_frequency_error": max(fe) if fe else None,
             "ratio_to_bound_frequency": max(fe) / BOUND_FREQ if fe else None,
             "max_frequency_error_prior": max(fe0) if fe0 else None,
-            "wall_s": sum(r["wall_s"] for r in rows), "simulated_s": sum(r["run_s"] for r in rows)}
+            "wall_s": sum(r["wall_s"] for r in rows), "simulated_s": sum(r["run_s"] for r in rows),
+            **interval_figures(ok)}
+
+
+def interval_figures(rows: list[dict]) -> dict:
+    """The 90 % intervals' mean half-width and the rms of (updated - true) V_crit over the interval's std
+    (half-width / 1.645: the fit's std and the model-form terms in quadrature, ``predictions.updating``)."""
+    z90 = 1.6448536269514722
+    ok = [r for r in rows if None not in r["interval_90_m_s"]]
+    if not ok:
+        return {"mean_half_width_m_s": None, "error_over_std_rms": None}
+    half = np.array([(r["interval_90_m_s"][1] - r["interval_90_m_s"][0]) / 2 for r in ok])
+    err = np.array([r["v_crit_updated_m_s"] - r["v_crit_true_m_s"] for r in ok])
+    return {"mean_half_width_m_s": float(np.mean(half)), "error_over_std_rms": float(np.sqrt(np.mean((err * z90 / half) ** 2)))}
 
 
 def main(argv) -> int:

@@ -13,6 +13,7 @@ the updated V_crit's 90 % interval covers the true one (target: 7 of 8 or more).
 from __future__ import annotations
 
 import json
+import math
 import os
 import sys
 import tempfile
@@ -61,7 +62,25 @@ def summary(rows: list[dict]) -> dict:
             "max_frequency_error": max(r["frequency_error_updated"] for r in rows),
             "ratio_to_bound_frequency": max(r["frequency_error_updated"] for r in rows) / BOUND_FREQ,
             "max_frequency_error_before": max(r["frequency_error_nominal"] for r in rows),
-            "max_abs_v_crit_error_before_m_s": max(abs(r["v_crit_nominal_m_s"] - r["v_crit_true_m_s"]) for r in rows)}
+            "max_abs_v_crit_error_before_m_s": max(abs(r["v_crit_nominal_m_s"] - r["v_crit_true_m_s"]) for r in rows),
+            **interval_figures(rows)}
+
+
+def interval_figures(rows: list[dict]) -> dict:
+    """The 90 % intervals' mean half-width and the rms of (updated - true) V_crit over their std (the std of
+    the interval: the fit's and the model-form terms, in quadrature), and over the fit's std alone."""
+    z90 = 1.6448536269514722
+    ok = [r for r in rows if r.get("interval_90_m_s") and None not in r["interval_90_m_s"]
+          and r["v_crit_updated_m_s"] is not None and r["v_crit_true_m_s"] is not None]
+    if not ok:
+        return {"mean_half_width_m_s": None, "error_over_std_rms": None, "error_over_fit_std_rms": None}
+    half = np.array([(r["interval_90_m_s"][1] - r["interval_90_m_s"][0]) / 2 for r in ok])
+    err = np.array([r["v_crit_updated_m_s"] - r["v_crit_true_m_s"] for r in ok])
+    forms = np.array([math.sqrt(sum(x * x for x in (r.get("v_crit_model_form_m_s") or {}).values())) for r in ok])
+    fit = np.sqrt(np.maximum((half / z90) ** 2 - forms ** 2, 0.0))
+    return {"mean_half_width_m_s": float(np.mean(half)), "error_over_std_rms": float(np.sqrt(np.mean((err * z90 / half) ** 2))),
+            "error_over_fit_std_rms": float(np.sqrt(np.mean((err / fit) ** 2))) if np.all(fit > 0) else None,
+            "mean_model_form_m_s": float(np.mean(forms))}
 
 
 def main(argv) -> int:

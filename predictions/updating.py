@@ -32,10 +32,11 @@ covariance by the reduced chi-square when that exceeds 1 (the Birge ratio, ``ana
 fit's covariance cannot hold is the model's form: the update fits the *rigid-blade* beam model (the same
 quasi-steady aerodynamics) while a rig whose model asks for flexible blades (``rig.model.shape_functions``,
 :func:`~.model.uses_flexible_blades`) has flexible blades. With the fitted parameters the flexible-blade
-model's V_crit lies 0.05-0.10 m/s above the rigid one on the demonstrator (8 of 8 updates of the campaign
-set), 4-8 times the fit's std, while the ground test can hardly tell the two apart: at zero wind their pylon
-modes differ by at most 0.13 % in frequency and 5e-5 in damping ratio (one update, 1000 and 2000 rpm), about
-the ground test's one sigma (0.1 % floor, 2e-4). :meth:`BeamUpdate.model_form` names that term
+model's V_crit lies 0.05-0.17 m/s above the rigid one on the demonstrator (16 of 16 updates: the
+campaign's 8 variants of seed 4242 and benchmarks/model_updating.py's 8), 2-8 times the fit's std, while the
+ground test can hardly tell the two apart: at zero wind their pylon modes differ by at most 0.13 % in
+frequency and 5e-5 in damping ratio (one update, 1000 and 2000 rpm), about the ground test's one sigma
+(0.1 % floor, 2e-4). :meth:`BeamUpdate.model_form` names that term
 (:data:`BLADE_MODEL_FORM`): one sigma = |V_crit flexible - V_crit rigid| at the fitted parameters, added in
 quadrature to the fit's std (:func:`total_sigma`). Decision: one sigma, not a bound: nothing the ground test
 measures says which of the two blade models the rig is nearer (the flexible model's blade inputs are
