@@ -35,6 +35,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import fft as _fft
 from scipy import signal as _sig
 from scipy import stats as _stats
 
@@ -91,7 +92,12 @@ def envelope(y: np.ndarray, fs_hz: float, band_hz: tuple[float, float], *, smoot
     lo, hi = band_hz
     hi = min(hi, 0.45 * fs_hz)
     yb = bandpass(y - y.mean(axis=1, keepdims=True), fs_hz, lo, hi, order=4)
-    env = np.sqrt(np.sum(np.abs(_sig.hilbert(yb, axis=-1)) ** 2, axis=0))
+    # the analytic signal of the zero-padded record: the FFT's Hilbert transform is circular, and
+    # without the padding the end of the record leaks into its start through the transform's 1/t
+    # tails (DEV9 low_negative_damping 9008: a mode tapped at 5.1 s growing 50-fold by 30 s raised the
+    # envelope of the first 5 s of noise to 3-160 times the noise floor, which hid the tap)
+    n_fft = _fft.next_fast_len(2 * yb.shape[-1])
+    env = np.sqrt(np.sum(np.abs(_sig.hilbert(yb, N=n_fft, axis=-1)[..., :yb.shape[-1]]) ** 2, axis=0))
     n = min(max(1, int(round(smooth_s * fs_hz))), env.size)
     if n > 1:   # a moving mean that averages only the samples it has at the ends
         k = np.ones(n)
