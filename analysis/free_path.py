@@ -66,11 +66,30 @@ def _best_window(events, t) -> tuple[tuple[float, float], DecayWindow | None]:
     return (best.start_s, best.stop_s), best
 
 
+#: a growing record's detection threshold for a decaying pole whose damping the window determines, on
+#: a white residual, as a fraction of ``min_energy_snr`` (:func:`_era_modes`)
+GROWTH_DAMPED_SNR = 0.5
+
+
 def _era_modes(p, window, opts, diag):
+    """The free-response fit of ``window``. In a growing record (``opts["growth_window"]``) a decaying pole
+    whose damping the window determines is kept from half the detection threshold on a white residual.
+
+    Decision: the growing mode sets the record's range (it rises 20-100 fold over the record, the white
+    floor is fixed against its end), so the other modes' released or tapped free responses reach a
+    detection statistic of only 70-150 while the record determines their damping (bound under a quarter
+    of it: DEV9 low_negative_damping 9035, 4.10 Hz at 2.6 %, statistic 101; 9050, 3.98 Hz at 1.7 %, 148;
+    DEV5 5038, DEV4 4027 the same). The threshold 200 guards against the turbulence response (a coloured
+    residual, where this does not apply) and what lines and rotor orders leave (undamped-looking poles,
+    to which it does not apply either); the white floor itself gives statistics of 20-50. On the free
+    decays of DEV4-DEV9 (40 seeds per category) every damped pole rejected between 100 and 200 on a
+    white residual was a true mode, all in growth windows (two spurious damped ones, 48 on a white tap
+    window, 148 on a coloured one, stay out)."""
+    low = GROWTH_DAMPED_SNR * opts["min_energy_snr"] if opts.get("growth_window") else None
     return free_response_modes(p, window, opts["names"], opts["rotation"], p.noise_psd,
                                max_order=opts["max_order"] or 40, refine=opts["refine"],
                                min_energy_snr=opts["min_energy_snr"], damping_limits=opts["damping_limits"],
-                               diag=diag, predicted_hz=opts["predicted_hz"])
+                               diag=diag, predicted_hz=opts["predicted_hz"], damped_snr=low)
 
 
 #: an undamped-looking pole that is no line, next to a stronger mode, whose free response misses its
@@ -182,6 +201,7 @@ def free_decay_modes(t, Y, fs, p, events, method, rpm, opts, warnings, diag):
         return several_taps(p, taps, ref, lambda ps, ev, sub: free_decay_modes(t, Y, fs, ps, [ev], method, rpm, opts,
                                                                                 warnings, sub), diag)
     window, best = _best_window(events, t)
+    opts = dict(opts, growth_window=best is not None and best.kind == "growth")
     if method == "logdec":
         p8 = prepare(t, Y, fs, p.band_hz, samples_per_cycle=8.0, rpm=rpm)
         modes, order = logdec_modes(p8, window, opts["names"], opts["rotation"], p.noise_psd,

@@ -195,9 +195,17 @@ MAX_ABS_DAMPING_STD = 0.005
 SAME_PEAK = "the same peak as a stronger pole (the forced response of that mode)"
 
 
-def _why_not(k, f, z, zs_all, snr, band, zlim, min_energy_snr, sigma, sigma_max, predicted_hz=(), hosts=None):
+#: a pole whose damping is at least this many stds is one whose damping the window determines (the
+#: issue's criterion for a mode a record determines: its bound below a quarter of its damping)
+DETERMINED_STDS = 4.0
+
+
+def _why_not(k, f, z, zs_all, snr, band, zlim, min_energy_snr, sigma, sigma_max, predicted_hz=(), hosts=None,
+             damped_snr=None):
     """Why pole ``k`` of the fit is not kept (None: kept). ``hosts``: the poles that may host ``k`` on
-    their peak (default all; :func:`_polish` leaves out those failing for a reason of their own)."""
+    their peak (default all; :func:`_polish` leaves out those failing for a reason of their own).
+    ``damped_snr``: the detection threshold of a pole whose damping is determined
+    (:data:`DETERMINED_STDS`), where it is lower than ``min_energy_snr`` (:func:`free_response_modes`)."""
     zs = zs_all[k]
     if not (band[0] <= f[k] <= band[1]):
         return "outside the band after the fit"
@@ -207,8 +215,11 @@ def _why_not(k, f, z, zs_all, snr, band, zlim, min_energy_snr, sigma, sigma_max,
         return "growth at the limit of the fit (e^10 over the window): not a physical response"
     if not (zlim[0] <= z[k] <= zlim[1]):
         return f"damping ratio {z[k]:.4f} outside the plausible range {zlim}"
-    if snr[k] < min_energy_snr:
-        return f"detection statistic {snr[k]:.0f} < {min_energy_snr:g}"
+    thr = min_energy_snr
+    if damped_snr is not None and z[k] >= DETERMINED_STDS * zs:
+        thr = min(thr, damped_snr)
+    if snr[k] < thr:
+        return f"detection statistic {snr[k]:.0f} < {thr:g}"
     near = any(abs(f[k] / fp - 1) <= 0.1 for fp in predicted_hz)
     if not (zs <= (max(0.5 * abs(z[k]) + 2e-4, MAX_ABS_DAMPING_STD) if near else 0.5 * abs(z[k]) + 2e-4)):
         return f"damping std {zs:.2g} too large for zeta {z[k]:.4f}"
@@ -315,8 +326,9 @@ def _close_free_responses(p, fit, why, min_energy_snr, k_poly) -> list:
 MAX_POLISH_ROUNDS = 8
 
 
-def _polish(p, cand, band, zlim, min_energy_snr, k_poly, rejected, predicted_hz=()):
-    """Step 4: refit until every pole is supported; (fit, stds, unc, cand) or None."""
+def _polish(p, cand, band, zlim, min_energy_snr, k_poly, rejected, predicted_hz=(), damped_snr=None):
+    """Step 4: refit until every pole is supported; (fit, stds, unc, cand) or None. ``damped_snr``
+    applies on a white residual only (:func:`free_response_modes`)."""
     for _ in range(MAX_POLISH_ROUNDS):
         fit, stds, unc = _fit_with_honest_std(p, [c.lam for c in cand], band, k_poly)
         f = fit.lambdas.imag / (2 * np.pi)
@@ -324,14 +336,15 @@ def _polish(p, cand, band, zlim, min_energy_snr, k_poly, rejected, predicted_hz=
         sigma_max = 10.0 / float(p.t_s[-1] - p.t_s[0])
         zs_all = [s.damping_ratio_std for s in stds]
         args = (f, z, zs_all, fit.energy_snr, band, zlim, min_energy_snr, fit.lambdas.real, sigma_max, predicted_hz)
-        why = [_why_not(k, *args) for k in range(len(cand))]
+        low = damped_snr if unc.get("residual") != "coloured" else None
+        why = [_why_not(k, *args, damped_snr=low) for k in range(len(cand))]
         # a pole is the shadow only of a host that stays: a host failing for a reason of its own (a fitted
         # pole gone out of the band with a bandwidth of hertz, say) is dropped this round, and the pole on
         # its "peak" is judged again on the refit without it (dropping both lost a clean free decay's mode)
         failing = {k for k, w in enumerate(why) if w is not None and w != SAME_PEAK}
         if failing:
             hosts = [j for j in range(len(cand)) if j not in failing]
-            why = [_why_not(k, *args, hosts=hosts) if w == SAME_PEAK else w for k, w in enumerate(why)]
+            why = [_why_not(k, *args, hosts=hosts, damped_snr=low) if w == SAME_PEAK else w for k, w in enumerate(why)]
         why = _close_free_responses(p, fit, why, min_energy_snr, k_poly)
         if all(w is None for w in why):
             return fit, stds, unc, cand
@@ -478,9 +491,12 @@ def _generalised_ls(p, fit, stds, unc, k_poly, diag):
 def free_response_modes(p: Prepared, window: tuple[float, float], names: Sequence[str], rotation: str,
                         noise_psd, *, max_order: int, refine: bool, min_energy_snr: float,
                         damping_limits: tuple[float, float], diag: dict,
-                        predicted_hz: Sequence[float] = ()) -> tuple[list[Mode], int | None]:
+                        predicted_hz: Sequence[float] = (), damped_snr: float | None = None
+                        ) -> tuple[list[Mode], int | None]:
     """Modes of the free response in ``window`` (module docstring); fills ``diag``. ``predicted_hz``:
-    the predicted whirl modes' frequencies (the std floor of step 4 applies within 10 % of them)."""
+    the predicted whirl modes' frequencies (the std floor of step 4 applies within 10 % of them).
+    ``damped_snr``: a lower detection threshold for the poles whose damping the window determines,
+    on a white residual (a growing record's window, :func:`whirlrig.analysis.free_path.free_decay_modes`)."""
     band = p.band_hz
     p = crop(p, window)
     tt = p.t_s - p.t_s[0]
@@ -496,7 +512,7 @@ def free_response_modes(p: Prepared, window: tuple[float, float], names: Sequenc
         return [], None
     order = selected_order(cand)
     if refine:
-        got = _polish(p, cand, band, damping_limits, min_energy_snr, k_poly, rejected, predicted_hz)
+        got = _polish(p, cand, band, damping_limits, min_energy_snr, k_poly, rejected, predicted_hz, damped_snr)
         if got is None:
             return [], order
         fit, stds, unc, cand = got
