@@ -21,6 +21,8 @@ warning), then keeps only what it stands behind, in this order:
    record with a smooth envelope from its start (a lightly damped or slowly growing mode's free
    response) whose residual is a turbulence response: its stationary modes the same way (DEV6
    low_negative_damping 6013: the 5.7 % forward mode is a stationary response there, no free one);
+   under turbulence each growing pole refitted with its mirror, the conditional mean of its stationary
+   part (:mod:`whirlrig.analysis.growth_pair`), and that term subtracted with it;
 6. a tap on ambient response: each mode combined with the record's ambient estimate
    (:func:`whirlrig.analysis.tap_and_ambient.with_ambient`).
 
@@ -43,6 +45,7 @@ from .channels import dominant_kind
 from .decay_detect import DecayWindow
 from .free_response import (crop, early_tap_window, free_response_modes, half_coherence, local_detection, logdec_modes,
                             refit_modes)
+from .growth_pair import with_mirrored_growth
 from .limit_cycle import find_limit_cycle
 from .line_pairs import line_pair_test
 from .modes import Mode, modal_response, undamped_looking, whirl_fields
@@ -235,7 +238,11 @@ def free_decay_modes(t, Y, fs, p, events, method, rpm, opts, warnings, diag):
             modes = _with_var_growth(p, window, modes, opts, diag)
         smooth_on_turbulence = best is not None and best.kind == "smooth" and modes and turbulence_in_window(diag)
         if best is not None and (best.kind == "growth" or smooth_on_turbulence):   # no tap: the others are stationary
-            modes = with_stationary_modes(p, window, modes, opts, diag)
+            mirrors = []
+            if turbulence_in_window(diag):   # a growth under turbulence: the growing pole and its mirror
+                modes, mirrors = with_mirrored_growth(p, window, modes, diag.get("drift_terms", 1), diag)
+            modes = [m for m in with_stationary_modes(p, window, modes + mirrors, opts, diag)
+                     if not any(m is x for x in mirrors)]
         if best is not None and best.kind == "tap" and modes and turbulence_in_window(diag) and "limit_cycle" not in diag:
             # the fitted tap response is subtracted from the window's start: the fit took up part of
             # the ambient response, which the ambient fit corrects for (Prepared.tap_window_s)
