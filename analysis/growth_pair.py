@@ -16,8 +16,10 @@ deterministic part is therefore
 
 a growing and a decaying exponential at the same rate (from rest, ``x_0 = 0``: the ``sinh`` growth of a
 mode driven by noise). A fit of the growth alone takes the decaying term's share of the window's first
-``1 / sigma`` for a faster growth: on the growing ambient records of DEV6-DEV9 its damping came out
-low (DEV9 low_negative_damping 9041: -1.041 % for -1.000 %; with the pair -1.005 %).
+``1 / sigma`` for a faster growth: on the 123 growing ambient records of DEV6-DEV9 (low_negative_damping,
+200/200/100/100 seeds) with ``sigma T >= 3`` the growing mode's damping error over its tolerance had the
+mean -0.10 (rms 0.365) with the growth alone, -0.01 (rms 0.332) with the pair (DEV9 9041: -1.041 % for
+-1.000 %; with the pair -1.005 %).
 :func:`with_mirrored_growth` refits each growing pole of such a window with its mirror (the two tied:
 one decay rate and frequency, each its own amplitudes), the other poles and the drift held.
 
