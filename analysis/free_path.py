@@ -216,7 +216,11 @@ def free_decay_modes(t, Y, fs, p, events, method, rpm, opts, warnings, diag):
         smooth_on_turbulence = best is not None and best.kind == "smooth" and modes and turbulence_in_window(diag)
         if best is not None and (best.kind == "growth" or smooth_on_turbulence):   # no tap: the others are stationary
             modes = with_stationary_modes(p, window, modes, opts, diag)
-        if best is not None and best.kind == "tap" and modes and turbulence_in_window(diag) and "limit_cycle" not in diag:
+        # a record that starts decaying onto an ambient level ("start") is a tap at its first sample on that
+        # ambient response: the same (DEV9 tap_on_ambient 9032: the 0.43 % backward mode, tau 14 s, dropped
+        # from the 12 s window for its damping std, is determined by the 108 s of ambient response after it)
+        tapped = best is not None and best.kind in ("tap", "start")
+        if tapped and modes and turbulence_in_window(diag) and "limit_cycle" not in diag:
             # the fitted tap response is subtracted from the window's start: the fit took up part of
             # the ambient response, which the ambient fit corrects for (Prepared.tap_window_s)
             w_s = crop(p, window).t_s
