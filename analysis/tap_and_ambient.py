@@ -195,6 +195,15 @@ def with_stationary_modes(p, window, grown, opts, diag) -> list[Mode]:
     (:func:`whirlrig.analysis.free_path.free_decay_modes`): a near-zero mode dominating an ambient
     record has an envelope that hardly wanders, and the modes under it are stationary (DEV6
     low_negative_damping 6013: the 5.7 % forward mode under a -0.05 % backward one)."""
+    if not grown:
+        # no free response in the record: the detected growth (or smooth envelope) is a stationary
+        # response's wander - over 300 s a 0.1 % mode's envelope (correlation time 1 / (zeta w) = 86 s
+        # at 1.85 Hz) rises with rank correlation 0.7 often enough. Nothing grows for the stationary
+        # modes to be "under": none is reported here, and identify takes the record as an ambient one,
+        # whose modes are not held to the |zeta| >= 2 std below, which a 0.1 % mode rarely meets
+        # (DEV9 low_negative_damping 9030: 0.103 +- 0.065 % as an ambient record, lost here)
+        diag["stationary_modes_added"] = []
+        return []
     sub: dict = {}
     pa, _ = ambient_residual(p, window[0], window, grown)
     try:
