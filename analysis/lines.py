@@ -180,10 +180,18 @@ def stationary_line_test(y: np.ndarray, fs_hz: float, f0_hz: float, *, n_segment
     Ts = (N // J) / fs_hz
     offs = np.array([0.0, -5.0, -4.0, -3.0, -2.0, 2.0, 3.0, 4.0, 5.0]) / Ts
     a = _segment_amplitudes(y, fs_hz, f0_hz + offs, J)                    # (9, J, L)
+    keep = _quiet_segments(a[1:])
+    if keep.size < 3:
+        return None
+    a = a[:, keep]
+    J = int(keep.size)
     a0 = a[0]
-    step = np.sum(a0[1:] * np.conj(a0[:-1]))
+    # the common frequency error from the phase steps between neighbouring kept segments (a left-out
+    # segment between two kept ones: their step spans two segments)
+    gaps = np.diff(keep)
+    step = np.sum(a0[1:] * np.conj(a0[:-1]) * (gaps == 1)[:, None])
     rot = np.angle(step) if abs(step) > 0 else 0.0
-    a0 = a0 * np.exp(-1j * rot * np.arange(J))[:, None]
+    a0 = a0 * np.exp(-1j * rot * keep)[:, None]
     ref = a[1:] - a[1:].mean(axis=1, keepdims=True)
     # the median over the reference frequencies: one of them may sit on another line or mode;
     # the median of a mean of J exponential ordinates is close to its mean for J >= 3
@@ -196,6 +204,32 @@ def stationary_line_test(y: np.ndarray, fs_hz: float, f0_hz: float, *, n_segment
     pob = float(np.sum(np.abs(mean) ** 2 / v))
     return LineTest(float(f0_hz + rot / (2 * np.pi * Ts)), Q, thr, dof, pob, J,
                     bool(Q <= thr and pob >= min_power_over_background), tuple(complex(x) for x in mean))
+
+
+#: a segment whose reference power (the median over the reference frequencies) exceeds the median
+#: segment's this many times holds a transient (:func:`_quiet_segments`)
+TRANSIENT_OVER_BACKGROUND = 10.0
+
+
+def _quiet_segments(ref: np.ndarray) -> np.ndarray:
+    """Indices of the segments whose reference amplitudes ``ref`` (F, J, L) show no transient.
+
+    A stationary background has the same variance in every segment. A transient - a tap's impulse
+    in an accelerometer record, broadband - raises the reference amplitudes of the one segment that
+    holds it at every offset; in the mean over segments it stands for the background of all of them,
+    and ``Q`` (the scatter at ``f0`` over that background) shrinks by the factor it is inflated.
+    Measured on the coverage study's settled 30 s windows of the twin at 11.5 m/s (2.5 x turbulence,
+    the window starting at the tap): the tap's segment held 900-1300 times the others' reference power,
+    the 0.45 % backward mode's Q came out 13-23 against a threshold of 21.9 and 2 of 40 windows
+    reported it as a line; without that segment its Q is 660-1100. That segment tells nothing about
+    stationarity against a background it does not share, and is left out (of the mode's scatter and
+    of the reference); the median over segments (exponential ordinates, the median of 8 of them per
+    segment) exceeds 10 times the median segment's by chance with a probability of ~1e-10."""
+    pw = np.median(np.sum(np.abs(ref) ** 2, axis=2), axis=0)             # (J,)
+    med = float(np.median(pw))
+    if not med > 0:
+        return np.arange(pw.size)
+    return np.flatnonzero(pw <= TRANSIENT_OVER_BACKGROUND * med)
 
 
 def line_candidates(y: np.ndarray, fs_hz: float, band_hz: tuple[float, float], *, max_lines: int = 6,
