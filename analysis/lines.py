@@ -206,13 +206,13 @@ def stationary_line_test(y: np.ndarray, fs_hz: float, f0_hz: float, *, n_segment
                     bool(Q <= thr and pob >= min_power_over_background), tuple(complex(x) for x in mean))
 
 
-#: a segment whose reference power (the median over the reference frequencies) exceeds the median
-#: segment's this many times holds a transient (:func:`_quiet_segments`)
+#: a segment whose reference power exceeds the median segment's this many times at every reference
+#: frequency holds a broadband transient (:func:`_quiet_segments`)
 TRANSIENT_OVER_BACKGROUND = 10.0
 
 
 def _quiet_segments(ref: np.ndarray) -> np.ndarray:
-    """Indices of the segments whose reference amplitudes ``ref`` (F, J, L) show no transient.
+    """Indices of the segments whose reference amplitudes ``ref`` (F, J, L) show no broadband transient.
 
     A stationary background has the same variance in every segment. A transient - a tap's impulse
     in an accelerometer record, broadband - raises the reference amplitudes of the one segment that
@@ -221,15 +221,22 @@ def _quiet_segments(ref: np.ndarray) -> np.ndarray:
     Measured on the coverage study's settled 30 s windows of the twin at 11.5 m/s (2.5 x turbulence,
     the window starting at the tap): the tap's segment held 900-1300 times the others' reference power,
     the 0.45 % backward mode's Q came out 13-23 against a threshold of 21.9 and 2 of 40 windows
-    reported it as a line; without that segment its Q is 660-1100. That segment tells nothing about
+    reported it as a line; without that segment its Q is 390-700. That segment tells nothing about
     stationarity against a background it does not share, and is left out (of the mode's scatter and
-    of the reference); the median over segments (exponential ordinates, the median of 8 of them per
-    segment) exceeds 10 times the median segment's by chance with a probability of ~1e-10."""
-    pw = np.median(np.sum(np.abs(ref) ** 2, axis=2), axis=0)             # (J,)
-    med = float(np.median(pw))
-    if not med > 0:
-        return np.arange(pw.size)
-    return np.flatnonzero(pw <= TRANSIENT_OVER_BACKGROUND * med)
+    of the reference).
+
+    Broadband means at every reference frequency (each of them ``TRANSIENT_OVER_BACKGROUND`` times
+    that frequency's median segment; by chance, for exponential ordinates, ~(e^-7)^8). The head of a
+    free decay is not: it raises the references on its mode's side, its skirt falling off with the
+    distance, and the segments after it still hold some of it; left out, the line beside it was
+    tested against a background its scatter does not share (DEV8 rotor_lines_drift 8027: the 1.452 Hz
+    line 0.6 Hz from a released 1.34 % mode, its head segment 12.5 times the median reference power,
+    Q 12.8 -> 25.1 against 24.9 with the head left out; the record then lost its free decay)."""
+    pw = np.sum(np.abs(ref) ** 2, axis=2)                               # (F, J)
+    med = np.median(pw, axis=1, keepdims=True)
+    if not np.all(med > 0):
+        return np.arange(pw.shape[1])
+    return np.flatnonzero(~np.all(pw > TRANSIENT_OVER_BACKGROUND * med, axis=0))
 
 
 def line_candidates(y: np.ndarray, fs_hz: float, band_hz: tuple[float, float], *, max_lines: int = 6,
