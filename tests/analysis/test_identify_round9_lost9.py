@@ -85,3 +85,12 @@ def test_a_tap_s_impulse_makes_no_mode_a_line_and_leaves_a_line_a_line():
     assert sum(r.is_line for r in line) >= 9
     quiet = [lines.stationary_line_test(*_tapped("line", k, 0.0)) for k in range(10)]
     assert all(r.is_line and r.n_segments == 6 for r in quiet)   # no transient: every segment kept
+
+
+def test_a_free_decay_s_head_is_no_transient_to_leave_out():
+    # DEV8 rotor_lines_drift 8027: the released 1.34 % mode's head raised the references of the 1.452 Hz
+    # line's first segment 12.5 times on its side only; left out, the line failed (Q 25.1 against 24.9)
+    case, res, s = identified("rotor_lines_drift", 8027)
+    assert s.ok, misses(s, res)
+    prep = [x for x in res.diagnostics["line_tests"] if "where" not in x and abs(x["frequency_hz"] - 1.452) < 0.01]
+    assert prep and prep[0]["is_line"] and prep[0]["n_segments"] == 8
