@@ -322,12 +322,6 @@ def _lines_among_free_modes(p, window, modes, diag, event=None):
     r[:, on] -= modal_response(kept, p.t_s[on] - t0)
     if event is not None and event.kind == "tap" and event.tap_s < t0:
         r[:, (p.t_s >= event.tap_s - 0.05) & ~on] = 0.0
-    # with a turbulence response in the window the kept modes' ambient response is left in the residual
-    # (their free response subtracted): a candidate within 3 segment bins of one takes its scatter, and
-    # de-rotated it may pass for a line; the test's segments are made long enough (``neighbours``), or it
-    # is not made (twin windows at 11.5 m/s, 2.5-4 x turbulence: 'lines' 0.12-0.24 Hz beside the backward
-    # mode, subtracted, its damping read -0.01 % and 1.1 % where it is 0.43 %)
-    beside = [m.frequency_hz for m in kept] if turbulence_in_window(diag) else []
     lines, tests, failed = [], [], []
     for m in suspects:
         # a head before the window shorter than the test's segment holds no stretch before the tap
@@ -335,15 +329,14 @@ def _lines_among_free_modes(p, window, modes, diag, event=None):
         # first segment hid a line behind a released mode (DEV5 rotor_lines_drift 5012: a 1.634 Hz
         # line, released 0.2 s into the record, 8.7 times its background with the head, 10 needed)
         head = t0 - float(p.t_s[0]) < max(4.0, 10.0 / m.frequency_hz)
-        near = [f for f in beside if abs(f / m.frequency_hz - 1) < 0.2]
-        res = stationary_line_test(r[:, on] if head else r, p.fs_hz, m.frequency_hz, neighbours=near)
+        res = stationary_line_test(r[:, on] if head else r, p.fs_hz, m.frequency_hz)
         if res is not None:
             tests.append(dict(res.to_dict(), where="free-response residual"))
             if res.is_line:
                 lines.append(res.frequency_hz)
             else:
                 failed.append((m, head, res))
-    lines += _line_pairs(r, on, p.fs_hz, failed, tests, beside)
+    lines += _line_pairs(r, on, p.fs_hz, failed, tests)
     diag.setdefault("line_tests", []).extend(tests)
     if not lines:
         return None
@@ -390,26 +383,19 @@ def _release_lines_beside_decays(p, window, modes, diag) -> None:
         diag["lines_beside_decaying_modes_hz"] = released
 
 
-def _line_pairs(r, on, fs, failed, tests, beside=()) -> list[float]:
+def _line_pairs(r, on, fs, failed, tests) -> list[float]:
     """The lines among pairs of undamped-looking poles that failed the line test within 3 of its
     segment bins of each other (a pair of lines beats within a segment and passes for two modes):
     each pair tested again on segments an integer number of their beat periods long
     (:func:`whirlrig.analysis.line_pairs.line_pair_test`); the frequencies found lines."""
     out: list[float] = []
-    # a suspect whose amplitude scatters 10 times the threshold is a mode, its response left in the
-    # residual: beside a pair its scatter leaks into their segment bins and, de-rotated, passes for
-    # a line (the coverage study's twin windows at 11.5 m/s, 4 x turbulence: the poles 0.1-0.17 Hz either
-    # side of the 0.45 % backward mode, Q 2342, tested as a pair on 10 s segments, one a line at Q 6.6)
-    modes_hz = [m.frequency_hz for m, _h, res in failed if res.statistic > 10 * res.threshold] + list(beside)
     for i, (m1, head1, res1) in enumerate(failed):
         for m2, head2, _res2 in failed[i + 1:]:
             y = r[:, on] if (head1 or head2) else r
             bins = abs(m1.frequency_hz - m2.frequency_hz) * y.shape[1] / fs / res1.n_segments
             if bins > 3.0:
                 continue
-            near = [f for f in modes_hz if f not in (m1.frequency_hz, m2.frequency_hz)
-                    and abs(f / m1.frequency_hz - 1) < 0.2]
-            pair = line_pair_test(y, fs, m1.frequency_hz, m2.frequency_hz, neighbours=near)
+            pair = line_pair_test(y, fs, m1.frequency_hz, m2.frequency_hz)
             for res in pair or ():
                 tests.append(dict(res.to_dict(), where="free-response residual, line pair"))
                 if res.is_line and all(abs(res.frequency_hz - f) > 1e-6 for f in out):

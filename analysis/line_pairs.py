@@ -30,11 +30,9 @@ from .lines import LineTest, stationary_line_test
 __all__ = ["line_pair_test"]
 
 
-def line_pair_test(y: np.ndarray, fs_hz: float, f1_hz: float, f2_hz: float,
-                   neighbours=()) -> tuple[LineTest, LineTest] | None:
+def line_pair_test(y: np.ndarray, fs_hz: float, f1_hz: float, f2_hz: float) -> tuple[LineTest, LineTest] | None:
     """The stationary line test of each of two close frequencies on segments an integer number of
-    their beat periods long (module docstring); None if fewer than 3 such segments fit.
-    ``neighbours``: frequencies [Hz] of modes beside the pair, passed to the test (3 segment bins away)."""
+    their beat periods long (module docstring); None if fewer than 3 such segments fit."""
     y = np.atleast_2d(np.asarray(y, float))
     df = abs(f2_hz - f1_hz)
     if df <= 0:
@@ -45,7 +43,7 @@ def line_pair_test(y: np.ndarray, fs_hz: float, f1_hz: float, f2_hz: float,
     J = y.shape[1] // ns if ns > 0 else 0
     if J < 3:
         return None
-    tests = [stationary_line_test(y[:, : J * ns], fs_hz, f, n_segments=J, neighbours=neighbours) for f in (f1_hz, f2_hz)]
+    tests = [stationary_line_test(y[:, : J * ns], fs_hz, f, n_segments=J) for f in (f1_hz, f2_hz)]
     if any(x is None for x in tests):
         return None
     return tests[0], tests[1]
