@@ -267,7 +267,7 @@ def identify(
     warnings: list[str] = []
     opts = dict(names=names, rotation=rotation, max_order=max_order, refine=refine, min_energy_snr=min_energy_snr,
                 damping_limits=damping_limits, known_taps=taps_s is not None, rpm_range=_rpm_range(rpm_arr),
-                predicted_hz=[float(_get_field(m, "frequency_hz")) for m in prediction])
+                predicted_hz=[float(_get_field(m, "frequency_hz")) for m in prediction], detected=detected)
     if excitation == "free_decay":
         modes, order, window = free_decay_modes(t, Y, fs, p, events, method, rpm_arr, opts, warnings, diag)
         if not modes and detected:
