@@ -219,7 +219,8 @@ def free_decay_modes(t, Y, fs, p, events, method, rpm, opts, warnings, diag):
         # a record that starts decaying onto an ambient level ("start") is a tap at its first sample on that
         # ambient response: the same (DEV9 tap_on_ambient 9032: the 0.43 % backward mode, tau 14 s, dropped
         # from the 12 s window for its damping std, is determined by the 108 s of ambient response after it)
-        tapped = best is not None and best.kind in ("tap", "start")
+        # (only where the record's kind was detected: a record given as a free decay is identified as one)
+        tapped = best is not None and (best.kind == "tap" or (best.kind == "start" and opts.get("detected", False)))
         if tapped and modes and turbulence_in_window(diag) and "limit_cycle" not in diag:
             # the fitted tap response is subtracted from the window's start: the fit took up part of
             # the ambient response, which the ambient fit corrects for (Prepared.tap_window_s)
