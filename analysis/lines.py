@@ -180,10 +180,18 @@ def stationary_line_test(y: np.ndarray, fs_hz: float, f0_hz: float, *, n_segment
     Ts = (N // J) / fs_hz
     offs = np.array([0.0, -5.0, -4.0, -3.0, -2.0, 2.0, 3.0, 4.0, 5.0]) / Ts
     a = _segment_amplitudes(y, fs_hz, f0_hz + offs, J)                    # (9, J, L)
+    keep = _quiet_segments(a[1:])
+    if keep.size < 3:
+        return None
+    a = a[:, keep]
+    J = int(keep.size)
     a0 = a[0]
-    step = np.sum(a0[1:] * np.conj(a0[:-1]))
+    # the common frequency error from the phase steps between neighbouring kept segments (a left-out
+    # segment between two kept ones: their step spans two segments)
+    gaps = np.diff(keep)
+    step = np.sum(a0[1:] * np.conj(a0[:-1]) * (gaps == 1)[:, None])
     rot = np.angle(step) if abs(step) > 0 else 0.0
-    a0 = a0 * np.exp(-1j * rot * np.arange(J))[:, None]
+    a0 = a0 * np.exp(-1j * rot * keep)[:, None]
     ref = a[1:] - a[1:].mean(axis=1, keepdims=True)
     # the median over the reference frequencies: one of them may sit on another line or mode;
     # the median of a mean of J exponential ordinates is close to its mean for J >= 3
@@ -196,6 +204,39 @@ def stationary_line_test(y: np.ndarray, fs_hz: float, f0_hz: float, *, n_segment
     pob = float(np.sum(np.abs(mean) ** 2 / v))
     return LineTest(float(f0_hz + rot / (2 * np.pi * Ts)), Q, thr, dof, pob, J,
                     bool(Q <= thr and pob >= min_power_over_background), tuple(complex(x) for x in mean))
+
+
+#: a segment whose reference power exceeds the median segment's this many times at every reference
+#: frequency holds a broadband transient (:func:`_quiet_segments`)
+TRANSIENT_OVER_BACKGROUND = 10.0
+
+
+def _quiet_segments(ref: np.ndarray) -> np.ndarray:
+    """Indices of the segments whose reference amplitudes ``ref`` (F, J, L) show no broadband transient.
+
+    A stationary background has the same variance in every segment. A transient - a tap's impulse
+    in an accelerometer record, broadband - raises the reference amplitudes of the one segment that
+    holds it at every offset; in the mean over segments it stands for the background of all of them,
+    and ``Q`` (the scatter at ``f0`` over that background) shrinks by the factor it is inflated.
+    Measured on the coverage study's settled 30 s windows of the twin at 11.5 m/s (2.5 x turbulence,
+    the window starting at the tap): the tap's segment held 900-1300 times the others' reference power,
+    the 0.45 % backward mode's Q came out 13-23 against a threshold of 21.9 and 2 of 40 windows
+    reported it as a line; without that segment its Q is 390-700. That segment tells nothing about
+    stationarity against a background it does not share, and is left out (of the mode's scatter and
+    of the reference).
+
+    Broadband means at every reference frequency (each of them ``TRANSIENT_OVER_BACKGROUND`` times
+    that frequency's median segment; by chance, for exponential ordinates, ~(e^-7)^8). The head of a
+    free decay is not: it raises the references on its mode's side, its skirt falling off with the
+    distance, and the segments after it still hold some of it; left out, the line beside it was
+    tested against a background its scatter does not share (DEV8 rotor_lines_drift 8027: the 1.452 Hz
+    line 0.6 Hz from a released 1.34 % mode, its head segment 12.5 times the median reference power,
+    Q 12.8 -> 25.1 against 24.9 with the head left out; the record then lost its free decay)."""
+    pw = np.sum(np.abs(ref) ** 2, axis=2)                               # (F, J)
+    med = np.median(pw, axis=1, keepdims=True)
+    if not np.all(med > 0):
+        return np.arange(pw.shape[1])
+    return np.flatnonzero(~np.all(pw > TRANSIENT_OVER_BACKGROUND * med, axis=0))
 
 
 def line_candidates(y: np.ndarray, fs_hz: float, band_hz: tuple[float, float], *, max_lines: int = 6,
