@@ -540,7 +540,12 @@ def _ambient_modes(p: Prepared, names, rotation, method, *, max_order, damping_l
     diag["n_clusters"] = len(clusters)
     rejected: list = diag.setdefault("rejected", [])
     if not clusters:
-        return [], None
+        # an empty stabilisation diagram is no proof of an empty band: a strongly damped mode makes no
+        # stable column (step 8's case), so a whole record is still searched (DEV8 low_negative_damping
+        # 8030: the 2.5 % forward mode under a -0.5 % growth, the growth and its mirror subtracted)
+        if not halves:
+            return [], None
+        return not_lines(p, _with_damped_modes(p, [], names, rotation, damping_limits, diag), diag, found_lines), None
     every = list(range(len(clusters)))
     fits = _joint_fits(p, clusters, every)
     f_std = [f.std.frequency_std_hz if f is not None else math.inf for f in fits]

@@ -63,3 +63,13 @@ def test_the_envelope_head_is_not_raised_by_a_growing_end():
     noise = np.median(envelope(y[:, t < 5.0], fs, (0.5, 10.0)))
     head = (t > 0.25) & (t < 1.5)       # the circular transform put 2-5 times the noise level there
     assert np.mean(env[head]) < 1.5 * noise
+
+
+def test_an_empty_stabilisation_diagram_still_searches_for_a_damped_mode():
+    """DEV8 low_negative_damping 8030 (lead, after the merge): with the -0.5 % growth and its mirror
+    subtracted the residual's stabilisation diagram has no column, and the 2.5 % forward mode was lost;
+    the likelihood-ratio search for a damped mode runs on an empty diagram too (``ambient._ambient_modes``)."""
+    _, res, s = identified("low_negative_damping", 8030)
+    assert s.ok, misses(s, res)
+    fwd = [m for m in res.modes if m.whirl == "forward"]
+    assert len(fwd) == 1 and abs(fwd[0].damping_ratio - 0.0249) < 3 * fwd[0].damping_ratio_std
