@@ -33,7 +33,6 @@ Symmetric pylon
 
 from __future__ import annotations
 
-import json
 import math
 import re
 from dataclasses import dataclass, field
