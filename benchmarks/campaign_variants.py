@@ -134,14 +134,12 @@ def summary(rows: list[dict]) -> dict:
 
 def interval_figures(rows: list[dict]) -> dict:
     """The 90 % intervals' mean half-width and the rms of (updated - true) V_crit over the interval's std
-    (half-width / 1.645: the fit's std and the model-form terms in quadrature, ``predictions.updating``)."""
-    z90 = 1.6448536269514722
+    (the fit's std and the model-form terms in quadrature, ``predictions.updating``)."""
+    from whirlrig.predictions.updating import interval_calibration
+
     ok = [r for r in rows if None not in r["interval_90_m_s"]]
-    if not ok:
-        return {"mean_half_width_m_s": None, "error_over_std_rms": None}
-    half = np.array([(r["interval_90_m_s"][1] - r["interval_90_m_s"][0]) / 2 for r in ok])
-    err = np.array([r["v_crit_updated_m_s"] - r["v_crit_true_m_s"] for r in ok])
-    return {"mean_half_width_m_s": float(np.mean(half)), "error_over_std_rms": float(np.sqrt(np.mean((err * z90 / half) ** 2)))}
+    return interval_calibration([r["v_crit_updated_m_s"] - r["v_crit_true_m_s"] for r in ok],
+                                [r["interval_90_m_s"] for r in ok])
 
 
 def main(argv) -> int:

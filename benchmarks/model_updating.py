@@ -69,16 +69,16 @@ def summary(rows: list[dict]) -> dict:
 def interval_figures(rows: list[dict]) -> dict:
     """The 90 % intervals' mean half-width and the rms of (updated - true) V_crit over their std (the std of
     the interval: the fit's and the model-form terms, in quadrature), and over the fit's std alone."""
-    z90 = 1.6448536269514722
+    from whirlrig.predictions.updating import interval_calibration, interval_sigma
+
     ok = [r for r in rows if r.get("interval_90_m_s") and None not in r["interval_90_m_s"]
           and r["v_crit_updated_m_s"] is not None and r["v_crit_true_m_s"] is not None]
     if not ok:
         return {"mean_half_width_m_s": None, "error_over_std_rms": None, "error_over_fit_std_rms": None}
-    half = np.array([(r["interval_90_m_s"][1] - r["interval_90_m_s"][0]) / 2 for r in ok])
     err = np.array([r["v_crit_updated_m_s"] - r["v_crit_true_m_s"] for r in ok])
     forms = np.array([math.sqrt(sum(x * x for x in (r.get("v_crit_model_form_m_s") or {}).values())) for r in ok])
-    fit = np.sqrt(np.maximum((half / z90) ** 2 - forms ** 2, 0.0))
-    return {"mean_half_width_m_s": float(np.mean(half)), "error_over_std_rms": float(np.sqrt(np.mean((err * z90 / half) ** 2))),
+    fit = np.sqrt(np.maximum(np.array([interval_sigma(r["interval_90_m_s"]) for r in ok]) ** 2 - forms ** 2, 0.0))
+    return {**interval_calibration(err, [r["interval_90_m_s"] for r in ok]),
             "error_over_fit_std_rms": float(np.sqrt(np.mean((err / fit) ** 2))) if np.all(fit > 0) else None,
             "mean_model_form_m_s": float(np.mean(forms))}
 

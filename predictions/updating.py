@@ -59,7 +59,7 @@ from .inputs import PylonInputs, build_structure, pylon_inputs, thesis_damping_r
 from .modes import pylon_shape, whirl_candidates
 
 __all__ = ["BEAM_PARAMETERS", "BLADE_MODEL_FORM", "ModePoint", "BeamUpdate", "zero_wind_modes", "v_crit_interval",
-           "delta_method", "normal_interval", "total_sigma", "updated_inputs"]
+           "delta_method", "normal_interval", "interval_sigma", "interval_calibration", "total_sigma", "updated_inputs"]
 
 BEAM_PARAMETERS = ("clamp_stiffness_Nm_rad", "tip_inertia_scale", "spin_inertia_kg_m2",
                    "modal_damping_ratio_1", "modal_damping_ratio_2")
@@ -313,11 +313,33 @@ def v_crit_interval(v_crit_of: Callable[[Mapping[str, float]], float | None], pa
     return v0, sigma, normal_interval(v0, sigma, level)
 
 
-def normal_interval(v: float | None, sigma: float | None, level: float = 0.90) -> tuple | None:
-    """The two-sided ``level`` interval v +- z sigma of a normal estimate (None without v or sigma)."""
+def _z(level: float) -> float:
+    """The two-sided ``level`` quantile of the standard normal (1.645 at 90 %)."""
     from scipy.stats import norm
 
+    return float(norm.ppf(0.5 + level / 2))
+
+
+def normal_interval(v: float | None, sigma: float | None, level: float = 0.90) -> tuple | None:
+    """The two-sided ``level`` interval v +- z sigma of a normal estimate (None without v or sigma)."""
     if v is None or sigma is None or not math.isfinite(sigma):
         return None
-    z = float(norm.ppf(0.5 + level / 2))
+    z = _z(level)
     return (v - z * sigma, v + z * sigma)
+
+
+def interval_sigma(interval: Sequence[float], level: float = 0.90) -> float:
+    """The std a :func:`normal_interval` of ``level`` stands for: its half-width over z."""
+    lo, hi = interval
+    return (float(hi) - float(lo)) / (2 * _z(level))
+
+
+def interval_calibration(errors: Sequence[float], intervals: Sequence[Sequence[float]], level: float = 0.90) -> dict:
+    """How well intervals of estimates with known ``errors`` (estimate - truth) say their uncertainty: the mean
+    half-width and the rms of error over the std each interval stands for (:func:`interval_sigma`; 1 for
+    calibrated normal intervals, below 1 for intervals wider than the errors). None without any interval."""
+    if len(errors) == 0:
+        return {"mean_half_width_m_s": None, "error_over_std_rms": None}
+    sig = np.array([interval_sigma(iv, level) for iv in intervals])
+    err = np.asarray(errors, float)
+    return {"mean_half_width_m_s": float(np.mean(sig * _z(level))), "error_over_std_rms": float(np.sqrt(np.mean((err / sig) ** 2)))}

@@ -58,3 +58,18 @@ def test_the_blade_term_is_the_flexible_against_the_rigid_v_crit_of_the_fitted_b
     # a rig whose model has rigid blades has no flexible-blade model to compare with: no term
     rigid = _beam([f"model.shape_functions.{k}=0" for k in ("in_plane_h", "traction_w", "out_of_plane_v", "torsion_t")])
     assert BeamUpdate.from_rig(rigid).model_form(params, vc) == {}
+
+
+def test_interval_calibration_reads_the_std_each_interval_stands_for():
+    """Errors of exactly one std give an rms of 1; intervals twice as wide give 0.5 (the benchmarks' figure)."""
+    from whirlrig.predictions.updating import interval_calibration, interval_sigma, normal_interval
+
+    sig = [0.02, 0.05, 0.1]
+    ivs = [normal_interval(12.0, s) for s in sig]
+    assert [interval_sigma(iv) for iv in ivs] == pytest.approx(sig)
+    one = interval_calibration([s * (-1) ** k for k, s in enumerate(sig)], ivs)
+    assert one["error_over_std_rms"] == pytest.approx(1.0)
+    assert one["mean_half_width_m_s"] == pytest.approx(1.6448536 * sum(sig) / 3)
+    wide = interval_calibration(sig, [normal_interval(12.0, 2 * s) for s in sig])
+    assert wide["error_over_std_rms"] == pytest.approx(0.5)
+    assert interval_calibration([], []) == {"mean_half_width_m_s": None, "error_over_std_rms": None}
