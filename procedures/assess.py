@@ -128,11 +128,15 @@ def _untagged(result, tagged: tuple) -> tuple:
 
 
 def _v_crit(ex) -> tuple:
-    """(V_crit, interval) of a FlutterExtrapolation; an unbounded or undetermined end is None."""
-    if ex is None or ex.v_crit_m_s is None or not math.isfinite(float(ex.v_crit_m_s)):
+    """(V_crit, interval) of a FlutterExtrapolation; an unbounded or undetermined end is None. With no
+    crossing in range the interval's finite lower end is kept, ``(None, (lower, None))``: how far the
+    steps exclude flutter (``Assessment.v_crit_above_m_s``)."""
+    if ex is None:
         return None, None
     iv = None if ex.interval_m_s is None else tuple(
         float(x) if x is not None and math.isfinite(float(x)) else None for x in ex.interval_m_s)
+    if ex.v_crit_m_s is None or not math.isfinite(float(ex.v_crit_m_s)):
+        return None, ((iv[0], None) if iv and iv[0] is not None else None)
     return float(ex.v_crit_m_s), iv
 
 

@@ -199,6 +199,8 @@ class Assessment:
     t1_ns: int
     modes: tuple = ()
     v_crit_extrapolated_m_s: float | None = None
+    #: the extrapolation's interval; with no crossing in range, ``(lower end, None)``: the steps still
+    #: exclude V_crit below the lower end (:attr:`v_crit_above_m_s`)
     v_crit_interval_m_s: tuple | None = None
     error: str = ""                            # why identification failed, "" if it did not
     phase: str = "tunnel"                      # "ground" (tunnel off) | "tunnel" (RequestAssessment.phase)
@@ -215,6 +217,16 @@ class Assessment:
         """The strongest sustained oscillation at the predicted ``name`` whirl mode (a limit cycle, or a
         mode too lightly damped for the window to tell from a line: :mod:`whirlrig.analysis.oscillation`)."""
         return next((o for o in self.oscillations if o.get("near_mode") == name), None)
+
+    @property
+    def v_crit_above_m_s(self) -> float | None:
+        """With no crossing extrapolated in range, the interval's lower end: V_crit is above it (None
+        when a crossing was extrapolated or nothing was excluded). The operator sees "no crossing, above
+        14.97 m/s" rather than nothing (issue 10: say what the steps verified)."""
+        iv = self.v_crit_interval_m_s
+        if self.v_crit_extrapolated_m_s is not None or not iv or iv[0] is None or not math.isfinite(float(iv[0])):
+            return None
+        return float(iv[0])
 
     @property
     def mismatch(self) -> bool:

@@ -172,7 +172,10 @@ def _extrap(a, sep: str) -> str:
         txt += f" ± {std:.2f}"
     iv = None if a is None else a.v_crit_interval_m_s
     if vce is not None and iv:
-        txt += f" [{iv[0]:.2f}, {iv[1]:.2f}]"
+        txt += f" [{_f(iv[0], '.2f')}, {_f(iv[1], '.2f')}]"
+    above = None if a is None else a.v_crit_above_m_s
+    if above is not None:                   # no crossing in range: what the steps exclude
+        txt = f"extrapolated{sep}> {above:.2f}"
     return txt + " m/s"
 
 
@@ -192,7 +195,9 @@ def format_status(s: RunStatus) -> str:
                                  + (f"±{100 * m.damping_ratio_std:.2f}" if m.damping_ratio_std is not None else "")
                                  + " %")
     vce = None if a is None else a.v_crit_extrapolated_m_s
-    vc = f"  V_crit pred {_f(s.v_crit_predicted_m_s, '.2f')} ext {_f(vce, '.2f')}"
+    above = None if a is None else a.v_crit_above_m_s
+    ext = f">{above:.2f}" if above is not None else _f(vce, '.2f')
+    vc = f"  V_crit pred {_f(s.v_crit_predicted_m_s, '.2f')} ext {ext}"
     g = governing_margin(s)
     margin = "" if g is None else f"  margin {g[0]:+.2f} {g[1][:3]}"
     line = head + zeta + vc + margin

@@ -909,6 +909,8 @@ class ProcedureMachine:
             iv = a.v_crit_interval_m_s
             parts.append(f"V_crit extrapolated {a.v_crit_extrapolated_m_s:.2f} m/s" +
                          (f" [{_fmt(iv[0])}, {_fmt(iv[1])}]" if iv else ""))
+        elif a.v_crit_above_m_s is not None:
+            parts.append(f"V_crit extrapolated: no crossing in range, above {a.v_crit_above_m_s:.2f} m/s")
         p = self.prediction
         if a.phase == "tunnel" and p is not None and p.v_crit_m_s is not None:
             piv = p.v_crit_interval_m_s

@@ -117,7 +117,9 @@ def _print_steps(result, out) -> None:
             else:
                 pz = "" if m.predicted_damping_ratio is None else f"{100 * m.predicted_damping_ratio:.2f}"
                 row += f"  {m.frequency_hz:13.3f} {100 * m.damping_ratio:7.2f} {pz:>7}"
-        row += f"  {'' if a.v_crit_extrapolated_m_s is None else format(a.v_crit_extrapolated_m_s, '.2f'):>13}"
+        ext = ('' if a.v_crit_above_m_s is None else f"> {a.v_crit_above_m_s:.2f}") if a.v_crit_extrapolated_m_s is None \
+            else format(a.v_crit_extrapolated_m_s, '.2f')
+        row += f"  {ext:>13}"
         if a.error:
             row += f"  ({a.error})"
         print(row, file=out)
