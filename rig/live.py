@@ -385,6 +385,13 @@ class LiveView:
             extra = f" [{_end(lo_hi[0], '-inf')}, {_end(lo_hi[1], 'inf')}]" if lo_hi else ""   # an end may be unbounded
             self._vline("v_crit_extrapolated", assessment.v_crit_extrapolated_m_s,
                         f"V_crit extrapolated {assessment.v_crit_extrapolated_m_s:.2f}{extra} m/s", _EXTRAP)
+        elif getattr(assessment, "v_crit_above_m_s", None) is not None:
+            # no crossing in range: the line moves to what the steps exclude, so that an earlier step's
+            # crossing is not left standing on the chart
+            above = assessment.v_crit_above_m_s
+            self.v_crit_extrapolated = (None, assessment.v_crit_interval_m_s)
+            self._vline("v_crit_extrapolated", above, f"V_crit extrapolated: no crossing in range, above {above:.2f} m/s",
+                        _EXTRAP)
         self._redraw_points()
 
     def _redraw_points(self) -> None:

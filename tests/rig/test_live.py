@@ -64,12 +64,17 @@ def test_headless_rrd_stream_is_batched_written_and_read_back(tmp_path):
                                    11.2, (10.8, None)))
     live.add_assessment(Assessment(5, 4, 0.1, 0.0, 0, 1, (ModeEstimate("backward", 2.3, 0.02, 0.01, 0.002),),
                                    phase="ground"))
+    assert live.v_crit_extrapolated == (11.2, (10.8, None))
+    # no crossing in range: the extrapolated line moves to the interval's lower end (an earlier crossing would stand)
+    live.add_assessment(Assessment(6, 5, 11.0, 2000.0, 0, 1, (ModeEstimate("backward", 1.9, 0.015, 0.01, 0.002),),
+                                   None, (14.97, None)))
+    assert live.v_crit_extrapolated == (None, (14.97, None))
     live.close()
     live.close()                                              # safe twice
     assert live.failed is None and live.link.dropped == 0
     assert bus.stats().consumers["live"]["errors"] == 0
     assert path.read_bytes()[:4] == b"RRF2"
-    assert live.samples == 100 * 40 + 200 and live.points["backward"][-1][0] == 10.5
+    assert live.samples == 100 * 40 + 200 and live.points["backward"][-1][0] == 11.0
     # batched: one set of columns per 0.5 s of data per entity, not one per driver batch
     assert live.batches <= 4 * 4 + 4
     ver = _rerun("rrd", "verify", str(path))
