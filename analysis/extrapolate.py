@@ -208,7 +208,8 @@ class FlutterExtrapolation:
         Human-readable summary.
     margin_agrees : bool or None
         The model-informed and the Zimmerman-Weissenburger intervals overlap (None: one of them
-        has no crossing).
+        has no crossing; False also when the model's curve has none in range but the
+        Zimmerman-Weissenburger trend crosses below what the curve excludes).
     """
 
     v_crit_m_s: float | None
@@ -612,9 +613,17 @@ def _answer(method, dr, zw, mi, confidence, v_hi) -> FlutterExtrapolation:
     if method == "model_informed":
         agree = _agree(mi, zw)
         if not usable(mi):
-            lo = mi.interval_m_s[0] if mi is not None else math.inf
-            return FlutterExtrapolation(None, (lo, math.inf), "none", confidence, dr, zw,
-                                        f"no crossing predicted up to {v_hi:.1f} m/s on the model's curve", mi, agree)
+            # no speed up to v_hi is consistent with a crossing: the steps exclude V_crit below v_hi, not
+            # everywhere ((inf, inf) said more than was searched)
+            lo = min(mi.interval_m_s[0], v_hi) if mi is not None else math.inf
+            msg = f"no crossing predicted up to {v_hi:.1f} m/s on the model's curve"
+            if usable(zw) and zw.interval_m_s[0] < lo:
+                # the independent check crosses below what the model's curve excludes: the curve's shape may be
+                # what is wrong (e.g. the aerodynamics: README "When the aerodynamics are wrong"), so the lower end
+                # holds both answers, as an interval does when the two disagree
+                lo, agree = zw.interval_m_s[0], False
+                msg += f" (Zimmerman-Weissenburger disagrees: {zw.v_crit_m_s:.2f} m/s; the lower end is its)"
+            return FlutterExtrapolation(None, (lo, math.inf), "none", confidence, dr, zw, msg, mi, agree)
         interval = mi.interval_m_s
         if agree is False:       # the independent check disagrees: the interval holds both answers
             interval = (min(mi.interval_m_s[0], zw.interval_m_s[0]), max(mi.interval_m_s[1], zw.interval_m_s[1]))
@@ -635,7 +644,7 @@ def _answer(method, dr, zw, mi, confidence, v_hi) -> FlutterExtrapolation:
         else:
             msg = "no crossing predicted up to {:.1f} m/s: the trend stays stable".format(v_hi)
         # the interval lower bound still says how far the data exclude flutter
-        lows = [t.interval_m_s[0] for t in (dr, zw) if t is not None]
+        lows = [min(t.interval_m_s[0], v_hi) for t in (dr, zw) if t is not None]   # searched up to v_hi only
         lo = min(lows) if lows else math.inf
         return FlutterExtrapolation(None, (lo, math.inf), "none", confidence, dr, zw, msg, mi)
     if len(chosen) == 1:

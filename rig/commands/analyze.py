@@ -77,7 +77,10 @@ def print_table(res: RecordingAnalysis) -> None:
         print(f"extrapolated V_crit = {ex.v_crit_m_s:.2f} m/s, {100 * ex.confidence:.0f} % interval "
               f"[{_fmt(lo, '.2f')}, {_fmt(hi, '.2f', 'inf')}] ({ex.message})")
     elif ex is not None:
-        print(f"extrapolated V_crit: none ({ex.message})")
+        lo = ex.interval_m_s[0] if ex.interval_m_s else None
+        above = (f"; above {lo:.2f} m/s, the {100 * ex.confidence:.0f} % interval's lower end"
+                 if lo is not None and math.isfinite(lo) else "")
+        print(f"extrapolated V_crit: none ({ex.message}){above}")
     if res.prediction is not None:
         vc = res.prediction.v_crit_m_s
         print(f"predicted V_crit = {_fmt(vc, '.2f', 'none in range')} m/s at {res.prediction_rpm:.0f} rpm "

@@ -145,3 +145,36 @@ def test_zimmerman_weissenburger_checks_it(curves):
     ex = extrapolate_flutter(steps, prediction=curves[(1.0, 1.0)][0], n_bootstrap=200)
     assert ex.flutter_margin is not None and ex.margin_agrees is not None
     assert "Zimmerman-Weissenburger" in ex.message
+
+
+def test_no_crossing_in_range_excludes_only_what_was_searched(curves):
+    """Steps whose damping stays high and flat (the aerodynamics stiffer than the model: Theodorsen's lag
+    on the twin, README "When the aerodynamics are wrong") admit no crossing up to the searched speed: the
+    interval's lower end is that speed, not +inf (which said V_crit was excluded everywhere)."""
+    curve, _ = curves[(1.0, 1.0)]
+    steps = [StepModes(float(v), 2000.0, dict(frequency_hz=float(curve.frequency_at(v)), damping_ratio=0.02 + 0.0005 * i,
+                                               frequency_std_hz=1e-3, damping_ratio_std=2e-4))
+             for i, v in enumerate(SPEEDS)]
+    ex = extrapolate_flutter(steps, prediction=curve, v_max_m_s=19.6)
+    assert ex.v_crit_m_s is None and ex.method == "none" and "19.6" in ex.message
+    lo, hi = ex.interval_m_s
+    assert math.isfinite(lo) and lo <= 19.6 and math.isinf(hi)
+
+
+def test_no_crossing_on_the_curve_but_the_independent_check_crosses_lower():
+    """The model's curve admits no crossing up to 19.6 m/s while the Zimmerman-Weissenburger trend crosses
+    at 15.37 m/s [15.02, 15.73] (the Theodorsen twin's recording, whose truth is 18.1 m/s): the lower end
+    holds both answers (15.02), as an interval does when the two disagree; said in the message."""
+    from whirlrig.analysis.extrapolate import TrendFit, _answer
+
+    def fit(method, vc, iv):
+        return TrendFit(method, vc, iv, "speed_m_s", (), (), (), (), 1.0, "")
+
+    mi = fit("model_informed", None, (math.inf, math.inf))
+    zw = fit("zimmerman_weissenburger", 15.37, (15.02, 15.73))
+    ex = _answer("model_informed", None, zw, mi, 0.9, 19.6)
+    assert ex.v_crit_m_s is None and ex.interval_m_s == (15.02, math.inf) and ex.margin_agrees is False
+    assert "Zimmerman-Weissenburger disagrees: 15.37" in ex.message
+    # a check crossing above what the curve excludes changes nothing
+    ex = _answer("model_informed", None, fit("zimmerman_weissenburger", 25.0, (24.0, 26.0)), mi, 0.9, 19.6)
+    assert ex.interval_m_s == (19.6, math.inf) and ex.margin_agrees is None

@@ -5,7 +5,8 @@ about 18.1 m/s), the prediction is quasi-steady, updated by the ground test at z
 the ground test cannot see the aerodynamics, the tunnel steps can. Asserted: every tunnel step flags
 MODEL MISMATCH; every extrapolated interval's lower end (a crossing or none in range) is below the
 truth; with no crossing in range the event says so with the lower end; the campaign stops at the
-prediction's margin (the smaller margin governs) and ends DONE with the rotor at rest. README: "When the
+prediction's margin (the smaller margin governs) and ends DONE; ``whirl analyze``'s lower end is below the
+truth too. README: "When the
 aerodynamics are wrong". One run of about 100 s wall: ``slow``.
 """
 
@@ -21,6 +22,7 @@ from whirlrig.base.config import load_rig
 from whirlrig.base.device_schema import SIM_SCHEMA, settings
 from whirlrig.drivers.sim.twin import build_twin_model
 from whirlrig.rig.cli import main as whirl
+from whirlrig.rig.offline import analyze as analyze_recording
 from whirlrig.rig.recording import RecordingReader
 
 SET = "sim.truth.unsteady_lift=theodorsen"
@@ -60,3 +62,9 @@ def test_the_operator_sees_the_model_is_wrong_and_nothing_false(tmp_path, capsys
     events = [e["message"] for e in rd.events() if e.get("kind") == "assessment"]
     assert any("no crossing in range, above" in m for m in events)
     assert "predicted V_crit" in out and "margin" in out
+    # offline (re-identified): the model's curve finds no crossing up to 19.6 m/s, the independent
+    # Zimmerman-Weissenburger check crosses lower; the lower end holds both and stays below the truth
+    ex = analyze_recording(rec).extrapolation
+    lo = ex.interval_m_s[0]
+    assert math.isfinite(lo) and lo < truth, (ex.v_crit_m_s, ex.interval_m_s, ex.message)
+    assert ex.v_crit_m_s is None or ex.interval_m_s[0] <= truth <= ex.interval_m_s[1], ex.message
