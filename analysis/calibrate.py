@@ -35,6 +35,7 @@ in Structural Dynamics. Kluwer (sensitivity-based updating, Ch. 7).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Callable, Mapping, Sequence
@@ -42,7 +43,7 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 from scipy.optimize import least_squares, linear_sum_assignment
 
-__all__ = ["GroundTestPoint", "CalibrationResult", "calibrate_pylon"]
+__all__ = ["GroundTestPoint", "CalibrationResult", "calibrate_pylon", "calibrate_extended", "EXTENSION_LEVEL"]
 
 _PENALTY = 30.0
 
@@ -129,6 +130,7 @@ class CalibrationResult:
     nfev: int
     fitted: tuple = ()
     covariance: np.ndarray | None = None
+    extension: str = ""          # calibrate_extended: whether and why the extended family was taken
 
 
 def _pairs(meas: Sequence[object], pred: Sequence[object]) -> list[tuple[int, int | None]]:
@@ -168,6 +170,8 @@ def calibrate_pylon(
     frequency_floor_rel: float = 1e-3,
     damping_floor: float = 2e-4,
     max_nfev: int = 200,
+    starts: Sequence[Mapping[str, float]] = (),
+    priors: Mapping[str, tuple[float, float]] | None = None,
 ) -> CalibrationResult:
     """Least-squares fit of model parameters to ground-test modes.
 
@@ -192,6 +196,15 @@ def calibrate_pylon(
         Lower limits of the std used to normalise the residuals.
     max_nfev : int
         Cap on model evaluations per parameter.
+    starts : sequence of mappings, optional
+        Further starting points (values overriding ``x0``'s, clipped into the bounds): the fit from each
+        is run and the lowest cost kept. Near-degenerate parameters (the beam's modulus against its
+        clamp, :mod:`whirlrig.predictions.updating`) leave local minima one start can end in.
+    priors : mapping name -> (value, std), optional
+        Gaussian priors of fitted parameters, each one more residual ``(u - u_prior) / std`` (for a
+        parameter fitted in log space ``u = log p`` and ``std`` is relative): what is known of a
+        parameter before the test (a material's modulus) where the test alone leaves a valley. The
+        covariance is then the posterior's.
 
     Returns
     -------
@@ -258,9 +271,18 @@ def calibrate_pylon(
             vals.append((f, z, max(fs, frequency_floor_rel * f), max(zs, damping_floor)))
         meas_vals.append(vals)
 
+    prior_rows = []
+    for n, (pv, ps) in (priors or {}).items():
+        if n not in names:
+            raise ValueError(f"priors given for a parameter that is not fitted: {n!r}")
+        if not (ps > 0) or (log_of[n] and not pv > 0):
+            raise ValueError(f"priors[{n!r}] must be (value, std) with std > 0 (and value > 0 in log space), "
+                             f"got {(pv, ps)}")
+        prior_rows.append((names.index(n), math.log(pv) if log_of[n] else float(pv), float(ps)))
+
     def residuals(u):
         prm = params_of(u)
-        r = []
+        r = [(u[k] - c) / sd for k, c, sd in prior_rows]
         for p, vals in zip(points, meas_vals):
             pred = list(model_fn(prm, p.rpm))
             for i, j in _pairs(p.modes, pred):
@@ -275,8 +297,19 @@ def calibrate_pylon(
                     r.append((float(_get(pred[j], "damping_ratio")) - z) / sz)
         return np.array(r)
 
-    sol = least_squares(residuals, u0, bounds=(lo_u, hi_u), method="trf", x_scale="jac",
-                        max_nfev=max_nfev * max(1, len(names)))
+    def u_of(start):
+        u = []
+        for k, n in enumerate(names):
+            v = float(start.get(n, x0[n]))
+            u.append(math.log(v) if log_of[n] and v > 0 else (u0[k] if log_of[n] else v))
+        return np.clip(np.array(u), np.nextafter(lo_u, np.inf), np.nextafter(hi_u, -np.inf))
+
+    sol = None
+    for u_start in [u0] + [u_of(st) for st in starts]:
+        got = least_squares(residuals, u_start, bounds=(lo_u, hi_u), method="trf", x_scale="jac",
+                            max_nfev=max_nfev * max(1, len(names)))
+        if sol is None or got.cost < sol.cost:
+            sol = got
     prm = params_of(sol.x)
     r = sol.fun
     dof = r.size - len(names)
@@ -298,3 +331,36 @@ def calibrate_pylon(
     predicted = tuple(tuple(model_fn(prm, p.rpm)) for p in points)
     return CalibrationResult(prm, std, bool(sol.success), float(sol.cost), chi2, tuple(float(x) for x in r),
                              predicted, str(sol.message), int(sol.nfev), tuple(names), cov)
+
+
+#: the level of :func:`calibrate_extended`'s likelihood-ratio test (a false extension in 1 % of ground tests)
+EXTENSION_LEVEL = 0.99
+
+
+def calibrate_extended(ground_modes, model_fn, x0: Mapping[str, float], extra: Mapping[str, float], *,
+                       starts: Sequence[Mapping[str, float]] = (), priors: Mapping[str, tuple[float, float]] | None = None,
+                       level: float = EXTENSION_LEVEL, **kw) -> CalibrationResult:
+    """Fit ``x0``'s parameters; fit them with ``extra``'s as well (from ``starts``, with ``priors``) and take
+    that extended family only when the data reject the smaller one: the likelihood ratio
+    ``2 (cost - cost_extended)`` (priors included) exceeds the chi-square quantile at ``level`` with
+    ``len(extra)`` degrees of freedom, times the extended fit's reduced chi-square where that exceeds 1
+    (the residuals' own scale). Why not always the extended one: near-degenerate added parameters (the
+    beam's tube modulus against its clamp, :mod:`whirlrig.predictions.updating`) leave a valley whose
+    linearised covariance is too narrow, while the smaller family's is calibrated where it holds the truth.
+    ``result.extension`` says what was decided, with the numbers."""
+    from scipy.stats import chi2 as _chi2
+
+    fit = kw.pop("fit", None)
+    base = calibrate_pylon(ground_modes, model_fn, x0, fit=fit, **kw)
+    if not extra:
+        return base
+    ext = calibrate_pylon(ground_modes, model_fn, {**x0, **extra}, fit=None if fit is None else [*fit, *extra],
+                          starts=starts, priors=priors, **kw)
+    lr = 2.0 * (base.cost - ext.cost)
+    limit = float(_chi2.ppf(level, len(extra))) * max(1.0, ext.reduced_chi2 if math.isfinite(ext.reduced_chi2) else 1.0)
+    names = ", ".join(extra)
+    if lr > limit:
+        return dataclasses.replace(ext, extension=f"{names} fitted as well: the data reject the family without it "
+                                                  f"(likelihood ratio {lr:.3g} > {limit:.3g}, {100 * level:.0f} %)")
+    return dataclasses.replace(base, extension=f"{names} held at the rig's value: the data do not ask for it "
+                                               f"(likelihood ratio {lr:.3g} <= {limit:.3g}, {100 * level:.0f} %)")

@@ -13,7 +13,9 @@ trip or the end. Figures per variant, against the twin's truth:
   with the highest tunnel set-point below the true V_crit + 0.3 m/s, or the plan completed where the true
   V_crit lies above it.
 
-    python benchmarks/campaign_variants.py [N_VARIANTS] [--seed=S] [--json]
+    python benchmarks/campaign_variants.py [N_VARIANTS] [--seed=S] [--modulus] [--json]
+
+``--modulus`` varies the tube's Young's modulus x0.7-1.3 too (the whirl frequencies by tens of percent).
 """
 
 from __future__ import annotations
@@ -31,10 +33,16 @@ EVAL_SEED = 4242
 BOUND_FREQ, BOUND_V, OVERSHOOT_M_S = 0.03, 0.4, 0.3
 
 
-def variants(n: int, seed: int = EVAL_SEED) -> list[dict]:
+def variants(n: int, seed: int = EVAL_SEED, modulus: bool = False) -> list[dict]:
+    """``modulus``: the tube's Young's modulus x0.7-1.3 as well (``sim.stiffness_scale``: the whirl frequencies
+    -21 to +18 %), drawn from a second stream so that the other draws stay those of ``seed``."""
     rng = np.random.default_rng(seed)
-    return [{"clamp_stiffness_scale": float(rng.uniform(0.7, 1.3)), "tip_inertia_scale": float(rng.uniform(0.8, 1.2)),
-             "damping_scale": float(rng.uniform(0.6, 1.5)), "seed": int(rng.integers(1, 10_000))} for _ in range(n)]
+    out = [{"clamp_stiffness_scale": float(rng.uniform(0.7, 1.3)), "tip_inertia_scale": float(rng.uniform(0.8, 1.2)),
+            "damping_scale": float(rng.uniform(0.6, 1.5)), "seed": int(rng.integers(1, 10_000))} for _ in range(n)]
+    if modulus:
+        rng_e = np.random.default_rng([seed, 1])
+        out = [v | {"modulus_scale": float(rng_e.uniform(0.7, 1.3))} for v in out]
+    return out
 
 
 def variant_rig(v: dict):
@@ -43,7 +51,8 @@ def variant_rig(v: dict):
     return load_rig("flexible_pylon", ["sim.truth.pylon_model=beam",
                                        f"sim.truth.clamp_stiffness_scale={v['clamp_stiffness_scale']}",
                                        f"sim.truth.tip_inertia_scale={v['tip_inertia_scale']}",
-                                       f"sim.damping_scale={v['damping_scale']}", f"sim.seed={v['seed']}"])
+                                       f"sim.damping_scale={v['damping_scale']}", f"sim.seed={v['seed']}"]
+                    + ([f"sim.stiffness_scale={v['modulus_scale']}"] if "modulus_scale" in v else []))
 
 
 def truth_of(rig, rpm: float, speeds):
@@ -145,7 +154,7 @@ def interval_figures(rows: list[dict]) -> dict:
 def main(argv) -> int:
     n = int(next((a for a in argv if a.isdigit()), 8))
     seed = int(next((a.split("=", 1)[1] for a in argv if a.startswith("--seed=")), EVAL_SEED))   # a confirmation set
-    rows = [run_case(v) for v in variants(n, seed)]
+    rows = [run_case(v) for v in variants(n, seed, modulus="--modulus" in argv)]
     out = {"benchmark": "campaign_variants", "eval_seed": seed, "rows": rows, "summary": summary(rows)}
     if "--json" in argv:
         print(json.dumps(out, indent=1, default=float))

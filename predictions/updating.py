@@ -13,6 +13,26 @@ inputs, those that a drawing cannot give are fitted to them
     the tip bodies' spinning inertia (armature, adapter, magnet support).
 ``modal_damping_ratio_1``, ``modal_damping_ratio_2``
     damping of the first bending pair and of the higher modes.
+``tube_modulus_scale``
+    the tube's Young's modulus, x the rig file's (the PVC's modulus is known to tens of percent, and it
+    is not the clamp: see below).
+
+**Why the tube's modulus is fitted too** (2026-12-18). A twin whose tube is 30 % softer (``sim.stiffness_scale
+= 0.7``: the backward whirl 21 % below the nominal model at 2000 rpm, V_crit 10.29 m/s) was explained by the
+five other parameters as a soft clamp and a tip three times as heavy (37 N.m/rad, x2.96, reduced chi2 80),
+whose V_crit, 11.05 m/s [10.78, 11.31], missed the truth; a 30 % stiffer one (x1.3) left the fit at its bounds
+(chi2 3e3) with no interval. Where the flexibility sits changes the mode's shape at the tip (a rigid rotation
+about the clamp against a bent tube), hence the gyroscopic split the ground test measures and the
+aerodynamic coupling, so the clamp cannot stand in for the tube. With the modulus fitted the family holds both. The modulus carries a prior, 1 +- 12 % (:data:`MODULUS_PRIOR_REL`,
+the project's own uncertainty of the PVC's modulus): without it the valley let a nominal tube be fitted as a
+stiffer tube on a softer clamp (the clamp 93 against 250 N.m/rad, 3.6 of its stds off).
+The modulus, the clamp and the tip inertia form a shallow valley with local minima (from the nominal start:
+chi2 5.2, V_crit 10.19 m/s on the x0.7 twin; from others 0.56, 10.295 m/s): :meth:`BeamUpdate.starts` gives a
+grid of starts in modulus and clamp stiffness, and the fit keeps the lowest cost
+(:func:`whirlrig.analysis.calibrate.calibrate_pylon`'s ``starts``). The modulus is fitted only when the data reject
+the five-parameter family (:func:`whirlrig.analysis.calibrate.calibrate_extended`, a likelihood-ratio test at 99 %):
+on a nominal tube the six-parameter valley's linearised covariance is too narrow (V_crit 3-4.6 of its stds off on
+2 of 6 synthetic ground tests), while the five-parameter fit's is calibrated there (module docstring above).
 
 Why the ground test separates them: with the rotor still the pitch and yaw frequencies
 fix the ratio of the root stiffness to the tip inertia about the clamp; the gyroscopic split
@@ -62,7 +82,13 @@ __all__ = ["BEAM_PARAMETERS", "BLADE_MODEL_FORM", "ModePoint", "BeamUpdate", "ze
            "delta_method", "normal_interval", "interval_sigma", "interval_calibration", "total_sigma", "updated_inputs"]
 
 BEAM_PARAMETERS = ("clamp_stiffness_Nm_rad", "tip_inertia_scale", "spin_inertia_kg_m2",
-                   "modal_damping_ratio_1", "modal_damping_ratio_2")
+                   "modal_damping_ratio_1", "modal_damping_ratio_2", "tube_modulus_scale")   # the last one: BeamUpdate.extension
+#: the prior of the tube's modulus scale: 1 +- 12 % (relative), the project's own uncertainty of the PVC's modulus
+#: (rig/studies/uncertainty/flexible_pylon.yaml: rigid PVC spans 2.4-4.1 GPa by grade and temperature)
+MODULUS_PRIOR_REL = 0.12
+#: the starts of the fit (module docstring): the tube's modulus x these, the clamp stiffness x these
+START_MODULUS_SCALES = (0.6, 0.8, 1.0, 1.25, 1.6)
+START_CLAMP_SCALES = (0.25, 1.0, 4.0)
 ROTOR_STILL_RPM = 1.0
 #: Name of the model-form term of the rigid-blade update of a flexible-blade rig (module docstring).
 BLADE_MODEL_FORM = "blade flexibility"
@@ -107,6 +133,8 @@ def updated_inputs(inp: PylonInputs, params: Mapping[str, float]) -> PylonInputs
     tube = inp.tube
     if "clamp_stiffness_Nm_rad" in params:
         tube = replace(tube, clamp_compliance_rad_N_m=1.0 / float(params["clamp_stiffness_Nm_rad"]))
+    if "tube_modulus_scale" in params:
+        tube = replace(tube, young_Pa=tube.young_Pa * float(params["tube_modulus_scale"]))
     s_t = float(params.get("tip_inertia_scale", 1.0))
     spin0 = sum(b.spin_inertia_kg_m2 for b in inp.bodies)
     spin = float(params.get("spin_inertia_kg_m2", spin0))
@@ -201,10 +229,27 @@ class BeamUpdate:
                 "spin_inertia_kg_m2": max(sum(b.spin_inertia_kg_m2 for b in inp.bodies), 1e-6),
                 "modal_damping_ratio_1": float(z1), "modal_damping_ratio_2": float(z1 if z2 is None else z2)}
 
+    @staticmethod
+    def extension() -> dict:
+        """The parameter fitted when the data reject the family without it (module docstring), at its start."""
+        return {"tube_modulus_scale": 1.0}
+
+    def priors(self) -> dict:
+        """The fit's priors (module docstring): the tube's modulus scale 1 +- :data:`MODULUS_PRIOR_REL`."""
+        return {"tube_modulus_scale": (1.0, MODULUS_PRIOR_REL)}
+
+    def starts(self, x0: Mapping[str, float] | None = None) -> list[dict]:
+        """Further starting points of the fit (module docstring): the tube's modulus and the clamp stiffness on
+        the grid :data:`START_MODULUS_SCALES` x :data:`START_CLAMP_SCALES` around ``x0`` (default :meth:`nominal`),
+        the other parameters at ``x0``."""
+        x0 = {**self.extension(), **(self.nominal() if x0 is None else x0)}
+        return [dict(x0, tube_modulus_scale=x0["tube_modulus_scale"] * e, clamp_stiffness_Nm_rad=x0["clamp_stiffness_Nm_rad"] * c)
+                for e in START_MODULUS_SCALES for c in START_CLAMP_SCALES if (e, c) != (1.0, 1.0)]
+
     def rig_values(self, params: Mapping[str, float]) -> dict:
-        """The rig file's ``pylon`` keys of the fitted parameters (6 significant digits): the clamp
-        compliance, the modal damping ratios and the tip bodies with their fitted transverse and spin
-        inertias. ``whirl calibrate`` writes them into the rig file; a campaign's ground test attaches
+        """The rig file's ``pylon`` keys of the fitted parameters (6 significant digits): the tube's material
+        with its fitted modulus, the clamp compliance, the modal damping ratios and the tip bodies with their
+        fitted transverse and spin inertias. ``whirl calibrate`` writes them into the rig file; a campaign's ground test attaches
         the rig with them to its recording (``rig.updated.yaml``)."""
         inp = updated_inputs(self.inputs, params)
         bodies = [{"name": b.name, "mass_kg": b.mass_kg, "offset_m": b.offset_m,
@@ -212,7 +257,14 @@ class BeamUpdate:
                    "polar_inertia_kg_m2": _sig6(b.polar_inertia_kg_m2),
                    "spin_inertia_kg_m2": _sig6(b.spin_inertia_kg_m2), "estimate": b.estimate}
                   for b in inp.bodies]
-        return {"clamp_compliance_rad_N_m": _sig6(1.0 / float(params["clamp_stiffness_Nm_rad"])),
+        out = {}
+        if "tube_modulus_scale" in params and self.rig is not None:
+            from ..base.schema import plain_data
+
+            material = dict(plain_data(self.rig.pylon.material))
+            material["young_Pa"] = _sig6(inp.tube.young_Pa)
+            out["material"] = material
+        return out | {"clamp_compliance_rad_N_m": _sig6(1.0 / float(params["clamp_stiffness_Nm_rad"])),
                 "modal_damping_ratio_1": _sig6(inp.damping_ratios[0]),
                 "modal_damping_ratio_2": _sig6(inp.damping_ratios[1]),
                 "tip_bodies": bodies}

@@ -154,7 +154,7 @@ class CampaignModel:
 
     def update(self, cmd: UpdateModel, prior: PredictionSummary | None) -> ModelUpdate:
         """Fit the beam model to the ground test's assessments and re-predict (module docstring)."""
-        from ..analysis.calibrate import calibrate_pylon
+        from ..analysis.calibrate import calibrate_extended
         from ..predictions.updating import BeamUpdate
 
         try:
@@ -166,7 +166,7 @@ class CampaignModel:
         if why:
             return ModelUpdate(cmd.request_id, prior, None, error=why)
         try:
-            res = calibrate_pylon(points, upd, x0)
+            res = calibrate_extended(points, upd, x0, upd.extension(), starts=upd.starts(x0), priors=upd.priors())
             model = upd.model(res.params)
             grid = np.arange(float(cmd.v_m_s[0]), float(cmd.v_m_s[-1]) + 0.5 * self.step_m_s, self.step_m_s)
             base, sigma, interval, stds, terms = _updated_prediction(upd, res, cmd.rpm, grid)
@@ -285,14 +285,16 @@ def _reason(prior, new, compare, res, sigma, terms=None) -> str:
     p = res.params
     fitted = (f"clamp stiffness {p['clamp_stiffness_Nm_rad']:.1f} N.m/rad, tip inertia x{p['tip_inertia_scale']:.3f}, "
               f"spin inertia {p['spin_inertia_kg_m2']:.2e} kg.m2, modal damping {100 * p['modal_damping_ratio_1']:.2f} / "
-              f"{100 * p['modal_damping_ratio_2']:.2f} %")
+              f"{100 * p['modal_damping_ratio_2']:.2f} %"
+              + (f", tube modulus x{p['tube_modulus_scale']:.3f}" if "tube_modulus_scale" in p else ""))
     vc = "none in range" if new.v_crit_m_s is None else f"{new.v_crit_m_s:.2f} m/s"
     was = "" if prior is None or prior.v_crit_m_s is None else f" (prior {prior.model or 'prediction'} model: " \
                                                             f"{prior.v_crit_m_s:.2f} m/s)"
     return (f"{len({c['rpm'] for c in compare})} ground-test rotor speeds, {len(compare)} modes: measured "
             f"{worst['measured_hz']:.3f} Hz at {worst['rpm']:.0f} rpm against {worst['nominal_hz']:.3f} Hz of the "
             f"nominal beam model ({100 * (worst['measured_hz'] / worst['nominal_hz'] - 1):+.1f} %); fitted {fitted} "
-            f"(reduced chi2 {res.reduced_chi2:.2g}); the updated beam model's V_crit {vc}{was}"
+            f"(reduced chi2 {res.reduced_chi2:.2g}{'; ' + res.extension if res.extension else ''}); "
+            f"the updated beam model's V_crit {vc}{was}"
             + ("" if sigma is None else f", std {sigma:.2f} m/s" + _terms_text(terms)))
 
 

@@ -398,6 +398,9 @@ class _Family:
     fitted_of: Any                 # CalibrationResult -> (fitted, std) in the reported keys
     rig_values: Any                # fitted (reported keys) -> pylon keys to write, or None for ``fitted``
     readback: Any                  # loaded rig -> dict in the reported keys
+    extra: dict = field(default_factory=dict)      # fitted when the data ask for it (BeamUpdate.extension)
+    starts: tuple = ()             # the extended fit's further starts (BeamUpdate.starts)
+    priors: dict = field(default_factory=dict)     # the extended fit's priors (BeamUpdate.priors)
 
 
 def _torsion_family(rig, model, symmetric, fit_damping, notes, flexible) -> _Family:
@@ -440,7 +443,8 @@ def _torsion_family(rig, model, symmetric, fit_damping, notes, flexible) -> _Fam
 
 
 def _beam_family(rig, notes) -> _Family:
-    """The beam's parameters (predictions/updating.py): clamp stiffness, tip and spin inertia, modal damping."""
+    """The beam's parameters (predictions/updating.py): clamp stiffness, tip and spin inertia, modal damping,
+    the tube's modulus."""
     from ..predictions.inputs import pylon_inputs
     from ..predictions.updating import BeamUpdate
 
@@ -455,9 +459,11 @@ def _beam_family(rig, notes) -> _Family:
     def readback(back):
         inp = pylon_inputs(back)
         return {"clamp_stiffness_Nm_rad": 1.0 / inp.tube.clamp_compliance_rad_N_m,
-                "modal_damping_ratio_1": inp.damping_ratios[0], "modal_damping_ratio_2": inp.damping_ratios[1]}
+                "modal_damping_ratio_1": inp.damping_ratios[0], "modal_damping_ratio_2": inp.damping_ratios[1],
+                "tube_modulus_scale": inp.tube.young_Pa / upd.inputs.tube.young_Pa}      # 1 when not fitted
 
-    return _Family(upd, dict(x0), x0, False, upd.model, fitted_of, upd.rig_values, readback)
+    return _Family(upd, dict(x0), x0, False, upd.model, fitted_of, upd.rig_values, readback, upd.extension(),
+                   tuple(upd.starts(x0)), upd.priors())
 
 
 def _no_rotor_steps(path, points) -> None:
@@ -492,7 +498,7 @@ def calibrate(recording: Recording | str | Path, rig, *, config: str | None = No
     v_max_m_s, v_step_m_s : speed grid of the V_crit re-prediction [m/s] (default up to 1.5 x the
         rig's highest operating speed, 0.5 m/s; the crossing itself is root-found)
     """
-    from ..analysis.calibrate import calibrate_pylon
+    from ..analysis.calibrate import calibrate_extended, calibrate_pylon
     from ..predictions.model import build_model
 
     data = (recording if isinstance(recording, Recording) else Recording.open(recording)).load()
@@ -528,7 +534,10 @@ def calibrate(recording: Recording | str | Path, rig, *, config: str | None = No
     _no_rotor_steps(path, points)
     if len(points) < 2 and len(fit) > 1 and sum(len(p.modes) for p in points) < len(fit):
         notes.append("fewer measured modes than parameters: the fit is under-determined")
-    result = calibrate_pylon(points, fn, x0, fit=fit)
+    result = calibrate_extended(points, fn, x0, fam.extra, fit=fit, starts=fam.starts, priors=fam.priors) \
+        if fam.extra else calibrate_pylon(points, fn, x0, fit=fit)
+    if result.extension:
+        notes.append(result.extension)
     fitted, std = fam.fitted_of(result)
     before = tuple(tuple(fn(x0, p.rpm)) for p in points)
     notes += fn.fallbacks
@@ -582,7 +591,7 @@ def _write_and_read_back(cal, fam, config, overrides, output) -> None:
     except ConfigError as err:
         raise ConfigError(str(output), "pylon", "a valid calibrated rig file (written from the input)",
                           str(err)) from err
-    bad = [k for k in back if not math.isclose(back[k], cal.fitted[k], rel_tol=1e-5)]
+    bad = [k for k in back if k in cal.fitted and not math.isclose(back[k], cal.fitted[k], rel_tol=1e-5)]
     if bad:
         raise RigError(f"calibrated rig '{output}': pylon {', '.join(bad)} read back differ from the fit "
                        f"(the rig file's pylon kind may ignore them)")
