@@ -160,10 +160,38 @@ def _polished(p: Prepared, c: Cluster, others=(), span=()):
     if fit is not None and not _clear(p, fit):
         fit = _broad_start(p, c, others, fit)
     f = [c.frequency_hz, *span]
-    if fit is not None and 0.98 * min(f) <= fit.lam.imag / (2 * math.pi) <= 1.02 * max(f) \
-            and not (_below_resolution(p, fit) and _diffusing(p, c, others)):
-        return fit
+    if fit is not None and 0.98 * min(f) <= fit.lam.imag / (2 * math.pi) <= 1.02 * max(f):
+        if not (_below_resolution(p, fit) and _diffusing(p, c, others)):
+            return fit
+        return _at_pole_resolved_std(p, c, others)
     return fit_ambient_mode(p.y, p.fs_hz, c.lam, c.shape, max_iter=0, others=others, tap_window=_tap_window(p))
+
+
+def _at_pole_resolved_std(p: Prepared, c: Cluster, others):
+    """The fit at the subspace pole of a diffusing component whose fit ran below the resolution
+    (:func:`_below_resolution`), its std that at the pole but evaluated no nearer zero decay than the
+    record's resolution (``|sigma| T = 1``).
+
+    Below the resolution the Whittle likelihood is flat in the decay rate from zero to about ``1 / T``
+    (the peak's width is the record's), and the local curvature at a pole inside that flat stretch
+    measures nothing: the Fisher std at the pole grows like ``1 / |zeta|`` towards zero (DEV10
+    low_negative_damping 10017, the 0.051 % backward mode at 2.277 Hz over 120 s, its subspace pole at
+    -0.0005 %: 10.6 % at 0.0001 %, 1.1 % at 0.001 %, 2.2 % at the pole, 0.14 % at 0.01 %, a minimum of
+    0.078 % about ``|sigma| T = 1``, the likelihood within 1 of its best over 0-0.06 %). That 2.2 %
+    dropped the mode (std above 0.5 %), the worst failure of all. What the record says about such a
+    mode's damping is the flat stretch's width: the std at ``|sigma| T = 1`` (0.078 % there; the bound
+    of the whole record, 0.092 %). Above the resolution the pole's own std stands (DEV4 4014 and 4023)."""
+    fit = fit_ambient_mode(p.y, p.fs_hz, c.lam, c.shape, max_iter=0, others=others, tap_window=_tap_window(p))
+    T = p.y.shape[1] / p.fs_hz
+    if fit is None or abs(c.lam.real) * T >= 1.0:
+        return fit
+    w = abs(c.lam)
+    sigma = 1.0 / T
+    at = fit_ambient_mode(p.y, p.fs_hz, complex(-sigma, math.sqrt(max(w * w - sigma * sigma, 0.0))), c.shape,
+                          max_iter=0, others=others, tap_window=_tap_window(p))
+    if at is None or not at.std.damping_ratio_std < fit.std.damping_ratio_std:
+        return fit
+    return dataclasses.replace(fit, std=at.std)
 
 
 def _tap_window(p: Prepared) -> tuple[int, int] | None:
