@@ -79,6 +79,7 @@ from .preprocess import Prepared
 from .rdt import random_decrement
 from .ssi import ssi_cov
 from .stabilization import Cluster, cluster_poles
+from .ambient_growth import growth_contradicted, log_growth
 from .damped_search import damped_candidates
 from .whittle import fit_ambient_mode, neighbourhood_hz, neighbourhood_lr_limit
 
@@ -337,16 +338,20 @@ def _merge_into_neighbours(p: Prepared, clusters, keep, dropped, merged) -> None
 BROAD_PEAK_STDS = 3.0
 
 
-def _reported(c: Cluster, fit) -> tuple[float, float]:
+def _reported(c: Cluster, fit, p: Prepared | None = None) -> tuple[float, float]:
     """Frequency [Hz] and damping ratio reported for a cluster: its Whittle fit's, except for a pole the
     subspace method finds growing: the stationary fit cannot say that a mode grows, the subspace sign
     stands - unless the fitted peak is broader than the pole's by ``BROAD_PEAK_STDS`` of the fit's damping
     std. A mode at the stability boundary, growing or decaying at ``|sigma|``, has a peak of that half-width;
     a peak 3 stds broader is not its peak but a strongly damped mode's whose subspace pole wandered past
     zero (DEV4 sample_rate 4024: a 5.4 %-damped forward mode's pole at -0.16 %, its peak fitted at
-    6.4 +- 1.4 %)."""
+    6.4 +- 1.4 %). Nor does it stand where the record (``p``) does not hold the growth: a pole growing by
+    ``e^3`` or more over the record whose component does not rise by half as much in log
+    (:func:`whirlrig.analysis.ambient_growth.growth_contradicted`; DEV10 record_length 10079: a 2.69 %
+    forward mode's pole at -1.107 % over 42 s, its fit 2.39 %)."""
     f, z = fit.lam.imag / (2 * math.pi), -fit.lam.real / abs(fit.lam)
-    if c.damping_ratio < 0 and not (z - abs(c.damping_ratio) > BROAD_PEAK_STDS * fit.std.damping_ratio_std):
+    if c.damping_ratio < 0 and not (z - abs(c.damping_ratio) > BROAD_PEAK_STDS * fit.std.damping_ratio_std) \
+            and not (p is not None and growth_contradicted(p.y, p.fs_hz, c.lam, c.shape)):
         return c.frequency_hz, c.damping_ratio
     return f, z
 
@@ -370,7 +375,7 @@ def _unsupported(p: Prepared, c: Cluster, fit) -> str | None:
                 "(no significant peak there)")
     # the std against the damping the peak says (the fit's, or the subspace pole's where that one
     # stands): a strongly damped mode's subspace pole often comes back near zero damping
-    if not (fit.std.damping_ratio_std <= max(abs(_reported(c, fit)[1]), 0.005)):
+    if not (fit.std.damping_ratio_std <= max(abs(_reported(c, fit, p)[1]), 0.005)):
         return f"damping std {fit.std.damping_ratio_std:.2g} larger than the damping (and 0.5 %)"
     if not (fit.peak_ratio >= MIN_PEAK):
         return f"its spectral peak is {fit.peak_ratio:.2g} times its background (< {MIN_PEAK:g})"
@@ -380,7 +385,7 @@ def _unsupported(p: Prepared, c: Cluster, fit) -> str | None:
     # coloured_forcing 6028: the 8.3 %-damped forcing bump at 3.70 Hz fitted at 3.1 +- 1.6 % on a peak 3.8
     # times its background); no true mode of DEV4-DEV6 on a peak under 30 times its background had a
     # std above 0.4 of its damping
-    if fit.peak_ratio < CLEAR_PEAK and fit.std.damping_ratio_std > 0.5 * abs(_reported(c, fit)[1]):
+    if fit.peak_ratio < CLEAR_PEAK and fit.std.damping_ratio_std > 0.5 * abs(_reported(c, fit, p)[1]):
         return (f"damping std {fit.std.damping_ratio_std:.2g} more than half its damping on a peak "
                 f"{fit.peak_ratio:.2g} times its background (< {CLEAR_PEAK:g})")
     return None
@@ -602,12 +607,15 @@ def _ambient_modes(p: Prepared, names, rotation, method, *, max_order, damping_l
             continue
         diag.setdefault("peak_ratios", []).append((float(c.frequency_hz), float(fit.peak_ratio)))
         whirl, ph, rr = whirl_fields(c.shape, names, rotation)
-        f, z = _reported(c, fit)
+        f, z = _reported(c, fit, p)
         if c.damping_ratio < 0 and z != c.damping_ratio:
+            broad = z - abs(c.damping_ratio) > BROAD_PEAK_STDS * fit.std.damping_ratio_std
             diag.setdefault("growth_unsupported", []).append(dict(
                 frequency_hz=float(c.frequency_hz), damping_ratio=float(c.damping_ratio),
                 why=f"its fitted spectral peak is broader ({100 * z:.2f} +- {100 * fit.std.damping_ratio_std:.2f} %) "
-                    "than a growing mode's"))
+                    "than a growing mode's" if broad else
+                    "its component does not rise over the record as that growth would (log-growth "
+                    f"{log_growth(p.y, p.fs_hz, c.lam, c.shape):.2f} between the record's thirds)"))
         if c.damping_ratio < 0 and z == c.damping_ratio:      # the subspace sign stands (:func:`_reported`)
             diag.setdefault("stationary_fits", []).append(dict(
                 frequency_hz=float(c.frequency_hz), damping_ratio=float(c.damping_ratio),
