@@ -67,7 +67,10 @@ def growth_contradicted(y: np.ndarray, fs_hz: float, lam: complex, shape) -> boo
     growing one's ``c`` would have to start ``e^{-sigma T / 3}`` or more below the stationary level
     (DEV10 record_length 10079: the 2.69 %-damped forward mode at 4.478 Hz over 42 s, its subspace pole at
     -1.107 %, ``sigma T`` 13.2 and so a predicted log-growth of 8.8 between the thirds; measured -0.38,
-    and reported growing, the spurious growth an interlock trips on)."""
+    and reported growing, the spurious growth an interlock trips on). On synthetic circular modes (OU at
+    the mirrored pole plus ``c e^{lambda t}`` with ``c`` at the stationary level, 200 seeds each, the test
+    file's ``_narrowband``) a true growth was never contradicted at ``sigma T`` 3-18; a stationary
+    component was contradicted 92 % of the time at ``sigma T = 3``, 99-100 % at 6 and above."""
     if not lam.real > 0:
         return False
     y = np.atleast_2d(np.asarray(y, float))
