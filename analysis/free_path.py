@@ -71,7 +71,7 @@ def _best_window(events, t) -> tuple[tuple[float, float], DecayWindow | None]:
 
 #: a growing record's detection threshold for a decaying pole whose damping the window determines, on
 #: a white residual, as a fraction of ``min_energy_snr`` (:func:`_era_modes`)
-GROWTH_DAMPED_SNR = 0.5
+GROWTH_DAMPED_SNR = 0.3
 
 
 def _era_modes(p, window, opts, diag):
@@ -87,7 +87,11 @@ def _era_modes(p, window, opts, diag):
     to which it does not apply either); the white floor itself gives statistics of 20-50. On the free
     decays of DEV4-DEV9 (40 seeds per category) every damped pole rejected between 100 and 200 on a
     white residual was a true mode, all in growth windows (two spurious damped ones, 48 on a white tap
-    window, 148 on a coloured one, stay out)."""
+    window, 148 on a coloured one, stay out). Half the threshold was not low enough: over the growing
+    free decays of DEV-DEV10 (low_negative_damping) every pole so determined that a growth window rejected
+    had a statistic of 65-91, and every one was a true required mode (DEV10 10061, 3.82 Hz at 2.9 %,
+    statistic 80, lost; 10188 65; DEV8 8039 68; DEV6 6157 91; DEV2 2057 69; DEV3 3023 77); the one spurious
+    pole rejected in those windows had 41 and a damping it does not determine. Hence 0.3 (60)."""
     low = GROWTH_DAMPED_SNR * opts["min_energy_snr"] if opts.get("growth_window") else None
     return free_response_modes(p, window, opts["names"], opts["rotation"], p.noise_psd,
                                max_order=opts["max_order"] or 40, refine=opts["refine"],
