@@ -7,7 +7,10 @@
 * a subspace pole's growth stands only where the record holds it
   (:func:`whirlrig.analysis.ambient_growth.growth_contradicted`): 10079's 2.69 %-damped forward mode
   came out of SSI at -1.107 % over 42 s, a growth of e^13 its component does not show, and was reported
-  growing (the spurious growth an interlock trips on).
+  growing (the spurious growth an interlock trips on);
+* in a growth window a decaying pole whose damping the window determines is kept from 0.3 of the
+  detection threshold (:data:`whirlrig.analysis.free_path.GROWTH_DAMPED_SNR`, was 0.5): 10061's released
+  2.9 % forward mode under a -1 % growth reached 80 only.
 
 Each pinned record failed on main 296cf32 (DEV10 development records).
 """
@@ -28,6 +31,7 @@ identified = functools.lru_cache(maxsize=4)(_identified)
 @pytest.mark.parametrize("category, seed", [
     ("low_negative_damping", 10017),   # ambient 120 s: backward 0.051 % lost (std 2.2 % at its -0.0005 % pole)
     ("record_length", 10079),          # ambient 42 s: forward 2.69 % read -1.107 % (growing)
+    ("low_negative_damping", 10061),   # release, 31 s under a -1 % growth: forward 2.9 % lost (statistic 80 < 100)
 ])
 def test_tenth_round_near_zero_and_growing_records_meet_every_target(category, seed):
     _, res, s = identified(category, seed)
