@@ -27,13 +27,15 @@ Steps of :func:`ambient_modes` on the prepared (decimated, line-free) record:
    ambient records it took the damping error from 1.3-2.1 to 1.1-1.5 times the bound in rms (the
    subspace estimate of a strongly damped, weakly excited forward mode runs low). A mode the
    subspace method finds growing keeps that signed estimate (the stationary fit cannot grow),
-   unless its fitted peak is 3 stds broader than the growing pole's (:func:`_reported`). A fit
+   unless its fitted peak is 3 stds broader than the growing pole's or its component does not rise
+   over the record as the growth would (:func:`_reported`, :mod:`whirlrig.analysis.ambient_growth`). A fit
    that is not clear is started again at 3 % damping and the more likely of the two kept
    (:func:`_broad_start`: a strongly damped mode's subspace pole near zero damping left the fit on
    a bump of its broad peak); a fit that runs towards zero decay on a peak narrower than the
    resolution says nothing about the damping: where the component is clearly no line (its
    amplitude diffuses, :func:`_diffusing`) the subspace pole's stands, with the Fisher std at it
-   (:func:`_below_resolution`). On the record around a tap (its fitted response subtracted from the
+   (:func:`_below_resolution`), taken no nearer zero decay than ``|sigma| T = 1``
+   (:func:`_at_pole_resolved_std`). On the record around a tap (its fitted response subtracted from the
    tap window's start, :attr:`~whirlrig.analysis.preprocess.Prepared.tap_window_s`) the fit corrects
    for what the tap fit took of the ambient response (:func:`whirlrig.analysis.whittle.state_removal_bias`).
 5. One mode per peak: two clusters closer than twice the narrower one's half-power bandwidth (of
