@@ -27,13 +27,15 @@ Steps of :func:`ambient_modes` on the prepared (decimated, line-free) record:
    ambient records it took the damping error from 1.3-2.1 to 1.1-1.5 times the bound in rms (the
    subspace estimate of a strongly damped, weakly excited forward mode runs low). A mode the
    subspace method finds growing keeps that signed estimate (the stationary fit cannot grow),
-   unless its fitted peak is 3 stds broader than the growing pole's (:func:`_reported`). A fit
+   unless its fitted peak is 3 stds broader than the growing pole's or its component does not rise
+   over the record as the growth would (:func:`_reported`, :mod:`whirlrig.analysis.ambient_growth`). A fit
    that is not clear is started again at 3 % damping and the more likely of the two kept
    (:func:`_broad_start`: a strongly damped mode's subspace pole near zero damping left the fit on
    a bump of its broad peak); a fit that runs towards zero decay on a peak narrower than the
    resolution says nothing about the damping: where the component is clearly no line (its
    amplitude diffuses, :func:`_diffusing`) the subspace pole's stands, with the Fisher std at it
-   (:func:`_below_resolution`). On the record around a tap (its fitted response subtracted from the
+   (:func:`_below_resolution`), taken no nearer zero decay than ``|sigma| T = 1``
+   (:func:`_at_pole_resolved_std`). On the record around a tap (its fitted response subtracted from the
    tap window's start, :attr:`~whirlrig.analysis.preprocess.Prepared.tap_window_s`) the fit corrects
    for what the tap fit took of the ambient response (:func:`whirlrig.analysis.whittle.state_removal_bias`).
 5. One mode per peak: two clusters closer than twice the narrower one's half-power bandwidth (of
@@ -79,6 +81,7 @@ from .preprocess import Prepared
 from .rdt import random_decrement
 from .ssi import ssi_cov
 from .stabilization import Cluster, cluster_poles
+from .ambient_growth import growth_contradicted, log_growth
 from .damped_search import damped_candidates
 from .whittle import fit_ambient_mode, neighbourhood_hz, neighbourhood_lr_limit
 
@@ -160,10 +163,38 @@ def _polished(p: Prepared, c: Cluster, others=(), span=()):
     if fit is not None and not _clear(p, fit):
         fit = _broad_start(p, c, others, fit)
     f = [c.frequency_hz, *span]
-    if fit is not None and 0.98 * min(f) <= fit.lam.imag / (2 * math.pi) <= 1.02 * max(f) \
-            and not (_below_resolution(p, fit) and _diffusing(p, c, others)):
-        return fit
+    if fit is not None and 0.98 * min(f) <= fit.lam.imag / (2 * math.pi) <= 1.02 * max(f):
+        if not (_below_resolution(p, fit) and _diffusing(p, c, others)):
+            return fit
+        return _at_pole_resolved_std(p, c, others)
     return fit_ambient_mode(p.y, p.fs_hz, c.lam, c.shape, max_iter=0, others=others, tap_window=_tap_window(p))
+
+
+def _at_pole_resolved_std(p: Prepared, c: Cluster, others):
+    """The fit at the subspace pole of a diffusing component whose fit ran below the resolution
+    (:func:`_below_resolution`), its std that at the pole but evaluated no nearer zero decay than the
+    record's resolution (``|sigma| T = 1``).
+
+    Below the resolution the Whittle likelihood is flat in the decay rate from zero to about ``1 / T``
+    (the peak's width is the record's), and the local curvature at a pole inside that flat stretch
+    measures nothing: the Fisher std at the pole grows like ``1 / |zeta|`` towards zero (DEV10
+    low_negative_damping 10017, the 0.051 % backward mode at 2.277 Hz over 120 s, its subspace pole at
+    -0.0005 %: 10.6 % at 0.0001 %, 1.1 % at 0.001 %, 2.2 % at the pole, 0.14 % at 0.01 %, a minimum of
+    0.078 % about ``|sigma| T = 1``, the likelihood within 1 of its best over 0-0.06 %). That 2.2 %
+    dropped the mode (std above 0.5 %), the worst failure of all. What the record says about such a
+    mode's damping is the flat stretch's width: the std at ``|sigma| T = 1`` (0.078 % there; the bound
+    of the whole record, 0.092 %). Above the resolution the pole's own std stands (DEV4 4014 and 4023)."""
+    fit = fit_ambient_mode(p.y, p.fs_hz, c.lam, c.shape, max_iter=0, others=others, tap_window=_tap_window(p))
+    T = p.y.shape[1] / p.fs_hz
+    if fit is None or abs(c.lam.real) * T >= 1.0:
+        return fit
+    w = abs(c.lam)
+    sigma = 1.0 / T
+    at = fit_ambient_mode(p.y, p.fs_hz, complex(-sigma, math.sqrt(max(w * w - sigma * sigma, 0.0))), c.shape,
+                          max_iter=0, others=others, tap_window=_tap_window(p))
+    if at is None or not at.std.damping_ratio_std < fit.std.damping_ratio_std:
+        return fit
+    return dataclasses.replace(fit, std=at.std)
 
 
 def _tap_window(p: Prepared) -> tuple[int, int] | None:
@@ -309,16 +340,20 @@ def _merge_into_neighbours(p: Prepared, clusters, keep, dropped, merged) -> None
 BROAD_PEAK_STDS = 3.0
 
 
-def _reported(c: Cluster, fit) -> tuple[float, float]:
+def _reported(c: Cluster, fit, p: Prepared | None = None) -> tuple[float, float]:
     """Frequency [Hz] and damping ratio reported for a cluster: its Whittle fit's, except for a pole the
     subspace method finds growing: the stationary fit cannot say that a mode grows, the subspace sign
     stands - unless the fitted peak is broader than the pole's by ``BROAD_PEAK_STDS`` of the fit's damping
     std. A mode at the stability boundary, growing or decaying at ``|sigma|``, has a peak of that half-width;
     a peak 3 stds broader is not its peak but a strongly damped mode's whose subspace pole wandered past
     zero (DEV4 sample_rate 4024: a 5.4 %-damped forward mode's pole at -0.16 %, its peak fitted at
-    6.4 +- 1.4 %)."""
+    6.4 +- 1.4 %). Nor does it stand where the record (``p``) does not hold the growth: a pole growing by
+    ``e^3`` or more over the record whose component does not rise by half as much in log
+    (:func:`whirlrig.analysis.ambient_growth.growth_contradicted`; DEV10 record_length 10079: a 2.69 %
+    forward mode's pole at -1.107 % over 42 s, its fit 2.39 %)."""
     f, z = fit.lam.imag / (2 * math.pi), -fit.lam.real / abs(fit.lam)
-    if c.damping_ratio < 0 and not (z - abs(c.damping_ratio) > BROAD_PEAK_STDS * fit.std.damping_ratio_std):
+    if c.damping_ratio < 0 and not (z - abs(c.damping_ratio) > BROAD_PEAK_STDS * fit.std.damping_ratio_std) \
+            and not (p is not None and growth_contradicted(p.y, p.fs_hz, c.lam, c.shape)):
         return c.frequency_hz, c.damping_ratio
     return f, z
 
@@ -342,7 +377,7 @@ def _unsupported(p: Prepared, c: Cluster, fit) -> str | None:
                 "(no significant peak there)")
     # the std against the damping the peak says (the fit's, or the subspace pole's where that one
     # stands): a strongly damped mode's subspace pole often comes back near zero damping
-    if not (fit.std.damping_ratio_std <= max(abs(_reported(c, fit)[1]), 0.005)):
+    if not (fit.std.damping_ratio_std <= max(abs(_reported(c, fit, p)[1]), 0.005)):
         return f"damping std {fit.std.damping_ratio_std:.2g} larger than the damping (and 0.5 %)"
     if not (fit.peak_ratio >= MIN_PEAK):
         return f"its spectral peak is {fit.peak_ratio:.2g} times its background (< {MIN_PEAK:g})"
@@ -352,7 +387,7 @@ def _unsupported(p: Prepared, c: Cluster, fit) -> str | None:
     # coloured_forcing 6028: the 8.3 %-damped forcing bump at 3.70 Hz fitted at 3.1 +- 1.6 % on a peak 3.8
     # times its background); no true mode of DEV4-DEV6 on a peak under 30 times its background had a
     # std above 0.4 of its damping
-    if fit.peak_ratio < CLEAR_PEAK and fit.std.damping_ratio_std > 0.5 * abs(_reported(c, fit)[1]):
+    if fit.peak_ratio < CLEAR_PEAK and fit.std.damping_ratio_std > 0.5 * abs(_reported(c, fit, p)[1]):
         return (f"damping std {fit.std.damping_ratio_std:.2g} more than half its damping on a peak "
                 f"{fit.peak_ratio:.2g} times its background (< {CLEAR_PEAK:g})")
     return None
@@ -574,12 +609,15 @@ def _ambient_modes(p: Prepared, names, rotation, method, *, max_order, damping_l
             continue
         diag.setdefault("peak_ratios", []).append((float(c.frequency_hz), float(fit.peak_ratio)))
         whirl, ph, rr = whirl_fields(c.shape, names, rotation)
-        f, z = _reported(c, fit)
+        f, z = _reported(c, fit, p)
         if c.damping_ratio < 0 and z != c.damping_ratio:
+            broad = z - abs(c.damping_ratio) > BROAD_PEAK_STDS * fit.std.damping_ratio_std
             diag.setdefault("growth_unsupported", []).append(dict(
                 frequency_hz=float(c.frequency_hz), damping_ratio=float(c.damping_ratio),
                 why=f"its fitted spectral peak is broader ({100 * z:.2f} +- {100 * fit.std.damping_ratio_std:.2f} %) "
-                    "than a growing mode's"))
+                    "than a growing mode's" if broad else
+                    "its component does not rise over the record as that growth would (log-growth "
+                    f"{log_growth(p.y, p.fs_hz, c.lam, c.shape):.2f} between the record's thirds)"))
         if c.damping_ratio < 0 and z == c.damping_ratio:      # the subspace sign stands (:func:`_reported`)
             diag.setdefault("stationary_fits", []).append(dict(
                 frequency_hz=float(c.frequency_hz), damping_ratio=float(c.damping_ratio),
