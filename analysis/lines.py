@@ -56,6 +56,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import optimize as _opt
 from scipy import signal as _sig
 from scipy import stats as _stats
 
@@ -118,8 +119,39 @@ def remove_rotor_orders(t_s: np.ndarray, y: np.ndarray, fs_hz: float, rpm, *, f_
     P = _legendre_basis(N, amplitude_degree)
     cols = [g(n * phi)[:, None] * P for n in found for g in (np.cos, np.sin)]
     B = np.hstack(cols)
+    k = B.shape[1]
+    if amplitude_degree > 0:
+        half = (float(np.max(rpm_arr)) - float(np.min(rpm_arr))) / 120.0      # 1P's swept half-range [Hz]
+        B = np.hstack([B] + _protected_columns(y, fs_hz, f_range_hz, [n * f1 for n in found],
+                                               [n * half for n in found], N))
     coef, *_ = np.linalg.lstsq(B, y.T, rcond=None)
-    return y - (B @ coef).T, [(n, n * f1) for n in found]
+    return y - (B[:, :k] @ coef[:k]).T, [(n, n * f1) for n in found]
+
+
+#: a narrow peak within this many bins of 1 / T of a drifting order (beyond its swept range) is fitted
+#: with it (:func:`_protected_columns`)
+PROTECT_REACH = 20.0
+
+
+def _protected_columns(y: np.ndarray, fs_hz: float, f_range_hz, orders_hz, spreads_hz, n: int) -> list:
+    """Constant-amplitude sinusoids at the record's other narrow peaks in ``f_range_hz``, fitted with the
+    orders and not subtracted (:func:`remove_rotor_orders`).
+
+    An order whose amplitude may drift (``cos(n phi) P_k(t)``, k <= degree) is no longer orthogonal to
+    a stationary line a few bins of 1 / T away: the least squares lend part of the line to the order's
+    envelope, and what is subtracted with the order is a slowly modulated piece of the line, which leaves
+    the line's segment amplitudes scattered (DEV10 rotor_lines_drift 10073: a 4.946 Hz line 0.136 Hz =
+    8 / T from a drifting 1P at 4.810 Hz over 60 s; after the quadratic-envelope order subtraction its
+    line-test statistic was 109 against 27.7, with degree 0 23, and the line was reported as a mode at
+    -0.012 %). Fitted jointly as its own constant sinusoid the line keeps what is its own (statistic
+    14.7). A narrow peak within an order's swept range (``spreads_hz`` either side, 2 / T more) is that
+    order itself and is not protected."""
+    T = n / fs_hz
+    cands = line_candidates(y, fs_hz, f_range_hz, max_lines=12)
+    keep = [f for f in cands if all(abs(f - fo) > s + 2.0 / T for fo, s in zip(orders_hz, spreads_hz))
+            and any(abs(f - fo) <= s + PROTECT_REACH / T for fo, s in zip(orders_hz, spreads_hz))]
+    t = np.arange(n) / fs_hz
+    return [np.column_stack([np.cos(2 * np.pi * f * t), np.sin(2 * np.pi * f * t)]) for f in keep]
 
 
 @dataclass(frozen=True)
@@ -202,8 +234,37 @@ def stationary_line_test(y: np.ndarray, fs_hz: float, f0_hz: float, *, n_segment
     dof = 2 * L * (J - 1) - 1
     thr = float(_stats.chi2.ppf(1 - alpha, dof) / 2)
     pob = float(np.sum(np.abs(mean) ** 2 / v))
+    rot = _phase_slope(a[0], keep, rot)
     return LineTest(float(f0_hz + rot / (2 * np.pi * Ts)), Q, thr, dof, pob, J,
                     bool(Q <= thr and pob >= min_power_over_background), tuple(complex(x) for x in mean))
+
+
+def _phase_slope(a0: np.ndarray, keep: np.ndarray, rot0: float) -> float:
+    """The line's phase advance per segment [rad]: the least-squares linear phase over all kept segments.
+
+    ``rot0``, the angle of the summed steps between neighbouring segments, telescopes for a line of
+    constant amplitude to ``(phi_J - phi_1) / (J - 1)``: it rests on the first and last segments alone.
+    The least-squares fit ``max_d sum_c |sum_j a_jc e^{-i d j}|^2`` (the periodogram of the segment
+    sequence, the maximum-likelihood slope for equal noise in every segment) weighs every segment; the
+    segments left out as transients (:func:`_quiet_segments`) stay out. A line's frequency enters its
+    subtraction: an error ``df`` leaves the beat ``2 A sin(pi df T)``, ``A pi df T`` over the record,
+    which an ERA/SSI fit reads as an undamped pole beside the line (DEV8 rotor_lines_drift 8019: a
+    5.3234 Hz line 1046 times its background over 120 s, 7 segments, the summed steps 0.020 / T high,
+    left 6 % of its amplitude, 1.8 times the background's, reported as a 5.30 Hz mode at 0.004 %; the fit
+    is 0.001 / T off). On the DEV10 rotor_lines_drift records' lines above 50 times their background the
+    rms error fell 0.014 -> 0.007 / T (the whole record's Hann-windowed periodogram maximum: 0.014 / T,
+    biased by a tap's or release's response in the middle of the record). The search stays within
+    +-0.5 rad of ``rot0``, inside the main lobe of the segment sequence's periodogram (2 pi / J)."""
+    if keep.size < 3:
+        return rot0
+    idx = keep.astype(float)
+
+    def neg_power(d: float) -> float:
+        return -float(np.sum(np.abs(np.sum(a0 * np.exp(-1j * d * idx)[:, None], axis=0)) ** 2))
+
+    res = _opt.minimize_scalar(neg_power, bounds=(rot0 - 0.5, rot0 + 0.5), method="bounded",
+                               options={"xatol": 1e-6})
+    return float(res.x) if res.fun <= neg_power(rot0) else rot0
 
 
 #: a segment whose reference power exceeds the median segment's this many times at every reference
@@ -302,3 +363,4 @@ def remove_stationary_lines(y: np.ndarray, fs_hz: float, band_hz: tuple[float, f
         coef, *_ = np.linalg.lstsq(B, y.T, rcond=None)
         y = y - (B[:, :-1] @ coef[:-1]).T
     return y, tests
+
