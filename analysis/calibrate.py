@@ -339,7 +339,7 @@ EXTENSION_LEVEL = 0.99
 
 def calibrate_extended(ground_modes, model_fn, x0: Mapping[str, float], extra: Mapping[str, float], *,
                        starts: Sequence[Mapping[str, float]] = (), priors: Mapping[str, tuple[float, float]] | None = None,
-                       level: float = EXTENSION_LEVEL, **kw) -> CalibrationResult:
+                       level: float = EXTENSION_LEVEL, label: str | None = None, **kw) -> CalibrationResult:
     """Fit ``x0``'s parameters; fit them with ``extra``'s as well (from ``starts``, with ``priors``) and take
     that extended family only when the data reject the smaller one: the likelihood ratio
     ``2 (cost - cost_extended)`` (priors included) exceeds the chi-square quantile at ``level`` with
@@ -347,7 +347,7 @@ def calibrate_extended(ground_modes, model_fn, x0: Mapping[str, float], extra: M
     (the residuals' own scale). Why not always the extended one: near-degenerate added parameters (the
     beam's tube modulus against its clamp, :mod:`whirlrig.predictions.updating`) leave a valley whose
     linearised covariance is too narrow, while the smaller family's is calibrated where it holds the truth.
-    ``result.extension`` says what was decided, with the numbers."""
+    ``result.extension`` says what was decided, with the numbers (``label`` names the added parameters there)."""
     from scipy.stats import chi2 as _chi2
 
     fit = kw.pop("fit", None)
@@ -358,7 +358,7 @@ def calibrate_extended(ground_modes, model_fn, x0: Mapping[str, float], extra: M
                           starts=starts, priors=priors, **kw)
     lr = 2.0 * (base.cost - ext.cost)
     limit = float(_chi2.ppf(level, len(extra))) * max(1.0, ext.reduced_chi2 if math.isfinite(ext.reduced_chi2) else 1.0)
-    names = ", ".join(extra)
+    names = label or ", ".join(extra)
     if lr > limit:
         return dataclasses.replace(ext, extension=f"{names} fitted as well: the data reject the family without it "
                                                   f"(likelihood ratio {lr:.3g} > {limit:.3g}, {100 * level:.0f} %)")

@@ -229,6 +229,9 @@ class BeamUpdate:
                 "spin_inertia_kg_m2": max(sum(b.spin_inertia_kg_m2 for b in inp.bodies), 1e-6),
                 "modal_damping_ratio_1": float(z1), "modal_damping_ratio_2": float(z1 if z2 is None else z2)}
 
+    #: the words for :meth:`extension` in the update's reason
+    EXTENSION_LABEL = "the tube's modulus"
+
     @staticmethod
     def extension() -> dict:
         """The parameter fitted when the data reject the family without it (module docstring), at its start."""

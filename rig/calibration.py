@@ -534,7 +534,8 @@ def calibrate(recording: Recording | str | Path, rig, *, config: str | None = No
     _no_rotor_steps(path, points)
     if len(points) < 2 and len(fit) > 1 and sum(len(p.modes) for p in points) < len(fit):
         notes.append("fewer measured modes than parameters: the fit is under-determined")
-    result = calibrate_extended(points, fn, x0, fam.extra, fit=fit, starts=fam.starts, priors=fam.priors) \
+    result = calibrate_extended(points, fn, x0, fam.extra, fit=fit, starts=fam.starts, priors=fam.priors,
+                                label=fam.fn.EXTENSION_LABEL) \
         if fam.extra else calibrate_pylon(points, fn, x0, fit=fit)
     if result.extension:
         notes.append(result.extension)
