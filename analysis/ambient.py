@@ -79,6 +79,7 @@ from .preprocess import Prepared
 from .rdt import random_decrement
 from .ssi import ssi_cov
 from .stabilization import Cluster, cluster_poles
+from .broad_peak import within_own_peak
 from .damped_search import damped_candidates
 from .whittle import fit_ambient_mode, neighbourhood_hz, neighbourhood_lr_limit
 
@@ -160,7 +161,8 @@ def _polished(p: Prepared, c: Cluster, others=(), span=()):
     if fit is not None and not _clear(p, fit):
         fit = _broad_start(p, c, others, fit)
     f = [c.frequency_hz, *span]
-    if fit is not None and 0.98 * min(f) <= fit.lam.imag / (2 * math.pi) <= 1.02 * max(f) \
+    if fit is not None and (0.98 * min(f) <= fit.lam.imag / (2 * math.pi) <= 1.02 * max(f)
+                            or within_own_peak(fit.lam, _clear(p, fit), f)) \
             and not (_below_resolution(p, fit) and _diffusing(p, c, others)):
         return fit
     return fit_ambient_mode(p.y, p.fs_hz, c.lam, c.shape, max_iter=0, others=others, tap_window=_tap_window(p))
