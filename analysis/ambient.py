@@ -370,7 +370,7 @@ def _split_peak(p: Prepared, clusters, fits, keep, j, merged) -> str | None:
     width over the pole's half-power bandwidth, at least a bin: Bonferroni). A pole the neighbour's
     alone fits as well, the neighbour's staying where it was, is the diagram's split of that peak."""
     fj, cj = fits[j], clusters[j]
-    if fj is None or fj.n_iter == 0:
+    if fj is None:
         return None
     W = neighbourhood_hz(cj.lam, p.y.shape[1] / p.fs_hz)
     for i in sorted((i for i in keep if i != j and abs(clusters[i].frequency_hz - cj.frequency_hz) < W),
