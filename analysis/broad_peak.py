@@ -26,12 +26,21 @@ __all__ = ["within_own_peak"]
 HALF_WIDTHS = 1.0
 
 
-def within_own_peak(lam: complex, clear: bool, frequencies_hz: Sequence[float]) -> bool:
+#: ... and by at least this many of its frequency stds (a smaller move is no evidence against the pole)
+MIN_STDS = 2.0
+
+
+def within_own_peak(lam: complex, clear: bool, frequencies_hz: Sequence[float], frequency_std_hz: float) -> bool:
     """The fitted pole ``lam`` [1/s] of a clear peak lies within its own half-power half-width
     (``HALF_WIDTHS`` times ``|Re lam| / 2 pi``) of the span of ``frequencies_hz`` (the cluster's and
-    those of the clusters it stands for)."""
+    those of the clusters it stands for), and at least ``MIN_STDS`` of its frequency std
+    ``frequency_std_hz`` from it: a move within the fit's own noise says nothing against the subspace
+    pole, and the 2 % rule stands (DEV9 record_length 9015, 42 s: a 4.0 % cluster at 3.993 Hz fitted at
+    3.859 Hz 7.1 % +- 0.119 Hz, 1.1 stds away, for a true 4.136 Hz; DEV10 10020 and 10095 moved 4.3 and
+    3.8 stds)."""
     if not clear or not frequencies_hz:
         return False
     f = abs(lam.imag) / (2 * math.pi)
+    move = max(min(frequencies_hz) - f, f - max(frequencies_hz), 0.0)
     w = HALF_WIDTHS * abs(lam.real) / (2 * math.pi)
-    return min(frequencies_hz) - w <= f <= max(frequencies_hz) + w
+    return MIN_STDS * frequency_std_hz <= move <= w
