@@ -162,7 +162,7 @@ def _polished(p: Prepared, c: Cluster, others=(), span=()):
         fit = _broad_start(p, c, others, fit)
     f = [c.frequency_hz, *span]
     if fit is not None and (0.98 * min(f) <= fit.lam.imag / (2 * math.pi) <= 1.02 * max(f)
-                            or within_own_peak(fit.lam, _clear(p, fit), f)) \
+                            or within_own_peak(fit.lam, _clear(p, fit), f, fit.std.frequency_std_hz)) \
             and not (_below_resolution(p, fit) and _diffusing(p, c, others)):
         return fit
     return fit_ambient_mode(p.y, p.fs_hz, c.lam, c.shape, max_iter=0, others=others, tap_window=_tap_window(p))
