@@ -22,9 +22,7 @@ damped mode comes out low. :func:`fit_ambient_mode`:
    (the model is linear in them);
 3. Fisher scoring of the Whittle likelihood ``sum_j log E_j + |Z_j|^2 / E_j`` in all six
    parameters (periodogram ordinates exponential with mean ``E_j``), halving a step that does not
-   improve it, the decay rate kept negative (a stationary model) and the background ``n0`` at least
-   its floor (at the floor, a step that would take it below is taken with it held: under a forcing
-   bump at the mode the start sits there and the halved full step stalled the fit at its start);
+   improve it, the decay rate kept negative (a stationary model);
 4. the std from the inverse Fisher information ``F_ab = sum_j dE_j/da dE_j/db / E_j^2`` at the
    estimate; frequency and damping ratio by the delta method;
 5. on the record around a tap with the tap's fitted response subtracted (``tap_window``), the
