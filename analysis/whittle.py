@@ -246,17 +246,10 @@ def fit_ambient_mode(y: np.ndarray, fs_hz: float, lam: complex, shape, *, max_it
         g = dE @ ((pz - E) / E**2)
         step = np.zeros_like(th)
         step[free] = _cov(F[np.ix_(free, free)]) @ g[free]
-        if th[-2] <= 1.001 * n0_floor and step[-2] < 0:
-            # the background at its floor and the step pushing it below: the step with n0 held (the
-            # bound active). Halving the full step never made n0 positive, and the fit stalled at
-            # its start (a forcing bump under the forward mode, DEV10 coloured_forcing 10053, 10072)
-            act = free[free != 4 * K]
-            step[:] = 0.0
-            step[act] = _cov(F[np.ix_(act, act)]) @ g[act]
         a, better = 1.0, False
         for _ in range(10):
             cand = th + a * step
-            cand[-2] = max(cand[-2], n0_floor)
+            cand[-2] = max(cand[-2], n0_floor)   # projected: a background at its floor stalled every step
             P = cand[:4 * K].reshape(K, 4)
             if np.all(P[:, 0] < -1e-6 * np.abs(P[:, 1])) and np.all(P[:, 2] > 0):
                 E2, dE2 = model.eval(cand)
