@@ -239,7 +239,6 @@ def fit_ambient_mode(y: np.ndarray, fs_hz: float, lam: complex, shape, *, max_it
     free = np.array([i for i in range(4 * K + 2) if not (i < 4 * K and i % 4 < 2 and i // 4 > len(inside))])
     E, dE = model.eval(th)
     nll = _nll(E, pz)
-    n0_floor = 1e-9 * float(np.median(pz)) / N     # the linear start's floor of the background
     n_it, converged = 0, max_iter == 0
     for n_it in range(1, max_iter + 1):
         F = (dE / E) @ (dE / E).T
@@ -249,9 +248,8 @@ def fit_ambient_mode(y: np.ndarray, fs_hz: float, lam: complex, shape, *, max_it
         a, better = 1.0, False
         for _ in range(10):
             cand = th + a * step
-            cand[-2] = max(cand[-2], n0_floor)   # projected: a background at its floor stalled every step
             P = cand[:4 * K].reshape(K, 4)
-            if np.all(P[:, 0] < -1e-6 * np.abs(P[:, 1])) and np.all(P[:, 2] > 0):
+            if np.all(P[:, 0] < -1e-6 * np.abs(P[:, 1])) and np.all(P[:, 2] > 0) and cand[-2] > 0:
                 E2, dE2 = model.eval(cand)
                 nll2 = _nll(E2, pz)
                 if nll2 <= nll:
