@@ -82,6 +82,7 @@ from .rdt import random_decrement
 from .ssi import ssi_cov
 from .stabilization import Cluster, cluster_poles
 from .ambient_growth import growth_contradicted, log_growth
+from .broad_peak import within_own_peak
 from .damped_search import damped_candidates
 from .whittle import fit_ambient_mode, neighbourhood_hz, neighbourhood_lr_limit
 
@@ -163,7 +164,8 @@ def _polished(p: Prepared, c: Cluster, others=(), span=()):
     if fit is not None and not _clear(p, fit):
         fit = _broad_start(p, c, others, fit)
     f = [c.frequency_hz, *span]
-    if fit is not None and 0.98 * min(f) <= fit.lam.imag / (2 * math.pi) <= 1.02 * max(f):
+    if fit is not None and (0.98 * min(f) <= fit.lam.imag / (2 * math.pi) <= 1.02 * max(f)
+                            or within_own_peak(fit.lam, _clear(p, fit), f, fit.std.frequency_std_hz)):
         if not (_below_resolution(p, fit) and _diffusing(p, c, others)):
             return fit
         return _at_pole_resolved_std(p, c, others)
@@ -403,7 +405,7 @@ def _split_peak(p: Prepared, clusters, fits, keep, j, merged) -> str | None:
     width over the pole's half-power bandwidth, at least a bin: Bonferroni). A pole the neighbour's
     alone fits as well, the neighbour's staying where it was, is the diagram's split of that peak."""
     fj, cj = fits[j], clusters[j]
-    if fj is None or fj.n_iter == 0:
+    if fj is None:
         return None
     W = neighbourhood_hz(cj.lam, p.y.shape[1] / p.fs_hz)
     for i in sorted((i for i in keep if i != j and abs(clusters[i].frequency_hz - cj.frequency_hz) < W),
