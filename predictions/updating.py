@@ -32,7 +32,7 @@ grid of starts in modulus and clamp stiffness, and the fit keeps the lowest cost
 (:func:`whirlrig.analysis.calibrate.calibrate_pylon`'s ``starts``). The modulus is fitted only when the data reject
 the five-parameter family (:func:`whirlrig.analysis.calibrate.calibrate_extended`, a likelihood-ratio test at 99 %):
 on a nominal tube the six-parameter valley's linearised covariance is too narrow (V_crit 3-4.6 of its stds off on
-2 of 6 synthetic ground tests), while the five-parameter fit's is calibrated there (module docstring above).
+2 of 5 synthetic ground tests of a nominal tube), while the five-parameter fit's is calibrated there (module docstring above).
 
 Why the ground test separates them: with the rotor still the pitch and yaw frequencies
 fix the ratio of the root stiffness to the tip inertia about the clamp; the gyroscopic split
