@@ -462,7 +462,7 @@ def _beam_family(rig, notes) -> _Family:
                 "modal_damping_ratio_1": inp.damping_ratios[0], "modal_damping_ratio_2": inp.damping_ratios[1],
                 "tube_modulus_scale": inp.tube.young_Pa / upd.inputs.tube.young_Pa}      # 1 when not fitted
 
-    return _Family(upd, dict(x0), x0, False, upd.model, fitted_of, upd.rig_values, readback, upd.extension(),
+    return _Family(upd, {**x0, **upd.extension()}, x0, False, upd.model, fitted_of, upd.rig_values, readback, upd.extension(),
                    tuple(upd.starts(x0)), upd.priors())
 
 

@@ -227,3 +227,15 @@ def test_errors(tmp_path, capsys):
     # missing options are argparse errors
     with pytest.raises(SystemExit):
         main(["calibrate", str(p), "--rig", "flexible_pylon"])
+
+
+def test_the_beam_family_reports_the_modulus_it_may_fit():
+    """Every parameter the beam's update may fit has a nominal value to report against: the tube's modulus,
+    fitted only when the data ask for it (predictions/updating.py), made ``whirl calibrate`` fail with a
+    KeyError in the calibrated file's header on a 30 % softer tube (found on the twin, fixed)."""
+    from whirlrig.base.config import load_rig
+    from whirlrig.rig.calibration import _beam_family
+
+    fam = _beam_family(load_rig("flexible_pylon", ["pylon.model=beam"]), [])
+    assert set(fam.extra) == {"tube_modulus_scale"} and fam.nominal["tube_modulus_scale"] == 1.0
+    assert set(fam.x0) | set(fam.extra) <= set(fam.nominal) and fam.starts and fam.priors
