@@ -43,7 +43,7 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 from scipy.optimize import least_squares, linear_sum_assignment
 
-__all__ = ["GroundTestPoint", "CalibrationResult", "calibrate_pylon", "calibrate_extended", "EXTENSION_LEVEL"]
+__all__ = ["GroundTestPoint", "CalibrationResult", "calibrate_pylon", "calibrate_extended", "EXTENSION_LEVEL", "DIFF_STEP"]
 
 _PENALTY = 30.0
 
@@ -159,6 +159,17 @@ def _pairs(meas: Sequence[object], pred: Sequence[object]) -> list[tuple[int, in
     return sorted(out)
 
 
+#: Relative step of the fit's finite-difference Jacobian (in the fitted, mostly log-space, parameters). Not
+#: scipy's default ``sqrt(eps)`` ~ 1.5e-8: the beam model's frequencies come from an eigen-solution whose
+#: rounding moves them by 1e-10-2e-10 of themselves (2-5e-7 of a residual's std, measured 2026-12-18), which
+#: that step reads as a Jacobian 3-30 % wrong; in the beam's clamp-tip-modulus valley the trust region then
+#: collapsed (``xtol``, reported as converged) at costs up to 50 x the minimum, from 12 of 15 starts on a
+#: x0.7 tube and from the nominal start on the five-parameter fit (cost 5.5 against 1.0). 1e-5 (0.001-0.006 %
+#: of a parameter) puts the rounding at 1e-3 of a residual per step and a smooth model's truncation error at
+#: ~1e-5 of its derivative. ``tests/analysis/test_calibrate_jacobian_step.py`` pins it on a valley.
+DIFF_STEP = 1e-5
+
+
 def calibrate_pylon(
     ground_modes: Sequence[GroundTestPoint],
     model_fn: Callable[[Mapping[str, float], float], Sequence[object]],
@@ -170,6 +181,7 @@ def calibrate_pylon(
     frequency_floor_rel: float = 1e-3,
     damping_floor: float = 2e-4,
     max_nfev: int = 200,
+    diff_step: float = DIFF_STEP,
     starts: Sequence[Mapping[str, float]] = (),
     priors: Mapping[str, tuple[float, float]] | None = None,
 ) -> CalibrationResult:
@@ -196,6 +208,8 @@ def calibrate_pylon(
         Lower limits of the std used to normalise the residuals.
     max_nfev : int
         Cap on model evaluations per parameter.
+    diff_step : float
+        Relative step of the finite-difference Jacobian (:data:`DIFF_STEP`, why it is not ``sqrt(eps)``).
     starts : sequence of mappings, optional
         Further starting points (values overriding ``x0``'s, clipped into the bounds): the fit from each
         is run and the lowest cost kept. Near-degenerate parameters (the beam's modulus against its
@@ -304,12 +318,20 @@ def calibrate_pylon(
             u.append(math.log(v) if log_of[n] and v > 0 else (u0[k] if log_of[n] else v))
         return np.clip(np.array(u), np.nextafter(lo_u, np.inf), np.nextafter(hi_u, -np.inf))
 
-    sol = None
+    sol, failed = None, None
     for u_start in [u0] + [u_of(st) for st in starts]:
-        got = least_squares(residuals, u_start, bounds=(lo_u, hi_u), method="trf", x_scale="jac",
-                            max_nfev=max_nfev * max(1, len(names)))
+        try:
+            got = least_squares(residuals, u_start, bounds=(lo_u, hi_u), method="trf", x_scale="jac",
+                                max_nfev=max_nfev * max(1, len(names)), diff_step=diff_step)
+        except (ArithmeticError, np.linalg.LinAlgError) as err:
+            # a trust-region step far out of the model's range (a log-space parameter stepped to e^2800
+            # where its Jacobian column was flat): this start is lost, the others stand
+            failed = err
+            continue
         if sol is None or got.cost < sol.cost:
             sol = got
+    if sol is None:
+        raise failed
     prm = params_of(sol.x)
     r = sol.fun
     dof = r.size - len(names)
@@ -333,6 +355,15 @@ def calibrate_pylon(
                              predicted, str(sol.message), int(sol.nfev), tuple(names), cov)
 
 
+def _likelihood_ratio(base: CalibrationResult, ext: CalibrationResult, level: float, k: int) -> tuple[float, float]:
+    """:func:`calibrate_extended`'s test: ``2 (cost - cost_extended)`` and its limit, the chi-square quantile
+    at ``level`` with ``k`` dof times the extended fit's reduced chi-square where that exceeds 1."""
+    from scipy.stats import chi2 as _chi2
+
+    red = ext.reduced_chi2 if math.isfinite(ext.reduced_chi2) else 1.0
+    return 2.0 * (base.cost - ext.cost), float(_chi2.ppf(level, k)) * max(1.0, red)
+
+
 #: the level of :func:`calibrate_extended`'s likelihood-ratio test (a false extension in 1 % of ground tests)
 EXTENSION_LEVEL = 0.99
 
@@ -340,25 +371,48 @@ EXTENSION_LEVEL = 0.99
 def calibrate_extended(ground_modes, model_fn, x0: Mapping[str, float], extra: Mapping[str, float], *,
                        starts: Sequence[Mapping[str, float]] = (), priors: Mapping[str, tuple[float, float]] | None = None,
                        level: float = EXTENSION_LEVEL, label: str | None = None, **kw) -> CalibrationResult:
-    """Fit ``x0``'s parameters; fit them with ``extra``'s as well (from ``starts``, with ``priors``) and take
+    """Fit ``x0``'s parameters; fit them with ``extra``'s as well (from ``starts``) and take
     that extended family only when the data reject the smaller one: the likelihood ratio
     ``2 (cost - cost_extended)`` (priors included) exceeds the chi-square quantile at ``level`` with
     ``len(extra)`` degrees of freedom, times the extended fit's reduced chi-square where that exceeds 1
     (the residuals' own scale). Why not always the extended one: near-degenerate added parameters (the
     beam's tube modulus against its clamp, :mod:`whirlrig.predictions.updating`) leave a valley whose
     linearised covariance is too narrow, while the smaller family's is calibrated where it holds the truth.
-    ``result.extension`` says what was decided, with the numbers (``label`` names the added parameters there)."""
+    The extended fit runs first from the smaller family's optimum alone; ``starts`` are searched only when the
+    smaller family fails its goodness of fit or that one fit rejects it (the code's comment says why).
+    ``priors`` (of any fitted parameter) enter both fits. ``result.extension`` says what was decided, with the
+    numbers (``label`` names the added parameters there)."""
     from scipy.stats import chi2 as _chi2
 
     fit = kw.pop("fit", None)
-    base = calibrate_pylon(ground_modes, model_fn, x0, fit=fit, **kw)
+    fitted = list(x0) if fit is None else list(fit)
+    base = calibrate_pylon(ground_modes, model_fn, x0, fit=fit,
+                           priors={k: v for k, v in (priors or {}).items() if k in fitted}, **kw)
     if not extra:
         return base
-    ext = calibrate_pylon(ground_modes, model_fn, {**x0, **extra}, fit=None if fit is None else [*fit, *extra],
-                          starts=starts, priors=priors, **kw)
-    lr = 2.0 * (base.cost - ext.cost)
-    limit = float(_chi2.ppf(level, len(extra))) * max(1.0, ext.reduced_chi2 if math.isfinite(ext.reduced_chi2) else 1.0)
     names = label or ", ".join(extra)
+    ext_fit = None if fit is None else [*fit, *extra]
+    # First the extension from the smaller family's optimum (one start, near its minimum): when that family
+    # fits the data (chi-square at ``level`` on its degrees of freedom) and the added parameters do not
+    # improve it significantly from there, the valley's other minima are not searched. A far minimum lower
+    # by the test's margin would need the smaller family to explain the data by compensating parameters,
+    # which is what its failed goodness of fit shows (the x0.7 tube: reduced chi2 80).
+    warm = {**base.params, **extra}
+    dof = len(base.residuals) - len(base.fitted)
+    fits = dof > 0 and 2.0 * base.cost <= float(_chi2.ppf(level, dof))
+    if fits:
+        try:
+            lr, limit = _likelihood_ratio(base, calibrate_pylon(ground_modes, model_fn, warm, fit=ext_fit,
+                                                                priors=priors, **kw), level, len(extra))
+        except (ArithmeticError, np.linalg.LinAlgError):
+            lr, limit = math.inf, 0.0
+    if fits and lr <= limit:
+        return dataclasses.replace(base, extension=f"{names} held at the rig's value: the data do not ask for it "
+                                                   f"(the fit without it passes, chi2 {2 * base.cost:.3g} on {dof} "
+                                                   f"dof; likelihood ratio {lr:.3g} <= {limit:.3g}, {100 * level:.0f} %)")
+    ext = calibrate_pylon(ground_modes, model_fn, {**x0, **extra}, fit=ext_fit, starts=[warm, *starts],
+                          priors=priors, **kw)
+    lr, limit = _likelihood_ratio(base, ext, level, len(extra))
     if lr > limit:
         return dataclasses.replace(ext, extension=f"{names} fitted as well: the data reject the family without it "
                                                   f"(likelihood ratio {lr:.3g} > {limit:.3g}, {100 * level:.0f} %)")

@@ -27,7 +27,7 @@ aerodynamic coupling, so the clamp cannot stand in for the tube. With the modulu
 the project's own uncertainty of the PVC's modulus): without it the valley let a nominal tube be fitted as a
 stiffer tube on a softer clamp (the clamp 93 against 250 N.m/rad, 3.6 of its stds off).
 The modulus, the clamp and the tip inertia form a shallow valley with local minima (from the nominal start:
-chi2 5.2, V_crit 10.19 m/s on the x0.7 twin; from others 0.56, 10.295 m/s): :meth:`BeamUpdate.starts` gives a
+chi2 5.2, V_crit 10.19 m/s on the x0.7 twin; from others 0.56, 10.295 m/s): :meth:`BeamUpdate.extended_fit` gives a
 grid of starts in modulus and clamp stiffness, and the fit keeps the lowest cost
 (:func:`whirlrig.analysis.calibrate.calibrate_pylon`'s ``starts``). The modulus is fitted only when the data reject
 the five-parameter family (:func:`whirlrig.analysis.calibrate.calibrate_extended`, a likelihood-ratio test at 99 %):
@@ -82,13 +82,26 @@ __all__ = ["BEAM_PARAMETERS", "BLADE_MODEL_FORM", "ModePoint", "BeamUpdate", "ze
            "delta_method", "normal_interval", "interval_sigma", "interval_calibration", "total_sigma", "updated_inputs"]
 
 BEAM_PARAMETERS = ("clamp_stiffness_Nm_rad", "tip_inertia_scale", "spin_inertia_kg_m2",
-                   "modal_damping_ratio_1", "modal_damping_ratio_2", "tube_modulus_scale")   # the last one: BeamUpdate.extension
+                   "modal_damping_ratio_1", "modal_damping_ratio_2", "tube_modulus_scale")   # the last one: BeamUpdate.extended_fit
 #: the prior of the tube's modulus scale: 1 +- 12 % (relative), the project's own uncertainty of the PVC's modulus
 #: (rig/studies/uncertainty/flexible_pylon.yaml: rigid PVC spans 2.4-4.1 GPa by grade and temperature)
 MODULUS_PRIOR_REL = 0.12
-#: the starts of the fit (module docstring): the tube's modulus x these, the clamp stiffness x these
-START_MODULUS_SCALES = (0.6, 0.8, 1.0, 1.25, 1.6)
-START_CLAMP_SCALES = (0.25, 1.0, 4.0)
+#: the prior of the tip bodies' own transverse inertia scale: 1 +- 30 % (relative). The ground test does not
+#: separate it from the clamp stiffness (their fitted correlation 0.999 on the campaign's twins: the
+#: rotor-still frequencies fix the root stiffness over the inertia about the clamp, and the bodies' own
+#: inertia is a small part of that); once the fit's Jacobian step was fixed (analysis/calibrate.py DIFF_STEP)
+#: the fit ran down that valley to 0.2-0.4 of the truth's tip inertia and clamps 2-3 of their stds low on
+#: 6 of 9 rigid-blade twins (benchmarks/model_updating.py), V_crit staying within 0.03 m/s. An inertia
+#: computed from estimated shapes and masses (the rig file's ``estimate: true`` bodies) is known to tens of
+#: percent: 30 % says so and lets the data move it where they can.
+TIP_INERTIA_PRIOR_REL = 0.3
+#: the further starts of the fit (module docstring), besides the nominal one and the five-parameter optimum: the
+#: tube's modulus x these, the clamp stiffness x these. Chosen on 7 synthetic ground tests (modulus x0.7-1.3,
+#: clamp x0.5-3, tip x0.9-1.2; 2026-12-18) from a 5 x 3 grid, once the Jacobian's step was fixed
+#: (analysis/calibrate.py DIFF_STEP): each of these four reached within 1 % of the grid's best cost in 6 or 7 of
+#: the 7 (three in all 7), the clamp x1 and x4 starts in 3-6 of 7.
+START_MODULUS_SCALES = (0.6, 0.8, 1.25, 1.6)
+START_CLAMP_SCALES = (0.25,)
 ROTOR_STILL_RPM = 1.0
 #: Name of the model-form term of the rigid-blade update of a flexible-blade rig (module docstring).
 BLADE_MODEL_FORM = "blade flexibility"
@@ -229,25 +242,22 @@ class BeamUpdate:
                 "spin_inertia_kg_m2": max(sum(b.spin_inertia_kg_m2 for b in inp.bodies), 1e-6),
                 "modal_damping_ratio_1": float(z1), "modal_damping_ratio_2": float(z1 if z2 is None else z2)}
 
-    #: the words for :meth:`extension` in the update's reason
-    EXTENSION_LABEL = "the tube's modulus"
-
-    @staticmethod
-    def extension() -> dict:
-        """The parameter fitted when the data reject the family without it (module docstring), at its start."""
-        return {"tube_modulus_scale": 1.0}
-
-    def priors(self) -> dict:
-        """The fit's priors (module docstring): the tube's modulus scale 1 +- :data:`MODULUS_PRIOR_REL`."""
-        return {"tube_modulus_scale": (1.0, MODULUS_PRIOR_REL)}
-
-    def starts(self, x0: Mapping[str, float] | None = None) -> list[dict]:
-        """Further starting points of the fit (module docstring): the tube's modulus and the clamp stiffness on
-        the grid :data:`START_MODULUS_SCALES` x :data:`START_CLAMP_SCALES` around ``x0`` (default :meth:`nominal`),
-        the other parameters at ``x0``."""
-        x0 = {**self.extension(), **(self.nominal() if x0 is None else x0)}
-        return [dict(x0, tube_modulus_scale=x0["tube_modulus_scale"] * e, clamp_stiffness_Nm_rad=x0["clamp_stiffness_Nm_rad"] * c)
-                for e in START_MODULUS_SCALES for c in START_CLAMP_SCALES if (e, c) != (1.0, 1.0)]
+    def extended_fit(self, x0: Mapping[str, float] | None = None) -> dict:
+        """The keyword arguments of ``calibrate_extended`` for this family (module docstring): ``extra``, the
+        parameter fitted when the data reject the family without it (the tube's modulus scale, at 1);
+        ``priors``, its prior 1 +- :data:`MODULUS_PRIOR_REL` and the tip inertia's 1 +- :data:`TIP_INERTIA_PRIOR_REL`
+        (both fits); ``starts``, further starting points with the
+        modulus and the clamp stiffness on the grid :data:`START_MODULUS_SCALES` x :data:`START_CLAMP_SCALES`
+        around ``x0`` (default :meth:`nominal`), the other parameters at ``x0``; ``label``, its words in the
+        update's reason."""
+        extra = {"tube_modulus_scale": 1.0}
+        at = {**extra, **(self.nominal() if x0 is None else x0)}
+        starts = [dict(at, tube_modulus_scale=at["tube_modulus_scale"] * e,
+                       clamp_stiffness_Nm_rad=at["clamp_stiffness_Nm_rad"] * c)
+                  for e in START_MODULUS_SCALES for c in START_CLAMP_SCALES if (e, c) != (1.0, 1.0)]
+        priors = {"tube_modulus_scale": (1.0, MODULUS_PRIOR_REL), "tip_inertia_scale": (1.0, TIP_INERTIA_PRIOR_REL)}
+        return {"extra": extra, "starts": starts, "priors": priors,
+                "label": "the tube's modulus"}
 
     def rig_values(self, params: Mapping[str, float]) -> dict:
         """The rig file's ``pylon`` keys of the fitted parameters (6 significant digits): the tube's material

@@ -166,8 +166,7 @@ class CampaignModel:
         if why:
             return ModelUpdate(cmd.request_id, prior, None, error=why)
         try:
-            res = calibrate_extended(points, upd, x0, upd.extension(), starts=upd.starts(x0), priors=upd.priors(),
-                                     label=upd.EXTENSION_LABEL)
+            res = calibrate_extended(points, upd, x0, **upd.extended_fit(x0))
             model = upd.model(res.params)
             grid = np.arange(float(cmd.v_m_s[0]), float(cmd.v_m_s[-1]) + 0.5 * self.step_m_s, self.step_m_s)
             base, sigma, interval, stds, terms = _updated_prediction(upd, res, cmd.rpm, grid)

@@ -398,9 +398,7 @@ class _Family:
     fitted_of: Any                 # CalibrationResult -> (fitted, std) in the reported keys
     rig_values: Any                # fitted (reported keys) -> pylon keys to write, or None for ``fitted``
     readback: Any                  # loaded rig -> dict in the reported keys
-    extra: dict = field(default_factory=dict)      # fitted when the data ask for it (BeamUpdate.extension)
-    starts: tuple = ()             # the extended fit's further starts (BeamUpdate.starts)
-    priors: dict = field(default_factory=dict)     # the extended fit's priors (BeamUpdate.priors)
+    extended: dict = field(default_factory=dict)   # calibrate_extended's keywords (BeamUpdate.extended_fit), or none
 
 
 def _torsion_family(rig, model, symmetric, fit_damping, notes, flexible) -> _Family:
@@ -460,10 +458,11 @@ def _beam_family(rig, notes) -> _Family:
         inp = pylon_inputs(back)
         return {"clamp_stiffness_Nm_rad": 1.0 / inp.tube.clamp_compliance_rad_N_m,
                 "modal_damping_ratio_1": inp.damping_ratios[0], "modal_damping_ratio_2": inp.damping_ratios[1],
-                "tube_modulus_scale": inp.tube.young_Pa / upd.inputs.tube.young_Pa}      # 1 when not fitted
+                "tube_modulus_scale": inp.tube.young_Pa / upd.inputs.tube.young_Pa}
 
-    return _Family(upd, {**x0, **upd.extension()}, x0, False, upd.model, fitted_of, upd.rig_values, readback, upd.extension(),
-                   tuple(upd.starts(x0)), upd.priors())
+    extended = upd.extended_fit(x0)
+    return _Family(upd, {**x0, **extended["extra"]}, x0, False, upd.model, fitted_of, upd.rig_values, readback,
+                   extended)
 
 
 def _no_rotor_steps(path, points) -> None:
@@ -534,9 +533,8 @@ def calibrate(recording: Recording | str | Path, rig, *, config: str | None = No
     _no_rotor_steps(path, points)
     if len(points) < 2 and len(fit) > 1 and sum(len(p.modes) for p in points) < len(fit):
         notes.append("fewer measured modes than parameters: the fit is under-determined")
-    result = calibrate_extended(points, fn, x0, fam.extra, fit=fit, starts=fam.starts, priors=fam.priors,
-                                label=fam.fn.EXTENSION_LABEL) \
-        if fam.extra else calibrate_pylon(points, fn, x0, fit=fit)
+    result = calibrate_extended(points, fn, x0, fit=fit, **fam.extended) if fam.extended \
+        else calibrate_pylon(points, fn, x0, fit=fit)
     if result.extension:
         notes.append(result.extension)
     fitted, std = fam.fitted_of(result)

@@ -50,7 +50,7 @@ def test_a_softer_tube_is_fitted_as_one_and_its_interval_holds_the_truth(update)
         points.append(GroundTestPoint(rpm, modes))
     v_true = _v_crit(upd, truth)
     assert 10.0 < v_true < 10.6
-    res = calibrate_extended(points, upd, x0, upd.extension(), starts=upd.starts(x0), priors=upd.priors())
+    res = calibrate_extended(points, upd, x0, **upd.extended_fit(x0))
     assert "fitted as well" in res.extension and res.reduced_chi2 < 2.5, (res.extension, res.reduced_chi2)
     assert res.params["tube_modulus_scale"] == pytest.approx(0.7, abs=0.05)
     v = _v_crit(upd, res.params)

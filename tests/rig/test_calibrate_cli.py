@@ -237,5 +237,6 @@ def test_the_beam_family_reports_the_modulus_it_may_fit():
     from whirlrig.rig.calibration import _beam_family
 
     fam = _beam_family(load_rig("flexible_pylon", ["pylon.model=beam"]), [])
-    assert set(fam.extra) == {"tube_modulus_scale"} and fam.nominal["tube_modulus_scale"] == 1.0
-    assert set(fam.x0) | set(fam.extra) <= set(fam.nominal) and fam.starts and fam.priors
+    extra = fam.extended["extra"]
+    assert set(extra) == {"tube_modulus_scale"} and fam.nominal["tube_modulus_scale"] == 1.0
+    assert set(fam.x0) | set(extra) <= set(fam.nominal) and fam.extended["starts"] and fam.extended["priors"]
