@@ -392,6 +392,9 @@ def calibrate_extended(ground_modes, model_fn, x0: Mapping[str, float], extra: M
         return base
     names = label or ", ".join(extra)
     ext_fit = None if fit is None else [*fit, *extra]
+    positive = {k for k in {**x0, **extra} if (kw.get("bounds") or {}).get(k, (0.0, math.inf))[0] >= 0}
+    told = "; priors: " + ", ".join(f"{k} {v:g} +- {100 * sd:g} %" if k in positive else f"{k} {v:g} +- {sd:g}"
+                                    for k, (v, sd) in priors.items()) if priors else ""
     # First the extension from the smaller family's optimum (one start, near its minimum): when that family
     # fits the data (chi-square at ``level`` on its degrees of freedom) and the added parameters do not
     # improve it significantly from there, the valley's other minima are not searched. A far minimum lower
@@ -409,12 +412,12 @@ def calibrate_extended(ground_modes, model_fn, x0: Mapping[str, float], extra: M
     if fits and lr <= limit:
         return dataclasses.replace(base, extension=f"{names} held at the rig's value: the data do not ask for it "
                                                    f"(the fit without it passes, chi2 {2 * base.cost:.3g} on {dof} "
-                                                   f"dof; likelihood ratio {lr:.3g} <= {limit:.3g}, {100 * level:.0f} %)")
+                                                   f"dof; likelihood ratio {lr:.3g} <= {limit:.3g}, {100 * level:.0f} %){told}")
     ext = calibrate_pylon(ground_modes, model_fn, {**x0, **extra}, fit=ext_fit, starts=[warm, *starts],
                           priors=priors, **kw)
     lr, limit = _likelihood_ratio(base, ext, level, len(extra))
     if lr > limit:
         return dataclasses.replace(ext, extension=f"{names} fitted as well: the data reject the family without it "
-                                                  f"(likelihood ratio {lr:.3g} > {limit:.3g}, {100 * level:.0f} %)")
+                                                  f"(likelihood ratio {lr:.3g} > {limit:.3g}, {100 * level:.0f} %){told}")
     return dataclasses.replace(base, extension=f"{names} held at the rig's value: the data do not ask for it "
-                                               f"(likelihood ratio {lr:.3g} <= {limit:.3g}, {100 * level:.0f} %)")
+                                               f"(likelihood ratio {lr:.3g} <= {limit:.3g}, {100 * level:.0f} %){told}")

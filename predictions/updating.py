@@ -26,13 +26,18 @@ about the clamp against a bent tube), hence the gyroscopic split the ground test
 aerodynamic coupling, so the clamp cannot stand in for the tube. With the modulus fitted the family holds both. The modulus carries a prior, 1 +- 12 % (:data:`MODULUS_PRIOR_REL`,
 the project's own uncertainty of the PVC's modulus): without it the valley let a nominal tube be fitted as a
 stiffer tube on a softer clamp (the clamp 93 against 250 N.m/rad, 3.6 of its stds off).
-The modulus, the clamp and the tip inertia form a shallow valley with local minima (from the nominal start:
-chi2 5.2, V_crit 10.19 m/s on the x0.7 twin; from others 0.56, 10.295 m/s): :meth:`BeamUpdate.extended_fit` gives a
-grid of starts in modulus and clamp stiffness, and the fit keeps the lowest cost
-(:func:`whirlrig.analysis.calibrate.calibrate_pylon`'s ``starts``). The modulus is fitted only when the data reject
-the five-parameter family (:func:`whirlrig.analysis.calibrate.calibrate_extended`, a likelihood-ratio test at 99 %):
-on a nominal tube the six-parameter valley's linearised covariance is too narrow (V_crit 3-4.6 of its stds off on
-2 of 5 synthetic ground tests of a nominal tube), while the five-parameter fit's is calibrated there (module docstring above).
+The modulus, the clamp and the tip inertia form a shallow valley. What looked like its local minima (from the
+nominal start: chi2 5.2, V_crit 10.19 m/s on the x0.7 twin; from others 0.56, 10.295 m/s) was mostly the fit
+stopping early: its finite-difference Jacobian read the eigen-solution's rounding as gradient
+(:data:`whirlrig.analysis.calibrate.DIFF_STEP`, 2026-12-18). With that fixed the nominal start reaches the
+minimum on most synthetic ground tests; :meth:`BeamUpdate.extended_fit` adds four starts in modulus and clamp
+stiffness as insurance, and the fit keeps the lowest cost. The modulus is fitted only when the data reject
+the five-parameter family (:func:`whirlrig.analysis.calibrate.calibrate_extended`, a likelihood-ratio test at
+99 %): on a nominal tube the six-parameter fit's V_crit was still 2.75 of its stds off on 1 of 5 synthetic
+ground tests (-1.27 to +0.88 on the others; before the fix 3.1 and 4.6 on 2 of 5), while the five-parameter
+fit's is calibrated there. Where the modulus is fitted, its interval holds: on 8 synthetic ground tests of a
+x0.7 tube, error over std -0.92 to +0.63 (before the fix -2.47 to +1.81, with half the std).
+The tip bodies' own inertia carries a prior too, 1 +- 30 % (:data:`TIP_INERTIA_PRIOR_REL`, why there).
 
 Why the ground test separates them: with the rotor still the pitch and yaw frequencies
 fix the ratio of the root stiffness to the tip inertia about the clamp; the gyroscopic split

@@ -6,6 +6,9 @@
 * Starts: from a start in a local minimum's basin the fit stays there; with a start in the other basin the
   lowest cost is kept.
 * Bad priors are a clear error naming the parameter.
+* calibrate_extended: where the smaller family fits and one extended fit from its optimum does not reject
+  it, the starts are not searched (the campaign's nominal update); where the data ask for the extension it
+  is searched and taken; the priors enter both fits and the reason names them.
 """
 
 from __future__ import annotations
@@ -59,3 +62,37 @@ def test_the_lowest_cost_start_is_kept():
 def test_bad_priors_are_a_clear_error(priors, text):
     with pytest.raises(ValueError, match=text):
         calibrate_pylon(_product_points(), _product, {"a": 1.5, "b": 1.3}, fit_damping=False, priors=priors)
+
+
+def _with_extra(p, rpm):
+    """``a`` alone explains the data when ``c`` = 1; the frequency grows with rpm by ``c``."""
+    return [{"whirl": "backward", "frequency_hz": p["a"] * (1.0 + 1e-4 * rpm * (p.get("c", 1.0) - 1.0)),
+             "damping_ratio": 0.01}]
+
+
+def _points_of(c):
+    return [GroundTestPoint(r, ({"whirl": "backward", "frequency_hz": 2.0 * (1.0 + 1e-4 * r * (c - 1.0)),
+                                 "damping_ratio": 0.01, "frequency_std_hz": 0.002},)) for r in (0.0, 500.0, 1000.0)]
+
+
+def test_the_extension_is_held_without_a_search_where_the_smaller_family_fits(monkeypatch):
+    import whirlrig.analysis.calibrate as cal
+
+    calls = []
+    real = cal.calibrate_pylon
+
+    def counting(*a, **k):
+        calls.append(len(k.get("starts") or ()))
+        return real(*a, **k)
+
+    monkeypatch.setattr(cal, "calibrate_pylon", counting)
+    held = cal.calibrate_extended(_points_of(1.0), _with_extra, {"a": 1.7}, {"c": 1.0}, fit_damping=False,
+                                  starts=[{"c": 1.5}, {"c": 0.5}], priors={"a": (2.0, 0.5), "c": (1.0, 0.1)})
+    assert "held" in held.extension and "passes" in held.extension and held.fitted == ("a",)
+    assert "priors: a 2 +- 50 %, c 1 +- 10 %" in held.extension
+    assert calls == [0, 0]                      # the smaller family and one extended fit from its optimum
+    calls.clear()
+    taken = cal.calibrate_extended(_points_of(1.3), _with_extra, {"a": 1.7}, {"c": 1.0}, fit_damping=False,
+                                   starts=[{"c": 1.5}, {"c": 0.5}], priors={"c": (1.0, 0.5)})
+    assert "fitted as well" in taken.extension and taken.params["c"] == pytest.approx(1.3, rel=0.01)
+    assert calls[-1] == 3                       # the search: the optimum's start and the two given
