@@ -318,10 +318,15 @@ def calibrate_pylon(
             u.append(math.log(v) if log_of[n] and v > 0 else (u0[k] if log_of[n] else v))
         return np.clip(np.array(u), np.nextafter(lo_u, np.inf), np.nextafter(hi_u, -np.inf))
 
+    # The trust region in natural units: a log-space parameter's in e-folds, a linear one's in its start's size.
+    # Not scipy's x_scale="jac": a parameter the data hardly see (the beam's higher modes' damping) has a
+    # near-zero Jacobian column, hence a huge scale, and once the Jacobian's step was fixed (DIFF_STEP) the
+    # fit stepped it to e^2800 or to 0 (two campaign ground tests of seed 4242, 2026-12-18).
+    x_scale = np.array([1.0 if log_of[n] else max(abs(float(x0[n])), 1e-3) for n in names])
     sol, failed = None, None
     for u_start in [u0] + [u_of(st) for st in starts]:
         try:
-            got = least_squares(residuals, u_start, bounds=(lo_u, hi_u), method="trf", x_scale="jac",
+            got = least_squares(residuals, u_start, bounds=(lo_u, hi_u), method="trf", x_scale=x_scale,
                                 max_nfev=max_nfev * max(1, len(names)), diff_step=diff_step)
         except (ArithmeticError, np.linalg.LinAlgError) as err:
             # a trust-region step far out of the model's range (a log-space parameter stepped to e^2800

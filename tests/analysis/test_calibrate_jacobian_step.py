@@ -5,7 +5,8 @@ The beam model's frequencies come from an eigen-solution whose rounding moves th
 themselves (measured 2026-12-18: 2-5e-7 of a residual's std); at scipy's default step (sqrt(eps) ~ 1.5e-8)
 that reads as a Jacobian 3-30 % wrong, and in the beam's clamp-tip valley the trust region collapsed at
 costs up to 50 x the minimum while reporting convergence. Here a banana valley (b = a^2) with the same
-rounding: the default step stops far from the minimum, the project's step reaches it.
+rounding: the default step stops short of the minimum (cost 0.11 against 3e-5, with the trust region in
+e-folds; far shorter with scipy's x_scale="jac"), the project's step reaches it.
 """
 
 from __future__ import annotations
@@ -39,7 +40,7 @@ def _points():
 
 def test_the_default_step_stalls_in_a_valley_with_rounding():
     r = calibrate_pylon(_points(), _model, {"a": 0.3, "b": 2.5}, fit_damping=False, diff_step=1.5e-8)
-    assert r.cost > 1.0 and abs(r.params["a"] - 1.0) > 0.1, (r.cost, r.params)
+    assert r.cost > 0.05 and abs(r.params["a"] - 1.0) > 5e-3, (r.cost, r.params)
 
 
 def test_the_projects_step_reaches_the_minimum():
