@@ -182,7 +182,8 @@ def _cov(F):
 
 def fit_ambient_mode(y: np.ndarray, fs_hz: float, lam: complex, shape, *, max_iter: int = 20,
                      others: Sequence[complex] = (), window_pole: complex | None = None,
-                     skirts: bool = False, tap_window: tuple[int, int] | None = None) -> AmbientFit | None:
+                     skirts: bool = False, tap_window: tuple[int, int] | None = None,
+                     hold_floor: bool = False) -> AmbientFit | None:
     """Whittle fit of one stationary mode's peak (module docstring); None if it cannot be made.
 
     Parameters
@@ -211,6 +212,14 @@ def fit_ambient_mode(y: np.ndarray, fs_hz: float, lam: complex, shape, *, max_it
         The samples over which a tap response was fitted, subtracted from the first on (the
         ambient record around a tap): the fit took up part of each mode's ambient response, and
         the pole returned is corrected for the periodogram that leaves (:func:`state_removal_bias`).
+    hold_floor : bool
+        Where the background ``n0`` sits at its floor and the scoring step would take it below, take
+        the step with ``n0`` held there (the bound active) instead of halving it until ``n0`` stays
+        positive, which never happens: the fit then stalls at its start, 'converged' after one step
+        (the background of a peak hundreds of thousands of times above the noise, DEV11 close_modes
+        11003). Opt-in (the split test of :mod:`whirlrig.analysis.ambient_split`): the other callers'
+        tuning rests on the stalling scoring (branch heavy10's projected steps, reverted in 2e8f389,
+        8473b01, moved the joint fits of DEV10 coloured_forcing).
     """
     y = np.atleast_2d(np.asarray(y, float))
     L, N = y.shape
@@ -234,6 +243,7 @@ def fit_ambient_mode(y: np.ndarray, fs_hz: float, lam: complex, shape, *, max_it
     model = _Peak(N, dt, bins, f0, len(poles))
     K = model.K
     th = _linear_start(model, poles, pz)
+    n0_floor = 1e-9 * float(np.median(pz)) / N      # _linear_start's floor of the background
     # the poles outside the neighbourhood (``skirts``) keep their decay rate and frequency: the bins
     # see only their skirts, which do not determine them (free, one would move into the window)
     free = np.array([i for i in range(4 * K + 2) if not (i < 4 * K and i % 4 < 2 and i // 4 > len(inside))])
@@ -245,6 +255,10 @@ def fit_ambient_mode(y: np.ndarray, fs_hz: float, lam: complex, shape, *, max_it
         g = dE @ ((pz - E) / E**2)
         step = np.zeros_like(th)
         step[free] = _cov(F[np.ix_(free, free)]) @ g[free]
+        if hold_floor and th[-2] <= 1.001 * n0_floor and step[-2] < 0:
+            act = free[free != 4 * K]
+            step[:] = 0.0
+            step[act] = _cov(F[np.ix_(act, act)]) @ g[act]
         a, better = 1.0, False
         for _ in range(10):
             cand = th + a * step
@@ -270,7 +284,7 @@ def fit_ambient_mode(y: np.ndarray, fs_hz: float, lam: complex, shape, *, max_it
         # subspace pole of a strongly damped mode often comes back lightly damped): fit again on
         # the fitted peak's own neighbourhood
         return fit_ambient_mode(y, fs_hz, lam_hat, shape, max_iter=max_iter, others=others, window_pole=lam_hat,
-                                skirts=skirts, tap_window=tap_window)
+                                skirts=skirts, tap_window=tap_window, hold_floor=hold_floor)
     F = (dE / E) @ (dE / E).T
     cov = _cov(F[np.ix_(free, free)])
     if tap_window is not None and 0 < tap_window[0] < N:
