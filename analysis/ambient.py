@@ -82,6 +82,7 @@ from .rdt import random_decrement
 from .ssi import ssi_cov
 from .stabilization import Cluster, cluster_poles
 from .ambient_growth import growth_contradicted, log_growth
+from .ambient_split import split_peaks
 from .broad_peak import within_own_peak
 from .damped_search import damped_candidates
 from .whittle import fit_ambient_mode, neighbourhood_hz, neighbourhood_lr_limit
@@ -629,6 +630,8 @@ def _ambient_modes(p: Prepared, names, rotation, method, *, max_order, damping_l
                           rr))
     if halves:     # a whole ambient record (around a tap, the tap window holds the modes)
         modes = _with_damped_modes(p, modes, names, rotation, damping_limits, diag)
+        # step 9: a second mode on a mode's peak that the diagram merged into it (:mod:`.ambient_split`)
+        modes = split_peaks(p, modes, names, rotation, damping_limits, diag)
     return not_lines(p, modes, diag, found_lines), selected_order([clusters[i] for i in keep])
 
 
