@@ -8,30 +8,36 @@ the 0.38 % planar one at 2.349 Hz, reported at 0.77 %). The diagram has no clust
 so the record is asked for it explicitly (as :mod:`whirlrig.analysis.close_neighbour` does around a
 tap), for each ambient mode ``m``:
 
+0. a screen (for speed): Rao's score statistic for one more pole on ``m``'s neighbourhood, ``m``'s fit
+   held, over a grid of candidates within ``SEARCH_REL`` that ``m`` resolves
+   (:func:`whirlrig.analysis.whittle.extra_pole_scores`, one linear start); the fits below run only
+   where it reaches ``SCREEN`` times the likelihood-ratio limit;
 1. the Whittle likelihood of ``m``'s neighbourhood along ``m``'s shape
-   (:func:`whirlrig.analysis.whittle.fit_ambient_mode`) with one more pole, started at
-   ``START_OFFSETS`` on either side at ``START_DAMPING``, ``m``'s pole and the other modes' fitted
-   jointly; the most likely fit is kept;
-2. the test: twice the log-likelihood the extra pole gains over the nested model without it (the other
-   poles held) is chi-square(4) at a given place; the starts let it sit anywhere in the neighbourhood,
-   so the false-alarm level ``FALSE_ALARM`` is shared among its resolution cells
-   (:func:`whirlrig.analysis.whittle.neighbourhood_lr_limit`, as for any ambient pole);
-3. the pair must be resolvable: the two poles farther apart than the sum of their half-power
-   half-widths ``f1 zeta1 + f2 zeta2`` (``RESOLVED``). Closer, the two poles are one peak's shape, not
-   two modes: a single strongly damped mode's peak is not exactly the single-pole model's (the
-   skirt of a neighbour, the linear background), and a second pole inside its band fills that misfit
-   (DEV11 close_modes 11081: the 5.1 % forward mode at 2.92 Hz took a second pole 0.036 Hz away,
-   at 6.3 %, likelihood ratio 4.5 times the limit; the half-widths sum to 0.33 Hz);
+   (:func:`whirlrig.analysis.whittle.fit_ambient_mode`, the scoring with the background's floor as an
+   active bound, ``hold_floor``) with one more pole, started at ``START_OFFSETS`` on either side at
+   ``START_DAMPING``, ``m``'s pole and the other modes' fitted jointly; the most likely fit is kept;
+2. the test: twice the log-likelihood the extra pole gains over the nested model, ``m``'s pole alone
+   refitted on the same bins (:func:`_nested_lr`), is chi-square(4) for a pole at a given place; the
+   starts let it sit anywhere in the neighbourhood, so the false-alarm level ``FALSE_ALARM`` is shared
+   among its resolution cells (:func:`whirlrig.analysis.whittle.neighbourhood_lr_limit`, as for any
+   ambient pole);
+3. the pair must be resolvable (:func:`resolvable`): the two poles farther apart than the sum of their
+   half-power half-widths ``f1 zeta1 + f2 zeta2``. Closer, the two poles are one peak's shape, not two
+   modes: a single strongly damped mode's peak is not exactly the single-pole model's (the skirt of a
+   neighbour, the linear background), and a second pole inside its band fills that misfit (DEV11
+   close_modes 11081: the 5.1 % forward mode at 2.92 Hz took a second pole 0.036 Hz away, at 6.3 %;
+   the half-widths sum to 0.33 Hz);
 4. the extra pole must have moved from its start (a fit no step improves is held there by the
    constraints), stand on a peak ``MIN_PEAK_RATIO`` times its background (the other poles' peaks
    counted as background), have a damping in the plausible range that the record determines (at
    least twice its std, as any ambient mode off a clear peak: ``ambient._unsupported``), and lie
-   within ``SEARCH_REL`` of ``m``.
+   within ``SEARCH_REL`` of ``m``; ``m`` refitted with it must be determined the same way.
 
 A pole that passes is reported (method ``ssi+whittle split``) with the joint fit's estimate and std
 (the Fisher information of the two-pole model), its shape the principal direction of the record's
-cross-spectral matrix over its own half-power band (its whirl tag); ``m`` is fitted again with it in
-the model (its damping no longer takes up the spread). At most one split per mode, each mode once.
+cross-spectral matrix over its own half-power band (its whirl tag); ``m`` is reported from its refit
+with it in the model (its damping no longer takes up the spread). Growing modes are not split (their
+signed estimate is the subspace method's). The tests are in ``diagnostics["split_tests"]``.
 """
 
 from __future__ import annotations
@@ -42,7 +48,7 @@ import math
 import numpy as np
 
 from .modes import Mode, whirl_fields
-from .whittle import fit_ambient_mode, neighbourhood_lr_limit
+from .whittle import extra_pole_scores, fit_ambient_mode, neighbourhood_lr_limit
 
 __all__ = ["split_peaks", "resolvable"]
 
@@ -57,6 +63,11 @@ FALSE_ALARM = 1e-3
 MIN_PEAK_RATIO = 2.0
 #: the extra pole is searched within this relative distance of the mode
 SEARCH_REL = 0.1
+#: Fisher-scoring steps of the search's fits: a second pole on a peak of its own converged in 5 (DEV11
+#: close_modes 11011); a fit still moving after 8 is wandering over a skirt, and the cut only lowers its
+#: likelihood ratio (the test stays conservative). The search runs on every whole ambient record, whose
+#: identify took 0.19 s on identify_speed's record: 20 steps from two starts cost 0.12 s there
+SEARCH_ITER = 8
 #: two poles are resolved when this many times the sum of their half-power half-widths apart
 RESOLVED = 1.0
 
@@ -86,25 +97,50 @@ def _shape(y: np.ndarray, fs_hz: float, lam: complex) -> np.ndarray:
 
 
 def _best_split(p, m: Mode, others):
-    """Steps 1-2: the most likely fit of one more pole beside ``m`` and its likelihood ratio against
-    ``m``'s pole alone fitted on the same bins (both fits free; None, nan if no fit)."""
-    base = fit_ambient_mode(p.y, p.fs_hz, m.lam, m.shape, others=others, hold_floor=True)
-    if base is None:
-        return None, math.nan
+    """Step 1: the most likely fit of one more pole beside ``m`` (``m``'s pole, already its peak's fit,
+    and the others fitted jointly with it), or None."""
     best = None
     for r in START_OFFSETS:
         fit = fit_ambient_mode(p.y, p.fs_hz, _pole(m.frequency_hz * (1 + r), START_DAMPING), m.shape,
-                               others=[base.lam, *others], window_pole=base.lam, hold_floor=True)
+                               others=[m.lam, *others], window_pole=m.lam, hold_floor=True,
+                               max_iter=SEARCH_ITER)
         if fit is not None and (best is None or fit.nll < best.nll):
             best = fit
-    if best is None:
-        return None, math.nan
-    # the nested model: m's pole alone, refitted on the same bins. Not only the other poles held where
-    # the two-pole fit left them (the fit's own ratio): a one-pole fit that stopped short of its maximum
-    # would credit the extra pole with what refitting the first gains (the smaller ratio is taken)
-    null = fit_ambient_mode(p.y, p.fs_hz, base.lam, m.shape, others=others, window_pole=best.centre, hold_floor=True)
-    lr = best.likelihood_ratio if null is None else min(best.likelihood_ratio, 2.0 * (null.nll - best.nll))
-    return best, lr
+    return best
+
+
+#: the fits are made only where the score statistic of the screen (:func:`_screen`) reaches this fraction
+#: of the likelihood-ratio limit (a screen for speed: two Fisher-scoring fits cost about 0.06 s, a third
+#: of a whole ambient record's identify). At a clear second peak the score at zero variance runs above
+#: the likelihood ratio at the fit: measured with no screen on DEV11 close_modes, record_length and
+#: coloured_forcing (100 records each, 226 ambient modes), the two splits reported had scores of 2.3 and
+#: 2.2 times the limit (close_modes 11011, 11037), and 2.2 % of all modes reach 0.75 of it. The score
+#: assumes the first pole held; a second pole that moves it far (a bump of coloured forcing the pair
+#: shares, likelihood ratios up to 16 times the limit at scores of 1.4 times it) was rejected by the
+#: other rules on every such record
+SCREEN = 0.75
+#: the screen's grid: frequencies every ``GRID_STEP`` of the mode's within ``SEARCH_REL``, these dampings
+GRID_STEP = 0.005
+GRID_DAMPING = (0.008,)
+
+
+def _screen(p, m: Mode, others) -> float:
+    """The largest score statistic for one more pole resolvable from ``m`` within ``SEARCH_REL`` of it
+    (:func:`whirlrig.analysis.whittle.extra_pole_scores`; 0 if none can be computed)."""
+    rel = np.arange(-SEARCH_REL, SEARCH_REL + 1e-12, GRID_STEP)
+    cands = [_pole(m.frequency_hz * (1 + r), z) for r in rel for z in GRID_DAMPING]
+    cands = [c for c in cands if resolvable(c, m.lam)]
+    sc = extra_pole_scores(p.y, p.fs_hz, m.lam, m.shape, cands, others=others) if cands else None
+    return 0.0 if sc is None or sc.size == 0 else float(np.max(sc))
+
+
+def _nested_lr(p, m: Mode, others, fit) -> float:
+    """Step 2: twice the log-likelihood the extra pole of ``fit`` gains over the nested model, ``m``'s
+    pole alone refitted on the same bins. Not only the other poles held where the two-pole fit left
+    them (the fit's own ratio): a one-pole fit that stopped short of its maximum would credit the
+    extra pole with what refitting the first gains (the smaller of the two ratios is taken)."""
+    null = fit_ambient_mode(p.y, p.fs_hz, m.lam, m.shape, others=others, window_pole=fit.centre, hold_floor=True)
+    return fit.likelihood_ratio if null is None else min(fit.likelihood_ratio, 2.0 * (null.nll - fit.nll))
 
 
 def split_peaks(p, modes, names, rotation, damping_limits, diag) -> list[Mode]:
@@ -118,24 +154,36 @@ def split_peaks(p, modes, names, rotation, damping_limits, diag) -> list[Mode]:
         if not m.damping_ratio > 0:     # a growing mode's signed estimate is the subspace method's, not a fit's
             continue
         others = [o.lam for o in out if o is not m]
-        fit, lr = _best_split(p, m, others)
+        score = _screen(p, m, others)
+        if score < SCREEN * neighbourhood_lr_limit(m.lam, m.lam, T, FALSE_ALARM):
+            tests.append(dict(near_hz=m.frequency_hz, score=score))
+            continue
+        fit = _best_split(p, m, others)
         if fit is None:
             continue
         f, z = fit.lam.imag / (2 * math.pi), -fit.lam.real / abs(fit.lam)
         s = fit.std.damping_ratio_std
-        test = dict(near_hz=m.frequency_hz, frequency_hz=f, damping_ratio=z, damping_ratio_std=s,
-                    likelihood_ratio=lr,
-                    limit=neighbourhood_lr_limit(fit.lam, fit.centre, T, FALSE_ALARM), n_iter=fit.n_iter,
-                    peak_ratio=fit.peak_ratio)
+        limit = neighbourhood_lr_limit(fit.lam, fit.centre, T, FALSE_ALARM)
+        test = dict(near_hz=m.frequency_hz, score=score, frequency_hz=f, damping_ratio=z, damping_ratio_std=s,
+                    likelihood_ratio=fit.likelihood_ratio, limit=limit, n_iter=fit.n_iter, peak_ratio=fit.peak_ratio)
         tests.append(test)
-        ok = (lr >= test["limit"] and fit.n_iter >= 2 and fit.peak_ratio >= MIN_PEAK_RATIO
+        ok = (fit.likelihood_ratio >= limit and fit.n_iter >= 2 and fit.peak_ratio >= MIN_PEAK_RATIO
               and abs(f / m.frequency_hz - 1) < SEARCH_REL and max(lo, 0.0) < z <= hi and z >= 2 * s
               and all(resolvable(fit.lam, o.lam) for o in out))
         if not ok:
             continue
+        test["likelihood_ratio"] = lr = _nested_lr(p, m, others, fit)
+        if not lr >= limit:
+            continue
         # the mode fitted again with the extra pole in the model
         again = fit_ambient_mode(p.y, p.fs_hz, m.lam, m.shape, others=[fit.lam, *others], hold_floor=True)
-        if again is None or not resolvable(fit.lam, again.lam):
+        # both poles of the split determined: a pair the record does not resolve comes back as two broad
+        # poles sharing the peak (DEV11 close_modes 11037 after its line was subtracted: 2.248 Hz
+        # 2.9 +- 1.6 % and 2.100 Hz 3.4 +- 1.5 % for the pair at 2.113 and 2.207 Hz, 1.0-1.1 %, which
+        # the line test then took for lines: the merged mode was lost)
+        z_again = -again.lam.real / abs(again.lam) if again is not None else math.nan
+        if again is None or not resolvable(fit.lam, again.lam) or not z_again >= 2 * again.std.damping_ratio_std:
+            test["why_not"] = "the mode, refitted with the extra pole, is not determined"
             continue
         shape = _shape(p.y, p.fs_hz, fit.lam)
         whirl, ph, rr = whirl_fields(shape, names, rotation)

@@ -68,7 +68,8 @@ from scipy.stats import chi2 as _chi2
 from .bounds import tapered_geometric
 from .uncertainty import ModalStd, modal_std_from_covariance
 
-__all__ = ["AmbientFit", "fit_ambient_mode", "neighbourhood_hz", "neighbourhood_lr_limit", "state_removal_bias"]
+__all__ = ["AmbientFit", "fit_ambient_mode", "extra_pole_scores", "neighbourhood_hz", "neighbourhood_lr_limit",
+           "state_removal_bias"]
 
 
 @dataclass(frozen=True)
@@ -300,6 +301,56 @@ def fit_ambient_mode(y: np.ndarray, fs_hz: float, lam: complex, shape, *, max_it
     fitted = [complex(th[4 * k], th[4 * k + 1]) for k in range(1, K)]
     nll0 = _nll(rest.eval(_linear_start(rest, fitted, pz, n_irls=10))[0], pz)
     return AmbientFit(lam_hat, std, float(th[2]), float(th[-2]), n_it, converged, ratio, nll, nll0, centre)
+
+
+def extra_pole_scores(y: np.ndarray, fs_hz: float, lam: complex, shape, candidates: Sequence[complex], *,
+                      others: Sequence[complex] = ()) -> np.ndarray | None:
+    """Rao's score statistic for one more pole at each of ``candidates`` on the neighbourhood of the
+    fitted pole ``lam`` (along ``shape``, the ``others`` in it modelled as in :func:`fit_ambient_mode`);
+    None if the neighbourhood has too few bins.
+
+    The null model is the poles held, their variances and the background by the linear start (the
+    Whittle estimate of the linear parameters). A new pole enters with variance ``q >= 0`` and
+    ``p``; at ``q = p = 0`` the score of the Whittle likelihood along its columns ``g`` is
+    ``s = sum_j (I_j - E_j) g_j / E_j^2``, with information ``sum_j g_j g_j^T / E_j^2``, both taken
+    orthogonal (in that metric) to the null model's own parameter columns (the efficient score: the
+    nuisance parameters at their estimate). The statistic ``s^T I^-1 s`` is chi-square(2) under the
+    null at a given candidate, and set to 0 where the score lowers ``q`` (no peak there). It costs
+    one linear start, against a Fisher-scoring fit of two poles per candidate: a screen for
+    :mod:`whirlrig.analysis.ambient_split`, whose likelihood-ratio test decides."""
+    y = np.atleast_2d(np.asarray(y, float))
+    L, N = y.shape
+    phi = np.asarray(shape, complex).ravel()
+    dt = 1.0 / fs_hz
+    lam = _stationary(lam)
+    f0 = lam.imag / (2 * math.pi)
+    W = neighbourhood_hz(lam, N * dt)
+    inside = [_stationary(o) for o in others if abs(abs(o.imag) / (2 * math.pi) - f0) < W]
+    j = np.arange(1, N // 2)
+    bins = j[np.abs(j * fs_hz / N - f0) <= W]
+    if bins.size < 10 or phi.size != L or np.linalg.norm(phi) == 0:
+        return None
+    z = (phi.conj() / np.linalg.norm(phi)) @ y
+    pz = np.abs(np.fft.fft(z)[bins]) ** 2
+    model = _Peak(N, dt, bins, f0, 1 + len(inside))
+    th = _linear_start(model, [lam] + inside, pz)
+    E, dE = model.eval(th)
+    if np.any(E <= 0):
+        return None
+    A = (dE / E).T                                   # the null model's columns, whitened (nb, P)
+    Q, _ = np.linalg.qr(A)
+    r = (pz - E) / E
+    cand = [_stationary(c) for c in candidates]
+    h, _hd = _geometric_at_bins(np.exp(np.array(cand) * dt), N, bins)
+    Gq = N * (1.0 + 2.0 * np.real(h)) / E            # (candidates, nb): the columns of q and p
+    Gp = N * 2.0 * np.imag(h) / E
+    Gq, Gp = Gq - (Gq @ Q) @ Q.T, Gp - (Gp @ Q) @ Q.T  # orthogonal to the nuisance columns
+    sq, sp = Gq @ r, Gp @ r
+    a, b, c = np.sum(Gq * Gq, axis=1), np.sum(Gq * Gp, axis=1), np.sum(Gp * Gp, axis=1)
+    det = a * c - b * b
+    with np.errstate(divide="ignore", invalid="ignore"):
+        stat = (c * sq * sq - 2 * b * sq * sp + a * sp * sp) / det
+    return np.where((sq > 0) & (det > 0) & np.isfinite(stat), stat, 0.0)
 
 
 def state_removal_bias(th: np.ndarray, K: int, N: int, dt: float, bins: np.ndarray, n0: int, n1: int) -> np.ndarray:

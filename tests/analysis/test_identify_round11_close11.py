@@ -4,6 +4,7 @@
   11011's 0.70 % backward mode at 2.244 Hz, 4.5 % below a 0.38 % planar mode, had no cluster of its own
   and was lost (the planar mode reported at 0.77 %); the likelihood ratio of a second pole on the peak
   is 44 against a limit of 27.
+* A split whose two poles the record does not determine is not made (DEV11 close_modes 11037).
 * It must not split a single mode: a strongly damped forward mode's peak takes a second pole within its
   own band (DEV11 close_modes 11081), and a single lightly damped one (record_length 11084) gains nothing
   from one.
@@ -42,6 +43,16 @@ def test_single_modes_are_not_split():
         _, res, s = identified(category, seed)
         assert not [m for m in res.modes if m.method == "ssi+whittle split"], misses(s, res)
         assert not any(t.get("reported") for t in res.diagnostics["split_tests"])
+
+
+def test_an_undetermined_split_keeps_the_merged_mode():
+    # close_modes 11037: the pair at 2.113 / 2.207 Hz (1.0-1.1 %) merged at 2.230 Hz 1.58 %; its split
+    # passes the likelihood-ratio test but comes back as two broad poles (2.9 +- 1.6 %, 3.4 +- 1.5 %),
+    # which the line test then took for lines: nothing was left there
+    _, res, s = identified("close_modes", 11037)
+    assert s.ok, misses(s, res)
+    assert any(abs(m.frequency_hz - 2.23) < 0.05 for m in res.modes), misses(s, res)
+    assert [t["why_not"] for t in res.diagnostics["split_tests"] if "why_not" in t]
 
 
 def test_two_poles_within_their_half_power_bands_are_one_peak():
