@@ -59,6 +59,8 @@ Steps of :func:`ambient_modes` on the prepared (decimated, line-free) record:
 8. One more mode? On a whole ambient record, the likelihood-ratio search for a strongly damped mode
    the diagram missed (:mod:`whirlrig.analysis.damped_search`, :func:`_with_damped_modes`); a weak
    subspace pole on the broad peak it finds gives way to it.
+   Then the split test of each mode's peak: a second lightly damped mode the diagram merged into it
+   (:mod:`whirlrig.analysis.ambient_split`).
 9. Lines among the modes: on a whole record, the lines step 7 found are subtracted and the record
    identified again, once (:func:`ambient_modes`): the mode under a line is found.
 """
@@ -630,7 +632,8 @@ def _ambient_modes(p: Prepared, names, rotation, method, *, max_order, damping_l
                           rr))
     if halves:     # a whole ambient record (around a tap, the tap window holds the modes)
         modes = _with_damped_modes(p, modes, names, rotation, damping_limits, diag)
-        # step 9: a second mode on a mode's peak that the diagram merged into it (:mod:`.ambient_split`)
+        # step 8, continued: a second mode on a mode's peak that the diagram merged into it
+        # (:mod:`whirlrig.analysis.ambient_split`)
         modes = split_peaks(p, modes, names, rotation, damping_limits, diag)
     return not_lines(p, modes, diag, found_lines), selected_order([clusters[i] for i in keep])
 
