@@ -1,0 +1,193 @@
+"""A Whittle fit stalled at the background's floor, finished by a bounded optimiser.
+
+The Fisher scoring of :func:`whirlrig.analysis.whittle.fit_ambient_mode` keeps the background
+``n0`` positive by halving a step that would take it below zero. Where the maximum-likelihood
+background of a strongly damped mode's neighbourhood is at (or near) zero - a broad peak that
+fills its window, the linear start putting ``n0`` at its floor - every scoring step wants ``n0``
+below the floor, ten halvings leave it there, and the fit stops where it started: "converged",
+with a peak ratio of infinity, at a pole off the likelihood's maximum. On DEV11
+low_negative_damping 11073 (a 4.18 %-damped forward mode at 3.836 Hz over 120 s, white forcing)
+the stalled fit read 3.980 Hz 6.90 %; on the same bins a bounded optimiser gains 30 in the
+log-likelihood and reads 3.87 Hz 4.9 %.
+
+Decision: only the estimate of a mode the pipeline already reports is finished here (its frequency,
+damping and their Fisher std at the new estimate); which modes are reported is not touched. A
+bounded optimiser that also finishes the screening fits lets a forcing bump's pole through as a mode
+(the tenth round's projected step: DEV8 8004, DEV7 7028, the round-3 coloured-forcing test). The
+finished pole must stay on the mode's own peak (within its half-power half-width of the stalled
+estimate) and gain at least ``MIN_GAIN`` in log-likelihood (a stall, not a flat direction).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from .modes import Mode
+from .preprocess import Prepared
+from .uncertainty import modal_std_from_covariance
+from .whittle import _cov, _linear_start, _nll, _Peak, _stationary, neighbourhood_hz
+
+__all__ = ["finish_stalled", "bounded_fit", "MIN_GAIN"]
+
+#: the log-likelihood a finished fit must gain over the stalled one (twice this is the likelihood
+#: ratio: 2 x 3 = 6, beyond the 95 % point of chi-square(2) for the pole's two parameters)
+MIN_GAIN = 3.0
+#: a background this small against the peak's variance is at the scoring's floor (the stall's mark)
+FLOOR = 1e-3
+#: at most this many projected scoring steps
+MAX_STEPS = 50
+
+
+@dataclasses.dataclass(frozen=True)
+class BoundedFit:
+    lam: complex
+    frequency_std_hz: float
+    damping_ratio_std: float
+    nll: float
+    nll_start: float
+    n0: float
+    q: float
+
+
+def _problem(y, fs_hz, lam, shape, others, centre):
+    L, N = y.shape
+    dt = 1.0 / fs_hz
+    f0 = centre.imag / (2 * math.pi)
+    W = neighbourhood_hz(centre, N * dt)
+    inside = [_stationary(o) for o in others if abs(abs(o.imag) / (2 * math.pi) - f0) < W]
+    j = np.arange(1, N // 2)
+    bins = j[np.abs(j * fs_hz / N - f0) <= W]
+    if bins.size < 10:
+        return None
+    phi = np.asarray(shape, complex).ravel()
+    z = (phi.conj() / np.linalg.norm(phi)) @ y
+    pz = np.abs(np.fft.fft(z)[bins]) ** 2
+    poles = [_stationary(lam)] + inside
+    return _Peak(N, dt, bins, f0, len(poles)), poles, pz
+
+
+def bounded_fit(y: np.ndarray, fs_hz: float, lam: complex, shape, others, centre: complex) -> BoundedFit | None:
+    """The Whittle fit of :func:`whirlrig.analysis.whittle.fit_ambient_mode`'s model on the bins around
+    ``centre`` from the pole ``lam`` (the ``others`` in the neighbourhood fitted jointly), by L-BFGS-B
+    with the bounds held as bounds (decay rates negative, ``q >= 0``, ``n0 >= 0``) on parameters scaled
+    to the peak (decay rate and frequency in units of the start's decay rate, ``q``, ``p`` of the
+    peak's, ``n0``, ``n1`` of the median periodogram's). Its std is the inverse Fisher information at
+    the estimate, as the scoring's."""
+    y = np.atleast_2d(np.asarray(y, float))
+    prob = _problem(y, fs_hz, lam, shape, others, centre)
+    if prob is None:
+        return None
+    model, poles, pz = prob
+    K, N = model.K, model.N
+    th0 = _linear_start(model, poles, pz, n_irls=10)
+    E0, _ = model.eval(th0)
+    nll0 = _nll(E0, pz)
+    if not math.isfinite(nll0):
+        return None
+    # x -> theta = th0 + T x: the poles' decay rate and frequency in units of the start's decay rate,
+    # q and p in units of the start's q, the background by its values at the window's two ends (both
+    # held >= 0 by a box bound: the background stays positive across the window, as a stationary
+    # noise floor must)
+    med = float(np.median(pz)) / N
+    a, c = float(model.df[0]), float(model.df[-1])
+    T = np.zeros((th0.size, th0.size))
+    for k in range(K):
+        s = max(abs(th0[4 * k]), 1e-6 * abs(th0[4 * k + 1]))
+        T[4 * k, 4 * k] = T[4 * k + 1, 4 * k + 1] = s
+        T[4 * k + 2, 4 * k + 2] = T[4 * k + 3, 4 * k + 3] = max(th0[4 * k + 2], med * 1e-6)
+    n0, n1 = 4 * K, 4 * K + 1
+    T[n0, n0], T[n0, n1] = med * c / (c - a), -med * a / (c - a)     # columns: b_lo, b_hi
+    T[n1, n0], T[n1, n1] = -med / (c - a), med / (c - a)
+    b_lo, b_hi = max(th0[n0] + th0[n1] * a, 0.0), max(th0[n0] + th0[n1] * c, 0.0)
+    th0[n1] = (b_hi - b_lo) / (c - a)        # the start's background projected onto the bounds
+    th0[n0] = b_lo - th0[n1] * a
+    if not math.isfinite(_nll(model.eval(th0)[0], pz)):
+        return None
+
+    lo = np.full(th0.size, -np.inf)
+    hi = np.full(th0.size, np.inf)
+    for k in range(K):
+        hi[4 * k] = (-1e-6 * abs(th0[4 * k + 1]) - th0[4 * k]) / T[4 * k, 4 * k]   # sigma <= -1e-6 |omega|
+        lo[4 * k + 2] = -th0[4 * k + 2] / T[4 * k + 2, 4 * k + 2]                  # q >= 0
+    lo[n0], lo[n1] = -b_lo / med, -b_hi / med                                        # the background's ends >= 0
+    # projected Fisher scoring: the scoring step on the parameters off their bounds (those at a bound
+    # that the gradient pushes out are held), clipped to the box, halved until the likelihood improves
+    x = np.zeros(th0.size)
+    th = th0.copy()
+    E, dE = model.eval(th)
+    nll = _nll(E, pz)
+    for _ in range(MAX_STEPS):
+        G = T.T @ dE
+        g = G @ ((pz - E) / E ** 2)                  # minus the gradient of the nll in x
+        F = (G / E) @ (G / E).T
+        held = ((x <= lo + 1e-12) & (g < 0)) | ((x >= hi - 1e-12) & (g > 0))
+        free = np.flatnonzero(~held)
+        step = np.zeros_like(x)
+        step[free] = _cov(F[np.ix_(free, free)]) @ g[free]
+        alpha, better = 1.0, False
+        for _h in range(20):
+            cand = np.clip(x + alpha * step, lo, hi)
+            th2 = th0 + T @ cand
+            E2, dE2 = model.eval(th2)
+            nll2 = _nll(E2, pz)
+            if nll2 < nll:
+                better = True
+                break
+            alpha *= 0.5
+        if not better:
+            break
+        gain = nll - nll2
+        x, th, E, dE, nll = cand, th2, E2, dE2, nll2
+        if gain < 1e-9 * max(abs(nll), 1.0):
+            break
+    E, dE = model.eval(th)
+    nll = _nll(E, pz)
+    if not math.isfinite(nll):
+        return None
+    F = (dE / E) @ (dE / E).T
+    cov = _cov(F)
+    lam_hat = complex(th[0], th[1])
+    std = modal_std_from_covariance([lam_hat], cov[:2, :2])[0]
+    return BoundedFit(lam_hat, float(std.frequency_std_hz), float(std.damping_ratio_std), nll, nll0,
+                      float(th[-2]), float(th[2]))
+
+
+def _finished(p: Prepared, m: Mode, others, stalled) -> BoundedFit | None:
+    """The bounded fit of a stalled fit's bins, if it gains ``MIN_GAIN`` and stays on the mode's peak."""
+    b = bounded_fit(p.y, p.fs_hz, m.lam, m.shape, others, stalled.centre)
+    if b is None or not (b.nll < stalled.nll - MIN_GAIN):
+        return None
+    f_old, f_new = m.frequency_hz, b.lam.imag / (2 * math.pi)
+    half_width = abs(m.lam.real) / (2 * math.pi)
+    if abs(f_new - f_old) > half_width or not (math.isfinite(b.damping_ratio_std) and b.damping_ratio_std > 0):
+        return None
+    return b
+
+
+def finish_stalled(p: Prepared, modes, diag: dict) -> list[Mode]:
+    """The reported ambient ``modes`` (of the high-passed record ``p`` the pipeline identified them on)
+    with each stalled Whittle fit finished (module docstring); ``diag["stalled_fits"]`` lists them."""
+    from .whittle import fit_ambient_mode
+
+    out = list(modes)
+    for i, m in enumerate(modes):
+        if not m.damping_ratio > 0 or not m.method.startswith("ssi"):
+            continue    # a growing pole keeps its subspace estimate; a tap's modes are not ambient fits
+        others = [o.lam for o in out if o is not out[i]]
+        fit = fit_ambient_mode(p.y, p.fs_hz, m.lam, m.shape, others=others)
+        if fit is None or not fit.n0 < FLOOR * fit.q:
+            continue    # not at the background's floor: the scoring was free to move
+        b = _finished(p, m, others, fit)
+        if b is None:
+            continue
+        z = -b.lam.real / abs(b.lam)
+        diag.setdefault("stalled_fits", []).append(dict(
+            frequency_hz=float(m.frequency_hz), damping_ratio=float(m.damping_ratio),
+            finished_frequency_hz=float(b.lam.imag / (2 * math.pi)), finished_damping_ratio=float(z),
+            log_likelihood_gain=float(fit.nll - b.nll)))
+        out[i] = dataclasses.replace(m, frequency_hz=float(b.lam.imag / (2 * math.pi)), damping_ratio=float(z),
+                                     frequency_std_hz=b.frequency_std_hz, damping_ratio_std=b.damping_ratio_std)
+    return out
