@@ -1,21 +1,30 @@
-"""A Whittle fit stalled at the background's floor, finished by a bounded optimiser.
+"""A reported ambient mode's Whittle fit that stalled against the background's bound, finished.
 
 The Fisher scoring of :func:`whirlrig.analysis.whittle.fit_ambient_mode` keeps the background
-``n0`` positive by halving a step that would take it below zero. Where the maximum-likelihood
-background of a strongly damped mode's neighbourhood is at (or near) zero - a broad peak that
-fills its window, the linear start putting ``n0`` at its floor - every scoring step wants ``n0``
-below the floor, ten halvings leave it there, and the fit stops where it started: "converged",
-with a peak ratio of infinity, at a pole off the likelihood's maximum. On DEV11
-low_negative_damping 11073 (a 4.18 %-damped forward mode at 3.836 Hz over 120 s, white forcing)
-the stalled fit read 3.980 Hz 6.90 %; on the same bins a bounded optimiser gains 30 in the
-log-likelihood and reads 3.87 Hz 4.9 %.
+``n0`` positive by halving a step that would take it below zero. Started at a subspace pole off a
+strongly damped mode's broad peak, the model's best background is negative (the peak's misplaced
+Lorentzian over-fills one flank), each step wants ``n0`` across zero, the halved steps approach
+the bound ever more slowly, and after ten halvings the fit is called converged - off the
+likelihood's maximum, with ``n0`` a little above zero. On a synthetic 4.5 %-damped 3.8 Hz mode over
+120 s started at 4.0 Hz 3 % (the test file's) the scoring stopped at 4.037 Hz 9.08 %, 44 below the
+maximum in log-likelihood, which is at 3.730 Hz 4.18 %; on DEV11 low_negative_damping 11073 (a
+4.18 %-damped forward mode at 3.836 Hz over 120 s, white forcing) it read 3.980 Hz 6.90 %, finished
+3.851 Hz 4.55 % (9.1 gained).
 
-Decision: only the estimate of a mode the pipeline already reports is finished here (its frequency,
-damping and their Fisher std at the new estimate); which modes are reported is not touched. A
-bounded optimiser that also finishes the screening fits lets a forcing bump's pole through as a mode
-(the tenth round's projected step: DEV8 8004, DEV7 7028, the round-3 coloured-forcing test). The
-finished pole must stay on the mode's own peak (within its half-power half-width of the stalled
-estimate) and gain at least ``MIN_GAIN`` in log-likelihood (a stall, not a flat direction).
+The finish (:func:`bounded_fit`): the same model and bins, projected Fisher scoring - a parameter at
+its bound that the gradient pushes out is held and the step taken in the others - in the peak's own
+units, the background bounded at both ends of the window (a noise floor is positive across it, not
+only at its centre). Its std is the inverse Fisher information at the estimate, as the scoring's.
+
+Decision: only the estimate of a mode the pipeline already reports is finished (its frequency,
+damping and their std); which modes are reported is not touched. The tenth round's projected step
+inside the scoring also finished the screening fits, and a forcing bump's pole then passed as a mode
+(DEV8 8004, DEV7 7028, the round-3 coloured-forcing test): a bump's and a mode's fitted peaks look
+alike, and what tells them apart (stability over orders and record halves) is the screening's. The
+finished pole must stay on the mode's own peak (within its half-power half-width of the reported
+estimate), in the plausible damping range, and gain at least ``MIN_GAIN`` in log-likelihood; a peak
+narrower than ``MIN_HALF_WIDTH_BINS`` bins is left to the rules of :mod:`whirlrig.analysis.ambient` near
+the resolution (a pole's fit there runs towards zero decay, deliberately not taken).
 """
 
 from __future__ import annotations
@@ -35,8 +44,9 @@ __all__ = ["finish_stalled", "bounded_fit", "MIN_GAIN"]
 #: the log-likelihood a finished fit must gain over the stalled one (twice this is the likelihood
 #: ratio: 2 x 3 = 6, beyond the 95 % point of chi-square(2) for the pole's two parameters)
 MIN_GAIN = 3.0
-#: a background this small against the peak's variance is at the scoring's floor (the stall's mark)
-FLOOR = 1e-3
+#: a peak resolved over this many bins of half-power half-width (``|sigma| T / 2 pi``) is finished; a
+#: narrower one is left to :mod:`whirlrig.analysis.ambient`'s rules near the resolution
+MIN_HALF_WIDTH_BINS = 3.0
 #: at most this many projected scoring steps
 MAX_STEPS = 50
 
@@ -167,7 +177,7 @@ def _finished(p: Prepared, m: Mode, others, stalled) -> BoundedFit | None:
     return b
 
 
-def finish_stalled(p: Prepared, modes, diag: dict) -> list[Mode]:
+def finish_stalled(p: Prepared, modes, diag: dict, max_damping: float = 0.1) -> list[Mode]:
     """The reported ambient ``modes`` (of the high-passed record ``p`` the pipeline identified them on)
     with each stalled Whittle fit finished (module docstring); ``diag["stalled_fits"]`` lists them."""
     from .whittle import fit_ambient_mode
@@ -177,13 +187,17 @@ def finish_stalled(p: Prepared, modes, diag: dict) -> list[Mode]:
         if not m.damping_ratio > 0 or not m.method.startswith("ssi"):
             continue    # a growing pole keeps its subspace estimate; a tap's modes are not ambient fits
         others = [o.lam for o in out if o is not out[i]]
+        if abs(m.lam.real) * p.y.shape[1] / p.fs_hz < 2 * math.pi * MIN_HALF_WIDTH_BINS:
+            continue
         fit = fit_ambient_mode(p.y, p.fs_hz, m.lam, m.shape, others=others)
-        if fit is None or not fit.n0 < FLOOR * fit.q:
-            continue    # not at the background's floor: the scoring was free to move
+        if fit is None:
+            continue
         b = _finished(p, m, others, fit)
         if b is None:
             continue
         z = -b.lam.real / abs(b.lam)
+        if not 0 < z <= max_damping:
+            continue
         diag.setdefault("stalled_fits", []).append(dict(
             frequency_hz=float(m.frequency_hz), damping_ratio=float(m.damping_ratio),
             finished_frequency_hz=float(b.lam.imag / (2 * math.pi)), finished_damping_ratio=float(z),

@@ -166,20 +166,20 @@ def _determined_elsewhere(a, modes, tap_poles, tested: bool = False) -> bool:
     return tested or all(abs(a.frequency_hz / m.frequency_hz - 1) > 0.1 for m in modes) or bool(poles)
 
 
-def _finished(p, modes, diag) -> list[Mode]:
+def _finished(p, modes, diag, limits) -> list[Mode]:
     """The ambient ``modes`` of ``p`` with their Whittle fits stalled at the background's floor finished
     (:mod:`whirlrig.analysis.stalled_fit`), on the record they were identified on (the lines among the
     modes subtracted, high-passed: :func:`whirlrig.analysis.ambient.ambient_modes`); which modes are
     reported stays as it was."""
     lines = diag.get("lines_among_modes_hz")
-    return finish_stalled(highpassed(subtract_lines(p, lines) if lines else p), modes, diag)
+    return finish_stalled(highpassed(subtract_lines(p, lines) if lines else p), modes, diag, max_damping=limits[1])
 
 
 def ambient_or_growing(p, method, opts, diag):
     """An ambient record; a significantly growing mode makes it a free response (module docstring)."""
     modes, order = ambient_modes(p, opts["names"], opts["rotation"], method, max_order=opts["max_order"] or 24,
                                  damping_limits=opts["damping_limits"], diag=diag)
-    modes = _finished(p, modes, diag)
+    modes = _finished(p, modes, diag, opts["damping_limits"])
     window = (float(p.t_s[0]), float(p.t_s[-1]))
     if method == "ssi" and any(m.damping_ratio < -2 * m.damping_ratio_std for m in modes):
         sub: dict = {}
@@ -226,7 +226,7 @@ def with_stationary_modes(p, window, grown, opts, diag) -> list[Mode]:
     # ambient response around a tap reports on its own: :func:`_determined_elsewhere`); a subspace pole
     # whose damping it does not determine is the residual's noise (DEV4 low_negative_damping 4004: a
     # 1.41 Hz pole at 4.9 +- 3.0 % in a 30 s record, no mode there)
-    kept = [f for m, f in zip(amb, _finished(pa, amb, sub)) if m.damping_ratio >= -2 * m.damping_ratio_std
+    kept = [f for m, f in zip(amb, _finished(pa, amb, sub, opts["damping_limits"])) if m.damping_ratio >= -2 * m.damping_ratio_std
             and _own_peak(m, grown) and m.damping_ratio_std <= 0.5 * abs(m.damping_ratio)]
     diag["stationary_modes_added"] = [m.to_dict() for m in kept]
     return list(grown) + kept
