@@ -165,10 +165,11 @@ def bounded_fit(y: np.ndarray, fs_hz: float, lam: complex, shape, others, centre
                       float(th[-2]), float(th[2]))
 
 
-def _finished(p: Prepared, m: Mode, others, stalled) -> BoundedFit | None:
-    """The bounded fit of a stalled fit's bins, if it gains ``MIN_GAIN`` and stays on the mode's peak."""
-    b = bounded_fit(p.y, p.fs_hz, m.lam, m.shape, others, stalled.centre)
-    if b is None or not (b.nll < stalled.nll - MIN_GAIN):
+def _finished(p: Prepared, m: Mode, others) -> BoundedFit | None:
+    """The bounded fit of a reported mode's neighbourhood from its pole, if it gains ``MIN_GAIN`` over the
+    best linear parameters at that pole (the reported fit's, or better) and stays on the mode's peak."""
+    b = bounded_fit(p.y, p.fs_hz, m.lam, m.shape, others, _stationary(m.lam))
+    if b is None or not (b.nll < b.nll_start - MIN_GAIN):
         return None
     f_old, f_new = m.frequency_hz, b.lam.imag / (2 * math.pi)
     half_width = abs(m.lam.real) / (2 * math.pi)
@@ -177,31 +178,28 @@ def _finished(p: Prepared, m: Mode, others, stalled) -> BoundedFit | None:
     return b
 
 
-def finish_stalled(p: Prepared, modes, diag: dict, max_damping: float = 0.1) -> list[Mode]:
+def finish_stalled(p: Prepared, modes, diag: dict, limits: tuple[float, float] = (-0.05, 0.1)) -> list[Mode]:
     """The reported ambient ``modes`` (of the high-passed record ``p`` the pipeline identified them on)
-    with each stalled Whittle fit finished (module docstring); ``diag["stalled_fits"]`` lists them."""
-    from .whittle import fit_ambient_mode
-
+    with each stalled Whittle fit finished (module docstring); ``diag["stalled_fits"]`` lists them.
+    ``limits``: the plausible damping range (``identify``'s ``damping_limits``); a mode outside it, or
+    finished outside it, is left as it is (the screen decides on it as before)."""
     out = list(modes)
+    T = p.y.shape[1] / p.fs_hz
     for i, m in enumerate(modes):
-        if not m.damping_ratio > 0 or not m.method.startswith("ssi"):
+        if not 0 < m.damping_ratio <= limits[1] or not m.method.startswith("ssi"):
             continue    # a growing pole keeps its subspace estimate; a tap's modes are not ambient fits
-        others = [o.lam for o in out if o is not out[i]]
-        if abs(m.lam.real) * p.y.shape[1] / p.fs_hz < 2 * math.pi * MIN_HALF_WIDTH_BINS:
+        if abs(m.lam.real) * T < 2 * math.pi * MIN_HALF_WIDTH_BINS:
             continue
-        fit = fit_ambient_mode(p.y, p.fs_hz, m.lam, m.shape, others=others)
-        if fit is None:
-            continue
-        b = _finished(p, m, others, fit)
+        b = _finished(p, m, [o.lam for o in modes if o is not m])
         if b is None:
             continue
         z = -b.lam.real / abs(b.lam)
-        if not 0 < z <= max_damping:
+        if not 0 < z <= limits[1]:
             continue
         diag.setdefault("stalled_fits", []).append(dict(
             frequency_hz=float(m.frequency_hz), damping_ratio=float(m.damping_ratio),
             finished_frequency_hz=float(b.lam.imag / (2 * math.pi)), finished_damping_ratio=float(z),
-            log_likelihood_gain=float(fit.nll - b.nll)))
+            log_likelihood_gain=float(b.nll_start - b.nll)))
         out[i] = dataclasses.replace(m, frequency_hz=float(b.lam.imag / (2 * math.pi)), damping_ratio=float(z),
                                      frequency_std_hz=b.frequency_std_hz, damping_ratio_std=b.damping_ratio_std)
     return out

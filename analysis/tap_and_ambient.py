@@ -172,7 +172,7 @@ def _finished(p, modes, diag, limits) -> list[Mode]:
     modes subtracted, high-passed: :func:`whirlrig.analysis.ambient.ambient_modes`); which modes are
     reported stays as it was."""
     lines = diag.get("lines_among_modes_hz")
-    return finish_stalled(highpassed(subtract_lines(p, lines) if lines else p), modes, diag, max_damping=limits[1])
+    return finish_stalled(highpassed(subtract_lines(p, lines) if lines else p), modes, diag, limits)
 
 
 def ambient_or_growing(p, method, opts, diag):
