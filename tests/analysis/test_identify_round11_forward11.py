@@ -52,13 +52,17 @@ def _ambient_ar2(f_hz, zeta, fs_hz, n, noise, seed):
 @pytest.mark.parametrize("seed", range(5))
 def test_the_bounded_fit_reaches_the_likelihood_maximum_of_a_broad_peak(seed):
     """A 4.5 %-damped 3.8 Hz mode over 120 s at the decimated rate, started at 4.0 Hz 3 % as a subspace
-    pole often is: the bounded fit on the scoring's bins is at least as likely and within 3 of its stds
-    of the truth (the scoring alone stopped at 4.04 Hz 9.1 % for seed 3, 44 below in log-likelihood)."""
+    pole often is: the bounded fit on the scoring's bins is within 3 of its stds of the truth, as likely
+    as the scoring's fit where that one found the maximum (less by at most a unit: its background is held
+    positive at the window's ends, the scoring's only at the centre; seed 0) and far more likely where
+    the scoring stalled (seed 3: stopped at 4.04 Hz 9.1 %, 44 below in log-likelihood)."""
     fs = 100 / 3
     y = _ambient_ar2(3.8, 0.045, fs, 4000, 3.0, seed)[None]
     w = 2 * math.pi * 4.0
     fit = fit_ambient_mode(y, fs, complex(-0.03 * w, w), [1.0])
     b = bounded_fit(y, fs, fit.lam, [1.0], [], fit.centre)
-    assert b.nll <= fit.nll + 1e-6
+    assert b.nll <= fit.nll + 1.0
+    if seed == 3:
+        assert fit.nll - b.nll > 40
     assert abs(b.lam.imag / (2 * math.pi) - 3.8) < 3 * b.frequency_std_hz
     assert abs(-b.lam.real / abs(b.lam) - 0.045) < 3 * b.damping_ratio_std
