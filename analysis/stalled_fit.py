@@ -22,9 +22,10 @@ inside the scoring also finished the screening fits, and a forcing bump's pole t
 (DEV8 8004, DEV7 7028, the round-3 coloured-forcing test): a bump's and a mode's fitted peaks look
 alike, and what tells them apart (stability over orders and record halves) is the screening's. The
 finished pole must stay on the mode's own peak (within its half-power half-width of the reported
-estimate), in the plausible damping range, and gain at least ``MIN_GAIN`` in log-likelihood; a peak
-narrower than ``MIN_HALF_WIDTH_BINS`` bins is left to the rules of :mod:`whirlrig.analysis.ambient` near
-the resolution (a pole's fit there runs towards zero decay, deliberately not taken).
+estimate, its width within a factor ``MAX_WIDTH_CHANGE`` of the reported one's), in the plausible
+damping range, and gain at least ``MIN_GAIN`` in log-likelihood; a peak narrower than
+``MIN_HALF_WIDTH_BINS`` bins is left to the rules of :mod:`whirlrig.analysis.ambient` near the
+resolution (a pole's fit there runs towards zero decay, deliberately not taken).
 """
 
 from __future__ import annotations
@@ -47,6 +48,11 @@ MIN_GAIN = 3.0
 #: a peak resolved over this many bins of half-power half-width (``|sigma| T / 2 pi``) is finished; a
 #: narrower one is left to :mod:`whirlrig.analysis.ambient`'s rules near the resolution
 MIN_HALF_WIDTH_BINS = 3.0
+#: the finished peak's width stays within this factor of the reported one's: a stall leaves the pole off
+#: the maximum of the same peak; a pole that narrows or widens more has gone to another feature within
+#: the half-width (DEV11 rotor_lines_drift 11030: the 5.31 % forward mode at 3.784 Hz onto a line at 3.596 Hz,
+#: 0.20 %, a gain of 595)
+MAX_WIDTH_CHANGE = 2.0
 #: at most this many projected scoring steps
 MAX_STEPS = 50
 
@@ -194,7 +200,7 @@ def finish_stalled(p: Prepared, modes, diag: dict, limits: tuple[float, float] =
         if b is None:
             continue
         z = -b.lam.real / abs(b.lam)
-        if not 0 < z <= limits[1]:
+        if not (0 < z <= limits[1] and m.damping_ratio / MAX_WIDTH_CHANGE <= z <= MAX_WIDTH_CHANGE * m.damping_ratio):
             continue
         diag.setdefault("stalled_fits", []).append(dict(
             frequency_hz=float(m.frequency_hz), damping_ratio=float(m.damping_ratio),
