@@ -85,13 +85,15 @@ def _problem(y, fs_hz, lam, shape, others, centre):
     return _Peak(N, dt, bins, f0, len(poles)), poles, pz
 
 
-def bounded_fit(y: np.ndarray, fs_hz: float, lam: complex, shape, others, centre: complex) -> BoundedFit | None:
+def bounded_fit(y: np.ndarray, fs_hz: float, lam: complex, shape, others, centre: complex,
+                min_gain: float = 0.0) -> BoundedFit | None:
     """The Whittle fit of :func:`whirlrig.analysis.whittle.fit_ambient_mode`'s model on the bins around
     ``centre`` from the pole ``lam`` (the ``others`` in the neighbourhood fitted jointly), by L-BFGS-B
     with the bounds held as bounds (decay rates negative, ``q >= 0``, ``n0 >= 0``) on parameters scaled
     to the peak (decay rate and frequency in units of the start's decay rate, ``q``, ``p`` of the
     peak's, ``n0``, ``n1`` of the median periodogram's). Its std is the inverse Fisher information at
-    the estimate, as the scoring's."""
+    the estimate, as the scoring's. None where the first step's quadratic prediction of the gain is under
+    a tenth of ``min_gain`` (the start is at the maximum: the cost of a fit that cannot gain is spared)."""
     y = np.atleast_2d(np.asarray(y, float))
     prob = _problem(y, fs_hz, lam, shape, others, centre)
     if prob is None:
@@ -135,7 +137,7 @@ def bounded_fit(y: np.ndarray, fs_hz: float, lam: complex, shape, others, centre
     th = th0.copy()
     E, dE = model.eval(th)
     nll = _nll(E, pz)
-    for _ in range(MAX_STEPS):
+    for it in range(MAX_STEPS):
         G = T.T @ dE
         g = G @ ((pz - E) / E ** 2)                  # minus the gradient of the nll in x
         F = (G / E) @ (G / E).T
@@ -143,6 +145,8 @@ def bounded_fit(y: np.ndarray, fs_hz: float, lam: complex, shape, others, centre
         free = np.flatnonzero(~held)
         step = np.zeros_like(x)
         step[free] = _cov(F[np.ix_(free, free)]) @ g[free]
+        if it == 0 and 0.5 * float(g @ step) < 0.1 * min_gain:
+            return None
         alpha, better = 1.0, False
         for _h in range(20):
             cand = np.clip(x + alpha * step, lo, hi)
@@ -174,7 +178,7 @@ def bounded_fit(y: np.ndarray, fs_hz: float, lam: complex, shape, others, centre
 def _finished(p: Prepared, m: Mode, others) -> BoundedFit | None:
     """The bounded fit of a reported mode's neighbourhood from its pole, if it gains ``MIN_GAIN`` over the
     best linear parameters at that pole (the reported fit's, or better) and stays on the mode's peak."""
-    b = bounded_fit(p.y, p.fs_hz, m.lam, m.shape, others, _stationary(m.lam))
+    b = bounded_fit(p.y, p.fs_hz, m.lam, m.shape, others, _stationary(m.lam), min_gain=MIN_GAIN)
     if b is None or not (b.nll < b.nll_start - MIN_GAIN):
         return None
     f_old, f_new = m.frequency_hz, b.lam.imag / (2 * math.pi)
