@@ -343,6 +343,32 @@ def line_candidates(y: np.ndarray, fs_hz: float, band_hz: tuple[float, float], *
     return kept[:max_lines]
 
 
+def _beside_stronger_peaks(y: np.ndarray, fs_hz: float, f0: float, res: LineTest, stronger: list,
+                           alpha: float) -> LineTest:
+    """The line test of ``f0`` again with longer segments where a stronger narrow peak that is no line
+    (a lightly damped mode) lies within 3 segment bins of it (``neighbours``, module docstring "Next to
+    a mode"); the first test ``res`` where there is none, where the record is too short for 3 such
+    segments, or where the retest does not find a line either.
+
+    A line 1-2 segment bins from a mode 20-30 dB stronger takes the mode's leakage through the
+    rectangular window's sidelobes (-13 dB at 1.5 bins) for scatter of its own, which the references
+    2-5 bins out see less of. Left in the data, that line hid the free decay's start from the detection
+    and biased the backward mode's fit (DEV11 rotor_lines_drift 11076: the 1.819 Hz line 0.19 Hz =
+    1.4 bins of 7.5 s from the 0.27 % mode at 2.010 Hz, Q 142 against 27.7, the record identified as
+    ambient and the mode read at 0.144 %; 11087: the 2.178 Hz line 0.235 Hz from the 0.29 % mode at
+    2.414 Hz, Q 58 against 27.7, read 0.73 %). Both records pass with the lines subtracted at their
+    true frequencies. The neighbour is only a stronger peak that failed the test itself: a line beside
+    a weaker peak does not take that peak's leakage for its own, and a peak that is a line leaves
+    nothing (it is subtracted)."""
+    T = y.shape[1] / fs_hz
+    J0 = res.n_segments
+    near = [g for g in stronger if math.floor(T * abs(g - f0) / 3.0) < J0]
+    if not near:
+        return res
+    again = stationary_line_test(y, fs_hz, f0, alpha=alpha, neighbours=near)
+    return again if again is not None and again.is_line else res
+
+
 def remove_stationary_lines(y: np.ndarray, fs_hz: float, band_hz: tuple[float, float], *,
                             alpha: float = 1e-3) -> tuple[np.ndarray, list[LineTest]]:
     """Test each narrow peak in the band; subtract those that are stationary lines (least squares).
@@ -350,11 +376,15 @@ def remove_stationary_lines(y: np.ndarray, fs_hz: float, band_hz: tuple[float, f
     Returns the cleaned signals and every test made (lines and modes).
     """
     y = np.atleast_2d(np.asarray(y, float))
+    cands = line_candidates(y, fs_hz, band_hz)
+    first = [stationary_line_test(y, fs_hz, f0, alpha=alpha) for f0 in cands]
     tests = []
-    for f0 in line_candidates(y, fs_hz, band_hz):
-        res = stationary_line_test(y, fs_hz, f0, alpha=alpha)
+    for i, (f0, res) in enumerate(zip(cands, first)):
         if res is None:
             continue
+        if not res.is_line:
+            res = _beside_stronger_peaks(y, fs_hz, f0, res, [g for g, r in zip(cands[:i], first[:i])
+                                                               if r is not None and not r.is_line], alpha)
         tests.append(res)
     lines = [r.frequency_hz for r in tests if r.is_line]
     if lines:
