@@ -181,27 +181,32 @@ class LineTest:
         return out
 
 
-def _segment_amplitudes(y: np.ndarray, fs: float, f: np.ndarray, J: int) -> np.ndarray:
-    """Complex amplitudes (len(f), J, L) of the sinusoids at ``f`` on J equal segments."""
+def _segment_amplitudes(y: np.ndarray, fs: float, f: np.ndarray, J: int, hann: bool = False) -> np.ndarray:
+    """Complex amplitudes (len(f), J, L) of the sinusoids at ``f`` on J equal segments (``hann``: each
+    segment weighted by the periodic Hann window, normalised so that a line's amplitude is kept)."""
     L, N = y.shape
     ns = N // J
     seg = y[:, : ns * J].reshape(L, J, ns)
     seg = seg - seg.mean(axis=2, keepdims=True)
     t = np.arange(ns * J).reshape(J, ns) / fs
-    E = np.exp(-2j * np.pi * f[:, None, None] * t[None, :, :])          # (F, J, ns)
-    return (2.0 / ns) * np.einsum("ljn,fjn->fjl", seg, E)
+    w = 0.5 - 0.5 * np.cos(2 * np.pi * np.arange(ns) / ns) if hann else np.ones(ns)
+    E = np.exp(-2j * np.pi * f[:, None, None] * t[None, :, :]) * w[None, None, :]     # (F, J, ns)
+    return (2.0 / float(np.sum(w))) * np.einsum("ljn,fjn->fjl", seg, E)
 
 
 def stationary_line_test(y: np.ndarray, fs_hz: float, f0_hz: float, *, n_segments: int = 8,
                          alpha: float = 1e-3, min_power_over_background: float = 10.0,
-                         neighbours=()) -> LineTest | None:
+                         neighbours=(), hann: bool = False) -> LineTest | None:
     """Is the component at ``f0_hz`` a stationary line? (module docstring). None: too short to test.
 
     ``neighbours``: frequencies [Hz] of identified modes near ``f0_hz``. A neighbour's peak inside
     the candidate's segment bin is scatter at ``f0_hz`` that the references farther out do not see
     (a line on a mode's skirt passes for a mode): the segments are made long enough for every
     neighbour to be 3 segment bins (``3 / T_s``) away, fewer of them; None if fewer than 3 are left
-    (the record cannot tell a line there from a mode)."""
+    (the record cannot tell a line there from a mode).
+
+    ``hann``: the segments' amplitudes through the periodic Hann window instead of the rectangular one
+    (:func:`_hann_retest`); a line still has no leakage at the references, 2-5 segment bins out."""
     y = np.atleast_2d(np.asarray(y, float))
     L, N = y.shape
     T = N / fs_hz
@@ -211,7 +216,7 @@ def stationary_line_test(y: np.ndarray, fs_hz: float, f0_hz: float, *, n_segment
         return None
     Ts = (N // J) / fs_hz
     offs = np.array([0.0, -5.0, -4.0, -3.0, -2.0, 2.0, 3.0, 4.0, 5.0]) / Ts
-    a = _segment_amplitudes(y, fs_hz, f0_hz + offs, J)                    # (9, J, L)
+    a = _segment_amplitudes(y, fs_hz, f0_hz + offs, J, hann)              # (9, J, L)
     keep = _quiet_segments(a[1:])
     if keep.size < 3:
         return None
@@ -369,6 +374,29 @@ def _beside_stronger_peaks(y: np.ndarray, fs_hz: float, f0: float, res: LineTest
     return again if again is not None and again.is_line else res
 
 
+def _hann_retest(y: np.ndarray, fs_hz: float, f0: float, res: LineTest, alpha: float) -> LineTest:
+    """The line test of ``f0`` again on Hann-weighted segments; the first test ``res`` unless it finds a line.
+
+    The rectangular window's sidelobes fall off as ``1 / k`` (k segment bins): a strong response a few
+    bins away that changes from segment to segment (a tap's or release's decay, in a free decay over the
+    measurement noise alone) leaks into the candidate's segment amplitudes and into the references on
+    its side more than into those on the other, and the scatter at ``f0`` can exceed the references'
+    median; a strong line's ``Q`` then lands just above the threshold (DEV11 rotor_lines_drift 11086:
+    the 5.967 Hz line 1300 times its background, Q 27.9 against 24.9, reported as a mode at -0.000 %;
+    DEV10 10092: the 2.594 Hz line 19000 times its background, Q 43 against 18.8, 0.6 Hz from the tapped
+    1.49 % mode, left in the data with both modes lost; both pass with the lines subtracted at their true
+    frequencies). The Hann window's sidelobes fall off as ``1 / k^3`` and a line at ``f0`` still leaks
+    nothing into the references (2-5 bins out: the periodic window's transform vanishes at every integer
+    bin beyond the first), so the statistic has the same chi-square law; with it these lines' Q are 17.6
+    and 8.6. Its main lobe is twice as wide (+-2 bins): a neighbour 1-2 bins away leaks more (the
+    DEV10 10073 line 1 bin from a drifting 1P: Q 16 rectangular, 669 Hann), which is why the rectangular
+    test comes first and is kept unless this one finds a line. A mode is not made a line: its own
+    segment amplitudes diffuse (or decay) whatever the weighting, and the references, farther from its
+    peak in Hann terms, see less of it (a 0.27 % backward mode: Q 1960 rectangular, 282000 Hann)."""
+    again = stationary_line_test(y, fs_hz, f0, alpha=alpha, hann=True)
+    return again if again is not None and again.is_line else res
+
+
 def remove_stationary_lines(y: np.ndarray, fs_hz: float, band_hz: tuple[float, float], *,
                             alpha: float = 1e-3) -> tuple[np.ndarray, list[LineTest]]:
     """Test each narrow peak in the band; subtract those that are stationary lines (least squares).
@@ -385,6 +413,8 @@ def remove_stationary_lines(y: np.ndarray, fs_hz: float, band_hz: tuple[float, f
         if not res.is_line:
             res = _beside_stronger_peaks(y, fs_hz, f0, res, [g for g, r in zip(cands[:i], first[:i])
                                                                if r is not None and not r.is_line], alpha)
+        if not res.is_line:
+            res = _hann_retest(y, fs_hz, f0, res, alpha)
         tests.append(res)
     lines = [r.frequency_hz for r in tests if r.is_line]
     if lines:
