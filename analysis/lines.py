@@ -48,6 +48,14 @@ undamped-looking ambient mode is tested again once the modes are known
 neighbour to be 3 segment bins away; where fewer than 3 segments are left the record cannot tell.
 A 0.1 % (0.05 %) mode 2-10 % from a stronger 0.4-0.6 % one over 60-300 s is never a line that way (10 seeds
 each, smallest Q 2.2 times the threshold, ``tests/analysis/test_identify_round4_peaks.py``).
+
+In the preparation (:func:`remove_stationary_lines`) a candidate that fails is tested twice more, and is
+a line if either retest says so: with segments long enough for every stronger candidate that failed
+(a lightly damped mode) to be 3 segment bins away (:func:`_beside_stronger_peaks`), and on
+Hann-weighted segments, whose sidelobes fall off as ``1 / k^3`` against the rectangular window's ``1 / k``
+(:func:`_hann_retest`). Both only ever turn a failed test into a line; a 0.1 % and a 0.05 % mode in
+turbulence over 30 s stay modes on Hann segments (20 seeds: smallest Q 2.3 times the threshold,
+``tests/analysis/test_identify_round11_lines11.py``).
 """
 
 from __future__ import annotations
