@@ -356,6 +356,17 @@ def line_candidates(y: np.ndarray, fs_hz: float, band_hz: tuple[float, float], *
     return kept[:max_lines]
 
 
+#: a stronger peak that failed the line test is a neighbour whose leakage can make a line fail
+#: (:func:`_beside_stronger_peaks`) when its segments' power is this many times the background
+NEIGHBOUR_OVER_BACKGROUND = 100.0
+
+
+def _segment_power(r: LineTest) -> float:
+    """The mean power of a tested peak's segment amplitudes over the background, summed over channels:
+    the mean amplitude's (``power_over_background``) and the scatter's (``statistic / n_segments``)."""
+    return r.power_over_background + r.statistic / r.n_segments
+
+
 def _beside_stronger_peaks(y: np.ndarray, fs_hz: float, f0: float, res: LineTest, stronger: list,
                            alpha: float) -> LineTest:
     """The line test of ``f0`` again with longer segments where a stronger narrow peak that is no line
@@ -372,7 +383,15 @@ def _beside_stronger_peaks(y: np.ndarray, fs_hz: float, f0: float, res: LineTest
     2.414 Hz, Q 58 against 27.7, read 0.73 %). Both records pass with the lines subtracted at their
     true frequencies. The neighbour is only a stronger peak that failed the test itself: a line beside
     a weaker peak does not take that peak's leakage for its own, and a peak that is a line leaves
-    nothing (it is subtracted)."""
+    nothing (it is subtracted).
+
+    And only a peak 20 dB above the background (:data:`NEIGHBOUR_OVER_BACKGROUND`, its segments' power
+    :func:`_segment_power`): the rectangular window leaks -13 to -18 dB of it 1-2 bins out, which is then
+    above the background; a weaker one's leakage is not what made the candidate fail. Two spikes of one
+    broad peak are not a mode and a line beside it: over 300 s the 0.67 % backward mode's periodogram
+    (0.012 Hz half-wide, 3.6 bins of 1 / T) held candidates at 1.756 and 1.786 Hz, 26 times the
+    background (DEV9 acceleration 9023); tested with 100 s segments the weaker one had the mode's peak
+    in its references, passed as a line, was subtracted and the mode read at 1.34 %."""
     T = y.shape[1] / fs_hz
     J0 = res.n_segments
     near = [g for g in stronger if math.floor(T * abs(g - f0) / 3.0) < J0]
@@ -420,7 +439,9 @@ def remove_stationary_lines(y: np.ndarray, fs_hz: float, band_hz: tuple[float, f
             continue
         if not res.is_line:
             res = _beside_stronger_peaks(y, fs_hz, f0, res, [g for g, r in zip(cands[:i], first[:i])
-                                                               if r is not None and not r.is_line], alpha)
+                                                               if r is not None and not r.is_line
+                                                               and _segment_power(r) >= NEIGHBOUR_OVER_BACKGROUND],
+                                         alpha)
         if not res.is_line:
             res = _hann_retest(y, fs_hz, f0, res, alpha)
         tests.append(res)

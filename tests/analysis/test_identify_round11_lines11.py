@@ -6,7 +6,8 @@
    beside the 0.27 % mode at 2.010 Hz, the record identified as ambient and the mode read at 0.144 %;
    11087: the 2.178 Hz line beside the 0.29 % mode at 2.414 Hz, read 0.73 %). Such a peak is tested
    again with segments long enough for the stronger peak to be 3 bins away
-   (:func:`whirlrig.analysis.lines._beside_stronger_peaks`).
+   (:func:`whirlrig.analysis.lines._beside_stronger_peaks`), where that peak stands 20 dB above the
+   background (two spikes of one broad peak are not a mode and a line: DEV9 acceleration 9023).
 2. A strong line's statistic just above the threshold, from a strong changing response a few bins away
    leaking through the rectangular window's 1 / k sidelobes (DEV11 11086: the 5.967 Hz line reported as
    a mode at -0.000 %; DEV10 10092: the 2.594 Hz line beside a tapped 1.49 % mode left in, both modes
@@ -64,3 +65,13 @@ def test_a_lightly_damped_mode_is_no_line_on_hann_segments():
             assert not mode.is_line and mode.statistic > 2 * mode.threshold, mode
             _y, tests = lines.remove_stationary_lines(yd, fsd, (0.5, 10.0))
             assert not any(t.is_line and abs(t.frequency_hz - 2.0) < 0.02 for t in tests), tests
+
+
+def test_two_spikes_of_one_broad_peak_are_not_a_mode_and_a_line():
+    """DEV9 acceleration 9023: the 0.67 % backward mode's periodogram over 300 s held candidates at 1.756
+    and 1.786 Hz, 26 times the background; the weaker one tested with the other as its neighbour (100 s
+    segments, the mode's peak in its references) passed as a line and was subtracted (the mode read
+    1.34 %). A neighbour must stand 20 dB above the background (``NEIGHBOUR_OVER_BACKGROUND``)."""
+    case, res, s = identified("acceleration", 9023)
+    assert s.ok, misses(s, res)
+    assert not any(t["is_line"] and abs(t["frequency_hz"] - 1.772) < 0.04 for t in res.diagnostics["line_tests"])
