@@ -68,4 +68,7 @@ def test_lines_the_free_fit_dropped_are_modelled_and_the_mode_between_them_is_ri
     std, were left in the record; the 1.22 % backward mode between them came out at 1.05 +- 0.36 %."""
     _, res, s = identified("rotor_lines_drift", 7067)
     assert s.ok, misses(s, res)
-    assert any(abs(f - 2.179) < 0.005 for f in res.diagnostics["residual_lines_hz"])
+    # since the eleventh round the preparation's Hann retest finds the 2.179 Hz line (lines11); either way
+    # it is subtracted, by the preparation or among the free fit's poles
+    prepared = [t["frequency_hz"] for t in res.diagnostics["line_tests"] if t["is_line"] and "where" not in t]
+    assert any(abs(f - 2.179) < 0.005 for f in list(res.diagnostics["residual_lines_hz"]) + prepared)
