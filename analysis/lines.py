@@ -48,6 +48,14 @@ undamped-looking ambient mode is tested again once the modes are known
 neighbour to be 3 segment bins away; where fewer than 3 segments are left the record cannot tell.
 A 0.1 % (0.05 %) mode 2-10 % from a stronger 0.4-0.6 % one over 60-300 s is never a line that way (10 seeds
 each, smallest Q 2.2 times the threshold, ``tests/analysis/test_identify_round4_peaks.py``).
+
+In the preparation (:func:`remove_stationary_lines`) a candidate that fails is tested twice more, and is
+a line if either retest says so: with segments long enough for every stronger candidate that failed
+(a lightly damped mode) to be 3 segment bins away (:func:`_beside_stronger_peaks`), and on
+Hann-weighted segments, whose sidelobes fall off as ``1 / k^3`` against the rectangular window's ``1 / k``
+(:func:`_hann_retest`). Both only ever turn a failed test into a line; a 0.1 % and a 0.05 % mode in
+turbulence over 30 s stay modes on Hann segments (20 seeds: smallest Q 2.3 times the threshold,
+``tests/analysis/test_identify_round11_lines11.py``).
 """
 
 from __future__ import annotations
@@ -181,27 +189,32 @@ class LineTest:
         return out
 
 
-def _segment_amplitudes(y: np.ndarray, fs: float, f: np.ndarray, J: int) -> np.ndarray:
-    """Complex amplitudes (len(f), J, L) of the sinusoids at ``f`` on J equal segments."""
+def _segment_amplitudes(y: np.ndarray, fs: float, f: np.ndarray, J: int, hann: bool = False) -> np.ndarray:
+    """Complex amplitudes (len(f), J, L) of the sinusoids at ``f`` on J equal segments (``hann``: each
+    segment weighted by the periodic Hann window, normalised so that a line's amplitude is kept)."""
     L, N = y.shape
     ns = N // J
     seg = y[:, : ns * J].reshape(L, J, ns)
     seg = seg - seg.mean(axis=2, keepdims=True)
     t = np.arange(ns * J).reshape(J, ns) / fs
-    E = np.exp(-2j * np.pi * f[:, None, None] * t[None, :, :])          # (F, J, ns)
-    return (2.0 / ns) * np.einsum("ljn,fjn->fjl", seg, E)
+    w = 0.5 - 0.5 * np.cos(2 * np.pi * np.arange(ns) / ns) if hann else np.ones(ns)
+    E = np.exp(-2j * np.pi * f[:, None, None] * t[None, :, :]) * w[None, None, :]     # (F, J, ns)
+    return (2.0 / float(np.sum(w))) * np.einsum("ljn,fjn->fjl", seg, E)
 
 
 def stationary_line_test(y: np.ndarray, fs_hz: float, f0_hz: float, *, n_segments: int = 8,
                          alpha: float = 1e-3, min_power_over_background: float = 10.0,
-                         neighbours=()) -> LineTest | None:
+                         neighbours=(), hann: bool = False) -> LineTest | None:
     """Is the component at ``f0_hz`` a stationary line? (module docstring). None: too short to test.
 
     ``neighbours``: frequencies [Hz] of identified modes near ``f0_hz``. A neighbour's peak inside
     the candidate's segment bin is scatter at ``f0_hz`` that the references farther out do not see
     (a line on a mode's skirt passes for a mode): the segments are made long enough for every
     neighbour to be 3 segment bins (``3 / T_s``) away, fewer of them; None if fewer than 3 are left
-    (the record cannot tell a line there from a mode)."""
+    (the record cannot tell a line there from a mode).
+
+    ``hann``: the segments' amplitudes through the periodic Hann window instead of the rectangular one
+    (:func:`_hann_retest`); a line still has no leakage at the references, 2-5 segment bins out."""
     y = np.atleast_2d(np.asarray(y, float))
     L, N = y.shape
     T = N / fs_hz
@@ -211,7 +224,7 @@ def stationary_line_test(y: np.ndarray, fs_hz: float, f0_hz: float, *, n_segment
         return None
     Ts = (N // J) / fs_hz
     offs = np.array([0.0, -5.0, -4.0, -3.0, -2.0, 2.0, 3.0, 4.0, 5.0]) / Ts
-    a = _segment_amplitudes(y, fs_hz, f0_hz + offs, J)                    # (9, J, L)
+    a = _segment_amplitudes(y, fs_hz, f0_hz + offs, J, hann)              # (9, J, L)
     keep = _quiet_segments(a[1:])
     if keep.size < 3:
         return None
@@ -343,6 +356,74 @@ def line_candidates(y: np.ndarray, fs_hz: float, band_hz: tuple[float, float], *
     return kept[:max_lines]
 
 
+#: a stronger peak that failed the line test is a neighbour whose leakage can make a line fail
+#: (:func:`_beside_stronger_peaks`) when its segments' power is this many times the background
+NEIGHBOUR_OVER_BACKGROUND = 100.0
+
+
+def _segment_power(r: LineTest) -> float:
+    """The mean power of a tested peak's segment amplitudes over the background, summed over channels:
+    the mean amplitude's (``power_over_background``) and the scatter's (``statistic / n_segments``)."""
+    return r.power_over_background + r.statistic / r.n_segments
+
+
+def _beside_stronger_peaks(y: np.ndarray, fs_hz: float, f0: float, res: LineTest, stronger: list,
+                           alpha: float) -> LineTest:
+    """The line test of ``f0`` again with longer segments where a stronger narrow peak that is no line
+    (a lightly damped mode) lies within 3 segment bins of it (``neighbours``, module docstring "Next to
+    a mode"); the first test ``res`` where there is none, where the record is too short for 3 such
+    segments, or where the retest does not find a line either.
+
+    A line 1-2 segment bins from a mode 20-30 dB stronger takes the mode's leakage through the
+    rectangular window's sidelobes (-13 dB at 1.5 bins) for scatter of its own, which the references
+    2-5 bins out see less of. Left in the data, that line hid the free decay's start from the detection
+    and biased the backward mode's fit (DEV11 rotor_lines_drift 11076: the 1.819 Hz line 0.19 Hz =
+    1.4 bins of 7.5 s from the 0.27 % mode at 2.010 Hz, Q 142 against 27.7, the record identified as
+    ambient and the mode read at 0.144 %; 11087: the 2.178 Hz line 0.235 Hz from the 0.29 % mode at
+    2.414 Hz, Q 58 against 27.7, read 0.73 %). Both records pass with the lines subtracted at their
+    true frequencies. The neighbour is only a stronger peak that failed the test itself: a line beside
+    a weaker peak does not take that peak's leakage for its own, and a peak that is a line leaves
+    nothing (it is subtracted).
+
+    And only a peak 20 dB above the background (:data:`NEIGHBOUR_OVER_BACKGROUND`, its segments' power
+    :func:`_segment_power`): the rectangular window leaks -13 to -18 dB of it 1-2 bins out, which is then
+    above the background; a weaker one's leakage is not what made the candidate fail. Two spikes of one
+    broad peak are not a mode and a line beside it: over 300 s the 0.67 % backward mode's periodogram
+    (0.012 Hz half-wide, 3.6 bins of 1 / T) held candidates at 1.756 and 1.786 Hz, 26 times the
+    background (DEV9 acceleration 9023); tested with 100 s segments the weaker one had the mode's peak
+    in its references, passed as a line, was subtracted and the mode read at 1.34 %."""
+    T = y.shape[1] / fs_hz
+    J0 = res.n_segments
+    near = [g for g in stronger if math.floor(T * abs(g - f0) / 3.0) < J0]
+    if not near:
+        return res
+    again = stationary_line_test(y, fs_hz, f0, alpha=alpha, neighbours=near)
+    return again if again is not None and again.is_line else res
+
+
+def _hann_retest(y: np.ndarray, fs_hz: float, f0: float, res: LineTest, alpha: float) -> LineTest:
+    """The line test of ``f0`` again on Hann-weighted segments; the first test ``res`` unless it finds a line.
+
+    The rectangular window's sidelobes fall off as ``1 / k`` (k segment bins): a strong response a few
+    bins away that changes from segment to segment (a tap's or release's decay, in a free decay over the
+    measurement noise alone) leaks into the candidate's segment amplitudes and into the references on
+    its side more than into those on the other, and the scatter at ``f0`` can exceed the references'
+    median; a strong line's ``Q`` then lands just above the threshold (DEV11 rotor_lines_drift 11086:
+    the 5.967 Hz line 1300 times its background, Q 27.9 against 24.9, reported as a mode at -0.000 %;
+    DEV10 10092: the 2.594 Hz line 19000 times its background, Q 43 against 18.8, 0.6 Hz from the tapped
+    1.49 % mode, left in the data with both modes lost; both pass with the lines subtracted at their true
+    frequencies). The Hann window's sidelobes fall off as ``1 / k^3`` and a line at ``f0`` still leaks
+    nothing into the references (2-5 bins out: the periodic window's transform vanishes at every integer
+    bin beyond the first), so the statistic has the same chi-square law; with it these lines' Q are 17.6
+    and 8.6. Its main lobe is twice as wide (+-2 bins): a neighbour 1-2 bins away leaks more (the
+    DEV10 10073 line 1 bin from a drifting 1P: Q 16 rectangular, 669 Hann), which is why the rectangular
+    test comes first and is kept unless this one finds a line. A mode is not made a line: its own
+    segment amplitudes diffuse (or decay) whatever the weighting, and the references, farther from its
+    peak in Hann terms, see less of it (a 0.27 % backward mode: Q 1960 rectangular, 282000 Hann)."""
+    again = stationary_line_test(y, fs_hz, f0, alpha=alpha, hann=True)
+    return again if again is not None and again.is_line else res
+
+
 def remove_stationary_lines(y: np.ndarray, fs_hz: float, band_hz: tuple[float, float], *,
                             alpha: float = 1e-3) -> tuple[np.ndarray, list[LineTest]]:
     """Test each narrow peak in the band; subtract those that are stationary lines (least squares).
@@ -350,11 +431,19 @@ def remove_stationary_lines(y: np.ndarray, fs_hz: float, band_hz: tuple[float, f
     Returns the cleaned signals and every test made (lines and modes).
     """
     y = np.atleast_2d(np.asarray(y, float))
+    cands = line_candidates(y, fs_hz, band_hz)
+    first = [stationary_line_test(y, fs_hz, f0, alpha=alpha) for f0 in cands]
     tests = []
-    for f0 in line_candidates(y, fs_hz, band_hz):
-        res = stationary_line_test(y, fs_hz, f0, alpha=alpha)
+    for i, (f0, res) in enumerate(zip(cands, first)):
         if res is None:
             continue
+        if not res.is_line:
+            res = _beside_stronger_peaks(y, fs_hz, f0, res, [g for g, r in zip(cands[:i], first[:i])
+                                                               if r is not None and not r.is_line
+                                                               and _segment_power(r) >= NEIGHBOUR_OVER_BACKGROUND],
+                                         alpha)
+        if not res.is_line:
+            res = _hann_retest(y, fs_hz, f0, res, alpha)
         tests.append(res)
     lines = [r.frequency_hz for r in tests if r.is_line]
     if lines:
