@@ -95,8 +95,9 @@ MODULUS_PRIOR_REL = 0.12
 #: separate it from the clamp stiffness (their fitted correlation 0.999 on the campaign's twins: the
 #: rotor-still frequencies fix the root stiffness over the inertia about the clamp, and the bodies' own
 #: inertia is a small part of that); once the fit's Jacobian step was fixed (analysis/calibrate.py DIFF_STEP)
-#: the fit ran down that valley to 0.2-0.4 of the truth's tip inertia and clamps 2-3 of their stds low on
-#: 6 of 9 rigid-blade twins (benchmarks/model_updating.py), V_crit staying within 0.03 m/s. An inertia
+#: the fit ran down that valley to 0.2-0.45 of the truth's tip inertia on 5, the clamp low on all 9 rigid-blade
+#: twins tried (benchmarks/model_updating.py and its test's), 1.7-3.0 of its stds on 5, V_crit staying within
+#: 0.03 m/s; with the prior the clamp and the tip are within 2 stds on the benchmark's 8. An inertia
 #: computed from estimated shapes and masses (the rig file's ``estimate: true`` bodies) is known to tens of
 #: percent: 30 % says so and lets the data move it where they can.
 TIP_INERTIA_PRIOR_REL = 0.3
