@@ -47,7 +47,9 @@ with the propeller's J1 computed, the spinning remainder; the damping ratios com
 identified damping. The fitted parameters' covariance is propagated to V_crit by the
 linearisation :func:`v_crit_interval`.
 
-**What the interval holds** (measured on the campaign's update, 2026-12-18). Inside the fitted family the
+**What the interval holds** (measured on the campaign's update, 2026-12-18, before the fit's Jacobian step was
+fixed; re-measured since on benchmarks/model_updating.py's 8 twins: error over the fit's std rms 0.86, 8 of 8
+fit-only intervals covering, and the campaign's seed 4242: 8 of 8 with the blade term). Inside the fitted family the
 fit's covariance is calibrated: on 40 twin variants (seed 777, the campaign's ground test and update) the
 error over the propagated std has an rms of 0.93 and 37 of 40 90 % intervals cover; one variant's ground test
 repeated with 40 noise seeds gives 1.10 and 37 of 40. The linearisation holds: along 12 directions drawn from one update's
