@@ -8,12 +8,12 @@ part plus the exact information of the tap part on ambient and tap-on-ambient re
 found/missed/spurious modes, signs and whirl tags. The bound is the baseline, computed in the same
 run for the same record.
 
-    python benchmarks/near_flutter_set.py [--per-category N] [--seeds confirm11|confirm10|...|eval|dev|...|dev10]
+    python benchmarks/near_flutter_set.py [--per-category N] [--seeds confirm12|confirm11|...|eval|dev|...|dev11]
 
-``--seeds``: ``confirm11`` (default; run once at the end of the tenth round, on the code before and after
-it), ``confirm10`` (the ninth round's: seen since), ``confirm9`` (the eighth round's: seen since), ``confirm8`` (the seventh round's: seen since), ``confirm7`` and ``confirm6`` (the sixth round's confirmation seeds: seen since), ``confirm5``, ``confirm4``,
+``--seeds``: ``confirm12`` (default; run once at the start and once at the end of the eleventh round, on
+the code before and after it), ``confirm11`` (the tenth round's: seen since), ``confirm10`` (the ninth round's: seen since), ``confirm9`` (the eighth round's: seen since), ``confirm8`` (the seventh round's: seen since), ``confirm7`` and ``confirm6`` (the sixth round's confirmation seeds: seen since), ``confirm5``, ``confirm4``,
 ``confirm3`` and ``confirm`` (the earlier rounds': seen since), ``eval`` (the first round's evaluation
-seeds: seen since), ``dev``/``dev2``/.../``dev10`` (development).
+seeds: seen since), ``dev``/``dev2``/.../``dev11`` (development).
 
 Prints one JSON object.
 """
@@ -33,7 +33,7 @@ from whirlrig.analysis.evaluation import SEED_SETS, evaluate, summarise  # noqa:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--per-category", type=int, default=10)
-    ap.add_argument("--seeds", choices=sorted(SEED_SETS), default="confirm11")
+    ap.add_argument("--seeds", choices=sorted(SEED_SETS), default="confirm12")
     args = ap.parse_args()
     t0 = time.perf_counter()
     scores = evaluate(args.per_category, seeds=SEED_SETS[args.seeds])
