@@ -38,7 +38,7 @@ import numpy as np
 from .modes import Mode
 from .preprocess import Prepared
 from .uncertainty import modal_std_from_covariance
-from .whittle import _cov, _linear_start, _nll, _Peak, _stationary, neighbourhood_hz
+from .whittle import _cov, _linear_start, _nll, _Peak, _stationary, neighbourhood_periodogram
 
 __all__ = ["finish_stalled", "bounded_fit", "MIN_GAIN"]
 
@@ -69,28 +69,20 @@ class BoundedFit:
 
 
 def _problem(y, fs_hz, lam, shape, others, centre):
-    L, N = y.shape
-    dt = 1.0 / fs_hz
-    f0 = centre.imag / (2 * math.pi)
-    W = neighbourhood_hz(centre, N * dt)
-    inside = [_stationary(o) for o in others if abs(abs(o.imag) / (2 * math.pi) - f0) < W]
-    j = np.arange(1, N // 2)
-    bins = j[np.abs(j * fs_hz / N - f0) <= W]
-    if bins.size < 10:
+    hood = neighbourhood_periodogram(y, fs_hz, centre, shape, others)
+    if hood is None:
         return None
-    phi = np.asarray(shape, complex).ravel()
-    z = (phi.conj() / np.linalg.norm(phi)) @ y
-    pz = np.abs(np.fft.fft(z)[bins]) ** 2
+    f0, _W, inside, bins, pz = hood
     poles = [_stationary(lam)] + inside
-    return _Peak(N, dt, bins, f0, len(poles)), poles, pz
+    return _Peak(y.shape[1], 1.0 / fs_hz, bins, f0, len(poles)), poles, pz
 
 
 def bounded_fit(y: np.ndarray, fs_hz: float, lam: complex, shape, others, centre: complex,
                 min_gain: float = 0.0) -> BoundedFit | None:
     """The Whittle fit of :func:`whirlrig.analysis.whittle.fit_ambient_mode`'s model on the bins around
-    ``centre`` from the pole ``lam`` (the ``others`` in the neighbourhood fitted jointly), by L-BFGS-B
-    with the bounds held as bounds (decay rates negative, ``q >= 0``, ``n0 >= 0``) on parameters scaled
-    to the peak (decay rate and frequency in units of the start's decay rate, ``q``, ``p`` of the
+    ``centre`` from the pole ``lam`` (the ``others`` in the neighbourhood fitted jointly), by projected
+    Fisher scoring with the bounds held as bounds (decay rates negative, ``q >= 0``, the background >= 0 at
+    both ends of the window) on parameters scaled to the peak (decay rate and frequency in units of the start's decay rate, ``q``, ``p`` of the
     peak's, ``n0``, ``n1`` of the median periodogram's). Its std is the inverse Fisher information at
     the estimate, as the scoring's. None where the first step's quadratic prediction of the gain is under
     a tenth of ``min_gain`` (the start is at the maximum: the cost of a fit that cannot gain is spared)."""
@@ -163,8 +155,6 @@ def bounded_fit(y: np.ndarray, fs_hz: float, lam: complex, shape, others, centre
         x, th, E, dE, nll = cand, th2, E2, dE2, nll2
         if gain < 1e-9 * max(abs(nll), 1.0):
             break
-    E, dE = model.eval(th)
-    nll = _nll(E, pz)
     if not math.isfinite(nll):
         return None
     F = (dE / E) @ (dE / E).T

@@ -69,7 +69,7 @@ from .bounds import tapered_geometric
 from .uncertainty import ModalStd, modal_std_from_covariance
 
 __all__ = ["AmbientFit", "fit_ambient_mode", "extra_pole_scores", "neighbourhood_hz", "neighbourhood_lr_limit",
-           "state_removal_bias"]
+           "neighbourhood_periodogram", "state_removal_bias"]
 
 
 @dataclass(frozen=True)
@@ -181,6 +181,26 @@ def _cov(F):
     return np.linalg.pinv(F / np.outer(d, d), rcond=1e-12, hermitian=True) / np.outer(d, d)
 
 
+def neighbourhood_periodogram(y: np.ndarray, fs_hz: float, centre: complex, shape, others: Sequence[complex] = ()):
+    """What a fit on the neighbourhood of the (stationary) pole ``centre`` sees: ``(f0, W, inside, bins, pz)``,
+    its frequency and half-width [Hz] (:func:`neighbourhood_hz`), the ``others`` inside it made stationary,
+    the periodogram bins within ``W`` of ``f0`` and the periodogram there of ``y`` projected on ``shape``;
+    None where ``shape`` does not fit ``y``'s channels or the neighbourhood holds fewer than 10 bins."""
+    L, N = y.shape
+    phi = np.asarray(shape, complex).ravel()
+    if phi.size != L or np.linalg.norm(phi) == 0:
+        return None
+    f0 = centre.imag / (2 * math.pi)
+    W = neighbourhood_hz(centre, N * (1.0 / fs_hz))
+    inside = [_stationary(o) for o in others if abs(abs(o.imag) / (2 * math.pi) - f0) < W]
+    j = np.arange(1, N // 2)
+    bins = j[np.abs(j * fs_hz / N - f0) <= W]
+    if bins.size < 10:
+        return None
+    z = (phi.conj() / np.linalg.norm(phi)) @ y
+    return f0, W, inside, bins, np.abs(np.fft.fft(z)[bins]) ** 2
+
+
 def fit_ambient_mode(y: np.ndarray, fs_hz: float, lam: complex, shape, *, max_iter: int = 20,
                      others: Sequence[complex] = (), window_pole: complex | None = None,
                      skirts: bool = False, tap_window: tuple[int, int] | None = None,
@@ -223,24 +243,18 @@ def fit_ambient_mode(y: np.ndarray, fs_hz: float, lam: complex, shape, *, max_it
         8473b01, moved the joint fits of DEV10 coloured_forcing).
     """
     y = np.atleast_2d(np.asarray(y, float))
-    L, N = y.shape
-    phi = np.asarray(shape, complex).ravel()
-    if phi.size != L or not np.all(np.isfinite(phi)) or np.linalg.norm(phi) == 0:
+    N = y.shape[1]
+    if not np.all(np.isfinite(np.asarray(shape, complex))):
         return None
     dt = 1.0 / fs_hz
     lam = _stationary(lam)
     centre = lam if window_pole is None else _stationary(window_pole)
-    f0 = centre.imag / (2 * math.pi)
-    W = neighbourhood_hz(centre, N * dt)
-    inside = [_stationary(o) for o in others if abs(abs(o.imag) / (2 * math.pi) - f0) < W]
+    hood = neighbourhood_periodogram(y, fs_hz, centre, shape, others)
+    if hood is None:
+        return None
+    f0, W, inside, bins, pz = hood
     outside = [_stationary(o) for o in others if skirts and not abs(abs(o.imag) / (2 * math.pi) - f0) < W]
     poles = [lam] + inside + outside
-    j = np.arange(1, N // 2)
-    bins = j[np.abs(j * fs_hz / N - f0) <= W]
-    if bins.size < 10:
-        return None
-    z = (phi.conj() / np.linalg.norm(phi)) @ y
-    pz = np.abs(np.fft.fft(z)[bins]) ** 2
     model = _Peak(N, dt, bins, f0, len(poles))
     K = model.K
     th = _linear_start(model, poles, pz)
@@ -319,19 +333,13 @@ def extra_pole_scores(y: np.ndarray, fs_hz: float, lam: complex, shape, candidat
     one linear start, against a Fisher-scoring fit of two poles per candidate: a screen for
     :mod:`whirlrig.analysis.ambient_split`, whose likelihood-ratio test decides."""
     y = np.atleast_2d(np.asarray(y, float))
-    L, N = y.shape
-    phi = np.asarray(shape, complex).ravel()
+    N = y.shape[1]
     dt = 1.0 / fs_hz
     lam = _stationary(lam)
-    f0 = lam.imag / (2 * math.pi)
-    W = neighbourhood_hz(lam, N * dt)
-    inside = [_stationary(o) for o in others if abs(abs(o.imag) / (2 * math.pi) - f0) < W]
-    j = np.arange(1, N // 2)
-    bins = j[np.abs(j * fs_hz / N - f0) <= W]
-    if bins.size < 10 or phi.size != L or np.linalg.norm(phi) == 0:
+    hood = neighbourhood_periodogram(y, fs_hz, lam, shape, others)
+    if hood is None:
         return None
-    z = (phi.conj() / np.linalg.norm(phi)) @ y
-    pz = np.abs(np.fft.fft(z)[bins]) ** 2
+    f0, _W, inside, bins, pz = hood
     model = _Peak(N, dt, bins, f0, 1 + len(inside))
     th = _linear_start(model, [lam] + inside, pz)
     E, dE = model.eval(th)
