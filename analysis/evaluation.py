@@ -47,7 +47,9 @@ code before and once after that round (seen since); :data:`DEV9_SEEDS` and :data
 ninth round's, the latter used once on the code before and once after that round (seen since);
 :data:`DEV10_SEEDS` and :data:`CONFIRM11_SEEDS` are the tenth round's, the latter used once on the code
 before and once after that round (seen since); :data:`DEV11_SEEDS` and :data:`CONFIRM12_SEEDS` are the
-eleventh round's, the latter used once on the code before and once after that round.
+eleventh round's, the latter used once on the code before and once after that round (seen since);
+:data:`DEV12_SEEDS` and :data:`CONFIRM13_SEEDS` are the twelfth round's, the latter used once on the code
+before and once after that round.
 """
 
 from __future__ import annotations
@@ -62,7 +64,7 @@ from .simulate import CHANNEL_UNITS, Forcing, LinearPylon, Lines, SimRecord, Tap
 __all__ = ["CATEGORIES", "DEV_SEEDS", "DEV2_SEEDS", "DEV3_SEEDS", "EVAL_SEEDS", "CONFIRM_SEEDS", "CONFIRM3_SEEDS", "DEV4_SEEDS", "CONFIRM4_SEEDS",
            "DEV5_SEEDS", "CONFIRM5_SEEDS", "DEV6_SEEDS", "CONFIRM6_SEEDS", "CONFIRM7_SEEDS", "DEV7_SEEDS", "CONFIRM8_SEEDS",
            "DEV8_SEEDS", "CONFIRM9_SEEDS", "DEV9_SEEDS", "CONFIRM10_SEEDS", "DEV10_SEEDS", "CONFIRM11_SEEDS",
-           "DEV11_SEEDS", "CONFIRM12_SEEDS",
+           "DEV11_SEEDS", "CONFIRM12_SEEDS", "DEV12_SEEDS", "CONFIRM13_SEEDS",
            "SEED_SETS", "Case", "ModeScore", "CaseScore", "CategorySummary", "make_case",
            "score", "summarise", "evaluate"]
 
@@ -122,14 +124,20 @@ CONFIRM11_SEEDS = range(18_000_000, 18_000_100)
 #: an eleventh development batch (the eleventh round of tuning)
 DEV11_SEEDS = range(11_000, 11_200)
 #: confirmation seeds of the eleventh round: used once on the code before and once after that round
+#: (seen since)
 CONFIRM12_SEEDS = range(19_000_000, 19_000_100)
+#: a twelfth development batch (the twelfth round of tuning; apart from CONFIRM5's 12_000_000-)
+DEV12_SEEDS = range(12_000, 12_200)
+#: confirmation seeds of the twelfth round: used once on the code before and once after that round
+CONFIRM13_SEEDS = range(20_000_000, 20_000_100)
 SEED_SETS = {"dev": DEV_SEEDS, "dev2": DEV2_SEEDS, "dev3": DEV3_SEEDS, "dev4": DEV4_SEEDS, "eval": EVAL_SEEDS,
              "confirm": CONFIRM_SEEDS, "confirm3": CONFIRM3_SEEDS, "confirm4": CONFIRM4_SEEDS,
              "dev5": DEV5_SEEDS, "confirm5": CONFIRM5_SEEDS, "dev6": DEV6_SEEDS, "confirm6": CONFIRM6_SEEDS,
              "confirm7": CONFIRM7_SEEDS, "dev7": DEV7_SEEDS, "confirm8": CONFIRM8_SEEDS,
              "dev8": DEV8_SEEDS, "confirm9": CONFIRM9_SEEDS, "dev9": DEV9_SEEDS, "confirm10": CONFIRM10_SEEDS,
              "dev10": DEV10_SEEDS, "confirm11": CONFIRM11_SEEDS,
-             "dev11": DEV11_SEEDS, "confirm12": CONFIRM12_SEEDS}
+             "dev11": DEV11_SEEDS, "confirm12": CONFIRM12_SEEDS,
+             "dev12": DEV12_SEEDS, "confirm13": CONFIRM13_SEEDS}
 
 
 @dataclass(frozen=True, eq=False)
