@@ -65,7 +65,7 @@ __all__ = ["CATEGORIES", "DEV_SEEDS", "DEV2_SEEDS", "DEV3_SEEDS", "EVAL_SEEDS", 
            "DEV5_SEEDS", "CONFIRM5_SEEDS", "DEV6_SEEDS", "CONFIRM6_SEEDS", "CONFIRM7_SEEDS", "DEV7_SEEDS", "CONFIRM8_SEEDS",
            "DEV8_SEEDS", "CONFIRM9_SEEDS", "DEV9_SEEDS", "CONFIRM10_SEEDS", "DEV10_SEEDS", "CONFIRM11_SEEDS",
            "DEV11_SEEDS", "CONFIRM12_SEEDS", "DEV12_SEEDS", "CONFIRM13_SEEDS",
-           "SEED_SETS", "Case", "ModeScore", "CaseScore", "CategorySummary", "make_case",
+           "SEED_SETS", "Case", "ModeScore", "CaseScore", "CategorySummary", "make_case", "std_calibration",
            "score", "summarise", "evaluate"]
 
 CATEGORIES = ("non_circular", "close_modes", "low_negative_damping", "record_length", "coloured_forcing",
@@ -170,6 +170,16 @@ class ModeScore:
     sign_ok: bool
     whirl_ok: bool
     required: bool = True    # determinable from the record: bound < 0.25 max(|zeta|, 0.5 %)
+    #: the damping std the identification reported for the paired mode (nan if not found or not given)
+    reported_std: float = math.nan
+
+    @property
+    def std_z(self) -> float:
+        """The error over the std the identification reported: what the interlock trusts. A calibrated
+        std gives a standard normal here (rms 1, 95 % within 2); nan without a finite positive std."""
+        if not (self.found and self.reported_std > 0 and math.isfinite(self.reported_std)):
+            return math.nan
+        return self.error / self.reported_std
 
     @property
     def ok(self) -> bool:
@@ -344,8 +354,10 @@ def score(case: Case, modes) -> CaseScore:
         err = float(m.damping_ratio - tm.damping_ratio)
         decidable = abs(tm.damping_ratio) > max(3 * zb, 2e-4)
         sign_ok = (not decidable) or (np.sign(m.damping_ratio) == np.sign(tm.damping_ratio))
+        std = getattr(m, "damping_ratio_std", None)
         out.append(ModeScore(tm.frequency_hz, tm.damping_ratio, tm.whirl, zb, True, err, tol_z[i],
-                             abs(err) / zb if zb > 0 else math.inf, bool(sign_ok), m.whirl == tm.whirl, required))
+                             abs(err) / zb if zb > 0 else math.inf, bool(sign_ok), m.whirl == tm.whirl, required,
+                             math.nan if std is None else float(std)))
     used = set(pair.values())
     spurious = tuple((float(m.frequency_hz), float(m.damping_ratio)) for j, m in enumerate(modes)
                      if j not in used and 1.0 <= m.frequency_hz <= 6.0)
@@ -367,6 +379,8 @@ class CategorySummary:
     wrong_sign: int
     wrong_whirl: int
     failures: tuple        # (seed, excitation) of the cases that failed
+    free_decay_std_z: tuple = ()   # error over the reported std of every found mode with a std
+    ambient_std_z: tuple = ()
 
     def to_dict(self) -> dict:
         def stats(r):
@@ -378,9 +392,23 @@ class CategorySummary:
 
         return {"cases": self.n_cases, "ok": self.n_ok, "error_over_bound": stats(self.ratios),
                 "free_decay_error_over_bound": stats(self.free_decay_ratios),
-                "ambient_error_over_bound": stats(self.ambient_ratios), "missed_modes": self.missed,
+                "ambient_error_over_bound": stats(self.ambient_ratios),
+                "free_decay_error_over_reported_std": std_calibration(self.free_decay_std_z),
+                "ambient_error_over_reported_std": std_calibration(self.ambient_std_z), "missed_modes": self.missed,
                 "spurious_modes": self.spurious, "wrong_sign": self.wrong_sign, "wrong_whirl": self.wrong_whirl,
                 "failures": [list(f) for f in self.failures]}
+
+
+def std_calibration(z) -> dict | None:
+    """How honest the reported stds are, from errors over their reported std ``z``: the rms (1 when
+    calibrated), the median of ``|z|`` (0.674), the share within 2 (0.954) and beyond 3 (0.0027), and the
+    mean (0 without bias). A robust figure beside the rms: one gross miss makes the rms, not the std."""
+    z = np.asarray([v for v in z if math.isfinite(v)], float)
+    if z.size == 0:
+        return None
+    a = np.abs(z)
+    return {"n": int(z.size), "rms": float(np.sqrt(np.mean(z**2))), "median_abs": float(np.median(a)),
+            "within_2": float(np.mean(a <= 2.0)), "beyond_3": float(np.mean(a > 3.0)), "mean": float(np.mean(z))}
 
 
 def summarise(scores) -> dict[str, CategorySummary]:
@@ -397,7 +425,9 @@ def summarise(scores) -> dict[str, CategorySummary]:
             sum(1 for s in sc for m in s.modes if m.required and not m.found), sum(len(s.spurious) for s in sc),
             sum(1 for s in sc for m in s.modes if m.found and not m.sign_ok),
             sum(1 for s in sc for m in s.modes if m.found and not m.whirl_ok),
-            tuple((s.case.seed, s.case.excitation) for s in sc if not s.ok))
+            tuple((s.case.seed, s.case.excitation) for s in sc if not s.ok),
+            tuple(m.std_z for s in sc if s.case.free_decay for m in s.modes if m.found),
+            tuple(m.std_z for s in sc if not s.case.free_decay for m in s.modes if m.found))
     return out
 
 

@@ -47,3 +47,33 @@ def test_ten_cases_of_every_category():
     for cat, s in summarise(scores).items():
         assert s.n_ok >= 0.6 * s.n_cases, cat
         assert s.wrong_sign == 0 and s.wrong_whirl == 0, cat
+
+
+def test_std_calibration_reads_a_calibrated_std_as_calibrated_and_an_optimistic_one_as_not():
+    """The std-honesty figures: standard normal errors over their std give rms 1, 95 % within 2;
+    stds half the truth give rms 2 and far fewer within 2. nan (no std) is left out."""
+    from whirlrig.analysis.evaluation import std_calibration
+
+    z = np.random.default_rng(5).standard_normal(4000)
+    good = std_calibration(list(z) + [float("nan")])
+    assert good["n"] == 4000
+    assert abs(good["rms"] - 1.0) < 0.04 and abs(good["within_2"] - 0.954) < 0.01
+    assert abs(good["median_abs"] - 0.674) < 0.04 and good["beyond_3"] < 0.01
+    bad = std_calibration(2.0 * z)
+    assert abs(bad["rms"] - 2.0) < 0.08 and bad["within_2"] < 0.75
+    assert std_calibration([]) is None
+
+
+def test_the_score_keeps_the_reported_std_of_each_found_mode():
+    """Each found mode's score holds the std the identification reported, and its error over it."""
+    from whirlrig.analysis.evaluation import make_case, score
+    from whirlrig.analysis.identify import identify
+
+    case = make_case("non_circular", 11_000)
+    res = identify(case.record.t_s, case.record.signals, **case.kwargs)
+    sc = score(case, res.modes)
+    found = [m for m in sc.modes if m.found]
+    assert found
+    for m in found:
+        assert m.reported_std > 0
+        assert np.isfinite(m.std_z) and abs(m.std_z * m.reported_std - m.error) < 1e-12
