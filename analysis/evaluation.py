@@ -18,6 +18,9 @@ rotor_lines_drift      rotor orders of a drifting rpm (some in band), narrow lin
 tap_on_ambient         a tap 5-20x the ambient level anywhere (also in the first 0.5 s)
 sample_rate            200 Hz to 2 kHz
 acceleration           acceleration channels with the accelerometer's feed-through
+combined               (not in the nine) 2-4 of the stresses above at once, e.g. accelerations with
+                       rotor lines and a tap; a growing mode is never tapped on, and accelerations are
+                       never bump-forced (no bound: see ``_forcing``)
 =====================  ===========================================================================
 
 Bounds: :func:`whirlrig.analysis.simulate.record_bounds` (exact Cramer-Rao bound of the damped
@@ -61,7 +64,7 @@ import numpy as np
 
 from .simulate import CHANNEL_UNITS, Forcing, LinearPylon, Lines, SimRecord, Tap, record_bounds, simulate
 
-__all__ = ["CATEGORIES", "DEV_SEEDS", "DEV2_SEEDS", "DEV3_SEEDS", "EVAL_SEEDS", "CONFIRM_SEEDS", "CONFIRM3_SEEDS", "DEV4_SEEDS", "CONFIRM4_SEEDS",
+__all__ = ["CATEGORIES", "EXTRA_CATEGORIES", "COMBINED_STREAM", "DEV_SEEDS", "DEV2_SEEDS", "DEV3_SEEDS", "EVAL_SEEDS", "CONFIRM_SEEDS", "CONFIRM3_SEEDS", "DEV4_SEEDS", "CONFIRM4_SEEDS",
            "DEV5_SEEDS", "CONFIRM5_SEEDS", "DEV6_SEEDS", "CONFIRM6_SEEDS", "CONFIRM7_SEEDS", "DEV7_SEEDS", "CONFIRM8_SEEDS",
            "DEV8_SEEDS", "CONFIRM9_SEEDS", "DEV9_SEEDS", "CONFIRM10_SEEDS", "DEV10_SEEDS", "CONFIRM11_SEEDS",
            "DEV11_SEEDS", "CONFIRM12_SEEDS", "DEV12_SEEDS", "CONFIRM13_SEEDS",
@@ -70,6 +73,12 @@ __all__ = ["CATEGORIES", "DEV_SEEDS", "DEV2_SEEDS", "DEV3_SEEDS", "EVAL_SEEDS", 
 
 CATEGORIES = ("non_circular", "close_modes", "low_negative_damping", "record_length", "coloured_forcing",
               "rotor_lines_drift", "tap_on_ambient", "sample_rate", "acceleration")
+#: categories outside the nine (not in the default set, so its figures stay comparable across rounds):
+#: ``combined`` draws 2-4 of the nine's stresses at once (e.g. accelerations with rotor lines and a tap),
+#: as a tunnel record has them; added in the twelfth round, never tuned on before it was first run
+EXTRA_CATEGORIES = ("combined",)
+#: the random stream of a combined record, apart from the nine categories' (their index 0-8)
+COMBINED_STREAM = 99
 #: seeds for development (tuning); the evaluation seeds are never used while tuning
 DEV_SEEDS = range(1000, 1100)
 #: a second development batch (the second round of tuning, on the classes the first one missed)
@@ -151,6 +160,7 @@ class Case:
     record: SimRecord
     bounds: tuple
     kwargs: dict = field(default_factory=dict)
+    traits: tuple = ()       # what the record stresses: the category, or a combined record's 2-4 of them
 
     @property
     def free_decay(self) -> bool:
@@ -199,68 +209,74 @@ class CaseScore:
         return all(m.ok for m in self.modes) and not self.spurious
 
 
-def _whirl_pair(rng, category: str):
+def _whirl_pair(rng, traits: frozenset):
     fb = rng.uniform(1.6, 2.6)
     ff = rng.uniform(max(3.2, 1.45 * fb), 4.6)
     zb = float(np.exp(rng.uniform(np.log(0.002), np.log(0.015))))
     zf = float(np.exp(rng.uniform(np.log(0.015), np.log(0.06))))
-    if category == "low_negative_damping":
+    if "low_negative_damping" in traits:
         zb = float(rng.choice([-0.01, -0.005, -0.002, -0.0005, 0.0005, 0.001, 0.002, 0.005]))
-    if category == "close_modes" and rng.uniform() < 0.5:
+    if "close_modes" in traits and rng.uniform() < 0.5:
         ff = fb * rng.uniform(1.15, 1.3)   # low rotor speed: the gyroscopic split is small
     return (fb, zb), (ff, zf)
 
 
-def _system(rng, category: str) -> LinearPylon:
-    b, f = _whirl_pair(rng, category)
-    aniso = rng.choice([-1, 1]) * rng.uniform(0.1, 0.35) if category == "non_circular" else rng.uniform(-0.03, 0.03)
+def _system(rng, traits: frozenset) -> LinearPylon:
+    b, f = _whirl_pair(rng, traits)
+    aniso = rng.choice([-1, 1]) * rng.uniform(0.1, 0.35) if "non_circular" in traits else rng.uniform(-0.03, 0.03)
     sysm = LinearPylon.whirl(b, f, anisotropy=float(aniso))
-    if category == "close_modes" and f[0] > 1.4 * b[0]:
+    if "close_modes" in traits and f[0] > 1.4 * b[0]:
         sysm = sysm.with_planar_mode(b[0] * (1 + rng.choice([-1, 1]) * rng.uniform(0.03, 0.08)),
                                      float(rng.uniform(0.005, 0.02)), float(rng.uniform(0.02, 0.06)))
     return sysm
 
 
-def _excitation(rng, category: str, zb: float) -> str:
-    if category == "tap_on_ambient":
+def _excitation(rng, traits: frozenset, zb: float) -> str:
+    # a growing mode is recorded alone or after a tap, never with a tap on top (its growth would hide it)
+    growing = "low_negative_damping" in traits and zb < 0
+    if "tap_on_ambient" in traits and not growing:
         return "tap_on_ambient"
-    if category == "coloured_forcing":
+    if "coloured_forcing" in traits and not growing:
         return str(rng.choice(["ambient", "tap_on_ambient"]))
-    if category == "low_negative_damping" and zb < 0:
+    if growing:
         return str(rng.choice(["free_decay", "ambient"]))
     return str(rng.choice(["free_decay", "ambient", "tap_on_ambient"]))
 
 
-def _forcing(rng, category: str, excitation: str) -> Forcing:
+def _forcing(rng, traits: frozenset, excitation: str) -> Forcing:
     if excitation == "free_decay":
         return Forcing(psd=0.0, spectrum="none")
-    if category == "coloured_forcing":
-        if rng.uniform() < 0.5:
+    if "coloured_forcing" in traits:
+        # accelerations of a bump-forced record have no bound here: the bump filter's direct term reaches
+        # the accelerometer as white feed-through, and the residue form of that spectrum
+        # (bounds._stationary_blocks) is not positive definite (eigenvalues to -1e-4 of the largest on
+        # combined seed 12000); a combined record in accelerations gets the low-pass turbulence
+        if rng.uniform() < 0.5 or "acceleration" in traits:
             return Forcing(psd=1e-6, spectrum="lowpass", corner_hz=float(rng.uniform(0.8, 4.0)))
         return Forcing(psd=1e-6, spectrum="bump", bump_hz=float(rng.uniform(1.5, 4.5)),
                        bump_damping=float(rng.uniform(0.08, 0.2)), bump_gain=float(rng.uniform(2.0, 5.0)))
-    if category == "acceleration" and rng.uniform() < 0.5:
+    if "acceleration" in traits and rng.uniform() < 0.5:
         return Forcing(psd=1e-6, spectrum="lowpass", corner_hz=3.2)   # the twin's turbulence time scale
     return Forcing(psd=1e-6)
 
 
-def _record_shape(rng, category: str, excitation: str, zb: float) -> tuple[float, float]:
+def _record_shape(rng, traits: frozenset, excitation: str, zb: float) -> tuple[float, float]:
     """(fs [Hz], duration [s])."""
     fs = 200.0
     dur = float(rng.choice([60.0, 120.0])) if excitation == "free_decay" else float(rng.choice([120.0, 300.0]))
-    if category == "record_length":
+    if "record_length" in traits:
         dur = float(np.exp(rng.uniform(np.log(30.0), np.log(600.0))))
-    if category == "sample_rate":
+    if "sample_rate" in traits:
         fs = float(rng.choice([200.0, 500.0, 1000.0, 2000.0]))
         dur = min(dur, 150000 / fs)
-    if category == "low_negative_damping" and zb < 0:
+    if "low_negative_damping" in traits and zb < 0:
         dur = min(dur, 5.0 / (abs(zb) * 2 * math.pi * 2.6))   # at most e^5 of growth
         dur = max(dur, 30.0)
     return fs, dur
 
 
-def _lines(rng, category: str, fs: float) -> Lines:
-    if category != "rotor_lines_drift":
+def _lines(rng, traits: frozenset, fs: float) -> Lines:
+    if "rotor_lines_drift" not in traits:
         rpm = 2000.0
         orders = ((1, 0.3), (3, 0.2)) if fs > 250 else ((1, 0.3),)
         return Lines(rpm=rpm, orders=orders, offsets=(0.5, -0.3))
@@ -273,16 +289,21 @@ def _lines(rng, category: str, fs: float) -> Lines:
 
 def make_case(category: str, seed: int) -> Case:
     """The case of this category drawn from ``seed`` (module docstring), with its bounds."""
-    if category not in CATEGORIES:
-        raise ValueError(f"category must be one of {CATEGORIES}, got {category!r}")
-    rng = np.random.default_rng([seed, CATEGORIES.index(category)])
-    sysm = _system(rng, category)
+    if category in CATEGORIES:
+        rng = np.random.default_rng([seed, CATEGORIES.index(category)])
+        traits = frozenset((category,))
+    elif category == "combined":
+        rng = np.random.default_rng([seed, COMBINED_STREAM])
+        traits = frozenset(str(c) for c in rng.choice(CATEGORIES, size=int(rng.integers(2, 5)), replace=False))
+    else:
+        raise ValueError(f"category must be one of {CATEGORIES + EXTRA_CATEGORIES}, got {category!r}")
+    sysm = _system(rng, traits)
     zb = sysm.modes()[0].damping_ratio
-    excitation = _excitation(rng, category, zb)
-    forcing = _forcing(rng, category, excitation)
-    fs, dur = _record_shape(rng, category, excitation, zb)
-    kind = "acceleration" if category == "acceleration" else "displacement"
-    lines = _lines(rng, category, fs)
+    excitation = _excitation(rng, traits, zb)
+    forcing = _forcing(rng, traits, excitation)
+    fs, dur = _record_shape(rng, traits, excitation, zb)
+    kind = "acceleration" if "acceleration" in traits else "displacement"
+    lines = _lines(rng, traits, fs)
     snr = float(rng.uniform(25.0, 40.0))
     taps: list[Tap] = []
     if excitation != "ambient":
@@ -314,7 +335,7 @@ def make_case(category: str, seed: int) -> Case:
                         amb.clean + gain * tap.clean)
     bounds = tuple(record_bounds(rec))
     kwargs = {"rpm": rec.rpm} if rec.rpm is not None else {}
-    return Case(category, int(seed), excitation, rec, bounds, kwargs)
+    return Case(category, int(seed), excitation, rec, bounds, kwargs, tuple(sorted(traits)))
 
 
 def score(case: Case, modes) -> CaseScore:
@@ -414,7 +435,7 @@ def std_calibration(z) -> dict | None:
 def summarise(scores) -> dict[str, CategorySummary]:
     """Per-category summary of :class:`CaseScore` objects."""
     out = {}
-    for cat in CATEGORIES:
+    for cat in CATEGORIES + EXTRA_CATEGORIES:
         sc = [s for s in scores if s.case.category == cat]
         if not sc:
             continue

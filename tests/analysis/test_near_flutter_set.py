@@ -77,3 +77,23 @@ def test_the_score_keeps_the_reported_std_of_each_found_mode():
     for m in found:
         assert m.reported_std > 0
         assert np.isfinite(m.std_z) and abs(m.std_z * m.reported_std - m.error) < 1e-12
+
+
+def test_a_combined_record_stresses_two_to_four_categories_at_once_and_is_seeded():
+    """``combined`` (outside the nine): 2-4 of the nine's stresses in one record, drawn from the seed;
+    a growing mode is recorded alone or after a tap, never with a tap on top of it."""
+    from whirlrig.analysis.evaluation import make_case
+
+    seen = set()
+    for seed in range(12_000, 12_016):
+        case = make_case("combined", seed)
+        assert 2 <= len(case.traits) <= 4 and set(case.traits) <= set(CATEGORIES)
+        seen |= set(case.traits)
+        if "acceleration" in case.traits:
+            assert case.record.kind == "acceleration"
+        if case.record.modes[0].damping_ratio < 0:
+            assert case.excitation in ("free_decay", "ambient")
+    assert seen == set(CATEGORIES)
+    a, b = make_case("combined", 12_003), make_case("combined", 12_003)
+    assert a.traits == b.traits and all(np.array_equal(a.record.signals[k], b.record.signals[k]) for k in a.record.signals)
+    assert make_case("acceleration", 12_003).traits == ("acceleration",)
