@@ -260,6 +260,14 @@ def whittle_fisher(n_samples: int, fs_hz: float, stationary: StationaryPart, int
     if stationary.lambdas.size:
         Sig, dstat, pairs = _stationary_blocks(stationary, n, dt, bins, K)
         n_pole_par = sum(2 if pc is not None else 1 for _p, pc in pairs)
+        # a spectral matrix is positive definite; where the residue form is not (a white feed-through of
+        # filtered forcing into accelerations), the Fisher information is not one: say so, do not bound
+        ev = np.linalg.eigvalsh(0.5 * (Sig + np.conj(np.swapaxes(Sig, 1, 2))))
+        if ev[:, 0].min() < -1e-9 * ev[:, -1].max():
+            j = int(np.argmin(ev[:, 0]))
+            raise ValueError(f"the stationary part's spectral matrix is not positive definite at "
+                             f"{bins[j] / (n * dt):.3f} Hz (eigenvalue {ev[j, 0]:.3g}, largest {ev[:, -1].max():.3g}): "
+                             f"its residue form does not hold this record's spectrum, and no bound is given")
     else:
         Sig = np.broadcast_to(n * stationary.r0, (bins.size,) + stationary.r0.shape).astype(complex)
         L = stationary.r0.shape[0]

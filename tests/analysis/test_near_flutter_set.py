@@ -97,3 +97,23 @@ def test_a_combined_record_stresses_two_to_four_categories_at_once_and_is_seeded
     a, b = make_case("combined", 12_003), make_case("combined", 12_003)
     assert a.traits == b.traits and all(np.array_equal(a.record.signals[k], b.record.signals[k]) for k in a.record.signals)
     assert make_case("acceleration", 12_003).traits == ("acceleration",)
+
+
+def test_a_spectrum_that_is_not_positive_definite_gets_no_bound_but_a_clear_error():
+    """Accelerations of a bump-forced record: the bump filter's direct term reaches the accelerometer as
+    white feed-through, and the residue form of that spectrum is not positive definite; the bound code
+    says so (before, it returned nan and zero stds that the scoring then crashed on). The same record in
+    displacements, and accelerations under low-pass turbulence, are bounded."""
+    import pytest
+
+    from whirlrig.analysis.evaluation import make_case
+    from whirlrig.analysis.simulate import Forcing, record_bounds, simulate
+
+    sysm = make_case("combined", 12_000).record.system
+    bump = Forcing(psd=1e-6, spectrum="bump", bump_hz=3.58, bump_damping=0.122, bump_gain=3.28)
+    rec = simulate(sysm, kind="acceleration", fs_hz=200.0, duration_s=120.0, forcing=bump, seed=1)
+    with pytest.raises(ValueError, match="not positive definite"):
+        record_bounds(rec)
+    for kind, forcing in (("displacement", bump), ("acceleration", Forcing(psd=1e-6, spectrum="lowpass", corner_hz=3.2))):
+        b = record_bounds(simulate(sysm, kind=kind, fs_hz=200.0, duration_s=120.0, forcing=forcing, seed=1))
+        assert all(np.isfinite(x.damping_ratio_std) and x.damping_ratio_std > 0 for x in b)
