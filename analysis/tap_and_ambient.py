@@ -33,7 +33,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from .ambient import CLEAR_PEAK, ambient_modes, highpassed, subtract_lines
+from .ambient import CLEAR_PEAK, ambient_clusters, ambient_modes, highpassed, subtract_lines
 from .close_neighbour import hidden_neighbours
 from .free_response import crop, free_response_modes
 from .modes import Mode, modal_response
@@ -111,17 +111,46 @@ def with_ambient(p, best, window, modes, opts, diag) -> list[Mode]:
                              lambda a, ms, poles: _determined_elsewhere(a, ms, poles, tested=True), diag)
     out += near
     paired = {round(u["frequency_hz"], 9) for u in used}
+    clusters = None
     for a in amb:
         if round(a.frequency_hz, 9) in paired:
             continue
         peak = min(sub.get("peak_ratios", []), key=lambda fr: abs(fr[0] - a.frequency_hz), default=(0.0, 0.0))[1]
         if peak >= CLEAR_PEAK and _determined_elsewhere(a, modes + near, diag.get("rejected", [])):
+            if clusters is None:    # the diagram ambient_modes clustered (the same call: deterministic)
+                clusters = ambient_clusters(highpassed(pa).y, sub["fs_dec_hz"], pa.band_hz, "ssi",
+                                            list(range(2, 25, 2)), opts["damping_limits"])
+            if (why := _order_unstable(a, clusters, T)) is not None:
+                diag.setdefault("rejected", []).append(dict(frequency_hz=a.frequency_hz,
+                                                            damping_ratio=a.damping_ratio, reason=why))
+                continue
             out.append(dataclasses.replace(a, method="ssi (around the tap)"))
             used.append(dict(frequency_hz=a.frequency_hz, damping_ratio=a.damping_ratio,
                              damping_ratio_std=a.damping_ratio_std, combined=False, reported=True))
     diag["ambient_around_tap"] = {"ambient_s": outside, "modes": used, "n_ambient_modes": len(amb),
                                   "peak_ratios": sub.get("peak_ratios", [])}
     return out
+
+
+def _order_unstable(a, clusters, T: float) -> str | None:
+    """Why the ambient mode ``a`` (reported on its own from the record around a tap) is no stable pole
+    of one resonance (None: it is). Around a tap no record half confirms a pole (``halves=False``), and a
+    clear peak stands in for that; a broad hump of the forcing spectrum makes a clear peak too, and the
+    diagram's poles on it sit wherever the order puts them on its flanks. A structural pole's frequency
+    over the model orders scatters far less than its own half-power half-width ``f |zeta|`` (at least
+    the record's resolution ``1 / T``); poles that scatter by more are not one resonance (DEV12
+    acceleration 12088: a 3.523 Hz cluster at 0.41 %, spread 0.026 Hz against a half-width of
+    0.014 Hz, the hump the 3.2 Hz turbulence corner makes in an accelerometer's spectrum, reported at
+    2.97 % beside the true 4.10 Hz forward mode. The eleven true modes this step reported on DEV9-DEV12
+    spread by at most 0.25 of that width)."""
+    c = min(clusters, key=lambda c: abs(c.frequency_hz - a.frequency_hz), default=None)
+    if c is None or abs(c.frequency_hz / a.frequency_hz - 1) > 0.02:
+        return None
+    width = max(c.frequency_hz * abs(c.damping_ratio), 1.0 / T)
+    if c.frequency_spread_hz > width:
+        return (f"its diagram's poles scatter over the orders by {c.frequency_spread_hz:.3g} Hz, more than their "
+                f"half-power half-width {width:.3g} Hz (no stable pole; around a tap, no record half confirms it)")
+    return None
 
 
 def _own_peak(a, modes) -> bool:
