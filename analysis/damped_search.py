@@ -22,7 +22,13 @@ compared with the model without it (the nested models of :func:`whirlrig.analysi
    band's resolution cells of the fitted pole (the band over its half-power bandwidth) and the
    shape's 2 (L - 1) real parameters chosen from the data are added to the degrees of freedom;
 4. a candidate past that limit is a mode when the record determines its damping (std at most
-   half of it) inside the plausible range and it stands on a peak of its own.
+   half of it) inside the plausible range and it stands on a peak of its own, ``MIN_SEARCHED_PEAK``
+   times its background (the diagram's clusters need 2: their persistence over the model orders
+   supports them, a searched pole has none). A hump of a coloured forcing spectrum (8-20 % damped)
+   under a mode's skirt is fitted as a 4-5 % pole that raises the likelihood over its many bins while
+   it stands hardly above its background (DEV12 coloured_forcing 12032: 3.47 Hz, 4.7 +- 1.8 %, 2.05
+   times; DEV10 10007: 2.73 Hz, 4.4 +- 1.3 %, 2.03 times); the 37 true modes the search reported on
+   DEV9-DEV12 (100 records per category) stood at least 3.6 times above theirs.
 
 Calibration of the level: on the development records without such a mode (module tests and the
 DEV sets), see ``tests/analysis/test_identify_round5_ambient.py``.
@@ -39,7 +45,7 @@ from scipy.stats import chi2 as _chi2
 
 from .whittle import AmbientFit, fit_ambient_mode, neighbourhood_hz
 
-__all__ = ["DampedCandidate", "damped_candidates"]
+__all__ = ["DampedCandidate", "MIN_SEARCHED_PEAK", "damped_candidates"]
 
 #: damping ratio of the starts (the rig's forward modes: 1.5-7.5 %)
 START_DAMPING = 0.03
@@ -47,6 +53,8 @@ START_DAMPING = 0.03
 GRID_STEP = 1.04
 #: false-alarm probability of the search over one record
 FALSE_ALARM = 1e-3
+#: a searched mode's fitted peak over its background (power ratio; step 4 of the module docstring)
+MIN_SEARCHED_PEAK = 3.0
 
 
 @dataclass(frozen=True)
