@@ -86,7 +86,7 @@ from .stabilization import Cluster, cluster_poles
 from .ambient_growth import growth_contradicted, log_growth
 from .ambient_split import split_peaks
 from .broad_peak import within_own_peak
-from .damped_search import damped_candidates
+from .damped_search import MIN_SEARCHED_PEAK, damped_candidates
 from .whittle import fit_ambient_mode, neighbourhood_hz, neighbourhood_lr_limit
 
 __all__ = ["ambient_clusters", "ambient_modes", "highpassed"]
@@ -661,7 +661,8 @@ def _peak_ratio(m, diag) -> float:
 def _searched_mode(c, limits, replaced=None, diag=None) -> str | None:
     """Why the search's best pole is no mode (None: it is one): the likelihood-ratio test, then a
     damping the record determines (std at most half of it) in the plausible range, on a peak
-    ``MIN_PEAK`` times its background; a mode it replaces must have no clear peak of its own."""
+    ``MIN_SEARCHED_PEAK`` times its background (:mod:`whirlrig.analysis.damped_search`, step 4); a mode
+    it replaces must have no clear peak of its own."""
     z, s = c.damping_ratio, c.fit.std.damping_ratio_std
     if replaced is not None and _peak_ratio(replaced, diag or {}) >= CLEAR_PEAK:
         return f"its peak is that of the mode at {replaced.frequency_hz:.3f} Hz, whose peak is clear"
@@ -671,8 +672,8 @@ def _searched_mode(c, limits, replaced=None, diag=None) -> str | None:
         return f"damping ratio {z:.4f} outside (0, {limits[1]:g}]"
     if not s <= 0.5 * z:
         return f"damping std {s:.2g} more than half its damping"
-    if not c.fit.peak_ratio >= MIN_PEAK:
-        return f"its spectral peak is {c.fit.peak_ratio:.2g} times its background (< {MIN_PEAK:g})"
+    if not c.fit.peak_ratio >= MIN_SEARCHED_PEAK:
+        return f"its spectral peak is {c.fit.peak_ratio:.2g} times its background (< {MIN_SEARCHED_PEAK:g})"
     return None
 
 
