@@ -9,7 +9,9 @@ fitted tap response subtracted from the tap on and the settling after the tap ze
 tap is used, not only of the one before. Each mode's two estimates are combined by their inverse
 variances (the tap's dominates for a lightly damped mode: its std is several times smaller; a
 strongly damped, weakly excited forward mode's information is mostly in the ambient response);
-the combination is kept only when the two agree within 3 times the std of their difference. A
+the combination is kept only when the two agree within 3 times the std of their difference. Two
+tap modes of one shape that agree with one ambient mode are the tap fit's split of that mode: the
+ambient estimate is reported (:func:`_split_in_window`). A
 mode that only the ambient response determines (its damping at least twice its std, on a clear
 spectral peak of its own - 10 times its background, which stands in for the record halves the
 ambient step skips here - and either more than 10 % from every tap mode or with a pole of the tap
@@ -33,11 +35,14 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import numpy as np
+
 from .ambient import CLEAR_PEAK, ambient_clusters, ambient_modes, highpassed, subtract_lines
 from .close_neighbour import hidden_neighbours
 from .free_response import crop, free_response_modes
 from .modes import Mode, modal_response
 from .rotor_orders import order_leftover
+from .stabilization import mac
 from .stalled_fit import finish_stalled
 
 __all__ = ["MIN_AMBIENT_S", "ambient_residual", "with_ambient", "with_stationary_modes", "ambient_or_growing",
@@ -46,6 +51,8 @@ __all__ = ["MIN_AMBIENT_S", "ambient_residual", "with_ambient", "with_stationary
 
 #: ambient response needed around a tap (the record outside the tap window) to use it [s]
 MIN_AMBIENT_S = 20.0
+#: tap modes of shapes this alike that agree with one ambient mode are that mode split (:func:`_split_in_window`)
+SPLIT_MAC = 0.9
 
 
 def turbulence_in_window(diag) -> bool:
@@ -86,14 +93,19 @@ def with_ambient(p, best, window, modes, opts, diag) -> list[Mode]:
     T = float(p.t_s[-1] - p.t_s[0])
     amb = [a for a in amb if order_leftover(a, p.rotor_orders, opts.get("rpm_range"), T) is None]
     out, used = [], []
-    for m in modes:
-        a = min(amb, key=lambda x: abs(x.frequency_hz - m.frequency_hz), default=None)
-        ok = a is not None and abs(a.frequency_hz - m.frequency_hz) <= max(0.02 * m.frequency_hz,
-                                                                            4 * math.hypot(a.frequency_std_hz,
-                                                                                           m.frequency_std_hz))
-        ok = ok and all(math.isfinite(x) and x > 0 for x in (a.damping_ratio_std, m.damping_ratio_std,
-                                                               a.frequency_std_hz, m.frequency_std_hz))
-        if ok and abs(a.damping_ratio - m.damping_ratio) <= 3 * math.hypot(a.damping_ratio_std, m.damping_ratio_std):
+    match = [_agreeing(amb, m) for m in modes]
+    for m, a in zip(modes, match):
+        split = _split_in_window(a, modes, match)
+        if split:
+            if m is split[0]:
+                out.append(dataclasses.replace(a, method="ssi (around the tap)"))
+                used.append(dict(frequency_hz=a.frequency_hz, damping_ratio=a.damping_ratio,
+                                 damping_ratio_std=a.damping_ratio_std, combined=False, split_in_window=True))
+                diag.setdefault("rejected", []).extend(dict(
+                    frequency_hz=x.frequency_hz, damping_ratio=x.damping_ratio,
+                    reason=f"the tap window's split of the one mode at {a.frequency_hz:.3f} Hz of the ambient "
+                           "response around the tap (the same shape), reported from that") for x in split)
+        elif a is not None:
             w1, w2 = m.damping_ratio_std ** -2, a.damping_ratio_std ** -2
             v1, v2 = m.frequency_std_hz ** -2, a.frequency_std_hz ** -2
             out.append(dataclasses.replace(
@@ -130,6 +142,38 @@ def with_ambient(p, best, window, modes, opts, diag) -> list[Mode]:
     diag["ambient_around_tap"] = {"ambient_s": outside, "modes": used, "n_ambient_modes": len(amb),
                                   "peak_ratios": sub.get("peak_ratios", [])}
     return out
+
+
+def _agreeing(amb, m):
+    """The ambient mode that tap mode ``m`` is combined with (module docstring): the nearest one, when
+    it agrees in frequency (within 2 % and 4 stds of the difference) and in damping (3 stds), or None."""
+    a = min(amb, key=lambda x: abs(x.frequency_hz - m.frequency_hz), default=None)
+    ok = a is not None and abs(a.frequency_hz - m.frequency_hz) <= max(0.02 * m.frequency_hz,
+                                                                        4 * math.hypot(a.frequency_std_hz,
+                                                                                       m.frequency_std_hz))
+    ok = ok and all(math.isfinite(x) and x > 0 for x in (a.damping_ratio_std, m.damping_ratio_std,
+                                                           a.frequency_std_hz, m.frequency_std_hz))
+    ok = ok and abs(a.damping_ratio - m.damping_ratio) <= 3 * math.hypot(a.damping_ratio_std, m.damping_ratio_std)
+    return a if ok else None
+
+
+def _split_in_window(a, modes, match) -> list[Mode]:
+    """The tap ``modes`` that are the split of ambient mode ``a`` (``match``: the ambient mode each is
+    combined with, :func:`_agreeing`), or none. Two tap modes of one shape (MAC at least ``SPLIT_MAC``) that both agree with one ambient mode
+    are the tap fit's split of that mode, not two modes: the ambient response around the tap, which
+    resolves the band far finer (1 / T over the record, against the window's decay), holds one mode
+    there on a clear peak, and a second mode of the structure beside a whirl mode would not share its
+    shape (on the two channels the whirl modes are circular and orthogonal, a planar neighbour is
+    linear: MAC 0.5 with a circular mode). Neither split pole is that mode's estimate (each is
+    narrower than the peak they share), so the ambient estimate is reported (DEV12 non_circular
+    12050: the 3.487 Hz 1.65 % forward mode fitted in the tap window as 3.385 Hz 1.29 % and 3.504 Hz
+    1.30 %, MAC 0.999, both combined with the one 3.490 Hz 1.72 +- 0.34 % ambient mode and reported
+    as two; DEV11 sample_rate 11023: 4.473 Hz 4.31 % as 4.417 Hz 2.71 % and 4.543 Hz 1.81 %, MAC 1.000,
+    the ambient mode 4.503 Hz 4.23 +- 0.96 %)."""
+    split = [m for m, b in zip(modes, match) if a is not None and b is a]
+    if len(split) > 1 and all(mac(np.asarray(x.shape), np.asarray(y.shape)) >= SPLIT_MAC for x in split for y in split):
+        return split
+    return []
 
 
 def _order_unstable(a, clusters, T: float) -> str | None:

@@ -6,6 +6,10 @@ A hump of the forcing spectrum makes a clear peak too; its diagram poles scatter
 orders by more than their own half-power half-width, a structural pole's do not
 (:func:`whirlrig.analysis.tap_and_ambient._order_unstable`).
 
+Two tap modes of one shape that agree with one ambient mode around the tap are the tap fit's split
+of that mode (:func:`whirlrig.analysis.tap_and_ambient._split_in_window`): the ambient estimate is
+reported, not two modes.
+
 The likelihood-ratio search for a strongly damped mode (:mod:`whirlrig.analysis.damped_search`) fits a
 coloured forcing's hump under a mode's skirt as a 4-5 % pole about twice its background; a searched
 pole, which no persistence over the model orders supports, needs a peak ``MIN_SEARCHED_PEAK`` (3)
@@ -52,6 +56,16 @@ def test_a_searched_mode_on_a_peak_three_times_its_background_stays():
     _, res, s = identified("coloured_forcing", 10073)
     assert s.ok, misses(s, res)
     assert any(m.method == "ssi+whittle search" for m in res.modes)
+
+
+@pytest.mark.parametrize("category, seed", [
+    ("non_circular", 12050),   # 3.487 Hz 1.65 %: tap poles 3.385 and 3.504 Hz (MAC 0.999), reported as two
+    ("sample_rate", 11023),    # DEV11: 4.473 Hz 4.31 %: tap poles 4.417 and 4.543 Hz (MAC 1.000)
+])
+def test_twelfth_round_a_mode_split_in_the_tap_window_is_one(category, seed):
+    _, res, s = identified(category, seed)
+    assert s.ok, misses(s, res)
+    assert any(m.get("split_in_window") for m in res.diagnostics["ambient_around_tap"]["modes"])
 
 
 def _cluster(f, zeta, spread):
