@@ -132,7 +132,7 @@ def with_ambient(p, best, window, modes, opts, diag) -> list[Mode]:
             if clusters is None:    # the diagram ambient_modes clustered (the same call: deterministic)
                 clusters = ambient_clusters(highpassed(pa).y, sub["fs_dec_hz"], pa.band_hz, "ssi",
                                             list(range(2, 25, 2)), opts["damping_limits"])
-            if (why := _order_unstable(a, clusters, T)) is not None:
+            if (why := _order_unstable(a, clusters, T) or _beyond_plausible(a, opts["damping_limits"])) is not None:
                 diag.setdefault("rejected", []).append(dict(frequency_hz=a.frequency_hz,
                                                             damping_ratio=a.damping_ratio, reason=why))
                 continue
@@ -194,6 +194,22 @@ def _order_unstable(a, clusters, T: float) -> str | None:
     if c.frequency_spread_hz > width:
         return (f"its diagram's poles scatter over the orders by {c.frequency_spread_hz:.3g} Hz, more than their "
                 f"half-power half-width {width:.3g} Hz (no stable pole; around a tap, no record half confirms it)")
+    return None
+
+
+def _beyond_plausible(a, limits) -> str | None:
+    """Why the ambient mode ``a`` (reported on its own from the record around a tap) may be a hump of
+    the forcing rather than a mode (None: it is placed in the structure's range). The ambient response
+    alone stands for it - no tap mode is near, though a tap excites every mode of the structure - and a
+    broad bump of the turbulence spectrum comes back as a pole at 10-20 % (:mod:`whirlrig.analysis.identify`,
+    ``damping_limits``): the record must place its damping inside the plausible range, 2 stds below the
+    upper limit, not only its estimate (DEV12 coloured_forcing 12085: a 9.0 %-damped forcing bump at
+    1.54 Hz reported at 1.602 Hz, 9.92 +- 2.41 %; the eleven true modes this step reported on
+    DEV9-DEV12 reach at most 6.27 + 2 x 1.15 = 8.57 %)."""
+    hi = a.damping_ratio + 2 * a.damping_ratio_std
+    if hi > limits[1]:
+        return (f"damping {100 * a.damping_ratio:.2f} +- {100 * a.damping_ratio_std:.2f} %, not placed 2 stds inside the "
+                f"plausible range (upper limit {100 * limits[1]:g} %): a forcing bump's as well as a mode's")
     return None
 
 

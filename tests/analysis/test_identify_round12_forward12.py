@@ -4,7 +4,9 @@ Around a tap, the ambient response of the record reports a mode of its own (one 
 lost) on a clear peak, with no record half to confirm it (:func:`whirlrig.analysis.tap_and_ambient.with_ambient`).
 A hump of the forcing spectrum makes a clear peak too; its diagram poles scatter over the model
 orders by more than their own half-power half-width, a structural pole's do not
-(:func:`whirlrig.analysis.tap_and_ambient._order_unstable`).
+(:func:`whirlrig.analysis.tap_and_ambient._order_unstable`). A broad forcing bump comes back as a
+pole at 10-20 %: a mode reported this way must have its damping placed 2 stds inside the plausible
+range (:func:`whirlrig.analysis.tap_and_ambient._beyond_plausible`).
 
 Two tap modes of one shape that agree with one ambient mode around the tap are the tap fit's split
 of that mode (:func:`whirlrig.analysis.tap_and_ambient._split_in_window`): the ambient estimate is
@@ -25,19 +27,19 @@ import pytest
 
 from _near_flutter import identified as _identified
 from _near_flutter import misses
-from whirlrig.analysis.tap_and_ambient import _order_unstable
+from whirlrig.analysis.tap_and_ambient import _beyond_plausible, _order_unstable
 
 identified = functools.lru_cache(maxsize=2)(_identified)
 
 
-@pytest.mark.parametrize("category, seed", [
-    ("acceleration", 12088),   # 3.521 Hz 2.97 % around the tap, on the 3.2 Hz turbulence corner's hump
+@pytest.mark.parametrize("category, seed, reason", [
+    ("acceleration", 12088, "scatter over the orders"),   # 3.521 Hz 2.97 %, the 3.2 Hz turbulence corner's hump
+    ("coloured_forcing", 12085, "plausible range"),       # 1.602 Hz 9.92 +- 2.41 %, a 9 %-damped forcing bump
 ])
-def test_twelfth_round_no_forcing_hump_reported_around_a_tap(category, seed):
+def test_twelfth_round_no_forcing_hump_reported_around_a_tap(category, seed, reason):
     _, res, s = identified(category, seed)
     assert s.ok, misses(s, res)
-    why = [r["reason"] for r in res.diagnostics["rejected"] if "scatter over the orders" in r["reason"]]
-    assert why, "the hump's pole was dropped for its scatter over the orders"
+    assert any(reason in r["reason"] for r in res.diagnostics["rejected"]), "the hump's pole was dropped"
 
 
 @pytest.mark.parametrize("category, seed", [
@@ -82,3 +84,10 @@ def test_order_stability_against_the_half_power_half_width():
     assert _order_unstable(a, [_cluster(3.523, 0.0001, 0.003)], T) is None         # within 1 / T
     assert _order_unstable(a, [_cluster(3.7, 0.001, 0.05)], T) is None             # another peak's cluster
     assert _order_unstable(a, [], T) is None
+
+
+def test_damping_placed_inside_the_plausible_range():
+    a = types.SimpleNamespace(damping_ratio=0.0992, damping_ratio_std=0.0241)
+    assert _beyond_plausible(a, (-0.05, 0.10)) is not None                  # DEV12 12085's bump
+    a = types.SimpleNamespace(damping_ratio=0.0627, damping_ratio_std=0.0115)
+    assert _beyond_plausible(a, (-0.05, 0.10)) is None                      # DEV11 11056's forward mode
