@@ -9,7 +9,9 @@ fitted tap response subtracted from the tap on and the settling after the tap ze
 tap is used, not only of the one before. Each mode's two estimates are combined by their inverse
 variances (the tap's dominates for a lightly damped mode: its std is several times smaller; a
 strongly damped, weakly excited forward mode's information is mostly in the ambient response);
-the combination is kept only when the two agree within 3 times the std of their difference. A
+the combination is kept only when the two agree within 3 times the std of their difference. Two
+tap modes of one shape that agree with one ambient mode are the tap fit's split of that mode: the
+ambient estimate is reported (:func:`_split_in_window`). A
 mode that only the ambient response determines (its damping at least twice its std, on a clear
 spectral peak of its own - 10 times its background, which stands in for the record halves the
 ambient step skips here - and either more than 10 % from every tap mode or with a pole of the tap
@@ -33,11 +35,14 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from .ambient import CLEAR_PEAK, ambient_modes, highpassed, subtract_lines
+import numpy as np
+
+from .ambient import CLEAR_PEAK, ambient_clusters, ambient_modes, highpassed, subtract_lines
 from .close_neighbour import hidden_neighbours
 from .free_response import crop, free_response_modes
 from .modes import Mode, modal_response
 from .rotor_orders import order_leftover
+from .stabilization import mac
 from .stalled_fit import finish_stalled
 
 __all__ = ["MIN_AMBIENT_S", "ambient_residual", "with_ambient", "with_stationary_modes", "ambient_or_growing",
@@ -46,6 +51,8 @@ __all__ = ["MIN_AMBIENT_S", "ambient_residual", "with_ambient", "with_stationary
 
 #: ambient response needed around a tap (the record outside the tap window) to use it [s]
 MIN_AMBIENT_S = 20.0
+#: tap modes of shapes this alike that agree with one ambient mode are that mode split (:func:`_split_in_window`)
+SPLIT_MAC = 0.9
 
 
 def turbulence_in_window(diag) -> bool:
@@ -86,14 +93,19 @@ def with_ambient(p, best, window, modes, opts, diag) -> list[Mode]:
     T = float(p.t_s[-1] - p.t_s[0])
     amb = [a for a in amb if order_leftover(a, p.rotor_orders, opts.get("rpm_range"), T) is None]
     out, used = [], []
-    for m in modes:
-        a = min(amb, key=lambda x: abs(x.frequency_hz - m.frequency_hz), default=None)
-        ok = a is not None and abs(a.frequency_hz - m.frequency_hz) <= max(0.02 * m.frequency_hz,
-                                                                            4 * math.hypot(a.frequency_std_hz,
-                                                                                           m.frequency_std_hz))
-        ok = ok and all(math.isfinite(x) and x > 0 for x in (a.damping_ratio_std, m.damping_ratio_std,
-                                                               a.frequency_std_hz, m.frequency_std_hz))
-        if ok and abs(a.damping_ratio - m.damping_ratio) <= 3 * math.hypot(a.damping_ratio_std, m.damping_ratio_std):
+    match = [_agreeing(amb, m) for m in modes]
+    for m, a in zip(modes, match):
+        split = _split_in_window(a, modes, match)
+        if split:
+            if m is split[0]:
+                out.append(dataclasses.replace(a, method="ssi (around the tap)"))
+                used.append(dict(frequency_hz=a.frequency_hz, damping_ratio=a.damping_ratio,
+                                 damping_ratio_std=a.damping_ratio_std, combined=False, split_in_window=True))
+                diag.setdefault("rejected", []).extend(dict(
+                    frequency_hz=x.frequency_hz, damping_ratio=x.damping_ratio,
+                    reason=f"the tap window's split of the one mode at {a.frequency_hz:.3f} Hz of the ambient "
+                           "response around the tap (the same shape), reported from that") for x in split)
+        elif a is not None:
             w1, w2 = m.damping_ratio_std ** -2, a.damping_ratio_std ** -2
             v1, v2 = m.frequency_std_hz ** -2, a.frequency_std_hz ** -2
             out.append(dataclasses.replace(
@@ -111,17 +123,94 @@ def with_ambient(p, best, window, modes, opts, diag) -> list[Mode]:
                              lambda a, ms, poles: _determined_elsewhere(a, ms, poles, tested=True), diag)
     out += near
     paired = {round(u["frequency_hz"], 9) for u in used}
+    clusters = None
     for a in amb:
         if round(a.frequency_hz, 9) in paired:
             continue
         peak = min(sub.get("peak_ratios", []), key=lambda fr: abs(fr[0] - a.frequency_hz), default=(0.0, 0.0))[1]
         if peak >= CLEAR_PEAK and _determined_elsewhere(a, modes + near, diag.get("rejected", [])):
+            if clusters is None:    # the diagram ambient_modes clustered (the same call: deterministic)
+                clusters = ambient_clusters(highpassed(pa).y, sub["fs_dec_hz"], pa.band_hz, "ssi",
+                                            list(range(2, 25, 2)), opts["damping_limits"])
+            if (why := _order_unstable(a, clusters, T) or _beyond_plausible(a, opts["damping_limits"])) is not None:
+                diag.setdefault("rejected", []).append(dict(frequency_hz=a.frequency_hz,
+                                                            damping_ratio=a.damping_ratio, reason=why))
+                continue
             out.append(dataclasses.replace(a, method="ssi (around the tap)"))
             used.append(dict(frequency_hz=a.frequency_hz, damping_ratio=a.damping_ratio,
                              damping_ratio_std=a.damping_ratio_std, combined=False, reported=True))
     diag["ambient_around_tap"] = {"ambient_s": outside, "modes": used, "n_ambient_modes": len(amb),
                                   "peak_ratios": sub.get("peak_ratios", [])}
     return out
+
+
+def _agreeing(amb, m):
+    """The ambient mode that tap mode ``m`` is combined with (module docstring): the nearest one, when
+    it agrees in frequency (within 2 % and 4 stds of the difference) and in damping (3 stds), or None."""
+    a = min(amb, key=lambda x: abs(x.frequency_hz - m.frequency_hz), default=None)
+    ok = a is not None and abs(a.frequency_hz - m.frequency_hz) <= max(0.02 * m.frequency_hz,
+                                                                        4 * math.hypot(a.frequency_std_hz,
+                                                                                       m.frequency_std_hz))
+    ok = ok and all(math.isfinite(x) and x > 0 for x in (a.damping_ratio_std, m.damping_ratio_std,
+                                                           a.frequency_std_hz, m.frequency_std_hz))
+    ok = ok and abs(a.damping_ratio - m.damping_ratio) <= 3 * math.hypot(a.damping_ratio_std, m.damping_ratio_std)
+    return a if ok else None
+
+
+def _split_in_window(a, modes, match) -> list[Mode]:
+    """The tap ``modes`` that are the split of ambient mode ``a`` (``match``: the ambient mode each is
+    combined with, :func:`_agreeing`), or none. Two tap modes of one shape (MAC at least ``SPLIT_MAC``) that both agree with one ambient mode
+    are the tap fit's split of that mode, not two modes: the ambient response around the tap, which
+    resolves the band far finer (1 / T over the record, against the window's decay), holds one mode
+    there on a clear peak, and a second mode of the structure beside a whirl mode would not share its
+    shape (on the two channels the whirl modes are circular and orthogonal, a planar neighbour is
+    linear: MAC 0.5 with a circular mode). Neither split pole is that mode's estimate (each is
+    narrower than the peak they share), so the ambient estimate is reported (DEV12 non_circular
+    12050: the 3.487 Hz 1.65 % forward mode fitted in the tap window as 3.385 Hz 1.29 % and 3.504 Hz
+    1.30 %, MAC 0.999, both combined with the one 3.490 Hz 1.72 +- 0.34 % ambient mode and reported
+    as two; DEV11 sample_rate 11023: 4.473 Hz 4.31 % as 4.417 Hz 2.71 % and 4.543 Hz 1.81 %, MAC 1.000,
+    the ambient mode 4.503 Hz 4.23 +- 0.96 %)."""
+    split = [m for m, b in zip(modes, match) if a is not None and b is a]
+    if len(split) > 1 and all(mac(np.asarray(x.shape), np.asarray(y.shape)) >= SPLIT_MAC for x in split for y in split):
+        return split
+    return []
+
+
+def _order_unstable(a, clusters, T: float) -> str | None:
+    """Why the ambient mode ``a`` (reported on its own from the record around a tap) is no stable pole
+    of one resonance (None: it is). Around a tap no record half confirms a pole (``halves=False``), and a
+    clear peak stands in for that; a broad hump of the forcing spectrum makes a clear peak too, and the
+    diagram's poles on it sit wherever the order puts them on its flanks. A structural pole's frequency
+    over the model orders scatters far less than its own half-power half-width ``f |zeta|`` (at least
+    the record's resolution ``1 / T``); poles that scatter by more are not one resonance (DEV12
+    acceleration 12088: a 3.523 Hz cluster at 0.41 %, spread 0.026 Hz against a half-width of
+    0.014 Hz, the hump the 3.2 Hz turbulence corner makes in an accelerometer's spectrum, reported at
+    2.97 % beside the true 4.10 Hz forward mode. The eleven true modes this step reported on DEV9-DEV12
+    spread by at most 0.25 of that width)."""
+    c = min(clusters, key=lambda c: abs(c.frequency_hz - a.frequency_hz), default=None)
+    if c is None or abs(c.frequency_hz / a.frequency_hz - 1) > 0.02:
+        return None
+    width = max(c.frequency_hz * abs(c.damping_ratio), 1.0 / T)
+    if c.frequency_spread_hz > width:
+        return (f"its diagram's poles scatter over the orders by {c.frequency_spread_hz:.3g} Hz, more than their "
+                f"half-power half-width {width:.3g} Hz (no stable pole; around a tap, no record half confirms it)")
+    return None
+
+
+def _beyond_plausible(a, limits) -> str | None:
+    """Why the ambient mode ``a`` (reported on its own from the record around a tap) may be a hump of
+    the forcing rather than a mode (None: it is placed in the structure's range). The ambient response
+    alone stands for it - no tap mode is near, though a tap excites every mode of the structure - and a
+    broad bump of the turbulence spectrum comes back as a pole at 10-20 % (:mod:`whirlrig.analysis.identify`,
+    ``damping_limits``): the record must place its damping inside the plausible range, 2 stds below the
+    upper limit, not only its estimate (DEV12 coloured_forcing 12085: a 9.0 %-damped forcing bump at
+    1.54 Hz reported at 1.602 Hz, 9.92 +- 2.41 %; the eleven true modes this step reported on
+    DEV9-DEV12 reach at most 6.27 + 2 x 1.15 = 8.57 %)."""
+    hi = a.damping_ratio + 2 * a.damping_ratio_std
+    if hi > limits[1]:
+        return (f"damping {100 * a.damping_ratio:.2f} +- {100 * a.damping_ratio_std:.2f} %, not placed 2 stds inside the "
+                f"plausible range (upper limit {100 * limits[1]:g} %): a forcing bump's as well as a mode's")
+    return None
 
 
 def _own_peak(a, modes) -> bool:
