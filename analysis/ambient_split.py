@@ -48,6 +48,7 @@ import math
 import numpy as np
 
 from .modes import Mode, whirl_fields
+from .second_pole import start_pole
 from .whittle import extra_pole_scores, fit_ambient_mode, neighbourhood_lr_limit
 
 __all__ = ["split_peaks", "resolvable"]
@@ -70,11 +71,6 @@ SEARCH_REL = 0.1
 SEARCH_ITER = 8
 #: two poles are resolved when this many times the sum of their half-power half-widths apart
 RESOLVED = 1.0
-
-
-def _pole(f_hz: float, zeta: float) -> complex:
-    w = 2 * math.pi * f_hz
-    return complex(-zeta * w, w * math.sqrt(1 - zeta * zeta))
 
 
 def resolvable(lam1: complex, lam2: complex) -> bool:
@@ -101,7 +97,7 @@ def _best_split(p, m: Mode, others):
     and the others fitted jointly with it), or None."""
     best = None
     for r in START_OFFSETS:
-        fit = fit_ambient_mode(p.y, p.fs_hz, _pole(m.frequency_hz * (1 + r), START_DAMPING), m.shape,
+        fit = fit_ambient_mode(p.y, p.fs_hz, start_pole(m.frequency_hz * (1 + r), START_DAMPING), m.shape,
                                others=[m.lam, *others], window_pole=m.lam, hold_floor=True,
                                max_iter=SEARCH_ITER)
         if fit is not None and (best is None or fit.nll < best.nll):
@@ -128,7 +124,7 @@ def _screen(p, m: Mode, others) -> float:
     """The largest score statistic for one more pole resolvable from ``m`` within ``SEARCH_REL`` of it
     (:func:`whirlrig.analysis.whittle.extra_pole_scores`; 0 if none can be computed)."""
     rel = np.arange(-SEARCH_REL, SEARCH_REL + 1e-12, GRID_STEP)
-    cands = [_pole(m.frequency_hz * (1 + r), z) for r in rel for z in GRID_DAMPING]
+    cands = [start_pole(m.frequency_hz * (1 + r), z) for r in rel for z in GRID_DAMPING]
     cands = [c for c in cands if resolvable(c, m.lam)]
     sc = extra_pole_scores(p.y, p.fs_hz, m.lam, m.shape, cands, others=others) if cands else None
     return 0.0 if sc is None or sc.size == 0 else float(np.max(sc))

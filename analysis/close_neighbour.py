@@ -38,6 +38,7 @@ from .ambient import line_like
 from .free_response import crop
 from .modes import Mode, undamped_looking, whirl_fields
 from .refine import fixed_pole_amplitudes
+from .second_pole import start_pole
 from .whittle import fit_ambient_mode, neighbourhood_lr_limit
 
 __all__ = ["hidden_neighbours"]
@@ -59,18 +60,13 @@ MIN_PEAK_RATIO = 2.0
 SEARCH_REL = 0.1
 
 
-def _pole(f_hz: float, zeta: float) -> complex:
-    w = 2 * math.pi * f_hz
-    return complex(-zeta * w, w * math.sqrt(1 - zeta * zeta))
-
-
 def _best_second_pole(pa, m, others, tap_poles):
     """Step 1: the most likely fit of one more pole near tap mode ``m`` (None if no fit)."""
     base = fit_ambient_mode(pa.y, pa.fs_hz, m.lam, m.shape, others=others)   # its neighbourhood: the fitted peak's
     if base is None:
         return None
-    starts = [_pole(m.frequency_hz * (1 + r), z) for r in START_OFFSETS for z in START_DAMPING]
-    starts += [_pole(r["frequency_hz"], min(max(r["damping_ratio"], 0.003), 0.03)) for r in tap_poles
+    starts = [start_pole(m.frequency_hz * (1 + r), z) for r in START_OFFSETS for z in START_DAMPING]
+    starts += [start_pole(r["frequency_hz"], min(max(r["damping_ratio"], 0.003), 0.03)) for r in tap_poles
                if 0.02 < abs(r["frequency_hz"] / m.frequency_hz - 1) < SEARCH_REL]
     best = None
     for lam in starts:
