@@ -38,6 +38,19 @@ A pole that passes is reported (method ``ssi+whittle split``) with the joint fit
 cross-spectral matrix over its own half-power band (its whirl tag); ``m`` is reported from its refit
 with it in the model (its damping no longer takes up the spread). Growing modes are not split (their
 signed estimate is the subspace method's). The tests are in ``diagnostics["split_tests"]``.
+
+5. A pole that passes every rule of step 4 and the nested test at the looser false-alarm level
+   ``NUISANCE_FALSE_ALARM`` but not at ``FALSE_ALARM`` is a neighbour too weak to report whose peak
+   still sits in ``m``'s neighbourhood (30 half-widths: a pair 6 % apart shares it). The single-pole
+   fit then spreads ``m``'s pole over both peaks and reads its damping high against its std (DEV12
+   close_modes 12006: the 0.62 % mode at 2.613 Hz read 1.13 +- 0.17 %, the weak 1.65 % neighbour at
+   2.451 Hz under its skirt; the extra pole at 2.446 Hz, 1.24 +- 0.56 %, on a peak 3.2 times its
+   background, nested likelihood ratio 25.8 against a report limit of 27.3). ``m`` is reported from its
+   refit with the extra pole in the model (0.86 +- 0.17 % there), the extra pole is not: the test of a
+   report guards against spurious modes, and the model of a mode's neighbourhood is a different
+   decision (a nuisance pole the data support at 5 % costs the estimate little variance, a second peak
+   left out of the model biases it). The screen of step 0 still applies (a mode whose fits do not run
+   keeps its single-pole estimate).
 """
 
 from __future__ import annotations
@@ -71,6 +84,8 @@ SEARCH_REL = 0.1
 SEARCH_ITER = 8
 #: two poles are resolved when this many times the sum of their half-power half-widths apart
 RESOLVED = 1.0
+#: false-alarm probability of the extra pole as a nuisance of the mode's fit (step 5)
+NUISANCE_FALSE_ALARM = 0.05
 
 
 def resolvable(lam1: complex, lam2: complex) -> bool:
@@ -139,6 +154,25 @@ def _nested_lr(p, m: Mode, others, fit) -> float:
     return fit.likelihood_ratio if null is None else min(fit.likelihood_ratio, 2.0 * (null.nll - fit.nll))
 
 
+def _moved(m: Mode, again) -> Mode:
+    """``m`` with the estimate and std of its refit ``again`` (the extra pole in the model)."""
+    return dataclasses.replace(m, frequency_hz=float(again.lam.imag / (2 * math.pi)),
+                               damping_ratio=float(-again.lam.real / abs(again.lam)),
+                               frequency_std_hz=float(again.std.frequency_std_hz),
+                               damping_ratio_std=float(again.std.damping_ratio_std))
+
+
+def _in_pair_model(m: Mode, fit, again) -> Mode | None:
+    """``m`` from its refit ``again`` with the extra pole of ``fit`` (step 5), or None where the refit
+    does not determine it (as step 4's refit) or leaves it where it was."""
+    if again is None or not resolvable(fit.lam, again.lam):
+        return None
+    z = -again.lam.real / abs(again.lam)
+    if not (z > 0 and z >= 2 * again.std.damping_ratio_std):
+        return None
+    return _moved(m, again)
+
+
 def split_peaks(p, modes, names, rotation, damping_limits, diag) -> list[Mode]:
     """The ambient ``modes`` of the prepared (high-passed) record ``p`` with the second modes their
     peaks hold (module docstring); the tests in ``diag["split_tests"]``."""
@@ -163,16 +197,26 @@ def split_peaks(p, modes, names, rotation, damping_limits, diag) -> list[Mode]:
         test = dict(near_hz=m.frequency_hz, score=score, frequency_hz=f, damping_ratio=z, damping_ratio_std=s,
                     likelihood_ratio=fit.likelihood_ratio, limit=limit, n_iter=fit.n_iter, peak_ratio=fit.peak_ratio)
         tests.append(test)
-        ok = (fit.likelihood_ratio >= limit and fit.n_iter >= 2 and fit.peak_ratio >= MIN_PEAK_RATIO
-              and abs(f / m.frequency_hz - 1) < SEARCH_REL and max(lo, 0.0) < z <= hi and z >= 2 * s
-              and all(resolvable(fit.lam, o.lam) for o in out))
-        if not ok:
+        # all but the likelihood ratio: a second mode's pole, were it strong enough to report
+        like = (fit.n_iter >= 2 and fit.peak_ratio >= MIN_PEAK_RATIO and abs(f / m.frequency_hz - 1) < SEARCH_REL
+                and max(lo, 0.0) < z <= hi and z >= 2 * s and all(resolvable(fit.lam, o.lam) for o in out))
+        nuisance = neighbourhood_lr_limit(fit.lam, fit.centre, T, NUISANCE_FALSE_ALARM)
+        if not (like and fit.likelihood_ratio >= nuisance):
             continue
         test["likelihood_ratio"] = lr = _nested_lr(p, m, others, fit)
-        if not lr >= limit:
+        if not lr >= nuisance:
             continue
         # the mode fitted again with the extra pole in the model
         again = fit_ambient_mode(p.y, p.fs_hz, m.lam, m.shape, others=[fit.lam, *others], hold_floor=True)
+        if not lr >= limit:
+            # below the limit of a report, above the nuisance level: the mode from its refit with the
+            # extra pole, which is not reported (_in_pair_model)
+            moved = _in_pair_model(m, fit, again)
+            test["nuisance_limit"] = nuisance
+            if moved is not None:
+                test["nuisance"] = True
+                out = [moved if o is m else o for o in out]
+            continue
         # both poles of the split determined: a pair the record does not resolve comes back as two broad
         # poles sharing the peak (DEV11 close_modes 11037 after its line was subtracted: 2.248 Hz
         # 2.9 +- 1.6 % and 2.100 Hz 3.4 +- 1.5 % for the pair at 2.113 and 2.207 Hz, 1.0-1.1 %, which
@@ -185,10 +229,7 @@ def split_peaks(p, modes, names, rotation, damping_limits, diag) -> list[Mode]:
         whirl, ph, rr = whirl_fields(shape, names, rotation)
         new = Mode(float(f), float(z), tuple(complex(x) for x in shape), tuple(names), whirl, "ssi+whittle split",
                    float(fit.std.frequency_std_hz), float(s), None, ph, rr)
-        moved = dataclasses.replace(m, frequency_hz=float(again.lam.imag / (2 * math.pi)),
-                                    damping_ratio=float(-again.lam.real / abs(again.lam)),
-                                    frequency_std_hz=float(again.std.frequency_std_hz),
-                                    damping_ratio_std=float(again.std.damping_ratio_std))
+        moved = _moved(m, again)
         test["reported"] = True
         out = [moved if o is m else o for o in out] + [new]
     return out
