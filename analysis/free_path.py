@@ -72,6 +72,8 @@ def _best_window(events, t) -> tuple[tuple[float, float], DecayWindow | None]:
 #: a growing record's detection threshold for a decaying pole whose damping the window determines, on
 #: a white residual, as a fraction of ``min_energy_snr`` (:func:`_era_modes`)
 GROWTH_DAMPED_SNR = 0.3
+#: ... of any other free-response window (:func:`_era_modes`)
+FREE_DAMPED_SNR = 0.5
 
 
 def _era_modes(p, window, opts, diag):
@@ -91,8 +93,13 @@ def _era_modes(p, window, opts, diag):
     free decays of DEV-DEV10 (low_negative_damping) every pole so determined that a growth window rejected
     had a statistic of 65-91, and every one was a true required mode (DEV10 10061, 3.82 Hz at 2.9 %,
     statistic 80, lost; 10188 65; DEV8 8039 68; DEV6 6157 91; DEV2 2057 69; DEV3 3023 77); the one spurious
-    pole rejected in those windows had 41 and a damping it does not determine. Hence 0.3 (60)."""
-    low = GROWTH_DAMPED_SNR * opts["min_energy_snr"] if opts.get("growth_window") else None
+    pole rejected in those windows had 41 and a damping it does not determine. Hence 0.3 (60).
+
+    Any other window on a white residual: from ``FREE_DAMPED_SNR`` of the threshold (the argument is the
+    same, the margin over the white floor's 20-50 wider): a weak mode of a close pair released with a
+    stronger one (DEV12 close_modes 12064, 2.113 Hz at 1.60 % beside 1.945 Hz at 0.48 %: statistic 185,
+    damping 1.46 +- 0.22 %, lost)."""
+    low = (GROWTH_DAMPED_SNR if opts.get("growth_window") else FREE_DAMPED_SNR) * opts["min_energy_snr"]
     return free_response_modes(p, window, opts["names"], opts["rotation"], p.noise_psd,
                                max_order=opts["max_order"] or 40, refine=opts["refine"],
                                min_energy_snr=opts["min_energy_snr"], damping_limits=opts["damping_limits"],
