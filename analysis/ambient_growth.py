@@ -26,7 +26,7 @@ import math
 import numpy as np
 from scipy import signal as _sig
 
-__all__ = ["log_growth", "growth_contradicted", "MIN_GROWTH_SIGMA_T"]
+__all__ = ["log_growth", "growth_contradicted", "MIN_GROWTH_SIGMA_T", "one_step_damping"]
 
 #: a pole whose growth over the record (``sigma T``) is below this is not judged: a stationary peak's
 #: envelope wanders as far (the mirrored pair's limit of :data:`whirlrig.analysis.growth_pair.MIN_SIGMA_T`)
@@ -79,3 +79,58 @@ def growth_contradicted(y: np.ndarray, fs_hz: float, lam: complex, shape) -> boo
         return False
     g = log_growth(y, fs_hz, lam, shape)
     return bool(math.isfinite(g) and g < sigma_t / 3.0)
+
+
+#: low-pass of the demodulated component in :func:`one_step_damping` [Hz]: far wider than the half-power
+#: bandwidth of a mode near zero damping (0.012 Hz at 0.5 % and 2.4 Hz), far narrower than the distance to
+#: the other whirl mode or a rotor order
+STEP_LOWPASS_HZ = 0.15
+#: ... and the other modes must lie this many times farther away for the component to be the mode's alone
+STEP_CLEARANCE = 3.0
+
+
+def one_step_damping(y: np.ndarray, fs_hz: float, lam: complex, shape) -> tuple[float, float] | None:
+    """The mode's damping ratio from the one-step prediction of its component, and its std; None when the
+    record is too short for it.
+
+    Physics: the mode's component ``z = phi^H y / |phi|``, demodulated at the mode's frequency, is a
+    complex first-order (Ornstein-Uhlenbeck) process ``z(t + D) = e^{lambda D} z(t) + e`` with ``e`` the
+    forcing's contribution after ``t``, independent of ``z(t)`` whatever the sign of ``Re lambda``: the
+    least-squares ratio ``sum z(t + D) conj z(t) / sum |z(t)|^2`` estimates ``e^{lambda D}`` for a growing
+    mode as for a decaying one (the conditional likelihood assumes no stationarity). The Whittle fit of the
+    peak does: its model has no growing pole, and at ``|sigma| T`` about 1 its width is the record's, so a
+    slightly growing mode comes back positive (DEV12 low_negative_damping 12020: -0.050 % read
+    +0.178 +- 0.117 %; this estimate -0.048 %).
+
+    The low-pass is causal (a zero-phase one would put forcing from after ``t`` into ``z(t)``), its
+    transient (3 / ``STEP_LOWPASS_HZ``) skipped, and the step ``D = 2 / STEP_LOWPASS_HZ`` long against its
+    memory. The std is that of the least-squares ratio, its residuals correlated over the ``D / dt``
+    samples of a step (the overlapping regressions count once per step), the real part's share of the
+    complex ratio's scatter."""
+    y = np.atleast_2d(np.asarray(y, float))
+    L, N = y.shape
+    phi = np.asarray(shape, complex).ravel()
+    if phi.size != L or not np.all(np.isfinite(phi)) or np.linalg.norm(phi) == 0:
+        return None
+    fc = STEP_LOWPASS_HZ
+    k, s0 = int(round(2.0 / fc * fs_hz)), int(round(3.0 / fc * fs_hz))
+    if fc >= 0.45 * fs_hz or N - s0 - k < 4 * k:      # fewer than 4 independent steps
+        return None
+    f = abs(lam.imag) / (2 * math.pi)
+    z = (phi.conj() / np.linalg.norm(phi)) @ y
+    d = z * np.exp(-2j * math.pi * f * np.arange(N) / fs_hz)
+    sos = _sig.butter(4, fc, fs=fs_hz, output="sos")
+    e = (_sig.sosfilt(sos, d.real) + 1j * _sig.sosfilt(sos, d.imag))[s0:]
+    a, b = e[k:], e[:-k]
+    bb = float(np.vdot(b, b).real)
+    if not bb > 0:
+        return None
+    r = complex(np.vdot(b, a)) / bb
+    if not abs(r) > 0:
+        return None
+    D = k / fs_hz
+    step = np.log(r) / D + 2j * math.pi * f
+    s2 = float(np.mean(np.abs(a - r * b) ** 2))
+    std_r = math.sqrt(s2 * k / bb / 2.0)
+    w = abs(step)
+    return float(-step.real / w), float(std_r / abs(r) / D / w)
