@@ -83,7 +83,7 @@ from .preprocess import Prepared
 from .rdt import random_decrement
 from .ssi import ssi_cov
 from .stabilization import Cluster, cluster_poles
-from .ambient_growth import STEP_CLEARANCE, STEP_LOWPASS_HZ, growth_contradicted, log_growth, one_step_damping
+from .ambient_growth import STEP_CLEARANCE, STEP_LOWPASS_HZ, STEP_S, growth_contradicted, log_growth, one_step_damping
 from .ambient_split import split_peaks
 from .broad_peak import within_own_peak
 from .damped_search import damped_candidates
@@ -640,22 +640,31 @@ def _ambient_modes(p: Prepared, names, rotation, method, *, max_order, damping_l
 
 
 def _signed_near_zero(p: Prepared, modes, diag) -> list[Mode]:
-    """Step 8, last: the sign of a mode whose stationary fit cannot give one. The Whittle model has no
+    """Step 8, last: the damping of a mode whose stationary fit cannot give its sign. The Whittle model has no
     growing pole: for a mode near the stability boundary (``|sigma| T`` about 1) the fitted peak's width
     is the record's and its damping comes back positive whatever the mode does, within 2 of its stds of
     zero. The one-step prediction of the mode's component (:func:`whirlrig.analysis.ambient_growth.one_step_damping`)
-    assumes no stationarity: where it finds the mode growing, its estimate and std are reported (a growing
-    mode read as stable is what lets a flutter test step on; DEV12 low_negative_damping 12020: -0.050 %
-    read +0.178 +- 0.117 %, the one-step estimate -0.048 +- 0.066 %). Not where another mode lies within
+    assumes no stationarity, and its estimate and std are reported there (a growing mode read as stable is
+    what lets a flutter test step on; DEV12 low_negative_damping 12020: -0.050 % read +0.178 +- 0.117 %, the
+    one-step estimate -0.048 +- 0.066 %; 12037: -0.047 % over 300 s read +0.115 +- 0.063 %, one-step
+    +0.031 +- 0.049 %). On the 19 ambient backward modes at -0.05 to +0.5 % of DEV12 low_negative_damping
+    12010-12099 the one-step error was 1.3 bounds rms against the Whittle fit's 2.3 on the 14 where the
+    fit is within about 2 stds of zero (the fit 0.2-0.9 bounds off on the positive ones, 2.6-5.8 on the growing
+    ones). Only for a step short against the mode's correlation time (``zeta w D <= 1``, the fit's
+    damping): over a longer one the ratio holds only the noise (a 1.5 % forward mode's came out at 0.4-0.8 %).
+    Not where another mode lies within
     ``STEP_CLEARANCE`` times the component's low-pass (the component would not be the mode's alone), nor
     for a mode the subspace method already finds growing (its sign stands, :func:`_reported`)."""
     out = []
     for m in modes:
         new = m
         clear = all(abs(o.frequency_hz - m.frequency_hz) > STEP_CLEARANCE * STEP_LOWPASS_HZ for o in modes if o is not m)
-        if clear and 0 <= m.damping_ratio < 2 * m.damping_ratio_std:
+        # the step must be short against the mode's correlation time (``zeta w D <= 1``) for the ratio
+        # to hold more than the noise
+        short = m.damping_ratio * abs(m.lam) * STEP_S <= 1.0
+        if clear and short and 0 <= m.damping_ratio < 2 * m.damping_ratio_std:
             r = one_step_damping(p.y, p.fs_hz, m.lam, m.shape)
-            if r is not None and r[0] < 0 and math.isfinite(r[1]) and r[1] > 0:
+            if r is not None and math.isfinite(r[1]) and r[1] > 0:
                 diag.setdefault("one_step_sign", []).append(dict(
                     frequency_hz=m.frequency_hz, damping_ratio=m.damping_ratio, damping_ratio_std=m.damping_ratio_std,
                     one_step_damping_ratio=r[0], one_step_std=r[1]))

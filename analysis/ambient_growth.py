@@ -26,7 +26,7 @@ import math
 import numpy as np
 from scipy import signal as _sig
 
-__all__ = ["log_growth", "growth_contradicted", "MIN_GROWTH_SIGMA_T", "one_step_damping"]
+__all__ = ["log_growth", "growth_contradicted", "MIN_GROWTH_SIGMA_T", "one_step_damping", "STEP_S"]
 
 #: a pole whose growth over the record (``sigma T``) is below this is not judged: a stationary peak's
 #: envelope wanders as far (the mirrored pair's limit of :data:`whirlrig.analysis.growth_pair.MIN_SIGMA_T`)
@@ -87,6 +87,8 @@ def growth_contradicted(y: np.ndarray, fs_hz: float, lam: complex, shape) -> boo
 STEP_LOWPASS_HZ = 0.15
 #: ... and the other modes must lie this many times farther away for the component to be the mode's alone
 STEP_CLEARANCE = 3.0
+#: the prediction step [s]: long against the low-pass's memory
+STEP_S = 2.0 / STEP_LOWPASS_HZ
 
 
 def one_step_damping(y: np.ndarray, fs_hz: float, lam: complex, shape) -> tuple[float, float] | None:
@@ -113,7 +115,7 @@ def one_step_damping(y: np.ndarray, fs_hz: float, lam: complex, shape) -> tuple[
     if phi.size != L or not np.all(np.isfinite(phi)) or np.linalg.norm(phi) == 0:
         return None
     fc = STEP_LOWPASS_HZ
-    k, s0 = int(round(2.0 / fc * fs_hz)), int(round(3.0 / fc * fs_hz))
+    k, s0 = int(round(STEP_S * fs_hz)), int(round(3.0 / fc * fs_hz))
     if fc >= 0.45 * fs_hz or N - s0 - k < 4 * k:      # fewer than 4 independent steps
         return None
     f = abs(lam.imag) / (2 * math.pi)
