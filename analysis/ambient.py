@@ -652,7 +652,9 @@ def _signed_near_zero(p: Prepared, modes, diag) -> list[Mode]:
     fit is within about 2 stds of zero (the fit 0.2-0.9 bounds off on the positive ones, 2.6-5.8 on the growing
     ones). Only for a step short against the mode's correlation time (``zeta w D <= 1``, the fit's
     damping): over a longer one the ratio holds only the noise (a 1.5 % forward mode's came out at 0.4-0.8 %).
-    Not where another mode lies within
+    And only where its std is at most the fit's: both are honest, and where the record's few steps make
+    the one-step estimate the less precise (CONFIRM12 record_length 19000027, 88 s: 1.32 +- 1.37 % against
+    the fit's 0.497 +- 0.266 %, the truth 0.518 %) the fit says more. Not where another mode lies within
     ``STEP_CLEARANCE`` times the component's low-pass (the component would not be the mode's alone), nor
     for a mode the subspace method already finds growing (its sign stands, :func:`_reported`)."""
     out = []
@@ -664,7 +666,7 @@ def _signed_near_zero(p: Prepared, modes, diag) -> list[Mode]:
         short = m.damping_ratio * abs(m.lam) * STEP_S <= 1.0
         if clear and short and 0 <= m.damping_ratio < 2 * m.damping_ratio_std:
             r = one_step_damping(p.y, p.fs_hz, m.lam, m.shape)
-            if r is not None and math.isfinite(r[1]) and r[1] > 0:
+            if r is not None and math.isfinite(r[1]) and 0 < r[1] <= m.damping_ratio_std:
                 diag.setdefault("one_step_sign", []).append(dict(
                     frequency_hz=m.frequency_hz, damping_ratio=m.damping_ratio, damping_ratio_std=m.damping_ratio_std,
                     one_step_damping_ratio=r[0], one_step_std=r[1]))
