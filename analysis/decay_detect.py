@@ -41,7 +41,8 @@ from scipy import stats as _stats
 
 from .preprocess import bandpass, lowpass_decimate, noise_psd_level
 
-__all__ = ["DecayWindow", "envelope", "early_rise", "find_events", "find_decays", "head_follows_decay", "SETTLE_S"]
+__all__ = ["DecayWindow", "envelope", "early_rise", "sample_rise", "find_events", "find_decays", "head_follows_decay",
+           "SETTLE_S", "SAMPLE_RISE_S"]
 
 #: settling after a tap [s] by channel kind (displacement is continuous through a tap; an
 #: accelerometer sees the force pulse, which the decimation filter spreads over ~0.25 s)
@@ -267,6 +268,34 @@ def early_rise(y: np.ndarray, fs_hz: float, band_hz: tuple[float, float]) -> int
         return 0
     k = int(np.argmax(raw))
     return int(np.flatnonzero(raw[:k + 1] >= 0.5 * raw[k])[0])
+
+
+#: a tap this far into a record (and within its first 2 s) shows on the samples themselves
+#: (:func:`sample_rise`): later than any release's first quarter period at the rig's lowest whirl mode
+#: (1 / (4 x 1.5 Hz) = 0.17 s)
+SAMPLE_RISE_S = 0.2
+#: decimated samples at the record's start that the filters' edge effect may raise (:func:`sample_rise`)
+EDGE_SAMPLES = 2
+
+
+def sample_rise(y: np.ndarray, fs_hz: float) -> int:
+    """Sample where the channels' root-sum-square amplitude first reaches half its peak over the first
+    2 s, the first ``EDGE_SAMPLES`` left out (0: too short).
+
+    The band-passed envelope of :func:`early_rise` cannot place a tap in the first second: the zero-phase
+    band-pass (its high-pass at the band's lower edge rings for about a second) spreads the tap's response
+    backwards, so the envelope before the tap already stands at half its peak (DEV12
+    low_negative_damping 12048: a tap at 0.49 s, the envelope at 0.54-0.75 of its peak from the first
+    sample). The prepared samples are only low-passed (about 0.1 s of spread at the decimated rate): before
+    the tap they hold the noise, and reach half the peak within a quarter period after it (0.54 s there)."""
+    y = np.atleast_2d(np.asarray(y, float))
+    n = int(round(2.0 * fs_hz))
+    if y.shape[1] < n or n <= EDGE_SAMPLES + 2:
+        return 0
+    a = np.sqrt(np.sum(y[:, EDGE_SAMPLES:n] ** 2, axis=0))
+    if not a.max() > 0:
+        return 0
+    return EDGE_SAMPLES + int(np.flatnonzero(a >= 0.5 * a.max())[0])
 
 
 #: the samples before an early rise are a tap's (not the filters' edge) when the free response

@@ -54,7 +54,7 @@ from typing import Sequence
 import numpy as np
 from scipy import signal as _sig
 
-from .decay_detect import SETTLE_S, early_rise, head_follows_decay
+from .decay_detect import SAMPLE_RISE_S, SETTLE_S, early_rise, head_follows_decay, sample_rise
 from .era import era
 from .logdec import logdec, spectral_peaks
 from .modes import Mode, modal_response, whirl_fields
@@ -589,7 +589,11 @@ def _mode(k, lam, amps, stds, cand, crb, names, rotation) -> Mode:
 def early_tap_window(p: Prepared, window: tuple[float, float], modes: Sequence[Mode], kind: str
                      ) -> tuple[tuple[float, float] | None, dict | None]:
     """The window after a tap in the first 0.05 s of a record taken as a free response from its
-    start, or None (and the test's statistics, None if not applied).
+    start, or None (and the test's statistics, None if not applied). A tap later in the first 2 s
+    that the envelope does not place (it stands above half its peak from the first sample) is placed on
+    the samples and judged the same way (DEV12 low_negative_damping 12048: tapped at 0.49 s, a growing
+    -0.198 % backward mode; the 1.662 % forward mode, fitted from the record's start, read 1.025 %,
+    from after the tap 1.631 %).
 
     The envelope of the record's head rises within 0.05 s both after such a tap and by the
     filters' edge effect, one or two decimated samples apart. ``modes`` (fitted on ``window``,
@@ -600,7 +604,17 @@ def early_tap_window(p: Prepared, window: tuple[float, float], modes: Sequence[M
     extrapolate, and the window after the rise is the one to try.
     """
     rise = early_rise(p.y, p.fs_hz, p.band_hz) if p.t_s.size > 4 * p.fs_hz else 0
-    if window[0] > p.t_s[0] or not 0 < rise <= int(round(0.05 * p.fs_hz)):
+    if window[0] > p.t_s[0]:
+        return None, None
+    if rise == 0 and modes:
+        # the envelope of the head stands above half its peak from the first sample: a tap later in the
+        # first 2 s shows on the samples (:func:`~whirlrig.analysis.decay_detect.sample_rise`); the same
+        # test decides, on the samples up to that rise
+        later = sample_rise(p.y, p.fs_hz) if p.t_s.size > 4 * p.fs_hz else 0
+        rise = later if later >= int(round(SAMPLE_RISE_S * p.fs_hz)) else 0
+    elif not 0 < rise <= int(round(0.05 * p.fs_hz)):
+        return None, None
+    if rise == 0:
         return None, None
     if modes:
         t0 = float(crop(p, window).t_s[0])
