@@ -77,3 +77,35 @@ def test_the_one_step_estimate_is_unbiased_on_both_sides_of_zero_with_an_honest_
     assert 1 / 1.6 <= float(np.sqrt(np.mean(std ** 2))) / scatter <= 1.6, (np.sqrt(np.mean(std ** 2)), scatter)
     if zeta < 0:
         assert np.mean(est < 0) >= 0.65
+
+
+def test_a_tap_in_the_first_second_of_a_growing_record_starts_the_window():
+    """DEV12 low_negative_damping 12048: tapped at 0.49 s, the backward mode growing at -0.198 %, the
+    envelope above half its peak from the first sample (the zero-phase band-pass spreads the tap back).
+    Fitted from the record's start the 1.662 % forward mode read 1.025 +- 0.089 % (-1.7 tolerances); the
+    tap placed on the samples, the window starts after it."""
+    _, res, s = identified("low_negative_damping", 12048)
+    assert s.ok, misses(s, res)
+    head = res.diagnostics["early_tap_test"]
+    assert head["tapped"] and 0.45 <= head["rise_s"] <= 0.65
+
+
+@pytest.mark.parametrize("tap_s, placed", [(0.0, False), (0.5, True), (1.2, True)])
+def test_the_sample_rise_places_a_tap_not_a_release(tap_s, placed):
+    """A 2.1 Hz circular mode at 0.5 % released at ``tap_s`` over white noise 40 dB down, at the decimated
+    rate: a release at the first sample rises within ``SAMPLE_RISE_S``, a tap later in the first 2 s is
+    placed within a quarter period after it."""
+    from whirlrig.analysis.decay_detect import SAMPLE_RISE_S, sample_rise
+
+    fs = 100 / 3
+    t = np.arange(int(20 * fs)) / fs
+    w = 2 * math.pi * 2.1
+    on = t >= tap_s
+    z = np.where(on, np.exp((-0.005 * w + 1j * w) * (t - tap_s)), 0)
+    rng = np.random.default_rng(1)
+    y = np.vstack([z.real, z.imag]) + 0.01 * rng.standard_normal((2, t.size))
+    rise = sample_rise(y, fs) / fs
+    if placed:
+        assert tap_s <= rise <= tap_s + 0.25 / 2.1
+    else:
+        assert rise < SAMPLE_RISE_S
