@@ -60,7 +60,9 @@ Steps of :func:`ambient_modes` on the prepared (decimated, line-free) record:
    the diagram missed (:mod:`whirlrig.analysis.damped_search`, :func:`_with_damped_modes`); a weak
    subspace pole on the broad peak it finds gives way to it.
    Then the split test of each mode's peak: a second lightly damped mode the diagram merged into it
-   (:mod:`whirlrig.analysis.ambient_split`).
+   (:mod:`whirlrig.analysis.ambient_split`). Last, a mode whose Whittle fit is within 2 stds of zero (the
+   stationary model cannot say it grows) takes the one-step prediction estimate of its component where that
+   one is at least as precise (:func:`_signed_near_zero`).
 9. Lines among the modes: on a whole record, the lines step 7 found are subtracted and the record
    identified again, once (:func:`ambient_modes`): the mode under a line is found.
 """
