@@ -45,6 +45,7 @@ from .channels import dominant_kind
 from .decay_detect import DecayWindow
 from .free_response import (crop, early_tap_window, free_response_modes, half_coherence, local_detection, logdec_modes,
                             refit_modes)
+from .growth_head import with_head_free_response
 from .growth_pair import with_mirrored_growth
 from .limit_cycle import find_limit_cycle
 from .line_pairs import line_pair_test
@@ -247,6 +248,9 @@ def free_decay_modes(t, Y, fs, p, events, method, rpm, opts, warnings, diag):
         _release_lines_beside_decays(p, window, modes, diag)
         if best is not None and best.kind == "growth":
             modes = _with_var_growth(p, window, modes, opts, diag)
+            if not turbulence_in_window(diag):   # a tap or release: the strongly damped modes' free response
+                modes = with_head_free_response(p, window, modes, opts, GROWTH_DAMPED_SNR * opts["min_energy_snr"],
+                                                diag)
         smooth_on_turbulence = best is not None and best.kind == "smooth" and modes and turbulence_in_window(diag)
         if best is not None and (best.kind == "growth" or smooth_on_turbulence):   # no tap: the others are stationary
             mirrors = []
