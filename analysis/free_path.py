@@ -22,7 +22,9 @@ warning), then keeps only what it stands behind, in this order:
    response) whose residual is a turbulence response: its stationary modes the same way (DEV6
    low_negative_damping 6013: the 5.7 % forward mode is a stationary response there, no free one);
    under turbulence each growing pole refitted with its mirror, the conditional mean of its stationary
-   part (:mod:`whirlrig.analysis.growth_pair`), and that term subtracted with it;
+   part (:mod:`whirlrig.analysis.growth_pair`), and that term subtracted with it; on a white residual (a
+   tapped or released record that grows) the strongly damped modes whose free response lasts only the
+   window's first seconds fitted on its head (:mod:`whirlrig.analysis.growth_head`);
 6. a tap on ambient response: each mode combined with the record's ambient estimate
    (:func:`whirlrig.analysis.tap_and_ambient.with_ambient`).
 
