@@ -8,7 +8,8 @@ its damping is determined (above 4 std), detected, and 3 % from the window's mod
 mode's estimate is the window's, unchanged. Under turbulence (a growing ambient record) the forward
 mode is a stationary response and the head is not fitted.
 
-Each pinned record fails on main c179a34 (no forward mode reported).
+The two records of the first test fail on main c179a34 (no forward mode reported); the other tests are
+guards that hold there too.
 """
 
 import functools
