@@ -106,7 +106,10 @@ def with_head_free_response(p, window, modes, opts, damped_snr, diag) -> list[Mo
     F = np.fft.rfftfreq(n, 1.0 / ph.fs_hz)
     S = np.sum(np.abs(np.fft.rfft(r, n, axis=1)) ** 2, axis=0)
     band = p.band_hz
-    sel = (F > band[0]) & (F < band[1])
+    # the start above the window's lowest mode: the strongly damped mode a growing record's window
+    # loses is the forward one, above the growing backward mode (the gyroscopic split); below it the
+    # head residual's peak is the drift's (CONFIRM13 20000084: 0.69 Hz, the 3.77 Hz mode at 5.7 % lost)
+    sel = (F > max(band[0], min(m.frequency_hz for m in modes))) & (F < band[1])
     for m in modes:
         sel &= np.abs(F / m.frequency_hz - 1) > AWAY
     if not np.any(sel):
