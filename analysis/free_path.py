@@ -22,7 +22,9 @@ warning), then keeps only what it stands behind, in this order:
    response) whose residual is a turbulence response: its stationary modes the same way (DEV6
    low_negative_damping 6013: the 5.7 % forward mode is a stationary response there, no free one);
    under turbulence each growing pole refitted with its mirror, the conditional mean of its stationary
-   part (:mod:`whirlrig.analysis.growth_pair`), and that term subtracted with it;
+   part (:mod:`whirlrig.analysis.growth_pair`), and that term subtracted with it; on a white residual (a
+   tapped or released record that grows) the strongly damped modes whose free response lasts only the
+   window's first seconds fitted on its head (:mod:`whirlrig.analysis.growth_head`);
 6. a tap on ambient response: each mode combined with the record's ambient estimate
    (:func:`whirlrig.analysis.tap_and_ambient.with_ambient`).
 
@@ -45,6 +47,7 @@ from .channels import dominant_kind
 from .decay_detect import DecayWindow
 from .free_response import (crop, early_tap_window, free_response_modes, half_coherence, local_detection, logdec_modes,
                             refit_modes)
+from .growth_head import with_head_free_response
 from .growth_pair import with_mirrored_growth
 from .limit_cycle import find_limit_cycle
 from .line_pairs import line_pair_test
@@ -247,6 +250,9 @@ def free_decay_modes(t, Y, fs, p, events, method, rpm, opts, warnings, diag):
         _release_lines_beside_decays(p, window, modes, diag)
         if best is not None and best.kind == "growth":
             modes = _with_var_growth(p, window, modes, opts, diag)
+            if not turbulence_in_window(diag):   # a tap or release: the strongly damped modes' free response
+                modes = with_head_free_response(p, window, modes, opts, GROWTH_DAMPED_SNR * opts["min_energy_snr"],
+                                                diag)
         smooth_on_turbulence = best is not None and best.kind == "smooth" and modes and turbulence_in_window(diag)
         if best is not None and (best.kind == "growth" or smooth_on_turbulence):   # no tap: the others are stationary
             mirrors = []
