@@ -536,8 +536,10 @@ def not_lines(p: Prepared, modes, diag, found_hz: list | None = None) -> list[Mo
 
 
 def ambient_modes(p: Prepared, names: Sequence[str], rotation: str, method: str, *, max_order: int,
-                  damping_limits: tuple[float, float], diag: dict, halves: bool = True) -> tuple[list[Mode], int | None]:
-    """Modes of an ambient record (module docstring); fills ``diag``.
+                  damping_limits: tuple[float, float], diag: dict, halves: bool = True,
+                  clusters_out: list | None = None) -> tuple[list[Mode], int | None]:
+    """Modes of an ambient record (module docstring); fills ``diag``, and ``clusters_out`` (without
+    ``halves`` only) with the stabilization diagram's clusters (step 3) the modes came from.
 
     Step 9, lines among the modes: on a whole record (``halves``), a pole step 7 finds to be a line was
     a line the preparation's test missed (a line on a mode's peak sees that peak as its own scatter):
@@ -548,7 +550,7 @@ def ambient_modes(p: Prepared, names: Sequence[str], rotation: str, method: str,
     at 6.06 % without the line). ``diag["lines_among_modes_hz"]`` lists them."""
     if not halves:
         return _ambient_modes(p, names, rotation, method, max_order=max_order, damping_limits=damping_limits,
-                              diag=diag, halves=False)
+                              diag=diag, halves=False, clusters_out=clusters_out)
     before = {k: (list(v) if isinstance(v, list) else v) for k, v in diag.items()}
     found: list = []
     modes, order = _ambient_modes(p, names, rotation, method, max_order=max_order, damping_limits=damping_limits,
@@ -572,13 +574,15 @@ def subtract_lines(p: Prepared, lines_hz) -> Prepared:
 
 
 def _ambient_modes(p: Prepared, names, rotation, method, *, max_order, damping_limits, diag, halves=True,
-                   found_lines=None):
+                   found_lines=None, clusters_out=None):
     """Steps 1-8 of the module docstring (:func:`ambient_modes`); the lines step 7 finds go to
-    ``found_lines``."""
+    ``found_lines``, the diagram's clusters to ``clusters_out``."""
     p = highpassed(p)
     diag["fs_dec_hz"] = p.fs_hz
     orders = list(range(2, max_order + 1, 2))
     clusters = ambient_clusters(p.y, p.fs_hz, p.band_hz, method, orders, damping_limits)
+    if clusters_out is not None:
+        clusters_out.extend(clusters)
     diag["n_clusters"] = len(clusters)
     rejected: list = diag.setdefault("rejected", [])
     if not clusters:

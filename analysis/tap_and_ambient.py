@@ -37,7 +37,7 @@ import math
 
 import numpy as np
 
-from .ambient import CLEAR_PEAK, ambient_clusters, ambient_modes, highpassed, subtract_lines
+from .ambient import CLEAR_PEAK, ambient_modes, highpassed, subtract_lines
 from .close_neighbour import hidden_neighbours
 from .free_response import crop, free_response_modes
 from .modes import Mode, modal_response
@@ -82,9 +82,10 @@ def with_ambient(p, best, window, modes, opts, diag) -> list[Mode]:
     if outside < MIN_AMBIENT_S:
         return modes
     sub: dict = {}
+    clusters: list = []    # the diagram the ambient modes came from (_order_unstable)
     try:   # no record halves: a combined estimate must agree with the tap's, a reported one needs a clear peak
         amb, _ = ambient_modes(pa, opts["names"], opts["rotation"], "ssi", max_order=24,
-                               damping_limits=opts["damping_limits"], diag=sub, halves=False)
+                               damping_limits=opts["damping_limits"], diag=sub, halves=False, clusters_out=clusters)
     except ValueError as err:
         diag["ambient_around_tap"] = {"ambient_s": outside, "error": str(err)}
         return modes
@@ -123,15 +124,11 @@ def with_ambient(p, best, window, modes, opts, diag) -> list[Mode]:
                              lambda a, ms, poles: _determined_elsewhere(a, ms, poles, tested=True), diag)
     out += near
     paired = {round(u["frequency_hz"], 9) for u in used}
-    clusters = None
     for a in amb:
         if round(a.frequency_hz, 9) in paired:
             continue
         peak = min(sub.get("peak_ratios", []), key=lambda fr: abs(fr[0] - a.frequency_hz), default=(0.0, 0.0))[1]
         if peak >= CLEAR_PEAK and _determined_elsewhere(a, modes + near, diag.get("rejected", [])):
-            if clusters is None:    # the diagram ambient_modes clustered (the same call: deterministic)
-                clusters = ambient_clusters(highpassed(pa).y, sub["fs_dec_hz"], pa.band_hz, "ssi",
-                                            list(range(2, 25, 2)), opts["damping_limits"])
             if (why := _order_unstable(a, clusters, T) or _beyond_plausible(a, opts["damping_limits"])) is not None:
                 diag.setdefault("rejected", []).append(dict(frequency_hz=a.frequency_hz,
                                                             damping_ratio=a.damping_ratio, reason=why))
